@@ -1,0 +1,69 @@
+"""Command line: argument parsing and exit codes only.
+
+Each subcommand lives in ``tiarapost/commands/<name>.py`` and provides
+
+* ``HELP``: a one-line description,
+* ``add_arguments(parser)``: its arguments,
+* ``run(args) -> int``: the work, returning the exit code.
+
+Command modules must import heavy modules (matplotlib, toppra, the card driver) inside ``run``,
+so that ``tiarapost --help`` and ``tiarapost parse`` start fast. Every :class:`TiaraError` is
+printed as one message on stderr and mapped to its exit code; nothing prints a traceback.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from . import __version__
+from .errors import TiaraError
+
+# subcommand name -> module under tiarapost.commands
+COMMANDS: dict[str, str] = {
+    "machine": "machine",
+    "ik": "ik",
+    "fk": "fk",
+    "workspace": "workspace",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad usage in one line with exit code 2."""
+
+    def error(self, message: str):  # pragma: no cover - exercised through main()
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="tiarapost", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"tiarapost {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name, module_name in COMMANDS.items():
+        module = importlib.import_module(f"tiarapost.commands.{module_name}")
+        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args._run(args) or 0)
+    except TiaraError as exc:
+        print(f"tiarapost {args.command}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"tiarapost {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

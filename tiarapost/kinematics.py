@@ -1,0 +1,262 @@
+"""Vectorized kinematics of the Tiara hexapod: inverse (eq 3.33), pivot angles (eqs 3.34–3.37),
+Jacobian, forward (eq 6.2, damped Newton).
+
+Poses are arrays: ``G`` (N, 3) tool-tip positions in frame B (mm) and ``n`` (N, 3) unit tool axes;
+slides are (N, 6) displacements λ from home (mm). A single pose (3,) is accepted and treated as
+N = 1. Nothing here loops over poses in Python.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .machine.chain import rotation_from_z
+from .machine.model import Machine
+
+# reason codes of IKResult.reason (per pose and axis)
+OK, NO_ROOT, BELOW_HOME, BEYOND_STROKE = 0, 1, 2, 3
+REASONS = {OK: "ok", NO_ROOT: "unreachable", BELOW_HOME: "below_home", BEYOND_STROKE: "stroke"}
+
+FK_TOL_MM = 1e-10          # leg-length residual at which Newton stops
+FK_MAX_ITER = 60
+FK_MAX_HALVINGS = 12       # backtracking steps of the damped Newton update
+N_TILT_MIN = 1e-9          # n_z must exceed −1 + this: eq 3.20 is singular at n = (0, 0, −1)
+
+
+def _poses(G, n=None):
+    G = np.atleast_2d(np.asarray(G, dtype=float))
+    if n is None:
+        n = np.broadcast_to([0.0, 0.0, 1.0], G.shape)
+    n = np.atleast_2d(np.asarray(n, dtype=float))
+    G, n = np.broadcast_arrays(G, n)
+    nn = np.linalg.norm(n, axis=1, keepdims=True)
+    n = n / np.where(nn > 0, nn, 1.0)
+    return G, n
+
+
+def platform_rotation(n) -> np.ndarray:
+    """Rotation ^B R_G of the platform for tool axes ``n`` (N, 3) → (N, 3, 3) (eq 3.20)."""
+    n = np.atleast_2d(np.asarray(n, dtype=float))
+    n = n.copy()
+    n[:, 2] = np.maximum(n[:, 2], -1.0 + N_TILT_MIN)
+    return rotation_from_z(n)
+
+
+def platform_joints(m: Machine, G, n) -> np.ndarray:
+    """Platform joint centres P_i in B (eq 3.28): (N, 6, 3)."""
+    G, n = _poses(G, n)
+    R = platform_rotation(n)
+    return G[:, None, :] + np.einsum("nij,aj->nai", R, m.P_G)
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Inverse kinematics of N poses.
+
+    Attributes
+    ----------
+    slides : ndarray (N, 6)
+        λ_i, mm from home. Where there is no real root, the value closest to one (the vertex of
+        eq 3.33); never NaN.
+    reason : ndarray of int8 (N, 6)
+        ``OK``, ``NO_ROOT``, ``BELOW_HOME`` or ``BEYOND_STROKE`` (names in ``REASONS``).
+    by_mm : ndarray (N, 6)
+        How far the axis is from feasible: leg too short to reach (no root), mm below home, or mm
+        beyond the stroke; 0 where feasible.
+    margin_mm : ndarray (N, 6)
+        Distance to the nearer stroke end (negative when violated).
+    """
+
+    slides: np.ndarray
+    reason: np.ndarray
+    by_mm: np.ndarray
+    margin_mm: np.ndarray
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """(N,) True where all six axes have a root inside their stroke."""
+        return np.all(self.reason == OK, axis=1)
+
+
+def inverse(m: Machine, G, n=None) -> IKResult:
+    """Slide displacements for tool poses (eq 3.33): smaller root, checked against [0, stroke].
+
+    λ² − 2 (U·FP) λ + |FP|² − L² = 0 with FP = P_i − F_li. The larger root puts the slide joint
+    beyond the platform joint along U (an inverted leg) and is never used.
+    """
+    P = platform_joints(m, G, n)
+    FP = P - m.F_l
+    b = np.einsum("nai,ai->na", FP, m.U)
+    c = np.einsum("nai,nai->na", FP, FP) - m.L**2
+    disc = b * b - c
+    root = disc >= 0
+    lam = b - np.sqrt(np.where(root, disc, 0.0))
+    reason = np.zeros(lam.shape, dtype=np.int8)
+    by = np.zeros(lam.shape)
+    # no real root: the leg is too short by (distance from P to the slide line) − L
+    perp = np.sqrt(np.maximum(c + m.L**2 - b * b, 0.0))
+    reason[~root] = NO_ROOT
+    by[~root] = (perp - m.L)[~root]
+    below = root & (lam < 0)
+    beyond = root & (lam > m.stroke)
+    reason[below], by[below] = BELOW_HOME, -lam[below]
+    reason[beyond], by[beyond] = BEYOND_STROKE, (lam - m.stroke)[beyond]
+    margin = np.minimum(lam, m.stroke - lam)
+    margin = np.where(root, margin, -by)
+    return IKResult(slides=lam, reason=reason, by_mm=by, margin_mm=margin)
+
+
+def slide_joints(m: Machine, slides) -> np.ndarray:
+    """Slide joint centres S_i = F_li + λ_i U_i (eq 3.30): (N, 6, 3)."""
+    lam = np.atleast_2d(np.asarray(slides, dtype=float))
+    return m.F_l + lam[:, :, None] * m.U
+
+
+def pivot_angles(m: Machine, G, n, slides) -> np.ndarray:
+    """Platform Cardan pivot angles (eqs 3.34–3.37), degrees, (N, 6, 2).
+
+    ``[..., 0]`` is the rotation about Cardan axis 1: the angle between the joint vector and the
+    leg's projection normal to axis 1, measured from the joint's neutral direction, i.e.
+    180° − angle1 of eq 3.36 (the joint vector points from the platform toward the slides, S→P
+    the other way). ``[..., 1]`` is angle2 of eq 3.37, the leg's tilt out of that plane.
+    """
+    G, n = _poses(G, n)
+    R = platform_rotation(n)
+    P = G[:, None, :] + np.einsum("nij,aj->nai", R, m.P_G)
+    SP = P - slide_joints(m, slides)
+    a1 = np.einsum("nij,aj->nai", R, m.axis1_G)                    # cardan_axis1 in B
+    jv = np.einsum("nij,aj->nai", R, m.joint_vector_G)
+    a2 = np.cross(SP, a1)                                           # eq 3.34
+    normal = np.cross(a1, a2)                                       # eq 3.35
+    nu = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+    ju = jv / np.linalg.norm(jv, axis=-1, keepdims=True)
+    su = SP / np.linalg.norm(SP, axis=-1, keepdims=True)
+    ang1 = np.degrees(np.arccos(np.clip(np.einsum("nai,nai->na", ju, nu), -1, 1)))  # eq 3.36
+    ang2 = np.degrees(np.arccos(np.clip(np.einsum("nai,nai->na", su, nu), -1, 1)))  # eq 3.37
+    return np.stack([180.0 - ang1, ang2], axis=-1)
+
+
+def _legs(m: Machine, G, R, lam):
+    r = np.einsum("nij,aj->nai", R, m.P_G)
+    d = G[:, None, :] + r - slide_joints(m, lam)
+    length = np.linalg.norm(d, axis=-1)
+    return r, d / length[..., None], length
+
+
+def jacobian(m: Machine, G, n, slides) -> np.ndarray:
+    """Inverse Jacobian (N, 6, 6): λ̇ = J · [v; ω] for the platform twist (v mm/s, ω rad/s, in B).
+
+    From d/dt |P_i − S_i| = 0: λ̇_i = (u_i·v + (r_i × u_i)·ω) / (u_i·U_i), u_i the unit leg vector
+    S→P and r_i = R·P_G,i.
+    """
+    G, n = _poses(G, n)
+    r, u, _ = _legs(m, G, platform_rotation(n), slides)
+    J = np.concatenate([u, np.cross(r, u)], axis=-1)
+    return J / np.einsum("nai,ai->na", u, m.U)[..., None]
+
+
+def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
+    """Reciprocal condition number σ_min/σ_max of J (N,) with rotations scaled by R_plat.
+
+    0 at a singularity, 1 for an isotropic pose; compared with ``limits.singularity_min_rcond``.
+    """
+    scale = np.r_[np.ones(3), np.full(3, 1.0 / float(m.config.design["platform.R_plat"]))]
+    s = np.linalg.svd(J * scale, compute_uv=False)
+    return s[..., -1] / s[..., 0]
+
+
+def _rodrigues(w: np.ndarray) -> np.ndarray:
+    th = np.linalg.norm(w, axis=-1)
+    k = w / np.where(th > 0, th, 1.0)[..., None]
+    K = np.zeros(w.shape[:-1] + (3, 3))
+    K[..., 0, 1], K[..., 0, 2], K[..., 1, 2] = -k[..., 2], k[..., 1], -k[..., 0]
+    K = K - np.swapaxes(K, -1, -2)
+    s, c = np.sin(th)[..., None, None], np.cos(th)[..., None, None]
+    return np.eye(3) + s * K + (1 - c) * (K @ K)
+
+
+@dataclass(frozen=True)
+class FKResult:
+    """Forward kinematics of N slide vectors.
+
+    Attributes
+    ----------
+    G, n : ndarray (N, 3)
+        Tool tip (mm, B) and tool axis.
+    spin_deg : ndarray (N,)
+        Rotation about n relative to eq 3.20's orientation (0 for poses from inverse kinematics).
+    iterations : ndarray of int (N,)
+    residual_mm : ndarray (N,)
+        max_i | |P_i − S_i| − L_i | at the solution.
+    converged : ndarray of bool (N,)
+    """
+
+    G: np.ndarray
+    n: np.ndarray
+    spin_deg: np.ndarray
+    iterations: np.ndarray
+    residual_mm: np.ndarray
+    converged: np.ndarray
+
+
+def forward(m: Machine, slides, guess_G=None, guess_n=None) -> FKResult:
+    """Platform pose from slide displacements by damped Newton–Raphson on the six leg lengths.
+
+    Unknowns: G and the platform rotation R (updated multiplicatively, R ← exp([δω]) R, so no
+    parametrisation singularity). Residual f_i = |G + R P_G,i − S_i| − L_i (eq 6.2); its Jacobian
+    rows are [u_i, r_i × u_i]. A step is halved until the residual norm decreases (damping).
+    ``guess_*`` default to the machine's start pose; pass the previous sample's pose as a warm start
+    along a path.
+    """
+    lam = np.atleast_2d(np.asarray(slides, dtype=float))
+    N = lam.shape[0]
+    G0 = m.program.start_G if guess_G is None else guess_G
+    n0 = m.program.start_n if guess_n is None else guess_n
+    G, n = _poses(np.broadcast_to(G0, (N, 3)), np.broadcast_to(n0, (N, 3)))
+    G = G.copy()
+    R = platform_rotation(n)
+    _, u, length = _legs(m, G, R, lam)
+    f = length - m.L
+    fn = np.max(np.abs(f), axis=1)
+    iters = np.zeros(N, dtype=int)
+    active = fn > FK_TOL_MM
+    for _ in range(FK_MAX_ITER):
+        if not active.any():
+            break
+        idx = np.nonzero(active)[0]
+        Ga, Ra, la, fa = G[idx], R[idx], lam[idx], f[idx]
+        r, ua, _ = _legs(m, Ga, Ra, la)
+        J = np.concatenate([ua, np.cross(r, ua)], axis=-1)
+        try:
+            step = np.linalg.solve(J, -fa[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(J[0], -fa[0], rcond=None)[0][None] if len(idx) == 1 else \
+                np.einsum("nij,nj->ni", np.linalg.pinv(J), -fa)
+        t = np.ones(len(idx))
+        best = np.max(np.abs(fa), axis=1)
+        todo = np.ones(len(idx), dtype=bool)
+        Gn, Rn, fnew = Ga.copy(), Ra.copy(), fa.copy()
+        for _h in range(FK_MAX_HALVINGS):
+            Gt = Ga + t[:, None] * step[:, :3]
+            Rt = _rodrigues(t[:, None] * step[:, 3:]) @ Ra
+            _, _, lt = _legs(m, Gt, Rt, la)
+            ft = lt - m.L
+            ok = todo & (np.max(np.abs(ft), axis=1) < best)
+            Gn[ok], Rn[ok], fnew[ok] = Gt[ok], Rt[ok], ft[ok]
+            todo &= ~ok
+            if not todo.any():
+                break
+            t = np.where(todo, 0.5 * t, t)
+        # no decrease after all halvings: stop iterating that pose
+        stalled = idx[todo]
+        G[idx], R[idx], f[idx] = Gn, Rn, fnew
+        iters[idx] += 1
+        active[idx] = np.max(np.abs(fnew), axis=1) > FK_TOL_MM
+        active[stalled] = False
+    res = np.max(np.abs(f), axis=1)
+    n = R[:, :, 2]
+    M = np.einsum("nji,njk->nik", platform_rotation(n), R)          # = Rz(spin)
+    spin = np.degrees(np.arctan2(M[:, 1, 0], M[:, 0, 0]))
+    return FKResult(G=G, n=n, spin_deg=spin, iterations=iters, residual_mm=res,
+                    converged=res <= 1e3 * FK_TOL_MM)

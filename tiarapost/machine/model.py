@@ -1,0 +1,119 @@
+"""The nominal kinematic model: what inverse/forward kinematics and the checker need.
+
+:class:`Machine` = a validated :class:`~.config.MachineConfig` plus the parameters computed from it
+by the transform chain (:func:`~.chain.compute_tables`), optionally replaced by the measured or
+calibrated values of the machine file's ``[overrides]`` section.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..errors import MachineFileError
+from .chain import compute_tables
+from .config import MachineConfig
+
+# [overrides] key -> (model attribute, shape)
+OVERRIDES = {
+    "slide_joint_home": ("F_l", (6, 3)),
+    "slide_axis": ("U", (6, 3)),
+    "platform_joint": ("P_G", (6, 3)),
+    "platform_joint_axis1": ("axis1_G", (6, 3)),
+    "leg_length": ("L", (6,)),
+    "stroke": ("stroke", (6,)),
+}
+
+
+@dataclass(frozen=True)
+class Machine:
+    """Kinematic parameters of one machine (all in mm, frame B unless noted).
+
+    Attributes
+    ----------
+    F_l : ndarray (6, 3)
+        Slide joint centres at home (Table A.8, eq 3.16).
+    U : ndarray (6, 3)
+        Slide axis unit vectors (eq 3.30; nominal (0, 0, 1)).
+    P_G : ndarray (6, 3)
+        Platform joint centres in the platform frame G (Table A.16, eq 3.26).
+    joint_vector_G : ndarray (6, 3)
+        Platform joint vectors in G, joint base → centre (Table A.15, eq 3.27).
+    axis1_G : ndarray (6, 3)
+        Platform Cardan axis 1 unit vectors in G (Table A.20), used by eqs 3.34–3.37.
+    L : ndarray (6,)
+        Leg lengths, joint centre to joint centre (Table A.19, eq 3.29).
+    stroke : ndarray (6,)
+        Slide strokes Lact (Table A.10, eq 3.18): λ_i ∈ [0, stroke_i].
+    tables : dict
+        Every Appendix A table as computed by the chain (before overrides).
+    """
+
+    config: MachineConfig
+    F_l: np.ndarray
+    U: np.ndarray
+    P_G: np.ndarray
+    joint_vector_G: np.ndarray
+    axis1_G: np.ndarray
+    L: np.ndarray
+    stroke: np.ndarray
+    tables: dict = field(repr=False)
+    overridden: tuple[str, ...] = ()
+
+    @classmethod
+    def from_config(cls, cfg: MachineConfig) -> "Machine":
+        t = compute_tables(cfg.design)
+        m = cls(config=cfg, F_l=t["A.8"], U=t["U"], P_G=t["A.16"], joint_vector_G=t["A.15"],
+                axis1_G=t["A.20"], L=t["A.19"], stroke=t["A.10"], tables=t)
+        over = cfg.raw.get("overrides") or {}
+        if not isinstance(over, dict):
+            raise MachineFileError(cfg.path, "[overrides]", "must be a table")
+        changes = {}
+        for key, value in over.items():
+            if key not in OVERRIDES:
+                raise MachineFileError(cfg.path, f"overrides.{key}",
+                                       f"unknown override; expected one of {sorted(OVERRIDES)}")
+            attr, shape = OVERRIDES[key]
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise MachineFileError(cfg.path, f"overrides.{key}", "expected numbers") from None
+            if arr.shape != shape or not np.all(np.isfinite(arr)):
+                raise MachineFileError(cfg.path, f"overrides.{key}",
+                                       f"expected finite numbers of shape {list(shape)}")
+            if attr == "U":
+                arr = arr / np.linalg.norm(arr, axis=1, keepdims=True)
+            changes[attr] = arr
+        if changes:
+            m = replace(m, overridden=tuple(sorted(changes)), **changes)
+        return m
+
+    # convenient views of the configuration
+    @property
+    def dynamics(self):
+        return self.config.dynamics
+
+    @property
+    def servo(self):
+        return self.config.servo
+
+    @property
+    def limits(self):
+        return self.config.limits
+
+    @property
+    def program(self):
+        return self.config.program
+
+    @property
+    def hash(self) -> str:
+        return self.config.hash
+
+    @property
+    def F_u(self) -> np.ndarray:
+        """Slide joint centres at the upper end of the stroke (Table A.11, eq 3.19)."""
+        return self.F_l + self.stroke[:, None] * self.U
+
+    def with_params(self, **changes) -> "Machine":
+        """A copy with some kinematic arrays replaced (calibration, sensitivity analysis)."""
+        return replace(self, **changes)

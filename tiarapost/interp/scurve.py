@@ -1,0 +1,261 @@
+"""The thesis' S-curve timing law (chapter 5, §5.2–§5.4) and a closed-form piecewise-jerk evaluator.
+
+Every block moves all six slides with the same time parameters (§5.3.2):
+
+* ``t_s`` — jerk time (constant ±J phases 1, 3, 5, 7), eq 5.17, capped at ``t_s,peak`` (5.18);
+* ``t_l`` — constant-acceleration time (phases 2, 6), eqs 5.19/5.20;
+* ``t_a = 2 t_s + t_l`` — acceleration time (5.1); ``t_c = t_m − t_a`` — constant velocity (5.21);
+* short moves (``t_a > t_m``): eqs 5.22–5.24.
+
+The per-axis jerk of a velocity change ``Δv_i`` is ``Δv_i / (t_s (t_s + t_l))`` (eq 5.10) and its
+acceleration ``Δv_i / (t_s + t_l)`` (eq 5.11). Blended moves find the target velocity with the
+convergence loop of §5.4 (eqs 5.27/5.28), :func:`blend_target_velocity`.
+
+:class:`PiecewiseJerk` is the closed-form, vectorised evaluator of eqs 5.2–5.5: phases of constant
+jerk, integrated exactly with cumulative sums, evaluated at arbitrary times with ``np.searchsorted``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import NumericalError
+
+#: relative slack when comparing a computed time or velocity with a limit
+LIMIT_REL_TOL = 1e-9
+#: maximum iterations of the §5.4 convergence loop (steps 2–4)
+BLEND_MAX_ITER = 200
+
+
+@dataclass(frozen=True)
+class SCurveTimes:
+    """Time parameters common to the six axes of one block, seconds (eq 5.1).
+
+    ``t_m`` is the move time (eq 5.7) *after* any short-move rule; the motion of a single move
+    lasts ``t_m + t_a`` (eq 5.16).
+    """
+
+    t_s: float
+    t_l: float
+    t_c: float
+    t_m: float
+
+    @property
+    def t_a(self) -> float:
+        """Acceleration time ``2 t_s + t_l`` (eq 5.1)."""
+        return 2.0 * self.t_s + self.t_l
+
+    @property
+    def jerk_scale(self) -> float:
+        """``1 / (t_s (t_s + t_l))``: per-axis jerk per unit velocity change (eq 5.10), 1/s²."""
+        d = self.t_s * (self.t_s + self.t_l)
+        return 1.0 / d if d > 0.0 else 0.0
+
+
+def dv_max(v_c: np.ndarray, v_prev: np.ndarray) -> float:
+    """``max_i(|v_c,i − v_c,i,prev|, |0 − v_c,i|)``, the velocity change of eq 5.17, mm/s.
+
+    Parameters
+    ----------
+    v_c, v_prev : ndarray, shape (6,)
+        Target velocity of this block and of the previous one (mm/s).
+    """
+    return float(max(np.max(np.abs(v_c - v_prev), initial=0.0), np.max(np.abs(v_c), initial=0.0)))
+
+
+def acceleration_times(dv_mm_s: float, jerk_mm_s3: float, accel_mm_s2: float) -> tuple[float, float]:
+    """``(t_s, t_l)`` for the largest velocity change ``dv_mm_s`` (eqs 5.17–5.20), seconds."""
+    t_s = float(np.sqrt(abs(dv_mm_s) / jerk_mm_s3))          # 5.17
+    t_s_peak = accel_mm_s2 / jerk_mm_s3                      # 5.18
+    if t_s > t_s_peak:                                       # 5.19
+        return t_s_peak, abs(dv_mm_s) / (jerk_mm_s3 * t_s_peak) - t_s_peak
+    return t_s, 0.0                                          # 5.20
+
+
+def time_parameters(dv_mm_s: float, t_m_s: float, jerk_mm_s3: float,
+                    accel_mm_s2: float) -> SCurveTimes:
+    """Time parameters of one block, eqs 5.17–5.24, including the short-move rules of §5.3.3.
+
+    Parameters
+    ----------
+    dv_mm_s : float
+        Largest velocity change among the axes, :func:`dv_max` (mm/s).
+    t_m_s : float
+        Move time ``|ΔG| / v_0`` (eq 5.7), s.
+    jerk_mm_s3, accel_mm_s2 : float
+        ``J_peak`` and ``a_peak``.
+
+    Notes
+    -----
+    When ``t_a > t_m`` the thesis sets ``t_a = t_m``, ``t_c = 0`` (5.22) and then ``t_s = t_m/2``,
+    ``t_l = 0`` if ``t_m/2 < t_s,peak`` (5.23; the text's condition "t_s < t_s,peak" is read with
+    the *new* ``t_s = t_a/2``), else ``t_s = t_s,peak``, ``t_l = t_m − 2 t_s`` (5.24). These rules
+    keep the distance (eq 5.16 holds for any ``t_a``) but the per-axis jerk ``Δv/(t_s(t_s+t_l))``
+    then exceeds ``J_peak``: see docs/interpolation.md. :class:`~tiarapost.interp.JointInterpolator`
+    therefore stretches ``t_m`` first (:func:`min_move_time`) unless asked for the thesis verbatim.
+    """
+    t_s, t_l = acceleration_times(dv_mm_s, jerk_mm_s3, accel_mm_s2)
+    t_a = 2.0 * t_s + t_l
+    if t_a <= t_m_s:
+        return SCurveTimes(t_s, t_l, t_m_s - t_a, t_m_s)    # 5.21
+    t_a = t_m_s                                              # 5.22: t_a = t_m, t_c = 0
+    t_s_peak = accel_mm_s2 / jerk_mm_s3
+    if 0.5 * t_a < t_s_peak:                                 # 5.23
+        return SCurveTimes(0.5 * t_a, 0.0, 0.0, t_m_s)
+    return SCurveTimes(t_s_peak, t_a - 2.0 * t_s_peak, 0.0, t_m_s)   # 5.24
+
+
+def min_move_time(d_mm: float, jerk_mm_s3: float, accel_mm_s2: float, vel_mm_s: float) -> float:
+    """Shortest ``t_m`` of a single move of the largest axis distance ``d_mm`` within the limits.
+
+    The single move (``v_prev = 0``) keeps ``v_c = d/t_m ≤ v_peak`` and ``t_a(v_c) ≤ t_m`` so that
+    eqs 5.21 apply without the short-move rules. ``t_m − t_a(d/t_m)`` increases with ``t_m``, so
+    the bound is the root of ``t_m = t_a(d/t_m)``: ``(4d/J)^(1/3)`` on the triangular branch
+    (``v_c ≤ a²/J``), else ``(a/J + sqrt((a/J)² + 4d/a)) / 2``.
+    """
+    d = abs(d_mm)
+    if d == 0.0:
+        return 0.0
+    j, a = jerk_mm_s3, accel_mm_s2
+    t = (4.0 * d / j) ** (1.0 / 3.0)
+    if d / t > a * a / j:
+        r = a / j
+        t = 0.5 * (r + np.sqrt(r * r + 4.0 * d / a))
+    return float(max(t, d / vel_mm_s))
+
+
+def blend_target_velocity(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_mm: np.ndarray,
+                          t_m_s: float, jerk_mm_s3: float, accel_mm_s2: float, blu_mm: float,
+                          short_moves: bool = True) -> tuple[np.ndarray, SCurveTimes, int, float]:
+    """Target velocity and time parameters of a blended block: the convergence loop of §5.4.
+
+    Parameters
+    ----------
+    p_rem_mm : ndarray, shape (6,)
+        ``P_disp,i − P_ini,i``: block end minus the actual position where the block starts.
+    v_prev_mm_s : ndarray, shape (6,)
+        Velocity at the block start (the previous target velocity; zero for a single move).
+    p_move_mm : ndarray, shape (6,)
+        The block's own displacement (eq 5.8), used for the step-1 estimate (eq 5.9).
+    t_m_s : float
+        Move time (eq 5.7).
+    blu_mm : float
+        Stop criterion: ``max_i |P_error,i| < 1 BLU`` (eq 5.28).
+    short_moves : bool
+        Apply eqs 5.22–5.24 when ``t_a > t_m`` (True) or return ``t_c < 0`` for the caller to
+        stretch ``t_m`` (False).
+
+    Returns
+    -------
+    v_c : ndarray, shape (6,)
+        Target velocity (mm/s), eq 5.27.
+    times : SCurveTimes
+        Time parameters consistent with ``v_c`` (eqs 5.17–5.21, [5.22–5.24]).
+    iterations : int
+        Passes through steps 2–4.
+    error_mm : float
+        ``max_i |P_error,i|`` of eq 5.28 at exit (< ``blu_mm``).
+    """
+    j, a = jerk_mm_s3, accel_mm_s2
+
+    def times_for(v: np.ndarray) -> SCurveTimes:
+        dv = dv_max(v, v_prev_mm_s)
+        if short_moves:
+            return time_parameters(dv, t_m_s, j, a)
+        t_s, t_l = acceleration_times(dv, j, a)
+        return SCurveTimes(t_s, t_l, t_m_s - 2.0 * t_s - t_l, t_m_s)
+
+    times = times_for(p_move_mm / t_m_s)                     # step 1 (eq 5.9, 5.17–5.21)
+    err = np.inf
+    for it in range(1, BLEND_MAX_ITER + 1):
+        v = (p_rem_mm - 0.5 * v_prev_mm_s * times.t_a) / t_m_s       # step 2, eq 5.27
+        times = times_for(v)                                          # step 3
+        err = float(np.max(np.abs(p_rem_mm - 0.5 * v_prev_mm_s * times.t_a - v * t_m_s)))  # 5.28
+        if err < blu_mm:
+            return v, times, it, err
+    raise NumericalError(f"blended-move loop (§5.4) did not converge below 1 BLU "
+                         f"({err:.3g} mm after {BLEND_MAX_ITER} iterations)")
+
+
+def move_phases(v_prev: np.ndarray, v_c: np.ndarray, times: SCurveTimes,
+                stop: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Constant-jerk phases of one block (Tables 5.2–5.5 and phases 5–7).
+
+    Returns ``durations`` (M,) s and ``jerk`` (M, 6) mm/s³: phases 1–3 (``v_prev → v_c``),
+    phase 4 (``t_c``), and, if ``stop``, phases 5–7 (``v_c → 0``, eq 5.14). Zero-length phases
+    are dropped.
+    """
+    k = times.jerk_scale
+    up = (v_c - v_prev) * k                                  # eq 5.10
+    zero = np.zeros_like(v_c)
+    durs = [times.t_s, times.t_l, times.t_s, times.t_c]
+    jerks = [up, zero, -up, zero]
+    if stop:
+        down = -v_c * k                                      # eq 5.14
+        durs += [times.t_s, times.t_l, times.t_s]
+        jerks += [down, zero, -down]
+    d = np.asarray(durs, dtype=float)
+    keep = d > 0.0
+    return d[keep], np.asarray(jerks, dtype=float).reshape(len(durs), -1)[keep]
+
+
+@dataclass(frozen=True)
+class PiecewiseJerk:
+    """Piecewise-constant-jerk motion of ``A`` axes: eqs 5.2–5.5 in closed form.
+
+    Attributes
+    ----------
+    t0 : ndarray, shape (M,)
+        Phase start times (s), increasing. The last phase extends to +inf.
+    jerk, p0, v0, a0 : ndarray, shape (M, A)
+        Jerk of each phase and position/velocity/acceleration at its start.
+    """
+
+    t0: np.ndarray
+    jerk: np.ndarray
+    p0: np.ndarray
+    v0: np.ndarray
+    a0: np.ndarray
+
+    @classmethod
+    def integrate(cls, t_start: float, durations: np.ndarray, jerk: np.ndarray, p: np.ndarray,
+                  v: np.ndarray, a: np.ndarray) -> tuple["PiecewiseJerk", tuple[np.ndarray, ...]]:
+        """Integrate phases exactly from state ``(p, v, a)`` (A,) at ``t_start``.
+
+        Returns the profile and the end state ``(t_end, p, v, a)``. Vectorised with exclusive
+        cumulative sums of the per-phase increments of eqs 5.3–5.5.
+        """
+        dt = np.asarray(durations, dtype=float)[:, None]
+        j = np.asarray(jerk, dtype=float)
+        da = j * dt
+        a_s = a + _excl_cumsum(da)
+        dv = a_s * dt + j * dt**2 / 2.0
+        v_s = v + _excl_cumsum(dv)
+        dp = v_s * dt + a_s * dt**2 / 2.0 + j * dt**3 / 6.0
+        p_s = p + _excl_cumsum(dp)
+        t0 = t_start + np.concatenate(([0.0], np.cumsum(dt[:, 0])))
+        end = (float(t0[-1]), p_s[-1] + dp[-1], v_s[-1] + dv[-1], a_s[-1] + da[-1]) if len(dt) \
+            else (float(t_start), np.asarray(p, float), np.asarray(v, float), np.asarray(a, float))
+        return cls(t0[:-1], j, p_s, v_s, a_s), end
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration, jerk at times ``t`` (N,) → four (N, A) arrays.
+
+        Times before the first phase are evaluated on the first phase.
+        """
+        t = np.asarray(t, dtype=float)
+        i = np.clip(np.searchsorted(self.t0, t, side="right") - 1, 0, len(self.t0) - 1)
+        tau = (t - self.t0[i])[:, None]
+        j, a0, v0 = self.jerk[i], self.a0[i], self.v0[i]
+        acc = a0 + j * tau
+        vel = v0 + a0 * tau + j * (tau * tau / 2.0)
+        pos = self.p0[i] + v0 * tau + a0 * (tau * tau / 2.0) + j * (tau**3 / 6.0)
+        return pos, vel, acc, j
+
+
+def _excl_cumsum(x: np.ndarray) -> np.ndarray:
+    out = np.zeros_like(x)
+    if len(x) > 1:
+        np.cumsum(x[:-1], axis=0, out=out[1:])
+    return out

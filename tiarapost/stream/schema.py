@@ -1,0 +1,158 @@
+"""Wire format of the setpoint stream: channels, ros2msg schemas, CDR row layouts, metadata.
+
+Every message is CDR (little endian, encapsulation ``00 01 00 00``) of a fixed-size ros2msg
+type, so a whole MCAP Message record (opcode, length, channel, sequence, log/publish time, CDR
+payload) is one row of a packed numpy structured dtype. ``docs/stream-format.md`` describes the
+layout and why it was chosen.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..errors import StreamError
+
+FORMAT_VERSION = 1
+PROFILE = "ros2"  # mcap well-known profile for ros2msg/cdr
+METADATA_NAME = "tiarapost"
+ATTACHMENT_MEDIA_TYPE = "text/plain"
+DEFAULT_PERIOD_NS = 300_000
+
+SETPOINT_TOPIC = "/setpoints"
+PREVIEW_TOPIC = "/preview"
+POSE_TOPIC = "/tool_pose"
+MESSAGE_ENCODING = "cdr"
+SCHEMA_ENCODING = "ros2msg"
+
+SETPOINT_SCHEMA_NAME = "tiarapost/msg/Setpoint"
+SETPOINT_SCHEMA = b"""\
+# One 0.3 ms setpoint sample of the six slides (tiarapost).
+# Slide displacement from home in mm, and its time derivatives.
+float64[6] position      # mm
+float64[6] velocity      # mm/s
+float64[6] acceleration  # mm/s^2
+float64[6] jerk          # mm/s^3
+int32 block              # source block index
+uint32 line              # source program line (1-based)
+"""
+POSE_SCHEMA_NAME = "tiarapost/msg/ToolPose"
+POSE_SCHEMA = b"""\
+# Commanded tool pose (tiarapost), machine frame B.
+float64[3] g   # tool-tip position G, mm
+float64[3] n   # tool axis unit vector
+int32 block    # source block index
+"""
+
+# Channel ids (fixed by this format) -> (topic, schema id)
+SETPOINT_CHANNEL, PREVIEW_CHANNEL, POSE_CHANNEL = 1, 2, 3
+SETPOINT_SCHEMA_ID, POSE_SCHEMA_ID = 1, 2
+CHANNELS = {
+    SETPOINT_CHANNEL: (SETPOINT_TOPIC, SETPOINT_SCHEMA_ID),
+    PREVIEW_CHANNEL: (PREVIEW_TOPIC, SETPOINT_SCHEMA_ID),
+    POSE_CHANNEL: (POSE_TOPIC, POSE_SCHEMA_ID),
+}
+SCHEMAS = {
+    SETPOINT_SCHEMA_ID: (SETPOINT_SCHEMA_NAME, SETPOINT_SCHEMA),
+    POSE_SCHEMA_ID: (POSE_SCHEMA_NAME, POSE_SCHEMA),
+}
+
+PREVIEW_INTERVAL_NS = 10_000_000  # /preview and /tool_pose: one message per ~10 ms (~100 Hz)
+
+CDR_LE_HEADER = np.array([0, 1, 0, 0], dtype=np.uint8)
+
+# MCAP Message record = opcode u8, length u64, channel u16, sequence u32, log u64, publish u64, data
+_MESSAGE_HEAD = [("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
+                 ("log_time", "<u8"), ("publish_time", "<u8"), ("cdr", "u1", (4,))]
+SETPOINT_RECORD = np.dtype(_MESSAGE_HEAD + [
+    ("position", "<f8", (6,)), ("velocity", "<f8", (6,)), ("acceleration", "<f8", (6,)),
+    ("jerk", "<f8", (6,)), ("block", "<i4"), ("line", "<u4")])
+POSE_RECORD = np.dtype(_MESSAGE_HEAD + [("g", "<f8", (3,)), ("n", "<f8", (3,)), ("block", "<i4")])
+RECORD_HEAD_BYTES = 9  # opcode + length
+assert SETPOINT_RECORD.itemsize == 235 and POSE_RECORD.itemsize == 87
+MESSAGE_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])
+
+
+@dataclass(frozen=True)
+class StreamMeta:
+    """What a stream was compiled with; stored in the MCAP Metadata record ``"tiarapost"``.
+
+    Attributes
+    ----------
+    sample_period_s : float
+        Setpoint period T_s (s); sample k is at exactly ``k * round(T_s * 1e9)`` ns.
+    jerk_mm_s3, accel_mm_s2, vel_mm_s : float
+        Peak |jerk|, |acceleration|, |velocity| per slide the samples were planned within.
+    interpolation : str
+        Interpolation mode (e.g. ``"joint"``).
+    machine_hash, program_hash, program_name : str
+        Hash of the machine parameters, hash and name of the source program.
+    extra : dict
+        JSON-serialisable summary the compiler attaches (e.g. path deviation).
+    position_range_mm : tuple of 6 (min, max) pairs, optional
+        Slide travel limits (mm from home) the samples must stay within, if known.
+    tiarapost_version : str
+        Version of the writer (filled in by :func:`write_stream` if empty).
+    """
+
+    sample_period_s: float
+    jerk_mm_s3: float
+    accel_mm_s2: float
+    vel_mm_s: float
+    interpolation: str
+    machine_hash: str
+    program_hash: str
+    program_name: str
+    extra: dict = field(default_factory=dict)
+    position_range_mm: tuple | None = None
+    tiarapost_version: str = ""
+
+    @property
+    def period_ns(self) -> int:
+        return int(round(self.sample_period_s * 1e9))
+
+
+def _json_default(obj):
+    if hasattr(obj, "tolist"):  # numpy scalars and arrays
+        return obj.tolist()
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+def meta_to_record(meta: StreamMeta, samples: int) -> dict[str, str]:
+    """The Metadata record's string map: one key per field (JSON-encoded), plus counts."""
+    d = asdict(meta)
+    out = {k: json.dumps(v, default=_json_default) for k, v in d.items()}
+    out["summary"] = out.pop("extra")
+    out["format_version"] = str(FORMAT_VERSION)
+    out["sample_period_ns"] = str(meta.period_ns)
+    out["samples"] = str(int(samples))
+    return out
+
+
+def meta_from_record(data: dict[str, str]) -> tuple[StreamMeta, int]:
+    """Inverse of :func:`meta_to_record`; returns ``(meta, samples)``. Raises StreamError."""
+    try:
+        version = int(data["format_version"])
+        if version != FORMAT_VERSION:
+            raise StreamError(f"unsupported stream format version {version} "
+                              f"(this tiarapost reads {FORMAT_VERSION})")
+        kw = {k: json.loads(data[k]) for k in (
+            "sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s", "interpolation",
+            "machine_hash", "program_hash", "program_name", "position_range_mm",
+            "tiarapost_version")}
+        kw["extra"] = json.loads(data["summary"])
+        if kw["position_range_mm"] is not None:
+            kw["position_range_mm"] = tuple(tuple(float(x) for x in r)
+                                            for r in kw["position_range_mm"])
+        for k in ("sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s"):
+            kw[k] = float(kw[k])
+        meta = StreamMeta(**kw)
+        samples = int(data["samples"])
+        if int(data["sample_period_ns"]) != meta.period_ns or meta.period_ns <= 0:
+            raise StreamError("metadata: sample_period_ns does not match sample_period_s")
+    except StreamError:
+        raise
+    except (KeyError, ValueError, TypeError) as exc:
+        raise StreamError(f"metadata record {METADATA_NAME!r} is malformed: {exc!r}") from None
+    return meta, samples

@@ -1,0 +1,405 @@
+"""Setpoint stream writer: whole MCAP chunks assembled with numpy, one file written atomically.
+
+The per-message Python path of ``mcap.Writer.add_message`` (≈4 µs per call) is the bottleneck for
+500,000 messages, so the hot bytes — the Message records of a chunk and their MessageIndex
+entries — are built as rows of packed numpy structured arrays (``schema.SETPOINT_RECORD``).
+Every other record (Header, Schema, Channel, Chunk, ChunkIndex, Metadata, Attachment, their
+indexes, Statistics, SummaryOffset, DataEnd, Footer) is serialised by the ``mcap`` library's
+record classes. Unlike ``mcap.Writer`` this writer always fills in the data-section CRC.
+"""
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+import zlib
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, replace
+
+import numpy as np
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd,
+                          Footer, Header, Metadata, MetadataIndex, Schema, Statistics,
+                          SummaryOffset)
+from mcap.writer import MCAP0_MAGIC
+
+from .. import __version__
+from ..errors import NumericalError, StreamError, UsageError
+from ..samples import SampleChunk
+from . import schema as S
+
+CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
+ZSTD_LEVEL = 3        # zstd's default; docs/stream-format.md has the level/speed measurements
+_SP_SIZE = S.SETPOINT_RECORD.itemsize
+_POSE_SIZE = S.POSE_RECORD.itemsize
+_FIELDS6 = ("position", "velocity", "acceleration", "jerk")
+
+
+@dataclass(frozen=True)
+class WriteSummary:
+    """What :func:`write_stream` wrote.
+
+    Attributes
+    ----------
+    path : str
+    samples : int
+        Number of ``/setpoints`` messages.
+    duration_s : float
+        ``samples * T_s`` (time from the first sample to one period after the last).
+    bytes : int
+        File size.
+    peak_jerk_mm_s3, peak_accel_mm_s2, peak_vel_mm_s : ndarray, shape (6,)
+        max |jerk|, |acceleration|, |velocity| per slide over the stream.
+    first_position_mm, last_position_mm : ndarray, shape (6,)
+    chunks : int
+        Number of MCAP chunks.
+    """
+
+    path: str
+    samples: int
+    duration_s: float
+    bytes: int
+    peak_jerk_mm_s3: np.ndarray
+    peak_accel_mm_s2: np.ndarray
+    peak_vel_mm_s: np.ndarray
+    first_position_mm: np.ndarray
+    last_position_mm: np.ndarray
+    chunks: int
+
+
+def _record(rec) -> bytes:
+    """Serialise one mcap record with the library's own writer code."""
+    b = RecordBuilder()
+    rec.write(b)
+    return b.end()
+
+
+class _Output:
+    """The open temp file, tracking its length and the running data-section CRC."""
+
+    def __init__(self, f):
+        self.f = f
+        self.pos = 0
+        self.crc = 0
+
+    def write(self, data) -> None:
+        self.f.write(data)
+        self.crc = zlib.crc32(data, self.crc)
+        self.pos += len(data)
+
+
+def _message_index(channel: int, log_time: np.ndarray, offset: np.ndarray) -> bytes:
+    """A MessageIndex record (opcode 0x07) built from arrays instead of per-entry struct calls."""
+    entries = np.empty(log_time.shape[0], S.MESSAGE_INDEX_ENTRY)
+    entries["log_time"] = log_time
+    entries["offset"] = offset
+    n = entries.nbytes
+    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + n, channel, n) + entries.tobytes()
+
+
+class _Batcher:
+    """Re-cuts the incoming SampleChunks into CHUNK_SAMPLES pieces, keeping one sample of
+    look-ahead (so a block end on the last sample of a piece is known)."""
+
+    _names = ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")
+    _shapes = {"position": 6, "velocity": 6, "acceleration": 6, "jerk": 6, "G": 3, "n": 3,
+               "block": None, "line": None}
+
+    def __init__(self):
+        self.k0 = 0
+        self.next_k = 0
+        self.buf: dict[str, np.ndarray] | None = None
+
+    def add(self, c: SampleChunk) -> None:
+        if not isinstance(c, SampleChunk):
+            raise UsageError(f"write_stream: expected SampleChunk, got {type(c).__name__}")
+        n = len(c)
+        if int(c.k0) != self.next_k:
+            raise UsageError(f"write_stream: SampleChunk k0={c.k0}, expected {self.next_k} "
+                             "(chunks must be contiguous and start at sample 0)")
+        new = {}
+        for name in self._names:
+            a = np.asarray(getattr(c, name))
+            w = self._shapes[name]
+            if a.shape != ((n, w) if w else (n,)):
+                raise UsageError(f"write_stream: SampleChunk.{name} has shape {a.shape}, "
+                                 f"expected {(n, w) if w else (n,)}")
+            new[name] = a
+        self.next_k += n
+        if self.buf is None or self.buf["block"].shape[0] == 0:
+            self.buf = new
+        else:
+            self.buf = {k: np.concatenate([self.buf[k], new[k]]) for k in self._names}
+
+    def pending(self) -> int:
+        return 0 if self.buf is None else self.buf["block"].shape[0]
+
+    def take(self, n: int) -> tuple[int, dict[str, np.ndarray]]:
+        k0 = self.k0
+        piece = {k: v[:n] for k, v in self.buf.items()}
+        self.buf = {k: v[n:] for k, v in self.buf.items()}
+        self.k0 += n
+        return k0, piece
+
+
+class _StreamWriter:
+    def __init__(self, out: _Output, meta: S.StreamMeta, level: int):
+        self.out = out
+        self.period_ns = meta.period_ns
+        self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
+        self.zstd = zstandard.ZstdCompressor(level=level)
+        self.chunk_indexes: list[ChunkIndex] = []
+        self.counts = {cid: 0 for cid in S.CHANNELS}
+        self.t_end = 0
+        self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
+        self.first = self.last = None
+
+    def write_chunk(self, k0: int, a: dict[str, np.ndarray], next_block: int | None) -> None:
+        n = a["block"].shape[0]
+        k = np.arange(k0, k0 + n, dtype=np.uint64)
+        t = k * np.uint64(self.period_ns)
+        for f in self.peaks:
+            p = np.max(np.abs(a[f]), axis=0)
+            if not np.all(np.isfinite(p)):
+                raise NumericalError(f"write_stream: non-finite {f} in samples {k0}..{k0 + n - 1}")
+            np.maximum(self.peaks[f], p, out=self.peaks[f])
+        if self.first is None:
+            self.first = np.array(a["position"][0], dtype=float)
+        self.last = np.array(a["position"][-1], dtype=float)
+
+        sp = np.empty(n, S.SETPOINT_RECORD)
+        sp["opcode"] = Opcode.MESSAGE
+        sp["length"] = _SP_SIZE - S.RECORD_HEAD_BYTES
+        sp["channel"] = S.SETPOINT_CHANNEL
+        sp["sequence"] = k.astype(np.uint32)
+        sp["log_time"] = t
+        sp["publish_time"] = t
+        sp["cdr"] = S.CDR_LE_HEADER
+        for f in _FIELDS6:
+            sp[f] = a[f]
+        sp["block"] = a["block"]
+        sp["line"] = a["line"]
+
+        on_grid = (k % np.uint64(self.stride)) == 0
+        pv = sp[on_grid]
+        pv["channel"] = S.PREVIEW_CHANNEL
+        pv["sequence"] = (k[on_grid] // np.uint64(self.stride)).astype(np.uint32)
+        blk = np.asarray(a["block"])
+        block_end = np.empty(n, bool)
+        block_end[:-1] = blk[:-1] != blk[1:]
+        block_end[-1] = next_block is None or blk[-1] != next_block
+        pose_sel = np.flatnonzero(on_grid | block_end)
+        pose = np.empty(pose_sel.size, S.POSE_RECORD)
+        pose["opcode"] = Opcode.MESSAGE
+        pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
+        pose["channel"] = S.POSE_CHANNEL
+        pose["sequence"] = np.arange(self.counts[S.POSE_CHANNEL],
+                                     self.counts[S.POSE_CHANNEL] + pose_sel.size) & 0xFFFFFFFF
+        pose["log_time"] = t[pose_sel]
+        pose["publish_time"] = t[pose_sel]
+        pose["cdr"] = S.CDR_LE_HEADER
+        pose["g"] = a["G"][pose_sel]
+        pose["n"] = a["n"][pose_sel]
+        pose["block"] = blk[pose_sel]
+
+        # Extras (preview, pose) go right after the setpoint of the same sample, preview first.
+        pv_local = np.flatnonzero(on_grid)
+        ek = np.concatenate([pv_local, pose_sel])
+        order = np.argsort(ek * 2 + np.repeat([0, 1], [pv_local.size, pose_sel.size]),
+                           kind="stable")
+        ek = ek[order]
+        is_pose = order >= pv_local.size
+        esize = np.where(is_pose, _POSE_SIZE, _SP_SIZE)
+        cum = np.concatenate([[0], np.cumsum(esize)])
+        sp_off = np.arange(n) * _SP_SIZE + cum[np.searchsorted(ek, np.arange(n), "left")]
+        e_off = (ek + 1) * _SP_SIZE + cum[:-1]
+
+        sp_mv = memoryview(sp.view(np.uint8))
+        pv_mv = memoryview(pv.view(np.uint8))
+        pose_mv = memoryview(pose.view(np.uint8))
+        row = np.where(is_pose, order - pv_local.size, order)
+        pieces = []
+        prev = 0
+        for end, p, r in zip(((ek + 1) * _SP_SIZE).tolist(), is_pose.tolist(), row.tolist()):
+            if end > prev:
+                pieces.append(sp_mv[prev:end])
+                prev = end
+            pieces.append(pose_mv[r * _POSE_SIZE:(r + 1) * _POSE_SIZE] if p
+                          else pv_mv[r * _SP_SIZE:(r + 1) * _SP_SIZE])
+        pieces.append(sp_mv[prev:])
+        data = b"".join(pieces)
+
+        compressed = self.zstd.compress(data)
+        chunk = Chunk(compression="zstd", data=compressed, message_start_time=int(t[0]),
+                      message_end_time=int(t[-1]), uncompressed_crc=zlib.crc32(data),
+                      uncompressed_size=len(data))
+        chunk_bytes = _record(chunk)
+        start = self.out.pos
+        self.out.write(chunk_bytes)
+        mi_start = self.out.pos
+        offsets = {}
+        for cid, times, offs in ((S.SETPOINT_CHANNEL, t, sp_off),
+                                 (S.PREVIEW_CHANNEL, t[pv_local], e_off[~is_pose]),
+                                 (S.POSE_CHANNEL, t[pose_sel], e_off[is_pose])):
+            if times.size:
+                offsets[cid] = self.out.pos
+                self.out.write(_message_index(cid, times, offs))
+                self.counts[cid] += int(times.size)
+        self.chunk_indexes.append(ChunkIndex(
+            message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
+            chunk_start_offset=start, chunk_length=len(chunk_bytes),
+            message_index_offsets=offsets, message_index_length=self.out.pos - mi_start,
+            compression=chunk.compression, compressed_size=len(compressed),
+            uncompressed_size=len(data)))
+        self.t_end = int(t[-1])
+
+
+def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
+             attachments: list[AttachmentIndex]) -> None:
+    """DataEnd (with the data-section CRC), the summary section, Footer (with summary CRC), magic."""
+    out.write(_record(DataEnd(data_section_crc=out.crc)))
+    summary_start = out.pos
+    groups: list[tuple[int, list]] = [
+        (Opcode.SCHEMA, [Schema(id=i, name=nm, encoding=S.SCHEMA_ENCODING, data=txt)
+                         for i, (nm, txt) in S.SCHEMAS.items()]),
+        (Opcode.CHANNEL, [Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING,
+                                  schema_id=sid, metadata={}) for i, (tp, sid) in S.CHANNELS.items()]),
+        (Opcode.STATISTICS, [Statistics(
+            message_count=sum(w.counts.values()), schema_count=len(S.SCHEMAS),
+            channel_count=len(S.CHANNELS), attachment_count=len(attachments),
+            metadata_count=len(metadata), chunk_count=len(w.chunk_indexes),
+            message_start_time=0, message_end_time=w.t_end,
+            channel_message_counts={c: v for c, v in w.counts.items() if v})]),
+        (Opcode.CHUNK_INDEX, w.chunk_indexes),
+        (Opcode.ATTACHMENT_INDEX, attachments),
+        (Opcode.METADATA_INDEX, metadata),
+    ]
+    body = bytearray()
+    offsets = []
+    for opcode, recs in groups:
+        group = b"".join(_record(r) for r in recs)
+        if group:
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + len(body),
+                                         group_length=len(group)))
+            body += group
+    summary_offset_start = summary_start + len(body)
+    body += b"".join(_record(o) for o in offsets)
+    footer_head = struct.pack("<BQQQ", Opcode.FOOTER, 8 + 8 + 4, summary_start,
+                              summary_offset_start)
+    crc = zlib.crc32(footer_head, zlib.crc32(body))
+    out.write(bytes(body))
+    out.write(_record(Footer(summary_start=summary_start,
+                             summary_offset_start=summary_offset_start, summary_crc=crc)))
+    out.write(MCAP0_MAGIC)
+
+
+def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: bytes | None,
+           progress: Callable[[int], None] | None, level: int) -> _StreamWriter:
+    out = _Output(f)
+    out.write(MCAP0_MAGIC)
+    out.write(_record(Header(profile=S.PROFILE, library=f"tiarapost/{__version__}")))
+    for i, (nm, txt) in S.SCHEMAS.items():
+        out.write(_record(Schema(id=i, name=nm, encoding=S.SCHEMA_ENCODING, data=txt)))
+    for i, (tp, sid) in S.CHANNELS.items():
+        out.write(_record(Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING,
+                                  schema_id=sid, metadata={})))
+    w = _StreamWriter(out, meta, level)
+    batch = _Batcher()
+    for c in chunks:
+        batch.add(c)
+        while batch.pending() > CHUNK_SAMPLES:  # keep >= 1 sample of look-ahead
+            k0, piece = batch.take(CHUNK_SAMPLES)
+            w.write_chunk(k0, piece, int(batch.buf["block"][0]))
+            if progress is not None:
+                progress(batch.k0)
+    if batch.pending():
+        k0, piece = batch.take(batch.pending())
+        w.write_chunk(k0, piece, None)
+        if progress is not None:
+            progress(batch.k0)
+
+    samples = w.counts[S.SETPOINT_CHANNEL]
+    metadata, attachments = [], []
+    offset = out.pos
+    rec = _record(Metadata(name=S.METADATA_NAME, metadata=S.meta_to_record(meta, samples)))
+    out.write(rec)
+    metadata.append(MetadataIndex(offset=offset, length=len(rec), name=S.METADATA_NAME))
+    if program_text is not None:
+        att = Attachment(create_time=0, log_time=0, name=meta.program_name or "program",
+                         media_type=S.ATTACHMENT_MEDIA_TYPE, data=bytes(program_text))
+        offset = out.pos
+        rec = _record(att)
+        out.write(rec)
+        attachments.append(AttachmentIndex(
+            offset=offset, length=len(rec), create_time=0, log_time=0,
+            data_size=len(att.data), name=att.name, media_type=att.media_type))
+    _summary(out, w, metadata, attachments)
+    return w
+
+
+def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
+                 program_text: bytes | None = None,
+                 progress: Callable[[int], None] | None = None,
+                 *, zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
+    """Write a setpoint stream to ``path`` atomically (temp file in the same directory, renamed).
+
+    Parameters
+    ----------
+    path : str or PathLike
+    chunks : iterable of SampleChunk
+        Contiguous samples starting at k0 = 0; consumed once, chunk by chunk (memory bounded).
+    meta : StreamMeta
+        Stored as the ``"tiarapost"`` Metadata record (``tiarapost_version`` is filled in).
+    program_text : bytes, optional
+        The source program, stored as an attachment named ``meta.program_name``.
+    progress : callable(int), optional
+        Called with the number of samples written so far after each MCAP chunk.
+
+    Returns
+    -------
+    WriteSummary
+
+    Raises
+    ------
+    UsageError
+        Malformed or non-contiguous SampleChunks.
+    NumericalError
+        A non-finite sample.
+    StreamError
+        The file cannot be written. On any error the temp file is removed and ``path`` untouched.
+    """
+    path = os.fspath(path)
+    if meta.period_ns <= 0:
+        raise UsageError(f"write_stream: sample period {meta.sample_period_s!r} s is not positive")
+    if not meta.tiarapost_version:
+        meta = replace(meta, tiarapost_version=__version__)
+    directory = os.path.dirname(os.path.abspath(path))
+    try:
+        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.",
+                                   suffix=".tmp")
+    except OSError as exc:
+        raise StreamError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "wb", buffering=1 << 20) as f:
+            w = _write(f, chunks, meta, program_text, progress, zstd_level)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        if isinstance(exc, OSError):
+            raise StreamError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise
+    samples = w.counts[S.SETPOINT_CHANNEL]
+    empty = np.zeros(6)
+    return WriteSummary(
+        path=path, samples=samples, duration_s=samples * meta.period_ns * 1e-9,
+        bytes=os.path.getsize(path), peak_jerk_mm_s3=w.peaks["jerk"],
+        peak_accel_mm_s2=w.peaks["acceleration"], peak_vel_mm_s=w.peaks["velocity"],
+        first_position_mm=w.first if w.first is not None else empty,
+        last_position_mm=w.last if w.last is not None else empty,
+        chunks=len(w.chunk_indexes))

@@ -25,6 +25,9 @@ COMMANDS: dict[str, str] = {
     "ik": "ik",
     "fk": "fk",
     "workspace": "workspace",
+    "info": "info",
+    "verify": "verify",
+    "plot": "plot",
 }
 
 

@@ -1,0 +1,63 @@
+"""tiarapost info F.mcap: what a setpoint stream holds (metadata, duration, channels, limits)."""
+from __future__ import annotations
+
+import dataclasses
+import os
+
+from ..errors import UsageError
+
+HELP = "show a setpoint stream's metadata, duration, sample count, channels and limits"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("stream", metavar="F.mcap", help="setpoint stream written by compile")
+    parser.add_argument("--json", action="store_true", help="print one JSON document")
+
+
+def readable(path: str) -> str:
+    """UsageError (exit 2) unless ``path`` is a readable regular file."""
+    if not os.path.isfile(path) or not os.access(path, os.R_OK):
+        raise UsageError(f"cannot read {path}: no such readable file")
+    return path
+
+
+def run(args) -> int:
+    from ..stream import open_stream
+    from ._common import print_json
+
+    with open_stream(readable(args.stream)) as r:
+        meta = dataclasses.asdict(r.meta)
+        extra = meta.pop("extra")
+        doc = {
+            "file": r.path,
+            "bytes": r.layout.size,
+            "samples": r.sample_count,
+            "duration_s": r.duration_s,
+            "sample_period_s": r.meta.sample_period_s,
+            "chunks": len(r.layout.chunk_indexes),
+            "channels": r.channel_counts,
+            "limits": {"jerk_mm_s3": r.meta.jerk_mm_s3, "accel_mm_s2": r.meta.accel_mm_s2,
+                       "vel_mm_s": r.meta.vel_mm_s,
+                       "position_range_mm": r.meta.position_range_mm},
+            "metadata": meta,
+            "summary": extra,
+            "program_attached": bool(r.layout.attachment_indexes),
+        }
+    if args.json:
+        print_json(doc)
+        return 0
+    print(f"{doc['file']}: {doc['samples']} samples, {doc['duration_s']:.4f} s "
+          f"at {r.meta.sample_period_s * 1e3:g} ms, {doc['bytes']} bytes, {doc['chunks']} chunks")
+    print(f"program      {r.meta.program_name} (hash {r.meta.program_hash})"
+          + ("" if doc["program_attached"] else ", not attached"))
+    print(f"machine      hash {r.meta.machine_hash}")
+    print(f"interpolation {r.meta.interpolation}, tiarapost {r.meta.tiarapost_version}")
+    lim = doc["limits"]
+    print(f"limits       |j| <= {lim['jerk_mm_s3']:g} mm/s^3, |a| <= {lim['accel_mm_s2']:g} "
+          f"mm/s^2, |v| <= {lim['vel_mm_s']:g} mm/s")
+    if lim["position_range_mm"] is not None:
+        print("travel       " + ", ".join(f"[{a:g}, {b:g}]" for a, b in lim["position_range_mm"]))
+    print("channels     " + ", ".join(f"{t} ({n})" for t, n in doc["channels"].items()))
+    for k, v in extra.items():
+        print(f"summary      {k} = {v}")
+    return 0

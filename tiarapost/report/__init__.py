@@ -1,0 +1,1 @@
+"""Reports and plots (figures in the style of the thesis)."""

@@ -43,11 +43,20 @@ def platform_rotation(n) -> np.ndarray:
     return rotation_from_z(n)
 
 
+def _rotate(R: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Per-axis vectors V (6, 3) rotated by each R (N, 3, 3) → (N, 6, 3) (batched matmul)."""
+    return V @ np.swapaxes(R, -1, -2)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return (a * b).sum(axis=-1)
+
+
 def platform_joints(m: Machine, G, n) -> np.ndarray:
     """Platform joint centres P_i in B (eq 3.28): (N, 6, 3)."""
     G, n = _poses(G, n)
     R = platform_rotation(n)
-    return G[:, None, :] + np.einsum("nij,aj->nai", R, m.P_G)
+    return G[:, None, :] + _rotate(R, m.P_G)
 
 
 @dataclass(frozen=True)
@@ -87,8 +96,8 @@ def inverse(m: Machine, G, n=None) -> IKResult:
     """
     P = platform_joints(m, G, n)
     FP = P - m.F_l
-    b = np.einsum("nai,ai->na", FP, m.U)
-    c = np.einsum("nai,nai->na", FP, FP) - m.L**2
+    b = _dot(FP, m.U)
+    c = _dot(FP, FP) - m.L**2
     disc = b * b - c
     root = disc >= 0
     lam = b - np.sqrt(np.where(root, disc, 0.0))
@@ -123,22 +132,22 @@ def pivot_angles(m: Machine, G, n, slides) -> np.ndarray:
     """
     G, n = _poses(G, n)
     R = platform_rotation(n)
-    P = G[:, None, :] + np.einsum("nij,aj->nai", R, m.P_G)
+    P = G[:, None, :] + _rotate(R, m.P_G)
     SP = P - slide_joints(m, slides)
-    a1 = np.einsum("nij,aj->nai", R, m.axis1_G)                    # cardan_axis1 in B
-    jv = np.einsum("nij,aj->nai", R, m.joint_vector_G)
+    a1 = _rotate(R, m.axis1_G)                                      # cardan_axis1 in B
+    jv = _rotate(R, m.joint_vector_G)
     a2 = np.cross(SP, a1)                                           # eq 3.34
     normal = np.cross(a1, a2)                                       # eq 3.35
     nu = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
     ju = jv / np.linalg.norm(jv, axis=-1, keepdims=True)
     su = SP / np.linalg.norm(SP, axis=-1, keepdims=True)
-    ang1 = np.degrees(np.arccos(np.clip(np.einsum("nai,nai->na", ju, nu), -1, 1)))  # eq 3.36
-    ang2 = np.degrees(np.arccos(np.clip(np.einsum("nai,nai->na", su, nu), -1, 1)))  # eq 3.37
+    ang1 = np.degrees(np.arccos(np.clip(_dot(ju, nu), -1, 1)))     # eq 3.36
+    ang2 = np.degrees(np.arccos(np.clip(_dot(su, nu), -1, 1)))     # eq 3.37
     return np.stack([180.0 - ang1, ang2], axis=-1)
 
 
 def _legs(m: Machine, G, R, lam):
-    r = np.einsum("nij,aj->nai", R, m.P_G)
+    r = _rotate(R, m.P_G)
     d = G[:, None, :] + r - slide_joints(m, lam)
     length = np.linalg.norm(d, axis=-1)
     return r, d / length[..., None], length
@@ -153,7 +162,7 @@ def jacobian(m: Machine, G, n, slides) -> np.ndarray:
     G, n = _poses(G, n)
     r, u, _ = _legs(m, G, platform_rotation(n), slides)
     J = np.concatenate([u, np.cross(r, u)], axis=-1)
-    return J / np.einsum("nai,ai->na", u, m.U)[..., None]
+    return J / _dot(u, m.U)[..., None]
 
 
 def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
@@ -230,9 +239,8 @@ def forward(m: Machine, slides, guess_G=None, guess_n=None) -> FKResult:
         J = np.concatenate([ua, np.cross(r, ua)], axis=-1)
         try:
             step = np.linalg.solve(J, -fa[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.linalg.lstsq(J[0], -fa[0], rcond=None)[0][None] if len(idx) == 1 else \
-                np.einsum("nij,nj->ni", np.linalg.pinv(J), -fa)
+        except np.linalg.LinAlgError:   # an exactly singular pose in the batch
+            step = (np.linalg.pinv(J) @ -fa[..., None])[..., 0]
         t = np.ones(len(idx))
         best = np.max(np.abs(fa), axis=1)
         todo = np.ones(len(idx), dtype=bool)
@@ -256,7 +264,7 @@ def forward(m: Machine, slides, guess_G=None, guess_n=None) -> FKResult:
         active[stalled] = False
     res = np.max(np.abs(f), axis=1)
     n = R[:, :, 2]
-    M = np.einsum("nji,njk->nik", platform_rotation(n), R)          # = Rz(spin)
+    M = np.swapaxes(platform_rotation(n), -1, -2) @ R               # = Rz(spin)
     spin = np.degrees(np.arctan2(M[:, 1, 0], M[:, 0, 0]))
     return FKResult(G=G, n=n, spin_deg=spin, iterations=iters, residual_mm=res,
                     converged=res <= 1e3 * FK_TOL_MM)

@@ -1,0 +1,466 @@
+"""The modal interpreter: the words of one line → 5-DOF blocks (LinuxCNC semantics).
+
+State kept between lines (all lengths in mm, frame B): position, tilt angles A/B (degrees),
+motion mode, plane, units, distance modes, work offset, path-control mode, feed, spindle, tool.
+Per line the words are executed in LinuxCNC's order: F, S, T, M6, M3/M4/M5, G4, plane, units,
+work offset, path control, distance modes, motion, then the stop codes.
+
+Tool axis (brief §3): n = Ry(B)·Rx(A)·(0, 0, 1) = (sin B cos A, −sin A, cos A cos B).
+"""
+from __future__ import annotations
+
+import math
+
+from ..blocks import Block, Pose
+from .arcs import MM_PER_INCH, PLANES, ArcError, arc_centre, linearise
+
+# code -> (modal group name, code). G40/G49/G80 select the states this machine is always in
+# (no cutter compensation, no tool length offset, no canned cycle) and are accepted.
+_G = {"0": "G0", "1": "G1", "2": "G2", "3": "G3", "4": "G4", "17": "G17", "18": "G18",
+      "19": "G19", "20": "G20", "21": "G21", "40": "G40", "49": "G49", "54": "G54", "55": "G55",
+      "56": "G56", "57": "G57", "58": "G58", "59": "G59", "61": "G61", "61.1": "G61.1",
+      "64": "G64", "80": "G80", "90": "G90", "91": "G91", "90.1": "G90.1", "91.1": "G91.1",
+      "94": "G94"}
+G_GROUP = {"G0": "motion", "G1": "motion", "G2": "motion", "G3": "motion", "G80": "motion",
+           "G4": "non-modal", "G17": "plane", "G18": "plane", "G19": "plane",
+           "G20": "units", "G21": "units", "G40": "cutter compensation",
+           "G49": "tool length offset", "G90": "distance mode", "G91": "distance mode",
+           "G90.1": "arc distance mode", "G91.1": "arc distance mode", "G94": "feed rate mode",
+           "G61": "path control", "G61.1": "path control", "G64": "path control",
+           **{f"G{c}": "coordinate system" for c in range(54, 60)}}
+G_UNSUPPORTED = {"5", "5.1", "5.2", "5.3", "7", "8", "10", "17.1", "18.1", "19.1", "28", "28.1",
+                 "30", "30.1", "33", "33.1", "38.2", "38.3", "38.4", "38.5", "41", "41.1", "42",
+                 "42.1", "43", "43.1", "43.2", "52", "53", "59.1", "59.2", "59.3", "73", "76",
+                 "81", "82", "83", "84", "85", "86", "87", "88", "89", "92", "92.1", "92.2",
+                 "92.3", "93", "95", "96", "97", "98", "99"}
+_M = {"0": "M0", "1": "M1", "2": "M2", "30": "M30", "3": "M3", "4": "M4", "5": "M5", "6": "M6",
+      "9": "M9"}
+M_GROUP = {"M0": "stopping", "M1": "stopping", "M2": "stopping", "M30": "stopping",
+           "M3": "spindle", "M4": "spindle", "M5": "spindle", "M6": "tool change",
+           "M9": "coolant"}
+M_UNSUPPORTED = {"7", "8", "48", "49", "50", "51", "52", "53", "60", "61", "62", "63", "64",
+                 "65", "66", "67", "68", "70", "71", "72", "73", "98", "99"}
+SUPPORTED_LETTERS = frozenset("ABCFGIJKMNPRSTXYZ")
+UNSUPPORTED_LETTERS = frozenset("DEHLOQUVW")
+_SPINDLE = {"M3": "cw", "M4": "ccw", "M5": "off"}
+_ANGLE_ZERO_DEG = 1e-9
+
+
+_new = object.__new__
+_set = object.__setattr__
+
+
+def make_block(index, line, column, kind, start, end, feed_mm_s, blend, tolerance_mm, dwell_s,
+               spindle, spindle_rpm, tool) -> Block:
+    """``Block(...)`` without the frozen-dataclass ``__init__`` (one ``__dict__`` store instead
+    of fourteen ``object.__setattr__`` calls: 2.5× faster, the hot path of a million-line
+    file). Equal to the ``Block`` built the ordinary way (tested)."""
+    b = _new(Block)
+    _set(b, "__dict__", {"index": index, "line": line, "column": column, "kind": kind,
+                         "start": start, "end": end, "feed_mm_s": feed_mm_s, "blend": blend,
+                         "tolerance_mm": tolerance_mm, "dwell_s": dwell_s, "spindle": spindle,
+                         "spindle_rpm": spindle_rpm, "tool": tool, "stop": None})
+    return b
+
+
+def make_pose(G, n) -> Pose:
+    """``Pose(G, n)`` the same way as :func:`make_block`."""
+    p = _new(Pose)
+    _set(p, "__dict__", {"G": G, "n": n})
+    return p
+
+
+class LineError(Exception):
+    """An interpretation error in one line; ``letter`` is the word to point the caret at."""
+
+    def __init__(self, message: str, letter: str | None = None):
+        super().__init__(message)
+        self.message = message
+        self.letter = letter
+
+
+def _canonical(value: str) -> str:
+    """'01' -> '1', '61.10' -> '61.1', '0.0' -> '0' (the spelling of a G/M number)."""
+    f = float(value)
+    r = round(f, 1)
+    return str(int(r)) if r == int(r) else f"{r:g}"
+
+
+def tool_axis(a_deg: float, b_deg: float) -> tuple[float, float, float]:
+    """n = Ry(B)·Rx(A)·(0,0,1) = (sin B cos A, −sin A, cos A cos B) for tilts in degrees."""
+    a, b = a_deg * _RAD, b_deg * _RAD
+    ca = _cos(a)
+    return (_sin(b) * ca, -_sin(a), ca * _cos(b))
+
+
+def tilts_of(n) -> tuple[float, float]:
+    """Inverse of :func:`tool_axis`: (A, B) in degrees of a unit vector n."""
+    a = -math.degrees(math.asin(max(-1.0, min(1.0, n[1]))))
+    b = math.degrees(math.atan2(n[0], n[2]))
+    return a, b
+
+
+class Interpreter:
+    """Modal state machine; :meth:`execute` turns one line's words into blocks."""
+
+    def __init__(self, settings):
+        self.settings = settings
+        self.pos = settings.start_G
+        self.a, self.b = tilts_of(settings.start_n)
+        self.n = settings.start_n
+        self.pose = Pose(self.pos, self.n)
+        self.motion = "G0"
+        self.plane = "G17"
+        self.unit = 1.0
+        self.absolute = True
+        self.ijk_absolute = False
+        self.offset = settings.work_offsets.get("G54", (0.0, 0.0, 0.0))
+        self.blend = "exact"
+        self.tolerance = 0.0
+        self.feed = 0.0
+        self.spindle = "off"
+        self.rpm = 0.0
+        self.tool = 0
+        self.selected_tool = 0
+        self.index = 0
+        self.rapid = settings.rapid_feed_mm_s
+        self.chordal = settings.chordal_tolerance_mm
+
+    # -- one line -------------------------------------------------------------------------
+    def execute(self, words, line: int, column: int):
+        """Execute one line. Returns (blocks, stop): the new blocks (list) and the stop code
+        of the line (``None``/``"M0"``/``"M1"``/``"M2"``/``"M30"``). Raises :class:`LineError`."""
+        vals = {}
+        gs = ms = None
+        for letter, v in words:
+            if letter == "G":
+                if gs is None:
+                    gs = [v]
+                else:
+                    gs.append(v)
+            elif letter == "M":
+                if ms is None:
+                    ms = [v]
+                else:
+                    ms.append(v)
+            elif letter in vals:
+                raise LineError(f"multiple {letter} words on one line (a word may appear "
+                                f"only once in a block)", letter)
+            else:
+                vals[letter] = v
+        if gs is None and ms is None and vals.keys() <= _FAST_LETTERS and \
+                (self.motion == "G1" or self.motion == "G0"):
+            return self._fast(vals, line, column), None
+        if not vals.keys() <= SUPPORTED_LETTERS:
+            bad = sorted(vals.keys() - SUPPORTED_LETTERS)[0]
+            raise LineError(f"{bad} word not supported", bad)
+        codes = self._gcodes(gs) if gs else {}
+        stop = None
+        if ms:
+            mcodes = self._mcodes(ms)
+            stop = mcodes.get("stopping")
+        else:
+            mcodes = None
+        if "N" in vals:
+            del vals["N"]
+        if "F" in vals:
+            f = float(vals.pop("F"))
+            if f < 0:
+                raise LineError("negative F word used", "F")
+            self._f_word = f
+        else:
+            self._f_word = None
+        if "S" in vals:
+            s = float(vals.pop("S"))
+            if s < 0:
+                raise LineError("negative spindle speed used (S)", "S")
+            self.rpm = s
+        if "T" in vals:
+            t = float(vals.pop("T"))
+            if t < 0 or t != int(t):
+                raise LineError("T word must be a non-negative integer tool number", "T")
+            self.selected_tool = int(t)
+        if "C" in vals and abs(float(vals.pop("C"))) > _ANGLE_ZERO_DEG:
+            raise LineError("non-zero C word: the spin of the tool about its axis n is not "
+                            "programmable on this machine (use A and B tilts; C must be 0)", "C")
+        blocks = []
+        if mcodes:
+            if "tool change" in mcodes:
+                self.tool = self.selected_tool
+            sp = mcodes.get("spindle")
+            if sp is not None:
+                self.spindle = _SPINDLE[sp]
+        if codes:
+            if "non-modal" in codes:  # G4
+                blocks.append(self._dwell(vals, line, column))
+            self._modal(codes, vals)
+        if self._f_word is not None:
+            self.feed = self._f_word * self.unit / 60.0
+        motion = codes.get("motion", self.motion) if codes else self.motion
+        axes = vals.keys() & _AXES
+        arcwords = vals.keys() & _ARC_WORDS
+        if "P" in vals:
+            raise LineError("P word with no G4 or G64 to use it", "P")
+        letter = "G" if codes and "motion" in codes else (min(axes) if axes else None)
+        if motion in ("G2", "G3"):
+            if arcwords and not axes:
+                raise LineError(f"all axes missing with {motion}: an arc needs its end point "
+                                f"(for a full circle give the start point)", min(arcwords))
+            if axes:
+                blocks.extend(self._arc(motion, vals, arcwords, line, column, letter))
+        else:
+            if arcwords:
+                w = sorted(arcwords)[0]
+                raise LineError(f"{w} word with no G2 or G3 to use it", w)
+            if axes:
+                if motion == "G80":
+                    raise LineError("cannot use axis values with G80 (no motion mode in force); "
+                                    "expected G0, G1, G2 or G3", sorted(axes)[0])
+                b = self._line(motion, vals, line, column, letter)
+                if b is not None:
+                    blocks.append(b)
+        return blocks, stop
+
+    def _fast(self, vals, line, column):
+        """A line of axis words (and F) in G0/G1: the bulk of a CAM program, kept tight."""
+        if "F" in vals:
+            f = float(vals.pop("F"))
+            if f < 0:
+                raise LineError("negative F word used", "F")
+            self.feed = f * self.unit / 60.0
+            if not vals:
+                return ()
+        x, y, z = self.pos
+        u = self.unit
+        g = vals.get
+        if self.absolute:
+            ox, oy, oz = self.offset
+            v = g("X")
+            if v is not None:
+                x = float(v) * u + ox
+            v = g("Y")
+            if v is not None:
+                y = float(v) * u + oy
+            v = g("Z")
+            if v is not None:
+                z = float(v) * u + oz
+            v = g("A")
+            a = self.a if v is None else float(v)
+            v = g("B")
+            b = self.b if v is None else float(v)
+        else:
+            blk = self._line(self.motion, vals, line, column, min(vals))
+            return (blk,) if blk is not None else ()
+        end = (x, y, z)
+        if a != self.a or b != self.b:
+            ar, br = a * _RAD, b * _RAD
+            ca = _cos(ar)
+            n = (_sin(br) * ca, -_sin(ar), ca * _cos(br))
+            self.a, self.b = a, b
+        else:
+            n = self.n
+            if end == self.pos:
+                return ()
+        if self.motion == "G0":
+            kind, feed = "rapid", self.rapid
+        else:
+            feed = self.feed
+            if feed <= 0.0:
+                raise LineError("cannot do G1 with zero feed rate: no F word in force "
+                                "(feed rate has not yet been set)", min(vals))
+            kind = "linear"
+        new = _new(Pose)
+        _set(new, "__dict__", {"G": end, "n": n})
+        blk = _new(Block)
+        _set(blk, "__dict__", {"index": self.index, "line": line, "column": column, "kind": kind,
+                               "start": self.pose, "end": new, "feed_mm_s": feed,
+                               "blend": self.blend, "tolerance_mm": self.tolerance,
+                               "dwell_s": 0.0, "spindle": self.spindle,
+                               "spindle_rpm": self.rpm, "tool": self.tool, "stop": None})
+        self.index += 1
+        self.pos, self.n, self.pose = end, n, new
+        return (blk,)
+
+    # -- codes ------------------------------------------------------------------------------
+    def _gcodes(self, gs):
+        codes = {}
+        for v in gs:
+            code = _G.get(v)
+            if code is None:
+                key = _canonical(v)
+                code = _G.get(key)
+                if code is None:
+                    if key in G_UNSUPPORTED:
+                        raise LineError(f"G{key} not supported", "G")
+                    raise LineError(f"unknown g code used: G{v}", "G")
+            group = G_GROUP[code]
+            if group in codes:
+                raise LineError(f"two G codes used from the same modal group ({group}): "
+                                f"{codes[group]} and {code}", "G")
+            codes[group] = code
+        return codes
+
+    def _mcodes(self, ms):
+        codes = {}
+        for v in ms:
+            code = _M.get(v)
+            if code is None:
+                key = _canonical(v)
+                code = _M.get(key)
+                if code is None:
+                    if key in M_UNSUPPORTED:
+                        raise LineError(f"M{key} not supported", "M")
+                    raise LineError(f"unknown m code used: M{v}", "M")
+            group = M_GROUP[code]
+            if group in codes:
+                raise LineError(f"two M codes used from the same modal group ({group}): "
+                                f"{codes[group]} and {code}", "M")
+            codes[group] = code
+        return codes
+
+    def _modal(self, codes, vals):
+        c = codes.get("plane")
+        if c:
+            self.plane = c
+        c = codes.get("units")
+        if c:
+            self.unit = MM_PER_INCH if c == "G20" else 1.0
+        c = codes.get("coordinate system")
+        if c:
+            self.offset = self.settings.work_offsets.get(c, (0.0, 0.0, 0.0))
+        c = codes.get("path control")
+        if c:
+            self.blend = "blended" if c == "G64" else "exact"
+            if c == "G64":
+                p = float(vals.pop("P")) if "P" in vals else 0.0
+                if p < 0:
+                    raise LineError("negative P word used with G64 (path tolerance)", "P")
+                self.tolerance = p * self.unit
+            else:
+                self.tolerance = 0.0
+        c = codes.get("distance mode")
+        if c:
+            self.absolute = c == "G90"
+        c = codes.get("arc distance mode")
+        if c:
+            self.ijk_absolute = c == "G90.1"
+        c = codes.get("motion")
+        if c:
+            self.motion = c
+
+    # -- moves ------------------------------------------------------------------------------
+    def _dwell(self, vals, line, column):
+        if "P" not in vals:
+            raise LineError("dwell time P word missing with G4", "G")
+        p = float(vals.pop("P"))
+        if p < 0:
+            raise LineError("negative P word used with G4 (dwell time in seconds)", "P")
+        blk = make_block(self.index, line, column, "dwell", self.pose, self.pose, 0.0, self.blend,
+                    self.tolerance, p, self.spindle, self.rpm, self.tool)
+        self.index += 1
+        return blk
+
+    def _target(self, vals):
+        """End point (mm, frame B) and tilts (deg) of a move from the axis words."""
+        x, y, z = self.pos
+        u = self.unit
+        if self.absolute:
+            ox, oy, oz = self.offset
+            if "X" in vals:
+                x = float(vals["X"]) * u + ox
+            if "Y" in vals:
+                y = float(vals["Y"]) * u + oy
+            if "Z" in vals:
+                z = float(vals["Z"]) * u + oz
+            a = float(vals["A"]) if "A" in vals else self.a
+            b = float(vals["B"]) if "B" in vals else self.b
+        else:
+            if "X" in vals:
+                x += float(vals["X"]) * u
+            if "Y" in vals:
+                y += float(vals["Y"]) * u
+            if "Z" in vals:
+                z += float(vals["Z"]) * u
+            a = self.a + float(vals["A"]) if "A" in vals else self.a
+            b = self.b + float(vals["B"]) if "B" in vals else self.b
+        return (x, y, z), a, b
+
+    def _feed_for(self, motion, letter):
+        if motion == "G0":
+            return "rapid", self.rapid
+        if self.feed <= 0.0:
+            raise LineError(f"cannot do {motion} with zero feed rate: no F word in force "
+                            f"(feed rate has not yet been set)", letter)
+        return ("linear" if motion == "G1" else "arc"), self.feed
+
+    def _line(self, motion, vals, line, column, letter):
+        end, a, b = self._target(vals)
+        kind, feed = self._feed_for(motion, letter)
+        if a != self.a or b != self.b:
+            n = tool_axis(a, b)
+            self.a, self.b = a, b
+        else:
+            n = self.n
+        if end == self.pos and n == self.n:
+            return None  # a zero-length move: nothing to do
+        new = make_pose(end, n)
+        blk = make_block(self.index, line, column, kind, self.pose, new, feed, self.blend,
+                    self.tolerance, 0.0, self.spindle, self.rpm, self.tool)
+        self.index += 1
+        self.pos, self.n, self.pose = end, n, new
+        return blk
+
+    def _arc(self, motion, vals, arcwords, line, column, letter):
+        (i1, i2, _), (l1, l2) = PLANES[self.plane]
+        kind, feed = self._feed_for(motion, letter)
+        end, a, b = self._target(vals)
+        ccw = motion == "G3"
+        if "R" in arcwords:
+            if arcwords - {"R"}:
+                raise LineError("cannot mix R with I, J or K in one arc", "R")
+            radius, offsets = float(vals["R"]) * self.unit, None
+        else:
+            wrong = arcwords - {l1, l2}
+            if wrong:
+                w = sorted(wrong)[0]
+                raise LineError(f"{w} word given for an arc in the {self.plane} plane "
+                                f"(expected {l1} and {l2})", w)
+            if not arcwords:
+                raise LineError(f"{motion} arc needs I J K or R words", "G")
+            o1, o2 = (float(vals.get(l1, 0.0)) * self.unit, float(vals.get(l2, 0.0)) * self.unit)
+            if self.ijk_absolute:
+                off = self.offset
+                offsets = (o1 + off[i1], o2 + off[i2])
+            else:
+                offsets = (self.pos[i1] + o1, self.pos[i2] + o2)
+            radius = None
+        try:
+            cr = arc_centre(self.plane, ccw, self.pos, end, offsets, radius, self.unit != 1.0)
+        except ArcError as exc:
+            letter = exc.letter if exc.letter != "IJK" else (l1 if l1 in vals else l2)
+            raise LineError(str(exc), letter) from None
+        fr, pts = linearise(self.plane, ccw, self.pos, end, cr, self.chordal)
+        a0, b0 = self.a, self.b
+        rot = a != a0 or b != b0
+        blocks = []
+        start = self.pose
+        for k, p in enumerate(pts.tolist()):
+            if rot:
+                n = tool_axis(a0 + (a - a0) * fr[k], b0 + (b - b0) * fr[k])
+            else:
+                n = self.n
+            p = end if k == len(fr) - 1 else tuple(p)
+            new = make_pose(p, n)
+            blocks.append(make_block(self.index, line, column, kind, start, new, feed, self.blend,
+                                self.tolerance, 0.0, self.spindle, self.rpm, self.tool))
+            self.index += 1
+            start = new
+        self.pos, self.n, self.pose, self.a, self.b = end, start.n, start, a, b
+        return blocks
+
+
+_RAD = math.pi / 180.0
+_sin, _cos = math.sin, math.cos
+_AXES = frozenset("XYZAB")
+_FAST_LETTERS = frozenset("XYZABF")
+_ARC_WORDS = frozenset("IJKR")

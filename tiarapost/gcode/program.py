@@ -1,0 +1,179 @@
+"""Programs: stream a G-code file line by line into blocks, collect every error."""
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from ..blocks import Block
+from ..errors import ProgramError, ProgramErrors
+from .interpreter import Interpreter, LineError
+from .settings import GcodeSettings
+from .syntax import WRAPPER, LineSyntaxError, fast_regexes, parse_line_full, word_columns
+
+MAX_ERRORS = 100
+"""Stop reading a file after this many errors (they are all reported)."""
+READ_CHUNK_BYTES = 1 << 20
+PROGRAM_END = ("M2", "M30")
+
+
+@dataclass(frozen=True)
+class Program:
+    """A parsed part program: its blocks, a name (the file) and the SHA-256 of its text."""
+
+    blocks: tuple[Block, ...]
+    name: str
+    source_sha256: str
+
+    @property
+    def length_mm(self) -> float:
+        """Total tool-tip path length, mm."""
+        return float(sum(b.length_mm for b in self.blocks))
+
+
+def _error(name: str, lineno: int, text: str, exc: Exception) -> ProgramError:
+    if isinstance(exc, LineSyntaxError):
+        return ProgramError(name, lineno, exc.column, exc.message, text)
+    col = len(text) - len(text.lstrip()) + 1
+    letter = getattr(exc, "letter", None)
+    if letter is not None:
+        try:
+            hits = [c for (l, _, c) in word_columns(text) if l == letter]
+        except Exception:  # noqa: BLE001 - the caret is a courtesy; never fail on it
+            hits = []
+        if hits:
+            col = hits[1] if "multiple" in exc.message and len(hits) > 1 else hits[0]
+    return ProgramError(name, lineno, col, exc.message, text)
+
+
+def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
+                name: str = "<program>") -> Iterator[Block]:
+    """Stream the blocks of a G-code program, one source line at a time.
+
+    Memory does not grow with the program: one line and one block of look-ahead are held
+    (a stop code M0/M1/M2/M30 marks the last block before it, ``Block.stop``). Lines after M2,
+    M30 or a closing ``%`` are not read (LinuxCNC). After the last block, raises
+    :class:`ProgramErrors` with every error found (syntax errors of every line; the
+    interpreter skips a line it cannot execute and goes on). Consumers must not act on the
+    blocks before the iterator is exhausted.
+    """
+    settings = settings if settings is not None else GcodeSettings()
+    interp = Interpreter(settings)
+    execute = interp.execute
+    line_re, word_re, wc_re = fast_regexes()
+    fullmatch = line_re.fullmatch
+    findall = word_re.findall
+    errors: list[ProgramError] = []
+    pending = None
+    wrappers = 0
+    lineno = 0
+    for raw in lines:
+        lineno += 1
+        text = raw.rstrip("\r\n")
+        if not text:
+            continue
+        try:
+            if fullmatch(text) is not None:
+                up = text.upper()
+                if "(" in up or ";" in up or "/" in up:
+                    if text.lstrip()[:1] == "/":
+                        continue
+                    words = [w for w in wc_re.findall(up) if w[0]]
+                else:
+                    words = findall(up)
+                if not words:
+                    continue
+            else:
+                words = parse_line_full(text)
+                if words is None:
+                    continue
+                if words is WRAPPER:
+                    wrappers += 1
+                    if wrappers == 2:
+                        break
+                    continue
+                if not words:
+                    continue
+                words = [(w[0], w[1]) for w in words]
+            c = text[0]
+            column = 1 if c != " " and c != "\t" else len(text) - len(text.lstrip()) + 1
+            blocks, stop = execute(words, lineno, column)
+        except (LineSyntaxError, LineError) as exc:
+            errors.append(_error(name, lineno, text, exc))
+            if len(errors) >= MAX_ERRORS:
+                break
+            continue
+        if blocks:
+            if pending is not None:
+                yield pending
+            if len(blocks) > 1:
+                yield from blocks[:-1]
+            pending = blocks[-1]
+        if stop is not None:
+            if pending is not None:
+                pending = replace(pending, stop=stop)
+            if stop in PROGRAM_END:
+                break
+    if pending is not None:
+        yield pending
+    if errors:
+        raise ProgramErrors(errors)
+
+
+def _read_lines(path: Path, digest) -> Iterator[str]:
+    """Lines of a file read in chunks (undecodable bytes become U+FFFD, then a syntax error)."""
+    rest = ""
+    with open(path, "rb") as fh:
+        while True:
+            chunk = fh.read(READ_CHUNK_BYTES)
+            if not chunk:
+                break
+            digest.update(chunk)
+            parts = (rest + chunk.decode("utf-8", errors="replace")).split("\n")
+            rest = parts.pop()
+            yield from parts
+    if rest:
+        yield rest
+
+
+def _is_path(obj) -> bool:
+    if isinstance(obj, os.PathLike):
+        return True
+    return isinstance(obj, str) and "\n" not in obj and os.path.isfile(obj)
+
+
+def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
+                  name: str | None = None) -> Program:
+    """Parse and interpret a whole G-code program (a path, or the program text itself).
+
+    A ``str`` is read as a file name when it has no newline and names an existing file;
+    otherwise it is the program text. Raises :class:`ProgramErrors`.
+    """
+    digest = hashlib.sha256()
+    if _is_path(path_or_text):
+        path = Path(path_or_text)
+        shown = name or str(path_or_text)
+        try:
+            lines = _read_lines(path, digest)
+            blocks = tuple(iter_blocks(lines, settings, shown))
+        except OSError as exc:
+            raise ProgramErrors([ProgramError(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
+    else:
+        text = str(path_or_text)
+        shown = name or "<program>"
+        digest.update(text.encode("utf-8", errors="replace"))
+        blocks = tuple(iter_blocks(text.split("\n"), settings, shown))
+    return Program(blocks, shown, digest.hexdigest())
+
+
+def load_program(path, settings: GcodeSettings | None = None) -> Program:
+    """A program file by its extension: ``.csv`` → thesis block CSV, anything else → G-code."""
+    if str(path).lower().endswith(".csv"):
+        from .thesis_csv import read_thesis_csv
+
+        return read_thesis_csv(path, settings)
+    if not os.path.isfile(path):
+        raise ProgramErrors([ProgramError(str(path), 0, 0, "cannot read: no such file")])
+    return parse_program(Path(path), settings, name=str(path))

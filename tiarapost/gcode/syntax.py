@@ -1,0 +1,161 @@
+"""One G-code line → its words, with the grammar ``grammars/rs274.lark`` as the only syntax.
+
+Design (see docs/gcode.md, "Fast path"): the LALR parser of the grammar is exact but costs
+~30 µs a line in Python. Every terminal the grammar defines is taken *from the compiled lark
+grammar* (``Lark.terminals``) and spliced into two regular expressions that follow the
+grammar's ``line`` rule:
+
+* ``LINE_RE``: the whole line is ``BLOCK_DELETE? (word | COMMENT | EOL_COMMENT)*`` with the
+  ignored ``WS`` between — a well-formedness check that runs in C;
+* ``WORD_RE``: the ``word`` rule (``LETTER NUMBER``), whose ``findall`` yields the words.
+
+A line ``LINE_RE`` accepts is scanned by ``WORD_RE`` alone; any other line goes to the LALR
+parser, which either accepts it (then its tree gives the words) or raises the error that is
+reported. The property test in tests/gcode/test_syntax.py checks that both paths agree.
+"""
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+
+from lark import Lark, Token, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from .. import grammar_text
+
+WRAPPER = "%"
+"""Returned by :func:`scan_line` for a ``%`` program-wrapper line."""
+
+_HUMAN = {
+    "LETTER": "a word letter", "NUMBER": "a number", "COMMENT": "a ( comment )",
+    "EOL_COMMENT": "a ; comment", "PERCENT": "%", "BLOCK_DELETE": "/", "$END": "end of line",
+}
+
+
+class LineSyntaxError(Exception):
+    """A line that the grammar rejects: 1-based ``column`` and a ``message``."""
+
+    def __init__(self, column: int, message: str):
+        super().__init__(message)
+        self.column = column
+        self.message = message
+
+
+@lru_cache(maxsize=1)
+def parser() -> Lark:
+    """The LALR parser of ``rs274.lark`` (built once)."""
+    return Lark(grammar_text("rs274.lark"), parser="lalr", lexer="contextual")
+
+
+@lru_cache(maxsize=1)
+def fast_regexes() -> tuple[re.Pattern, re.Pattern, re.Pattern]:
+    """(LINE_RE, WORD_RE, WORD_OR_COMMENT_RE) built from the grammar's own terminals."""
+    t = {d.name: d.pattern.to_regexp() for d in parser().terminals}
+    ws = f"(?:{t['WS']})?"
+    word = f"(?:{t['LETTER']}){ws}(?:{t['NUMBER']})"
+    segment = f"(?:{word}|{t['COMMENT']}|{t['EOL_COMMENT']})"
+    line_re = re.compile(f"{ws}(?:{t['BLOCK_DELETE']}{ws})?(?:{segment}{ws})*")
+    word_re = re.compile(f"({t['LETTER']}){ws}({t['NUMBER']})")
+    word_or_comment_re = re.compile(f"({t['LETTER']}){ws}({t['NUMBER']})|{t['COMMENT']}|{t['EOL_COMMENT']}")
+    return line_re, word_re, word_or_comment_re
+
+
+def _expected(names) -> str:
+    human = sorted({_HUMAN.get(n, n) for n in names})
+    return ", ".join(human) if human else "nothing"
+
+
+def _explain(exc: UnexpectedInput, text: str) -> LineSyntaxError:
+    col = max(int(getattr(exc, "column", 1) or 1), 1)
+    if isinstance(exc, UnexpectedCharacters):
+        ch = text[col - 1] if 0 < col <= len(text) else ""
+        allowed = set(exc.allowed or ())
+        if allowed == {"NUMBER"}:
+            prev = text[:col - 1].rstrip()[-1:]
+            return LineSyntaxError(col, f"bad number format: expected a number after "
+                                        f"'{prev.upper()}', found {ch!r}")
+        if ch == "(":
+            return LineSyntaxError(col, "unclosed comment found: '(' without ')' on this line")
+        if ch == "#":
+            return LineSyntaxError(col, "bad character used: '#' (parameters are not supported)")
+        if ch == "[":
+            return LineSyntaxError(col, "bad character used: '[' (expressions are not supported)")
+        return LineSyntaxError(col, f"bad character used: {ch!r}; expected {_expected(allowed)}")
+    if isinstance(exc, UnexpectedToken):
+        tok = exc.token
+        expected = set(exc.expected or ())
+        if tok.type == "$END" or isinstance(exc, UnexpectedEOF):
+            col = len(text.rstrip("\r\n")) + 1
+            if expected == {"NUMBER"}:
+                prev = text.rstrip()[-1:]
+                return LineSyntaxError(col, f"bad number format: missing value after '{prev.upper()}'")
+            return LineSyntaxError(col, f"unexpected end of line; expected {_expected(expected)}")
+        if expected == {"NUMBER"}:
+            return LineSyntaxError(col, f"bad number format: expected a number, found {str(tok)!r}")
+        if tok.type == "NUMBER" and col > 1 and text[col - 2] in "0123456789.":
+            start = col - 2
+            while start > 0 and text[start - 1] in "0123456789.+-":
+                start -= 1
+            return LineSyntaxError(start + 1, f"bad number format: "
+                                              f"{text[start:col - 1] + str(tok)!r} is not a number")
+        if tok.type == "NUMBER":
+            return LineSyntaxError(col, f"number {str(tok)!r} without a word letter; expected "
+                                        f"{_expected(expected)}")
+        if tok.type == "BLOCK_DELETE":
+            return LineSyntaxError(col, "'/' (block delete) is only allowed at the start of a line")
+        if tok.type == "PERCENT":
+            return LineSyntaxError(col, "'%' (program wrapper) must be alone on its line")
+        return LineSyntaxError(col, f"unexpected {str(tok)!r}; expected {_expected(expected)}")
+    if isinstance(exc, UnexpectedEOF):
+        col = len(text.rstrip("\r\n")) + 1
+        return LineSyntaxError(col, f"unexpected end of line; expected {_expected(exc.expected)}")
+    return LineSyntaxError(col, "syntax error")  # pragma: no cover - lark has no other kind
+
+
+def parse_line_full(text: str):
+    """Parse one line with the LALR parser.
+
+    Returns ``WRAPPER`` for a ``%`` line, ``None`` for a block-deleted line, else the list of
+    ``(LETTER, number_text, column)`` words (letters upper-case, columns 1-based).
+    Raises :class:`LineSyntaxError`.
+    """
+    try:
+        tree = parser().parse(text)
+    except UnexpectedInput as exc:
+        raise _explain(exc, text) from None
+    line = tree.children[0]
+    if line.data == "wrapper":
+        return WRAPPER
+    words = []
+    for child in line.children:
+        if isinstance(child, Token):
+            if child.type == "BLOCK_DELETE":
+                return None
+            continue  # a comment
+        letter, number = child.children
+        words.append((str(letter).upper(), str(number), letter.column))
+    return words
+
+
+def word_columns(text: str) -> list[tuple[str, str, int]]:
+    """``(LETTER, number_text, column)`` of every word of a well-formed line (error path)."""
+    _, _, wc = fast_regexes()
+    return [(m.group(1).upper(), m.group(2), m.start() + 1)
+            for m in wc.finditer(text) if m.group(1)]
+
+
+def scan_line(text: str):
+    """Words of one line: ``[(LETTER, number_text), ...]`` (the fast path), ``None`` for a
+    block-deleted or empty line, ``WRAPPER`` for ``%``. Raises :class:`LineSyntaxError`."""
+    line_re, word_re, wc_re = fast_regexes()
+    if line_re.fullmatch(text) is None:
+        words = parse_line_full(text)
+        if words is None or words is WRAPPER:
+            return words
+        return [(w[0], w[1]) for w in words]
+    s = text.lstrip()
+    if s.startswith("/"):
+        return None
+    up = s.upper()
+    if "(" in up or ";" in up:
+        return [w for w in wc_re.findall(up) if w[0]]
+    return word_re.findall(up)

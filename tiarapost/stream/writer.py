@@ -110,7 +110,8 @@ class _Batcher:
     def __init__(self):
         self.k0 = 0
         self.next_k = 0
-        self.buf: dict[str, np.ndarray] | None = None
+        self.parts: list[dict[str, np.ndarray]] = []
+        self.n = 0
 
     def add(self, c: SampleChunk) -> None:
         if not isinstance(c, SampleChunk):
@@ -128,20 +129,26 @@ class _Batcher:
                                  f"expected {(n, w) if w else (n,)}")
             new[name] = a
         self.next_k += n
-        if self.buf is None or self.buf["block"].shape[0] == 0:
-            self.buf = new
-        else:
-            self.buf = {k: np.concatenate([self.buf[k], new[k]]) for k in self._names}
+        if n:
+            self.parts.append(new)
+            self.n += n
 
     def pending(self) -> int:
-        return 0 if self.buf is None else self.buf["block"].shape[0]
+        return self.n
+
+    def next_block(self) -> int:
+        return int(self.parts[0]["block"][0])
 
     def take(self, n: int) -> tuple[int, dict[str, np.ndarray]]:
-        k0 = self.k0
-        piece = {k: v[:n] for k, v in self.buf.items()}
-        self.buf = {k: v[n:] for k, v in self.buf.items()}
+        """The next ``n`` pending samples (pieces are concatenated once, not per add)."""
+        if len(self.parts) > 1:
+            self.parts = [{k: np.concatenate([p[k] for p in self.parts]) for k in self._names}]
+        whole = self.parts[0]
+        piece = {k: v[:n] for k, v in whole.items()}
+        self.n -= n
+        self.parts = [{k: v[n:] for k, v in whole.items()}] if self.n else []
         self.k0 += n
-        return k0, piece
+        return self.k0 - n, piece
 
 
 class _StreamWriter:
@@ -311,7 +318,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
         batch.add(c)
         while batch.pending() > CHUNK_SAMPLES:  # keep >= 1 sample of look-ahead
             k0, piece = batch.take(CHUNK_SAMPLES)
-            w.write_chunk(k0, piece, int(batch.buf["block"][0]))
+            w.write_chunk(k0, piece, batch.next_block())
             if progress is not None:
                 progress(batch.k0)
     if batch.pending():

@@ -1,0 +1,57 @@
+"""Synthetic setpoint streams for the stream tests: exact cubic integration of a bang-bang
+jerk profile (so positions are continuous with velocities to the trapezoidal-rule bound)."""
+from __future__ import annotations
+
+import numpy as np
+
+from tiarapost.samples import SampleChunk
+from tiarapost.stream import StreamMeta, write_stream
+
+T_S = 0.0003
+J_PEAK, A_PEAK, V_PEAK = 4e5, 1e4, 600.0
+AXIS_SCALE = np.array([1.0, -1.0, 0.5, -0.5, 0.25, 1.0])
+
+
+def sample_chunks(n_samples: int, chunk: int = 5000, blocks: int = 7, jerk: float = 2e5,
+                  phase: int = 150, k_start: int = 0):
+    """Yield SampleChunks of an exactly integrated piecewise-constant-jerk motion."""
+    p, v, a = np.zeros(6), np.zeros(6), np.zeros(6)
+    per = max(1, -(-n_samples // blocks))
+    k0 = 0
+    while k0 < n_samples:
+        n = min(chunk, n_samples - k0)
+        k = np.arange(k0, k0 + n)
+        sign = np.array([1.0, -1.0, -1.0, 1.0])[(k // phase) % 4]
+        j = sign[:, None] * jerk * AXIS_SCALE
+        A = a + np.concatenate([np.zeros((1, 6)), np.cumsum(j[:-1] * T_S, axis=0)])
+        dv = A * T_S + j * T_S ** 2 / 2
+        V = v + np.concatenate([np.zeros((1, 6)), np.cumsum(dv[:-1], axis=0)])
+        dp = V * T_S + A * T_S ** 2 / 2 + j * T_S ** 3 / 6
+        P = p + np.concatenate([np.zeros((1, 6)), np.cumsum(dp[:-1], axis=0)])
+        p, v, a = P[-1] + dp[-1], V[-1] + dv[-1], A[-1] + j[-1] * T_S
+        blk = (k // per).astype(np.int32)
+        G = np.stack([k * 1e-3, -k * 2e-3, 1959.0 + 0 * k], axis=1)
+        nn = np.tile([0.0, 0.0, 1.0], (n, 1))
+        yield SampleChunk(k_start + k0, P, V, A, j, blk, 3 * blk + 1, G, nn)
+        k0 += n
+
+
+def make_meta(**kw) -> StreamMeta:
+    base = dict(sample_period_s=T_S, jerk_mm_s3=J_PEAK, accel_mm_s2=A_PEAK, vel_mm_s=V_PEAK,
+                interpolation="joint", machine_hash="m" * 64, program_hash="p" * 64,
+                program_name="test.ngc", extra={"path_deviation_mm": 0.012, "blocks": 7})
+    base.update(kw)
+    return StreamMeta(**base)
+
+
+PROGRAM = b"G21 G90\nG1 X10 F100\nM2\n"
+
+
+def rechunk(chunks, size: int):
+    """The same samples cut into SampleChunks of ``size``."""
+    chunks = list(chunks)
+    names = ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")
+    whole = {f: np.concatenate([getattr(c, f) for c in chunks]) for f in names}
+    total = whole["block"].shape[0]
+    for k0 in range(0, total, size):
+        yield SampleChunk(chunks[0].k0 + k0, **{f: v[k0:k0 + size] for f, v in whole.items()})

@@ -1,0 +1,158 @@
+"""Writer/reader round trip, MCAP validity with the mcap library's readers, atomic writes."""
+from __future__ import annotations
+
+import os
+import struct
+
+import numpy as np
+import pytest
+from _streamgen import PROGRAM, make_meta, rechunk, sample_chunks
+from mcap.reader import make_reader
+from mcap.stream_reader import StreamReader as McapStreamReader
+
+from tiarapost.errors import NumericalError, UsageError
+from tiarapost.samples import SampleChunk
+from tiarapost.stream import open_stream, verify_stream, write_stream
+from tiarapost.stream import schema as S
+
+N = 12000
+
+
+def _all(chunks):
+    return {f: np.concatenate([getattr(c, f) for c in chunks])
+            for f in ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")}
+
+
+def test_roundtrip_samples_and_meta(tmp_path):
+    path = tmp_path / "a.mcap"
+    src = list(sample_chunks(N, chunk=3333))
+    summary = write_stream(path, iter(src), make_meta(), PROGRAM)
+    ref = _all(src)
+    assert summary.samples == N and summary.bytes == os.path.getsize(path)
+    assert summary.duration_s == pytest.approx(N * 0.0003)
+    np.testing.assert_array_equal(summary.peak_jerk_mm_s3, np.abs(ref["jerk"]).max(axis=0))
+    np.testing.assert_array_equal(summary.last_position_mm, ref["position"][-1])
+    with open_stream(path) as r:
+        assert r.sample_count == N and r.duration_s == pytest.approx(3.6)
+        assert r.meta == make_meta(tiarapost_version=r.meta.tiarapost_version)
+        assert r.meta.tiarapost_version
+        assert r.program_text() == PROGRAM
+        got = list(r.chunks())
+    out = _all(got)
+    assert [c.k0 for c in got] == list(np.cumsum([0] + [len(c) for c in got])[:-1])
+    for f in ("position", "velocity", "acceleration", "jerk", "block", "line"):
+        np.testing.assert_array_equal(out[f], ref[f], err_msg=f)
+    # G, n are sample-and-hold of /tool_pose: exact on the 10 ms grid (every 33rd sample)
+    np.testing.assert_array_equal(out["G"][::33], ref["G"][::33])
+    np.testing.assert_array_equal(out["n"], ref["n"])
+
+
+def test_library_readers_read_every_message(good_file):
+    with open(good_file, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary.statistics.channel_message_counts[S.SETPOINT_CHANNEL] == N
+        topics = {c.topic for c in summary.channels.values()}
+        assert topics == {"/setpoints", "/preview", "/tool_pose"}
+        sp_times, pose_blocks, last = [], [], -1
+        for schema, channel, msg in reader.iter_messages(log_time_order=True):
+            assert msg.log_time >= last and msg.publish_time == msg.log_time
+            last = msg.log_time
+            if channel.topic == "/setpoints":
+                sp_times.append(msg.log_time)
+                assert schema.name == S.SETPOINT_SCHEMA_NAME and len(msg.data) == 204
+                assert msg.data[:4] == b"\x00\x01\x00\x00"
+            elif channel.topic == "/tool_pose":
+                pose_blocks.append((msg.log_time // 300000,
+                                    struct.unpack_from("<i", msg.data, 4 + 48)[0]))
+        assert sp_times == [k * 300000 for k in range(N)]
+        metas = list(reader.iter_metadata())
+        assert metas[0].name == "tiarapost" and metas[0].metadata["samples"] == str(N)
+        atts = list(reader.iter_attachments())
+        assert atts[0].data == PROGRAM
+    # time-windowed seeking through the chunk indexes
+    with open(good_file, "rb") as f:
+        msgs = list(make_reader(f).iter_messages(topics=["/setpoints"], starting_at=3_000_000_000,
+                                                  ending_before=3_000_300_000))
+        assert [m.log_time for _, _, m in msgs] == [3_000_000_000]
+    # a pose on every block's last sample
+    per = -(-N // 7)
+    ends = {min((b + 1) * per, N) - 1 for b in range(7)}
+    assert ends <= {k for k, _ in pose_blocks}
+    # the streaming reader checks the chunk CRCs and (since we write it) the data-section CRC
+    n_records = sum(1 for _ in McapStreamReader(open(good_file, "rb"), validate_crcs=True).records)
+    assert n_records > N
+
+
+def test_setpoint_cdr_layout(good_file):
+    with open(good_file, "rb") as f:
+        _, _, msg = next(make_reader(f).iter_messages(topics=["/setpoints"], starting_at=300000))
+    ref = _all(list(sample_chunks(N)))
+    vals = struct.unpack_from("<24dIi", msg.data, 4)
+    np.testing.assert_array_equal(vals[:6], ref["position"][1])
+    np.testing.assert_array_equal(vals[18:24], ref["jerk"][1])
+    assert vals[24] == ref["block"][1] and vals[25] == ref["line"][1]
+
+
+def test_chunking_of_input_does_not_change_the_file(tmp_path):
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    src = list(sample_chunks(9000, chunk=9000))
+    write_stream(a, iter(src), make_meta(), PROGRAM)
+    write_stream(b, rechunk(src, 701), make_meta(), PROGRAM)
+    write_stream(tmp_path / "c.mcap", rechunk(src, 1), make_meta(), PROGRAM)
+    assert a.read_bytes() == b.read_bytes() == (tmp_path / "c.mcap").read_bytes()
+
+
+def test_writes_chunk_by_chunk(tmp_path):
+    """Memory bound: the writer consumes the iterator lazily and writes as it goes."""
+    seen = []
+
+    def gen():
+        for c in sample_chunks(30000, chunk=5000):
+            seen.append(("chunk", c.k0))
+            yield c
+
+    write_stream(tmp_path / "a.mcap", gen(), make_meta(),
+                 progress=lambda k: seen.append(("progress", k)))
+    kinds = [kind for kind, _ in seen]
+    assert kinds.index("progress") < len(kinds) - kinds[::-1].index("chunk") - 1
+    assert seen[-1] == ("progress", 30000)
+
+
+def test_atomic_write_on_error(tmp_path):
+    path = tmp_path / "out.mcap"
+    path.write_bytes(b"previous")
+
+    def failing():
+        yield from sample_chunks(9000, chunk=3000)
+        raise RuntimeError("interpolator crashed")
+
+    with pytest.raises(RuntimeError):
+        write_stream(path, failing(), make_meta())
+    assert path.read_bytes() == b"previous"
+    assert os.listdir(tmp_path) == ["out.mcap"]
+
+
+def test_writer_rejects_bad_chunks(tmp_path):
+    path = tmp_path / "x.mcap"
+    with pytest.raises(UsageError, match="k0"):
+        write_stream(path, sample_chunks(100, k_start=5), make_meta())
+    c = next(sample_chunks(50))
+    bad = SampleChunk(0, c.position[:, :3], c.velocity, c.acceleration, c.jerk, c.block, c.line,
+                      c.G, c.n)
+    with pytest.raises(UsageError, match="position"):
+        write_stream(path, [bad], make_meta())
+    vel = c.velocity.copy()
+    vel[7, 2] = np.nan
+    with pytest.raises(NumericalError):
+        write_stream(path, [SampleChunk(0, c.position, vel, c.acceleration, c.jerk, c.block,
+                                        c.line, c.G, c.n)], make_meta())
+    assert not path.exists() and os.listdir(tmp_path) == []
+
+
+def test_empty_stream_is_written_but_does_not_verify(tmp_path):
+    path = tmp_path / "e.mcap"
+    s = write_stream(path, iter([]), make_meta())
+    assert s.samples == 0
+    res = verify_stream(path)
+    assert not res.ok and "no setpoint samples" in res.problem

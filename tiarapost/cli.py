@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "info": "info",
     "verify": "verify",
     "plot": "plot",
+    "parse": "parse",
 }
 
 

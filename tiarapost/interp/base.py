@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Iterable, Iterator, Protocol
+from typing import Callable, Iterable, Iterator, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -109,6 +109,7 @@ class InterpSummary:
     limits: InterpLimits
 
 
+@runtime_checkable
 class Interpolator(Protocol):
     """An interpolation mode: blocks in, 0.3 ms sample chunks out (bounded memory).
 

@@ -18,8 +18,8 @@ from ..blocks import Block
 from ..errors import NumericalError, ProgramError
 from ..samples import SampleChunk
 from .base import BlockTimings, IKFunction, InterpLimits, InterpSummary
-from .scurve import (LIMIT_REL_TOL, PiecewiseJerk, SCurveTimes, blend_target_velocity,
-                     min_move_time, move_phases)
+from .scurve import (LIMIT_REL_TOL, PiecewiseJerk, SCurveTimes, acceleration_times,
+                     blend_target_velocity, min_move_time, move_phases)
 from .timeline import Timeline
 
 #: default samples per emitted chunk (19.7 s at 0.3 ms)
@@ -30,6 +30,8 @@ IK_BATCH_BLOCKS = 1024
 ZERO_LENGTH_MM = 1e-9
 #: t_m grows by this factor (≥) each time a blended block breaks t_a ≤ t_m (short move)
 STRETCH_FACTOR = 1.001
+#: t_m grows by this factor when the §5.4 loop diverges (t_m far below t_a)
+DIVERGED_STRETCH = 1.5
 #: give up stretching a block after this many rounds
 MAX_STRETCH_ROUNDS = 200
 
@@ -43,6 +45,12 @@ class _Item:
     @property
     def is_motion(self) -> bool:
         return self.block.kind != "dwell"
+
+    @property
+    def is_null(self) -> bool:
+        """A motion block that moves neither the tool tip nor any slide."""
+        return (self.is_motion and self.block.length_mm < ZERO_LENGTH_MM
+                and float(np.max(np.abs(self.lam_end - self.lam_start))) < ZERO_LENGTH_MM)
 
 
 class JointInterpolator:
@@ -81,7 +89,7 @@ class JointInterpolator:
         lim = self.limits
         rec = _Recorder()
         items = self._with_ik(blocks, rec)
-        first = next(items, None)
+        first = next(items, None) or rec.first_null   # only null blocks: one sample at rest
         if first is None:
             self.summary = rec.summary(self.mode, 0, 0.0, np.zeros(6), np.zeros(6), np.zeros(6),
                                        0.0, lim)
@@ -93,6 +101,8 @@ class JointInterpolator:
         for item, nxt in _pairs(first, items):
             last = item
             b = item.block
+            if item.is_null:
+                continue
             if not item.is_motion:
                 rec.add(b, t, 0.0, None, 0)
                 if b.dwell_s > 0.0:
@@ -149,9 +159,10 @@ class JointInterpolator:
                                      f"(line {bad.line})")
             for i, b in enumerate(batch):
                 item = _Item(b, lam[i], lam[len(batch) + i])
-                if item.is_motion and b.length_mm < ZERO_LENGTH_MM and \
-                        np.max(np.abs(item.lam_end - item.lam_start)) < ZERO_LENGTH_MM:
+                if item.is_null:
                     rec.add(b, np.nan, 0.0, None, 0)
+                    if rec.first_null is None:
+                        rec.first_null = item
                     continue
                 yield item
 
@@ -166,11 +177,16 @@ class JointInterpolator:
             t_m = dG / b.feed_mm_s                                        # eq 5.7
         else:  # pure reorientation: F is the speed of the slide that moves farthest
             t_m = float(np.max(np.abs(p_move))) / b.feed_mm_s
-        if not self.thesis_short_moves and not v_prev.any():
-            lim = self.limits
-            t_m = max(t_m, min_move_time(float(np.max(np.abs(p_rem))), lim.jerk_mm_s3,
-                                         lim.accel_mm_s2, lim.vel_mm_s))
-        return t_m
+        if self.thesis_short_moves:
+            return t_m
+        lim = self.limits
+        if not v_prev.any():    # single-move start: the exact lower bound
+            return max(t_m, min_move_time(float(np.max(np.abs(p_rem))), lim.jerk_mm_s3,
+                                          lim.accel_mm_s2, lim.vel_mm_s))
+        # blended start: dv_max ≥ max|v_prev|/2 (eq 5.17), so t_a ≥ t_a(max|v_prev|/2) ≤ t_m
+        t_s, t_l = acceleration_times(0.5 * float(np.max(np.abs(v_prev))), lim.jerk_mm_s3,
+                                      lim.accel_mm_s2)
+        return max(t_m, 2.0 * t_s + t_l)
 
     def _plan(self, p_rem: np.ndarray, v_prev: np.ndarray, p_move: np.ndarray, t_m: float,
               b: Block) -> tuple[np.ndarray, SCurveTimes, int]:
@@ -178,9 +194,15 @@ class JointInterpolator:
         lim = self.limits
         total = 0
         for _ in range(MAX_STRETCH_ROUNDS):
-            v_c, times, iters, _ = blend_target_velocity(
-                p_rem, v_prev, p_move, t_m, lim.jerk_mm_s3, lim.accel_mm_s2, lim.blu_mm,
-                short_moves=self.thesis_short_moves)
+            try:
+                v_c, times, iters, _ = blend_target_velocity(
+                    p_rem, v_prev, p_move, t_m, lim.jerk_mm_s3, lim.accel_mm_s2, lim.blu_mm,
+                    short_moves=self.thesis_short_moves)
+            except NumericalError:
+                if self.thesis_short_moves:
+                    raise
+                t_m *= DIVERGED_STRETCH                    # loop diverged: t_m ≪ t_a
+                continue
             total += iters
             if self.thesis_short_moves:
                 return v_c, times, total
@@ -214,6 +236,7 @@ class _Recorder:
     def __init__(self) -> None:
         self._rows = np.empty((1024, len(self._FIELDS)))
         self._n = 0
+        self.first_null: _Item | None = None
 
     def add(self, b: Block, t0: float, dG: float, times: SCurveTimes | None, iters: int) -> None:
         if self._n == len(self._rows):

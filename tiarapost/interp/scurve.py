@@ -26,6 +26,8 @@ from ..errors import NumericalError
 LIMIT_REL_TOL = 1e-9
 #: maximum iterations of the §5.4 convergence loop (steps 2–4)
 BLEND_MAX_ITER = 200
+#: a §5.4 loop whose position error grows past this has diverged (t_m far too short for t_a)
+BLEND_DIVERGED_MM = 1e9
 
 
 @dataclass(frozen=True)
@@ -174,8 +176,10 @@ def blend_target_velocity(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_
         err = float(np.max(np.abs(p_rem_mm - 0.5 * v_prev_mm_s * times.t_a - v * t_m_s)))  # 5.28
         if err < blu_mm:
             return v, times, it, err
+        if not np.isfinite(err) or err > BLEND_DIVERGED_MM:
+            break
     raise NumericalError(f"blended-move loop (§5.4) did not converge below 1 BLU "
-                         f"({err:.3g} mm after {BLEND_MAX_ITER} iterations)")
+                         f"({err:.3g} mm after {it} iterations)")
 
 
 def move_phases(v_prev: np.ndarray, v_c: np.ndarray, times: SCurveTimes,

@@ -19,6 +19,7 @@ from io import BytesIO
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd,
                           Footer, Metadata, MetadataIndex, Schema, Statistics, SummaryOffset)
@@ -39,6 +40,9 @@ _EXPECTED_LENGTH = {S.SETPOINT_CHANNEL: S.SETPOINT_RECORD.itemsize - S.RECORD_HE
                     S.PREVIEW_CHANNEL: S.SETPOINT_RECORD.itemsize - S.RECORD_HEAD_BYTES,
                     S.POSE_CHANNEL: S.POSE_RECORD.itemsize - S.RECORD_HEAD_BYTES}
 MAX_UNCOMPRESSED_CHUNK = 256 << 20  # refuse absurd sizes from corrupted headers
+MALFORMED = (struct.error, ValueError, UnicodeDecodeError, IndexError, OverflowError, KeyError,
+             McapError)
+"""What parsing a corrupted file can raise below us; reported as StreamError."""
 
 
 def _read(cls, buf, start: int, length: int):
@@ -275,8 +279,9 @@ class StreamReader:
                 raise StreamError("statistics record missing")
         except StreamError as exc:
             raise StreamError(f"{self.path}: {exc}") from None
-        except (struct.error, ValueError, UnicodeDecodeError, IndexError, OverflowError) as exc:
-            raise StreamError(f"{self.path}: malformed MCAP file ({exc})") from None
+        except MALFORMED as exc:
+            raise StreamError(f"{self.path}: malformed MCAP file ({type(exc).__name__}: {exc})") \
+                from None
         counts = lay.statistics.channel_message_counts
         self.sample_count = int(counts.get(S.SETPOINT_CHANNEL, 0))
         self.duration_s = self.sample_count * self.meta.period_ns * 1e-9
@@ -303,8 +308,11 @@ class StreamReader:
     def program_text(self) -> bytes | None:
         """The attached source program, if any."""
         for a in self.layout.attachment_indexes:
-            rec = _record_at(self._mm, a.offset, a.length, Opcode.ATTACHMENT, Attachment,
-                             self.layout)
+            try:
+                rec = _record_at(self._mm, a.offset, a.length, Opcode.ATTACHMENT, Attachment,
+                                 self.layout)
+            except MALFORMED as exc:
+                raise StreamError(f"{self.path}: malformed attachment ({exc})") from None
             return rec.data
         return None
 
@@ -314,6 +322,9 @@ class StreamReader:
                 yield decode_chunk(self._mm, ci, self.layout)
             except StreamError as exc:
                 raise StreamError(f"{self.path}: {exc}") from None
+            except MALFORMED as exc:
+                raise StreamError(f"{self.path}: malformed chunk at byte {ci.chunk_start_offset} "
+                                  f"({type(exc).__name__}: {exc})") from None
 
     def chunks(self) -> Iterator[SampleChunk]:
         """The samples, one :class:`SampleChunk` per MCAP chunk, in time order.

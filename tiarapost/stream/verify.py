@@ -21,7 +21,7 @@ from mcap.records import DataEnd, Header
 
 from ..errors import StreamError
 from . import schema as S
-from .reader import StreamReader, _read
+from .reader import MALFORMED, StreamReader, _read
 
 LIMIT_REL_TOL = 1e-6
 """|jerk|, |acc|, |vel| may exceed the metadata peak by this fraction (float rounding)."""
@@ -193,8 +193,7 @@ def verify_stream(path) -> VerifyResult:
         except (_Fail, StreamError) as exc:
             msg = str(exc)
             return VerifyResult(False, msg if msg.startswith(path) else f"{path}: {msg}", 0)
-        except (struct.error, ValueError, UnicodeDecodeError, IndexError, OverflowError,
-                KeyError, TypeError) as exc:
+        except MALFORMED as exc:
             return VerifyResult(False, f"{path}: malformed MCAP file ({type(exc).__name__}: "
                                 f"{exc})", 0)
     return VerifyResult(True, None, samples, samples * r.meta.period_ns * 1e-9, chunks, worst,

@@ -152,11 +152,11 @@ class _Batcher:
 
 
 class _StreamWriter:
-    def __init__(self, out: _Output, meta: S.StreamMeta, level: int):
+    def __init__(self, out: _Output, meta: S.StreamMeta, compression: str, level: int):
         self.out = out
+        self.compression, self.compress = _compressor(compression, level)
         self.period_ns = meta.period_ns
         self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
-        self.zstd = zstandard.ZstdCompressor(level=level)
         self.chunk_indexes: list[ChunkIndex] = []
         self.counts = {cid: 0 for cid in S.CHANNELS}
         self.t_end = 0
@@ -238,8 +238,8 @@ class _StreamWriter:
         pieces.append(sp_mv[prev:])
         data = b"".join(pieces)
 
-        compressed = self.zstd.compress(data)
-        chunk = Chunk(compression="zstd", data=compressed, message_start_time=int(t[0]),
+        compressed = self.compress(data)
+        chunk = Chunk(compression=self.compression, data=compressed, message_start_time=int(t[0]),
                       message_end_time=int(t[-1]), uncompressed_crc=zlib.crc32(data),
                       uncompressed_size=len(data))
         chunk_bytes = _record(chunk)
@@ -261,6 +261,21 @@ class _StreamWriter:
             compression=chunk.compression, compressed_size=len(compressed),
             uncompressed_size=len(data)))
         self.t_end = int(t[-1])
+
+
+def _compressor(name: str, level: int):
+    """``(mcap compression name, bytes -> bytes)`` for ``"zstd"`` (default), ``"lz4"``, ``"none"``."""
+    if name == "zstd":
+        return "zstd", zstandard.ZstdCompressor(level=level).compress
+    if name == "lz4":
+        try:
+            import lz4.frame
+        except ImportError:
+            raise UsageError("lz4 compression needs the lz4 package") from None
+        return "lz4", lz4.frame.compress
+    if name == "none":
+        return "", bytes
+    raise UsageError(f"unknown chunk compression {name!r} (zstd, lz4 or none)")
 
 
 def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
@@ -303,7 +318,8 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
 
 
 def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: bytes | None,
-           progress: Callable[[int], None] | None, level: int) -> _StreamWriter:
+           progress: Callable[[int], None] | None, compression: str,
+           level: int) -> _StreamWriter:
     out = _Output(f)
     out.write(MCAP0_MAGIC)
     out.write(_record(Header(profile=S.PROFILE, library=f"tiarapost/{__version__}")))
@@ -312,7 +328,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
     for i, (tp, sid) in S.CHANNELS.items():
         out.write(_record(Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING,
                                   schema_id=sid, metadata={})))
-    w = _StreamWriter(out, meta, level)
+    w = _StreamWriter(out, meta, compression, level)
     batch = _Batcher()
     for c in chunks:
         batch.add(c)
@@ -349,7 +365,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
 def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
                  program_text: bytes | None = None,
                  progress: Callable[[int], None] | None = None,
-                 *, zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
+                 *, compression: str = "zstd", zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
     """Write a setpoint stream to ``path`` atomically (temp file in the same directory, renamed).
 
     Parameters
@@ -363,6 +379,8 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         The source program, stored as an attachment named ``meta.program_name``.
     progress : callable(int), optional
         Called with the number of samples written so far after each MCAP chunk.
+    compression : {"zstd", "lz4", "none"}
+        Chunk compression (default zstd at ``zstd_level``).
 
     Returns
     -------
@@ -382,6 +400,7 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         raise UsageError(f"write_stream: sample period {meta.sample_period_s!r} s is not positive")
     if not meta.tiarapost_version:
         meta = replace(meta, tiarapost_version=__version__)
+    _compressor(compression, zstd_level)  # UsageError before any file is created
     directory = os.path.dirname(os.path.abspath(path))
     try:
         fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.",
@@ -390,7 +409,7 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         raise StreamError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb", buffering=1 << 20) as f:
-            w = _write(f, chunks, meta, program_text, progress, zstd_level)
+            w = _write(f, chunks, meta, program_text, progress, compression, zstd_level)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException as exc:

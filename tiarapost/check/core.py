@@ -1,0 +1,291 @@
+"""check_program: feasibility of every block along its whole path (docs/feasibility.md).
+
+Path of a block (the one the cartesian interpolator follows): G(u) = G0 + u (G1 − G0),
+n(u) = normalise((1 − u) n0 + u n1), u ∈ [0, 1].
+
+Sampling bound. Each block is sampled at uniform u. At every sample the second derivative
+λ_uu = d²λ/du² is measured (central difference of the IK at u ± h). Between two samples Δu apart
+the slide position cannot leave the chord through its two sampled values by more than
+``SAFETY · max|λ_uu| · Δu² / 8`` (the linear-interpolation remainder), so a stroke violation
+hiding between samples is at most that deep. Blocks whose bound exceeds ``sample_tol_mm`` are
+resampled until it does not (up to ``MAX_INTERVALS``); the bound achieved is reported per block.
+Around each block's sampled minimum of every margin family that comes within ``REFINE_BAND`` of its
+limit, a few vectorized golden-section steps locate the minimum between samples.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import kinematics as kin
+from ..blocks import Block
+from ..errors import UsageError
+from ..machine.model import Machine
+from .assemble import _assemble
+from .metrics import PAIRS, Envelope, evaluate
+from .report import (UNITS, BlockReport, Margins, Report, Trace, Violation, Worst)
+
+SAFETY = 2.0               # factor on the sampled max |λ_uu| in the between-sample bound
+MAX_INTERVALS = 4096       # per block
+RESAMPLE_PASSES = 2
+H_ACC_MM = 1.0             # step along the path of the λ_uu central difference
+H_ROT_U = 1e-6             # u step of the finite difference for the platform angular velocity
+LEN_EPS_MM = 1e-9          # shorter blocks have no feed-driven speed demand
+GOLDEN_STEPS = 12          # bracket shrinks to 0.618^12 ≈ 0.3 % of two sample intervals
+REFINE_BAND = {"stroke": 5.0, "pivot": 2.0, "clearance": 5.0, "rcond": 0.05}
+FAMILIES = ("stroke", "pivot", "clearance", "rcond")
+MARGIN_KEYS = {"stroke": "stroke_mm", "pivot": "pivot_deg", "clearance": "clearance_mm",
+               "rcond": "rcond"}
+
+
+@dataclass(frozen=True)
+class CheckOptions:
+    """Sampling and envelope settings of :func:`check_program`.
+
+    step_mm, step_deg : first-pass sample spacing along the path and in tool-axis angle.
+    sample_tol_mm : the largest allowed between-sample bound on λ (module docstring).
+    spindle_radius_mm, spindle_z_from_mm, spindle_z_to_mm : the envelope capsule
+        (:class:`~.metrics.Envelope`); ``spindle_z_to_mm`` None = the platform joint plane.
+    dynamics : check slide speed/acceleration demanded by the programmed feed.
+    refine : golden-section refinement of near-limit minima.
+    """
+
+    step_mm: float = 10.0
+    step_deg: float = 1.0
+    sample_tol_mm: float = 0.01
+    spindle_radius_mm: float = 100.0
+    spindle_z_from_mm: float = 0.0
+    spindle_z_to_mm: float | None = None
+    dynamics: bool = True
+    refine: bool = True
+
+    def envelope(self, m: Machine) -> Envelope:
+        z_to = float(np.mean(m.P_G[:, 2])) if self.spindle_z_to_mm is None \
+            else self.spindle_z_to_mm
+        return Envelope(self.spindle_radius_mm, self.spindle_z_from_mm, z_to)
+
+
+@dataclass(frozen=True)
+class _Path:
+    G0: np.ndarray
+    dG: np.ndarray
+    n0: np.ndarray
+    n1: np.ndarray
+    length: np.ndarray
+    h_u: np.ndarray          # u step of the λ_uu difference, per block
+    moving: np.ndarray       # block has a path (not a dwell / zero move)
+
+    def pose(self, b, u):
+        G = self.G0[b] + u[:, None] * self.dG[b]
+        n = (1.0 - u)[:, None] * self.n0[b] + u[:, None] * self.n1[b]
+        nn = np.linalg.norm(n, axis=1, keepdims=True)
+        return G, n / np.where(nn > 0, nn, 1.0)
+
+
+def _block_arrays(m: Machine, blocks) -> _Path:
+    G0 = np.array([b.start.G for b in blocks], dtype=float).reshape(-1, 3)
+    G1 = np.array([b.end.G for b in blocks], dtype=float).reshape(-1, 3)
+    n0 = np.array([b.start.n for b in blocks], dtype=float).reshape(-1, 3)
+    n1 = np.array([b.end.n for b in blocks], dtype=float).reshape(-1, 3)
+    for a in (G0, G1, n0, n1):
+        if not np.all(np.isfinite(a)):
+            raise UsageError("check_program: block poses must be finite")
+    nn0, nn1 = np.linalg.norm(n0, axis=1), np.linalg.norm(n1, axis=1)
+    if np.any(nn0 == 0) or np.any(nn1 == 0):
+        raise UsageError("check_program: tool axes must be non-zero")
+    n0, n1 = n0 / nn0[:, None], n1 / nn1[:, None]
+    length = np.linalg.norm(G1 - G0, axis=1)
+    ang = np.arccos(np.clip(np.einsum("bi,bi->b", n0, n1), -1, 1))
+    R_plat = float(m.config.design["platform.R_plat"])
+    reach = np.maximum(length, ang * R_plat)
+    moving = reach > LEN_EPS_MM
+    h_u = np.clip(H_ACC_MM / np.where(moving, reach, 1.0), 1e-7, 0.1)
+    return _Path(G0, G1 - G0, n0, n1, length, h_u, moving)
+
+
+def _intervals(path: _Path, opt: CheckOptions) -> np.ndarray:
+    ang_deg = np.degrees(np.arccos(np.clip(np.einsum("bi,bi->b", path.n0, path.n1), -1, 1)))
+    k = np.maximum(np.ceil(path.length / opt.step_mm), np.ceil(ang_deg / opt.step_deg))
+    return np.where(path.moving, np.clip(k, 1, MAX_INTERVALS), 0).astype(np.int64)
+
+
+def _grid(which: np.ndarray, k: np.ndarray):
+    """Samples u = 0, 1/k … 1 of blocks ``which`` with ``k`` intervals each (0 → one sample)."""
+    counts = k + 1
+    b = np.repeat(which, counts)
+    start = np.repeat(np.cumsum(counts) - counts, counts)
+    j = np.arange(len(b)) - start
+    u = j / np.maximum(np.repeat(k, counts), 1)
+    return b, u
+
+
+def _omega_u(path: _Path, b, u):
+    """Platform angular velocity per unit u, (S, 3): vee(dR/du · Rᵀ) by central difference."""
+    _, n_lo = path.pose(b, u - H_ROT_U)
+    _, n_hi = path.pose(b, u + H_ROT_U)
+    _, n = path.pose(b, u)
+    W = np.einsum("sij,skj->sik", kin.platform_rotation(n_hi) - kin.platform_rotation(n_lo),
+                  kin.platform_rotation(n)) / (2 * H_ROT_U)
+    return 0.5 * np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
+                           W[:, 1, 0] - W[:, 0, 1]], axis=1)
+
+
+def _lam_uu(m, path: _Path, b, u, lam):
+    h = path.h_u[b]
+    lo = kin.inverse(m, *path.pose(b, u - h)).slides
+    hi = kin.inverse(m, *path.pose(b, u + h)).slides
+    d2 = (hi - 2 * lam + lo) / (h * h)[:, None]
+    return np.where(path.moving[b][:, None], d2, 0.0)
+
+
+def _seg_max(values, b, nblocks):
+    out = np.zeros(nblocks)
+    np.maximum.at(out, b, values)
+    return out
+
+
+def _seg_argmin(values, b):
+    """Index (into values) of the minimum of each block present in ``b`` → (blocks, idx)."""
+    order = np.lexsort((values, b))
+    first = np.r_[True, b[order][1:] != b[order][:-1]]
+    return b[order][first], order[first]
+
+
+def check_program(machine: Machine, blocks, *, options: CheckOptions | None = None) -> Report:
+    """Check every block of a program along its whole path.
+
+    Parameters
+    ----------
+    machine : Machine
+    blocks : sequence of :class:`tiarapost.blocks.Block`
+    options : CheckOptions, optional
+
+    Returns
+    -------
+    Report
+        ``report.feasible`` / ``report.return_code``; per-block violations and margins.
+    """
+    opt = options or CheckOptions()
+    blocks = list(blocks)
+    if not all(isinstance(x, Block) for x in blocks):
+        raise UsageError("check_program: expected a sequence of tiarapost.blocks.Block")
+    m = machine
+    B = len(blocks)
+    env = opt.envelope(m)
+    path = _block_arrays(m, blocks) if B else None
+    if B == 0:
+        return _assemble(m, blocks, path, *_empty(), opt)
+    feed = np.array([x.feed_mm_s for x in blocks], dtype=float)
+
+    # -- sampling with the λ curvature bound ---------------------------------------------------
+    k = _intervals(path, opt)
+    todo = np.arange(B)
+    bound = np.zeros(B)
+    for _pass in range(RESAMPLE_PASSES + 1):
+        b, u = _grid(todo, k[todo])
+        ik = kin.inverse(m, *path.pose(b, u))
+        d2 = _lam_uu(m, path, b, u, ik.slides)
+        M2 = _seg_max(np.max(np.abs(d2), axis=1), b, B)[todo]
+        du = 1.0 / np.maximum(k[todo], 1)
+        bound[todo] = SAFETY * M2 * du * du / 8.0
+        over = bound[todo] > opt.sample_tol_mm
+        capped = k[todo] >= MAX_INTERVALS
+        redo = todo[over & ~capped]
+        if _pass == RESAMPLE_PASSES or len(redo) == 0:
+            break
+        need = np.ceil(np.sqrt(SAFETY * M2[over & ~capped] / (8.0 * opt.sample_tol_mm)))
+        k[redo] = np.clip(np.maximum(need, k[redo] + 1), 1, MAX_INTERVALS).astype(np.int64)
+        todo = redo
+    b, u = _grid(np.arange(B), k)
+
+    # -- refinement of near-limit minima (golden section, vectorized over candidates) ----------
+    met = evaluate(m, *path.pose(b, u), env)
+    if opt.refine:
+        rb, ru = _refine(m, path, env, b, u, met, k)
+        if len(rb):
+            b, u = np.r_[b, rb], np.r_[u, ru]
+            order = np.lexsort((u, b))
+            b, u = b[order], u[order]
+            met = evaluate(m, *path.pose(b, u), env)
+    G, n = path.pose(b, u)
+
+    # -- dynamics: slide speed = J · twist at the programmed feed, acceleration F² λ_ss ---------
+    feed_max = np.full(len(b), np.inf)
+    lim_axis = np.zeros(len(b), dtype=int)
+    lim_kind = np.zeros(len(b), dtype=bool)      # True: acceleration limits
+    if opt.dynamics:
+        mov = path.moving[b] & (path.length[b] > LEN_EPS_MM)
+        twist = np.concatenate([path.dG[b], _omega_u(path, b, u)], axis=1)
+        lam_u = np.einsum("sij,sj->si", met.J, twist)
+        lam_uu = _lam_uu(m, path, b, u, met.slides)
+        L = np.where(mov, path.length[b], 1.0)[:, None]
+        lam_s, lam_ss = np.abs(lam_u) / L, np.abs(lam_uu) / (L * L)
+        dyn = m.dynamics
+        with np.errstate(divide="ignore"):
+            fv = np.where(lam_s > 0, dyn.vel_mm_s / lam_s, np.inf)
+            fa = np.where(lam_ss > 0, np.sqrt(dyn.accel_mm_s2 / lam_ss), np.inf)
+        f = np.minimum(fv, fa)
+        lim_axis = np.argmin(f, axis=1)
+        lim_kind = np.take_along_axis(fa < fv, lim_axis[:, None], 1)[:, 0]
+        feed_max = np.where(mov & met.ik_ok, np.min(f, axis=1), np.inf)
+    arrays = (b, u, G, n, met, bound, feed, feed_max, lim_axis, lim_kind)
+    return _assemble(m, blocks, path, *arrays, opt)
+
+
+def _family_min(met, fam):
+    ok = met.ik_ok
+    if fam == "stroke":
+        return np.min(met.stroke_mm, axis=1)
+    v = {"pivot": lambda: np.min(met.pivot_deg, axis=1),
+         "clearance": lambda: np.min(met.clearance_mm, axis=1),
+         "rcond": lambda: met.rcond}[fam]()
+    return np.where(ok, v, np.inf)
+
+
+def _refine(m, path, env, b, u, met, k):
+    """Golden-section search around sampled minima within REFINE_BAND → extra samples (b, u)."""
+    cb, lo, hi, fams = [], [], [], []
+    for fam in FAMILIES:
+        v = _family_min(met, fam)
+        blk, idx = _seg_argmin(v, b)
+        sel = (v[idx] < REFINE_BAND[fam]) & (k[blk] > 0)
+        blk, idx = blk[sel], idx[sel]
+        du = 1.0 / np.maximum(k[blk], 1)
+        cb.append(blk)
+        lo.append(np.maximum(u[idx] - du, 0.0))
+        hi.append(np.minimum(u[idx] + du, 1.0))
+        fams.append(np.full(len(blk), FAMILIES.index(fam)))
+    cb, a, c, fam = (np.concatenate(x) for x in (cb, lo, hi, fams))
+    if len(cb) == 0:
+        return cb, a
+    gr = (np.sqrt(5.0) - 1.0) / 2.0
+
+    def f(uu):
+        mm = evaluate(m, *path.pose(cb, uu), env)
+        vals = np.stack([_family_min(mm, x) for x in FAMILIES], axis=1)
+        return np.take_along_axis(vals, fam[:, None], 1)[:, 0]
+
+    x1, x2 = c - gr * (c - a), a + gr * (c - a)
+    f1, f2 = f(x1), f(x2)
+    for _ in range(GOLDEN_STEPS):
+        left = f1 < f2                               # minimum in [a, x2]
+        c = np.where(left, x2, c)
+        a = np.where(left, a, x1)
+        nx1 = np.where(left, c - gr * (c - a), x2)
+        nx2 = np.where(left, x1, a + gr * (c - a))
+        fnew = f(np.where(left, nx1, nx2))
+        f1, f2 = np.where(left, fnew, f2), np.where(left, f1, fnew)
+        x1, x2 = nx1, nx2
+    best = np.where(f1 < f2, x1, x2)
+    return cb, best
+
+
+def _empty():
+    z3 = np.zeros((0, 3))
+    return (np.zeros(0, int), np.zeros(0), z3, z3, None, np.zeros(0), np.zeros(0),
+            np.zeros(0), np.zeros(0, int), np.zeros(0, bool))
+
+
+__all__ = ["CheckOptions", "check_program", "PAIRS", "UNITS", "BlockReport", "Margins",
+           "Report", "Trace", "Violation", "Worst"]

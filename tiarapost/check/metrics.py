@@ -1,0 +1,121 @@
+"""Feasibility metrics of N poses, vectorized: stroke, pivot, singularity, strut clearance.
+
+Every metric is a *margin*: positive = inside the limit, negative = violated, in the metric's
+unit. Nothing here loops over poses in Python; the kinematics is :mod:`tiarapost.kinematics`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import kinematics as kin
+from ..machine.model import Machine
+
+N_AXES = 6
+# the 15 strut pairs (i < j)
+PAIRS = np.array([(i, j) for i in range(N_AXES) for j in range(i + 1, N_AXES)], dtype=np.int8)
+SEG_PARALLEL_EPS = 1e-12     # |d1 × d2|² / (|d1|²|d2|²) below which two segments count as parallel
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """The platform/spindle envelope the struts must clear: a capsule around the tool axis.
+
+    The capsule's axis runs along n from ``z_from_mm`` to ``z_to_mm`` (platform frame G, where
+    the tool tip is z = 0 and the platform joint plane is z ≈ −283.6 mm); its radius is
+    ``radius_mm``. A capsule (cylinder with hemispherical ends) is a conservative stand-in for the
+    spindle cylinder: its distance to a segment is one segment–segment distance.
+    """
+
+    radius_mm: float
+    z_from_mm: float
+    z_to_mm: float
+
+
+@dataclass(frozen=True)
+class PoseMetrics:
+    """Margins of N poses (see module docstring for signs).
+
+    Attributes
+    ----------
+    slides : (N, 6) λ_i, mm from home (IKResult.slides)
+    reason : (N, 6) int8 IK reason codes (kinematics.OK / NO_ROOT / BELOW_HOME / BEYOND_STROKE)
+    stroke_mm : (N, 6) distance to the nearer stroke end; −(leg shortfall) where no root
+    pivot_deg : (N, 6) pivot_max_deg − max(|angle1|, |angle2|) (eqs 3.34–3.37)
+    strut_mm : (N, 15) surface gap between struts PAIRS[k] minus min_strut_clearance_mm
+    envelope_mm : (N, 6) surface gap between strut i and the envelope minus min_strut_clearance_mm
+    rcond : (N,) reciprocal condition number of the Jacobian minus singularity_min_rcond
+    J : (N, 6, 6) inverse Jacobian (kinematics.jacobian)
+    """
+
+    slides: np.ndarray
+    reason: np.ndarray
+    stroke_mm: np.ndarray
+    pivot_deg: np.ndarray
+    strut_mm: np.ndarray
+    envelope_mm: np.ndarray
+    rcond: np.ndarray
+    J: np.ndarray | None
+
+    @property
+    def ik_ok(self) -> np.ndarray:
+        """(N,) every axis has a root inside its stroke."""
+        return np.all(self.reason == kin.OK, axis=1)
+
+    @property
+    def clearance_mm(self) -> np.ndarray:
+        """(N, 21): the 15 strut pairs, then strut i vs envelope."""
+        return np.concatenate([self.strut_mm, self.envelope_mm], axis=1)
+
+
+def segment_distance(P1, Q1, P2, Q2) -> np.ndarray:
+    """Minimum distance between segments P1–Q1 and P2–Q2, arrays (..., 3) → (...).
+
+    Closest points of two segments (Ericson, *Real-Time Collision Detection* §5.1.9), vectorized
+    with ``np.where`` in place of its branches. Segments must have non-zero length.
+    """
+    d1, d2, r = Q1 - P1, Q2 - P2, P1 - P2
+    a = np.einsum("...i,...i->...", d1, d1)
+    e = np.einsum("...i,...i->...", d2, d2)
+    f = np.einsum("...i,...i->...", d2, r)
+    c = np.einsum("...i,...i->...", d1, r)
+    b = np.einsum("...i,...i->...", d1, d2)
+    denom = a * e - b * b
+    parallel = denom <= SEG_PARALLEL_EPS * a * e
+    s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
+    t = (b * s + f) / e
+    s = np.where(t < 0, np.clip(-c / a, 0, 1), np.where(t > 1, np.clip((b - c) / a, 0, 1), s))
+    t = np.clip(t, 0, 1)
+    diff = (P1 + s[..., None] * d1) - (P2 + t[..., None] * d2)
+    return np.sqrt(np.einsum("...i,...i->...", diff, diff))
+
+
+def evaluate(m: Machine, G: np.ndarray, n: np.ndarray, envelope: Envelope, *,
+             jacobian: bool = True) -> PoseMetrics:
+    """All margins at poses ``G`` (N, 3), unit ``n`` (N, 3).
+
+    Struts are the segments S_i–P_i (slide joint centre, eq 3.30, to platform joint centre,
+    eq 3.28) of diameter ``limits.strut_diameter_mm``.
+    """
+    lim = m.limits
+    ik = kin.inverse(m, G, n)
+    lam = ik.slides
+    P = kin.platform_joints(m, G, n)
+    S = kin.slide_joints(m, lam)
+    piv = kin.pivot_angles(m, G, n, lam)
+    pivot = lim.pivot_max_deg - np.max(np.abs(piv), axis=-1)
+    i, j = PAIRS[:, 0], PAIRS[:, 1]
+    strut = segment_distance(S[:, i], P[:, i], S[:, j], P[:, j]) - lim.strut_diameter_mm
+    A = G + envelope.z_from_mm * n
+    B = G + envelope.z_to_mm * n
+    env = segment_distance(S, P, A[:, None, :], B[:, None, :]) \
+        - envelope.radius_mm - 0.5 * lim.strut_diameter_mm
+    if jacobian:
+        J = kin.jacobian(m, G, n, lam)
+        rc = kin.conditioning(m, J) - lim.singularity_min_rcond
+    else:
+        J, rc = None, np.full(len(G), np.nan)
+    c = lim.min_strut_clearance_mm
+    return PoseMetrics(slides=lam, reason=ik.reason, stroke_mm=ik.margin_mm, pivot_deg=pivot,
+                       strut_mm=strut - c, envelope_mm=env - c, rcond=rc, J=J)

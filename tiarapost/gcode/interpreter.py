@@ -73,10 +73,12 @@ def make_pose(G, n) -> Pose:
 class LineError(Exception):
     """An interpretation error in one line; ``letter`` is the word to point the caret at."""
 
-    def __init__(self, message: str, letter: str | None = None):
+    def __init__(self, message: str, letter: str | None = None, nth: int = 0):
         super().__init__(message)
         self.message = message
         self.letter = letter
+        self.nth = nth
+        """Which occurrence of ``letter`` in the line (0-based) the caret points at."""
 
 
 def _canonical(value: str) -> str:
@@ -145,7 +147,7 @@ class Interpreter:
                     ms.append(v)
             elif letter in vals:
                 raise LineError(f"multiple {letter} words on one line (a word may appear "
-                                f"only once in a block)", letter)
+                                f"only once in a block)", letter, 1)
             else:
                 vals[letter] = v
         if gs is None and ms is None and vals.keys() <= _FAST_LETTERS and \
@@ -284,37 +286,37 @@ class Interpreter:
     # -- codes ------------------------------------------------------------------------------
     def _gcodes(self, gs):
         codes = {}
-        for v in gs:
+        for k, v in enumerate(gs):
             code = _G.get(v)
             if code is None:
                 key = _canonical(v)
                 code = _G.get(key)
                 if code is None:
                     if key in G_UNSUPPORTED:
-                        raise LineError(f"G{key} not supported", "G")
-                    raise LineError(f"unknown g code used: G{v}", "G")
+                        raise LineError(f"G{key} not supported", "G", k)
+                    raise LineError(f"unknown g code used: G{v}", "G", k)
             group = G_GROUP[code]
             if group in codes:
                 raise LineError(f"two G codes used from the same modal group ({group}): "
-                                f"{codes[group]} and {code}", "G")
+                                f"{codes[group]} and {code}", "G", k)
             codes[group] = code
         return codes
 
     def _mcodes(self, ms):
         codes = {}
-        for v in ms:
+        for k, v in enumerate(ms):
             code = _M.get(v)
             if code is None:
                 key = _canonical(v)
                 code = _M.get(key)
                 if code is None:
                     if key in M_UNSUPPORTED:
-                        raise LineError(f"M{key} not supported", "M")
-                    raise LineError(f"unknown m code used: M{v}", "M")
+                        raise LineError(f"M{key} not supported", "M", k)
+                    raise LineError(f"unknown m code used: M{v}", "M", k)
             group = M_GROUP[code]
             if group in codes:
                 raise LineError(f"two M codes used from the same modal group ({group}): "
-                                f"{codes[group]} and {code}", "M")
+                                f"{codes[group]} and {code}", "M", k)
             codes[group] = code
         return codes
 

@@ -44,7 +44,7 @@ def _error(name: str, lineno: int, text: str, exc: Exception) -> ProgramError:
         except Exception:  # noqa: BLE001 - the caret is a courtesy; never fail on it
             hits = []
         if hits:
-            col = hits[1] if "multiple" in exc.message and len(hits) > 1 else hits[0]
+            col = hits[min(getattr(exc, "nth", 0), len(hits) - 1)]
     return ProgramError(name, lineno, col, exc.message, text)
 
 

@@ -69,16 +69,21 @@ def _explain(exc: UnexpectedInput, text: str) -> LineSyntaxError:
     if isinstance(exc, UnexpectedCharacters):
         ch = text[col - 1] if 0 < col <= len(text) else ""
         allowed = set(exc.allowed or ())
+        if ch == "#":
+            return LineSyntaxError(col, "bad character used: '#' (parameters are not supported)")
+        if ch == "[":
+            return LineSyntaxError(col, "bad character used: '[' (expressions are not supported)")
         if allowed == {"NUMBER"}:
             prev = text[:col - 1].rstrip()[-1:]
             return LineSyntaxError(col, f"bad number format: expected a number after "
                                         f"'{prev.upper()}', found {ch!r}")
         if ch == "(":
-            return LineSyntaxError(col, "unclosed comment found: '(' without ')' on this line")
-        if ch == "#":
-            return LineSyntaxError(col, "bad character used: '#' (parameters are not supported)")
-        if ch == "[":
-            return LineSyntaxError(col, "bad character used: '[' (expressions are not supported)")
+            rest = text[col:]
+            close = rest.find(")")
+            if close < 0:
+                return LineSyntaxError(col, "unclosed comment found: '(' without ')' on this line")
+            return LineSyntaxError(col, "nested comment found: a ( comment ) may not contain "
+                                        "'(' or span lines")
         return LineSyntaxError(col, f"bad character used: {ch!r}; expected {_expected(allowed)}")
     if isinstance(exc, UnexpectedToken):
         tok = exc.token

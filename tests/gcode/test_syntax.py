@@ -1,0 +1,103 @@
+"""The grammar, the fast path built from its terminals, and syntax errors."""
+import pytest
+from hypothesis import given, settings as hsettings, strategies as st
+
+from tiarapost import grammar_text
+from tiarapost.errors import ProgramErrors
+from tiarapost.gcode import parse_program
+from tiarapost.gcode.syntax import (WRAPPER, LineSyntaxError, fast_regexes, parse_line_full,
+                                    parser, scan_line)
+
+
+def test_grammar_is_lalr_and_shipped():
+    assert "LETTER" in grammar_text("rs274.lark")
+    assert parser().options.parser == "lalr"
+
+
+def test_fast_path_regexes_come_from_the_grammar():
+    terms = {t.name: t.pattern.to_regexp() for t in parser().terminals}
+    line_re, word_re, _ = fast_regexes()
+    for name in ("LETTER", "NUMBER", "COMMENT", "EOL_COMMENT", "WS"):
+        assert terms[name] in line_re.pattern
+    assert terms["NUMBER"] in word_re.pattern
+
+
+@pytest.mark.parametrize("text, words", [
+    ("G1 X-1.5 Y.5 Z+2 F1200", [("G", "1"), ("X", "-1.5"), ("Y", ".5"), ("Z", "+2"), ("F", "1200")]),
+    ("g1x 2.y3", [("G", "1"), ("X", "2."), ("Y", "3")]),
+    ("N10 G0 (move X9) X1 ; X5 rest", [("N", "10"), ("G", "0"), ("X", "1")]),
+    ("   ", []),
+    ("(only a comment)", []),
+    ("; semicolon comment", []),
+])
+def test_scan_line(text, words):
+    got = scan_line(text)
+    assert got == words
+
+
+def test_block_delete_and_wrapper():
+    assert scan_line("/G0 X1") is None
+    assert scan_line("  / G0 X1") is None
+    assert scan_line("%") == WRAPPER
+
+
+@pytest.mark.parametrize("text, column, fragment", [
+    ("G1 X", 5, "bad number format"),
+    ("G1 X1.2.3", 5, "bad number format"),
+    ("G1 X Y2", 6, "bad number format"),
+    ("G1 (open", 4, "unclosed comment"),
+    ("G1 (a (b) c)", 4, "nested comment"),
+    ("G1 #1", 4, "parameters are not supported"),
+    ("G1 X[1+2]", 5, "expressions are not supported"),
+    ("G1 X1 / Y2", 7, "block delete"),
+    ("12 X1", 1, "without a word letter"),
+    ("G1 X1 @", 7, "bad character used"),
+    ("G1 X1 %", 7, "alone on its line"),
+])
+def test_syntax_errors(text, column, fragment):
+    with pytest.raises(LineSyntaxError) as e:
+        scan_line(text)
+    assert e.value.column == column
+    assert fragment in e.value.message
+
+
+def test_all_syntax_errors_of_a_file_are_reported():
+    text = "G1 X1 F100\nG1 X\nG1 Y2\nG1 Z#3\nG1 X1.2.3\n"
+    with pytest.raises(ProgramErrors) as e:
+        parse_program(text, name="p.ngc")
+    errs = e.value.errors
+    assert [(x.line, x.column) for x in errs] == [(2, 5), (4, 5), (5, 5)]
+    out = str(e.value)
+    assert "p.ngc:2:5: error: bad number format" in out
+    assert "    G1 X\n        ^" in out
+    assert "3 error(s)" in out
+
+
+_alphabet = st.sampled_from(list("GXYZAB01234.56789-+ ()/;%#\tfxN"))
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(st.text(alphabet=_alphabet, max_size=30))
+def test_fast_path_agrees_with_the_lalr_parser(text):
+    """A line the fast path accepts is one the parser accepts, with the same words."""
+    line_re, _, _ = fast_regexes()
+    try:
+        full = parse_line_full(text)
+    except LineSyntaxError:
+        full = "error"
+    if line_re.fullmatch(text) is not None:
+        assert full != "error"
+        fast = scan_line(text)
+        if full is None or full is WRAPPER:
+            assert fast == full
+        else:
+            assert fast == [(w[0], w[1]) for w in full]
+    else:
+        # scan_line falls back to the parser: same outcome
+        try:
+            fast = scan_line(text)
+        except LineSyntaxError:
+            fast = "error"
+        if full not in ("error", None, WRAPPER):
+            full = [(w[0], w[1]) for w in full]
+        assert fast == full

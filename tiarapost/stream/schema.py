@@ -8,7 +8,7 @@ layout and why it was chosen.
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -119,14 +119,21 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+_FLOAT_KEYS = ("sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s")
+_STR_KEYS = ("interpolation", "machine_hash", "program_hash", "program_name", "tiarapost_version")
+
+
 def meta_to_record(meta: StreamMeta, samples: int) -> dict[str, str]:
-    """The Metadata record's string map: one key per field (JSON-encoded), plus counts."""
-    d = asdict(meta)
-    out = {k: json.dumps(v, default=_json_default) for k, v in d.items()}
-    out["summary"] = out.pop("extra")
-    out["format_version"] = str(FORMAT_VERSION)
-    out["sample_period_ns"] = str(meta.period_ns)
-    out["samples"] = str(int(samples))
+    """The Metadata record's string map: numbers as ``repr``, strings as they are, the travel
+    range and the compiler's ``summary`` as JSON, plus format version, period (ns), samples."""
+    out = {"format_version": str(FORMAT_VERSION), "sample_period_ns": str(meta.period_ns),
+           "samples": str(int(samples))}
+    out.update({k: repr(float(getattr(meta, k))) for k in _FLOAT_KEYS})
+    out.update({k: str(getattr(meta, k)) for k in _STR_KEYS})
+    rng = None if meta.position_range_mm is None else [
+        [float(lo), float(hi)] for lo, hi in meta.position_range_mm]
+    out["position_range_mm"] = json.dumps(rng)
+    out["summary"] = json.dumps(meta.extra, default=_json_default)
     return out
 
 
@@ -137,16 +144,14 @@ def meta_from_record(data: dict[str, str]) -> tuple[StreamMeta, int]:
         if version != FORMAT_VERSION:
             raise StreamError(f"unsupported stream format version {version} "
                               f"(this tiarapost reads {FORMAT_VERSION})")
-        kw = {k: json.loads(data[k]) for k in (
-            "sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s", "interpolation",
-            "machine_hash", "program_hash", "program_name", "position_range_mm",
-            "tiarapost_version")}
+        kw = {k: float(data[k]) for k in _FLOAT_KEYS}
+        kw.update({k: data[k] for k in _STR_KEYS})
         kw["extra"] = json.loads(data["summary"])
-        if kw["position_range_mm"] is not None:
-            kw["position_range_mm"] = tuple(tuple(float(x) for x in r)
-                                            for r in kw["position_range_mm"])
-        for k in ("sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s"):
-            kw[k] = float(kw[k])
+        if not isinstance(kw["extra"], dict):
+            raise ValueError("summary is not a JSON object")
+        rng = json.loads(data["position_range_mm"])
+        kw["position_range_mm"] = None if rng is None else tuple(
+            (float(lo), float(hi)) for lo, hi in rng)
         meta = StreamMeta(**kw)
         samples = int(data["samples"])
         if int(data["sample_period_ns"]) != meta.period_ns or meta.period_ns <= 0:

@@ -1,0 +1,65 @@
+"""tiarapost calibrate: identify the geometric parameters from measured poses and write a
+calibrated machine file."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UsageError
+from ._common import add_machine_argument, eprint, load_machine, print_json
+
+HELP = "identify per-leg kinematic parameters from measured poses; write a calibrated machine file"
+
+
+def add_arguments(p):
+    p.add_argument("measurements", metavar="MEAS.csv",
+                   help="CSV: l0..l5 (mm from home), x,y,z (measured tool tip), optional nx,ny,nz")
+    p.add_argument("-o", "--output", required=True, metavar="FILE",
+                   help="calibrated machine file (TOML) to write")
+    add_machine_argument(p)
+    p.add_argument("--json", action="store_true", help="one JSON document on stdout")
+
+
+def run(args) -> int:
+    from ..calibration import params as P
+    from ..calibration.identify import identify
+    from ..calibration.io import machine_source_path, read_measurements, write_machine_file
+
+    meas = read_measurements(args.measurements)
+    if len(meas.G) < 12:
+        raise UsageError(f"{args.measurements}: {len(meas.G)} poses; at least 12 are needed")
+    m0 = load_machine(args)
+    cal = identify(m0, meas)
+    comment = (f"identified by tiarapost calibrate from {args.measurements}: {cal.n_poses} poses, "
+               f"{cal.dofs}-D, RMS residual {cal.rms_before_mm:.4g} -> {cal.rms_after_mm:.4g} mm")
+    write_machine_file(args.output, machine_source_path(args.machine), cal.machine, comment)
+    names = P.names()
+    units = [P.UNITS[i % P.PER_LEG] for i in range(P.N_PARAMS)]
+    doc = {
+        "output": args.output, "poses": cal.n_poses, "dofs": cal.dofs,
+        "iterations": cal.iterations, "rank": cal.rank, "condition": cal.condition,
+        "residual_rms_mm": {"before": cal.rms_before_mm, "after": cal.rms_after_mm},
+        "residual_max_mm": {"before": cal.max_before_mm, "after": cal.max_after_mm},
+        "leg_residual_rms_mm": {"before": cal.leg_rms_before_mm, "after": cal.leg_rms_after_mm},
+        "sigma0_mm": cal.sigma0_mm,
+        "unobservable": [[(names[i], float(v[i])) for i in np.argsort(-np.abs(v))[:6]]
+                         for v in cal.null_space],
+        "parameters": [{"name": nm, "unit": u, "change": float(t), "sigma": float(s),
+                        "identifiable": bool(ok)}
+                       for nm, u, t, s, ok in zip(names, units, cal.theta, cal.sigma, cal.identifiable)],
+    }
+    if args.json:
+        print_json(doc)
+        return 0
+    eprint(f"{cal.n_poses} poses, {cal.dofs}-D measurements; {cal.iterations} iterations; "
+           f"rank {cal.rank}/54, condition {cal.condition:.3g}")
+    eprint(f"pose residual RMS {cal.rms_before_mm:.4g} -> {cal.rms_after_mm:.4g} mm "
+           f"(max {cal.max_before_mm:.4g} -> {cal.max_after_mm:.4g}); leg residual RMS "
+           f"{cal.leg_rms_before_mm:.4g} -> {cal.leg_rms_after_mm:.4g} mm; σ̂ = {cal.sigma0_mm:.3g} mm")
+    eprint(f"{len(cal.null_space)} unobservable combination(s) fixed at the reference values "
+           "(rotations of the platform joints about the tool tip); parameters marked * are "
+           "individually identifiable:")
+    for nm, u, t, s, ok in zip(names, units, cal.theta, cal.sigma, cal.identifiable):
+        f, k = (1e3, "mrad") if u == "rad" else (1.0, "mm")
+        eprint(f"  {nm:10s} {'*' if ok else ' '} {t * f:+10.5f} ± {s * f:.5f} {k}")
+    eprint(f"wrote {args.output}")
+    return 0

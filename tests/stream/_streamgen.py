@@ -55,3 +55,29 @@ def rechunk(chunks, size: int):
     total = whole["block"].shape[0]
     for k0 in range(0, total, size):
         yield SampleChunk(chunks[0].k0 + k0, **{f: v[k0:k0 + size] for f, v in whole.items()})
+
+
+def run_command(argv: list[str]) -> int:
+    """Run one tiarapost subcommand the way ``tiarapost.cli.main`` does, building only that
+    subcommand's parser (so these tests don't depend on other commands importing)."""
+    import importlib
+
+    from tiarapost import cli
+    from tiarapost.errors import TiaraError
+
+    name, rest = argv[0], argv[1:]
+    module = importlib.import_module(f"tiarapost.commands.{cli.COMMANDS[name]}")
+    parser = cli._Parser(prog=f"tiarapost {name}")
+    module.add_arguments(parser)
+    try:
+        args = parser.parse_args(rest)
+    except SystemExit as exc:
+        return int(exc.code)
+    args.command = name
+    try:
+        return int(module.run(args) or 0)
+    except TiaraError as exc:
+        import sys
+
+        print(f"tiarapost {name}: {exc}", file=sys.stderr)
+        return exc.exit_code

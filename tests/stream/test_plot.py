@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tiarapost.cli import main
+from _streamgen import run_command as main
 from tiarapost.errors import UsageError
 from tiarapost.report.profiles import _envelope, parse_what
 
@@ -35,3 +35,9 @@ def test_envelope_keeps_extremes():
     assert t2.shape == (20,) and x2.shape == (20, 6)
     assert x2[:, 3].max() == 9.0 and x2[:, 0].min() == -4.0
     assert np.all(np.diff(t2) >= 0)
+
+
+def test_commands_are_registered():
+    from tiarapost.cli import COMMANDS
+
+    assert {COMMANDS[c] for c in ("info", "verify", "plot")} == {"info", "verify", "plot"}

@@ -9,7 +9,7 @@ from _streamgen import PROGRAM, make_meta, rechunk, sample_chunks
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tiarapost.cli import main
+from _streamgen import run_command as main
 from tiarapost.errors import StreamError
 from tiarapost.samples import SampleChunk
 from tiarapost.stream import open_stream, verify_stream, write_stream

@@ -92,7 +92,7 @@ def tool_axis(a_deg: float, b_deg: float) -> tuple[float, float, float]:
     """n = Ry(B)·Rx(A)·(0,0,1) = (sin B cos A, −sin A, cos A cos B) for tilts in degrees."""
     a, b = a_deg * _RAD, b_deg * _RAD
     ca = _cos(a)
-    return (_sin(b) * ca, -_sin(a), ca * _cos(b))
+    return (_sin(b) * ca, 0.0 - _sin(a), ca * _cos(b))
 
 
 def tilts_of(n) -> tuple[float, float]:
@@ -257,7 +257,7 @@ class Interpreter:
         if a != self.a or b != self.b:
             ar, br = a * _RAD, b * _RAD
             ca = _cos(ar)
-            n = (_sin(br) * ca, -_sin(ar), ca * _cos(br))
+            n = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))
             self.a, self.b = a, b
         else:
             n = self.n

@@ -1,0 +1,70 @@
+"""No input makes the front end raise anything but its own error, with a line and a column."""
+import tempfile
+from pathlib import Path
+
+from hypothesis import given, settings as hsettings, strategies as st
+
+from tiarapost.errors import ProgramError, ProgramErrors
+from tiarapost.gcode import GcodeSettings, load_program, parse_program
+
+EX = Path(__file__).resolve().parents[2] / "examples"
+SETTINGS = GcodeSettings()
+EXAMPLES = sorted(p.read_text() for p in EX.glob("*.ngc"))
+
+
+def _parse_ok_or_program_error(text: str):
+    try:
+        parse_program(text, SETTINGS, name="fuzz.ngc")
+    except ProgramErrors as exc:
+        for e in exc.errors:
+            assert isinstance(e, ProgramError)
+            assert e.line >= 1 and e.column >= 1
+            assert e.file == "fuzz.ngc" and e.message
+        str(exc)
+
+
+@hsettings(max_examples=150, deadline=None)
+@given(blob=st.binary(max_size=300))
+def test_random_bytes(blob):
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "p.ngc"
+        path.write_bytes(blob)
+        try:
+            load_program(path, SETTINGS)
+        except ProgramErrors as exc:
+            assert all(e.line >= 1 and e.column >= 1 for e in exc.errors)
+
+
+_word = st.builds(lambda l, sp, v: f"{l}{sp}{v}",
+                  st.sampled_from(list("ABCDFGIJKLMNPQRSTUXYZgxyzm")),
+                  st.sampled_from(["", " "]),
+                  st.one_of(st.sampled_from(["0", "1", "2", "3", "4", "6", "17", "18", "19", "20",
+                                             "21", "30", "54", "55", "61", "61.1", "64", "80",
+                                             "90", "91", "90.1", "91.1", "94", "-1", ".5", "1e5",
+                                             "1.2.3", "", "--1", "+"]),
+                            st.floats(-500, 2500, allow_nan=False).map(lambda f: f"{f:.3f}")))
+_line = st.lists(st.one_of(_word, st.sampled_from(["(c)", "; x", "(", ")", "/", "%", "#1", "[",
+                                                     "\t", "  "])), max_size=8).map(" ".join)
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(st.lists(_line, max_size=12))
+def test_word_soup(lines):
+    _parse_ok_or_program_error("\n".join(lines))
+
+
+@hsettings(max_examples=100, deadline=None)
+@given(st.sampled_from(range(len(EXAMPLES))), st.lists(
+    st.tuples(st.integers(0, 10**6), st.sampled_from(["del", "ins", "dup"]),
+              st.sampled_from(list("GXYZABCFIJKRPM0123456789.-+ ()/;%#\n\x00é"))), max_size=6))
+def test_mutated_examples(which, edits):
+    text = list(EXAMPLES[which])
+    for pos, op, ch in edits:
+        i = pos % (len(text) + 1)
+        if op == "del" and i < len(text):
+            del text[i]
+        elif op == "ins":
+            text.insert(i, ch)
+        elif i < len(text):
+            text.insert(i, text[i])
+    _parse_ok_or_program_error("".join(text))

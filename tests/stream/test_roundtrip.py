@@ -156,3 +156,22 @@ def test_empty_stream_is_written_but_does_not_verify(tmp_path):
     assert s.samples == 0
     res = verify_stream(path)
     assert not res.ok and "no setpoint samples" in res.problem
+
+
+def test_finish_supplies_the_summary_after_the_last_sample(tmp_path):
+    seen = []
+
+    def gen():
+        for c in sample_chunks(5000):
+            seen.append(c.k0)
+            yield c
+
+    def finish():
+        assert seen == [0, 5000][:len(seen)] and seen  # iterator fully consumed first
+        return {"deviation": {"max_mm": 0.003}, "samples_seen": 5000}
+
+    path = tmp_path / "f.mcap"
+    write_stream(path, gen(), make_meta(), finish=finish)
+    with open_stream(path) as r:
+        assert r.meta.extra == {"deviation": {"max_mm": 0.003}, "samples_seen": 5000}
+    assert verify_stream(path).ok

@@ -318,8 +318,8 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
 
 
 def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: bytes | None,
-           progress: Callable[[int], None] | None, compression: str,
-           level: int) -> _StreamWriter:
+           progress: Callable[[int], None] | None, finish: Callable[[], dict] | None,
+           compression: str, level: int) -> _StreamWriter:
     out = _Output(f)
     out.write(MCAP0_MAGIC)
     out.write(_record(Header(profile=S.PROFILE, library=f"tiarapost/{__version__}")))
@@ -344,6 +344,11 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
             progress(batch.k0)
 
     samples = w.counts[S.SETPOINT_CHANNEL]
+    if finish is not None:
+        extra = finish()
+        if not isinstance(extra, dict):
+            raise UsageError("write_stream: finish() must return a dict")
+        meta = replace(meta, extra=dict(extra))
     metadata, attachments = [], []
     offset = out.pos
     rec = _record(Metadata(name=S.METADATA_NAME, metadata=S.meta_to_record(meta, samples)))
@@ -365,6 +370,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
 def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
                  program_text: bytes | None = None,
                  progress: Callable[[int], None] | None = None,
+                 finish: Callable[[], dict] | None = None,
                  *, compression: str = "zstd", zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
     """Write a setpoint stream to ``path`` atomically (temp file in the same directory, renamed).
 
@@ -379,6 +385,9 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         The source program, stored as an attachment named ``meta.program_name``.
     progress : callable(int), optional
         Called with the number of samples written so far after each MCAP chunk.
+    finish : callable() -> dict, optional
+        Called once after the last sample (before the metadata is written); its dict replaces
+        ``meta.extra`` (the compiler's summary, e.g. path deviation known only at the end).
     compression : {"zstd", "lz4", "none"}
         Chunk compression (default zstd at ``zstd_level``).
 
@@ -409,7 +418,7 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         raise StreamError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "wb", buffering=1 << 20) as f:
-            w = _write(f, chunks, meta, program_text, progress, compression, zstd_level)
+            w = _write(f, chunks, meta, program_text, progress, finish, compression, zstd_level)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     except BaseException as exc:

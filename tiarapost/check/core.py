@@ -186,7 +186,8 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
         b, u = _grid(todo, k[todo])
         ik = kin.inverse(m, *path.pose(b, u))
         d2 = _lam_uu(m, path, b, u, ik.slides)
-        M2 = _seg_max(np.max(np.abs(d2), axis=1), b, B)[todo]
+        # curvature over the IK-feasible samples: the bound certifies feasible stretches
+        M2 = _seg_max(np.where(ik.feasible, np.max(np.abs(d2), axis=1), 0.0), b, B)[todo]
         du = 1.0 / np.maximum(k[todo], 1)
         bound[todo] = SAFETY * M2 * du * du / 8.0
         over = bound[todo] > opt.sample_tol_mm

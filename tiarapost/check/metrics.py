@@ -46,7 +46,8 @@ class PoseMetrics:
     strut_mm : (N, 15) surface gap between struts PAIRS[k] minus min_strut_clearance_mm
     envelope_mm : (N, 6) surface gap between strut i and the envelope minus min_strut_clearance_mm
     rcond : (N,) reciprocal condition number of the Jacobian minus singularity_min_rcond
-    J : (N, 6, 6) inverse Jacobian (kinematics.jacobian)
+        (NaN where the IK is infeasible)
+    J : (N, 6, 6) inverse Jacobian (kinematics.jacobian); zeros where the IK is infeasible
     """
 
     slides: np.ndarray
@@ -111,11 +112,15 @@ def evaluate(m: Machine, G: np.ndarray, n: np.ndarray, envelope: Envelope, *,
     B = G + envelope.z_to_mm * n
     env = segment_distance(S, P, A[:, None, :], B[:, None, :]) \
         - envelope.radius_mm - 0.5 * lim.strut_diameter_mm
+    ok = np.all(ik.reason == kin.OK, axis=1)
+    J, rc = None, np.full(len(G), np.nan)
     if jacobian:
-        J = kin.jacobian(m, G, n, lam)
-        rc = kin.conditioning(m, J) - lim.singularity_min_rcond
-    else:
-        J, rc = None, np.full(len(G), np.nan)
+        # only where the IK has a root inside the strokes: elsewhere λ is the vertex of eq 3.33,
+        # where the leg is normal to its slide and u·U = 0 (J undefined)
+        J = np.zeros((len(G), N_AXES, N_AXES))
+        if ok.any():
+            J[ok] = kin.jacobian(m, G[ok], n[ok], lam[ok])
+            rc[ok] = kin.conditioning(m, J[ok]) - lim.singularity_min_rcond
     c = lim.min_strut_clearance_mm
     return PoseMetrics(slides=lam, reason=ik.reason, stroke_mm=ik.margin_mm, pivot_deg=pivot,
                        strut_mm=strut - c, envelope_mm=env - c, rcond=rc, J=J)

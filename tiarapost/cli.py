@@ -25,6 +25,7 @@ COMMANDS: dict[str, str] = {
     "ik": "ik",
     "fk": "fk",
     "workspace": "workspace",
+    "check": "check",
     "sensitivity": "sensitivity",
     "calibrate": "calibrate",
     "calibration-plan": "calibration_plan",

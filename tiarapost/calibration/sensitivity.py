@@ -18,9 +18,10 @@ from . import params as P
 from .measure import TABLE61_JOINT_MM, TABLE61_LEG_MM, TABLE61_SLIDE_DEG
 
 # The rectangle of Fig. 5.14 (§5.6.2). The figure's coordinates are not in the thesis text; this is
-# our reconstruction from it: a start block from the XY origin to corner (100, 100), then 10 linear
-# blocks — "the second and third blocks" run along −Y as the text says — around a 200 × 200 mm
-# square at the z of the §5.6/§6.5 test paths (2064 mm), back to the origin. n = +z throughout.
+# our reconstruction: 10 linear blocks — the start block from the XY origin to corner (100, 100),
+# then each edge of a 200 × 200 mm square in two halves, so "the second and third blocks" run along
+# −Y as the text says, and back to the origin — at the z of the §5.6/§6.5 test paths (2064 mm),
+# n = +z throughout. Pass a program to analyse another path.
 RECT_Z_MM = 2064.0
 RECT_CORNERS_XY_MM = ((0, 0), (100, 100), (100, 0), (100, -100), (0, -100), (-100, -100),
                       (-100, 0), (-100, 100), (0, 100), (100, 100), (0, 0))

@@ -34,11 +34,8 @@ _MIN_FILE = 2 * len(MCAP0_MAGIC) + _FOOTER_BYTES
 _SUMMARY_RECORDS = {Opcode.SCHEMA: Schema, Opcode.CHANNEL: Channel, Opcode.STATISTICS: Statistics,
                     Opcode.CHUNK_INDEX: ChunkIndex, Opcode.ATTACHMENT_INDEX: AttachmentIndex,
                     Opcode.METADATA_INDEX: MetadataIndex, Opcode.SUMMARY_OFFSET: SummaryOffset}
-_HEAD = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"), ("sequence", "<u4"),
-                  ("log_time", "<u8")])
-_EXPECTED_LENGTH = {S.SETPOINT_CHANNEL: S.SETPOINT_RECORD.itemsize - S.RECORD_HEAD_BYTES,
-                    S.PREVIEW_CHANNEL: S.SETPOINT_RECORD.itemsize - S.RECORD_HEAD_BYTES,
-                    S.POSE_CHANNEL: S.POSE_RECORD.itemsize - S.RECORD_HEAD_BYTES}
+_RECORD_DTYPE = {S.SETPOINT_CHANNEL: S.SETPOINT_RECORD, S.PREVIEW_CHANNEL: S.SETPOINT_RECORD,
+                 S.POSE_CHANNEL: S.POSE_RECORD}
 MAX_UNCOMPRESSED_CHUNK = 256 << 20  # refuse absurd sizes from corrupted headers
 MALFORMED = (struct.error, ValueError, UnicodeDecodeError, IndexError, OverflowError, KeyError,
              McapError)
@@ -200,35 +197,38 @@ def decode_chunk(buf, ci: ChunkIndex, lay: Layout) -> DecodedChunk:
     per_channel = {}
     for cid, off in ci.message_index_offsets.items():
         ch, entries = _message_index(buf, off, lay)
-        if ch != cid or cid not in _EXPECTED_LENGTH:
+        if ch != cid or cid not in _RECORD_DTYPE:
             raise StreamError(f"{where}: message index for unexpected channel {ch}")
         per_channel[cid] = entries
     if not per_channel:
         raise StreamError(f"{where}: no message index")
-    # framing: the indexed records must tile the chunk exactly
-    off = np.concatenate([e["offset"] for e in per_channel.values()])
-    cid = np.concatenate([np.full(e.shape[0], c, np.uint16) for c, e in per_channel.items()])
-    ts = np.concatenate([e["log_time"] for e in per_channel.values()])
+    # framing: every indexed record is a Message of its channel with the format's fixed length
+    # and the indexed log time, and together they tile the chunk exactly (nothing else in it)
+    rows, offs, sizes = {}, [], []
+    for c, e in per_channel.items():
+        dt = _RECORD_DTYPE[c]
+        o = e["offset"]
+        if o.size and int(o.max()) + dt.itemsize > len(data):
+            raise StreamError(f"{where}: message index offset beyond the chunk")
+        r = _gather(data, o, dt)
+        if (np.any(r["opcode"] != Opcode.MESSAGE)
+                or np.any(r["length"] != dt.itemsize - S.RECORD_HEAD_BYTES)
+                or np.any(r["channel"] != c) or np.any(r["log_time"] != e["log_time"])):
+            raise StreamError(f"{where}: records do not match the message index "
+                              "(corrupt or not a tiarapost stream)")
+        rows[c] = r
+        offs.append(o)
+        sizes.append(np.full(o.shape[0], dt.itemsize, np.uint64))
+    off = np.concatenate(offs)
     order = np.argsort(off, kind="stable")
-    off, cid, ts = off[order], cid[order], ts[order]
-    if off[-1] + _HEAD.itemsize > len(data):
-        raise StreamError(f"{where}: message index offset beyond the chunk")
-    arr = np.frombuffer(data, np.uint8)
-    head = arr[off.astype(np.intp)[:, None] + np.arange(_HEAD.itemsize)].copy().view(_HEAD)[:, 0]
-    expect_len = np.zeros(cid.shape, np.uint64)
-    for c, ln in _EXPECTED_LENGTH.items():
-        expect_len[cid == c] = ln
-    ends = off + np.uint64(S.RECORD_HEAD_BYTES) + head["length"]
-    if (off[0] != 0 or np.any(head["opcode"] != Opcode.MESSAGE)
-            or np.any(head["length"] != expect_len) or np.any(head["channel"] != cid)
-            or np.any(head["log_time"] != ts) or np.any(ends[:-1] != off[1:])
-            or ends[-1] != len(data)):
-        raise StreamError(f"{where}: records do not match the message index "
+    off = off[order]
+    ends = off + np.concatenate(sizes)[order]
+    if off.size == 0 or off[0] != 0 or np.any(ends[:-1] != off[1:]) or ends[-1] != len(data):
+        raise StreamError(f"{where}: indexed records do not tile the chunk "
                           "(corrupt or not a tiarapost stream)")
-    sp_off = per_channel.get(S.SETPOINT_CHANNEL, np.empty(0, S.MESSAGE_INDEX_ENTRY))["offset"]
-    pose_off = per_channel.get(S.POSE_CHANNEL, np.empty(0, S.MESSAGE_INDEX_ENTRY))["offset"]
-    return DecodedChunk(ci, _gather(data, sp_off, S.SETPOINT_RECORD),
-                        _gather(data, pose_off, S.POSE_RECORD),
+    empty = np.empty(0, S.SETPOINT_RECORD)
+    return DecodedChunk(ci, rows.get(S.SETPOINT_CHANNEL, empty),
+                        rows.get(S.POSE_CHANNEL, np.empty(0, S.POSE_RECORD)),
                         {c: int(e.shape[0]) for c, e in per_channel.items()})
 
 

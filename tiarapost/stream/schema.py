@@ -69,6 +69,10 @@ SETPOINT_RECORD = np.dtype(_MESSAGE_HEAD + [
     ("position", "<f8", (6,)), ("velocity", "<f8", (6,)), ("acceleration", "<f8", (6,)),
     ("jerk", "<f8", (6,)), ("block", "<i4"), ("line", "<u4")])
 POSE_RECORD = np.dtype(_MESSAGE_HEAD + [("g", "<f8", (3,)), ("n", "<f8", (3,)), ("block", "<i4")])
+SETPOINT_VALUES = np.dtype({"names": ["values"], "formats": [("<f8", (24,))],
+                            "offsets": [SETPOINT_RECORD.fields["position"][1]],
+                            "itemsize": SETPOINT_RECORD.itemsize})
+"""View of a setpoint row's 24 contiguous doubles: position | velocity | acceleration | jerk."""
 RECORD_HEAD_BYTES = 9  # opcode + length
 assert SETPOINT_RECORD.itemsize == 235 and POSE_RECORD.itemsize == 87
 MESSAGE_INDEX_ENTRY = np.dtype([("log_time", "<u8"), ("offset", "<u8")])

@@ -49,6 +49,9 @@ class VerifyResult:
     peaks: dict = field(default_factory=dict)
 
 
+_VALUE_FIELDS = ["position", "velocity", "acceleration", "jerk"]
+
+
 class _Fail(Exception):
     pass
 
@@ -107,6 +110,8 @@ def _check(r: StreamReader) -> tuple[int, int, float, dict]:
         rng = np.asarray(meta.position_range_mm, float)
         if rng.shape != (6, 2):
             raise _Fail("metadata position_range_mm is not 6 (min, max) pairs")
+    lim_vec = np.repeat([limits["velocity"], limits["acceleration"], limits["jerk"]], 6) \
+        * (1.0 + LIMIT_REL_TOL)
     cont_tol = CONTINUITY_TOL_MM + meta.jerk_mm_s3 * T ** 3 / 12.0
     next_k = 0
     prev_p = prev_v = None
@@ -129,21 +134,21 @@ def _check(r: StreamReader) -> tuple[int, int, float, dict]:
                         f"(not contiguous at {T_ns} ns)")
         if d.index.message_start_time != int(t[0]) or d.index.message_end_time < int(t[-1]):
             raise _Fail(f"chunk at byte {d.index.chunk_start_offset}: index times wrong")
-        for f in ("position", "velocity", "acceleration", "jerk"):
-            x = rows[f]
-            fin = np.isfinite(x).all(axis=1)
-            if not fin.all():
-                i = int(np.flatnonzero(~fin)[0])
-                raise _Fail(f"sample {next_k + i}: non-finite {f}")
-        for f, lim in limits.items():
-            a = np.abs(rows[f])
-            peak = a.max(axis=0)
-            np.maximum(peaks[f], peak, out=peaks[f])
-            if np.any(peak > lim * (1.0 + LIMIT_REL_TOL)):
-                i, ax = np.argwhere(a > lim * (1.0 + LIMIT_REL_TOL))[0]
-                raise _Fail(f"sample {next_k + int(i)} axis {int(ax)}: |{f}| = {a[i, ax]:.6g} "
-                            f"exceeds the metadata limit {lim:.6g}")
-        p, v = rows["position"], rows["velocity"]
+        # one packed copy of the 24 doubles per row: position | velocity | acceleration | jerk
+        X = np.ascontiguousarray(rows.view(S.SETPOINT_VALUES)["values"])
+        if not np.isfinite(X).all():
+            i, c = np.argwhere(~np.isfinite(X))[0]
+            raise _Fail(f"sample {next_k + int(i)}: non-finite {_VALUE_FIELDS[c // 6]}")
+        a = np.abs(X[:, 6:])
+        peak = a.max(axis=0)
+        for q, f in enumerate(("velocity", "acceleration", "jerk")):
+            np.maximum(peaks[f], peak[6 * q:6 * q + 6], out=peaks[f])
+        if np.any(peak > lim_vec):
+            i, c = np.argwhere(a > lim_vec)[0]
+            f = _VALUE_FIELDS[1 + c // 6]
+            raise _Fail(f"sample {next_k + int(i)} axis {int(c % 6)}: |{f}| = {a[i, c]:.6g} "
+                        f"exceeds the metadata limit {limits[f]:.6g}")
+        p, v = X[:, :6], X[:, 6:12]
         if rng is not None:
             out = (p < rng[:, 0] - POSITION_RANGE_TOL_MM) | (p > rng[:, 1] + POSITION_RANGE_TOL_MM)
             if out.any():

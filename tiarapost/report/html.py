@@ -1,0 +1,119 @@
+"""Self-contained HTML feasibility report (PNG plots embedded as base64 data URIs).
+
+:func:`render_html` returns the page; :func:`write_html` writes it atomically (temp + rename).
+"""
+from __future__ import annotations
+
+import base64
+import html
+import os
+import tempfile
+from pathlib import Path
+
+from ..check.report import MARGIN_UNITS
+from ..errors import UsageError
+
+MAX_VIOLATION_ROWS = 500
+
+
+def _img(png: bytes, alt: str) -> str:
+    data = base64.b64encode(png).decode("ascii")
+    return f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+
+
+def _where(v) -> str:
+    if v.pair is not None:
+        return f"struts {v.pair[0]}–{v.pair[1]}"
+    if v.axis is None:
+        return "—"
+    return f"strut {v.axis} / envelope" if v.kind == "collision" else f"axis {v.axis}"
+
+
+def _fmt(x, digits=4) -> str:
+    return "—" if x is None else f"{x:.{digits}f}"
+
+
+def render_html(report, machine, *, program_name: str = "program") -> str:
+    """The report page: summary, worst margins, violations, and the plots."""
+    from . import feasibility_plots as fp
+
+    esc = html.escape
+    state = "FEASIBLE" if report.feasible else "NOT FEASIBLE"
+    color = "#1a7f37" if report.feasible else "#cf222e"
+    worst = "".join(
+        f"<tr><td>{esc(k)}</td><td>{_fmt(w.value)} {MARGIN_UNITS[k]}</td>"
+        f"<td>{'' if w.block is None else w.block}</td><td>{'' if w.line is None else w.line}"
+        f"</td><td>{_fmt(w.at, 3)}</td><td>"
+        f"{esc('' if w.G is None else ', '.join(f'{c:.2f}' for c in w.G))}</td></tr>"
+        for k, w in report.worst.items())
+    rows, count = [], 0
+    for b in report.blocks:
+        for v in b.violations:
+            count += 1
+            if count > MAX_VIOLATION_ROWS:
+                continue
+            cls = "warn" if v.severity == "warning" else "err"
+            extra = f" (feed ≤ {v.feed_max_mm_s:.1f} mm/s)" if v.feed_max_mm_s else ""
+            rows.append(
+                f'<tr class="{cls}"><td>{b.index}</td><td>{b.line}</td><td>{esc(v.kind)}'
+                f"{' (' + esc(v.detail) + ')' if v.detail else ''}</td><td>{esc(_where(v))}</td>"
+                f"<td>{v.at:.3f}</td><td>{v.by:.4f} {esc(v.unit)}{esc(extra)}</td>"
+                f"<td>{esc(', '.join(f'{c:.2f}' for c in v.G))}</td></tr>")
+    more = (f"<p>… {count - MAX_VIOLATION_ROWS} more violations (see --json)</p>"
+            if count > MAX_VIOLATION_ROWS else "")
+    viol = ("<p>No violations.</p>" if not rows else
+            "<table><tr><th>block</th><th>line</th><th>kind</th><th>where</th><th>at</th>"
+            "<th>by</th><th>pose G (mm)</th></tr>" + "".join(rows) + "</table>" + more)
+    plots = [_img(fp.workspace_figure(report, machine), "program path in the workspace"),
+             _img(fp.slides_figure(report, machine), "slide positions against strokes"),
+             _img(fp.margins_figure(report, machine), "margins along the program")]
+    lim = machine.limits
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>tiarapost check: {esc(program_name)}</title>
+<style>
+body {{ font-family: sans-serif; margin: 1.5em; }}
+table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }}
+td, th {{ border: 1px solid #ccc; padding: 2px 8px; text-align: left; }}
+tr.err td {{ background: #ffebe9; }} tr.warn td {{ background: #fff8c5; }}
+img {{ max-width: 100%; display: block; margin: 1em 0; }}
+.state {{ color: {color}; font-weight: bold; }}
+</style></head><body>
+<h1>Feasibility: {esc(program_name)}</h1>
+<p class="state">{state}</p>
+<p>Machine {esc(machine.config.name)} (hash {esc(machine.hash[:12])}); {len(report.blocks)}
+blocks, {report.samples} poses checked; slide positions between samples within
+{report.sample_bound_mm:.4g} mm of the sampled chord. Limits: pivot ≤ {lim.pivot_max_deg:g}°,
+strut Ø {lim.strut_diameter_mm:g} mm with ≥ {lim.min_strut_clearance_mm:g} mm clearance,
+rcond ≥ {lim.singularity_min_rcond:g}.</p>
+<h2>Worst margins</h2>
+<table><tr><th>margin</th><th>value</th><th>block</th><th>line</th><th>at</th><th>pose G (mm)</th>
+</tr>{worst}</table>
+<h2>Violations and warnings</h2>
+{viol}
+<h2>Plots</h2>
+{''.join(plots)}
+</body></html>
+"""
+
+
+def write_html(report, machine, path, *, program_name: str = "program") -> None:
+    """Write :func:`render_html` to ``path`` atomically (no half-written file under that name)."""
+    page = render_html(report, machine, program_name=program_name)
+    target = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                   dir=str(target.parent if str(target.parent) else "."))
+    except OSError as exc:
+        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(page)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
+        os.replace(tmp, target)
+    except OSError as exc:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None

@@ -6,6 +6,8 @@ import struct
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from _streamgen import PROGRAM, make_meta, rechunk, sample_chunks
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader as McapStreamReader
@@ -175,3 +177,37 @@ def test_finish_supplies_the_summary_after_the_last_sample(tmp_path):
     with open_stream(path) as r:
         assert r.meta.extra == {"deviation": {"max_mm": 0.003}, "samples_seen": 5000}
     assert verify_stream(path).ok
+
+
+@pytest.mark.parametrize("compression", ["lz4", "none"])
+def test_other_chunk_compressions_verify_and_read(tmp_path, compression):
+    path = tmp_path / f"{compression}.mcap"
+    write_stream(path, sample_chunks(5000), make_meta(), compression=compression)
+    assert verify_stream(path).ok
+    with open(path, "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages(topics=["/setpoints"])) == 5000
+    with pytest.raises(UsageError):
+        write_stream(tmp_path / "x.mcap", sample_chunks(10), make_meta(), compression="brotli")
+
+
+_REF = list(sample_chunks(9000, chunk=9000))
+
+
+@settings(max_examples=15, deadline=None)
+@given(sizes=st.lists(st.integers(1, 5000), min_size=1, max_size=12))
+def test_any_input_chunking_round_trips(tmp_path_factory, sizes):
+    whole = _REF[0]
+    chunks, k = [], 0
+    for s in sizes + [9000]:
+        if k >= 9000:
+            break
+        s = min(s, 9000 - k)
+        chunks.append(SampleChunk(k, *(getattr(whole, f)[k:k + s] for f in (
+            "position", "velocity", "acceleration", "jerk", "block", "line", "G", "n"))))
+        k += s
+    path = tmp_path_factory.mktemp("h") / "h.mcap"
+    write_stream(path, iter(chunks), make_meta())
+    with open_stream(path) as r:
+        got = list(r.chunks())
+    np.testing.assert_array_equal(np.concatenate([c.position for c in got]), whole.position)
+    np.testing.assert_array_equal(np.concatenate([c.block for c in got]), whole.block)

@@ -1,0 +1,167 @@
+"""STG-II driver against the card emulator: init sequence, §4.6 hazards, Appendix B IO map."""
+import pytest
+
+from tiarapost.errors import RuntimeFault
+from tiarapost.runtime import iomap
+from tiarapost.runtime.backends import stg
+from tiarapost.runtime.backends.card_emulator import GARBAGE, CardEmulator
+from tiarapost.runtime.backends.stg import StgBackend
+
+BASE = 0x300
+
+
+def opened():
+    card = CardEmulator(BASE)
+    drv = StgBackend(port=card)
+    drv.open()
+    return card, drv
+
+
+def test_board_detection_scans_and_finds_base():
+    card = CardEmulator(0x280)
+    assert StgBackend(port=card).find_base() == 0x280
+
+
+def test_no_card_is_a_clean_error():
+    class Empty:
+        def inb(self, addr):
+            return 0xFF
+
+    with pytest.raises(RuntimeFault, match="no STG-II card"):
+        StgBackend(port=Empty()).open()
+
+
+def test_dev_port_absent_is_a_clean_error(tmp_path):
+    drv = StgBackend(port=stg.DevPort(str(tmp_path / "no-port")))
+    with pytest.raises(RuntimeFault, match="cannot open"):
+        drv.open()
+
+
+def test_init_never_releases_brakes_on_any_write():
+    card, _ = opened()
+    assert card.writes, "the init sequence wrote nothing"
+    for i, (addr, value, hold) in enumerate(card.writes):
+        assert hold, f"write {i} ({hex(addr)} <- {hex(value)}) released the brakes"
+    assert card.brakes_hold()
+
+
+def test_naive_init_drops_the_brakes_the_emulator_models_4_6_2():
+    """The original sequence (D all output for CNTRL0, then D re-set) releases D0."""
+    card = CardEmulator(BASE)
+    card.outb(0x80 | 0x02, BASE + stg.D_DIR)        # port D all output, latch 0
+    assert not card.brakes_hold()
+    card.outb(stg.CNTRL0_IRQ5, BASE + stg.CNTRL0)
+    card.outb(stg.D_HI_IN_LO_OUT, BASE + stg.D_DIR)
+    assert card.cntrl0 == 0                           # cleared, never restored
+
+
+def test_init_restores_cntrl0_cleared_by_d_dir():
+    card, _ = opened()
+    assert card.cntrl0 == stg.CNTRL0_IRQ5
+    assert card.is_input["D"] == 0xF0                 # upper input, lower output
+    assert card.is_input["A"] == 0 and card.is_input["B"] == 0xFF and card.is_input["C"] == 0xFF
+
+
+def test_init_leaves_amplifiers_off_and_dacs_at_zero_volts():
+    card, _ = opened()
+    assert card.amp_enabled() == [False] * 6
+    assert all(card.dac_volts(ch) == 0.0 for ch in range(8))
+
+
+def test_counters_are_wrong_until_initialised_4_6_1():
+    card = CardEmulator(BASE)
+    card.position = [1000] * 8
+    drv = StgBackend(port=card, base=BASE)           # reading without open(): garbage
+    drv._prev = [0] * 8
+    counts, _ = drv.read()
+    assert counts[0] != 1000 and counts[0] % 0x1000000 == (GARBAGE + 250) % 0x1000000
+    drv.open()
+    card.position = [1000 + 37 * i for i in range(8)]
+    counts, _ = drv.read()
+    assert counts == [37 * i for i in range(6)]
+
+
+def test_counter_24bit_wrap_is_unwrapped():
+    card, drv = opened()
+    # between two reads an axis moves far less than 2**23 counts (≈ 20 m)
+    for target in range(0, 3 * 0x1000000, 0x300000):
+        card.position = [target] * 8
+        assert drv.read()[0][0] == target
+    for target in range(3 * 0x1000000, -0x1800000, -0x300000):
+        card.position = [target] * 8
+        assert drv.read()[0][0] == target
+
+
+def test_dac_write_codes_to_volts():
+    card, drv = opened()
+    lsb = 20.0 / 8192
+    drv.write_dacs([0, 1, -1, 4095, -4095, 100])
+    assert [card.dac_volts(i) for i in range(6)] == pytest.approx(
+        [0, lsb, -lsb, 4095 * lsb, -4095 * lsb, 100 * lsb])
+
+
+def test_open_inputs_read_high_which_reads_as_faults_not_limits():
+    card, drv = opened()
+    _, word = drv.read()
+    mx, mn, ft = iomap.decode(word)
+    assert not any(mx) and not any(mn)      # limit lines open → high → not active
+    assert all(ft)                           # fault lines open → high → FAULT (fail-safe)
+
+
+@pytest.mark.parametrize("key", sorted(iomap.INPUT_MASKS))
+def test_table_b1_every_input_mask(key):
+    card, drv = opened()
+    healthy = iomap.encode()
+    kind, axis = key.rsplit("_", 1)[0], int(key[-1])
+    word = healthy & ~iomap.INPUT_MASKS[key] if kind != "FAULT" else \
+        healthy | iomap.INPUT_MASKS[key]
+    card.set_input_word(word)
+    _, got = drv.read()
+    mx, mn, ft = iomap.decode(got)
+    expect = {"MAX_LIM": mx, "MIN_LIM": mn, "FAULT": ft}
+    for name, flags in expect.items():
+        assert flags == [name == kind and i == axis for i in range(6)], (key, name)
+
+
+@pytest.mark.parametrize("bit,key", sorted(iomap.INPUT_BITS.items()))
+def test_table_b3_every_input_bit(bit, key):
+    assert iomap.bit_mask(bit) == iomap.INPUT_MASKS[key]
+    card, drv = opened()
+    port, n = bit[0], int(bit[1])
+    word = iomap.encode() ^ iomap.bit_mask(bit)
+    card.set_input_word(word)
+    assert (card.pin(port) >> n) & 1 == (word >> (iomap.PORT_SHIFT[port] + n)) & 1
+    _, got = drv.read()
+    assert got & iomap.bit_mask(bit) == word & iomap.bit_mask(bit)
+
+
+def test_table_b3_skips_the_faulty_bits():
+    used = set(iomap.INPUT_BITS)
+    assert not used & {"A0", "A1", "B1", "C1"}
+
+
+@pytest.mark.parametrize("axis", range(6))
+def test_table_b2_amplifier_enable_bits(axis):
+    card, drv = opened()
+    en = [i == axis for i in range(6)]
+    drv.set_amplifiers(en)
+    assert card.amp_enabled() == en
+    assert card.pin("A") == 1 << (axis + 2)          # A2..A7; A0, A1 unused
+
+
+def test_table_b2_brake_bit_d0():
+    card, drv = opened()
+    drv.set_brakes(False)
+    assert not card.brakes_hold() and card.pin("D") & 0x0F == 0
+    drv.set_brakes(True)
+    assert card.brakes_hold() and card.pin("D") & 0x0F == 1
+
+
+def test_close_returns_to_safe_state():
+    card, drv = opened()
+    drv.set_amplifiers([True] * 6)
+    drv.set_brakes(False)
+    drv.write_dacs([500] * 6)
+    drv.close()
+    assert card.brakes_hold() and card.amp_enabled() == [False] * 6
+    assert all(card.dac_volts(i) == 0.0 for i in range(6))

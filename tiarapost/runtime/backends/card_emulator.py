@@ -1,0 +1,143 @@
+"""An emulated STG-II card (port-I/O object) with the behaviour the thesis ran into.
+
+Modelled (thesis wording in brackets):
+
+* Two 82C55s. A port configured as input reads its pin; an unconnected pin is pulled up and
+  reads high ["inputs will default to high if a line is broken", §4.6.2]. An output port
+  drives its latch and reads back what was last written; writing to a port while it is an
+  input only sets the latch ["reading will return … whatever you last wrote"].
+* Writing ``D_DIR`` clears ``CNTRL0`` ["the direction of port D can be reset later, but CNTRL0
+  will be cleared"]; ``CNTRL0`` writes are ignored until ``D_DIR`` has been written once
+  ["works only after port D has been set … by D_DIR"].
+* The brake line is pin D0: high (also when floating) = brakes hold, low = released.
+* Encoder counters read garbage until master reset + ×4 quadrature mode + counter reset
+  [§4.6.1 "the encoder counts were incorrect … the card was not initialized"].
+* BRDTST returns the board's serial signature nibbles.
+* DAC registers: volts = (0x1000 − register) × 20 V / 8192.
+
+``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove
+the init sequence never releases the brakes.
+"""
+from __future__ import annotations
+
+from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_MASTER_RESET, CMD_QUAD_X4, CMD_RESET_ADDR,
+                  CMD_RESET_CNT, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0, DAC_ZERO, PORT_A, PORT_B,
+                  PORT_C, PORT_D)
+
+_SIGNATURE_READS = (0xA0, 0x10, 0xC0, 0x30, 0xD0, 0x50, 0xE0, 0x70)  # bits 2,4,5,6 → 0x74
+GARBAGE = 0x5A3C71
+
+
+class CardEmulator:
+    """Port-I/O object emulating one STG-II at ``base``."""
+
+    def __init__(self, base: int = 0x300):
+        self.base = base
+        self.latch = {"A": 0, "B": 0, "C": 0, "D": 0}
+        self.is_input = {"A": 0xFF, "B": 0xFF, "C": 0xFF, "D": 0xFF}   # power-on: all inputs
+        self.pins_in = {"A": 0xFF, "B": 0xFF, "C": 0xFF, "D": 0xFF}    # external drive (pulled up)
+        self.cntrl0 = 0
+        self.d_dir_written = False
+        self.dac = [DAC_ZERO] * 8
+        self.position = [0] * 8          # true quadrature counts of the encoders
+        self._zero = [0] * 8
+        self._ready = [False] * 8
+        self._mode_x4 = [False] * 8
+        self._latched = [0] * 8
+        self._ptr = [0] * 8
+        self._sig = 0
+        self.writes: list[tuple[int, int, bool]] = []
+
+    # --- world side ---------------------------------------------------------------------
+    def pin(self, port: str) -> int:
+        """Pin levels of ``port`` (outputs drive their latch, inputs read their drive)."""
+        d = self.is_input[port]
+        return (self.pins_in[port] & d) | (self.latch[port] & ~d & 0xFF)
+
+    def brakes_hold(self) -> bool:
+        return bool(self.pin("D") & 1)
+
+    def amp_enabled(self) -> list[bool]:
+        a = self.pin("A")
+        return [bool(a & (1 << b)) for b in (2, 3, 4, 5, 6, 7)]
+
+    def dac_volts(self, ch: int) -> float:
+        return (DAC_ZERO - self.dac[ch]) * 20.0 / 8192
+
+    def set_input_word(self, word: int) -> None:
+        """Drive the input pins from an Appendix-B word (A | B<<8 | C<<16 | D<<24)."""
+        for i, p in enumerate("ABCD"):
+            self.pins_in[p] = (word >> (8 * i)) & 0xFF
+
+    # --- port I/O -------------------------------------------------------------------------
+    def _addr(self, addr: int) -> int:
+        return addr - self.base
+
+    def inb(self, addr: int) -> int:
+        a = self._addr(addr)
+        ports = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
+        if a in ports:
+            return self.pin(ports[a])
+        if a == CNTRL0:
+            return self.cntrl0
+        if a == BRDTST:
+            v = _SIGNATURE_READS[self._sig % 8]
+            self._sig += 1
+            return v
+        if a in CNT_D:
+            ch = CNT_D.index(a)
+            byte = (self._latched[ch] >> (8 * self._ptr[ch])) & 0xFF
+            self._ptr[ch] = (self._ptr[ch] + 1) % 3
+            return byte
+        return 0xFF
+
+    def outb(self, value: int, addr: int) -> None:
+        a = self._addr(addr)
+        value &= 0xFF
+        ports = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
+        if a in ports:
+            self.latch[ports[a]] = value
+        elif a == ABC_DIR and value & 0x80:
+            self.is_input["A"] = 0xFF if value & 0x10 else 0
+            self.is_input["B"] = 0xFF if value & 0x02 else 0
+            self.is_input["C"] = (0xF0 if value & 0x08 else 0) | (0x0F if value & 0x01 else 0)
+        elif a == D_DIR and value & 0x80:
+            self.is_input["D"] = (0xF0 if value & 0x08 else 0) | (0x0F if value & 0x01 else 0)
+            self.cntrl0 = 0                    # §4.6.2
+            self.d_dir_written = True
+        elif a == CNTRL0:
+            if self.d_dir_written:
+                self.cntrl0 = value
+        elif a in CNT_C:
+            self._counter_cmd(CNT_C.index(a), value)
+        self.writes.append((a, value, self.brakes_hold()))
+
+    def inw(self, addr: int) -> int:
+        return self.inb(addr) | (self.inb(addr + 1) << 8)
+
+    def outw(self, value: int, addr: int) -> None:
+        a = self._addr(addr)
+        if DAC_0 <= a < DAC_0 + 16 and (a - DAC_0) % 2 == 0:
+            self.dac[(a - DAC_0) // 2] = value & 0x1FFF
+            self.writes.append((a, value & 0xFFFF, self.brakes_hold()))
+        else:
+            self.outb(value & 0xFF, addr)
+            self.outb((value >> 8) & 0xFF, addr + 1)
+
+    def _counter_cmd(self, ch: int, cmd: int) -> None:
+        if cmd == CMD_MASTER_RESET:
+            self._mode_x4[ch] = False
+            self._ready[ch] = False
+        elif cmd == CMD_QUAD_X4:
+            self._mode_x4[ch] = True
+        elif cmd == CMD_RESET_CNT:
+            self._zero[ch] = self.position[ch]
+            self._ready[ch] = self._mode_x4[ch]
+        elif cmd == CMD_LATCH:
+            if self._ready[ch]:
+                v = self.position[ch] - self._zero[ch]
+            else:   # power-on state: ×1 counting from a garbage value (§4.6.1)
+                v = GARBAGE + self.position[ch] // 4
+            self._latched[ch] = v & 0xFFFFFF
+        elif cmd == CMD_RESET_ADDR:
+            self._ptr[ch] = 0

@@ -1,0 +1,84 @@
+"""The run log: actual positions, following errors, DAC outputs, IO state and events → MCAP.
+
+Two JSON channels (JSON Schema, so Foxglove plots every field):
+
+* ``/runtime/servo`` — every ``decimation``-th cycle (default 10: 3.3 ms, 333 Hz; logging each
+  0.3 ms cycle would cost more than the loop body): ``t_s``, ``setpoint_mm[6]``,
+  ``actual_mm[6]``, ``following_error_counts[6]``, ``dac_codes[6]``, ``dac_V[6]``,
+  ``inputs`` (the 32-bit Appendix B word), ``amplifiers_on``, ``brakes_hold``.
+* ``/runtime/events`` — every event (arm, brakes_released, stop with reason/axis/sample, finished).
+
+Log time = run time (virtual or wall). Written to a temporary name and renamed at close.
+"""
+from __future__ import annotations
+
+import json
+import os
+
+SERVO_SCHEMA = {
+    "type": "object",
+    "properties": {
+        "t_s": {"type": "number"},
+        "setpoint_mm": {"type": "array", "items": {"type": "number"}},
+        "actual_mm": {"type": "array", "items": {"type": "number"}},
+        "following_error_counts": {"type": "array", "items": {"type": "number"}},
+        "dac_codes": {"type": "array", "items": {"type": "integer"}},
+        "dac_V": {"type": "array", "items": {"type": "number"}},
+        "inputs": {"type": "integer"},
+        "amplifiers_on": {"type": "boolean"},
+        "brakes_hold": {"type": "boolean"},
+    },
+}
+EVENT_SCHEMA = {"type": "object", "properties": {"kind": {"type": "string"},
+                                                 "reason": {"type": ["string", "null"]},
+                                                 "t_s": {"type": "number"}}}
+DEFAULT_DECIMATION = 10
+
+
+class RunLog:
+    """MCAP run log writer (``mcap.writer.Writer``)."""
+
+    def __init__(self, path, decimation: int = DEFAULT_DECIMATION, metadata: dict | None = None):
+        from mcap.writer import Writer
+
+        self.path = str(path)
+        self.tmp = self.path + ".part"
+        self.decimation = max(1, int(decimation))
+        self._f = open(self.tmp, "wb")
+        self.w = Writer(self._f)
+        self.w.start(profile="", library="tiarapost.runtime")
+        s1 = self.w.register_schema("tiarapost.ServoState", "jsonschema",
+                                    json.dumps(SERVO_SCHEMA).encode())
+        s2 = self.w.register_schema("tiarapost.RuntimeEvent", "jsonschema",
+                                    json.dumps(EVENT_SCHEMA).encode())
+        self.ch_servo = self.w.register_channel("/runtime/servo", "json", s1)
+        self.ch_event = self.w.register_channel("/runtime/events", "json", s2)
+        if metadata:
+            self.w.add_metadata("tiarapost.run", {k: str(v) for k, v in metadata.items()})
+        self.rows = 0
+
+    def row(self, core, sp_counts) -> None:
+        cpm = core.cpm
+        t_ns = int(round(core.t_s() * 1e9))
+        act = core.act
+        doc = {"t_s": core.t_s(),
+               "setpoint_mm": [round(s / cpm, 5) for s in sp_counts],
+               "actual_mm": [round(a / cpm, 5) for a in act],
+               "following_error_counts": [round(s - a, 1) for s, a in zip(sp_counts, act)],
+               "dac_codes": list(core.codes),
+               "dac_V": [round(c * core.lsb_V, 4) for c in core.codes],
+               "inputs": int(core.word), "amplifiers_on": core.amps_on,
+               "brakes_hold": core.brakes_hold}
+        self.w.add_message(self.ch_servo, log_time=t_ns, publish_time=t_ns,
+                           data=json.dumps(doc).encode(), sequence=self.rows)
+        self.rows += 1
+
+    def event(self, ev: dict) -> None:
+        t_ns = int(round(ev["t_s"] * 1e9))
+        self.w.add_message(self.ch_event, log_time=t_ns, publish_time=t_ns,
+                           data=json.dumps(ev).encode())
+
+    def close(self) -> None:
+        self.w.finish()
+        self._f.close()
+        os.replace(self.tmp, self.path)

@@ -1,0 +1,59 @@
+"""Per-axis discrete PID, thesis eq (4.1), with integration limit and optional feed-forward.
+
+``DAC_output = Kp·E + Ki·IE + Kd·AV`` where ``E`` is the following error in encoder counts,
+``IE`` the running sum of ``E`` clamped to ±eI (the integration limit) and ``AV`` the change of
+``E`` over one sample period. The output is in volts (the Table 4.1 gains then give a few volts
+for a few thousand counts of error, which matches the ±10 V DAC); the DAC quantises it.
+
+The loop body runs every 0.3 ms, so this is plain Python float math on lists of six: for six
+axes that is faster than small numpy arrays (``benchmarks/runtime.py`` measures both).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass
+class PID:
+    """Six discrete PID controllers (eq 4.1).
+
+    Parameters
+    ----------
+    Kp, Kd, Ki : sequence of 6 float
+        Gains, V/count, V/(count/sample), V/(count·sample) (Table 4.1).
+    eI : sequence of 6 float
+        Integration limit on ``IE`` (count·samples).
+    vff, aff : sequence of 6 float
+        Velocity / acceleration feed-forward gains, V per mm/s and V per mm/s² (0 = off).
+    """
+
+    Kp: list
+    Kd: list
+    Ki: list
+    eI: list
+    vff: list
+    aff: list
+    ie: list = field(default_factory=lambda: [0.0] * 6)
+    e_prev: list = field(default_factory=lambda: [0.0] * 6)
+
+    def reset(self, errors=None) -> None:
+        """Clear the integral; start the derivative from ``errors`` (counts) or 0."""
+        self.ie = [0.0] * 6
+        self.e_prev = [float(e) for e in errors] if errors is not None else [0.0] * 6
+
+    def update(self, sp_counts, act_counts, vel_mm_s, acc_mm_s2, out) -> None:
+        """One sample: write the six control voltages (V) into ``out`` (list of 6)."""
+        Kp, Kd, Ki, eI, vff, aff = self.Kp, self.Kd, self.Ki, self.eI, self.vff, self.aff
+        ie, ep = self.ie, self.e_prev
+        for i in range(6):
+            e = sp_counts[i] - act_counts[i]
+            s = ie[i] + e
+            lim = eI[i]
+            if s > lim:
+                s = lim
+            elif s < -lim:
+                s = -lim
+            ie[i] = s
+            out[i] = Kp[i] * e + Ki[i] * s + Kd[i] * (e - ep[i]) + vff[i] * vel_mm_s[i] \
+                + aff[i] * acc_mm_s2[i]
+            ep[i] = e

@@ -1,0 +1,221 @@
+"""The servo core: one 0.3 ms cycle = read → safety chain → PID (eq 4.1) → write.
+
+State machine (docs/runtime.md)::
+
+    SAFE ──arm()──▶ HOLD (amps on, PID holds actual, brakes on) ──held ≥ delay──▶
+    RELEASED (brakes off) ──step()…──▶ finish(): brakes on, hold, DACs 0, amps off ──▶ SAFE
+         any watchdog, any state ──inhibit(): brakes on, DACs 0, amps off (same cycle)──▶ SAFE
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from . import iomap
+from .config import RuntimeConfig
+from .pid import PID
+from .rt import VirtualClock, WallClock
+from .safety import DeadlineBudget, Debouncer
+
+DAC_MAX = 4095  # 13-bit DAC codes, used symmetric ±4095 (the STG-II spans −4095..+4096)
+
+
+class ServoCore:
+    """Runs servo cycles on a backend. Positions in counts from home inside, mm outside."""
+
+    def __init__(self, backend, servo, rcfg: RuntimeConfig | None = None, *, faults=(),
+                 logger=None, home_offset=None, homed=True):
+        self.b = backend
+        self.rc = rcfg or RuntimeConfig()
+        self.T = float(servo.sample_period_s)
+        self.cpm = float(servo.counts_per_mm)
+        self.lsb_V = 2.0 * servo.dac_volts / (1 << servo.dac_bits)
+        Ki = [float(k) for k in servo.Ki]
+        eI = [lim / k if k > 0 else 0.0 for lim, k in zip(self.rc.integration_limit_V, Ki)]
+        self.pid = PID([float(k) for k in servo.Kp], [float(k) for k in servo.Kd], Ki, eI,
+                       list(self.rc.velocity_ff), list(self.rc.acceleration_ff))
+        self.clock = WallClock(self.T) if self.rc.realtime else VirtualClock(self.T)
+        self.debounce = Debouncer(self.rc.debounce_cycles)
+        self.budget = DeadlineBudget(self.rc.deadline_budget, self.rc.deadline_window)
+        self.fe_limit = self.rc.following_error_limit_mm * self.cpm
+        lo, hi = self.rc.soft_limits_mm()
+        self.soft_lo = [float(v) * self.cpm for v in lo]
+        self.soft_hi = [float(v) * self.cpm for v in hi]
+        self.home_offset = list(home_offset) if home_offset is not None else [0] * 6
+        self.homed = [bool(homed)] * 6
+        self.faults = tuple(f for f in faults if f.kind in ("deadline", "estop"))
+        self.estop_requested = False
+        self.logger = logger
+        self.k = 0
+        self.events: list[dict] = []
+        self.costs_ns: list[int] = []
+        self.max_fe = [0.0] * 6
+        self.u = [0.0] * 6
+        self.codes = [0] * 6
+        self.act = [0.0] * 6
+        self.word = 0
+        self.amps_on = False
+        self.brakes_hold = True
+        self.stopped_by: str | None = None
+        self.sample_index = -1
+
+    # --- helpers --------------------------------------------------------------------------
+    def t_s(self) -> float:
+        return self.k * self.T
+
+    def event(self, kind: str, **detail) -> None:
+        ev = {"kind": kind, "cycle": self.k, "t_s": round(self.t_s(), 6),
+              "sample": self.sample_index, **detail}
+        self.events.append(ev)
+        if self.logger is not None:
+            self.logger.event(ev)
+
+    def read_mm(self) -> list[float]:
+        """Read the actual positions (mm from home) without running a cycle."""
+        counts, self.word = self.b.read()
+        return [(c - o) / self.cpm for c, o in zip(counts, self.home_offset)]
+
+    # --- the cycle ------------------------------------------------------------------------
+    def cycle(self, sp_counts, vel=(0.0,) * 6, acc=(0.0,) * 6, homing_axis=None) -> str | None:
+        """One servo cycle toward ``sp_counts`` (6 floats, counts from home).
+
+        Returns the watchdog that stopped the machine, or None.
+        """
+        t0 = time.perf_counter_ns()
+        counts, word = self.b.read()
+        off = self.home_offset
+        act = self.act
+        for i in range(6):
+            act[i] = counts[i] - off[i]
+        self.word = word
+        reason = self._check(word, act, sp_counts, homing_axis)
+        if reason is not None:
+            return reason
+        u = self.u
+        self.pid.update(sp_counts, act, vel, acc, u)
+        codes = self.codes
+        inv = 1.0 / self.lsb_V
+        for i in range(6):
+            c = int(round(u[i] * inv))
+            codes[i] = -DAC_MAX if c < -DAC_MAX else (DAC_MAX if c > DAC_MAX else c)
+        self.b.write_dacs(codes)
+        self.costs_ns.append(time.perf_counter_ns() - t0)
+        if self.logger is not None and self.k % self.logger.decimation == 0:
+            self.logger.row(self, sp_counts)
+        return self._tick()
+
+    def _tick(self) -> str | None:
+        """Let the period pass; account for missed deadlines."""
+        for f in self.faults:
+            if self.t_s() >= f.at_s:
+                if f.kind == "deadline":
+                    self.clock.late = True
+                elif f.kind == "estop":
+                    self.estop_requested = True
+        self.b.advance(self.T)
+        missed = self.clock.wait()
+        self.k += 1
+        if self.budget.record(self.k, missed):
+            return self.inhibit("deadline", detail=f"{self.budget.total} missed deadlines")
+        return None
+
+    def _check(self, word, act, sp, homing_axis) -> str | None:
+        if self.estop_requested:
+            return self.inhibit("estop")
+        faults = [bool(word & m) for m in iomap.FAULT]
+        if any(faults):
+            return self.inhibit("amp_fault", axis=faults.index(True))
+        mx, mn = self.debounce.update(word)
+        for i in range(6):
+            if mx[i] or (mn[i] and i != homing_axis):
+                return self.inhibit("limit", axis=i, detail="max" if mx[i] else "min")
+        worst, worst_i = 0.0, -1
+        for i in range(6):
+            a = act[i]
+            if self.homed[i] and i != homing_axis and (a < self.soft_lo[i] or a > self.soft_hi[i]):
+                return self.inhibit("soft_limit", axis=i, detail=f"{a / self.cpm:.3f} mm")
+            e = sp[i] - a
+            if e < 0.0:
+                e = -e
+            if e > self.max_fe[i]:
+                self.max_fe[i] = e
+            if e > worst:
+                worst, worst_i = e, i
+        if worst > self.fe_limit:
+            return self.inhibit("following_error", axis=worst_i, detail=f"{worst:.0f} counts")
+        return None
+
+    # --- transitions ----------------------------------------------------------------------
+    def inhibit(self, reason: str, axis: int | None = None, detail: str = "") -> str:
+        """Stop now: brakes on, DACs 0, amplifiers off — in that order (the brake command
+        goes first so the spring brakes start engaging before the motors let go, §4.8)."""
+        self.b.set_brakes(True)
+        self.b.write_dacs([0] * 6)
+        self.b.set_amplifiers([False] * 6)
+        self.amps_on, self.brakes_hold = False, True
+        self.stopped_by = reason
+        self.event("stop", reason=reason, axis=axis, detail=detail,
+                   actual_mm=[round(a / self.cpm, 4) for a in self.act])
+        return reason
+
+    def arm(self) -> str | None:
+        """Amplifiers on holding the actual position; release the brakes only once they hold.
+
+        The DACs get 0 V before the amplifiers are enabled; the PID then holds the position
+        read at arm time, with the brakes still on. Only after every following error has been
+        within ``hold_tolerance_counts`` for ``brake_release_delay_s`` are the brakes released
+        (§4.6.2: releasing before the motors hold drops the platform).
+        """
+        hold = [float(a) for a in self._read_counts()]
+        self.pid.reset()
+        self.b.write_dacs([0] * 6)
+        self.b.set_amplifiers([True] * 6)
+        self.amps_on = True
+        self.event("arm")
+        need = int(math.ceil(self.rc.brake_release_delay_s / self.T))
+        ok, n = 0, 0
+        while ok < need:
+            r = self.cycle(hold)
+            if r:
+                return r
+            ok = ok + 1 if max(abs(h - a) for h, a in zip(hold, self.act)) <= \
+                self.rc.hold_tolerance_counts else 0
+            n += 1
+            if n * self.T > self.rc.hold_timeout_s:
+                return self.inhibit("following_error", detail="amplifiers did not hold")
+        self.b.set_brakes(False)
+        self.brakes_hold = False
+        self.event("brakes_released")
+        for _ in range(need):   # let the loop take over the load the brakes held
+            r = self.cycle(hold)
+            if r:
+                return r
+        return None
+
+    def finish(self, hold_counts) -> str | None:
+        """Normal end: brakes on while the motors still hold, then DACs 0, amplifiers off."""
+        self.b.set_brakes(True)
+        self.brakes_hold = True
+        for _ in range(int(math.ceil(self.rc.brake_release_delay_s / self.T))):
+            r = self.cycle(hold_counts)
+            if r:
+                return r
+        self.b.write_dacs([0] * 6)
+        self.b.set_amplifiers([False] * 6)
+        self.amps_on = False
+        self.event("finished")
+        return None
+
+    def _read_counts(self) -> list[float]:
+        counts, self.word = self.b.read()
+        self.act = [float(c - o) for c, o in zip(counts, self.home_offset)]
+        return self.act
+
+    def loop_cost_us(self) -> dict:
+        import numpy as np
+
+        if not self.costs_ns:
+            return {"p50": None, "p99": None}
+        c = np.asarray(self.costs_ns, float) * 1e-3
+        return {"p50": round(float(np.percentile(c, 50)), 2),
+                "p99": round(float(np.percentile(c, 99)), 2)}

@@ -33,8 +33,13 @@ def _fmt(x, digits=4) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
 
 
-def render_html(report, machine, *, program_name: str = "program") -> str:
-    """The report page: summary, worst margins, violations, and the plots."""
+def render_html(report, machine, *, program_name: str = "program",
+                workspace_step_mm: float | None = None) -> str:
+    """The report page: summary, worst margins, violations, and the plots.
+
+    ``workspace_step_mm``: grid of the workspace background (default
+    ``feasibility_plots.WORKSPACE_STEP_MM``).
+    """
     from . import feasibility_plots as fp
 
     esc = html.escape
@@ -64,7 +69,9 @@ def render_html(report, machine, *, program_name: str = "program") -> str:
     viol = ("<p>No violations.</p>" if not rows else
             "<table><tr><th>block</th><th>line</th><th>kind</th><th>where</th><th>at</th>"
             "<th>by</th><th>pose G (mm)</th></tr>" + "".join(rows) + "</table>" + more)
-    plots = [_img(fp.workspace_figure(report, machine), "program path in the workspace"),
+    step = workspace_step_mm or fp.WORKSPACE_STEP_MM
+    plots = [_img(fp.workspace_figure(report, machine, step_mm=step),
+                  "program path in the workspace"),
              _img(fp.slides_figure(report, machine), "slide positions against strokes"),
              _img(fp.margins_figure(report, machine), "margins along the program")]
     lim = machine.limits
@@ -97,9 +104,11 @@ rcond ≥ {lim.singularity_min_rcond:g}.</p>
 """
 
 
-def write_html(report, machine, path, *, program_name: str = "program") -> None:
+def write_html(report, machine, path, *, program_name: str = "program",
+               workspace_step_mm: float | None = None) -> None:
     """Write :func:`render_html` to ``path`` atomically (no half-written file under that name)."""
-    page = render_html(report, machine, program_name=program_name)
+    page = render_html(report, machine, program_name=program_name,
+                       workspace_step_mm=workspace_step_mm)
     target = Path(path)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",

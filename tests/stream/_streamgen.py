@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tiarapost.samples import SampleChunk
-from tiarapost.stream import StreamMeta, write_stream
+from tiarapost.stream import StreamMeta
 
 T_S = 0.0003
 J_PEAK, A_PEAK, V_PEAK = 4e5, 1e4, 600.0

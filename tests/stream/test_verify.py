@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import struct
 
-import numpy as np
 import pytest
 from _streamgen import PROGRAM, make_meta, rechunk, sample_chunks
 from hypothesis import HealthCheck, given, settings

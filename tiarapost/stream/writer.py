@@ -29,6 +29,7 @@ from .. import __version__
 from ..errors import NumericalError, StreamError, UsageError
 from ..samples import SampleChunk
 from . import schema as S
+from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
 ZSTD_LEVEL = 3        # zstd's default; docs/stream-format.md has the level/speed measurements
@@ -97,58 +98,6 @@ def _message_index(channel: int, log_time: np.ndarray, offset: np.ndarray) -> by
     entries["offset"] = offset
     n = entries.nbytes
     return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + n, channel, n) + entries.tobytes()
-
-
-class _Batcher:
-    """Re-cuts the incoming SampleChunks into CHUNK_SAMPLES pieces, keeping one sample of
-    look-ahead (so a block end on the last sample of a piece is known)."""
-
-    _names = ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")
-    _shapes = {"position": 6, "velocity": 6, "acceleration": 6, "jerk": 6, "G": 3, "n": 3,
-               "block": None, "line": None}
-
-    def __init__(self):
-        self.k0 = 0
-        self.next_k = 0
-        self.parts: list[dict[str, np.ndarray]] = []
-        self.n = 0
-
-    def add(self, c: SampleChunk) -> None:
-        if not isinstance(c, SampleChunk):
-            raise UsageError(f"write_stream: expected SampleChunk, got {type(c).__name__}")
-        n = len(c)
-        if int(c.k0) != self.next_k:
-            raise UsageError(f"write_stream: SampleChunk k0={c.k0}, expected {self.next_k} "
-                             "(chunks must be contiguous and start at sample 0)")
-        new = {}
-        for name in self._names:
-            a = np.asarray(getattr(c, name))
-            w = self._shapes[name]
-            if a.shape != ((n, w) if w else (n,)):
-                raise UsageError(f"write_stream: SampleChunk.{name} has shape {a.shape}, "
-                                 f"expected {(n, w) if w else (n,)}")
-            new[name] = a
-        self.next_k += n
-        if n:
-            self.parts.append(new)
-            self.n += n
-
-    def pending(self) -> int:
-        return self.n
-
-    def next_block(self) -> int:
-        return int(self.parts[0]["block"][0])
-
-    def take(self, n: int) -> tuple[int, dict[str, np.ndarray]]:
-        """The next ``n`` pending samples (pieces are concatenated once, not per add)."""
-        if len(self.parts) > 1:
-            self.parts = [{k: np.concatenate([p[k] for p in self.parts]) for k in self._names}]
-        whole = self.parts[0]
-        piece = {k: v[:n] for k, v in whole.items()}
-        self.n -= n
-        self.parts = [{k: v[n:] for k, v in whole.items()}] if self.n else []
-        self.k0 += n
-        return self.k0 - n, piece
 
 
 class _StreamWriter:
@@ -329,7 +278,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
         out.write(_record(Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING,
                                   schema_id=sid, metadata={})))
     w = _StreamWriter(out, meta, compression, level)
-    batch = _Batcher()
+    batch = Batcher()
     for c in chunks:
         batch.add(c)
         while batch.pending() > CHUNK_SAMPLES:  # keep >= 1 sample of look-ahead

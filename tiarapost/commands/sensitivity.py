@@ -37,9 +37,7 @@ def run(args) -> int:
     from ..calibration import plan as PL
     from ..calibration import sensitivity as S
 
-    from ..calibration.sensitivity import TABLE61_LEG
-
-    leg = TABLE61_LEG if args.leg is None else args.leg
+    leg = S.TABLE61_LEG if args.leg is None else args.leg
     if not 0 <= leg < 6:
         raise UsageError("--leg must be 0…5")
     if args.poses < 20:

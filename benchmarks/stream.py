@@ -143,7 +143,12 @@ def main(argv=None) -> int:
     res = verify_stream(ours)
     assert res.ok, res.problem
     t_verify = best(lambda: verify_stream(ours), args.repeat)
-    print(f"verify:  {t_verify:.3f} s  (target <= 1 s for 500,000 samples)")
+    c0 = time.process_time()
+    verify_stream(ours)
+    c_verify = time.process_time() - c0
+    print(f"verify:  {t_verify:.3f} s wall, {c_verify:.3f} s CPU  (target <= 1 s for 500,000 "
+          f"samples; wall time inflates on a loaded machine, see os.getloadavg() = "
+          f"{os.getloadavg()[0]:.1f})")
 
     def read():
         with open_stream(ours) as r:

@@ -34,6 +34,7 @@ COMMANDS: dict[str, str] = {
     "verify": "verify",
     "plot": "plot",
     "parse": "parse",
+    "play": "play", "home": "home", "jog": "jog",
 }
 
 

@@ -38,7 +38,7 @@ def refused(reason: str) -> RunResult:
 
 def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, faults=(),
                logger=None, expected_samples: int | None = None, core: ServoCore | None = None,
-               opened: bool = False) -> RunResult:
+               opened: bool = False, home_offset=None) -> RunResult:
     """Play an iterable of :class:`~tiarapost.samples.SampleChunk` on ``backend``.
 
     The first setpoint must be within ``config.start_tolerance_mm`` of the actual positions,
@@ -50,7 +50,8 @@ def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, f
     rc = config or RuntimeConfig()
     if not opened:
         backend.open()
-    core = core or ServoCore(backend, servo, rc, faults=faults, logger=logger)
+    core = core or ServoCore(backend, servo, rc, faults=faults, logger=logger,
+                             home_offset=home_offset)
     it = iter(chunks)
     try:
         first = next(it)
@@ -106,3 +107,33 @@ def _play(core: ServoCore, first, it, expected, cpm):
         return core.inhibit("stream", detail=f"stream ended after {next_k - first.k0} of "
                             f"{expected} samples"), cycles, last
     return None, cycles, last
+
+
+def check_stream(path, machine_hash: str, sample_period_s: float):
+    """Everything that must hold before a stream may move the machine.
+
+    Returns ``(reader, None)`` or ``(None, reason)``: the file verified whole (as
+    ``tiarapost verify``), its machine hash equal to the loaded machine's, its period the
+    servo period.
+    """
+    from ..stream import open_stream, verify_stream
+
+    try:
+        v = verify_stream(path)
+    except StreamError as exc:
+        return None, f"stream not verified: {exc}"
+    if not v.ok:
+        return None, f"stream not verified: {v.problem}"
+    try:
+        reader = open_stream(path)
+    except StreamError as exc:
+        return None, f"stream unreadable: {exc}"
+    if reader.meta.machine_hash != machine_hash:
+        reader.close()
+        return None, (f"stream was compiled for machine {reader.meta.machine_hash[:12]}…, "
+                      f"the loaded machine is {machine_hash[:12]}…")
+    if abs(reader.meta.sample_period_s - sample_period_s) > 1e-12:
+        reader.close()
+        return None, (f"stream period {reader.meta.sample_period_s} s differs from the servo "
+                      f"period {sample_period_s} s")
+    return reader, None

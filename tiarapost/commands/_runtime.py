@@ -1,0 +1,76 @@
+"""Shared options and plumbing of the motion commands (play, home, jog)."""
+from __future__ import annotations
+
+import signal
+
+from ._common import add_machine_argument, eprint, print_json
+
+
+def add_motion_arguments(parser) -> None:
+    add_machine_argument(parser)
+    parser.add_argument("--backend", choices=("sim", "stg"), default="sim",
+                        help="sim (default): the simulator; stg: the STG-II card (root)")
+    parser.add_argument("--log", metavar="L.mcap", help="write the run log (MCAP) here")
+    parser.add_argument("--realtime", action="store_true",
+                        help="wall-clock deadlines (+ SCHED_FIFO/mlockall when permitted); "
+                             "default for sim: virtual time")
+    parser.add_argument("--fault", action="append", default=[], metavar="KIND[:axis=I][:at=S]",
+                        help="inject a fault into the simulator (repeatable)")
+    parser.add_argument("--start", nargs=6, type=float, metavar="MM",
+                        help="sim: start positions of the six slides (mm from home)")
+    parser.add_argument("--json", action="store_true", help="one JSON document on stdout")
+
+
+def setup(args):
+    """Machine config, runtime config, faults, realtime report, logger."""
+    from ..errors import UsageError
+    from ..machine import load_machine_config
+    from ..runtime import RuntimeConfig, parse_fault
+    from ..runtime.rt import try_realtime
+
+    cfg = load_machine_config(args.machine)
+    faults = tuple(parse_fault(f) for f in args.fault)
+    if faults and args.backend != "sim":
+        raise UsageError("--fault is for the simulator backend only")
+    rc = RuntimeConfig(realtime=bool(args.realtime))
+    rt = try_realtime() if args.realtime else {}
+    logger = None
+    if args.log:
+        from ..runtime.log import RunLog
+
+        logger = RunLog(args.log, metadata={"command": args.command, "backend": args.backend,
+                                            "machine_hash": cfg.hash})
+    return cfg, rc, faults, rt, logger
+
+
+def make(args, cfg, start_mm, faults, homed=True):
+    from ..runtime.backends import make_backend
+
+    return make_backend(args.backend, servo=cfg.servo, initial_mm=start_mm, faults=faults,
+                        homed=homed)
+
+
+def on_sigint(core) -> None:
+    """Ctrl-C = E-stop request: the next cycle inhibits (brakes, DACs 0, amplifiers off)."""
+    def handler(signum, frame):
+        core.estop_requested = True
+    signal.signal(signal.SIGINT, handler)
+
+
+def report(args, result, rt) -> int:
+    doc = result.to_json()
+    if rt:
+        doc["realtime"] = rt
+    if args.json:
+        print_json(doc)
+    else:
+        if doc.get("refused"):
+            eprint(f"refused: {doc['refused']}")
+        elif doc["completed"]:
+            eprint(f"completed: {doc.get('cycles', '')} cycles; max following error (counts) "
+                   f"{doc.get('max_following_error_counts', '')}")
+        else:
+            stop = next((e for e in reversed(doc.get("events", [])) if e["kind"] == "stop"), {})
+            eprint(f"stopped by {doc['stopped_by']} at t={stop.get('t_s')} s, axis "
+                   f"{stop.get('axis')}, sample {stop.get('sample')}: {stop.get('detail', '')}")
+    return 0 if doc["completed"] else 1

@@ -226,3 +226,16 @@ def test_random_programs_never_raise_or_nan(m, pts):
         assert b.feasible == (not [v for v in b.violations if v.severity == "error"])
         for v in b.violations:
             assert np.isfinite(v.by) and 0 <= v.at <= 1 and np.all(np.isfinite(v.G))
+
+
+def test_chunked_evaluation_equals_one_batch(m, monkeypatch):
+    import tiarapost.check.metrics as mt
+
+    G = np.c_[np.zeros(250), np.zeros(250), np.linspace(1900, 2700, 250)]
+    n = np.tile(Z, (250, 1))
+    env = CheckOptions().envelope(m)
+    whole = mt.evaluate(m, G, n, env)
+    monkeypatch.setattr(mt, "CHUNK_POSES", 60)
+    parts = mt.evaluate(m, G, n, env)
+    for f in mt.PoseMetrics.__dataclass_fields__:
+        assert np.array_equal(getattr(whole, f), getattr(parts, f), equal_nan=True)

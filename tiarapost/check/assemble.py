@@ -99,18 +99,20 @@ def _assemble(m, blocks, path, b, u, G, n, met, bound, feed, feed_max, lim_axis,
     }
     mins = {k: np.minimum.reduceat(v, starts) for k, (v, _) in fam.items()}
 
-    def val(x):
-        return float(x) if np.isfinite(x) else None
-
+    # plain Python lists (NaN for "not evaluated") keep the per-block loop cheap
+    cols = [np.where(np.isfinite(mins[k]), mins[k], np.nan).tolist()
+            for k in ("stroke_mm", "pivot_deg", "clearance_mm", "rcond")]
+    cols.append(np.where(np.isfinite(fmin), fmin, np.nan).tolist())
+    lines, kinds = [int(x.line) for x in blocks], [x.kind for x in blocks]
+    counts_l, bound_l = counts.tolist(), bound.tolist()
     reports = []
-    for i, blk in enumerate(blocks):
+    for i in range(B):
         viol = tuple(per_block.get(i, ()))
-        margins = Margins(val(mins["stroke_mm"][i]), val(mins["pivot_deg"][i]),
-                          val(mins["clearance_mm"][i]), val(mins["rcond"][i]), val(fmin[i]))
+        margins = Margins(*(c[i] if c[i] == c[i] else None for c in cols))
         reports.append(BlockReport(
-            index=i, line=int(blk.line), kind=blk.kind,
+            index=i, line=lines[i], kind=kinds[i],
             feasible=not any(v.severity == "error" for v in viol), violations=viol,
-            margins=margins, samples=int(counts[i]), sample_bound_mm=float(bound[i])))
+            margins=margins, samples=counts_l[i], sample_bound_mm=bound_l[i]))
 
     worst = {}
     for k, (v, col) in fam.items():

@@ -23,8 +23,8 @@ from ..blocks import Block
 from ..errors import UsageError
 from ..machine.model import Machine
 from .assemble import _assemble
-from .metrics import PAIRS, Envelope, evaluate
-from .report import (UNITS, BlockReport, Margins, Report, Trace, Violation, Worst)
+from .metrics import Envelope, evaluate
+from .report import Report
 
 SAFETY = 2.0               # factor on the sampled max |λ_uu| in the between-sample bound
 MAX_INTERVALS = 4096       # per block
@@ -286,7 +286,3 @@ def _empty():
     z3 = np.zeros((0, 3))
     return (np.zeros(0, int), np.zeros(0), z3, z3, None, np.zeros(0), np.zeros(0),
             np.zeros(0), np.zeros(0, int), np.zeros(0, bool))
-
-
-__all__ = ["CheckOptions", "check_program", "PAIRS", "UNITS", "BlockReport", "Margins",
-           "Report", "Trace", "Violation", "Worst"]

@@ -15,6 +15,7 @@ from ..machine.model import Machine
 N_AXES = 6
 # the 15 strut pairs (i < j)
 PAIRS = np.array([(i, j) for i in range(N_AXES) for j in range(i + 1, N_AXES)], dtype=np.int8)
+CHUNK_POSES = 100_000       # poses per vectorized batch (bounds the temporaries' memory)
 SEG_PARALLEL_EPS = 1e-12     # |d1 × d2|² / (|d1|²|d2|²) below which two segments count as parallel
 
 
@@ -94,11 +95,21 @@ def segment_distance(P1, Q1, P2, Q2) -> np.ndarray:
 
 def evaluate(m: Machine, G: np.ndarray, n: np.ndarray, envelope: Envelope, *,
              jacobian: bool = True) -> PoseMetrics:
-    """All margins at poses ``G`` (N, 3), unit ``n`` (N, 3).
+    """All margins at poses ``G`` (N, 3), unit ``n`` (N, 3), in batches of ``CHUNK_POSES``.
 
     Struts are the segments S_i–P_i (slide joint centre, eq 3.30, to platform joint centre,
     eq 3.28) of diameter ``limits.strut_diameter_mm``.
     """
+    if len(G) > CHUNK_POSES:
+        parts = [_evaluate(m, G[k:k + CHUNK_POSES], n[k:k + CHUNK_POSES], envelope, jacobian)
+                 for k in range(0, len(G), CHUNK_POSES)]
+        return PoseMetrics(*(None if getattr(parts[0], f) is None else
+                             np.concatenate([getattr(p, f) for p in parts])
+                             for f in PoseMetrics.__dataclass_fields__))
+    return _evaluate(m, G, n, envelope, jacobian)
+
+
+def _evaluate(m, G, n, envelope, jacobian):
     lim = m.limits
     ik = kin.inverse(m, G, n)
     lam = ik.slides

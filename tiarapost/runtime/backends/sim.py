@@ -52,8 +52,8 @@ class SimBackend:
 
     # --- Backend protocol -------------------------------------------------------------
     def open(self) -> None:
+        # the simulated DACs power up at 0 V: opening writes nothing to them
         self.set_brakes(True)
-        self.write_dacs([0] * 6)
         self.set_amplifiers([False] * 6)
 
     def read(self):

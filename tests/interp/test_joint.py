@@ -224,3 +224,38 @@ def test_bad_feed_and_bad_ik():
 def test_empty_program():
     out = list((ji := JointInterpolator(fake_ik, THESIS)).generate([]))
     assert out == [] and ji.summary.samples == 0
+
+
+def test_rectangle_with_the_real_inverse_kinematics():
+    """§5.6.2 with the machine's IK: triangular acceleration, pure S velocity, and on the −Y
+    blocks (thesis blocks 2 and 3) axes 0–3 move negative (up, towards home), 4–5 positive."""
+    kin = pytest.importorskip("tiarapost.kinematics")
+    from tiarapost.machine import load_machine
+    m = load_machine()
+    ik = lambda G, n: kin.inverse(m, G, n).slides
+    z = 2064.0
+    c = [(150, 100), (150, 0), (150, -100), (50, -100), (-50, -100), (-150, -100), (-150, 0),
+         (-150, 100), (-50, 100), (50, 100), (150, 100)]
+    pts = [(0.0, 0.0, z)] + [(x, y, z) for x, y in c]
+    blocks = [line(i, pts[i], pts[i + 1], 235.0, "blended") for i in range(len(pts) - 1)]
+    out, s = run(blocks, ik=ik)
+    np.testing.assert_allclose(s.blocks.feed_achieved_mm_s, 235.0)
+    assert np.all(s.blocks.t_l_s == 0.0) and np.all(s.blocks.t_c_s > 0.0)
+    assert s.peak_accel_mm_s2.max() < THESIS.accel_mm_s2
+    for k in (1, 2):
+        idx = np.flatnonzero(out["block"] == k)
+        v_mid = out["velocity"][idx[len(idx) // 2]]
+        assert np.all(v_mid[:4] < 0) and np.all(v_mid[4:] > 0)
+    target = ik(np.array([pts[-1]]), np.array([[0.0, 0.0, 1.0]]))[0]
+    assert np.max(np.abs(out["position"][-1] - target)) < THESIS.blu_mm
+
+
+def test_summary_peaks_bound_every_sample():
+    pts = [(0, 0, 2000), (40, 0, 2000), (40, 30, 2010), (0, 0, 2000)]
+    blocks = [line(i, pts[i], pts[i + 1], 150.0, "blended") for i in range(3)]
+    out, s = run(blocks)
+    for key, peak in (("velocity", s.peak_vel_mm_s), ("acceleration", s.peak_accel_mm_s2),
+                      ("jerk", s.peak_jerk_mm_s3)):
+        sampled = np.max(np.abs(out[key]), axis=0)
+        assert np.all(sampled <= peak * (1 + 1e-12))
+        assert np.all(sampled >= peak * 0.98)      # 0.3 ms sampling sees (almost) the peak

@@ -91,7 +91,8 @@ class InterpSummary:
     duration_s : float
         End of motion on the program clock (the last sample is at or just after it).
     peak_jerk_mm_s3, peak_accel_mm_s2, peak_vel_mm_s : ndarray, shape (6,)
-        Largest ``|j|``, ``|a|``, ``|v|`` per axis over the emitted samples.
+        Largest ``|j|``, ``|a|``, ``|v|`` per axis over the whole motion, computed exactly from
+        the polynomial phases (so ≥ the value at every emitted sample).
     end_error_mm : float
         ``max_i |p_i(end) − λ_i(G_end, n_end)|`` of the last block (≤ 1 BLU).
     blocks : BlockTimings

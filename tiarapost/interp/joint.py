@@ -18,12 +18,12 @@ from ..blocks import Block
 from ..errors import NumericalError, ProgramError
 from ..samples import SampleChunk
 from .base import BlockTimings, IKFunction, InterpLimits, InterpSummary
-from .scurve import (LIMIT_REL_TOL, PiecewiseJerk, SCurveTimes, acceleration_times,
-                     blend_target_velocity, min_move_time, move_phases)
+from .scurve import (LIMIT_REL_TOL, SCurveTimes, acceleration_times, blend_target_velocity,
+                     min_move_time, move_phases)
 from .timeline import Timeline
 
-#: default samples per emitted chunk (19.7 s at 0.3 ms)
-CHUNK_SAMPLES = 65536
+#: default samples per emitted chunk (4.9 s at 0.3 ms; small enough to stay in cache)
+CHUNK_SAMPLES = 16384
 #: blocks whose inverse kinematics is evaluated in one vectorised call
 IK_BATCH_BLOCKS = 1024
 #: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
@@ -97,6 +97,7 @@ class JointInterpolator:
         G0, n0 = first.block.start.arrays()
         tl = Timeline(lim.sample_period_s, self.chunk_samples, G0, n0 / np.linalg.norm(n0))
         t, p, v = 0.0, first.lam_start.astype(float).copy(), np.zeros(6)
+        peak_v, peak_a, peak_j = np.zeros(6), np.zeros(6), np.zeros(6)
         last = first
         for item, nxt in _pairs(first, items):
             last = item
@@ -106,10 +107,8 @@ class JointInterpolator:
             if not item.is_motion:
                 rec.add(b, t, 0.0, None, 0)
                 if b.dwell_s > 0.0:
-                    prof, end = PiecewiseJerk.integrate(t, np.array([b.dwell_s]), np.zeros((1, 6)),
-                                                        p, np.zeros(6), np.zeros(6))
-                    tl.add_piece(prof, end[0], b.index, b.line)
-                    t = end[0]
+                    tl.add(t, np.array([b.dwell_s]), np.zeros((1, 6)), p, v, b.index, b.line)
+                    t += b.dwell_s
                 yield from tl.chunks()
                 continue
             blend_out = (b.blend == "blended" and b.stop is None and nxt is not None
@@ -121,21 +120,32 @@ class JointInterpolator:
             t_m = self._move_time(b, dG, p_move, p_rem, v)
             v_c, times, iters = self._plan(p_rem, v, p_move, t_m, b)
             durs, jerk = move_phases(v, v_c, times, stop=not blend_out)
-            prof, (t_end, p_end, _, _) = PiecewiseJerk.integrate(t, durs, jerk, p, v, np.zeros(6))
-            tl.add_pose(t, times, dG_vec, np.subtract(b.end.n, b.start.n))
-            tl.add_piece(prof, t_end, b.index, b.line)
+            tl.add(t, durs, jerk, p, v, b.index, b.line, times, dG_vec,
+                   np.subtract(b.end.n, b.start.n), stop=not blend_out)
             rec.add(b, t, dG, times, iters)
-            t, p = t_end, p_end
-            v = v_c if blend_out else np.zeros(6)                         # a = 0 at block ends
+            # exact peaks of this block (monotone S transitions, eqs 5.10, 5.11)
+            dv = np.abs(v_c - v) if blend_out else np.maximum(np.abs(v_c - v), np.abs(v_c))
+            np.maximum(peak_j, np.abs(jerk).max(axis=0), out=peak_j)
+            if times.t_s + times.t_l > 0.0:
+                np.maximum(peak_a, dv / (times.t_s + times.t_l), out=peak_a)
+            np.maximum(peak_v, np.maximum(np.abs(v), np.abs(v_c)), out=peak_v)
+            # end state in closed form: eqs 5.12, 5.13 (blended) and 5.16 (return to stop)
+            p = p + 0.5 * (v + v_c) * times.t_a + v_c * times.t_c
+            if blend_out:
+                v = v_c                                                   # a = 0 at block ends
+            else:
+                p = p + 0.5 * v_c * times.t_a
+                v = np.zeros(6)
+            t += float(durs.sum())
             yield from tl.chunks()
         # hold the final state from the end of motion on (the last sample may fall after it)
-        hold, _ = PiecewiseJerk.integrate(t, np.array([1.0]), np.zeros((1, 6)), p, np.zeros(6),
-                                          np.zeros(6))
-        tl.add_piece(hold, t, last.block.index, last.block.line)
+        tl.add(t, np.array([lim.sample_period_s]), np.zeros((1, 6)), p, v, last.block.index,
+               last.block.line)
+        tl.commit(t)
         yield from tl.chunks(final=True)
         end_err = float(np.max(np.abs(p - last.lam_end)))
-        self.summary = rec.summary(self.mode, tl.samples_emitted, t, tl.peak_jerk, tl.peak_accel,
-                                   tl.peak_vel, end_err, lim)
+        self.summary = rec.summary(self.mode, tl.samples_emitted, t, peak_j, peak_a, peak_v,
+                                   end_err, lim)
 
     # ----------------------------------------------------------------- helpers
     def _with_ik(self, blocks: Iterable[Block], rec: "_Recorder") -> Iterator[_Item]:
@@ -176,15 +186,15 @@ class JointInterpolator:
         if dG >= ZERO_LENGTH_MM:
             t_m = dG / b.feed_mm_s                                        # eq 5.7
         else:  # pure reorientation: F is the speed of the slide that moves farthest
-            t_m = float(np.max(np.abs(p_move))) / b.feed_mm_s
+            t_m = float(abs(p_move).max()) / b.feed_mm_s
         if self.thesis_short_moves:
             return t_m
         lim = self.limits
         if not v_prev.any():    # single-move start: the exact lower bound
-            return max(t_m, min_move_time(float(np.max(np.abs(p_rem))), lim.jerk_mm_s3,
+            return max(t_m, min_move_time(float(abs(p_rem).max()), lim.jerk_mm_s3,
                                           lim.accel_mm_s2, lim.vel_mm_s))
         # blended start: dv_max ≥ max|v_prev|/2 (eq 5.17), so t_a ≥ t_a(max|v_prev|/2) ≤ t_m
-        t_s, t_l = acceleration_times(0.5 * float(np.max(np.abs(v_prev))), lim.jerk_mm_s3,
+        t_s, t_l = acceleration_times(0.5 * float(abs(v_prev).max()), lim.jerk_mm_s3,
                                       lim.accel_mm_s2)
         return max(t_m, 2.0 * t_s + t_l)
 
@@ -206,7 +216,7 @@ class JointInterpolator:
             total += iters
             if self.thesis_short_moves:
                 return v_c, times, total
-            v_max = float(np.max(np.abs(v_c)))
+            v_max = float(abs(v_c).max())
             if v_max > lim.vel_mm_s * (1.0 + LIMIT_REL_TOL):
                 t_m *= v_max / lim.vel_mm_s * (1.0 + LIMIT_REL_TOL)
                 continue

@@ -12,7 +12,7 @@ acceleration ``Δv_i / (t_s + t_l)`` (eq 5.11). Blended moves find the target ve
 convergence loop of §5.4 (eqs 5.27/5.28), :func:`blend_target_velocity`.
 
 :class:`PiecewiseJerk` is the closed-form, vectorised evaluator of eqs 5.2–5.5: phases of constant
-jerk, integrated exactly with cumulative sums, evaluated at arbitrary times with ``np.searchsorted``.
+jerk, integrated exactly with cumulative sums, evaluated at sorted times by small matrix products.
 """
 from __future__ import annotations
 
@@ -63,7 +63,7 @@ def dv_max(v_c: np.ndarray, v_prev: np.ndarray) -> float:
     v_c, v_prev : ndarray, shape (6,)
         Target velocity of this block and of the previous one (mm/s).
     """
-    return float(max(np.max(np.abs(v_c - v_prev), initial=0.0), np.max(np.abs(v_c), initial=0.0)))
+    return float(max(abs(v_c - v_prev).max(initial=0.0), abs(v_c).max(initial=0.0)))
 
 
 def acceleration_times(dv_mm_s: float, jerk_mm_s3: float, accel_mm_s2: float) -> tuple[float, float]:
@@ -173,7 +173,7 @@ def blend_target_velocity(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_
     for it in range(1, BLEND_MAX_ITER + 1):
         v = (p_rem_mm - 0.5 * v_prev_mm_s * times.t_a) / t_m_s       # step 2, eq 5.27
         times = times_for(v)                                          # step 3
-        err = float(np.max(np.abs(p_rem_mm - 0.5 * v_prev_mm_s * times.t_a - v * t_m_s)))  # 5.28
+        err = float(abs(p_rem_mm - 0.5 * v_prev_mm_s * times.t_a - v * t_m_s).max())  # eq 5.28
         if err < blu_mm:
             return v, times, it, err
         if not np.isfinite(err) or err > BLEND_DIVERGED_MM:
@@ -230,36 +230,130 @@ class PiecewiseJerk:
         Returns the profile and the end state ``(t_end, p, v, a)``. Vectorised with exclusive
         cumulative sums of the per-phase increments of eqs 5.3–5.5.
         """
-        dt = np.asarray(durations, dtype=float)[:, None]
+        dt = np.asarray(durations, dtype=float)
         j = np.asarray(jerk, dtype=float)
-        da = j * dt
-        a_s = a + _excl_cumsum(da)
-        dv = a_s * dt + j * dt**2 / 2.0
-        v_s = v + _excl_cumsum(dv)
-        dp = v_s * dt + a_s * dt**2 / 2.0 + j * dt**3 / 6.0
-        p_s = p + _excl_cumsum(dp)
-        t0 = t_start + np.concatenate(([0.0], np.cumsum(dt[:, 0])))
-        end = (float(t0[-1]), p_s[-1] + dp[-1], v_s[-1] + dv[-1], a_s[-1] + da[-1]) if len(dt) \
-            else (float(t_start), np.asarray(p, float), np.asarray(v, float), np.asarray(a, float))
+        first = np.zeros(len(dt), dtype=np.int64)
+        p_s, v_s, a_s = integrate_segments(dt, j, first, p, v, a)
+        t0 = t_start + np.concatenate(([0.0], np.cumsum(dt)))
+        if len(dt):
+            d = dt[-1]
+            end = (float(t0[-1]), p_s[-1] + v_s[-1] * d + a_s[-1] * d**2 / 2 + j[-1] * d**3 / 6,
+                   v_s[-1] + a_s[-1] * d + j[-1] * d**2 / 2, a_s[-1] + j[-1] * d)
+        else:
+            end = (float(t_start), np.asarray(p, float), np.asarray(v, float),
+                   np.asarray(a, float))
         return cls(t0[:-1], j, p_s, v_s, a_s), end
 
+    def coefficients(self) -> np.ndarray:
+        """Power-basis coefficients ``(M, 4, 4A)`` of ``[position | velocity | acceleration |
+        jerk]`` in ``τ = t − t0``: row ``r`` multiplies ``τ**r`` (eqs 5.2–5.5)."""
+        m, n_ax = self.jerk.shape
+        c = np.zeros((m, 4, 4 * n_ax))
+        j, a, v, p = self.jerk, self.a0, self.v0, self.p0
+        c[:, 0, :n_ax], c[:, 1, :n_ax], c[:, 2, :n_ax], c[:, 3, :n_ax] = p, v, a / 2.0, j / 6.0
+        c[:, 0, n_ax:2 * n_ax], c[:, 1, n_ax:2 * n_ax], c[:, 2, n_ax:2 * n_ax] = v, a, j / 2.0
+        c[:, 0, 2 * n_ax:3 * n_ax], c[:, 1, 2 * n_ax:3 * n_ax] = a, j
+        c[:, 0, 3 * n_ax:] = j
+        return c
+
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity, acceleration, jerk at times ``t`` (N,) → four (N, A) arrays.
+        """Position, velocity, acceleration, jerk at sorted times ``t`` (N,) → four (N, A) arrays.
 
         Times before the first phase are evaluated on the first phase.
         """
         t = np.asarray(t, dtype=float)
-        i = np.clip(np.searchsorted(self.t0, t, side="right") - 1, 0, len(self.t0) - 1)
-        tau = (t - self.t0[i])[:, None]
-        j, a0, v0 = self.jerk[i], self.a0[i], self.v0[i]
-        acc = a0 + j * tau
-        vel = v0 + a0 * tau + j * (tau * tau / 2.0)
-        pos = self.p0[i] + v0 * tau + a0 * (tau * tau / 2.0) + j * (tau**3 / 6.0)
-        return pos, vel, acc, j
+        n_ax = self.jerk.shape[1]
+        out = np.empty((len(t), 4 * n_ax))
+        starts = np.searchsorted(t, self.t0, side="left")
+        starts[0] = 0
+        ends = np.append(starts[1:], len(t))
+        eval_phases(starts, ends, self.coefficients(), out, self.t0, t=t)
+        return tuple(out[:, q * n_ax:(q + 1) * n_ax] for q in range(4))
 
 
-def _excl_cumsum(x: np.ndarray) -> np.ndarray:
-    out = np.zeros_like(x)
-    if len(x) > 1:
-        np.cumsum(x[:-1], axis=0, out=out[1:])
-    return out
+#: rows per matrix product: larger products make OpenBLAS start threads, slow on shared cores
+ROWS_PER_PRODUCT = 4096
+_ROW_INDEX = np.arange(ROWS_PER_PRODUCT, dtype=float)
+
+
+def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
+                origin: np.ndarray, t: np.ndarray | None = None, period: float | None = None,
+                accumulate: bool = False) -> None:
+    """``out[starts[k]:ends[k]] (+)= [1, τ, τ², τ³] @ coeffs[k]`` for every phase ``k``.
+
+    The closed-form evaluation of polynomial phases at sorted sample times: one small matrix
+    product per phase (per :data:`ROWS_PER_PRODUCT` rows), no per-sample Python loop.
+
+    Parameters
+    ----------
+    starts, ends : ndarray of int, shape (M,)
+        Row range of each phase in ``out``.
+    coeffs : ndarray, shape (M, 4, C)
+    out : ndarray, shape (N, C)
+        C-contiguous rows (may be a column slice when ``accumulate``).
+    origin : ndarray, shape (M,)
+        With ``t`` (N,): phase start times, ``τ = t − origin[k]``. With ``period``: ``τ`` of the
+        phase's first row, and ``τ`` grows by ``period`` per row (uniform sampling).
+    """
+    powers = np.empty((ROWS_PER_PRODUCT, 4))
+    powers[:, 0] = 1.0
+    for k in np.flatnonzero(ends > starts):
+        s0 = int(starts[k])
+        for i0 in range(s0, int(ends[k]), ROWS_PER_PRODUCT):
+            i1 = min(i0 + ROWS_PER_PRODUCT, int(ends[k]))
+            pw = powers[:i1 - i0]
+            tau = pw[:, 1]
+            if t is None:
+                np.multiply(_ROW_INDEX[:i1 - i0], period, out=tau)
+                tau += origin[k] + (i0 - s0) * period
+            else:
+                np.subtract(t[i0:i1], origin[k], out=tau)
+            np.multiply(tau, tau, out=pw[:, 2])
+            np.multiply(pw[:, 2], tau, out=pw[:, 3])
+            if accumulate:
+                out[i0:i1] += pw @ coeffs[k]
+            else:
+                np.dot(pw, coeffs[k], out=out[i0:i1])
+
+
+def first_sample_at_or_after(t0: np.ndarray, period: float) -> np.ndarray:
+    """Smallest integer ``k`` with ``k * period >= t0`` (elementwise, exact in float64)."""
+    k = np.ceil(np.asarray(t0, dtype=float) / period).astype(np.int64)
+    k -= ((k - 1) * period >= t0)
+    k += (k * period < t0)
+    return k
+
+
+def seg_excl_cumsum(x: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """Exclusive cumulative sum along axis 0 restarting at each segment's first row.
+
+    ``first`` (M,) holds, for every row, the index of its segment's first row.
+    """
+    excl = np.cumsum(x, axis=0) - x
+    return excl - excl[first]
+
+
+def integrate_segments(dt: np.ndarray, jerk: np.ndarray, first: np.ndarray, p: np.ndarray,
+                       v: np.ndarray, a: np.ndarray | float = 0.0):
+    """Exact integration of constant-jerk phases (eqs 5.3–5.5) in independent segments.
+
+    Parameters
+    ----------
+    dt : ndarray, shape (M,)
+        Phase durations, s.
+    jerk : ndarray, shape (M, A)
+    first : ndarray of int, shape (M,)
+        Index of the first phase of each phase's segment.
+    p, v, a : ndarray, shape (M, A) or (A,)
+        State at the start of each phase's segment.
+
+    Returns
+    -------
+    p_s, v_s, a_s : ndarray, shape (M, A)
+        Position, velocity, acceleration at the start of every phase.
+    """
+    d = dt[:, None]
+    a_s = a + seg_excl_cumsum(jerk * d, first)
+    v_s = v + seg_excl_cumsum(a_s * d + jerk * d**2 / 2.0, first)
+    p_s = p + seg_excl_cumsum(v_s * d + a_s * d**2 / 2.0 + jerk * d**3 / 6.0, first)
+    return p_s, v_s, a_s

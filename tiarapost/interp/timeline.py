@@ -1,40 +1,37 @@
-"""Turn planned constant-jerk pieces into fixed-period sample chunks, with bounded memory.
+"""Turn planned constant-jerk phases into fixed-period sample chunks, with bounded memory.
 
-The planner appends, in time order, *pieces* (a :class:`PiecewiseJerk` of the six slides with a
-block index and source line per phase) and *pose segments* (one per motion block: the block's
-normalised single-move profile ``s(t)`` from 0 to 1 that carries the commanded pose from start to
-end). Every sample earlier than the end of the last piece is final; :meth:`Timeline.chunks`
-evaluates them in closed form, ``chunk_samples`` at a time, and forgets what lies behind.
+The planner appends each block's phases (durations and per-slide jerk, with the slides' state at
+the block start). Besides the six slides every motion block carries its *pose progress* ``s(t)``:
+the block's own single move of unit length with the same time parameters, which takes the
+commanded pose from the block's start to its end. The commanded pose is the superposition
+``G(t) = G_0 + Σ_k s_k(t) ΔG_k`` (likewise ``n``, renormalised). Inside block ``k``'s interval that
+is ``G_end,k + (s_k − 1) ΔG_k`` plus the *tails* ``(s_j − 1) ΔG_j`` of earlier blended blocks whose
+pose is still decelerating, so each phase is one cubic in time for all 30 output columns
+``[p | v | a | j | G | n]``.
+
+Pending blocks are integrated together (segmented cumulative sums, eqs 5.3–5.5) when a chunk is
+due; samples are evaluated by :func:`~tiarapost.interp.scurve.eval_phases` (a small matrix product
+per long phase) or by a per-row gather for short phases. Every sample earlier than the end of the
+last planned block is final; :meth:`Timeline.chunks` emits them ``chunk_samples`` at a time and
+forgets the phases behind them.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Iterator
 
 import numpy as np
 
 from ..samples import SampleChunk
-from .scurve import PiecewiseJerk, SCurveTimes, move_phases
+from .scurve import (SCurveTimes, eval_phases, first_sample_at_or_after, integrate_segments,
+                     seg_excl_cumsum)
 
 #: a sample time within this fraction of a period of the motion end counts as the end
 SAMPLE_TIME_EPS = 1e-9
-
-
-@dataclass(frozen=True)
-class _Piece:
-    profile: PiecewiseJerk
-    block: np.ndarray  # (M,) int32
-    line: np.ndarray   # (M,) int32
-    t_end: float
-
-
-@dataclass(frozen=True)
-class _PoseSegment:
-    s: PiecewiseJerk   # one axis: normalised progress 0 -> 1
-    t0: float
-    t_end: float
-    dG: np.ndarray     # (3,)
-    dn: np.ndarray     # (3,)
+#: phases with fewer samples than this in a chunk are evaluated by a per-row gather
+SHORT_PHASE_ROWS = 24
+#: output columns: position, velocity, acceleration, jerk (6 each), G, n (3 each)
+_G, _N, _COLS = 24, 27, 30
+_EMPTY4 = np.zeros((0, 4, _COLS))
 
 
 class Timeline:
@@ -43,100 +40,195 @@ class Timeline:
     def __init__(self, period_s: float, chunk_samples: int, G0: np.ndarray, n0: np.ndarray):
         self.period_s = float(period_s)
         self.chunk_samples = int(chunk_samples)
-        self._pieces: list[_Piece] = []
-        self._poses: list[_PoseSegment] = []
-        self._G_base = np.asarray(G0, dtype=float).copy()
-        self._n_base = np.asarray(n0, dtype=float).copy()
+        self._pending: list[tuple] = []
+        self._pose_end = np.concatenate([np.asarray(G0, float), np.asarray(n0, float)])
+        # compiled phases: start time, coefficients, labels, renormalise flag
+        self._t0 = np.zeros(0)
+        self._c = _EMPTY4
+        self._blk = np.zeros(0, np.int32)
+        self._line = np.zeros(0, np.int32)
+        self._reo = np.zeros(0, bool)
+        # pose tail phases: start, end, coefficients of the (G, n) columns
+        self._tail_t0 = np.zeros(0)
+        self._tail_end = np.zeros(0)
+        self._tail_c = np.zeros((0, 4, 6))
         self._k_next = 0
         self._t_committed = 0.0
-        self.peak_jerk = np.zeros(6)
-        self.peak_accel = np.zeros(6)
-        self.peak_vel = np.zeros(6)
 
     @property
     def samples_emitted(self) -> int:
         return self._k_next
 
-    def add_piece(self, profile: PiecewiseJerk, t_end: float, block: int, line: int) -> None:
-        m = len(profile.t0)
-        if m == 0:
-            return
-        self._pieces.append(_Piece(profile, np.full(m, block, np.int32), np.full(m, line, np.int32),
-                                   float(t_end)))
-        self._t_committed = float(t_end)
+    def add(self, t0: float, durations: np.ndarray, jerk: np.ndarray, p: np.ndarray,
+            v: np.ndarray, block: int, line: int, times: SCurveTimes | None = None,
+            dG: np.ndarray | None = None, dn: np.ndarray | None = None,
+            stop: bool = True) -> None:
+        """Append one block: phases (M,) s and jerk (M, 6) from slide state ``p``, ``v`` (a = 0).
 
-    def add_pose(self, t0: float, times: SCurveTimes, dG: np.ndarray, dn: np.ndarray) -> None:
-        """Pose segment of a motion block: ``s`` is the block's single move of unit length."""
-        if times.t_m <= 0.0:
+        A motion block also passes its ``times`` and pose change ``dG``, ``dn`` (3,); ``stop`` is
+        False when it blends into the next block (its pose progress then has a tail).
+        """
+        if len(durations) == 0:
             return
-        one = np.ones(1) / times.t_m
-        durs, jerk = move_phases(np.zeros(1), one, times, stop=True)
-        s, end = PiecewiseJerk.integrate(t0, durs, jerk, np.zeros(1), np.zeros(1), np.zeros(1))
-        self._poses.append(_PoseSegment(s, float(t0), end[0], np.asarray(dG, float),
-                                        np.asarray(dn, float)))
+        d = np.zeros(6) if times is None or times.t_m <= 0.0 else np.concatenate([dG, dn])
+        self._pose_end = self._pose_end + d
+        self._pending.append((t0, durations, jerk, p, v, block, line, times, d, stop,
+                              self._pose_end))
+        self._t_committed = float(t0 + durations.sum())
+
+    def commit(self, t_end: float) -> None:
+        """Declare the end of motion (after an open-ended hold phase)."""
+        self._t_committed = float(t_end)
 
     def chunks(self, final: bool = False) -> Iterator[SampleChunk]:
         """Yield every full chunk that is final (and, if ``final``, the rest up to the end)."""
-        while self._pieces:
+        while self._pending or len(self._t0):
+            k_stop = int(np.ceil(self._t_committed / self.period_s - SAMPLE_TIME_EPS))
             if final:
-                k_stop = int(np.ceil(self._t_committed / self.period_s - SAMPLE_TIME_EPS)) + 1
-            else:  # samples strictly before the committed time
-                k_stop = int(np.ceil(self._t_committed / self.period_s - SAMPLE_TIME_EPS))
+                k_stop += 1     # the last sample, at or just after the end of motion
             n = min(k_stop - self._k_next, self.chunk_samples)
             if n <= 0 or (not final and n < self.chunk_samples):
                 return
+            self._compile()
             yield self._emit(n)
             if final and self._k_next >= k_stop:
                 return
 
-    def _emit(self, n: int) -> SampleChunk:
-        k0 = self._k_next
-        t = (k0 + np.arange(n, dtype=np.int64)) * self.period_s
-        pieces = self._pieces
-        prof = PiecewiseJerk(np.concatenate([p.profile.t0 for p in pieces]),
-                             np.concatenate([p.profile.jerk for p in pieces]),
-                             np.concatenate([p.profile.p0 for p in pieces]),
-                             np.concatenate([p.profile.v0 for p in pieces]),
-                             np.concatenate([p.profile.a0 for p in pieces]))
-        pos, vel, acc, jerk = prof.evaluate(t)
-        idx = np.clip(np.searchsorted(prof.t0, t, side="right") - 1, 0, len(prof.t0) - 1)
-        block = np.concatenate([p.block for p in pieces])[idx]
-        line = np.concatenate([p.line for p in pieces])[idx]
-        G, nvec = self._pose(t)
-        self._k_next = k0 + n
-        t_next = self._k_next * self.period_s
-        # forget pieces that end before the next sample (keep the last one: it extends to +inf)
-        while len(self._pieces) > 1 and self._pieces[0].t_end <= t_next:
-            self._pieces.pop(0)
-        np.maximum(self.peak_jerk, np.max(np.abs(jerk), axis=0), out=self.peak_jerk)
-        np.maximum(self.peak_accel, np.max(np.abs(acc), axis=0), out=self.peak_accel)
-        np.maximum(self.peak_vel, np.max(np.abs(vel), axis=0), out=self.peak_vel)
-        return SampleChunk(k0=k0, position=pos, velocity=vel, acceleration=acc, jerk=jerk,
-                           block=block, line=line, G=G, n=nvec)
+    # --------------------------------------------------------------------------- internals
+    def _compile(self) -> None:
+        """Integrate the pending blocks together and append their phase coefficients."""
+        if not self._pending:
+            return
+        pend, self._pending = self._pending, []
+        counts = np.array([len(x[1]) for x in pend])
+        offs = np.cumsum(counts) - counts                                 # block's first phase
+        first = np.repeat(offs, counts)
+        dt = np.concatenate([x[1] for x in pend])
+        # 7 integrated columns: six slides and the pose progress s
+        jerk = np.zeros((len(dt), 7))
+        jerk[:, :6] = np.concatenate([x[2] for x in pend])
+        p0 = np.zeros((len(pend), 7))
+        v0 = np.zeros((len(pend), 7))
+        p0[:, :6] = [x[3] for x in pend]
+        v0[:, :6] = [x[4] for x in pend]
+        tails = []
+        for i, x in enumerate(pend):
+            times, d, stop = x[7], x[8], x[9]
+            if d.any():
+                k = times.jerk_scale / times.t_m                           # s: v_c = 1/t_m
+                jerk[offs[i]:offs[i] + counts[i], 6] = _unit_jerk(times, k, stop)
+                if not stop and times.t_s > 0.0:
+                    tails.append((x[0] + float(x[1].sum()), times, k, d))
+        t_start = np.repeat([x[0] for x in pend], counts) + seg_excl_cumsum(dt, first)
+        blk = np.repeat([x[5] for x in pend], counts).astype(np.int32)
+        line = np.repeat([x[6] for x in pend], counts).astype(np.int32)
+        p_s, v_s, a_s = integrate_segments(dt, jerk, first, np.repeat(p0, counts, axis=0),
+                                           np.repeat(v0, counts, axis=0))
+        c = np.zeros((len(dt), 4, _COLS))
+        j6, a6, v6, pp = jerk[:, :6], a_s[:, :6], v_s[:, :6], p_s[:, :6]
+        c[:, 0, 0:6], c[:, 1, 0:6], c[:, 2, 0:6], c[:, 3, 0:6] = pp, v6, a6 / 2, j6 / 6
+        c[:, 0, 6:12], c[:, 1, 6:12], c[:, 2, 6:12] = v6, a6, j6 / 2
+        c[:, 0, 12:18], c[:, 1, 12:18] = a6, j6
+        c[:, 0, 18:24] = j6
+        # pose: G_end,k + (s − 1) ΔG_k
+        d = np.repeat(np.array([x[8] for x in pend]), counts, axis=0)
+        ends = np.repeat(np.array([x[10] for x in pend]), counts, axis=0)
+        s_poly = np.stack([p_s[:, 6] - 1.0, v_s[:, 6], a_s[:, 6] / 2, jerk[:, 6] / 6], axis=1)
+        s_poly[~d.any(axis=1)] = 0.0
+        c[:, :, _G:] = s_poly[:, :, None] * d[:, None, :]
+        c[:, 0, _G:] += ends
+        reo = np.repeat([bool(x[8][3:].any()) for x in pend], counts)
+        self._append(t_start, c, blk, line, reo)
+        if tails:
+            self._add_tails(tails)
 
-    def _pose(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Commanded pose: base + Σ_k s_k(t) ΔG_k (superposed block profiles), n renormalised."""
-        n_t = len(t)
-        G = np.broadcast_to(self._G_base, (n_t, 3)).copy()
-        nv = np.broadcast_to(self._n_base, (n_t, 3)).copy()
-        step = np.zeros((n_t + 1, 6))   # contributions that are complete from a sample onwards
-        for seg in self._poses:
-            i0 = int(np.searchsorted(t, seg.t0, side="left"))
-            i1 = int(np.searchsorted(t, seg.t_end, side="left"))
-            if i1 > i0:
-                s = np.clip(seg.s.evaluate(t[i0:i1])[0][:, 0], 0.0, 1.0)[:, None]
-                G[i0:i1] += s * seg.dG
-                nv[i0:i1] += s * seg.dn
-            step[i1, :3] += seg.dG
-            step[i1, 3:] += seg.dn
-        done = np.cumsum(step[:-1], axis=0)
-        G += done[:, :3]
-        nv += done[:, 3:]
-        norm = np.linalg.norm(nv, axis=1, keepdims=True)
-        nv /= np.where(norm > 0.0, norm, 1.0)
-        t_next = (self._k_next + n_t) * self.period_s if n_t else 0.0
-        while self._poses and self._poses[0].t_end <= t_next:
-            seg = self._poses.pop(0)
-            self._G_base = self._G_base + seg.dG
-            self._n_base = self._n_base + seg.dn
-        return G, nv
+    def _add_tails(self, tails: list) -> None:
+        """Decelerating pose of blended blocks after their interval: ``(s − 1) Δ`` pieces."""
+        rows_t0, rows_c, rows_end = [], [], []
+        for t_tail, times, k, d in tails:
+            durs = np.array([times.t_s, times.t_l, times.t_s])
+            jk = np.array([-k, 0.0, k])
+            keep = durs > 0.0
+            durs, jk = durs[keep], jk[keep]
+            s = (0.5 * times.t_a + times.t_c) / times.t_m            # eqs 5.12, 5.13
+            sv, sa = 1.0 / times.t_m, 0.0
+            t = t_tail
+            for dur, j in zip(durs, jk):
+                rows_t0.append(t)
+                rows_c.append(np.array([s - 1.0, sv, sa / 2, j / 6])[:, None] * d)
+                rows_end.append(t + dur)
+                s, sv, sa = (s + sv * dur + sa * dur**2 / 2 + j * dur**3 / 6,
+                             sv + sa * dur + j * dur**2 / 2, sa + j * dur)
+                t += dur
+        self._tail_t0 = np.concatenate([self._tail_t0, rows_t0])
+        self._tail_end = np.concatenate([self._tail_end, rows_end])
+        self._tail_c = np.concatenate([self._tail_c, np.array(rows_c)])
+
+    def _append(self, t0, c, blk, line, reo) -> None:
+        self._t0 = np.concatenate([self._t0, t0])
+        self._c = np.concatenate([self._c, c])
+        self._blk = np.concatenate([self._blk, blk])
+        self._line = np.concatenate([self._line, line])
+        self._reo = np.concatenate([self._reo, reo])
+
+    def _emit(self, n: int) -> SampleChunk:
+        k0, T = self._k_next, self.period_s
+        buf = np.empty((n, _COLS))
+        starts = np.clip(first_sample_at_or_after(self._t0, T) - k0, 0, n)
+        starts[0] = 0
+        ends = np.append(starts[1:], n)
+        _evaluate(starts, ends, self._c, buf, (k0 + starts) * T - self._t0, T)
+        rows = ends - starts
+        block = np.repeat(self._blk, rows)
+        line = np.repeat(self._line, rows)
+        renorm = np.repeat(self._reo, rows)
+        if len(self._tail_t0):
+            ts = np.clip(first_sample_at_or_after(self._tail_t0, T) - k0, 0, n)
+            te = np.clip(first_sample_at_or_after(self._tail_end, T) - k0, 0, n)
+            eval_phases(ts, te, self._tail_c, buf[:, _G:], (k0 + ts) * T - self._tail_t0,
+                        period=T, accumulate=True)
+            for a, b in zip(ts[te > ts], te[te > ts]):
+                renorm[a:b] = True
+        if renorm.any():
+            nv = buf[renorm, _N:]
+            buf[renorm, _N:] = nv / np.sqrt(np.einsum("ij,ij->i", nv, nv))[:, None]
+        self._k_next = k0 + n
+        t_next = self._k_next * T
+        keep = max(int(np.searchsorted(self._t0, t_next, side="right")) - 1, 0)
+        if keep:
+            self._t0, self._c = self._t0[keep:], self._c[keep:]
+            self._blk, self._line, self._reo = self._blk[keep:], self._line[keep:], self._reo[keep:]
+        if len(self._tail_t0):
+            live = self._tail_end > t_next
+            self._tail_t0, self._tail_end = self._tail_t0[live], self._tail_end[live]
+            self._tail_c = self._tail_c[live]
+        return SampleChunk(k0=k0, position=buf[:, 0:6], velocity=buf[:, 6:12],
+                           acceleration=buf[:, 12:18], jerk=buf[:, 18:24], block=block,
+                           line=line, G=buf[:, _G:_N], n=buf[:, _N:])
+
+
+def _unit_jerk(times: SCurveTimes, k: float, stop: bool) -> np.ndarray:
+    """Jerk of the pose progress ``s`` over the block's own phases (zero-length ones dropped)."""
+    durs = [times.t_s, times.t_l, times.t_s, times.t_c]
+    jk = [k, 0.0, -k, 0.0]
+    if stop:
+        durs += [times.t_s, times.t_l, times.t_s]
+        jk += [-k, 0.0, k]
+    return np.array(jk)[np.array(durs) > 0.0]
+
+
+def _evaluate(starts, ends, coeffs, out, origin, period) -> None:
+    """Long phases by matrix products, short ones by one gather over their rows."""
+    rows = ends - starts
+    long_ = rows >= SHORT_PHASE_ROWS
+    if long_.any():
+        eval_phases(starts[long_], ends[long_], coeffs[long_], out, origin[long_], period=period)
+    short = np.flatnonzero((rows > 0) & ~long_)
+    if len(short):
+        cnt = rows[short]
+        ph = np.repeat(short, cnt)
+        within = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        r = starts[ph] + within
+        tau = origin[ph] + within * period
+        pw = np.stack([np.ones_like(tau), tau, tau * tau, tau * tau * tau], axis=1)
+        out[r] = np.einsum("rk,rkc->rc", pw, coeffs[ph])

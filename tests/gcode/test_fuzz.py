@@ -68,3 +68,51 @@ def test_mutated_examples(which, edits):
         elif i < len(text):
             text.insert(i, text[i])
     _parse_ok_or_program_error("".join(text))
+
+
+def _reference_blocks(text: str):
+    """Blocks from the per-line scanner (scan_line, which the grammar test checks against the
+    LALR parser) and Interpreter.execute: what iter_blocks' inlined routes must reproduce."""
+    from tiarapost.gcode.interpreter import Interpreter, LineError
+    from tiarapost.gcode.syntax import WRAPPER, LineSyntaxError, scan_line
+
+    interp, out, bad, wrappers = Interpreter(SETTINGS), [], [], 0
+    for lineno, line in enumerate(text.split("\n"), 1):
+        line = line.rstrip("\r\n")
+        if not line:
+            continue
+        try:
+            words = scan_line(line)
+            if words is WRAPPER:
+                wrappers += 1
+                if wrappers == 2:
+                    break
+                continue
+            if not words:
+                continue
+            col = len(line) - len(line.lstrip()) + 1
+            blocks, stop = interp.execute(words, lineno, col)
+        except (LineSyntaxError, LineError):
+            bad.append(lineno)
+            continue
+        out.extend(blocks)
+        if stop in ("M2", "M30"):
+            break
+    return out, bad
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(st.lists(_line, max_size=12))
+def test_streaming_routes_match_the_reference(lines):
+    text = "\n".join(["G1 F600"] + lines)
+    ref, bad = _reference_blocks(text)
+    try:
+        got = parse_program(text, SETTINGS).blocks
+        lines_bad = []
+    except ProgramErrors as exc:
+        lines_bad = [e.line for e in exc.errors]
+        got = None
+    assert lines_bad == bad
+    if got is not None:
+        key = lambda b: (b.kind, b.start, b.end, b.feed_mm_s, b.line, b.column)  # noqa: E731
+        assert [key(b) for b in got] == [key(b) for b in ref]

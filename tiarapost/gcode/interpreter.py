@@ -13,38 +13,7 @@ import math
 
 from ..blocks import Block, Pose
 from .arcs import MM_PER_INCH, PLANES, ArcError, arc_centre, linearise
-
-# code -> (modal group name, code). G40/G49/G80 select the states this machine is always in
-# (no cutter compensation, no tool length offset, no canned cycle) and are accepted.
-_G = {"0": "G0", "1": "G1", "2": "G2", "3": "G3", "4": "G4", "17": "G17", "18": "G18",
-      "19": "G19", "20": "G20", "21": "G21", "40": "G40", "49": "G49", "54": "G54", "55": "G55",
-      "56": "G56", "57": "G57", "58": "G58", "59": "G59", "61": "G61", "61.1": "G61.1",
-      "64": "G64", "80": "G80", "90": "G90", "91": "G91", "90.1": "G90.1", "91.1": "G91.1",
-      "94": "G94"}
-G_GROUP = {"G0": "motion", "G1": "motion", "G2": "motion", "G3": "motion", "G80": "motion",
-           "G4": "non-modal", "G17": "plane", "G18": "plane", "G19": "plane",
-           "G20": "units", "G21": "units", "G40": "cutter compensation",
-           "G49": "tool length offset", "G90": "distance mode", "G91": "distance mode",
-           "G90.1": "arc distance mode", "G91.1": "arc distance mode", "G94": "feed rate mode",
-           "G61": "path control", "G61.1": "path control", "G64": "path control",
-           **{f"G{c}": "coordinate system" for c in range(54, 60)}}
-G_UNSUPPORTED = {"5", "5.1", "5.2", "5.3", "7", "8", "10", "17.1", "18.1", "19.1", "28", "28.1",
-                 "30", "30.1", "33", "33.1", "38.2", "38.3", "38.4", "38.5", "41", "41.1", "42",
-                 "42.1", "43", "43.1", "43.2", "52", "53", "59.1", "59.2", "59.3", "73", "76",
-                 "81", "82", "83", "84", "85", "86", "87", "88", "89", "92", "92.1", "92.2",
-                 "92.3", "93", "95", "96", "97", "98", "99"}
-_M = {"0": "M0", "1": "M1", "2": "M2", "30": "M30", "3": "M3", "4": "M4", "5": "M5", "6": "M6",
-      "9": "M9"}
-M_GROUP = {"M0": "stopping", "M1": "stopping", "M2": "stopping", "M30": "stopping",
-           "M3": "spindle", "M4": "spindle", "M5": "spindle", "M6": "tool change",
-           "M9": "coolant"}
-M_UNSUPPORTED = {"7", "8", "48", "49", "50", "51", "52", "53", "60", "61", "62", "63", "64",
-                 "65", "66", "67", "68", "70", "71", "72", "73", "98", "99"}
-SUPPORTED_LETTERS = frozenset("ABCFGIJKMNPRSTXYZ")
-UNSUPPORTED_LETTERS = frozenset("DEHLOQUVW")
-_SPINDLE = {"M3": "cw", "M4": "ccw", "M5": "off"}
-_ANGLE_ZERO_DEG = 1e-9
-
+from .codes import SPINDLE, SUPPORTED_LETTERS, LineError, gcodes, mcodes
 
 _new = object.__new__
 _set = object.__setattr__
@@ -70,24 +39,6 @@ def make_pose(G, n) -> Pose:
     return p
 
 
-class LineError(Exception):
-    """An interpretation error in one line; ``letter`` is the word to point the caret at."""
-
-    def __init__(self, message: str, letter: str | None = None, nth: int = 0):
-        super().__init__(message)
-        self.message = message
-        self.letter = letter
-        self.nth = nth
-        """Which occurrence of ``letter`` in the line (0-based) the caret points at."""
-
-
-def _canonical(value: str) -> str:
-    """'01' -> '1', '61.10' -> '61.1', '0.0' -> '0' (the spelling of a G/M number)."""
-    f = float(value)
-    r = round(f, 1)
-    return str(int(r)) if r == int(r) else f"{r:g}"
-
-
 def tool_axis(a_deg: float, b_deg: float) -> tuple[float, float, float]:
     """n = Ry(B)·Rx(A)·(0,0,1) = (sin B cos A, −sin A, cos A cos B) for tilts in degrees."""
     a, b = a_deg * _RAD, b_deg * _RAD
@@ -104,6 +55,10 @@ def tilts_of(n) -> tuple[float, float]:
 
 class Interpreter:
     """Modal state machine; :meth:`execute` turns one line's words into blocks."""
+
+    __slots__ = ("settings", "pos", "a", "b", "n", "pose", "motion", "plane", "unit", "absolute",
+                 "ijk_absolute", "offset", "blend", "tolerance", "feed", "spindle", "rpm", "tool",
+                 "selected_tool", "index", "rapid", "chordal")
 
     def __init__(self, settings):
         self.settings = settings
@@ -150,28 +105,28 @@ class Interpreter:
                                 f"only once in a block)", letter, 1)
             else:
                 vals[letter] = v
-        if gs is None and ms is None and vals.keys() <= _FAST_LETTERS and \
+        if gs is None and ms is None and vals.keys() <= FAST_LETTERS and \
                 (self.motion == "G1" or self.motion == "G0"):
-            return self._fast(vals, line, column), None
+            return self.fast(vals, line, column), None
         if not vals.keys() <= SUPPORTED_LETTERS:
             bad = sorted(vals.keys() - SUPPORTED_LETTERS)[0]
             raise LineError(f"{bad} word not supported", bad)
-        codes = self._gcodes(gs) if gs else {}
+        codes = gcodes(gs) if gs else {}
         stop = None
         if ms:
-            mcodes = self._mcodes(ms)
-            stop = mcodes.get("stopping")
+            mc = mcodes(ms)
+            stop = mc.get("stopping")
         else:
-            mcodes = None
+            mc = None
         if "N" in vals:
             del vals["N"]
         if "F" in vals:
             f = float(vals.pop("F"))
             if f < 0:
                 raise LineError("negative F word used", "F")
-            self._f_word = f
+            f_word = f
         else:
-            self._f_word = None
+            f_word = None
         if "S" in vals:
             s = float(vals.pop("S"))
             if s < 0:
@@ -186,18 +141,18 @@ class Interpreter:
             raise LineError("non-zero C word: the spin of the tool about its axis n is not "
                             "programmable on this machine (use A and B tilts; C must be 0)", "C")
         blocks = []
-        if mcodes:
-            if "tool change" in mcodes:
+        if mc:
+            if "tool change" in mc:
                 self.tool = self.selected_tool
-            sp = mcodes.get("spindle")
+            sp = mc.get("spindle")
             if sp is not None:
-                self.spindle = _SPINDLE[sp]
+                self.spindle = SPINDLE[sp]
         if codes:
             if "non-modal" in codes:  # G4
                 blocks.append(self._dwell(vals, line, column))
             self._modal(codes, vals)
-        if self._f_word is not None:
-            self.feed = self._f_word * self.unit / 60.0
+        if f_word is not None:
+            self.feed = f_word * self.unit / 60.0
         motion = codes.get("motion", self.motion) if codes else self.motion
         axes = vals.keys() & _AXES
         arcwords = vals.keys() & _ARC_WORDS
@@ -223,8 +178,13 @@ class Interpreter:
                     blocks.append(b)
         return blocks, stop
 
-    def _fast(self, vals, line, column):
-        """A line of axis words (and F) in G0/G1: the bulk of a CAM program, kept tight."""
+    def fast_ok(self) -> bool:
+        """Whether :meth:`fast` may run a line of X Y Z A B F words (G0 or G1 in force)."""
+        return self.motion == "G1" or self.motion == "G0"
+
+    def fast(self, vals, line, column):
+        """A line of only axis words and F (distinct, no G/M) in G0/G1: the bulk of a CAM
+        program. Returns the blocks (a tuple of at most one)."""
         if "F" in vals:
             f = float(vals.pop("F"))
             if f < 0:
@@ -232,94 +192,10 @@ class Interpreter:
             self.feed = f * self.unit / 60.0
             if not vals:
                 return ()
-        x, y, z = self.pos
-        u = self.unit
-        g = vals.get
-        if self.absolute:
-            ox, oy, oz = self.offset
-            v = g("X")
-            if v is not None:
-                x = float(v) * u + ox
-            v = g("Y")
-            if v is not None:
-                y = float(v) * u + oy
-            v = g("Z")
-            if v is not None:
-                z = float(v) * u + oz
-            v = g("A")
-            a = self.a if v is None else float(v)
-            v = g("B")
-            b = self.b if v is None else float(v)
-        else:
-            blk = self._line(self.motion, vals, line, column, min(vals))
-            return (blk,) if blk is not None else ()
-        end = (x, y, z)
-        if a != self.a or b != self.b:
-            ar, br = a * _RAD, b * _RAD
-            ca = _cos(ar)
-            n = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))
-            self.a, self.b = a, b
-        else:
-            n = self.n
-            if end == self.pos:
-                return ()
-        if self.motion == "G0":
-            kind, feed = "rapid", self.rapid
-        else:
-            feed = self.feed
-            if feed <= 0.0:
-                raise LineError("cannot do G1 with zero feed rate: no F word in force "
-                                "(feed rate has not yet been set)", min(vals))
-            kind = "linear"
-        new = _new(Pose)
-        _set(new, "__dict__", {"G": end, "n": n})
-        blk = _new(Block)
-        _set(blk, "__dict__", {"index": self.index, "line": line, "column": column, "kind": kind,
-                               "start": self.pose, "end": new, "feed_mm_s": feed,
-                               "blend": self.blend, "tolerance_mm": self.tolerance,
-                               "dwell_s": 0.0, "spindle": self.spindle,
-                               "spindle_rpm": self.rpm, "tool": self.tool, "stop": None})
-        self.index += 1
-        self.pos, self.n, self.pose = end, n, new
-        return (blk,)
+        blk = self._line(self.motion, vals, line, column, None)
+        return (blk,) if blk is not None else ()
 
     # -- codes ------------------------------------------------------------------------------
-    def _gcodes(self, gs):
-        codes = {}
-        for k, v in enumerate(gs):
-            code = _G.get(v)
-            if code is None:
-                key = _canonical(v)
-                code = _G.get(key)
-                if code is None:
-                    if key in G_UNSUPPORTED:
-                        raise LineError(f"G{key} not supported", "G", k)
-                    raise LineError(f"unknown g code used: G{v}", "G", k)
-            group = G_GROUP[code]
-            if group in codes:
-                raise LineError(f"two G codes used from the same modal group ({group}): "
-                                f"{codes[group]} and {code}", "G", k)
-            codes[group] = code
-        return codes
-
-    def _mcodes(self, ms):
-        codes = {}
-        for k, v in enumerate(ms):
-            code = _M.get(v)
-            if code is None:
-                key = _canonical(v)
-                code = _M.get(key)
-                if code is None:
-                    if key in M_UNSUPPORTED:
-                        raise LineError(f"M{key} not supported", "M", k)
-                    raise LineError(f"unknown m code used: M{v}", "M", k)
-            group = M_GROUP[code]
-            if group in codes:
-                raise LineError(f"two M codes used from the same modal group ({group}): "
-                                f"{codes[group]} and {code}", "M", k)
-            codes[group] = code
-        return codes
-
     def _modal(self, codes, vals):
         c = codes.get("plane")
         if c:
@@ -366,28 +242,31 @@ class Interpreter:
         """End point (mm, frame B) and tilts (deg) of a move from the axis words."""
         x, y, z = self.pos
         u = self.unit
+        g = vals.get
+        vx, vy, vz, va, vb = g("X"), g("Y"), g("Z"), g("A"), g("B")
         if self.absolute:
             ox, oy, oz = self.offset
-            if "X" in vals:
-                x = float(vals["X"]) * u + ox
-            if "Y" in vals:
-                y = float(vals["Y"]) * u + oy
-            if "Z" in vals:
-                z = float(vals["Z"]) * u + oz
-            a = float(vals["A"]) if "A" in vals else self.a
-            b = float(vals["B"]) if "B" in vals else self.b
+            if vx is not None:
+                x = float(vx) * u + ox
+            if vy is not None:
+                y = float(vy) * u + oy
+            if vz is not None:
+                z = float(vz) * u + oz
+            a = self.a if va is None else float(va)
+            b = self.b if vb is None else float(vb)
         else:
-            if "X" in vals:
-                x += float(vals["X"]) * u
-            if "Y" in vals:
-                y += float(vals["Y"]) * u
-            if "Z" in vals:
-                z += float(vals["Z"]) * u
-            a = self.a + float(vals["A"]) if "A" in vals else self.a
-            b = self.b + float(vals["B"]) if "B" in vals else self.b
+            if vx is not None:
+                x += float(vx) * u
+            if vy is not None:
+                y += float(vy) * u
+            if vz is not None:
+                z += float(vz) * u
+            a = self.a if va is None else self.a + float(va)
+            b = self.b if vb is None else self.b + float(vb)
         return (x, y, z), a, b
 
     def _feed_for(self, motion, letter):
+        """(kind, feed mm/s) of a move; G1/G2/G3 need a feed in force (LinuxCNC, grbl error 22)."""
         if motion == "G0":
             return "rapid", self.rapid
         if self.feed <= 0.0:
@@ -396,18 +275,31 @@ class Interpreter:
         return ("linear" if motion == "G1" else "arc"), self.feed
 
     def _line(self, motion, vals, line, column, letter):
+        """A straight G0/G1 move (``None`` if it moves nothing); the hot path, kept tight."""
         end, a, b = self._target(vals)
-        kind, feed = self._feed_for(motion, letter)
         if a != self.a or b != self.b:
-            n = tool_axis(a, b)
+            ar, br = a * _RAD, b * _RAD
+            ca = _cos(ar)
+            n = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))   # == tool_axis(a, b)
             self.a, self.b = a, b
         else:
             n = self.n
-        if end == self.pos and n == self.n:
-            return None  # a zero-length move: nothing to do
-        new = make_pose(end, n)
-        blk = make_block(self.index, line, column, kind, self.pose, new, feed, self.blend,
-                    self.tolerance, 0.0, self.spindle, self.rpm, self.tool)
+            if end == self.pos:
+                return None  # a zero-length move: nothing to do
+        if motion == "G0":
+            kind, feed = "rapid", self.rapid
+        else:
+            kind, feed = "linear", self.feed
+            if feed <= 0.0:
+                self._feed_for(motion, letter or min(vals))   # raises
+        new = _new(Pose)
+        _set(new, "__dict__", {"G": end, "n": n})
+        blk = _new(Block)   # == make_block(...), inlined
+        _set(blk, "__dict__", {"index": self.index, "line": line, "column": column, "kind": kind,
+                               "start": self.pose, "end": new, "feed_mm_s": feed,
+                               "blend": self.blend, "tolerance_mm": self.tolerance,
+                               "dwell_s": 0.0, "spindle": self.spindle,
+                               "spindle_rpm": self.rpm, "tool": self.tool, "stop": None})
         self.index += 1
         self.pos, self.n, self.pose = end, n, new
         return blk
@@ -461,8 +353,10 @@ class Interpreter:
         return blocks
 
 
+_ANGLE_ZERO_DEG = 1e-9
+"""A C word smaller than this (degrees) counts as zero."""
 _RAD = math.pi / 180.0
 _sin, _cos = math.sin, math.cos
 _AXES = frozenset("XYZAB")
-_FAST_LETTERS = frozenset("XYZABF")
+FAST_LETTERS = frozenset("XYZABF")
 _ARC_WORDS = frozenset("IJKR")

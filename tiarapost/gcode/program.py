@@ -9,9 +9,9 @@ from typing import Iterable, Iterator
 
 from ..blocks import Block
 from ..errors import ProgramError, ProgramErrors
-from .interpreter import Interpreter, LineError
+from .interpreter import FAST_LETTERS, Interpreter, LineError
 from .settings import GcodeSettings
-from .syntax import WRAPPER, LineSyntaxError, fast_regexes, parse_line_full, word_columns
+from .syntax import WRAPPER, LineSyntaxError, other_words, split_regexes, word_columns
 
 MAX_ERRORS = 100
 """Stop reading a file after this many errors (they are all reported)."""
@@ -62,9 +62,9 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
     settings = settings if settings is not None else GcodeSettings()
     interp = Interpreter(settings)
     execute = interp.execute
-    line_re, word_re, wc_re = fast_regexes()
-    fullmatch = line_re.fullmatch
-    findall = word_re.findall
+    fast, fast_ok, fast_letters = interp.fast, interp.fast_ok, FAST_LETTERS
+    split_re, ws_re = split_regexes()
+    split, ws_full = split_re.split, ws_re.fullmatch
     errors: list[ProgramError] = []
     pending = None
     wrappers = 0
@@ -75,18 +75,23 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
         if not text:
             continue
         try:
-            if fullmatch(text) is not None:
-                up = text.upper()
-                if "(" in up or ";" in up or "/" in up:
-                    if text.lstrip()[:1] == "/":
-                        continue
-                    words = [w for w in wc_re.findall(up) if w[0]]
-                else:
-                    words = findall(up)
-                if not words:
+            up = text.upper()
+            parts = split(up)
+            c = text[0]
+            column = 1 if c != " " and c != "\t" else len(text) - len(text.lstrip()) + 1
+            if ws_full("".join(parts[::3])) is not None:
+                # route 1 (the bulk): only words and blanks
+                letters = parts[1::3]
+                if not letters:
                     continue
+                vals = dict(zip(letters, parts[2::3]))
+                if len(vals) == len(letters) and vals.keys() <= fast_letters and fast_ok():
+                    blocks, stop = fast(vals, lineno, column), None
+                else:
+                    blocks, stop = execute(list(zip(letters, parts[2::3])), lineno, column)
             else:
-                words = parse_line_full(text)
+                # routes 2 and 3: comments / block delete, else the LALR parser
+                words = other_words(text, up)
                 if words is None:
                     continue
                 if words is WRAPPER:
@@ -96,10 +101,7 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
                     continue
                 if not words:
                     continue
-                words = [(w[0], w[1]) for w in words]
-            c = text[0]
-            column = 1 if c != " " and c != "\t" else len(text) - len(text.lstrip()) + 1
-            blocks, stop = execute(words, lineno, column)
+                blocks, stop = execute(words, lineno, column)
         except (LineSyntaxError, LineError) as exc:
             errors.append(_error(name, lineno, text, exc))
             if len(errors) >= MAX_ERRORS:

@@ -47,6 +47,18 @@ def parser() -> Lark:
 
 
 @lru_cache(maxsize=1)
+def split_regexes() -> tuple[re.Pattern, re.Pattern]:
+    """(WORD_SPLIT_RE, WS_RE) from the grammar's terminals, for comment-free lines.
+
+    ``WORD_SPLIT_RE.split(line)`` → ``[sep, LETTER, NUMBER, sep, …, sep]``; the line is a
+    sequence of words exactly when the joined separators fullmatch ``WS_RE`` (``WS?``).
+    """
+    t = {d.name: d.pattern.to_regexp() for d in parser().terminals}
+    ws = f"(?:{t['WS']})?"
+    return re.compile(f"({t['LETTER']}){ws}({t['NUMBER']})"), re.compile(ws)
+
+
+@lru_cache(maxsize=1)
 def fast_regexes() -> tuple[re.Pattern, re.Pattern, re.Pattern]:
     """(LINE_RE, WORD_RE, WORD_OR_COMMENT_RE) built from the grammar's own terminals."""
     t = {d.name: d.pattern.to_regexp() for d in parser().terminals}
@@ -148,19 +160,30 @@ def word_columns(text: str) -> list[tuple[str, str, int]]:
             for m in wc.finditer(text) if m.group(1)]
 
 
-def scan_line(text: str):
-    """Words of one line: ``[(LETTER, number_text), ...]`` (the fast path), ``None`` for a
-    block-deleted or empty line, ``WRAPPER`` for ``%``. Raises :class:`LineSyntaxError`."""
-    line_re, word_re, wc_re = fast_regexes()
-    if line_re.fullmatch(text) is None:
-        words = parse_line_full(text)
-        if words is None or words is WRAPPER:
-            return words
-        return [(w[0], w[1]) for w in words]
-    s = text.lstrip()
-    if s.startswith("/"):
-        return None
-    up = s.upper()
-    if "(" in up or ";" in up:
+def other_words(text: str, up: str):
+    """Routes 2 and 3 of :func:`scan_line` for a line that is not only words and blanks."""
+    line_re, _, wc_re = fast_regexes()
+    if line_re.fullmatch(text) is not None:
+        if text.lstrip()[:1] == "/":
+            return None
         return [w for w in wc_re.findall(up) if w[0]]
-    return word_re.findall(up)
+    words = parse_line_full(text)
+    if words is None or words is WRAPPER:
+        return words
+    return [(w[0], w[1]) for w in words]
+
+
+def scan_line(text: str):
+    """Words of one line: ``[(LETTER, number_text), ...]``, ``None`` for a block-deleted
+    line, ``WRAPPER`` for ``%``. Raises :class:`LineSyntaxError`.
+
+    Three routes, as in :func:`tiarapost.gcode.program.iter_blocks`: (1) a line of only words
+    and blanks is split by ``WORD_SPLIT_RE``; (2) other lines ``LINE_RE`` accepts are scanned
+    with comments skipped; (3) the rest go to the LALR parser.
+    """
+    split_re, ws_re = split_regexes()
+    up = text.upper()
+    parts = split_re.split(up)
+    if ws_re.fullmatch("".join(parts[::3])) is not None:
+        return list(zip(parts[1::3], parts[2::3]))
+    return other_words(text, up)

@@ -18,6 +18,10 @@ def add_motion_arguments(parser) -> None:
                         help="inject a fault into the simulator (repeatable)")
     parser.add_argument("--start", nargs=6, type=float, metavar="MM",
                         help="sim: start positions of the six slides (mm from home)")
+    parser.add_argument("--stg-port", metavar="PATH", default="/dev/port",
+                        help="stg: the port-I/O device (default /dev/port)")
+    parser.add_argument("--stg-base", metavar="ADDR", type=lambda v: int(v, 0), default=None,
+                        help="stg: card base address (default: scan 0x200–0x3E0 for BRDTST)")
     parser.add_argument("--json", action="store_true", help="one JSON document on stdout")
 
 
@@ -32,7 +36,7 @@ def setup(args):
     faults = tuple(parse_fault(f) for f in args.fault)
     if faults and args.backend != "sim":
         raise UsageError("--fault is for the simulator backend only")
-    rc = RuntimeConfig(realtime=bool(args.realtime))
+    rc = RuntimeConfig(realtime=bool(args.realtime), stroke_mm=_strokes(args.machine))
     rt = try_realtime() if args.realtime else {}
     logger = None
     if args.log:
@@ -46,8 +50,13 @@ def setup(args):
 def make(args, cfg, start_mm, faults, homed=True):
     from ..runtime.backends import make_backend
 
+    port = None
+    if args.backend == "stg":
+        from ..runtime.backends.stg import DevPort
+
+        port = DevPort(args.stg_port)
     return make_backend(args.backend, servo=cfg.servo, initial_mm=start_mm, faults=faults,
-                        homed=homed)
+                        homed=homed, port=port, base=args.stg_base)
 
 
 def on_sigint(core) -> None:
@@ -74,3 +83,15 @@ def report(args, result, rt) -> int:
             eprint(f"stopped by {doc['stopped_by']} at t={stop.get('t_s')} s, axis "
                    f"{stop.get('axis')}, sample {stop.get('sample')}: {stop.get('detail', '')}")
     return 0 if doc["completed"] else 1
+
+
+def _strokes(machine_path):
+    """Soft limits from the nominal model's strokes (Table A.10 if the model is unavailable)."""
+    from ..runtime.config import TABLE_A10_STROKE_MM
+
+    try:
+        from ..machine import load_machine
+
+        return tuple(float(s) for s in load_machine(machine_path).stroke)
+    except (ImportError, AttributeError):
+        return TABLE_A10_STROKE_MM

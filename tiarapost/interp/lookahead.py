@@ -1,0 +1,246 @@
+"""Cartesian mode: feed planning along the path with look-ahead, within per-slide J, a, v limits.
+
+Slides follow ``q(σ(t))`` with ``q = IK(pose(σ))``. With ``Q_k(σ) = max_i |d^k q_i / dσ^k|``:
+
+    |q̇_i| ≤ Q1 σ̇,   |q̈_i| ≤ Q2 σ̇² + Q1 |σ̈|,   |q⃛_i| ≤ Q3 σ̇³ + 3 Q2 σ̇ |σ̈| + Q1 |σ⃛|.
+
+Method (see docs/interpolation_cartesian.md):
+
+1. ``σ̇`` is limited to a cap ``v_cap(σ)`` that keeps ``Q1 σ̇ ≤ α_v V``, ``Q2 σ̇² ≤ α_c A``,
+   ``Q3 σ̇³ ≤ β3 J`` and the programmed feed; exact stops have ``v_cap = 0``. ``σ̈`` is limited to
+   ``a_path = min(α_s A / Q1, β2 J / (3 Q2 v_cap))`` (so ``3 Q2 σ̇ |σ̈| ≤ β2 J``).
+2. An acceleration-limited velocity profile ``v(σ)`` on a node grid (forward and backward passes,
+   each a cumulative minimum — vectorised) with ``v = 0`` assumed at the end of the look-ahead
+   window, so the machine can always stop within the path it has seen; only nodes farther than a
+   stopping distance from the window end are committed.
+3. The resulting ``σ(t)`` (piecewise constant ``σ̈``) is smoothed by a moving average of length
+   ``T_f = 2 α_s A / (β1 J)`` (in :mod:`.cartesian`): the filtered ``σ⃛ ≤ 2 a_path / T_f``, so
+   ``Q1 |σ⃛| ≤ β1 J``; ``σ̇`` and ``|σ̈|`` stay within the maxima over the filter window. Because
+   the filter only re-times the path parameter, the tool stays on the path. The caps of step 1 are
+   therefore *eroded*: each cell takes the minimum over ``± Δ = T_f · v_max`` of path around it.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics import inverse
+from .base import InterpLimits
+from .path import evaluate
+
+#: fractions of the slide limits given to each term (sum ≤ 1 leaves margin for discretisation)
+ALPHA_V = 0.97   # Q1 σ̇ ≤ α_v V
+ALPHA_S = 0.45   # Q1 |σ̈| ≤ α_s A
+ALPHA_C = 0.45   # Q2 σ̇² ≤ α_c A
+BETA_1 = 0.5     # Q1 |σ⃛| ≤ β1 J (sets the filter length)
+BETA_2 = 0.2     # 3 Q2 σ̇ |σ̈| ≤ β2 J
+BETA_3 = 0.2     # Q3 σ̇³ ≤ β3 J
+#: node spacing of the velocity profile, mm of path parameter
+NODE_MM = 1.0
+#: points per corner blend at which the path derivatives are sampled
+BLEND_POINTS = 11
+#: finite-difference step for q', q'', q''' (mm of σ)
+STENCIL_MM = 0.005
+#: tool-tip speed factor |dG/dσ| below which a piece is a pure reorientation
+ROT_ONLY_G = 1e-6
+#: Q values are floored at this to avoid division by zero, 1/mm^k
+Q_FLOOR = 1e-12
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Path-level limits derived from the slide limits, and the smoothing filter.
+
+    Attributes
+    ----------
+    limits : InterpLimits
+    filter_samples : int
+        Moving-average length ``n_f`` (samples); ``T_f = n_f T_s``.
+    scale : float
+        Extra factor (≤ 1) on every cap, used when re-planning after a detected violation.
+    """
+
+    limits: InterpLimits
+    filter_samples: int
+    scale: float = 1.0
+
+    @classmethod
+    def from_limits(cls, limits: InterpLimits, scale: float = 1.0) -> "Budget":
+        t_f = 2.0 * ALPHA_S * limits.accel_mm_s2 / (BETA_1 * limits.jerk_mm_s3)
+        return cls(limits, max(1, int(np.ceil(t_f / limits.sample_period_s))), scale)
+
+    @property
+    def filter_s(self) -> float:
+        return self.filter_samples * self.limits.sample_period_s
+
+
+@dataclass
+class PieceArrays:
+    """The pieces in the look-ahead window, as arrays (P,) / (P, 6, 6)."""
+
+    sigma0: np.ndarray
+    length: np.ndarray
+    ctrl: np.ndarray
+    block: np.ndarray
+    block2: np.ndarray
+    line: np.ndarray
+    line2: np.ndarray
+    feed: np.ndarray
+    stop_after: np.ndarray
+    rest_s: np.ndarray
+    dwell_block: np.ndarray
+    dwell_line: np.ndarray
+    is_blend: np.ndarray
+
+    @property
+    def end(self) -> float:
+        return float(self.sigma0[-1] + self.length[-1]) if len(self.sigma0) else 0.0
+
+    def pose(self, sigma: np.ndarray):
+        return evaluate(self.sigma0, self.length, self.ctrl, sigma)
+
+
+@dataclass(frozen=True)
+class WindowPlan:
+    """Committed part of a window's velocity profile.
+
+    ``sigma`` (M+1,) nodes, ``v`` (M+1,) path speed at the nodes; ``rest_s`` (M+1,) rest after a
+    node (exact stops and dwells), ``rest_block``/``rest_line`` (M+1,) the dwell's block (−1 if
+    none); ``inconsistent`` True if the start speed exceeded what this window allowed.
+    """
+
+    sigma: np.ndarray
+    v: np.ndarray
+    rest_s: np.ndarray
+    rest_block: np.ndarray
+    rest_line: np.ndarray
+    final: bool
+    inconsistent: bool
+
+
+def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """min(values[lo_i : hi_i + 1]) for each i (sparse table, vectorised); lo ≤ hi."""
+    table = [values]
+    k = 1
+    while 2 * k <= len(values):
+        prev = table[-1]
+        table.append(np.minimum(prev[:-k], prev[k:]))
+        k *= 2
+    span = hi - lo + 1
+    level = np.floor(np.log2(np.maximum(span, 1))).astype(int)
+    out = np.empty(len(lo))
+    for lv in np.unique(level):
+        sel = level == lv
+        t = table[lv]
+        out[sel] = np.minimum(t[lo[sel]], t[hi[sel] - (1 << lv) + 1])
+    return out
+
+
+def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
+              stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Raw speed cap ``v_cap`` (mm/s of σ) and path acceleration ``a_path`` at points ``sigma``.
+
+    Derivatives of q by a 5-point stencil kept inside the stop-to-stop segment of each point (a
+    stop is where q' may jump). ``stops`` sorted (S,) includes both ends of the window's path.
+    """
+    lim = budget.limits
+    seg = np.clip(np.searchsorted(stops, sigma, side="right") - 1, 0, len(stops) - 2)
+    lo, hi = stops[seg], stops[seg + 1]
+    d = np.minimum(STENCIL_MM, (hi - lo) / 6.0)
+    c = np.clip(sigma, lo + 2 * d, hi - 2 * d)
+    offs = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+    pts = (c[None, :] + offs[:, None] * d[None, :]).ravel()
+    G, n, idx = pa.pose(pts)
+    q = inverse(machine, G, n).slides.reshape(5, len(sigma), 6)
+    Gs = G.reshape(5, len(sigma), 3)
+    dd = d[:, None]
+    q1 = (-q[4] + 8 * q[3] - 8 * q[1] + q[0]) / (12 * dd)
+    q2 = (-q[4] + 16 * q[3] - 30 * q[2] + 16 * q[1] - q[0]) / (12 * dd**2)
+    q3 = (q[4] - 2 * q[3] + 2 * q[1] - q[0]) / (2 * dd**3)
+    g = np.linalg.norm((-Gs[4] + 8 * Gs[3] - 8 * Gs[1] + Gs[0]) / (12 * dd), axis=1)
+    Q1 = np.maximum(np.max(np.abs(q1), axis=1), Q_FLOOR)
+    Q2 = np.maximum(np.max(np.abs(q2), axis=1), Q_FLOOR)
+    Q3 = np.maximum(np.max(np.abs(q3), axis=1), Q_FLOOR)
+    feed = pa.feed[idx.reshape(5, -1)[2]]
+    A, J, V = lim.accel_mm_s2, lim.jerk_mm_s3, lim.vel_mm_s
+    s = budget.scale
+    v = np.minimum.reduce([np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed),
+                           s * ALPHA_V * V / Q1, np.sqrt(s * ALPHA_C * A / Q2),
+                           np.cbrt(s * BETA_3 * J / Q3)])
+    a_path = np.minimum(s * ALPHA_S * A / Q1, s * BETA_2 * J / (3.0 * Q2 * v))
+    return v, a_path
+
+
+def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_start: float,
+                final: bool) -> WindowPlan | None:
+    """Velocity profile from ``sigma_start`` (speed ``v_start``) to the end of ``pa``.
+
+    Returns the committed part, or ``None`` when the window is too short to commit anything (the
+    caller adds pieces and asks again).
+    """
+    sigma_end = pa.end
+    ends = pa.sigma0 + pa.length
+    stop_sel = pa.stop_after & (ends > sigma_start + 1e-12)
+    stop_sig = ends[stop_sel]
+    v_hi = float(np.max(pa.feed)) * 1.25
+    delta = budget.filter_s * v_hi
+    grid = np.arange(np.ceil(sigma_start / NODE_MM) * NODE_MM, sigma_end, NODE_MM)
+    nodes = np.unique(np.concatenate([[sigma_start], grid, stop_sig, [sigma_end]]))
+    zero = np.isin(nodes, stop_sig)
+    zero[0] |= v_start == 0.0
+    zero[-1] = True
+    both = zero[:-1] & zero[1:]         # a cell between two rests needs an interior node
+    if np.any(both):
+        nodes = np.unique(np.concatenate([nodes, 0.5 * (nodes[:-1] + nodes[1:])[both]]))
+    is_stop = np.isin(nodes, stop_sig)
+    # points where the caps are sampled: nodes, blend interiors, and the path behind the start
+    blend = pa.is_blend
+    u = np.linspace(0.0, 1.0, BLEND_POINTS)[1:-1]
+    bl = (pa.sigma0[blend, None] + u[None, :] * pa.length[blend, None]).ravel()
+    back = np.arange(sigma_start - delta - NODE_MM, sigma_start, NODE_MM)
+    lo_path = float(pa.sigma0[0])
+    fine = np.unique(np.concatenate([nodes, bl, back[back > lo_path]]))
+    fine = fine[(fine >= lo_path) & (fine <= sigma_end)]
+    seg_stops = np.unique(np.concatenate([[lo_path], ends[pa.stop_after], [sigma_end]]))
+    v_raw, a_raw = path_caps(machine, pa, budget, fine, seg_stops)
+    v_raw = np.minimum(v_raw, v_hi)
+    # erosion: each cell takes the minimum over ± delta of path
+    lo = np.searchsorted(fine, nodes[:-1] - delta, side="left")
+    hi = np.clip(np.searchsorted(fine, nodes[1:] + delta, side="right") - 1, 0, len(fine) - 1)
+    lo = np.minimum(lo, hi)
+    v_cell = _range_min(v_raw, lo, hi)
+    a_cell = _range_min(a_raw, lo, hi)
+    cap = np.minimum(np.r_[v_cell[0], v_cell], np.r_[v_cell, v_cell[-1]])
+    cap[is_stop] = 0.0
+    cap[-1] = 0.0
+    cap[0] = v_start
+    w_cap = cap**2
+    h = np.diff(nodes)
+    inc = 2.0 * a_cell * h
+    A = np.r_[0.0, np.cumsum(inc)]
+    fwd = A + np.minimum.accumulate(w_cap - A)
+    B = A[-1] - A
+    bwd = B + np.minimum.accumulate((w_cap - B)[::-1])[::-1]
+    w = np.minimum(fwd, bwd)
+    inconsistent = bool(bwd[0] < v_start**2 * (1.0 - 1e-9) - 1e-12)
+    w[0] = v_start**2
+    v = np.sqrt(np.maximum(w, 0.0))
+    if final:
+        c = len(nodes) - 1
+    else:
+        a_min = float(np.min(a_cell))
+        D = float(np.max(v)) ** 2 / (2.0 * a_min) + 2.0 * delta + 2.0 * NODE_MM
+        c = int(np.searchsorted(nodes, sigma_end - D, side="right")) - 1
+        if c <= 0:
+            return None
+    nodes, v, is_stop = nodes[:c + 1], v[:c + 1], is_stop[:c + 1]
+    rest = np.zeros(c + 1)
+    rblock = np.full(c + 1, -1, np.int64)
+    rline = np.full(c + 1, -1, np.int64)
+    where = np.flatnonzero(is_stop | (np.arange(c + 1) == c) & final)
+    pid = np.searchsorted(ends, nodes[where] - 1e-12, side="left")
+    pid = np.clip(pid, 0, len(ends) - 1)
+    rest[where] = budget.filter_s + 2.0 * budget.limits.sample_period_s + pa.rest_s[pid]
+    rblock[where], rline[where] = pa.dwell_block[pid], pa.dwell_line[pid]
+    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent)

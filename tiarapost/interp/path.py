@@ -1,0 +1,317 @@
+"""Cartesian mode: the geometric path through the programmed blocks, and its FK deviation measure.
+
+The path is a chain of *pieces*, each a quintic Bézier curve in the 6-D space of tool tip ``G``
+(mm, frame B) and un-normalised tool axis ``n`` over a path parameter ``σ`` (mm) that advances
+linearly with the Bézier parameter ``u = (σ − σ0) / L``:
+
+* a block's straight part is a Bézier with six equally spaced collinear control points — exactly
+  the linear move ``G0 + σ t`` with ``n`` the linear interpolation of the block's start and end axis
+  (the programmed path, as :class:`~tiarapost.blocks.Block` defines it); ``σ`` is tool-tip arc
+  length, or ``ROT_WEIGHT_MM`` · tilt angle for a pure reorientation;
+* a G64 junction between two blocks that are not tangent is rounded by a corner blend: control
+  points ``C − d t1, C − 0.6 d t1, C − 0.2 d t1, C + 0.2 d t2, C + 0.6 d t2, C + d t2`` (``n``
+  likewise along each block's own interpolation). Three collinear control points at each end
+  make position, tangent (``dG/dσ = t``) and curvature (0) continuous with the adjoining lines, so
+  the slide velocities and accelerations are continuous through the blend. Its point farthest
+  from the corner C is the midpoint: ``|B(½) − C| = (3/16) d |t2 − t1| = 0.375 d sin(θ/2)``
+  (θ the turn angle), so ``d`` keeps that ``≤`` the junction tolerance (G64 P,
+  else the path tolerance), and ``d ≤`` half of each adjoining block.
+
+A junction stops exactly (v = 0) after a G61 block, before/after a dwell or a program stop, and
+where either side is a pure reorientation. Arcs arrive as chains of short ``"arc"`` blocks and
+are blended like any other near-tangent polyline.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import sqrt
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from ..blocks import Block
+from ..errors import NumericalError
+
+#: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
+ZERO_LENGTH_MM = 1e-9
+#: tool-axis change below this (rad) counts as none
+ZERO_TILT_RAD = 1e-12
+#: path parameter per radian of tool-axis tilt for a pure reorientation, mm/rad (≈ R_plat)
+ROT_WEIGHT_MM = 270.0
+#: junctions whose 6-D tangents differ by less than this are tangent: no blend needed
+TANGENT_TOL = 1e-9
+#: |B(½) − C| = BLEND_REACH · d · sin(θ/2) for the control points above (= 6/16 · 2)
+BLEND_REACH = 0.375
+#: the blend uses at most this fraction of each adjoining block
+BLEND_MAX_FRACTION = 0.5
+#: blends are planned to this fraction of the allowed corner tolerance (margin for FK round-off)
+BLEND_TOL_FRACTION = 0.95
+#: start and end poses of consecutive blocks further apart than this (mm) do not join: stop
+CONTINUITY_MM = 1e-6
+
+_BINOM5 = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One Bézier piece of the path.
+
+    Attributes
+    ----------
+    sigma0, length : float
+        Path parameter at the start (mm) and the piece's extent in σ (mm, > 0).
+    ctrl : ndarray, shape (6, 6)
+        Control points: columns 0–2 tool tip G (mm), 3–5 un-normalised tool axis.
+    block, line : int
+        Source block index and program line the piece's samples are attributed to.
+    feed_mm_s : float
+        Tool-tip feed cap (for a pure reorientation: the cap on dσ/dt).
+    tolerance_mm : float
+        Largest distance from the programmed polyline this piece may have (0 for block parts).
+    stop_after : bool
+        The path stops exactly at the piece's end.
+    rest_s : float
+        Extra rest at the end (dwell), s.
+    blend : bool
+        A corner blend (True) or a block's straight part.
+    """
+
+    sigma0: float
+    length: float
+    ctrl: np.ndarray
+    block: int
+    line: int
+    feed_mm_s: float
+    tolerance_mm: float = 0.0
+    stop_after: bool = False
+    rest_s: float = 0.0
+    blend: bool = False
+    dwell_block: int = -1
+    dwell_line: int = -1
+
+
+_W_LINE = np.linspace(0.0, 1.0, 6)[:, None]
+#: blend control points at these multiples of d before (−) / after (+) the corner
+_W_BLEND = np.array([-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])[:, None]
+
+
+def _line_ctrl(G0, G1, n0, n1) -> np.ndarray:
+    return np.concatenate([G0 + _W_LINE * (G1 - G0), n0 + _W_LINE * (n1 - n0)], axis=1)
+
+
+def _tilt(n0: np.ndarray, n1: np.ndarray) -> float:
+    c = float(n0 @ n1) / sqrt(float(n0 @ n0) * float(n1 @ n1))
+    return float(np.arccos(min(1.0, max(-1.0, c))))
+
+
+class _Seg:
+    """A motion block while its pieces are being built."""
+
+    __slots__ = ("block", "G0", "G1", "n0", "n1", "length", "rot_only", "d_in", "t", "ns")
+
+    def __init__(self, block: Block, G0, G1, n0, n1, length: float, rot_only: bool):
+        self.block, self.G0, self.G1, self.n0, self.n1 = block, G0, G1, n0, n1
+        self.length, self.rot_only, self.d_in = length, rot_only, 0.0
+        inv = 1.0 / length if length > 0.0 else 0.0
+        self.t = (G1 - G0) * inv            # unit tangent of the tool tip
+        self.ns = (n1 - n0) * inv           # d n / d(arc length)
+
+    def piece(self, sigma: float, d_out: float, stop: bool, rest: float, dwell) -> Piece | None:
+        b = self.block
+        if self.rot_only:
+            L = ROT_WEIGHT_MM * _tilt(self.n0, self.n1)
+            ctrl = _line_ctrl(self.G0, self.G0, self.n0, self.n1)
+        else:
+            L = self.length - self.d_in - d_out
+            e = self.length - d_out
+            ctrl = _line_ctrl(self.G0 + self.d_in * self.t, self.G0 + e * self.t,
+                              self.n0 + self.d_in * self.ns, self.n0 + e * self.ns)
+        if L <= ZERO_LENGTH_MM:
+            return None
+        return Piece(sigma, L, ctrl, b.index, b.line, float(b.feed_mm_s), 0.0, stop, rest,
+                     False, dwell[0], dwell[1])
+
+
+def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float) -> Iterator[Piece]:
+    """Path pieces for a block stream, with one block of look-ahead (streaming, bounded memory).
+
+    Dwell blocks become a rest at the end of the previous piece. A dwell before the first motion
+    is not represented (the program starts at rest anyway).
+    """
+    sigma = 0.0
+    prev: _Seg | None = None
+    pending_rest = 0.0
+    pending_dwell: tuple[int, int] = (-1, -1)
+    dwell_between = False
+    for b in blocks:
+        if b.kind == "dwell":
+            pending_rest += float(b.dwell_s)
+            pending_dwell = (b.index, b.line)
+            dwell_between = True
+            continue
+        G0, G1 = np.array(b.start.G, dtype=float), np.array(b.end.G, dtype=float)
+        n0, n1 = np.array(b.start.n, dtype=float), np.array(b.end.n, dtype=float)
+        n0 /= sqrt(float(n0 @ n0))
+        n1 /= sqrt(float(n1 @ n1))
+        dG = G1 - G0
+        length = sqrt(float(dG @ dG))
+        rot_only = length < ZERO_LENGTH_MM
+        if rot_only and _tilt(n0, n1) < ZERO_TILT_RAD:
+            continue                                   # a null block: nothing moves
+        if not (np.isfinite(b.feed_mm_s) and b.feed_mm_s > 0.0):
+            raise NumericalError(f"block {b.index} (line {b.line}) has feed {b.feed_mm_s!r} mm/s")
+        seg = _Seg(b, G0, G1, n0, n1, length, rot_only)
+        if prev is None:
+            prev, dwell_between = seg, False
+            continue
+        pb = prev.block
+        gap = prev.G1 - seg.G0
+        ngap = prev.n1 - seg.n0
+        joined = float(gap @ gap) < CONTINUITY_MM**2 and float(ngap @ ngap) < CONTINUITY_MM**2
+        blended = (pb.blend == "blended" and pb.stop is None and not dwell_between and joined
+                   and not prev.rot_only and not seg.rot_only)
+        dwell_between = False
+        if not blended:
+            p = prev.piece(sigma, 0.0, True, pending_rest, pending_dwell)
+            pending_rest, pending_dwell = 0.0, (-1, -1)
+        else:
+            dt, dn = seg.t - prev.t, seg.ns - prev.ns
+            two_sin = sqrt(float(dt @ dt))             # |t2 − t1| = 2 sin(θ/2)
+            if two_sin + sqrt(float(dn @ dn)) < TANGENT_TOL:
+                p = prev.piece(sigma, 0.0, False, 0.0, (-1, -1))
+            else:
+                tol = pb.tolerance_mm if pb.tolerance_mm > 0.0 else path_tolerance_mm
+                d = BLEND_MAX_FRACTION * min(prev.length, seg.length)
+                if two_sin > 0.0:
+                    d = min(d, BLEND_TOL_FRACTION * tol / (BLEND_REACH * 0.5 * two_sin))
+                p = prev.piece(sigma, d, False, 0.0, (-1, -1))
+                if p is not None:
+                    yield p
+                    sigma += p.length
+                w = _W_BLEND * d
+                first = np.arange(6)[:, None] < 3
+                tG = np.where(first, prev.t, seg.t)
+                tn = np.where(first, prev.ns, seg.ns)
+                ctrl = np.concatenate([prev.G1 + w * tG, prev.n1 + w * tn], axis=1)
+                p = Piece(sigma, 2.0 * d, ctrl, pb.index, pb.line,
+                          float(min(pb.feed_mm_s, b.feed_mm_s)), tol, False, 0.0, True)
+                seg.d_in = d
+        if p is not None:
+            yield p
+            sigma += p.length
+        prev = seg
+    if prev is not None:
+        p = prev.piece(sigma, 0.0, True, pending_rest, pending_dwell)
+        if p is not None:
+            yield p
+
+
+def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.ndarray,
+             sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pose on the path at parameters ``sigma`` (N,).
+
+    Parameters
+    ----------
+    pieces_sigma0, pieces_len : ndarray (P,)
+    pieces_ctrl : ndarray (P, 6, 6)
+    sigma : ndarray (N,)
+        Clipped to the pieces' range.
+
+    Returns
+    -------
+    G (N, 3), n (N, 3) unit, idx (N,) piece index.
+    """
+    idx = np.clip(np.searchsorted(pieces_sigma0, sigma, side="right") - 1, 0, len(pieces_len) - 1)
+    u = np.clip((sigma - pieces_sigma0[idx]) / pieces_len[idx], 0.0, 1.0)
+    k = np.arange(6)
+    w = _BINOM5 * u[:, None] ** k * (1.0 - u[:, None]) ** (5 - k)
+    X = np.einsum("nk,nkd->nd", w, pieces_ctrl[idx])
+    n = X[:, 3:]
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    return X[:, :3], n, idx
+
+
+@dataclass(frozen=True)
+class DeviationReport:
+    """Tool-tip deviation of emitted setpoints from the programmed path, by forward kinematics.
+
+    Attributes
+    ----------
+    max_mm : float
+        Largest distance from FK(setpoint) to the programmed polyline (mm).
+    at_block, at_line, at_sample : int
+        Where it occurs (block index, program line, sample index); −1 if there are no samples.
+    per_block_max : ndarray (B,)
+        Largest deviation of the samples attributed to each input block (NaN if none), in the
+        order of the ``blocks`` argument.
+    fk_unconverged : int
+        Samples whose forward kinematics did not converge (counted, excluded).
+    """
+
+    max_mm: float
+    at_block: int
+    at_line: int
+    at_sample: int
+    per_block_max: np.ndarray
+    fk_unconverged: int
+
+
+def _segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    AB = B - A
+    L2 = np.einsum("ni,ni->n", AB, AB)
+    t = np.clip(np.einsum("ni,ni->n", P - A, AB) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
+    return np.linalg.norm(P - (A + t[:, None] * AB), axis=1)
+
+
+def path_deviation(machine, chunks: Iterable, blocks: list[Block], stride: int = 1
+                   ) -> DeviationReport:
+    """Measure how far FK of emitted slide setpoints lies from the programmed path (both modes).
+
+    The programmed path is the polyline of the blocks' tool-tip moves. A sample attributed to
+    block ``b`` is compared with the segments of ``b`` and of its neighbouring motion blocks
+    (corner blends and blended joint-mode moves cross block boundaries); FK is warm-started from
+    the commanded pose of the sample (``SampleChunk.G``/``n``).
+
+    Parameters
+    ----------
+    machine : Machine
+    chunks : iterable of SampleChunk
+    blocks : list of Block
+        The program's blocks, as given to the interpolator.
+    stride : int
+        Measure every ``stride``-th sample (1 = all).
+    """
+    from ..kinematics import forward
+
+    B = len(blocks)
+    A0 = np.array([b.start.G for b in blocks], dtype=float).reshape(B, 3)
+    A1 = np.array([b.end.G for b in blocks], dtype=float).reshape(B, 3)
+    motion = np.array([b.kind != "dwell" for b in blocks], dtype=bool)
+    pos = np.arange(B)
+    prev_m = np.maximum.accumulate(np.where(motion, pos, -1))
+    prev_m = np.r_[-1, prev_m[:-1]]
+    nxt_m = np.minimum.accumulate(np.where(motion, pos, B)[::-1])[::-1]
+    nxt_m = np.r_[nxt_m[1:], B]
+    prev_m = np.where(prev_m < 0, pos, prev_m)
+    nxt_m = np.where(nxt_m >= B, pos, nxt_m)
+    index_of = {b.index: i for i, b in enumerate(blocks)}
+    per = np.full(B, np.nan)
+    best, at = -1.0, (-1, -1, -1)
+    bad = 0
+    for ch in chunks:
+        sel = np.arange(0, len(ch), stride)
+        if not len(sel):
+            continue
+        fk = forward(machine, ch.position[sel], ch.G[sel], ch.n[sel])
+        ok = fk.converged
+        bad += int(np.sum(~ok))
+        bi = np.array([index_of.get(int(x), 0) for x in ch.block[sel]]) if B else sel * 0
+        d = np.min([_segment_distance(fk.G, A0[j], A1[j])
+                    for j in (bi, prev_m[bi], nxt_m[bi])], axis=0)
+        d = np.where(ok, d, 0.0)
+        np.fmax.at(per, bi, d)
+        i = int(np.argmax(d))
+        if d[i] > best:
+            best = float(d[i])
+            at = (int(ch.block[sel][i]), int(ch.line[sel][i]), int(ch.k0 + sel[i]))
+    return DeviationReport(max(best, 0.0), at[0], at[1], at[2], per, bad)

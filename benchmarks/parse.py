@@ -92,7 +92,7 @@ def peak_memory(path: str, settings, keep: bool) -> float:
                 pass
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    return peak / 1e6
+    return peak / 1e3
 
 
 def main() -> None:
@@ -124,9 +124,9 @@ def main() -> None:
             small = os.path.join(tmp, "small.ngc")
             generate(small, max(args.lines // 10, 1000))
             for label, p in (("1/10 file", small), ("full file", path)):
-                print(f"peak heap, streaming ({label}): {peak_memory(p, settings, False):.1f} MB")
+                print(f"peak heap, streaming ({label}): {peak_memory(p, settings, False):.0f} kB")
             print(f"peak heap, parse_program with block list (full file): "
-                  f"{peak_memory(path, settings, True):.1f} MB")
+                  f"{peak_memory(path, settings, True) / 1e3:.0f} MB")
         if not math.isfinite(ours):  # pragma: no cover
             raise SystemExit(1)
 

@@ -6,7 +6,7 @@ from tiarapost import grammar_text
 from tiarapost.errors import ProgramErrors
 from tiarapost.gcode import parse_program
 from tiarapost.gcode.syntax import (WRAPPER, LineSyntaxError, fast_regexes, parse_line_full,
-                                    parser, scan_line)
+                                    parser, scan_line, split_regexes)
 
 
 def test_grammar_is_lalr_and_shipped():
@@ -16,10 +16,12 @@ def test_grammar_is_lalr_and_shipped():
 
 def test_fast_path_regexes_come_from_the_grammar():
     terms = {t.name: t.pattern.to_regexp() for t in parser().terminals}
-    line_re, word_re, _ = fast_regexes()
+    line_re, _ = fast_regexes()
+    split_re, ws_re = split_regexes()
     for name in ("LETTER", "NUMBER", "COMMENT", "EOL_COMMENT", "WS"):
         assert terms[name] in line_re.pattern
-    assert terms["NUMBER"] in word_re.pattern
+    assert terms["NUMBER"] in split_re.pattern and terms["LETTER"] in split_re.pattern
+    assert terms["WS"] in ws_re.pattern
 
 
 @pytest.mark.parametrize("text, words", [
@@ -80,7 +82,7 @@ _alphabet = st.sampled_from(list("GXYZAB01234.56789-+ ()/;%#\tfxN"))
 @given(st.text(alphabet=_alphabet, max_size=30))
 def test_fast_path_agrees_with_the_lalr_parser(text):
     """A line the fast path accepts is one the parser accepts, with the same words."""
-    line_re, _, _ = fast_regexes()
+    line_re, _ = fast_regexes()
     try:
         full = parse_line_full(text)
     except LineSyntaxError:

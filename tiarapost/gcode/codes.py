@@ -48,7 +48,6 @@ M_GROUP = {"M0": "stopping", "M1": "stopping", "M2": "stopping", "M30": "stoppin
 M_UNSUPPORTED = {"7", "8", "48", "49", "50", "51", "52", "53", "60", "61", "62", "63", "64",
                  "65", "66", "67", "68", "70", "71", "72", "73", "98", "99"}
 SUPPORTED_LETTERS = frozenset("ABCFGIJKMNPRSTXYZ")
-UNSUPPORTED_LETTERS = frozenset("DEHLOQUVW")
 SPINDLE = {"M3": "cw", "M4": "ccw", "M5": "off"}
 
 

@@ -1,17 +1,21 @@
 """One G-code line → its words, with the grammar ``grammars/rs274.lark`` as the only syntax.
 
-Design (see docs/gcode.md, "Fast path"): the LALR parser of the grammar is exact but costs
-~30 µs a line in Python. Every terminal the grammar defines is taken *from the compiled lark
-grammar* (``Lark.terminals``) and spliced into two regular expressions that follow the
-grammar's ``line`` rule:
+Design (docs/gcode.md, "Performance: the fast path"): the LALR parser of the grammar is exact
+but costs ~30 µs a line in Python. Every terminal the grammar defines is taken *from the
+compiled lark grammar* (``Lark.terminals``) and spliced into regular expressions that follow
+the grammar's ``line`` rule; a line goes by one of three routes:
 
-* ``LINE_RE``: the whole line is ``BLOCK_DELETE? (word | COMMENT | EOL_COMMENT)*`` with the
-  ignored ``WS`` between — a well-formedness check that runs in C;
-* ``WORD_RE``: the ``word`` rule (``LETTER NUMBER``), whose ``findall`` yields the words.
+1. ``WORD_SPLIT_RE.split`` (the ``word`` rule, ``LETTER WS? NUMBER``) gives
+   ``[sep, letter, number, sep, …]``; when the joined separators are ``WS?`` the line is only
+   words and blanks, and the words are read off the split — one C-level pass (the bulk of a
+   CAM file);
+2. otherwise, ``LINE_RE`` (``WS? (BLOCK_DELETE WS?)? ((word | COMMENT | EOL_COMMENT) WS?)*``)
+   accepts lines with comments or a block delete, whose words a ``findall`` collects;
+3. every other line goes to the LALR parser, which either accepts it (its tree gives the words)
+   or raises the error that is reported.
 
-A line ``LINE_RE`` accepts is scanned by ``WORD_RE`` alone; any other line goes to the LALR
-parser, which either accepts it (then its tree gives the words) or raises the error that is
-reported. The property test in tests/gcode/test_syntax.py checks that both paths agree.
+Routes 1 and 2 only have to be sound (what they accept, the parser accepts with the same
+words): the property tests in tests/gcode/test_syntax.py and test_fuzz.py check it.
 """
 from __future__ import annotations
 
@@ -59,16 +63,15 @@ def split_regexes() -> tuple[re.Pattern, re.Pattern]:
 
 
 @lru_cache(maxsize=1)
-def fast_regexes() -> tuple[re.Pattern, re.Pattern, re.Pattern]:
-    """(LINE_RE, WORD_RE, WORD_OR_COMMENT_RE) built from the grammar's own terminals."""
+def fast_regexes() -> tuple[re.Pattern, re.Pattern]:
+    """(LINE_RE, WORD_OR_COMMENT_RE) built from the grammar's own terminals."""
     t = {d.name: d.pattern.to_regexp() for d in parser().terminals}
     ws = f"(?:{t['WS']})?"
     word = f"(?:{t['LETTER']}){ws}(?:{t['NUMBER']})"
     segment = f"(?:{word}|{t['COMMENT']}|{t['EOL_COMMENT']})"
     line_re = re.compile(f"{ws}(?:{t['BLOCK_DELETE']}{ws})?(?:{segment}{ws})*")
-    word_re = re.compile(f"({t['LETTER']}){ws}({t['NUMBER']})")
     word_or_comment_re = re.compile(f"({t['LETTER']}){ws}({t['NUMBER']})|{t['COMMENT']}|{t['EOL_COMMENT']}")
-    return line_re, word_re, word_or_comment_re
+    return line_re, word_or_comment_re
 
 
 def _expected(names) -> str:
@@ -155,14 +158,14 @@ def parse_line_full(text: str):
 
 def word_columns(text: str) -> list[tuple[str, str, int]]:
     """``(LETTER, number_text, column)`` of every word of a well-formed line (error path)."""
-    _, _, wc = fast_regexes()
+    _, wc = fast_regexes()
     return [(m.group(1).upper(), m.group(2), m.start() + 1)
             for m in wc.finditer(text) if m.group(1)]
 
 
 def other_words(text: str, up: str):
     """Routes 2 and 3 of :func:`scan_line` for a line that is not only words and blanks."""
-    line_re, _, wc_re = fast_regexes()
+    line_re, wc_re = fast_regexes()
     if line_re.fullmatch(text) is not None:
         if text.lstrip()[:1] == "/":
             return None

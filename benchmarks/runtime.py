@@ -1,0 +1,132 @@
+"""Runtime benchmarks: loop-body cost per cycle and virtual-time simulation speed.
+
+    python benchmarks/runtime.py [--cycles N]
+
+Prints, for the 0.3 ms servo period:
+
+* loop-body cost (read → safety chain → PID → DAC write), p50/p99 µs, with a null backend
+  (the body alone), the simulator backend, and the STG-II driver over the card emulator
+  (pure-Python port I/O: an upper bound; real ISA I/O is ~1 µs per access);
+* the PID update alone: plain Python floats vs small numpy arrays (the baseline), ratio;
+* virtual-time simulation speed as × real time (the whole run: plant + loop).
+
+Target: p99 ≤ 30 µs (a tenth of the period).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from tiarapost.machine import load_machine_config
+from tiarapost.runtime.backends.card_emulator import CardEmulator
+from tiarapost.runtime.backends.sim import SimBackend
+from tiarapost.runtime.backends.stg import StgBackend
+from tiarapost.runtime.config import RuntimeConfig
+from tiarapost.runtime.pid import PID
+from tiarapost.runtime.servo import ServoCore
+from tiarapost.runtime import iomap
+
+TARGET_P99_US = 30.0
+
+
+class NullBackend:
+    name = "null"
+
+    def __init__(self):
+        self.counts = [40960] * 6
+        self.word = iomap.encode()
+
+    def open(self): pass
+    def read(self): return self.counts, self.word
+    def write_dacs(self, codes): pass
+    def set_amplifiers(self, e): pass
+    def set_brakes(self, h): pass
+    def index_seen(self, a): return False
+    def advance(self, dt): pass
+    def close(self): pass
+
+
+def body_cost(backend, servo, n):
+    core = ServoCore(backend, servo, RuntimeConfig(following_error_limit_mm=1e6))
+    counts, _ = backend.read()
+    sp = [float(c) for c in counts]
+    for _ in range(n):
+        if core.cycle(sp):
+            raise SystemExit(f"stopped: {core.stopped_by}")
+    c = np.asarray(core.costs_ns[n // 10:], float) * 1e-3
+    return float(np.percentile(c, 50)), float(np.percentile(c, 99))
+
+
+def pid_compare(servo, n):
+    kp, kd, ki = (list(map(float, g)) for g in (servo.Kp, servo.Kd, servo.Ki))
+    pid = PID(kp, kd, ki, [1e4] * 6, [0.0] * 6, [0.0] * 6)
+    sp, act, z, out = [100.0] * 6, [90.0] * 6, [0.0] * 6, [0.0] * 6
+    t = time.perf_counter()
+    for _ in range(n):
+        pid.update(sp, act, z, z, out)
+    py = (time.perf_counter() - t) / n * 1e6
+    Kp, Kd, Ki = np.asarray(kp), np.asarray(kd), np.asarray(ki)
+    ie, ep = np.zeros(6), np.zeros(6)
+    spa, acta = np.asarray(sp), np.asarray(act)
+    t = time.perf_counter()
+    for _ in range(n):
+        e = spa - acta
+        ie = np.clip(ie + e, -1e4, 1e4)
+        u = Kp * e + Ki * ie + Kd * (e - ep)
+        ep = e
+        u.tolist()
+    npy = (time.perf_counter() - t) / n * 1e6
+    return py, npy
+
+
+def sim_speed(servo, seconds):
+    from tiarapost.runtime import run_stream
+    from tiarapost.samples import SampleChunk
+
+    T = servo.sample_period_s
+    n = int(seconds / T)
+    t = np.arange(n) * T
+    pos = 100 + 5 * (1 - np.cos(2 * np.pi * t / seconds))[:, None] * np.ones(6)
+    vel = np.gradient(pos, T, axis=0)
+    z, zi = np.zeros((n, 6)), np.zeros(n, np.int32)
+    chunks = [SampleChunk(k, pos[k:k + 1000], vel[k:k + 1000], z[k:k + 1000], z[k:k + 1000],
+                          zi[k:k + 1000], zi[k:k + 1000], z[k:k + 1000, :3], z[k:k + 1000, :3])
+              for k in range(0, n, 1000)]
+    b = SimBackend(servo=servo, initial_mm=[100.0] * 6)
+    t0 = time.perf_counter()
+    r = run_stream(chunks, b, servo)
+    wall = time.perf_counter() - t0
+    virtual = (r.cycles + 2 * RuntimeConfig().brake_release_delay_s / T + 167) * T
+    return virtual / wall, r
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cycles", type=int, default=30000)
+    ap.add_argument("--sim-seconds", type=float, default=5.0)
+    a = ap.parse_args()
+    servo = load_machine_config().servo
+    print(f"servo period {servo.sample_period_s * 1e6:.0f} µs; target p99 ≤ {TARGET_P99_US} µs")
+    for name, b in (("null backend (loop body alone)", NullBackend()),
+                    ("sim backend", SimBackend(servo=servo, initial_mm=[100.0] * 6)),
+                    ("stg driver over card emulator", None)):
+        if b is None:
+            card = CardEmulator(0x300)
+            card.set_input_word(iomap.encode())   # healthy wiring: no limits, no faults
+            b = StgBackend(port=card)
+            b.open()
+        p50, p99 = body_cost(b, servo, a.cycles)
+        ok = "OK" if p99 <= TARGET_P99_US else "over target"
+        print(f"loop body, {name:32s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  ({ok})")
+    py, npy = pid_compare(servo, a.cycles)
+    print(f"PID update, 6 axes: plain Python {py:.2f} µs, numpy (baseline) {npy:.2f} µs "
+          f"→ plain Python is {npy / py:.1f}× faster")
+    speed, r = sim_speed(servo, a.sim_seconds)
+    print(f"virtual-time simulation: {speed:.1f}× real time ({a.sim_seconds} s program, "
+          f"completed={r.completed}, max FE {max(r.max_following_error_counts):.0f} counts)")
+
+
+if __name__ == "__main__":
+    main()

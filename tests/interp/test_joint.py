@@ -259,3 +259,23 @@ def test_summary_peaks_bound_every_sample():
         sampled = np.max(np.abs(out[key]), axis=0)
         assert np.all(sampled <= peak * (1 + 1e-12))
         assert np.all(sampled >= peak * 0.98)      # 0.3 ms sampling sees (almost) the peak
+
+
+def test_joint_mode_bows_the_tool_tip_as_measured():
+    """BRIEF §4: straight joint-space moves between block ends bow the tool tip off the line
+    (Appendix A machine, n = (0,0,1)): 282.8 mm in one block 7.4 mm, in 6 blocks 0.21 mm."""
+    kin = pytest.importorskip("tiarapost.kinematics")
+    from tiarapost.machine import load_machine
+    m = load_machine()
+    ik = lambda G, n: kin.inverse(m, G, n).slides
+    a, b = np.array([0.0, -100.0, 2064.0]), np.array([-200.0, 100.0, 2064.0])
+    u = (b - a) / np.linalg.norm(b - a)
+    for n_blocks, expected in ((1, 7.4), (6, 0.21)):
+        pts = [a + (b - a) * i / n_blocks for i in range(n_blocks + 1)]
+        blocks = [line(i, pts[i], pts[i + 1], 20.0) for i in range(n_blocks)]
+        out, _ = run(blocks, ik=ik)
+        fk = kin.forward(m, out["position"][::40], guess_G=a)
+        assert fk.converged.all()
+        r = fk.G - a
+        bow = np.max(np.linalg.norm(r - np.outer(r @ u, u), axis=1))
+        assert bow == pytest.approx(expected, abs=0.01)

@@ -277,9 +277,8 @@ class _State:
             lim_arr = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])[:, None]
             self.max_ratio = max(self.max_ratio, float(np.max(pk / lim_arr)))
             out.append(chunk)
-        if not final:
-            self.q_tail = Q[L - 4:]
-            self.meta_tail = (GG[L - 4:], NN[L - 4:], BB[L - 4:], LL[L - 4:])
+        self.q_tail = Q[L - 4:]             # (after the final push: the settled end position)
+        self.meta_tail = (GG[len(GG) - 4:], NN[len(GG) - 4:], BB[len(GG) - 4:], LL[len(GG) - 4:])
         return out
 
 

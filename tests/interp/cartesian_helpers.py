@@ -1,0 +1,91 @@
+"""Helpers for the cartesian-mode tests: real machine, block builders, limit checks."""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from tiarapost.blocks import Block, Pose
+from tiarapost.interp.base import InterpLimits
+from tiarapost.kinematics import inverse
+from tiarapost.machine import load_machine
+from tiarapost.samples import SampleChunk
+
+#: relative slack on |j|, |a|, |v| when re-differentiating emitted positions (round-off)
+LIMIT_TOL_REL = 1e-6
+
+
+@lru_cache(maxsize=1)
+def machine():
+    return load_machine()
+
+
+def limits() -> InterpLimits:
+    return InterpLimits.from_machine(machine().config)
+
+
+def polyline(points, feed, blend="blended", tol=0.0, normals=None, kind="linear", first=0):
+    """Blocks along ``points`` (K, 3) with tool axes ``normals`` (K, 3) (default +Z)."""
+    pts = np.asarray(points, dtype=float)
+    ns = np.tile([0.0, 0.0, 1.0], (len(pts), 1)) if normals is None else np.asarray(normals, float)
+    return [Block(index=first + i, line=first + i + 1, column=1, kind=kind,
+                  start=Pose(tuple(pts[i]), tuple(ns[i])), end=Pose(tuple(pts[i + 1]),
+                                                                  tuple(ns[i + 1])),
+                  feed_mm_s=float(feed), blend=blend, tolerance_mm=float(tol))
+            for i in range(len(pts) - 1)]
+
+
+def concat(chunks) -> dict:
+    chunks = list(chunks)
+    out = {f: np.concatenate([getattr(c, f) for c in chunks])
+           for f in ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")}
+    k = np.concatenate([c.k0 + np.arange(len(c)) for c in chunks])
+    out["k"] = k
+    out["chunks"] = chunks
+    return out
+
+
+def check_limits(s: dict, lim: InterpLimits) -> tuple[float, float, float]:
+    """Differentiate the emitted positions at T_s and assert |j|, |a|, |v| ≤ limits.
+
+    Returns the peak ratios (j/J, a/A, v/V).
+    """
+    T = lim.sample_period_s
+    assert np.array_equal(s["k"], np.arange(len(s["k"]))), "sample indices not contiguous"
+    q = s["position"]
+    q = np.concatenate([q[:1], q[:1], q, q[-1:], q[-1:]])       # at rest before and after
+    v = (q[3:-1] - q[1:-3]) / (2 * T)
+    a = (q[3:-1] - 2 * q[2:-2] + q[1:-3]) / T**2
+    j = (q[4:] - 2 * q[3:-1] + 2 * q[1:-3] - q[:-4]) / (2 * T**3)
+    rv = np.max(np.abs(v)) / lim.vel_mm_s
+    ra = np.max(np.abs(a)) / lim.accel_mm_s2
+    rj = np.max(np.abs(j)) / lim.jerk_mm_s3
+    assert rv <= 1 + LIMIT_TOL_REL and ra <= 1 + LIMIT_TOL_REL and rj <= 1 + LIMIT_TOL_REL, \
+        (rj, ra, rv)
+    np.testing.assert_allclose(s["velocity"], v, rtol=0, atol=1e-6 * lim.vel_mm_s)
+    return rj, ra, rv
+
+
+def tip_speed(s: dict, T: float) -> np.ndarray:
+    """Commanded tool-tip speed between consecutive samples (mm/s), (N−1,)."""
+    return np.linalg.norm(np.diff(s["G"], axis=0), axis=1) / T
+
+
+def joint_linear_chunks(blocks, samples_per_block: int = 2000):
+    """Thesis-style joint-linear motion between the IK of block ends (geometry only).
+
+    The FK path of a straight joint-space move does not depend on the timing law (all slides share
+    the normalised progress), so a uniform progress is enough to measure the bowing.
+    """
+    m = machine()
+    for b in blocks:
+        G0, n0 = b.start.arrays()
+        G1, n1 = b.end.arrays()
+        q = inverse(m, np.array([G0, G1]), np.array([n0, n1])).slides
+        u = np.linspace(0.0, 1.0, samples_per_block)[:, None]
+        P = q[0] + u * (q[1] - q[0])
+        z = np.zeros_like(P)
+        N = samples_per_block
+        yield SampleChunk(0, P, z, z, z, np.full(N, b.index, np.int32),
+                          np.full(N, b.line, np.int32), G0 + u * (G1 - G0),
+                          np.broadcast_to(n0, (N, 3)).copy())

@@ -1,0 +1,172 @@
+"""Cartesian (path-exact) mode: FK deviation, limits, look-ahead, blending, joint-mode bowing."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cartesian_helpers import (check_limits, concat, joint_linear_chunks, limits, machine,
+                               polyline, tip_speed)
+from tiarapost.blocks import Block, Pose
+from tiarapost.interp.base import Interpolator
+from tiarapost.interp.cartesian import CartesianInterpolator
+from tiarapost.interp.path import path_deviation
+from tiarapost.kinematics import inverse
+
+#: FK round-off allowance on top of the path tolerance, mm
+FK_EPS_MM = 1e-7
+
+
+def run(blocks, **kw):
+    ci = CartesianInterpolator(machine(), limits(), **kw)
+    s = concat(ci.generate(blocks))
+    return ci, s
+
+
+def test_protocol_and_summary():
+    ci, s = run(polyline([(0, -100, 2064), (-200, 100, 2064)], 64.0))
+    assert isinstance(ci, Interpolator)
+    assert ci.summary.mode == "cartesian" and ci.summary.samples == len(s["k"])
+    assert ci.summary.end_error_mm < limits().blu_mm
+    # the machine ends where IK of the final pose puts it, at rest
+    lam = inverse(machine(), (-200, 100, 2064), (0, 0, 1)).slides[0]
+    np.testing.assert_allclose(s["position"][-1], lam, atol=1e-9)
+    assert np.all(s["velocity"][-3:] == 0)
+    feed = ci.summary.blocks.feed_achieved_mm_s[0]
+    assert 55.0 < feed <= 64.0
+    assert ci.report.max_limit_ratio <= 1.0
+
+
+@pytest.mark.parametrize("nblocks, expect_mm, rel", [(1, 7.4, 0.01), (6, 0.21, 0.03),
+                                                     (24, 0.013, 0.03)])
+def test_joint_mode_bowing_reproduced(nblocks, expect_mm, rel):
+    pts = np.linspace((0, -100, 2064), (-200, 100, 2064), nblocks + 1)
+    blocks = polyline(pts, 64.0, blend="exact")
+    rep = path_deviation(machine(), joint_linear_chunks(blocks), blocks)
+    assert rep.max_mm == pytest.approx(expect_mm, rel=rel)
+    assert rep.fk_unconverged == 0
+
+
+def test_joint_mode_bowing_long_line():
+    pts = np.linspace((-600, -500, 2100), (600, -500, 2100), 2)
+    blocks = polyline(pts, 64.0, blend="exact")
+    rep = path_deviation(machine(), joint_linear_chunks(blocks), blocks)
+    assert rep.max_mm == pytest.approx(140.0, rel=0.01)
+
+
+def test_joint_interpolator_bowing_and_cartesian_straight():
+    """The real joint interpolator bows 7.4 mm on the 282.8 mm block; cartesian mode does not."""
+    from tiarapost.interp import JointInterpolator
+
+    blocks = polyline([(0, -100, 2064), (-200, 100, 2064)], 64.0, blend="exact")
+    ji = JointInterpolator(lambda G, n: inverse(machine(), G, n).slides, limits())
+    rep_j = path_deviation(machine(), ji.generate(blocks), blocks, stride=4)
+    assert rep_j.max_mm == pytest.approx(7.4, rel=0.01)
+    ci, s = run(blocks)
+    rep_c = path_deviation(machine(), s["chunks"], blocks, stride=4)
+    assert rep_c.max_mm <= machine().program.path_tolerance_mm
+    assert ci.summary.duration_s > 0 and ji.summary.duration_s > 0
+
+
+def test_long_line_straight_within_limits():
+    blocks = polyline([(-600, -500, 2100), (600, -500, 2100)], 200.0)
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    rep = path_deviation(machine(), s["chunks"], blocks, stride=8)
+    assert rep.max_mm <= 1e-6
+
+
+def test_collinear_cam_segments_g64_do_not_crawl():
+    x = np.arange(1001) * 0.5 - 250.0
+    pts = np.c_[x, np.zeros_like(x), np.full_like(x, 2100.0)]
+    ci, s = run(polyline(pts, 64.0, blend="blended"))
+    v = tip_speed(s, limits().sample_period_s)
+    mid = v[len(v) // 4: 3 * len(v) // 4]
+    assert mid.min() >= 0.95 * 64.0
+    assert v.max() <= 64.0 * (1 + 1e-9)
+    check_limits(s, limits())
+
+
+def test_collinear_cam_segments_g61_stop_at_each_block_end():
+    x = np.arange(201) * 0.5 - 50.0
+    pts = np.c_[x, np.zeros_like(x), np.full_like(x, 2100.0)]
+    blocks = polyline(pts, 64.0, blend="exact")
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    G = s["G"]
+    still = np.flatnonzero(np.all(s["velocity"] == 0.0, axis=1))
+    for b in blocks:
+        at_end = np.linalg.norm(G[still] - b.end.G, axis=1) < 1e-9
+        assert at_end.any(), f"no stop at the end of block {b.index}"
+
+
+def test_corner_g64_p_bounded_and_no_stop():
+    P = 0.05
+    corner = np.array([50.0, 0.0, 2100.0])
+    blocks = polyline([(0, 0, 2100), corner, (50, 50, 2100)], 64.0, tol=P)
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    # FK of the emitted setpoints: closest approach to the corner, and speed there
+    from tiarapost.kinematics import forward
+
+    fk = forward(machine(), s["position"], s["G"], s["n"])
+    d_corner = np.linalg.norm(fk.G - corner, axis=1)
+    i = int(np.argmin(d_corner))
+    assert d_corner[i] <= P
+    v = tip_speed(s, limits().sample_period_s)
+    mid = v[len(v) // 5: 4 * len(v) // 5]
+    assert mid.min() > 1.0                                   # never stops
+    rep = path_deviation(machine(), s["chunks"], blocks)
+    assert rep.max_mm <= P
+
+
+def test_corner_g61_stops_exactly():
+    corner = (50.0, 0.0, 2100.0)
+    blocks = polyline([(0, 0, 2100), corner, (50, 50, 2100)], 64.0, blend="exact")
+    ci, s = run(blocks)
+    rep = path_deviation(machine(), s["chunks"], blocks)
+    assert rep.max_mm <= 1e-6
+    at = np.linalg.norm(s["G"] - corner, axis=1) < 1e-12
+    assert np.any(np.all(s["velocity"][at] == 0.0, axis=1))     # at rest at the corner
+
+
+def test_arc_chain_and_tilt_within_tolerance_and_limits():
+    th = np.linspace(0.0, np.pi, 200)
+    pts = np.c_[80 * np.cos(th), 80 * np.sin(th), 2150 + 0.0 * th]
+    tilt = np.radians(8.0) * np.sin(th)
+    ns = np.c_[np.sin(tilt), np.zeros_like(tilt), np.cos(tilt)]
+    blocks = polyline(pts, 150.0, kind="arc", normals=ns)
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    rep = path_deviation(machine(), s["chunks"], blocks, stride=2)
+    assert rep.max_mm <= machine().program.path_tolerance_mm + FK_EPS_MM
+    v = tip_speed(s, limits().sample_period_s)
+    # near-tangent chords run through without stopping; the 1 µm blends of a 1.26 mm-chord
+    # polyline have curvature spikes, so the feed gives way (docs/interpolation_cartesian.md)
+    assert v[len(v) // 10: 9 * len(v) // 10].min() > 0.4 * 150.0
+    assert np.median(v) > 0.5 * 150.0
+
+
+def test_reorientation_dwell_rapid_sequence():
+    m = machine()
+    b = [Block(0, 1, 1, "rapid", Pose((0, 0, 2100)), Pose((100, 50, 2150)), 200.0, "blended"),
+         Block(1, 2, 1, "dwell", Pose((100, 50, 2150)), Pose((100, 50, 2150)), 0.0, dwell_s=0.2),
+         Block(2, 3, 1, "linear", Pose((100, 50, 2150)),
+               Pose((100, 50, 2150), (np.sin(0.1), 0, np.cos(0.1))), 30.0, "blended"),
+         Block(3, 4, 1, "linear", Pose((100, 50, 2150), (np.sin(0.1), 0, np.cos(0.1))),
+               Pose((0, 0, 2100), (np.sin(0.1), 0, np.cos(0.1))), 100.0, "blended")]
+    ci, s = run(b)
+    check_limits(s, limits())
+    T = limits().sample_period_s
+    dwell_samples = np.sum(s["block"] == 1)
+    assert dwell_samples * T >= 0.2 - 2 * T
+    rep = path_deviation(m, s["chunks"], b, stride=2)
+    assert rep.max_mm <= 1e-6
+    assert set(np.unique(s["block"])) == {0, 1, 2, 3}
+
+
+def test_streaming_chunks_bounded():
+    x = np.linspace(-300, 300, 7)
+    pts = np.c_[x, np.zeros_like(x), np.full_like(x, 2100.0)]
+    ci = CartesianInterpolator(machine(), limits(), chunk_samples=1000, window_mm=50.0)
+    sizes = [len(c) for c in ci.generate(polyline(np.r_[pts, pts[::-1][1:]], 20.0))]
+    assert max(sizes) <= 1000 and sum(sizes) == ci.summary.samples

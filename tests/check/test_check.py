@@ -239,3 +239,13 @@ def test_chunked_evaluation_equals_one_batch(m, monkeypatch):
     parts = mt.evaluate(m, G, n, env)
     for f in mt.PoseMetrics.__dataclass_fields__:
         assert np.array_equal(getattr(whole, f), getattr(parts, f), equal_nan=True)
+
+
+def test_tool_axis_beyond_90_degrees_is_unreachable(m):
+    # eq 3.20 is singular at n = (0, 0, -1); such axes are reported, never evaluated
+    r = check_program(m, [blk(0, (0, 0, 2100), (0, 0, 2100), na=Z, nb=(0.0, 0.0, -1.0))])
+    assert not r.feasible
+    (v,) = [v for v in r.blocks[0].violations if v.detail == "tool_axis_beyond_90deg"]
+    assert v.kind == "unreachable" and v.axis is None and v.unit == "deg"
+    assert v.by == pytest.approx(90.0) and v.at > 0.5 and 0.45 < v.span[0] < 0.55
+    assert json.loads(r.to_json())["feasible"] is False

@@ -33,7 +33,7 @@ def _where(col, kind):
         if col < N_PAIRS:
             return None, (int(PAIRS[col, 0]), int(PAIRS[col, 1]))
         return col - N_PAIRS, None
-    if kind == "singular":
+    if kind in ("singular", "tilt"):
         return None, None
     return int(col), None
 
@@ -58,18 +58,21 @@ def _assemble(m, blocks, path, b, u, G, n, met, bound, feed, feed_max, lim_axis,
         ("pivot", ok[:, None] & (met.pivot_deg < 0), met.pivot_deg),
         ("collision", ok[:, None] & (met.clearance_mm < 0), met.clearance_mm),
         ("singular", (ok & (met.rcond < 0))[:, None], met.rcond[:, None]),
+        ("tilt", (met.tilt_deg <= 0)[:, None], met.tilt_deg[:, None]),
     ]
     per_block: dict[int, list[Violation]] = {}
     for kind, mask, margin in checks:
         for s, col, lo, hi in _groups(mask, margin, b, margin.shape[1]):
             axis, pair = _where(col, kind)
-            detail = None
-            if kind == "stroke":
+            detail, unit = None, UNITS.get(kind, "deg")
+            if kind == "tilt":          # reported as unreachable: n at or beyond 90° from Z_B
+                kind, detail = "unreachable", "tool_axis_beyond_90deg"
+            elif kind == "stroke":
                 detail = kin.REASONS[int(reason[s, col])]
                 detail = "below_home" if detail == "below_home" else "beyond_stroke"
             per_block.setdefault(int(b[s]), []).append(Violation(
                 kind=kind, axis=axis, pair=pair, at=float(u[s]), G=_tup(G[s]), n=_tup(n[s]),
-                by=float(-margin[s, col]), unit=UNITS[kind], detail=detail,
+                by=float(-margin[s, col]), unit=unit, detail=detail,
                 span=(float(u[lo]), float(u[hi]))))
 
     starts = np.r_[0, np.nonzero(np.diff(b))[0] + 1]
@@ -89,8 +92,9 @@ def _assemble(m, blocks, path, b, u, G, n, met, bound, feed, feed_max, lim_axis,
             feed_max_mm_s=float(fmin[blk])))
 
     inf = np.inf
+    stroke = np.where(np.isnan(met.stroke_mm), inf, met.stroke_mm)     # NaN: tilted, not evaluated
     fam = {
-        "stroke_mm": (np.min(met.stroke_mm, axis=1), np.argmin(met.stroke_mm, axis=1)),
+        "stroke_mm": (np.min(stroke, axis=1), np.argmin(stroke, axis=1)),
         "pivot_deg": (np.where(ok, np.min(met.pivot_deg, axis=1), inf),
                       np.argmin(met.pivot_deg, axis=1)),
         "clearance_mm": (np.where(ok, np.min(met.clearance_mm, axis=1), inf),
@@ -126,7 +130,8 @@ def _assemble(m, blocks, path, b, u, G, n, met, bound, feed, feed_max, lim_axis,
                          _tup(G[s]), _tup(n[s]), axis, pair)
 
     nan = np.nan
-    trace = Trace(block=b, u=u, G=G, n=n, slides=met.slides, stroke_mm=fam["stroke_mm"][0],
+    trace = Trace(block=b, u=u, G=G, n=n, slides=met.slides,
+                  stroke_mm=np.where(np.isfinite(fam["stroke_mm"][0]), fam["stroke_mm"][0], nan),
                   pivot_deg=np.where(ok, fam["pivot_deg"][0], nan),
                   clearance_mm=np.where(ok, fam["clearance_mm"][0], nan),
                   rcond=np.where(ok, met.rcond, nan))

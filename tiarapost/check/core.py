@@ -23,7 +23,7 @@ from ..blocks import Block
 from ..errors import UsageError
 from ..machine.model import Machine
 from .assemble import _assemble
-from .metrics import Envelope, evaluate
+from .metrics import Envelope, evaluate, safe_axes
 from .report import Report
 
 SAFETY = 2.0               # factor on the sampled max |λ_uu| in the between-sample bound
@@ -120,11 +120,16 @@ def _grid(which: np.ndarray, k: np.ndarray):
     return b, u
 
 
+def _inverse(m, G, n):
+    """IK with over-tilted axes replaced (metrics.safe_axes); such poses are masked later."""
+    return kin.inverse(m, G, safe_axes(n)[0])
+
+
 def _omega_u(path: _Path, b, u):
     """Platform angular velocity per unit u, (S, 3): vee(dR/du · Rᵀ) by central difference."""
-    _, n_lo = path.pose(b, u - H_ROT_U)
-    _, n_hi = path.pose(b, u + H_ROT_U)
-    _, n = path.pose(b, u)
+    n_lo = safe_axes(path.pose(b, u - H_ROT_U)[1])[0]
+    n_hi = safe_axes(path.pose(b, u + H_ROT_U)[1])[0]
+    n = safe_axes(path.pose(b, u)[1])[0]
     W = np.einsum("sij,skj->sik", kin.platform_rotation(n_hi) - kin.platform_rotation(n_lo),
                   kin.platform_rotation(n)) / (2 * H_ROT_U)
     return 0.5 * np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
@@ -133,8 +138,8 @@ def _omega_u(path: _Path, b, u):
 
 def _lam_uu(m, path: _Path, b, u, lam):
     h = path.h_u[b]
-    lo = kin.inverse(m, *path.pose(b, u - h)).slides
-    hi = kin.inverse(m, *path.pose(b, u + h)).slides
+    lo = _inverse(m, *path.pose(b, u - h)).slides
+    hi = _inverse(m, *path.pose(b, u + h)).slides
     d2 = (hi - 2 * lam + lo) / (h * h)[:, None]
     return np.where(path.moving[b][:, None], d2, 0.0)
 
@@ -184,10 +189,12 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
     bound = np.zeros(B)
     for _pass in range(RESAMPLE_PASSES + 1):
         b, u = _grid(todo, k[todo])
-        ik = kin.inverse(m, *path.pose(b, u))
+        Gs, ns = path.pose(b, u)
+        ik = _inverse(m, Gs, ns)
         d2 = _lam_uu(m, path, b, u, ik.slides)
         # curvature over the IK-feasible samples: the bound certifies feasible stretches
-        M2 = _seg_max(np.where(ik.feasible, np.max(np.abs(d2), axis=1), 0.0), b, B)[todo]
+        feas = ik.feasible & (safe_axes(ns)[1] > 0)
+        M2 = _seg_max(np.where(feas, np.max(np.abs(d2), axis=1), 0.0), b, B)[todo]
         du = 1.0 / np.maximum(k[todo], 1)
         bound[todo] = SAFETY * M2 * du * du / 8.0
         over = bound[todo] > opt.sample_tol_mm

@@ -16,7 +16,9 @@ N_AXES = 6
 # the 15 strut pairs (i < j)
 PAIRS = np.array([(i, j) for i in range(N_AXES) for j in range(i + 1, N_AXES)], dtype=np.int8)
 CHUNK_POSES = 100_000       # poses per vectorized batch (bounds the temporaries' memory)
-SEG_PARALLEL_EPS = 1e-12     # |d1 × d2|² / (|d1|²|d2|²) below which two segments count as parallel
+SEG_PARALLEL_EPS = 1e-12
+MAX_TILT_DEG = 90.0          # tool axes tilted this far from Z_B (n_z ≤ 0) are unreachable outright
+TILTED = -1                  # reason code (beside kinematics' codes) of such poses     # |d1 × d2|² / (|d1|²|d2|²) below which two segments count as parallel
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,8 @@ class PoseMetrics:
     envelope_mm : (N, 6) surface gap between strut i and the envelope minus min_strut_clearance_mm
     rcond : (N,) reciprocal condition number of the Jacobian minus singularity_min_rcond
         (NaN where the IK is infeasible)
+    tilt_deg : (N,) MAX_TILT_DEG − angle between n and Z_B; where negative the pose is not
+        evaluated (reason TILTED, stroke_mm NaN): eq 3.20 is singular at n = (0, 0, −1)
     J : (N, 6, 6) inverse Jacobian (kinematics.jacobian); zeros where the IK is infeasible
     """
 
@@ -59,6 +63,7 @@ class PoseMetrics:
     envelope_mm: np.ndarray
     rcond: np.ndarray
     J: np.ndarray | None
+    tilt_deg: np.ndarray
 
     @property
     def ik_ok(self) -> np.ndarray:
@@ -69,6 +74,12 @@ class PoseMetrics:
     def clearance_mm(self) -> np.ndarray:
         """(N, 21): the 15 strut pairs, then strut i vs envelope."""
         return np.concatenate([self.strut_mm, self.envelope_mm], axis=1)
+
+
+def safe_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n with every axis tilted ≥ MAX_TILT_DEG replaced by (0, 0, 1), tilt margin in deg (N,))."""
+    tilt = MAX_TILT_DEG - np.degrees(np.arccos(np.clip(n[:, 2], -1.0, 1.0)))
+    return np.where((tilt <= 0)[:, None], [0.0, 0.0, 1.0], n), tilt
 
 
 def segment_distance(P1, Q1, P2, Q2) -> np.ndarray:
@@ -111,8 +122,12 @@ def evaluate(m: Machine, G: np.ndarray, n: np.ndarray, envelope: Envelope, *,
 
 def _evaluate(m, G, n, envelope, jacobian):
     lim = m.limits
+    n, tilt = safe_axes(n)              # placeholder axes where tilted: never reported
+    tilted = tilt <= 0
     ik = kin.inverse(m, G, n)
     lam = ik.slides
+    reason = np.where(tilted[:, None], np.int8(TILTED), ik.reason)
+    stroke = np.where(tilted[:, None], np.nan, ik.margin_mm)
     P = kin.platform_joints(m, G, n)
     S = kin.slide_joints(m, lam)
     piv = kin.pivot_angles(m, G, n, lam)
@@ -123,7 +138,7 @@ def _evaluate(m, G, n, envelope, jacobian):
     B = G + envelope.z_to_mm * n
     env = segment_distance(S, P, A[:, None, :], B[:, None, :]) \
         - envelope.radius_mm - 0.5 * lim.strut_diameter_mm
-    ok = np.all(ik.reason == kin.OK, axis=1)
+    ok = np.all(reason == kin.OK, axis=1)
     J, rc = None, np.full(len(G), np.nan)
     if jacobian:
         # only where the IK has a root inside the strokes: elsewhere λ is the vertex of eq 3.33,
@@ -133,5 +148,6 @@ def _evaluate(m, G, n, envelope, jacobian):
             J[ok] = kin.jacobian(m, G[ok], n[ok], lam[ok])
             rc[ok] = kin.conditioning(m, J[ok]) - lim.singularity_min_rcond
     c = lim.min_strut_clearance_mm
-    return PoseMetrics(slides=lam, reason=ik.reason, stroke_mm=ik.margin_mm, pivot_deg=pivot,
-                       strut_mm=strut - c, envelope_mm=env - c, rcond=rc, J=J)
+    return PoseMetrics(slides=lam, reason=reason, stroke_mm=stroke, pivot_deg=pivot,
+                       strut_mm=strut - c, envelope_mm=env - c, rcond=rc, J=J,
+                       tilt_deg=tilt)

@@ -16,26 +16,39 @@ from .arcs import MM_PER_INCH, PLANES, ArcError, arc_centre, linearise
 from .codes import SPINDLE, SUPPORTED_LETTERS, LineError, gcodes, mcodes
 
 _new = object.__new__
-_set = object.__setattr__
 
 
 def make_block(index, line, column, kind, start, end, feed_mm_s, blend, tolerance_mm, dwell_s,
                spindle, spindle_rpm, tool) -> Block:
-    """``Block(...)`` without the frozen-dataclass ``__init__`` (one ``__dict__`` store instead
-    of fourteen ``object.__setattr__`` calls: 2.5× faster, the hot path of a million-line
-    file). Equal to the ``Block`` built the ordinary way (tested)."""
+    """``Block(...)`` without the frozen-dataclass ``__init__``: fourteen item stores into the
+    instance ``__dict__`` instead of fourteen ``object.__setattr__`` calls (≈ 1.5× faster, the
+    hot path of a million-line file; ≈ 64 B more per block than ``Block(...)``, whose values
+    stay inline). Equal to the ``Block`` built the ordinary way (tested)."""
     b = _new(Block)
-    _set(b, "__dict__", {"index": index, "line": line, "column": column, "kind": kind,
-                         "start": start, "end": end, "feed_mm_s": feed_mm_s, "blend": blend,
-                         "tolerance_mm": tolerance_mm, "dwell_s": dwell_s, "spindle": spindle,
-                         "spindle_rpm": spindle_rpm, "tool": tool, "stop": None})
+    d = b.__dict__
+    d["index"] = index
+    d["line"] = line
+    d["column"] = column
+    d["kind"] = kind
+    d["start"] = start
+    d["end"] = end
+    d["feed_mm_s"] = feed_mm_s
+    d["blend"] = blend
+    d["tolerance_mm"] = tolerance_mm
+    d["dwell_s"] = dwell_s
+    d["spindle"] = spindle
+    d["spindle_rpm"] = spindle_rpm
+    d["tool"] = tool
+    d["stop"] = None
     return b
 
 
 def make_pose(G, n) -> Pose:
     """``Pose(G, n)`` the same way as :func:`make_block`."""
     p = _new(Pose)
-    _set(p, "__dict__", {"G": G, "n": n})
+    d = p.__dict__
+    d["G"] = G
+    d["n"] = n
     return p
 
 
@@ -292,14 +305,9 @@ class Interpreter:
             kind, feed = "linear", self.feed
             if feed <= 0.0:
                 self._feed_for(motion, letter or min(vals))   # raises
-        new = _new(Pose)
-        _set(new, "__dict__", {"G": end, "n": n})
-        blk = _new(Block)   # == make_block(...), inlined
-        _set(blk, "__dict__", {"index": self.index, "line": line, "column": column, "kind": kind,
-                               "start": self.pose, "end": new, "feed_mm_s": feed,
-                               "blend": self.blend, "tolerance_mm": self.tolerance,
-                               "dwell_s": 0.0, "spindle": self.spindle,
-                               "spindle_rpm": self.rpm, "tool": self.tool, "stop": None})
+        new = make_pose(end, n)
+        blk = make_block(self.index, line, column, kind, self.pose, new, feed, self.blend,
+                         self.tolerance, 0.0, self.spindle, self.rpm, self.tool)
         self.index += 1
         self.pos, self.n, self.pose = end, n, new
         return blk

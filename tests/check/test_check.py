@@ -210,9 +210,11 @@ def test_empty_program(m):
 
 coord = st.floats(-1500, 1500, allow_nan=False)
 zc = st.floats(1500, 3000, allow_nan=False)
-tilt = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(0.05, 1))
+tilt = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
+    lambda v: np.linalg.norm(v) > 1e-3)
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.tuples(coord, coord, zc), tilt, st.floats(0, 2000)),
                 min_size=2, max_size=6))

@@ -334,3 +334,18 @@ def test_settings_from_machine_and_validation():
     for bad in (dict(start_n=(0, 0, 0)), dict(chordal_tolerance_mm=0), dict(work_offsets={"G53": (0, 0, 0)})):
         with pytest.raises(ValueError):
             GcodeSettings(**bad)
+
+
+def test_file_reading_chunks_keep_utf8_and_hash(tmp_path, monkeypatch, settings):
+    import hashlib
+
+    from tiarapost.gcode import program as program_mod
+
+    monkeypatch.setattr(program_mod, "READ_CHUNK_BYTES", 7)
+    text = "G1 X1 F60 (é ü)\n(ñ) X2\nX3"
+    path = tmp_path / "u.ngc"
+    path.write_text(text, encoding="utf-8")
+    prog = parse_program(path, settings)
+    assert [b.end.G[0] for b in prog.blocks] == [1.0, 2.0, 3.0]
+    assert prog.source_sha256 == hashlib.sha256(text.encode()).hexdigest()
+    assert prog.source_sha256 == parse_program(text, settings).source_sha256

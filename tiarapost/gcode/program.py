@@ -1,6 +1,7 @@
 """Programs: stream a G-code file line by line into blocks, collect every error."""
 from __future__ import annotations
 
+import codecs
 import hashlib
 import os
 from dataclasses import dataclass, replace
@@ -126,16 +127,18 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
 
 def _read_lines(path: Path, digest) -> Iterator[str]:
     """Lines of a file read in chunks (undecodable bytes become U+FFFD, then a syntax error)."""
+    decoder = codecs.getincrementaldecoder("utf-8")(errors="replace")
     rest = ""
     with open(path, "rb") as fh:
         while True:
             chunk = fh.read(READ_CHUNK_BYTES)
-            if not chunk:
-                break
+            final = not chunk
             digest.update(chunk)
-            parts = (rest + chunk.decode("utf-8", errors="replace")).split("\n")
+            parts = (rest + decoder.decode(chunk, final=final)).split("\n")
             rest = parts.pop()
             yield from parts
+            if final:
+                break
     if rest:
         yield rest
 

@@ -76,6 +76,13 @@ def workspace_figure(report, machine, n=None, step_mm: float = WORKSPACE_STEP_MM
     ax = fig.add_subplot(1, 2, 1)
     if len(p):
         ax.scatter(p[:, 0], p[:, 1], c=p[:, 2], s=4, cmap="viridis", alpha=0.25)
+        if len(G):
+            # the workspace cross-section at the program's median height (it shrinks with Z)
+            z = float(np.median(G[:, 2]))
+            zs = np.unique(p[:, 2])
+            near = p[p[:, 2] == zs[np.argmin(np.abs(zs - z))]]
+            ax.scatter(near[:, 0], near[:, 1], s=6, color="C1", alpha=0.6,
+                       label=f"reachable at Z = {near[0, 2]:.0f} mm")
     ax.plot(G[:, 0], G[:, 1], "-", color="k", lw=1.6, label="program path")
     if bad.any():
         ax.plot(G[bad, 0], G[bad, 1], ".", color="red", ms=3, label="violating poses")

@@ -49,8 +49,9 @@ class _Item:
     @property
     def is_null(self) -> bool:
         """A motion block that moves neither the tool tip nor any slide."""
-        return (self.is_motion and self.block.length_mm < ZERO_LENGTH_MM
-                and float(np.max(np.abs(self.lam_end - self.lam_start))) < ZERO_LENGTH_MM)
+        return (self.is_motion
+                and float(abs(self.lam_end - self.lam_start).max()) < ZERO_LENGTH_MM
+                and self.block.length_mm < ZERO_LENGTH_MM)
 
 
 class JointInterpolator:

@@ -273,7 +273,8 @@ class PiecewiseJerk:
 
 #: rows per matrix product: larger products make OpenBLAS start threads, slow on shared cores
 ROWS_PER_PRODUCT = 4096
-_ROW_INDEX = np.arange(ROWS_PER_PRODUCT, dtype=float)
+#: phases with fewer rows are evaluated together by one per-row gather instead of a product each
+SHORT_PHASE_ROWS = 8
 
 
 def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
@@ -281,13 +282,15 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
                 accumulate: bool = False) -> None:
     """``out[starts[k]:ends[k]] (+)= [1, τ, τ², τ³] @ coeffs[k]`` for every phase ``k``.
 
-    The closed-form evaluation of polynomial phases at sorted sample times: one small matrix
-    product per phase (per :data:`ROWS_PER_PRODUCT` rows), no per-sample Python loop.
+    The closed-form evaluation of polynomial phases at sorted sample times, vectorised: the powers
+    of ``τ`` for all rows at once, then one small matrix product per long phase (per
+    :data:`ROWS_PER_PRODUCT` rows) and one gather for all phases shorter than
+    :data:`SHORT_PHASE_ROWS`. No per-sample Python loop.
 
     Parameters
     ----------
     starts, ends : ndarray of int, shape (M,)
-        Row range of each phase in ``out``.
+        Row range of each phase in ``out`` (ranges do not overlap).
     coeffs : ndarray, shape (M, 4, C)
     out : ndarray, shape (N, C)
         C-contiguous rows (may be a column slice when ``accumulate``).
@@ -295,25 +298,41 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
         With ``t`` (N,): phase start times, ``τ = t − origin[k]``. With ``period``: ``τ`` of the
         phase's first row, and ``τ`` grows by ``period`` per row (uniform sampling).
     """
-    powers = np.empty((ROWS_PER_PRODUCT, 4))
-    powers[:, 0] = 1.0
-    for k in np.flatnonzero(ends > starts):
-        s0 = int(starts[k])
-        for i0 in range(s0, int(ends[k]), ROWS_PER_PRODUCT):
-            i1 = min(i0 + ROWS_PER_PRODUCT, int(ends[k]))
-            pw = powers[:i1 - i0]
-            tau = pw[:, 1]
-            if t is None:
-                np.multiply(_ROW_INDEX[:i1 - i0], period, out=tau)
-                tau += origin[k] + (i0 - s0) * period
-            else:
-                np.subtract(t[i0:i1], origin[k], out=tau)
-            np.multiply(tau, tau, out=pw[:, 2])
-            np.multiply(pw[:, 2], tau, out=pw[:, 3])
+    rows = ends - starts
+    live = np.flatnonzero(rows > 0)
+    if len(live) == 0:
+        return
+    starts, ends, rows, origin = starts[live], ends[live], rows[live], origin[live]
+    first = np.cumsum(rows) - rows                       # first row of each phase in ``pw``
+    ph = np.repeat(np.arange(len(live)), rows)
+    within = np.arange(int(rows.sum())) - first[ph]
+    pw = np.empty((len(ph), 4))
+    pw[:, 0] = 1.0
+    if t is None:
+        pw[:, 1] = origin[ph] + within * period
+    else:
+        pw[:, 1] = t[starts[ph] + within] - origin[ph]
+    np.multiply(pw[:, 1], pw[:, 1], out=pw[:, 2])
+    np.multiply(pw[:, 2], pw[:, 1], out=pw[:, 3])
+    short = rows < SHORT_PHASE_ROWS
+    for q in np.flatnonzero(~short):
+        c = coeffs[live[q]]
+        for i0 in range(0, int(rows[q]), ROWS_PER_PRODUCT):
+            i1 = min(i0 + ROWS_PER_PRODUCT, int(rows[q]))
+            src = pw[first[q] + i0:first[q] + i1]
+            dst = out[starts[q] + i0:starts[q] + i1]
             if accumulate:
-                out[i0:i1] += pw @ coeffs[k]
+                dst += src @ c
             else:
-                np.dot(pw, coeffs[k], out=out[i0:i1])
+                np.dot(src, c, out=dst)
+    if short.any():
+        sel = short[ph]
+        r = (starts[ph] + within)[sel]
+        val = np.einsum("rk,rkc->rc", pw[sel], coeffs[live[ph[sel]]])
+        if accumulate:
+            out[r] += val
+        else:
+            out[r] = val
 
 
 def first_sample_at_or_after(t0: np.ndarray, period: float) -> np.ndarray:

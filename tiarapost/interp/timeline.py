@@ -11,7 +11,7 @@ pose is still decelerating, so each phase is one cubic in time for all 30 output
 
 Pending blocks are integrated together (segmented cumulative sums, eqs 5.3–5.5) when a chunk is
 due; samples are evaluated by :func:`~tiarapost.interp.scurve.eval_phases` (a small matrix product
-per long phase) or by a per-row gather for short phases. Every sample earlier than the end of the
+per long phase, one gather for the short ones). Every sample earlier than the end of the
 last planned block is final; :meth:`Timeline.chunks` emits them ``chunk_samples`` at a time and
 forgets the phases behind them.
 """
@@ -27,8 +27,6 @@ from .scurve import (SCurveTimes, eval_phases, first_sample_at_or_after, integra
 
 #: a sample time within this fraction of a period of the motion end counts as the end
 SAMPLE_TIME_EPS = 1e-9
-#: phases with fewer samples than this in a chunk are evaluated by a per-row gather
-SHORT_PHASE_ROWS = 24
 #: output columns: position, velocity, acceleration, jerk (6 each), G, n (3 each)
 _G, _N, _COLS = 24, 27, 30
 _EMPTY4 = np.zeros((0, 4, _COLS))
@@ -143,26 +141,34 @@ class Timeline:
             self._add_tails(tails)
 
     def _add_tails(self, tails: list) -> None:
-        """Decelerating pose of blended blocks after their interval: ``(s − 1) Δ`` pieces."""
-        rows_t0, rows_c, rows_end = [], [], []
-        for t_tail, times, k, d in tails:
-            durs = np.array([times.t_s, times.t_l, times.t_s])
-            jk = np.array([-k, 0.0, k])
-            keep = durs > 0.0
-            durs, jk = durs[keep], jk[keep]
-            s = (0.5 * times.t_a + times.t_c) / times.t_m            # eqs 5.12, 5.13
-            sv, sa = 1.0 / times.t_m, 0.0
-            t = t_tail
-            for dur, j in zip(durs, jk):
-                rows_t0.append(t)
-                rows_c.append(np.array([s - 1.0, sv, sa / 2, j / 6])[:, None] * d)
-                rows_end.append(t + dur)
-                s, sv, sa = (s + sv * dur + sa * dur**2 / 2 + j * dur**3 / 6,
-                             sv + sa * dur + j * dur**2 / 2, sa + j * dur)
-                t += dur
-        self._tail_t0 = np.concatenate([self._tail_t0, rows_t0])
-        self._tail_end = np.concatenate([self._tail_end, rows_end])
-        self._tail_c = np.concatenate([self._tail_c, np.array(rows_c)])
+        """Decelerating pose of blended blocks after their interval: ``(s − 1) Δ`` pieces.
+
+        Each tail is phases 5–7 of the block's unit single move (jerk ``−k, 0, +k``), starting
+        from ``s = (t_a/2 + t_c)/t_m`` (eqs 5.12, 5.13) at velocity ``1/t_m``.
+        """
+        t_tail = np.array([x[0] for x in tails])
+        ts = np.array([x[1].t_s for x in tails])
+        tl = np.array([x[1].t_l for x in tails])
+        ta, tc, tm = 2 * ts + tl, np.array([x[1].t_c for x in tails]), \
+            np.array([x[1].t_m for x in tails])
+        k = np.array([x[2] for x in tails])
+        d = np.array([x[3] for x in tails])
+        durs = np.stack([ts, tl, ts], axis=1)
+        jk = np.stack([-k, 0 * k, k], axis=1)
+        keep = durs > 0.0
+        counts = keep.sum(axis=1)
+        offs = np.cumsum(counts) - counts
+        first = np.repeat(offs, counts)
+        dt, j = durs[keep], jk[keep][:, None]
+        s0 = np.repeat((0.5 * ta + tc) / tm, counts)[:, None]
+        v0 = np.repeat(1.0 / tm, counts)[:, None]
+        p_s, v_s, a_s = integrate_segments(dt, j, first, s0, v0, 0.0)
+        t0 = np.repeat(t_tail, counts) + seg_excl_cumsum(dt, first)
+        poly = np.stack([p_s[:, 0] - 1.0, v_s[:, 0], a_s[:, 0] / 2, j[:, 0] / 6], axis=1)
+        self._tail_t0 = np.concatenate([self._tail_t0, t0])
+        self._tail_end = np.concatenate([self._tail_end, t0 + dt])
+        self._tail_c = np.concatenate([self._tail_c,
+                                       poly[:, :, None] * np.repeat(d, counts, axis=0)[:, None]])
 
     def _append(self, t0, c, blk, line, reo) -> None:
         self._t0 = np.concatenate([self._t0, t0])
@@ -177,7 +183,7 @@ class Timeline:
         starts = np.clip(first_sample_at_or_after(self._t0, T) - k0, 0, n)
         starts[0] = 0
         ends = np.append(starts[1:], n)
-        _evaluate(starts, ends, self._c, buf, (k0 + starts) * T - self._t0, T)
+        eval_phases(starts, ends, self._c, buf, (k0 + starts) * T - self._t0, period=T)
         rows = ends - starts
         block = np.repeat(self._blk, rows)
         line = np.repeat(self._line, rows)
@@ -215,20 +221,3 @@ def _unit_jerk(times: SCurveTimes, k: float, stop: bool) -> np.ndarray:
         durs += [times.t_s, times.t_l, times.t_s]
         jk += [-k, 0.0, k]
     return np.array(jk)[np.array(durs) > 0.0]
-
-
-def _evaluate(starts, ends, coeffs, out, origin, period) -> None:
-    """Long phases by matrix products, short ones by one gather over their rows."""
-    rows = ends - starts
-    long_ = rows >= SHORT_PHASE_ROWS
-    if long_.any():
-        eval_phases(starts[long_], ends[long_], coeffs[long_], out, origin[long_], period=period)
-    short = np.flatnonzero((rows > 0) & ~long_)
-    if len(short):
-        cnt = rows[short]
-        ph = np.repeat(short, cnt)
-        within = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        r = starts[ph] + within
-        tau = origin[ph] + within * period
-        pw = np.stack([np.ones_like(tau), tau, tau * tau, tau * tau * tau], axis=1)
-        out[r] = np.einsum("rk,rkc->rc", pw, coeffs[ph])

@@ -116,3 +116,28 @@ def test_streaming_routes_match_the_reference(lines):
     if got is not None:
         key = lambda b: (b.kind, b.start, b.end, b.feed_mm_s, b.line, b.column)  # noqa: E731
         assert [key(b) for b in got] == [key(b) for b in ref]
+
+
+_coord = st.one_of(st.none(), st.floats(-300, 300, allow_nan=False).map(lambda f: f"{f:.4f}"))
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(_coord, _coord, _coord, _coord, _coord, st.sampled_from(["G0", "G1"])),
+                min_size=1, max_size=6), st.sampled_from(["G21", "G20"]), st.sampled_from(["G54", "G55"]))
+def test_inlined_fast_move_equals_the_general_move(moves, units, offset):
+    """Interpreter.fast (inlined hot path) builds the same blocks as Interpreter._line."""
+    from tiarapost.gcode.interpreter import Interpreter
+
+    s = GcodeSettings(work_offsets={"G55": (1.0, -2.0, 2000.0)})
+    fast_i, slow_i = Interpreter(s), Interpreter(s)
+    for it in (fast_i, slow_i):
+        it.execute([("G", units[1:]), ("G", offset[1:]), ("F", "600")], 1, 1)
+    for k, (*axes, motion) in enumerate(moves):
+        vals = {L: v for L, v in zip("XYZAB", axes) if v is not None}
+        if not vals:
+            continue
+        for it in (fast_i, slow_i):
+            it.motion = motion
+        b1 = fast_i.fast(dict(vals), k + 2, 1)
+        b2 = slow_i._line(motion, dict(vals), k + 2, 1, None)
+        assert b1 == b2

@@ -120,7 +120,8 @@ class Interpreter:
                 vals[letter] = v
         if gs is None and ms is None and vals.keys() <= FAST_LETTERS and \
                 (self.motion == "G1" or self.motion == "G0"):
-            return self.fast(vals, line, column), None
+            blk = self.fast(vals, line, column)
+            return ((blk,) if blk is not None else ()), None
         if not vals.keys() <= SUPPORTED_LETTERS:
             bad = sorted(vals.keys() - SUPPORTED_LETTERS)[0]
             raise LineError(f"{bad} word not supported", bad)
@@ -191,22 +192,74 @@ class Interpreter:
                     blocks.append(b)
         return blocks, stop
 
-    def fast_ok(self) -> bool:
-        """Whether :meth:`fast` may run a line of X Y Z A B F words (G0 or G1 in force)."""
-        return self.motion == "G1" or self.motion == "G0"
-
     def fast(self, vals, line, column):
-        """A line of only axis words and F (distinct, no G/M) in G0/G1: the bulk of a CAM
-        program. Returns the blocks (a tuple of at most one)."""
-        if "F" in vals:
-            f = float(vals.pop("F"))
+        """A line of only distinct X Y Z A B F words (no G/M) in G0/G1: the bulk of a CAM
+        program. Returns the new block or ``None``.
+
+        The same move as :meth:`_line` (tested), inlined for absolute mode: a million-line
+        file spends most of its time here."""
+        g = vals.get
+        vf = g("F")
+        if vf is not None:
+            f = float(vf)
             if f < 0:
                 raise LineError("negative F word used", "F")
             self.feed = f * self.unit / 60.0
-            if not vals:
-                return ()
-        blk = self._line(self.motion, vals, line, column, None)
-        return (blk,) if blk is not None else ()
+            if len(vals) == 1:
+                return None
+            del vals["F"]
+        if not self.absolute:
+            return self._line(self.motion, vals, line, column, None)
+        pos = self.pos
+        u = self.unit
+        ox, oy, oz = self.offset
+        vx, vy, vz, va, vb = g("X"), g("Y"), g("Z"), g("A"), g("B")
+        end = (pos[0] if vx is None else float(vx) * u + ox,
+               pos[1] if vy is None else float(vy) * u + oy,
+               pos[2] if vz is None else float(vz) * u + oz)
+        a = self.a if va is None else float(va)
+        b = self.b if vb is None else float(vb)
+        if a != self.a or b != self.b:
+            ar, br = a * _RAD, b * _RAD
+            ca = _cos(ar)
+            n = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))   # == tool_axis(a, b)
+            self.a = a
+            self.b = b
+        else:
+            n = self.n
+            if end == pos:
+                return None
+        if self.motion == "G0":
+            kind, feed = "rapid", self.rapid
+        else:
+            kind, feed = "linear", self.feed
+            if feed <= 0.0:
+                self._feed_for("G1", min(vals))   # raises
+        new = _new(Pose)
+        d = new.__dict__
+        d["G"] = end
+        d["n"] = n
+        blk = _new(Block)          # == make_block(...), inlined
+        d = blk.__dict__
+        d["index"] = self.index
+        d["line"] = line
+        d["column"] = column
+        d["kind"] = kind
+        d["start"] = self.pose
+        d["end"] = new
+        d["feed_mm_s"] = feed
+        d["blend"] = self.blend
+        d["tolerance_mm"] = self.tolerance
+        d["dwell_s"] = 0.0
+        d["spindle"] = self.spindle
+        d["spindle_rpm"] = self.rpm
+        d["tool"] = self.tool
+        d["stop"] = None
+        self.index += 1
+        self.pos = end
+        self.n = n
+        self.pose = new
+        return blk
 
     # -- codes ------------------------------------------------------------------------------
     def _modal(self, codes, vals):

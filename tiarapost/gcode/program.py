@@ -63,7 +63,7 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
     settings = settings if settings is not None else GcodeSettings()
     interp = Interpreter(settings)
     execute = interp.execute
-    fast, fast_ok, fast_letters = interp.fast, interp.fast_ok, FAST_LETTERS
+    fast, fast_letters = interp.fast, FAST_LETTERS
     split_re, ws_re = split_regexes()
     split, ws_full = split_re.split, ws_re.fullmatch
     errors: list[ProgramError] = []
@@ -86,8 +86,14 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
                 if not letters:
                     continue
                 vals = dict(zip(letters, parts[2::3]))
-                if len(vals) == len(letters) and vals.keys() <= fast_letters and fast_ok():
-                    blocks, stop = fast(vals, lineno, column), None
+                if len(vals) == len(letters) and vals.keys() <= fast_letters and \
+                        (interp.motion == "G1" or interp.motion == "G0"):
+                    blk = fast(vals, lineno, column)
+                    if blk is not None:
+                        if pending is not None:
+                            yield pending
+                        pending = blk
+                    continue
                 else:
                     blocks, stop = execute(list(zip(letters, parts[2::3])), lineno, column)
             else:

@@ -36,9 +36,10 @@ CHUNK_SAMPLES = 65536
 WINDOW_MM = 400.0
 #: a sample may exceed a limit by this fraction (finite-difference round-off) before re-planning
 LIMIT_CHECK_REL = 1e-6
-#: cap scale applied to a window whose samples broke a limit, and how often
-RETRY_SCALE = 0.7
-MAX_RETRIES = 6
+#: speed scale (over 1/sqrt(ratio)) of a slow-down zone around samples that broke a limit
+RETRY_SCALE = 0.85
+#: slow-downs tried for one window before giving up
+MAX_RETRIES = 8
 
 
 @dataclass(frozen=True)
@@ -96,13 +97,13 @@ class CartesianInterpolator:
         self.summary = self.report = None
         rec = _Recorder()
         pieces = build_pieces(rec.watch(blocks), self.path_tolerance_mm)
-        budget0 = Budget.from_limits(self.limits)
-        T = self.limits.sample_period_s
+        budget = Budget.from_limits(self.limits)
         buf: list[Piece] = []
         exhausted = False
-        st = _State(budget0.filter_samples)
+        st = _State(budget.filter_samples)
         window = self.window_mm
-        retries = inconsistent = 0
+        zones: list[tuple[float, float, float]] = []
+        retries = inconsistent = tries = 0
         planned = 0.0
         while True:
             while not exhausted and (not buf or buf[-1].sigma0 + buf[-1].length
@@ -117,31 +118,36 @@ class CartesianInterpolator:
             pa = _arrays(buf)
             if st.q_tail is None:
                 st.start(self.machine, pa)
-            for attempt in range(MAX_RETRIES + 1):
-                budget = Budget.from_limits(self.limits, RETRY_SCALE ** attempt)
-                plan = plan_window(self.machine, pa, budget, st.sigma, st.v, exhausted)
-                if plan is None:
-                    break
-                out, ratio, trial = self._samples(pa, plan, st, budget)
-                if ratio <= 1.0 + LIMIT_CHECK_REL or attempt == MAX_RETRIES:
-                    break
-                retries += 1
+            plan = plan_window(self.machine, pa, budget, st.sigma, st.v, exhausted, zones)
             if plan is None:
                 window *= 2.0
                 continue
+            out, st_split, bad = self._samples(pa, plan, st, budget)
+            if bad:
+                tries += 1
+                retries += 1
+                if tries > MAX_RETRIES:
+                    lo, hi, ratio = bad[0]
+                    raise NumericalError(f"cartesian mode: slide limits still exceeded by "
+                                         f"{ratio:.3g}× near path position {lo:.3f} mm after "
+                                         f"{MAX_RETRIES} slow-downs")
+                zones.extend(bad)
+                continue
+            tries = 0
             window = self.window_mm
             inconsistent += int(plan.inconsistent)
-            planned += trial.planned
-            st = trial
+            planned += st_split.t - st.t
+            st = st_split
             for chunk in out:
                 rec.mark(chunk)
                 yield chunk
             if plan.final:
                 break
-            keep = min(st.sigma_f_last, st.sigma) - 2.0 * budget0.filter_s * float(pa.feed.max()) \
-                - 2.0
+            keep = min(st.sigma_f_last, st.sigma) - 2.0 * budget.filter_s * float(pa.feed.max()) \
+                - 4.0
             while len(buf) > 1 and buf[0].sigma0 + buf[0].length < keep:
                 buf.pop(0)
+            zones = [z for z in zones if z[1] >= keep]
         q_end = st.q_tail[-1] if st.q_tail is not None else np.zeros(6)
         end_err = 0.0
         if buf:
@@ -149,14 +155,20 @@ class CartesianInterpolator:
             G_end, n_end = last.ctrl[-1, :3], last.ctrl[-1, 3:]
             lam = inverse(self.machine, G_end, n_end / np.linalg.norm(n_end)).slides[0]
             end_err = float(np.max(np.abs(q_end - lam)))
-        self.summary = rec.summary(st.k_next_emit, st.t, st.peaks, end_err, self.limits, T)
-        self.report = CartesianReport(planned, budget0.filter_s, st.max_ratio, retries,
+        self.summary = rec.summary(st.k_next_emit, st.t, st.peaks, end_err, self.limits,
+                                   self.limits.sample_period_s)
+        self.report = CartesianReport(planned, budget.filter_s, st.max_ratio, retries,
                                       inconsistent, float(buf[-1].sigma0 + buf[-1].length)
                                       if buf else 0.0)
 
     # ----------------------------------------------------------------- helpers
     def _samples(self, pa: PieceArrays, plan: WindowPlan, st0: "_State", budget: Budget):
-        """Samples of one committed window, from a copy of the state (so a retry can discard)."""
+        """Samples of a committed window, checked against the limits.
+
+        Returns the chunks before ``plan.split``, the state there, and the slow-down zones
+        ``(σ_lo, σ_hi, scale)`` needed where a sample (anywhere up to the committed end) broke a
+        limit — empty when every sample is within.
+        """
         lim = self.limits
         T = lim.sample_period_s
         st = st0.copy()
@@ -166,7 +178,7 @@ class CartesianInterpolator:
         if np.any(v[:-1] + v[1:] <= 0.0):
             raise NumericalError("cartesian planner: a path cell has zero speed at both ends")
         dur_m = 2.0 * h / (v[:-1] + v[1:])
-        acc_m = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * np.maximum(h, 1e-300))
+        acc_m = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * h)
         rest = plan.rest_s.copy()
         rest[0] = 0.0
         rsel = np.flatnonzero(rest > 0.0)
@@ -178,22 +190,29 @@ class CartesianInterpolator:
         a0 = np.r_[acc_m, np.zeros(len(rsel))][order]
         lb = np.r_[np.full(M, -1), plan.rest_block[rsel]][order]
         ll = np.r_[np.full(M, -1), plan.rest_line[rsel]][order]
+        key_sorted = keys[order]
         t0 = st.t + np.r_[0.0, np.cumsum(dur)[:-1]]
         t_end = st.t + float(np.sum(dur))
-        st.planned = float(np.sum(dur))
+        # the split: the start of motion cell `split` (after the rest at that node)
+        t_split = t_end if plan.split >= M else float(t0[np.searchsorted(key_sorted,
+                                                                         2 * plan.split + 1)])
         k_stop = int(np.ceil(t_end / T - 1e-9))
         if plan.final:
             k_stop = max(k_stop, int(np.ceil(t_end / T)) + budget.filter_samples + 1)
-        chunks: list[SampleChunk] = []
+        k_split = k_stop if plan.final else min(int(np.ceil(t_split / T - 1e-9)), k_stop)
         nf = budget.filter_samples
-        for k_a in range(st.k_next, k_stop, self.chunk_samples):
-            k_b = min(k_stop, k_a + self.chunk_samples)
+        bounds = sorted({*range(st.k_next, k_stop, self.chunk_samples), k_split, k_stop})
+        bounds = [k for k in bounds if k >= st.k_next]
+        out: list[SampleChunk] = []
+        bad: list[tuple[float, float, float]] = []
+        st_split = st.copy() if k_split <= st.k_next else None
+        for k_a, k_b in zip(bounds[:-1], bounds[1:]):
             tk = np.arange(k_a, k_b) * T
             i = np.clip(np.searchsorted(t0, tk, side="right") - 1, 0, len(t0) - 1)
             tau = np.clip(tk - t0[i], 0.0, dur[i])
-            s = np.minimum(s0[i] + v0[i] * tau + 0.5 * a0[i] * tau * tau, sig[-1])
-            s = np.where(tk >= t_end, sig[-1], s)
-            x = np.concatenate([st.hist, s])
+            sg = np.minimum(s0[i] + v0[i] * tau + 0.5 * a0[i] * tau * tau, sig[-1])
+            sg = np.where(tk >= t_end, sig[-1], sg)
+            x = np.concatenate([st.hist, sg])
             ref = x[0]
             sf = np.convolve(x - ref, np.full(nf, 1.0 / nf), mode="valid") + ref
             st.hist = x[len(x) - (nf - 1):] if nf > 1 else x[:0]
@@ -208,13 +227,24 @@ class CartesianInterpolator:
             dwell = lb[i_d] >= 0
             block = np.where(dwell, lb[i_d], block)
             line = np.where(dwell, ll[i_d], line)
-            final_part = plan.final and k_b == k_stop
-            chunks.extend(st.push(q, G, n, block, line, T, lim, final_part))
+            chunk, ratio, sf_e = st.push(q, G, n, block, line, sf, T, lim,
+                                         plan.final and k_b == k_stop)
             st.sigma_f_last = float(sf[-1])
-        st.k_next = max(k_stop, st.k_next)
-        st.t = t_end
-        st.sigma, st.v = float(sig[-1]), float(v[-1])
-        return chunks, st.max_ratio, st
+            st.k_next = k_b
+            over = ratio > 1.0 + LIMIT_CHECK_REL
+            if np.any(over):
+                r = float(np.max(ratio))
+                pad = budget.filter_s * float(np.max(pa.feed)) + 1.0
+                bad.append((float(np.min(sf_e[over])) - pad, float(np.max(sf_e[over])) + pad,
+                            RETRY_SCALE / np.sqrt(r)))
+            if chunk is not None and k_b <= k_split:
+                out.append(chunk)
+            if k_b == k_split:
+                st_split = st.copy()
+                st_split.t = t_split if not plan.final else t_end
+                st_split.sigma = float(sig[min(plan.split, M)])
+                st_split.v = float(v[min(plan.split, M)])
+        return out, st_split, bad
 
 
 class _State:
@@ -223,6 +253,7 @@ class _State:
     def __init__(self, nf: int):
         self.t = 0.0
         self.k_next = 0
+        self.k_next_emit = 0
         self.sigma = 0.0
         self.v = 0.0
         self.sigma_f_last = 0.0
@@ -231,8 +262,6 @@ class _State:
         self.meta_tail = None
         self.peaks = np.zeros((3, 6))
         self.max_ratio = 0.0
-        self.planned = 0.0
-        self.k_next_emit = 0
 
     def start(self, machine, pa: PieceArrays) -> None:
         G, n, _ = pa.pose(np.array([pa.sigma0[0]]))
@@ -241,7 +270,8 @@ class _State:
         self.hist[:] = self.sigma
         self.q_tail = np.repeat(q0, 2, axis=0)
         self.meta_tail = (np.repeat(G, 2, axis=0), np.repeat(n, 2, axis=0),
-                          np.full(2, pa.block[0], np.int32), np.full(2, pa.line[0], np.int32))
+                          np.full(2, pa.block[0], np.int32), np.full(2, pa.line[0], np.int32),
+                          np.full(2, self.sigma))
 
     def copy(self) -> "_State":
         c = _State.__new__(_State)
@@ -249,37 +279,41 @@ class _State:
                       for k, v in self.__dict__.items()}
         return c
 
-    def push(self, q, G, n, block, line, T, lim: InterpLimits, final: bool) -> list[SampleChunk]:
-        """Append samples; emit those with two neighbours on each side (central differences)."""
+    def push(self, q, G, n, block, line, sf, T, lim: InterpLimits, final: bool):
+        """Append samples; emit those with two neighbours on each side (central differences).
+
+        Returns the chunk (or None), the per-sample limit ratio max(|j|/J, |a|/A, |v|/V) and the
+        path parameter of the emitted samples.
+        """
+        new = (G, n, block.astype(np.int32), line.astype(np.int32), sf)
+        meta = [np.concatenate([old, x]) for old, x in zip(self.meta_tail, new)]
         Q = np.concatenate([self.q_tail, q])
-        GG = np.concatenate([self.meta_tail[0], G])
-        NN = np.concatenate([self.meta_tail[1], n])
-        BB = np.concatenate([self.meta_tail[2], block.astype(np.int32)])
-        LL = np.concatenate([self.meta_tail[3], line.astype(np.int32)])
         if final:  # the motion has settled: hold the last position for the stencils
             Q = np.concatenate([Q, Q[-1:], Q[-1:]])
         L = len(Q)
-        e = slice(2, L - 2)
-        vel = (Q[3:L - 1] - Q[1:L - 3]) / (2.0 * T)
-        acc = (Q[3:L - 1] - 2.0 * Q[2:L - 2] + Q[1:L - 3]) / (T * T)
-        jerk = (Q[4:] - 2.0 * Q[3:L - 1] + 2.0 * Q[1:L - 3] - Q[:L - 4]) / (2.0 * T**3)
         m = L - 4
-        out = []
+        chunk, ratio, sf_e = None, np.zeros(0), np.zeros(0)
         if m > 0:
-            k0 = self.k_next_emit
-            chunk = SampleChunk(k0=k0, position=Q[e].copy(), velocity=vel, acceleration=acc,
-                                jerk=jerk, block=BB[e].copy(), line=LL[e].copy(),
-                                G=GG[e].copy(), n=NN[e].copy())
-            self.k_next_emit = k0 + m
-            pk = np.array([np.max(np.abs(jerk), axis=0), np.max(np.abs(acc), axis=0),
-                           np.max(np.abs(vel), axis=0)])
+            e = slice(2, L - 2)
+            vel = (Q[3:L - 1] - Q[1:L - 3]) * (0.5 / T)
+            acc = (Q[3:L - 1] - 2.0 * Q[2:L - 2] + Q[1:L - 3]) * (1.0 / (T * T))
+            jerk = (Q[4:] - Q[:L - 4] - 2.0 * (Q[3:L - 1] - Q[1:L - 3])) * (0.5 / T**3)
+            chunk = SampleChunk(k0=self.k_next_emit, position=Q[e].copy(), velocity=vel,
+                                acceleration=acc, jerk=jerk, block=meta[2][e].copy(),
+                                line=meta[3][e].copy(), G=meta[0][e].copy(), n=meta[1][e].copy())
+            self.k_next_emit += m
+            aj, aa, av = np.abs(jerk), np.abs(acc), np.abs(vel)
+            ratio = np.maximum.reduce([np.max(aj, axis=1) / lim.jerk_mm_s3,
+                                       np.max(aa, axis=1) / lim.accel_mm_s2,
+                                       np.max(av, axis=1) / lim.vel_mm_s])
+            pk = np.array([aj.max(axis=0), aa.max(axis=0), av.max(axis=0)])
             np.maximum(self.peaks, pk, out=self.peaks)
-            lim_arr = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])[:, None]
-            self.max_ratio = max(self.max_ratio, float(np.max(pk / lim_arr)))
-            out.append(chunk)
+            self.max_ratio = max(self.max_ratio, float(np.max(ratio)))
+            sf_e = meta[4][e]
         self.q_tail = Q[L - 4:]             # (after the final push: the settled end position)
-        self.meta_tail = (GG[len(GG) - 4:], NN[len(GG) - 4:], BB[len(GG) - 4:], LL[len(GG) - 4:])
-        return out
+        k = len(meta[0]) - 4
+        self.meta_tail = tuple(x[k:] for x in meta)
+        return chunk, ratio, sf_e
 
 
 def _arrays(buf: list[Piece]) -> PieceArrays:

@@ -15,9 +15,13 @@ Method (see docs/interpolation_cartesian.md):
    stopping distance from the window end are committed.
 3. The resulting ``σ(t)`` (piecewise constant ``σ̈``) is smoothed by a moving average of length
    ``T_f = 2 α_s A / (β1 J)`` (in :mod:`.cartesian`): the filtered ``σ⃛ ≤ 2 a_path / T_f``, so
-   ``Q1 |σ⃛| ≤ β1 J``; ``σ̇`` and ``|σ̈|`` stay within the maxima over the filter window. Because
-   the filter only re-times the path parameter, the tool stays on the path. The caps of step 1 are
-   therefore *eroded*: each cell takes the minimum over ``± Δ = T_f · v_max`` of path around it.
+   ``Q1 |σ⃛| ≤ β1 J``; the filtered ``σ̇`` and ``σ̈`` are means over the filter window. Because
+   the filter only re-times the path parameter, the tool stays on the path. The window at a point
+   σ* spans ``T_f · σ̇_f`` of path, so the caps are *eroded*: every point within
+   ``T_f · v_cap(σ*)`` of σ* also gets σ*'s caps (:func:`_cover_min`) — a slow corner slows only
+   the little path its own filter window covers.
+4. :mod:`.cartesian` differentiates the emitted samples and, where one breaks a limit (the bounds
+   above are continuous-time), re-plans with a slow-down zone there.
 """
 from __future__ import annotations
 
@@ -57,18 +61,15 @@ class Budget:
     limits : InterpLimits
     filter_samples : int
         Moving-average length ``n_f`` (samples); ``T_f = n_f T_s``.
-    scale : float
-        Extra factor (≤ 1) on every cap, used when re-planning after a detected violation.
     """
 
     limits: InterpLimits
     filter_samples: int
-    scale: float = 1.0
 
     @classmethod
-    def from_limits(cls, limits: InterpLimits, scale: float = 1.0) -> "Budget":
+    def from_limits(cls, limits: InterpLimits) -> "Budget":
         t_f = 2.0 * ALPHA_S * limits.accel_mm_s2 / (BETA_1 * limits.jerk_mm_s3)
-        return cls(limits, max(1, int(np.ceil(t_f / limits.sample_period_s))), scale)
+        return cls(limits, max(1, int(np.ceil(t_f / limits.sample_period_s))))
 
     @property
     def filter_s(self) -> float:
@@ -117,6 +118,7 @@ class WindowPlan:
     rest_line: np.ndarray
     final: bool
     inconsistent: bool
+    split: int
 
 
 def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -164,27 +166,62 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
     Q3 = np.maximum(np.max(np.abs(q3), axis=1), Q_FLOOR)
     feed = pa.feed[idx.reshape(5, -1)[2]]
     A, J, V = lim.accel_mm_s2, lim.jerk_mm_s3, lim.vel_mm_s
-    s = budget.scale
     v = np.minimum.reduce([np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed),
-                           s * ALPHA_V * V / Q1, np.sqrt(s * ALPHA_C * A / Q2),
-                           np.cbrt(s * BETA_3 * J / Q3)])
-    a_path = np.minimum(s * ALPHA_S * A / Q1, s * BETA_2 * J / (3.0 * Q2 * v))
+                           ALPHA_V * V / Q1, np.sqrt(ALPHA_C * A / Q2),
+                           np.cbrt(BETA_3 * J / Q3)])
+    a_path = np.minimum(ALPHA_S * A / Q1, BETA_2 * J / (3.0 * Q2 * v))
     return v, a_path
 
 
+def _cover_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """out_i = min(values_j for every j whose index interval [lo_j, hi_j] contains i).
+
+    Each interval is split into two power-of-two blocks (as in a sparse-table query), written
+    with ``np.minimum.at`` at its level, then levels are pushed down to single points.
+    """
+    n = len(values)
+    span = hi - lo + 1
+    level = np.floor(np.log2(np.maximum(span, 1))).astype(int)
+    top = int(level.max()) if n else 0
+    tables = [np.full(n, np.inf) for _ in range(top + 1)]
+    for lv in np.unique(level):
+        sel = level == lv
+        np.minimum.at(tables[lv], lo[sel], values[sel])
+        np.minimum.at(tables[lv], hi[sel] - (1 << lv) + 1, values[sel])
+    for lv in range(top, 0, -1):
+        half = 1 << (lv - 1)
+        t = tables[lv]
+        np.minimum(tables[lv - 1], t, out=tables[lv - 1])
+        np.minimum(tables[lv - 1][half:], t[:n - half], out=tables[lv - 1][half:])
+    return tables[0]
+
+
+def zone_scale(sigma: np.ndarray, zones: list[tuple[float, float, float]]) -> np.ndarray:
+    """Speed scale (≤ 1) at ``sigma`` from slow-down zones ``(lo, hi, scale)`` found by the
+    sample check of :mod:`.cartesian`."""
+    out = np.ones(len(sigma))
+    for lo, hi, r in zones:
+        sel = (sigma >= lo) & (sigma <= hi)
+        out[sel] = np.minimum(out[sel], r)
+    return out
+
+
 def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_start: float,
-                final: bool) -> WindowPlan | None:
+                final: bool, zones: list[tuple[float, float, float]] = ()) -> WindowPlan | None:
     """Velocity profile from ``sigma_start`` (speed ``v_start``) to the end of ``pa``.
 
     Returns the committed part, or ``None`` when the window is too short to commit anything (the
-    caller adds pieces and asks again).
+    caller adds pieces and asks again). ``plan.split`` is the node up to which the caller may
+    emit samples (a stopping distance before the committed end, so that the next window can still
+    slow down for anything its sample check finds after the committed end).
     """
     sigma_end = pa.end
     ends = pa.sigma0 + pa.length
     stop_sel = pa.stop_after & (ends > sigma_start + 1e-12)
     stop_sig = ends[stop_sel]
     v_hi = float(np.max(pa.feed)) * 1.25
-    delta = budget.filter_s * v_hi
+    t_f = budget.filter_s
+    back_mm = t_f * v_hi + 2.0 * NODE_MM
     grid = np.arange(np.ceil(sigma_start / NODE_MM) * NODE_MM, sigma_end, NODE_MM)
     nodes = np.unique(np.concatenate([[sigma_start], grid, stop_sig, [sigma_end]]))
     zero = np.isin(nodes, stop_sig)
@@ -198,41 +235,59 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     blend = pa.is_blend
     u = np.linspace(0.0, 1.0, BLEND_POINTS)[1:-1]
     bl = (pa.sigma0[blend, None] + u[None, :] * pa.length[blend, None]).ravel()
-    back = np.arange(sigma_start - delta - NODE_MM, sigma_start, NODE_MM)
     lo_path = float(pa.sigma0[0])
-    fine = np.unique(np.concatenate([nodes, bl, back[back > lo_path]]))
+    back = np.arange(np.floor((sigma_start - back_mm) / NODE_MM) * NODE_MM, sigma_start, NODE_MM)
+    fine = np.unique(np.concatenate([nodes, bl[bl >= sigma_start - back_mm], back]))
     fine = fine[(fine >= lo_path) & (fine <= sigma_end)]
     seg_stops = np.unique(np.concatenate([[lo_path], ends[pa.stop_after], [sigma_end]]))
     v_raw, a_raw = path_caps(machine, pa, budget, fine, seg_stops)
-    v_raw = np.minimum(v_raw, v_hi)
-    # erosion: each cell takes the minimum over ± delta of path
-    lo = np.searchsorted(fine, nodes[:-1] - delta, side="left")
-    hi = np.clip(np.searchsorted(fine, nodes[1:] + delta, side="right") - 1, 0, len(fine) - 1)
-    lo = np.minimum(lo, hi)
-    v_cell = _range_min(v_raw, lo, hi)
-    a_cell = _range_min(a_raw, lo, hi)
+    r = zone_scale(fine, list(zones))
+    v_raw = np.minimum(v_raw * r, v_hi)
+    a_raw = a_raw * r * r
+    # erosion for the moving-average filter (module docstring): the filter window at a point
+    # σ* spans exactly T_f · (filtered speed) of path around it; so every point within
+    # T_f · v_raw(σ*) of σ* gets σ*'s caps (self-consistent: the speed there is ≤ v_raw(σ*))
+    radius = t_f * v_raw
+    g_lo = np.searchsorted(fine, fine - radius, side="left")
+    g_hi = np.searchsorted(fine, fine + radius, side="right") - 1
+    v_fine = _cover_min(v_raw, g_lo, g_hi)
+    a_fine = _cover_min(a_raw, g_lo, g_hi)
+    # a cell takes the minimum over the fine points inside it (both end nodes included)
+    node_i = np.searchsorted(fine, nodes)
+    v_cell = _range_min(v_fine, node_i[:-1], node_i[1:])
+    a_cell = _range_min(a_fine, node_i[:-1], node_i[1:])
     cap = np.minimum(np.r_[v_cell[0], v_cell], np.r_[v_cell, v_cell[-1]])
     cap[is_stop] = 0.0
+    cap_open = cap.copy()
     cap[-1] = 0.0
-    cap[0] = v_start
-    w_cap = cap**2
+    cap[0] = cap_open[0] = v_start
     h = np.diff(nodes)
-    inc = 2.0 * a_cell * h
-    A = np.r_[0.0, np.cumsum(inc)]
-    fwd = A + np.minimum.accumulate(w_cap - A)
+    A = np.r_[0.0, np.cumsum(2.0 * a_cell * h)]
+    fwd = A + np.minimum.accumulate(cap**2 - A)
     B = A[-1] - A
-    bwd = B + np.minimum.accumulate((w_cap - B)[::-1])[::-1]
+
+    def backward(c):
+        return B + np.minimum.accumulate((c**2 - B)[::-1])[::-1]
+
+    bwd = backward(cap)
     w = np.minimum(fwd, bwd)
     inconsistent = bool(bwd[0] < v_start**2 * (1.0 - 1e-9) - 1e-12)
     w[0] = v_start**2
     v = np.sqrt(np.maximum(w, 0.0))
     if final:
-        c = len(nodes) - 1
+        c = split = len(nodes) - 1
     else:
-        a_min = float(np.min(a_cell))
-        D = float(np.max(v)) ** 2 / (2.0 * a_min) + 2.0 * delta + 2.0 * NODE_MM
-        c = int(np.searchsorted(nodes, sigma_end - D, side="right")) - 1
-        if c <= 0:
+        # commit only where the assumed stop at the window end does not reach back
+        free = np.minimum(fwd, backward(cap_open))
+        free[0] = v_start**2
+        differs = np.flatnonzero(w < free * (1.0 - 1e-12) - 1e-12)
+        first = int(differs[0]) if len(differs) else len(nodes) - 1
+        margin = t_f * v_hi + 2.0 * NODE_MM
+        c = int(np.searchsorted(nodes, nodes[first] - margin, side="right")) - 1
+        stop_d = v[:c + 1] ** 2 / (2.0 * a_cell[:c + 1].clip(1e-300)) if c >= 0 else v[:0]
+        E = (float(np.max(stop_d)) if len(stop_d) else 0.0) + margin
+        split = int(np.searchsorted(nodes, nodes[max(c, 0)] - E, side="right")) - 1
+        if c <= 0 or split <= 0:
             return None
     nodes, v, is_stop = nodes[:c + 1], v[:c + 1], is_stop[:c + 1]
     rest = np.zeros(c + 1)
@@ -243,4 +298,4 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     pid = np.clip(pid, 0, len(ends) - 1)
     rest[where] = budget.filter_s + 2.0 * budget.limits.sample_period_s + pa.rest_s[pid]
     rblock[where], rline[where] = pa.dwell_block[pid], pa.dwell_line[pid]
-    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent)
+    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent, split)

@@ -9,7 +9,8 @@ Measures in one run:
    to ours with ``minimum_duration``) sampled with ``Trajectory.at_time`` in a Python loop at the
    same 0.3 ms period — the ratio of samples per second (target ≥ 10×);
 2. a program of many blended and exact blocks (the §5.6.2 rectangle repeated) with the machine's
-   inverse kinematics: samples/s and program-seconds per wall-second.
+   inverse kinematics: samples/s and program-seconds per wall-second;
+3. the bundled arc examples (many short blocks: per-block planning dominates).
 """
 from __future__ import annotations
 
@@ -112,6 +113,23 @@ def bench_program(ik, limits, seconds):
           f"mm/s2, |j| {np.round(s.peak_jerk_mm_s3)} mm/s3")
 
 
+def bench_examples(ik, limits, names=("circle.ngc", "helix.ngc", "five_axis.ngc")):
+    """Bundled example programs (arcs linearised at the machine's chordal tolerance)."""
+    from pathlib import Path
+
+    from tiarapost.gcode.program import load_program
+
+    root = Path(__file__).resolve().parents[1] / "examples"
+    for name in names:
+        blocks = list(load_program(str(root / name)).blocks)
+        interp = JointInterpolator(ik, limits)
+        n, wall = min((_drain(interp, blocks) for _ in range(3)), key=lambda r: r[1])
+        s = interp.summary
+        print(f"{name:16s} {len(blocks):6d} blocks {n:8d} samples {s.duration_s:7.1f} s: "
+              f"{n / wall:10.0f} samples/s, {s.duration_s / wall:6.0f} x real time, "
+              f"{wall / len(blocks) * 1e6:5.0f} us/block")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=150.0, help="program length to generate")
@@ -124,6 +142,7 @@ def main() -> None:
     limits = InterpLimits.from_machine(m.config)
     bench_single_move(ik, limits)
     bench_program(ik, limits, args.seconds)
+    bench_examples(ik, limits)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ convergence loop (eqs 5.25–5.28). Rules where the thesis is silent are in docs
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from itertools import islice
 from typing import Iterable, Iterator
 
@@ -22,8 +22,8 @@ from .scurve import (LIMIT_REL_TOL, SCurveTimes, acceleration_times, blend_targe
                      min_move_time, move_phases)
 from .timeline import Timeline
 
-#: default samples per emitted chunk (4.9 s at 0.3 ms; small enough to stay in cache)
-CHUNK_SAMPLES = 16384
+#: default samples per emitted chunk (1.2 s at 0.3 ms; its 1 MB buffer stays in cache)
+CHUNK_SAMPLES = 4096
 #: blocks whose inverse kinematics is evaluated in one vectorised call
 IK_BATCH_BLOCKS = 1024
 #: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
@@ -224,7 +224,9 @@ class JointInterpolator:
             if times.t_c < -LIMIT_REL_TOL * t_m:                           # short move
                 t_m = max(times.t_a, t_m) * STRETCH_FACTOR
                 continue
-            return v_c, replace(times, t_c=max(times.t_c, 0.0)), total
+            if times.t_c < 0.0:     # within LIMIT_REL_TOL of t_a = t_m
+                times = SCurveTimes(times.t_s, times.t_l, 0.0, times.t_m)
+            return v_c, times, total
         raise NumericalError(f"block {b.index} (line {b.line}): no move time found that keeps "
                              f"the slides within their limits")
 

@@ -168,12 +168,17 @@ def blend_target_velocity(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_
         t_s, t_l = acceleration_times(dv, j, a)
         return SCurveTimes(t_s, t_l, t_m_s - 2.0 * t_s - t_l, t_m_s)
 
+    # eq 5.27 is v = c1 − c2 t_a; then eq 5.28 is P_error = t_m c2 (t_a,used − t_a,new)
+    c1 = p_rem_mm / t_m_s
+    c2 = 0.5 * v_prev_mm_s / t_m_s
+    c2_max = float(abs(c2).max())
     times = times_for(p_move_mm / t_m_s)                     # step 1 (eq 5.9, 5.17–5.21)
     err = np.inf
     for it in range(1, BLEND_MAX_ITER + 1):
-        v = (p_rem_mm - 0.5 * v_prev_mm_s * times.t_a) / t_m_s       # step 2, eq 5.27
+        t_a = times.t_a
+        v = c1 - c2 * t_a                                             # step 2, eq 5.27
         times = times_for(v)                                          # step 3
-        err = float(abs(p_rem_mm - 0.5 * v_prev_mm_s * times.t_a - v * t_m_s).max())  # eq 5.28
+        err = t_m_s * c2_max * abs(t_a - times.t_a)                   # step 4, eq 5.28
         if err < blu_mm:
             return v, times, it, err
         if not np.isfinite(err) or err > BLEND_DIVERGED_MM:
@@ -191,17 +196,18 @@ def move_phases(v_prev: np.ndarray, v_c: np.ndarray, times: SCurveTimes,
     are dropped.
     """
     k = times.jerk_scale
-    up = (v_c - v_prev) * k                                  # eq 5.10
-    zero = np.zeros_like(v_c)
-    durs = [times.t_s, times.t_l, times.t_s, times.t_c]
-    jerks = [up, zero, -up, zero]
+    d = np.array([times.t_s, times.t_l, times.t_s, times.t_c] +
+                 ([times.t_s, times.t_l, times.t_s] if stop else []))
+    jerk = np.zeros((len(d), len(v_c)))
+    jerk[0] = (v_c - v_prev) * k                             # eq 5.10
+    jerk[2] = -jerk[0]
     if stop:
-        down = -v_c * k                                      # eq 5.14
-        durs += [times.t_s, times.t_l, times.t_s]
-        jerks += [down, zero, -down]
-    d = np.asarray(durs, dtype=float)
+        jerk[4] = -v_c * k                                   # eq 5.14
+        jerk[6] = -jerk[4]
     keep = d > 0.0
-    return d[keep], np.asarray(jerks, dtype=float).reshape(len(durs), -1)[keep]
+    if keep.all():
+        return d, jerk
+    return d[keep], jerk[keep]
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ class Timeline:
         self._tail_t0 = np.zeros(0)
         self._tail_end = np.zeros(0)
         self._tail_c = np.zeros((0, 4, 6))
+        self._tail_reo = np.zeros(0, bool)
         self._k_next = 0
         self._t_committed = 0.0
 
@@ -169,6 +170,8 @@ class Timeline:
         self._tail_end = np.concatenate([self._tail_end, t0 + dt])
         self._tail_c = np.concatenate([self._tail_c,
                                        poly[:, :, None] * np.repeat(d, counts, axis=0)[:, None]])
+        self._tail_reo = np.concatenate([self._tail_reo,
+                                         np.repeat(d[:, 3:].any(axis=1), counts)])
 
     def _append(self, t0, c, blk, line, reo) -> None:
         self._t0 = np.concatenate([self._t0, t0])
@@ -187,15 +190,17 @@ class Timeline:
         rows = ends - starts
         block = np.repeat(self._blk, rows)
         line = np.repeat(self._line, rows)
-        renorm = np.repeat(self._reo, rows)
+        renorm = np.repeat(self._reo, rows) if self._reo.any() else None
         if len(self._tail_t0):
             ts = np.clip(first_sample_at_or_after(self._tail_t0, T) - k0, 0, n)
             te = np.clip(first_sample_at_or_after(self._tail_end, T) - k0, 0, n)
             eval_phases(ts, te, self._tail_c, buf[:, _G:], (k0 + ts) * T - self._tail_t0,
                         period=T, accumulate=True)
-            for a, b in zip(ts[te > ts], te[te > ts]):
+            for a, b in zip(ts[(te > ts) & self._tail_reo], te[(te > ts) & self._tail_reo]):
+                if renorm is None:
+                    renorm = np.zeros(n, bool)
                 renorm[a:b] = True
-        if renorm.any():
+        if renorm is not None and renorm.any():
             nv = buf[renorm, _N:]
             buf[renorm, _N:] = nv / np.sqrt(np.einsum("ij,ij->i", nv, nv))[:, None]
         self._k_next = k0 + n
@@ -207,7 +212,7 @@ class Timeline:
         if len(self._tail_t0):
             live = self._tail_end > t_next
             self._tail_t0, self._tail_end = self._tail_t0[live], self._tail_end[live]
-            self._tail_c = self._tail_c[live]
+            self._tail_c, self._tail_reo = self._tail_c[live], self._tail_reo[live]
         return SampleChunk(k0=k0, position=buf[:, 0:6], velocity=buf[:, 6:12],
                            acceleration=buf[:, 12:18], jerk=buf[:, 18:24], block=block,
                            line=line, G=buf[:, _G:_N], n=buf[:, _N:])

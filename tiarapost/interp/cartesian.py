@@ -27,7 +27,7 @@ from ..errors import NumericalError
 from ..kinematics import inverse
 from ..samples import SampleChunk
 from .base import BlockTimings, InterpLimits, InterpSummary
-from .lookahead import Budget, PieceArrays, WindowPlan, plan_window
+from .lookahead import Budget, PieceArrays, WindowPlan, plan_window, slides
 from .path import Piece, build_pieces
 
 #: default samples per emitted chunk (19.7 s at 0.3 ms)
@@ -217,7 +217,7 @@ class CartesianInterpolator:
             sf = np.convolve(x - ref, np.full(nf, 1.0 / nf), mode="valid") + ref
             st.hist = x[len(x) - (nf - 1):] if nf > 1 else x[:0]
             G, n, pidx = pa.pose(sf)
-            q = inverse(self.machine, G, n).slides
+            q = slides(self.machine, G, n)
             u = (sf - pa.sigma0[pidx]) / pa.length[pidx]
             second = pa.is_blend[pidx] & (u >= 0.5)
             block = np.where(second, pa.block2[pidx], pa.block[pidx])
@@ -302,13 +302,18 @@ class _State:
                                 acceleration=acc, jerk=jerk, block=meta[2][e].copy(),
                                 line=meta[3][e].copy(), G=meta[0][e].copy(), n=meta[1][e].copy())
             self.k_next_emit += m
-            aj, aa, av = np.abs(jerk), np.abs(acc), np.abs(vel)
-            ratio = np.maximum.reduce([np.max(aj, axis=1) / lim.jerk_mm_s3,
-                                       np.max(aa, axis=1) / lim.accel_mm_s2,
-                                       np.max(av, axis=1) / lim.vel_mm_s])
-            pk = np.array([aj.max(axis=0), aa.max(axis=0), av.max(axis=0)])
+            lim3 = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])
+            pk = np.array([np.abs(jerk).max(axis=0), np.abs(acc).max(axis=0),
+                           np.abs(vel).max(axis=0)])
             np.maximum(self.peaks, pk, out=self.peaks)
-            self.max_ratio = max(self.max_ratio, float(np.max(ratio)))
+            peak = float(np.max(pk / lim3[:, None]))
+            self.max_ratio = max(self.max_ratio, peak)
+            if peak > 1.0:   # per-sample ratios only when something is over a limit
+                ratio = np.maximum.reduce([np.abs(jerk).max(axis=1) / lim3[0],
+                                           np.abs(acc).max(axis=1) / lim3[1],
+                                           np.abs(vel).max(axis=1) / lim3[2]])
+            else:
+                ratio = np.zeros(m)
             sf_e = meta[4][e]
         self.q_tail = Q[L - 4:]             # (after the final push: the settled end position)
         k = len(meta[0]) - 4

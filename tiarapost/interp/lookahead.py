@@ -29,7 +29,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..kinematics import inverse
 from .base import InterpLimits
 from .path import evaluate
 
@@ -44,8 +43,9 @@ BETA_3 = 0.2     # Q3 σ̇³ ≤ β3 J
 NODE_MM = 1.0
 #: points per corner blend at which the path derivatives are sampled
 BLEND_POINTS = 11
-#: finite-difference step for q', q'', q''' (mm of σ)
+#: finite-difference step for q', q'', q''' (mm of σ), and at least this many steps per piece
 STENCIL_MM = 0.005
+STENCIL_PER_PIECE = 8.0
 #: tool-tip speed factor |dG/dσ| below which a piece is a pure reorientation
 ROT_ONLY_G = 1e-6
 #: Q values are floored at this to avoid division by zero, 1/mm^k
@@ -99,7 +99,7 @@ class PieceArrays:
         return float(self.sigma0[-1] + self.length[-1]) if len(self.sigma0) else 0.0
 
     def pose(self, sigma: np.ndarray):
-        return evaluate(self.sigma0, self.length, self.ctrl, sigma)
+        return evaluate(self.sigma0, self.length, self.ctrl, sigma, self.is_blend)
 
 
 @dataclass(frozen=True)
@@ -119,6 +119,26 @@ class WindowPlan:
     final: bool
     inconsistent: bool
     split: int
+
+
+def slides(machine, G: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Slide displacements (N, 6) of unit-axis poses G, n (N, 3): eq 3.33, smaller root.
+
+    The per-sample hot path of cartesian mode: the same equation as
+    :func:`tiarapost.kinematics.inverse` (platform rotation of eq 3.20 written out, no
+    feasibility diagnostics — the checker reports those), about twice as fast; a test asserts
+    both agree to 1e-9 mm. Where there is no real root the vertex is returned, like ``inverse``.
+    """
+    zx, zy, zz = n[:, 0:1], n[:, 1:2], np.maximum(n[:, 2:3], -1.0 + 1e-9)
+    k = 1.0 / (1.0 + zz)
+    r00, r01, r11 = zy * zy * k + zz, -zx * zy * k, zx * zx * k + zz
+    P, F, U = machine.P_G, machine.F_l, machine.U
+    x = G[:, 0:1] + r00 * P[:, 0] + r01 * P[:, 1] + zx * P[:, 2] - F[:, 0]
+    y = G[:, 1:2] + r01 * P[:, 0] + r11 * P[:, 1] + zy * P[:, 2] - F[:, 1]
+    z = G[:, 2:3] - zx * P[:, 0] - zy * P[:, 1] + zz * P[:, 2] - F[:, 2]
+    b = x * U[:, 0] + y * U[:, 1] + z * U[:, 2]
+    c = x * x + y * y + z * z - machine.L ** 2
+    return b - np.sqrt(np.maximum(b * b - c, 0.0))
 
 
 def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -149,12 +169,17 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
     lim = budget.limits
     seg = np.clip(np.searchsorted(stops, sigma, side="right") - 1, 0, len(stops) - 2)
     lo, hi = stops[seg], stops[seg + 1]
-    d = np.minimum(STENCIL_MM, (hi - lo) / 6.0)
+    # the step resolves the piece it is in and its neighbours (blends can be µm long)
+    pid = np.clip(np.searchsorted(pa.sigma0, sigma, side="right") - 1, 0, len(pa.length) - 1)
+    near = np.minimum.reduce([pa.length[pid], pa.length[np.maximum(pid - 1, 0)],
+                              pa.length[np.minimum(pid + 1, len(pa.length) - 1)]])
+    d = np.minimum.reduce([np.full(len(sigma), STENCIL_MM), (hi - lo) / 6.0,
+                           near / STENCIL_PER_PIECE])
     c = np.clip(sigma, lo + 2 * d, hi - 2 * d)
     offs = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
     pts = (c[None, :] + offs[:, None] * d[None, :]).ravel()
     G, n, idx = pa.pose(pts)
-    q = inverse(machine, G, n).slides.reshape(5, len(sigma), 6)
+    q = slides(machine, G, n).reshape(5, len(sigma), 6)
     Gs = G.reshape(5, len(sigma), 3)
     dd = d[:, None]
     q1 = (-q[4] + 8 * q[3] - 8 * q[1] + q[0]) / (12 * dd)

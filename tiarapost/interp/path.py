@@ -207,7 +207,8 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float) -> Iterator[
 
 
 def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.ndarray,
-             sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+             sigma: np.ndarray, pieces_curved: np.ndarray | None = None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pose on the path at parameters ``sigma`` (N,).
 
     Parameters
@@ -216,6 +217,8 @@ def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.
     pieces_ctrl : ndarray (P, 6, 6)
     sigma : ndarray (N,)
         Clipped to the pieces' range.
+    pieces_curved : ndarray of bool (P,), optional
+        Which pieces are blends (others are evaluated as straight lines); found if not given.
 
     Returns
     -------
@@ -223,11 +226,20 @@ def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.
     """
     idx = np.clip(np.searchsorted(pieces_sigma0, sigma, side="right") - 1, 0, len(pieces_len) - 1)
     u = np.clip((sigma - pieces_sigma0[idx]) / pieces_len[idx], 0.0, 1.0)
-    k = np.arange(6)
-    w = _BINOM5 * u[:, None] ** k * (1.0 - u[:, None]) ** (5 - k)
-    X = np.einsum("nk,nkd->nd", w, pieces_ctrl[idx])
+    c0 = pieces_ctrl[:, 0, :]
+    # straight parts are linear in u; only blend samples need the Bernstein sum
+    X = c0[idx] + u[:, None] * (pieces_ctrl[:, 5, :] - c0)[idx]
+    if pieces_curved is None:
+        pieces_curved = np.abs(pieces_ctrl - (c0[:, None, :] + _W_LINE[None] * (
+            pieces_ctrl[:, 5, :] - c0)[:, None, :])).max(axis=(1, 2)) > 0.0
+    curved = np.flatnonzero(pieces_curved[idx])
+    if len(curved):
+        uc = u[curved][:, None]
+        k = np.arange(6)
+        w = _BINOM5 * uc ** k * (1.0 - uc) ** (5 - k)
+        X[curved] = np.einsum("nk,nkd->nd", w, pieces_ctrl[idx[curved]])
     n = X[:, 3:]
-    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    n = n / np.sqrt(np.einsum("ni,ni->n", n, n))[:, None]
     return X[:, :3], n, idx
 
 

@@ -8,7 +8,8 @@ convergence loop (eqs 5.25–5.28). Rules where the thesis is silent are in docs
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from itertools import islice
 from typing import Iterable, Iterator
 
@@ -41,17 +42,16 @@ class _Item:
     block: Block
     lam_start: np.ndarray  # (6,) IK of the start pose, mm from home
     lam_end: np.ndarray    # (6,) IK of the end pose
+    is_motion: bool = field(init=False)
+    is_null: bool = field(init=False)
+    """A motion block that moves neither the tool tip nor any slide."""
 
-    @property
-    def is_motion(self) -> bool:
-        return self.block.kind != "dwell"
-
-    @property
-    def is_null(self) -> bool:
-        """A motion block that moves neither the tool tip nor any slide."""
-        return (self.is_motion
-                and float(abs(self.lam_end - self.lam_start).max()) < ZERO_LENGTH_MM
-                and self.block.length_mm < ZERO_LENGTH_MM)
+    def __post_init__(self) -> None:
+        motion = self.block.kind != "dwell"
+        object.__setattr__(self, "is_motion", motion)
+        object.__setattr__(self, "is_null", motion and float(
+            abs(self.lam_end - self.lam_start).max()) < ZERO_LENGTH_MM
+            and self.block.length_mm < ZERO_LENGTH_MM)
 
 
 class JointInterpolator:
@@ -180,7 +180,7 @@ class JointInterpolator:
     def _move_time(self, b: Block, dG: float, p_move: np.ndarray, p_rem: np.ndarray,
                    v_prev: np.ndarray) -> float:
         """Eq 5.7, the reorientation rule, and (limit mode) the single-move lower bound."""
-        if not (np.isfinite(b.feed_mm_s) and b.feed_mm_s > 0.0):
+        if not (math.isfinite(b.feed_mm_s) and b.feed_mm_s > 0.0):
             raise ProgramError("<program>", b.line, b.column,
                                f"{b.kind} block {b.index} has feed {b.feed_mm_s!r} mm/s; "
                                f"it must be positive")

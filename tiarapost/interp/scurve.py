@@ -159,28 +159,30 @@ def blend_target_velocity(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_
     error_mm : float
         ``max_i |P_error,i|`` of eq 5.28 at exit (< ``blu_mm``).
     """
+    # Six-element vectors: plain Python floats are several times faster than numpy calls here.
     j, a = jerk_mm_s3, accel_mm_s2
+    vp = v_prev_mm_s.tolist()
 
-    def times_for(v: np.ndarray) -> SCurveTimes:
-        dv = dv_max(v, v_prev_mm_s)
+    def times_for(v: list) -> SCurveTimes:
+        dv = max(max(abs(x - y), abs(x)) for x, y in zip(v, vp))      # eq 5.17's numerator
         if short_moves:
             return time_parameters(dv, t_m_s, j, a)
         t_s, t_l = acceleration_times(dv, j, a)
         return SCurveTimes(t_s, t_l, t_m_s - 2.0 * t_s - t_l, t_m_s)
 
     # eq 5.27 is v = c1 − c2 t_a; then eq 5.28 is P_error = t_m c2 (t_a,used − t_a,new)
-    c1 = p_rem_mm / t_m_s
-    c2 = 0.5 * v_prev_mm_s / t_m_s
-    c2_max = float(abs(c2).max())
-    times = times_for(p_move_mm / t_m_s)                     # step 1 (eq 5.9, 5.17–5.21)
+    c1 = [x / t_m_s for x in p_rem_mm.tolist()]
+    c2 = [0.5 * x / t_m_s for x in vp]
+    c2_max = max(abs(x) for x in c2)
+    times = times_for([x / t_m_s for x in p_move_mm.tolist()])   # step 1 (eq 5.9, 5.17–5.21)
     err = np.inf
     for it in range(1, BLEND_MAX_ITER + 1):
         t_a = times.t_a
-        v = c1 - c2 * t_a                                             # step 2, eq 5.27
+        v = [x - y * t_a for x, y in zip(c1, c2)]                     # step 2, eq 5.27
         times = times_for(v)                                          # step 3
         err = t_m_s * c2_max * abs(t_a - times.t_a)                   # step 4, eq 5.28
         if err < blu_mm:
-            return v, times, it, err
+            return np.array(v), times, it, err
         if not np.isfinite(err) or err > BLEND_DIVERGED_MM:
             break
     raise NumericalError(f"blended-move loop (§5.4) did not converge below 1 BLU "

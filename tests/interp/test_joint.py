@@ -279,3 +279,22 @@ def test_joint_mode_bows_the_tool_tip_as_measured():
         r = fk.G - a
         bow = np.max(np.linalg.norm(r - np.outer(r @ u, u), axis=1))
         assert bow == pytest.approx(expected, abs=0.01)
+
+
+def test_program_stop_and_dwell_end_a_blended_run():
+    from dataclasses import replace
+    pts = [(0, 0, 2000), (30, 0, 2000), (60, 10, 2000), (90, 10, 2000)]
+    blocks = [line(i, pts[i], pts[i + 1], 50.0, "blended") for i in range(3)]
+    stopped = [blocks[0], replace(blocks[1], stop="M0"), blocks[2]]
+    with_dwell = [blocks[0], dwell(1, pts[1], 0.01), replace(blocks[1], index=2, line=3),
+                  replace(blocks[2], index=3, line=4)]
+    for prog, stop_block in ((stopped, 1), (with_dwell, 0)):
+        out, s = run(prog)
+        bt = s.blocks
+        # the stopping block returns to rest (t_m + t_a, eq 5.16); the block before it blends (t_m)
+        assert bt.t_start_s[stop_block + 1] - bt.t_start_s[stop_block] == pytest.approx(
+            bt.t_m_s[stop_block] + bt.t_a_s[stop_block], rel=1e-12)
+        if stop_block:
+            assert bt.t_start_s[1] - bt.t_start_s[0] == pytest.approx(bt.t_m_s[0], rel=1e-12)
+        k = np.flatnonzero(out["block"] == stop_block)[-1]          # its last sample
+        assert np.max(np.abs(out["velocity"][k])) < 0.5               # within one sample of rest

@@ -9,7 +9,7 @@ from cartesian_helpers import (check_limits, concat, joint_linear_chunks, limits
 from tiarapost.blocks import Block, Pose
 from tiarapost.interp.base import Interpolator
 from tiarapost.interp.cartesian import CartesianInterpolator
-from tiarapost.interp.path import path_deviation
+from tiarapost.interp.deviation import path_deviation
 from tiarapost.kinematics import inverse
 
 #: FK round-off allowance on top of the path tolerance, mm
@@ -170,3 +170,27 @@ def test_streaming_chunks_bounded():
     ci = CartesianInterpolator(machine(), limits(), chunk_samples=1000, window_mm=50.0)
     sizes = [len(c) for c in ci.generate(polyline(np.r_[pts, pts[::-1][1:]], 20.0))]
     assert max(sizes) <= 1000 and sum(sizes) == ci.summary.samples
+
+
+def test_fast_slides_match_kinematics_inverse():
+    from tiarapost.interp.lookahead import slides
+
+    rng = np.random.default_rng(3)
+    G = rng.uniform([-300, -300, 2000], [300, 300, 2300], (500, 3))
+    n = rng.normal([0, 0, 1], 0.1, (500, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    np.testing.assert_allclose(slides(machine(), G, n), inverse(machine(), G, n).slides,
+                               rtol=0, atol=1e-9)
+
+
+def test_path_deviation_array_form_matches_chunks():
+    blocks = polyline([(0, -100, 2064), (-200, 100, 2064)], 64.0, blend="exact")
+    chunks = list(joint_linear_chunks(blocks, 500))
+    a = path_deviation(machine(), chunks, blocks)
+    pos = np.concatenate([c.position for c in chunks])
+    b = path_deviation(machine(), pos, blocks, sample_block=np.concatenate([c.block for c in chunks]),
+                       commanded_G=np.concatenate([c.G for c in chunks]),
+                       commanded_n=np.concatenate([c.n for c in chunks]))
+    assert a.max_mm == pytest.approx(b.max_mm) and b.at_block == 0
+    d = b.to_dict(sample_period_s=0.0003)
+    assert d["max_mm"] == pytest.approx(7.4, rel=0.01) and d["line"] == 1

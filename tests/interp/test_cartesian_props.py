@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from cartesian_helpers import check_limits, concat, limits, machine, polyline
 from tiarapost.interp.cartesian import CartesianInterpolator
-from tiarapost.interp.path import path_deviation
+from tiarapost.interp.deviation import path_deviation
 
 #: FK round-off allowance on top of the tolerance, mm
 FK_EPS_MM = 1e-7

@@ -49,7 +49,6 @@ BLEND_TOL_FRACTION = 0.95
 #: start and end poses of consecutive blocks further apart than this (mm) do not join: stop
 CONTINUITY_MM = 1e-6
 
-_BINOM5 = np.array([1.0, 5.0, 10.0, 10.0, 5.0, 1.0])
 
 
 @dataclass(frozen=True)
@@ -234,96 +233,12 @@ def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.
             pieces_ctrl[:, 5, :] - c0)[:, None, :])).max(axis=(1, 2)) > 0.0
     curved = np.flatnonzero(pieces_curved[idx])
     if len(curved):
-        uc = u[curved][:, None]
-        k = np.arange(6)
-        w = _BINOM5 * uc ** k * (1.0 - uc) ** (5 - k)
+        uc = u[curved]
+        mc = 1.0 - uc
+        u2, m2 = uc * uc, mc * mc
+        w = np.stack([m2 * m2 * mc, 5.0 * uc * m2 * m2, 10.0 * u2 * m2 * mc,
+                      10.0 * u2 * uc * m2, 5.0 * u2 * u2 * mc, u2 * u2 * uc], axis=1)
         X[curved] = np.einsum("nk,nkd->nd", w, pieces_ctrl[idx[curved]])
     n = X[:, 3:]
     n = n / np.sqrt(np.einsum("ni,ni->n", n, n))[:, None]
     return X[:, :3], n, idx
-
-
-@dataclass(frozen=True)
-class DeviationReport:
-    """Tool-tip deviation of emitted setpoints from the programmed path, by forward kinematics.
-
-    Attributes
-    ----------
-    max_mm : float
-        Largest distance from FK(setpoint) to the programmed polyline (mm).
-    at_block, at_line, at_sample : int
-        Where it occurs (block index, program line, sample index); −1 if there are no samples.
-    per_block_max : ndarray (B,)
-        Largest deviation of the samples attributed to each input block (NaN if none), in the
-        order of the ``blocks`` argument.
-    fk_unconverged : int
-        Samples whose forward kinematics did not converge (counted, excluded).
-    """
-
-    max_mm: float
-    at_block: int
-    at_line: int
-    at_sample: int
-    per_block_max: np.ndarray
-    fk_unconverged: int
-
-
-def _segment_distance(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    AB = B - A
-    L2 = np.einsum("ni,ni->n", AB, AB)
-    t = np.clip(np.einsum("ni,ni->n", P - A, AB) / np.where(L2 > 0, L2, 1.0), 0.0, 1.0)
-    return np.linalg.norm(P - (A + t[:, None] * AB), axis=1)
-
-
-def path_deviation(machine, chunks: Iterable, blocks: list[Block], stride: int = 1
-                   ) -> DeviationReport:
-    """Measure how far FK of emitted slide setpoints lies from the programmed path (both modes).
-
-    The programmed path is the polyline of the blocks' tool-tip moves. A sample attributed to
-    block ``b`` is compared with the segments of ``b`` and of its neighbouring motion blocks
-    (corner blends and blended joint-mode moves cross block boundaries); FK is warm-started from
-    the commanded pose of the sample (``SampleChunk.G``/``n``).
-
-    Parameters
-    ----------
-    machine : Machine
-    chunks : iterable of SampleChunk
-    blocks : list of Block
-        The program's blocks, as given to the interpolator.
-    stride : int
-        Measure every ``stride``-th sample (1 = all).
-    """
-    from ..kinematics import forward
-
-    B = len(blocks)
-    A0 = np.array([b.start.G for b in blocks], dtype=float).reshape(B, 3)
-    A1 = np.array([b.end.G for b in blocks], dtype=float).reshape(B, 3)
-    motion = np.array([b.kind != "dwell" for b in blocks], dtype=bool)
-    pos = np.arange(B)
-    prev_m = np.maximum.accumulate(np.where(motion, pos, -1))
-    prev_m = np.r_[-1, prev_m[:-1]]
-    nxt_m = np.minimum.accumulate(np.where(motion, pos, B)[::-1])[::-1]
-    nxt_m = np.r_[nxt_m[1:], B]
-    prev_m = np.where(prev_m < 0, pos, prev_m)
-    nxt_m = np.where(nxt_m >= B, pos, nxt_m)
-    index_of = {b.index: i for i, b in enumerate(blocks)}
-    per = np.full(B, np.nan)
-    best, at = -1.0, (-1, -1, -1)
-    bad = 0
-    for ch in chunks:
-        sel = np.arange(0, len(ch), stride)
-        if not len(sel):
-            continue
-        fk = forward(machine, ch.position[sel], ch.G[sel], ch.n[sel])
-        ok = fk.converged
-        bad += int(np.sum(~ok))
-        bi = np.array([index_of.get(int(x), 0) for x in ch.block[sel]]) if B else sel * 0
-        d = np.min([_segment_distance(fk.G, A0[j], A1[j])
-                    for j in (bi, prev_m[bi], nxt_m[bi])], axis=0)
-        d = np.where(ok, d, 0.0)
-        np.fmax.at(per, bi, d)
-        i = int(np.argmax(d))
-        if d[i] > best:
-            best = float(d[i])
-            at = (int(ch.block[sel][i]), int(ch.line[sel][i]), int(ch.k0 + sel[i]))
-    return DeviationReport(max(best, 0.0), at[0], at[1], at[2], per, bad)

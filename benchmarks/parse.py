@@ -1,10 +1,12 @@
 """Benchmark: parse + interpret a generated 1,000,000-line 5-axis program.
 
-Prints lines/second of ``tiarapost.gcode.iter_blocks`` (streaming from the file), the same for
-``pygcode`` on the same file in the same run (pygcode is slow: it is timed on a prefix of
-``--pygcode-lines`` lines, and the rate is per line of that prefix), their ratio, and the peak
-Python heap (tracemalloc, measured in a separate streaming pass, which slows it down) for the
-streaming front end and for ``parse_program`` (which keeps the block list).
+Prints lines/second of ``tiarapost.gcode.iter_blocks`` (streaming from the file) and of
+``parse_program`` (keeps the block list), the same for ``pygcode`` on the same file in the same
+run (pygcode is slow: it is timed on a prefix of ``--pygcode-lines`` lines, and the rate is per
+line of that prefix), their ratio, and with ``--memory`` the peak RSS of fresh processes that
+stream a 1/10 file and the full file (equal: memory does not grow with the file) and that keep
+the block list. Rates are given in wall and CPU time (the CPU rate is the meaningful one on a
+shared machine).
 
     python benchmarks/parse.py [--lines 1000000] [--pygcode-lines 50000]
 
@@ -17,7 +19,6 @@ import math
 import os
 import tempfile
 import time
-import tracemalloc
 
 import numpy as np
 
@@ -80,27 +81,49 @@ def run_pygcode(path: str, max_lines: int) -> tuple[float, int]:
     return time.perf_counter() - t0, time.process_time() - c0, n
 
 
-def peak_memory(path: str, settings, keep: bool) -> float:
-    from tiarapost.gcode import iter_blocks, parse_program
+def peak_rss_mb(path: str, mode: str) -> float:
+    """Peak resident set size (MB) of a fresh Python process that parses ``path`` with
+    ``mode`` = ``"stream"`` (iter_blocks, blocks dropped) or ``"keep"`` (parse_program)."""
+    import subprocess
+    import sys
 
-    tracemalloc.start()
-    if keep:
-        parse_program(path, settings)
-    else:
+    out = subprocess.run([sys.executable, __file__, "--child", mode, path], check=True,
+                         capture_output=True, text=True).stdout
+    return float(out.strip().splitlines()[-1])
+
+
+def _child(mode: str, path: str) -> None:
+    import resource
+
+    from tiarapost.gcode import GcodeSettings, iter_blocks, parse_program
+
+    if mode == "stream":
         with open(path, encoding="utf-8") as fh:
-            for _ in iter_blocks(fh, settings, path):
+            for _ in iter_blocks(fh, GcodeSettings(), path):
                 pass
-    _, peak = tracemalloc.get_traced_memory()
-    tracemalloc.stop()
-    return peak / 1e3
+    else:
+        parse_program(path, GcodeSettings())
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+
+
+def run_parse_program(path: str, settings) -> tuple[float, float, int]:
+    from tiarapost.gcode import parse_program
+
+    t0, c0 = time.perf_counter(), time.process_time()
+    n = len(parse_program(path, settings).blocks)
+    return time.perf_counter() - t0, time.process_time() - c0, n
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lines", type=int, default=1_000_000)
     ap.add_argument("--pygcode-lines", type=int, default=50_000)
-    ap.add_argument("--memory", action="store_true", help="also measure peak memory (slow)")
+    ap.add_argument("--memory", action="store_true", help="also measure peak memory")
+    ap.add_argument("--child", nargs=2, metavar=("MODE", "PATH"), help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.child:
+        _child(*args.child)
+        return
     from tiarapost.gcode import GcodeSettings
     from tiarapost.machine import load_machine_config
 
@@ -112,8 +135,12 @@ def main() -> None:
         dt, cpu, n_blocks = run_tiarapost(path, settings)
         ours = n_lines / cpu
         print(f"file: {n_lines} lines, {os.path.getsize(path) / 1e6:.1f} MB")
-        print(f"tiarapost.gcode: {n_blocks} blocks; {n_lines / dt:,.0f} lines/s wall "
-              f"({dt:.2f} s), {ours:,.0f} lines/s CPU ({cpu:.2f} s) (target >= 100,000)")
+        print(f"tiarapost.gcode iter_blocks (streaming): {n_blocks} blocks; {n_lines / dt:,.0f} "
+              f"lines/s wall ({dt:.2f} s), {ours:,.0f} lines/s CPU ({cpu:.2f} s) "
+              f"(target >= 100,000)")
+        kdt, kcpu, _ = run_parse_program(path, settings)
+        print(f"tiarapost.gcode parse_program (block list kept): {n_lines / kdt:,.0f} lines/s wall "
+              f"({kdt:.2f} s), {n_lines / kcpu:,.0f} lines/s CPU ({kcpu:.2f} s)")
         pdt, pcpu, pn = run_pygcode(path, args.pygcode_lines)
         theirs = pn / pcpu
         print(f"pygcode {pygcode_version()}: {pn} lines (prefix); {pn / pdt:,.0f} lines/s wall, "
@@ -123,10 +150,10 @@ def main() -> None:
         if args.memory:
             small = os.path.join(tmp, "small.ngc")
             generate(small, max(args.lines // 10, 1000))
-            for label, p in (("1/10 file", small), ("full file", path)):
-                print(f"peak heap, streaming ({label}): {peak_memory(p, settings, False):.0f} kB")
-            print(f"peak heap, parse_program with block list (full file): "
-                  f"{peak_memory(path, settings, True) / 1e3:.0f} MB")
+            for label, p in ((f"{count_lines(small)} lines", small), (f"{n_lines} lines", path)):
+                print(f"peak RSS, streaming, {label}: {peak_rss_mb(p, 'stream'):.0f} MB")
+            print(f"peak RSS, parse_program with the block list, {n_lines} lines: "
+                  f"{peak_rss_mb(path, 'keep'):.0f} MB")
         if not math.isfinite(ours):  # pragma: no cover
             raise SystemExit(1)
 

@@ -2,8 +2,10 @@
 from __future__ import annotations
 
 import codecs
+import gc
 import hashlib
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Iterator
@@ -94,8 +96,7 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
                             yield pending
                         pending = blk
                     continue
-                else:
-                    blocks, stop = execute(list(zip(letters, parts[2::3])), lineno, column)
+                blocks, stop = execute(list(zip(letters, parts[2::3])), lineno, column)
             else:
                 # routes 2 and 3: comments / block delete, else the LALR parser
                 words = other_words(text, up)
@@ -149,6 +150,23 @@ def _read_lines(path: Path, digest) -> Iterator[str]:
         yield rest
 
 
+@contextmanager
+def _gc_paused():
+    """Pause the cyclic garbage collector while a block list is built.
+
+    Blocks, poses and their tuples form no reference cycles, but a growing list of a million
+    of them makes every full collection traverse it: parse + interpret runs at ~2/3 speed with
+    the collector on (measured in benchmarks/parse.py). The previous state is restored.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def _is_path(obj) -> bool:
     if isinstance(obj, os.PathLike):
         return True
@@ -167,15 +185,16 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         path = Path(path_or_text)
         shown = name or str(path_or_text)
         try:
-            lines = _read_lines(path, digest)
-            blocks = tuple(iter_blocks(lines, settings, shown))
+            with _gc_paused():
+                blocks = tuple(iter_blocks(_read_lines(path, digest), settings, shown))
         except OSError as exc:
             raise ProgramErrors([ProgramError(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
     else:
         text = str(path_or_text)
         shown = name or "<program>"
         digest.update(text.encode("utf-8", errors="replace"))
-        blocks = tuple(iter_blocks(text.split("\n"), settings, shown))
+        with _gc_paused():
+            blocks = tuple(iter_blocks(text.split("\n"), settings, shown))
     return Program(blocks, shown, digest.hexdigest())
 
 

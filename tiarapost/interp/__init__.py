@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from .base import BlockTimings, IKFunction, Interpolator, InterpLimits, InterpSummary
 from .joint import JointInterpolator
-from .cartesian import CartesianInterpolator  # noqa: E402  (cartesian mode, the default)
+from .cartesian import CartesianInterpolator
 
 __all__ = ["BlockTimings", "IKFunction", "Interpolator", "InterpLimits", "InterpSummary",
            "JointInterpolator"]

@@ -1,0 +1,148 @@
+"""Both interpolation modes on the bundled examples: throughput, program time, lower bound, deviation.
+
+Run: ``/work/venv/bin/python benchmarks/interpolation.py [--examples DIR] [--no-bound]``
+
+For every program in ``examples/`` (generated blocks if there are none) it measures, in one run:
+
+* wall time of ``generate`` for the joint (thesis) and the cartesian mode and the real-time factor
+  (program seconds per wall second; cartesian target ≥ 100×);
+* program time of both modes and a **lower bound**: toppra (time-optimal path parameterisation,
+  reachability analysis) on the same geometric path as cartesian mode — the joint path
+  ``q(σ) = IK(pose(σ))`` including the corner blends — with the per-slide velocity and
+  acceleration limits and the programmed feed (a 7th coordinate ``τ(σ) = ∫ |dG/dσ| / F dσ`` whose
+  rate is limited to 1), but *no jerk limit*, from rest to rest between exact stops, plus dwells.
+  Any jerk-limited profile on this path within the same v/a limits takes at least this long (up to
+  toppra's grid discretisation);
+* the FK path deviation of both modes (every ``--stride``-th sample).
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import time
+
+import numpy as np
+
+from tiarapost.blocks import Block, Pose
+from tiarapost.interp import CartesianInterpolator, InterpLimits, JointInterpolator
+from tiarapost.interp.deviation import path_deviation
+from tiarapost.interp.lookahead import slides
+from tiarapost.interp.path import build_pieces, evaluate
+from tiarapost.kinematics import inverse
+from tiarapost.machine import load_machine
+
+#: σ spacing of the toppra path on straight parts (mm) and points per blend
+BOUND_STEP_MM = 2.0
+BOUND_BLEND_POINTS = 7
+#: toppra grid points per span (upper bound)
+BOUND_GRID = 1500
+
+
+def _drain(interp, blocks):
+    t0 = time.perf_counter()
+    chunks = list(interp.generate(blocks))
+    return chunks, time.perf_counter() - t0
+
+
+def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float:
+    """Toppra time (no jerk limit) along the cartesian path, rest to rest between exact stops."""
+    import toppra as ta
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    ta.setup_logging("ERROR")
+    pieces = list(build_pieces(blocks, tol_mm))
+    total = sum(p.rest_s for p in pieces)
+    span: list = []
+    vlim = np.r_[np.full(6, limits.vel_mm_s), 1.0]
+    alim = np.r_[np.full(6, limits.accel_mm_s2), 1e6]
+    for p in pieces:
+        span.append(p)
+        if not p.stop_after:
+            continue
+        s0 = np.array([q.sigma0 for q in span])
+        ln = np.array([q.length for q in span])
+        ctrl = np.array([q.ctrl for q in span])
+        blend = np.array([q.blend for q in span])
+        feed = np.array([q.feed_mm_s for q in span])
+        pts = [np.linspace(a, a + L, BOUND_BLEND_POINTS if b else
+                           max(2, int(np.ceil(L / BOUND_STEP_MM)) + 1))
+               for a, L, b in zip(s0, ln, blend)]
+        ss = np.unique(np.concatenate(pts))
+        G, n, idx = evaluate(s0, ln, ctrl, ss, blend)
+        q = slides(machine, G, n)
+        g = np.linalg.norm(np.gradient(G, ss, axis=0), axis=1)
+        rate = np.where(g > 1e-6, g, 1.0) / feed[idx]
+        tau = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(ss))]
+        path = ta.SplineInterpolator(ss - ss[0], np.c_[q, tau])
+        cons = [constraint.JointVelocityConstraint(np.c_[-vlim, vlim]),
+                constraint.JointAccelerationConstraint(np.c_[-alim, alim])]
+        for n_grid in (BOUND_GRID, BOUND_GRID // 2 + 1, BOUND_GRID // 4 + 1):
+            grid = np.linspace(0, ss[-1] - ss[0], min(n_grid, max(50, len(ss))))
+            inst = algo.TOPPRA(cons, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
+            traj = inst.compute_trajectory(0.0, 0.0)
+            if traj is not None:
+                break
+        else:
+            return float("nan")                 # toppra failed on a span: no bound reported
+        total += float(traj.duration)
+        span = []
+    return total
+
+
+def generated_blocks() -> list[Block]:
+    """Fallback program: a 5-axis zig-zag with 0.5 mm CAM segments and a corner."""
+    x = np.arange(801) * 0.5 - 200.0
+    pts = np.c_[x, 30 * np.sin(x / 40.0), np.full_like(x, 2100.0)]
+    return [Block(i, i + 1, 1, "linear", Pose(tuple(pts[i])), Pose(tuple(pts[i + 1])), 100.0,
+                  "blended", 0.01) for i in range(len(pts) - 1)]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--examples", default=os.path.join(os.path.dirname(__file__), "..",
+                                                       "examples"))
+    ap.add_argument("--no-bound", action="store_true", help="skip the toppra lower bound")
+    ap.add_argument("--stride", type=int, default=10, help="FK deviation every k-th sample")
+    args = ap.parse_args()
+    m = load_machine()
+    lim = InterpLimits.from_machine(m.config)
+    tol = m.program.path_tolerance_mm
+    progs = []
+    files = sorted(glob.glob(os.path.join(args.examples, "*.ngc")) +
+                   glob.glob(os.path.join(args.examples, "*.csv")))
+    if files:
+        from tiarapost.gcode import GcodeSettings, load_program
+
+        st = GcodeSettings.from_machine(m.config)
+        for f in files:
+            progs.append((os.path.basename(f), list(load_program(f, st).blocks)))
+    else:
+        progs.append(("generated", generated_blocks()))
+    print(f"{'program':28s} {'blocks':>6s} | {'joint s':>8s} {'x RT':>6s} {'dev mm':>8s} | "
+          f"{'cart s':>8s} {'x RT':>6s} {'dev mm':>8s} {'peak':>5s} | {'bound s':>8s} "
+          f"{'cart/bnd':>8s} {'cart/jnt':>8s}")
+    tot = np.zeros(5)
+    for name, blocks in progs:
+        ji = JointInterpolator(lambda G, n: inverse(m, G, n).slides, lim)
+        cj, wj = _drain(ji, blocks)
+        ci = CartesianInterpolator(m, lim)
+        cc, wc = _drain(ci, blocks)
+        dj = path_deviation(m, cj, blocks, stride=args.stride).max_mm
+        dc = path_deviation(m, cc, blocks, stride=args.stride).max_mm
+        tj, tc = ji.summary.duration_s, ci.summary.duration_s
+        tb = np.nan if args.no_bound else lower_bound_s(m, blocks, lim, tol)
+        tot += [tj, wj, tc, wc, 0.0 if np.isnan(tb) else tb]
+        print(f"{name:28s} {len(blocks):6d} | {tj:8.2f} {tj / wj:6.0f} {dj:8.4f} | {tc:8.2f} "
+              f"{tc / wc:6.0f} {dc:8.2e} {ci.report.max_limit_ratio:5.2f} | {tb:8.2f} "
+              f"{tc / tb:8.3f} {tc / tj:8.3f}")
+    print(f"{'total':28s} {'':6s} | {tot[0]:8.2f} {tot[0] / tot[1]:6.0f} {'':8s} | "
+          f"{tot[2]:8.2f} {tot[2] / tot[3]:6.0f} {'':8s} {'':5s} | {tot[4]:8.2f} "
+          f"{tot[2] / tot[4] if tot[4] else np.nan:8.3f} {tot[2] / tot[0]:8.3f}")
+    print("x RT = program seconds per wall second of generate(); peak = max(|j|/J, |a|/A, |v|/V); "
+          "bound = toppra without jerk on the cartesian path")
+
+
+if __name__ == "__main__":
+    main()

@@ -30,8 +30,8 @@ from .base import BlockTimings, InterpLimits, InterpSummary
 from .lookahead import Budget, PieceArrays, WindowPlan, plan_window, slides
 from .path import Piece, build_pieces
 
-#: default samples per emitted chunk (19.7 s at 0.3 ms)
-CHUNK_SAMPLES = 65536
+#: default samples per emitted chunk (1.2 s at 0.3 ms; cache-resident arrays are faster)
+CHUNK_SAMPLES = 4096
 #: path length (σ, mm) gathered into one look-ahead window before planning
 WINDOW_MM = 400.0
 #: a sample may exceed a limit by this fraction (finite-difference round-off) before re-planning

@@ -42,7 +42,7 @@ BETA_3 = 0.2     # Q3 σ̇³ ≤ β3 J
 #: node spacing of the velocity profile, mm of path parameter
 NODE_MM = 1.0
 #: points per corner blend at which the path derivatives are sampled
-BLEND_POINTS = 11
+BLEND_POINTS = 7
 #: finite-difference step for q', q'', q''' (mm of σ), and at least this many steps per piece
 STENCIL_MM = 0.005
 STENCIL_PER_PIECE = 8.0

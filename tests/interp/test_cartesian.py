@@ -194,3 +194,20 @@ def test_path_deviation_array_form_matches_chunks():
     assert a.max_mm == pytest.approx(b.max_mm) and b.at_block == 0
     d = b.to_dict(sample_period_s=0.0003)
     assert d["max_mm"] == pytest.approx(7.4, rel=0.01) and d["line"] == 1
+
+
+def test_lookahead_window_does_not_change_the_motion():
+    """Committing only what the stop-at-window-end assumption cannot reach makes the result
+    independent of the look-ahead window (to round-off)."""
+    th = np.linspace(0, 4 * np.pi, 300)
+    pts = np.c_[100 * np.cos(th), 60 * np.sin(th), 2100 + 20 * th / np.pi]
+    blocks = polyline(pts, 150.0, tol=0.01)
+    ref = None
+    for w in (400.0, 25.0):
+        ci = CartesianInterpolator(machine(), limits(), window_mm=w)
+        pos = concat(ci.generate(blocks))["position"]
+        if ref is None:
+            ref = pos
+        else:
+            assert pos.shape == ref.shape
+            np.testing.assert_allclose(pos, ref, rtol=0, atol=1e-9)

@@ -34,11 +34,11 @@ from .path import evaluate
 
 #: fractions of the slide limits given to each term (sum ≤ 1 leaves margin for discretisation)
 ALPHA_V = 0.97   # Q1 σ̇ ≤ α_v V
-ALPHA_S = 0.45   # Q1 |σ̈| ≤ α_s A
-ALPHA_C = 0.45   # Q2 σ̇² ≤ α_c A
-BETA_1 = 0.5     # Q1 |σ⃛| ≤ β1 J (sets the filter length)
-BETA_2 = 0.2     # 3 Q2 σ̇ |σ̈| ≤ β2 J
-BETA_3 = 0.2     # Q3 σ̇³ ≤ β3 J
+ALPHA_S = 0.2    # Q1 |σ̈| ≤ α_s A   (small: a short filter costs less at every stop)
+ALPHA_C = 0.7    # Q2 σ̇² ≤ α_c A
+BETA_1 = 0.55    # Q1 |σ⃛| ≤ β1 J   (sets the filter length T_f = 2 α_s A / (β1 J))
+BETA_2 = 0.1     # 3 Q2 σ̇ |σ̈| ≤ β2 J
+BETA_3 = 0.3     # Q3 σ̇³ ≤ β3 J
 #: node spacing of the velocity profile, mm of path parameter
 NODE_MM = 1.0
 #: points per corner blend at which the path derivatives are sampled

@@ -93,8 +93,6 @@ def peak_rss_mb(path: str, mode: str) -> float:
 
 
 def _child(mode: str, path: str) -> None:
-    import resource
-
     from tiarapost.gcode import GcodeSettings, iter_blocks, parse_program
 
     if mode == "stream":
@@ -103,7 +101,10 @@ def _child(mode: str, path: str) -> None:
                 pass
     else:
         parse_program(path, GcodeSettings())
-    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    # VmHWM, not getrusage's ru_maxrss: the latter survives exec and would report the parent's
+    with open("/proc/self/status") as fh:
+        hwm_kb = next(int(line.split()[1]) for line in fh if line.startswith("VmHWM:"))
+    print(hwm_kb / 1024.0)
 
 
 def run_parse_program(path: str, settings) -> tuple[float, float, int]:

@@ -67,6 +67,9 @@ def on_sigint(core) -> None:
 
 
 def report(args, result, rt) -> int:
+    from ..runtime.rt import release_realtime
+
+    release_realtime(rt)
     doc = result.to_json()
     if rt:
         doc["realtime"] = rt

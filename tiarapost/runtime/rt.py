@@ -20,7 +20,10 @@ MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
 def try_realtime() -> dict:
-    """Try SCHED_FIFO and mlockall; silently fall back. Returns what was obtained."""
+    """Try SCHED_FIFO and mlockall; silently fall back. Returns what was obtained.
+
+    Undo with :func:`release_realtime` when the motion is over.
+    """
     got = {"sched_fifo": False, "mlockall": False}
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FIFO_PRIORITY))
@@ -33,6 +36,20 @@ def try_realtime() -> dict:
     except (OSError, AttributeError):
         pass
     return got
+
+
+def release_realtime(got: dict) -> None:
+    """Return to SCHED_OTHER and unlock memory after :func:`try_realtime`."""
+    if got.get("sched_fifo"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
+    if got.get("mlockall"):
+        try:
+            ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").munlockall()
+        except OSError:
+            pass
 
 
 class VirtualClock:

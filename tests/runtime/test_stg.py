@@ -165,3 +165,23 @@ def test_close_returns_to_safe_state():
     drv.close()
     assert card.brakes_hold() and card.amp_enabled() == [False] * 6
     assert all(card.dac_volts(i) == 0.0 for i in range(6))
+
+
+def test_servo_core_over_the_driver_arms_holds_and_inhibits(servo):
+    """The whole cycle through the register-level driver: arm → brakes released after hold →
+    a limit input → inhibit (brakes on, DACs 0 V, amplifiers off) on the card's pins."""
+    from tiarapost.runtime.servo import ServoCore
+
+    card, drv = opened()
+    card.set_input_word(iomap.encode())                # healthy wiring
+    core = ServoCore(drv, servo)
+    assert core.arm() is None
+    assert not card.brakes_hold() and card.amp_enabled() == [True] * 6
+    card.position[2] = 50                              # the axis is pushed 50 counts
+    core.cycle([0.0] * 6)
+    assert card.dac_volts(2) < 0                       # the PID pushes back
+    card.set_input_word(iomap.encode(max_active=[False, False, False, False, True, False]))
+    stops = [core.cycle([0.0] * 6) for _ in range(3)]
+    assert stops[-1] == "limit" and stops[:2] == [None, None]     # 3-cycle debounce
+    assert card.brakes_hold() and card.amp_enabled() == [False] * 6
+    assert all(card.dac_volts(i) == 0.0 for i in range(6))

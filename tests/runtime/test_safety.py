@@ -155,3 +155,11 @@ def test_parse_fault():
     for bad in ("nope", "limit:axis=9", "limit:at=-1", "limit:foo=1"):
         with pytest.raises(UsageError):
             parse_fault(bad)
+
+
+def test_velocity_feed_forward_cuts_the_lag(servo, make_chunks):
+    _, with_ff = run(servo, make_chunks(0.6, amp=10.0))
+    _, without = run(servo, make_chunks(0.6, amp=10.0),
+                     rc=RuntimeConfig(velocity_ff=(0.0,) * 6))
+    assert with_ff.completed and without.completed
+    assert max(with_ff.max_following_error_counts) * 10 < max(without.max_following_error_counts)

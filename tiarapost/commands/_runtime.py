@@ -18,6 +18,8 @@ def add_motion_arguments(parser) -> None:
                         help="inject a fault into the simulator (repeatable)")
     parser.add_argument("--start", nargs=6, type=float, metavar="MM",
                         help="sim: start positions of the six slides (mm from home)")
+    parser.add_argument("--no-feed-forward", action="store_true",
+                        help="pure eq (4.1) as in the thesis (no velocity feed-forward)")
     parser.add_argument("--stg-port", metavar="PATH", default="/dev/port",
                         help="stg: the port-I/O device (default /dev/port)")
     parser.add_argument("--stg-base", metavar="ADDR", type=lambda v: int(v, 0), default=None,
@@ -37,6 +39,10 @@ def setup(args):
     if faults and args.backend != "sim":
         raise UsageError("--fault is for the simulator backend only")
     rc = RuntimeConfig(realtime=bool(args.realtime), stroke_mm=_strokes(args.machine))
+    if args.no_feed_forward:
+        from dataclasses import replace
+
+        rc = replace(rc, velocity_ff=(0.0,) * 6)
     rt = try_realtime() if args.realtime else {}
     logger = None
     if args.log:

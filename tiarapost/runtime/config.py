@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .plant import integration_limits_V
+from .plant import IDENTIFIED, integration_limits_V
 
 #: Table A.10 slide strokes (mm): the soft limits are [0, stroke_i] (until machine.load_machine
 #: provides ``stroke``).
@@ -13,6 +13,10 @@ TABLE_A10_STROKE_MM = (721.9, 741.1, 733.1, 735.0, 734.2, 736.9)
 #: Integration limits identified with the simulator against Table 4.1, in volts of integral
 #: output (eI_i = integration_limit_V[i] / Ki_i); see plant.IDENTIFIED and docs/runtime.md.
 DEFAULT_INTEGRATION_LIMIT_V = integration_limits_V()
+#: Velocity feed-forward 1/K_v (V per mm/s), K_v identified from Table 4.1 with the simulator.
+#: The thesis ran without feed-forward (then the loop lags ≈ v·0.07 s); ``play
+#: --no-feed-forward`` restores eq (4.1) exactly.
+DEFAULT_VELOCITY_FF = tuple(1.0 / kv for kv, _ in IDENTIFIED)
 
 
 @dataclass(frozen=True)
@@ -42,7 +46,8 @@ class RuntimeConfig:
         Soft limits are [−soft_margin_mm, stroke_i + soft_margin_mm].
     soft_margin_mm : float
     velocity_ff, acceleration_ff : tuple of 6 float
-        Feed-forward gains, V per mm/s and V per mm/s² (0 = off, as in the thesis).
+        Feed-forward gains, V per mm/s and V per mm/s² (velocity: 1/K_v identified; the
+        thesis used none).
     """
 
     following_error_limit_mm: float = 5.0
@@ -56,7 +61,7 @@ class RuntimeConfig:
     start_tolerance_mm: float = 0.05
     stroke_mm: tuple = TABLE_A10_STROKE_MM
     soft_margin_mm: float = 0.5
-    velocity_ff: tuple = (0.0,) * 6
+    velocity_ff: tuple = DEFAULT_VELOCITY_FF
     acceleration_ff: tuple = (0.0,) * 6
     pre_home_zone_mm: float = 40.0
     home_speed_mm_s: float = 5.0

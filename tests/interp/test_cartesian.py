@@ -211,3 +211,34 @@ def test_lookahead_window_does_not_change_the_motion():
         else:
             assert pos.shape == ref.shape
             np.testing.assert_allclose(pos, ref, rtol=0, atol=1e-9)
+
+
+def test_program_stop_and_bad_feed():
+    from dataclasses import replace
+
+    from tiarapost.errors import ProgramError
+
+    blocks = polyline([(0, 0, 2100), (20, 0, 2100), (20, 20, 2100)], 64.0, tol=0.05)
+    blocks[0] = replace(blocks[0], stop="M0")             # a program stop ends the blended run
+    ci, s = run(blocks)
+    at = np.linalg.norm(s["G"] - blocks[0].end.G, axis=1) < 1e-12
+    assert np.any(np.all(s["velocity"][at] == 0.0, axis=1))
+    with pytest.raises(ProgramError):
+        run([replace(blocks[1], feed_mm_s=0.0)])
+
+
+def test_long_program_memory_bounded():
+    """A long CAM program streams: the piece buffer stays a window, not the program."""
+    import tracemalloc
+
+    x = np.arange(2001) * 0.5 - 500.0
+    pts = np.c_[100 * np.sin(x / 50.0), 100 * np.cos(x / 70.0), 2100 + 0.0 * x]
+    blocks = polyline(pts, 300.0, tol=0.01)
+    ci = CartesianInterpolator(machine(), limits())
+    tracemalloc.start()
+    n = 0
+    for c in ci.generate(iter(blocks)):
+        n += len(c)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert n == ci.summary.samples and peak < 60e6

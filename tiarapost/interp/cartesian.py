@@ -338,40 +338,47 @@ def _arrays(buf: list[Piece]) -> PieceArrays:
 
 
 class _Recorder:
-    """Per-block bookkeeping: programmed length/feed and the sample span of each block."""
+    """Per-block bookkeeping, one row of 6 float64 per block (48 bytes): index, line, programmed
+    length and feed, first and last sample attributed to the block."""
 
     def __init__(self) -> None:
-        self.rows: list[tuple[int, int, float, float]] = []
-        self.first: dict[int, int] = {}
-        self.last: dict[int, int] = {}
+        self.rows = np.empty((1024, 6))
+        self.n = 0
 
     def watch(self, blocks: Iterable[Block]) -> Iterator[Block]:
         for b in blocks:
-            self.rows.append((b.index, b.line, b.length_mm, float(b.feed_mm_s)))
+            if self.n == len(self.rows):
+                self.rows = np.concatenate([self.rows, np.empty_like(self.rows)])
+            self.rows[self.n] = (b.index, b.line, b.length_mm, float(b.feed_mm_s), -1.0, -1.0)
+            self.n += 1
             yield b
 
     def mark(self, chunk: SampleChunk) -> None:
         b = chunk.block
         if not len(b):
             return
-        change = np.flatnonzero(np.r_[True, b[1:] != b[:-1], True])
-        for i0, i1 in zip(change[:-1], change[1:]):
-            blk = int(b[i0])
-            self.first.setdefault(blk, chunk.k0 + int(i0))
-            self.last[blk] = chunk.k0 + int(i1) - 1
+        change = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+        ends = np.r_[change[1:], len(b)] - 1
+        idx = self.rows[:self.n, 0]
+        pos = np.searchsorted(idx, b[change])          # blocks arrive in program order
+        pos = np.clip(pos, 0, self.n - 1)
+        ok = idx[pos] == b[change]
+        pos, first, last = pos[ok], (chunk.k0 + change)[ok], (chunk.k0 + ends)[ok]
+        rows = self.rows
+        rows[pos, 4] = np.where(rows[pos, 4] < 0, first, rows[pos, 4])
+        rows[pos, 5] = np.maximum(rows[pos, 5], last)
 
     def summary(self, samples, duration, peaks, end_err, limits, T) -> InterpSummary:
-        rows = np.array(self.rows, dtype=float).reshape(-1, 4)
+        rows = self.rows[:self.n]
         idx = rows[:, 0].astype(np.int64)
-        first = np.array([self.first.get(int(i), -1) for i in idx], dtype=float)
-        last = np.array([self.last.get(int(i), -1) for i in idx], dtype=float)
+        first, last = rows[:, 4], rows[:, 5]
         has = first >= 0
         t_start = np.where(has, first * T, np.nan)
         t_m = np.where(has, (last - first + 1) * T, 0.0)
         ach = np.where(t_m > 0, rows[:, 2] / np.where(t_m > 0, t_m, 1.0), 0.0)
         z = np.zeros(len(idx))
         bt = BlockTimings(index=idx, line=rows[:, 1].astype(np.int64), t_start_s=t_start,
-                          t_m_s=t_m, t_s_s=z, t_l_s=z, t_c_s=z, feed_mm_s=rows[:, 3],
+                          t_m_s=t_m, t_s_s=z, t_l_s=z, t_c_s=z, feed_mm_s=rows[:, 3].copy(),
                           feed_achieved_mm_s=ach, iterations=z.astype(np.int64))
         return InterpSummary(mode="cartesian", samples=int(samples), duration_s=float(duration),
                              peak_jerk_mm_s3=peaks[0].copy(), peak_accel_mm_s2=peaks[1].copy(),

@@ -30,7 +30,7 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from ..blocks import Block
-from ..errors import NumericalError
+from ..errors import ProgramError
 
 #: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
 ZERO_LENGTH_MM = 1e-9
@@ -158,7 +158,8 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float) -> Iterator[
         if rot_only and _tilt(n0, n1) < ZERO_TILT_RAD:
             continue                                   # a null block: nothing moves
         if not (np.isfinite(b.feed_mm_s) and b.feed_mm_s > 0.0):
-            raise NumericalError(f"block {b.index} (line {b.line}) has feed {b.feed_mm_s!r} mm/s")
+            raise ProgramError("<program>", b.line, b.column, f"{b.kind} block {b.index} has "
+                               f"feed {b.feed_mm_s!r} mm/s; it must be positive")
         seg = _Seg(b, G0, G1, n0, n1, length, rot_only)
         if prev is None:
             prev, dwell_between = seg, False

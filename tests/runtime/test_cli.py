@@ -1,7 +1,6 @@
 """tiarapost play / home / jog end to end (streams written with tiarapost.stream)."""
 import json
 
-import numpy as np
 import pytest
 
 from tiarapost.cli import main

@@ -1,7 +1,7 @@
 """tiarapost jog: move all six axes at once — absolute, incremental or continuous (§4.9)."""
 from __future__ import annotations
 
-from ._runtime import add_motion_arguments, make, on_sigint, report, setup
+from ._runtime import add_motion_arguments, make, report, setup
 
 HELP = "jog the six slides: absolute, incremental or continuous"
 SIM_START_MM = (100.0,) * 6

@@ -1,7 +1,7 @@
 """Runtime parameters the machine file does not hold (documented defaults) + stroke defaults."""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -32,16 +32,10 @@ PORT_SHIFT = {"A": 0, "B": 8, "C": 16, "D": 24}
 #: Table B.2: amplifier ``i`` enable = port A bit ``AMP_ENABLE_BITS[i]``; brakes = port D bit 0.
 AMP_ENABLE_BITS = (2, 3, 4, 5, 6, 7)
 BRAKE_BIT_D = 0
-#: Input polarity: limit switches active low, amplifier faults active high.
-LIMIT_ACTIVE_LOW = True
-FAULT_ACTIVE_HIGH = True
 
 MAX_LIM = tuple(INPUT_MASKS[f"MAX_LIM_{i}"] for i in range(6))
 MIN_LIM = tuple(INPUT_MASKS[f"MIN_LIM_{i}"] for i in range(6))
 FAULT = tuple(INPUT_MASKS[f"FAULT_{i}"] for i in range(6))
-ALL_INPUTS = 0
-for _m in INPUT_MASKS.values():
-    ALL_INPUTS |= _m
 
 
 def bit_mask(name: str) -> int:

@@ -19,9 +19,6 @@ from collections import deque
 
 from . import iomap
 
-REASONS = ("limit", "amp_fault", "soft_limit", "following_error", "deadline", "stream", "estop")
-
-
 class Debouncer:
     """Integrating debouncer for the 12 limit inputs.
 

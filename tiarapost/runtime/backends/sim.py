@@ -48,7 +48,6 @@ class SimBackend:
         self._lsb = 2.0 * DAC_SPAN_V / (1 << DAC_BITS)
         self._index_flag = [False] * 6
         self._glitched = [0] * 6
-        self.max_brake_drop_mm = 0.0
 
     # --- Backend protocol -------------------------------------------------------------
     def open(self) -> None:

@@ -1,4 +1,4 @@
-"""Both interpolation modes on the bundled examples: throughput, program time, lower bound, deviation.
+"""Both interpolation modes on the examples: throughput, program time, lower bound, deviation.
 
 Run: ``/work/venv/bin/python benchmarks/interpolation.py [--examples DIR] [--no-bound]``
 

@@ -188,7 +188,8 @@ def test_path_deviation_array_form_matches_chunks():
     chunks = list(joint_linear_chunks(blocks, 500))
     a = path_deviation(machine(), chunks, blocks)
     pos = np.concatenate([c.position for c in chunks])
-    b = path_deviation(machine(), pos, blocks, sample_block=np.concatenate([c.block for c in chunks]),
+    b = path_deviation(machine(), pos, blocks,
+                       sample_block=np.concatenate([c.block for c in chunks]),
                        commanded_G=np.concatenate([c.G for c in chunks]),
                        commanded_n=np.concatenate([c.n for c in chunks]))
     assert a.max_mm == pytest.approx(b.max_mm) and b.at_block == 0

@@ -2,7 +2,7 @@
 
 Pipeline per look-ahead window (:mod:`.path` → :mod:`.lookahead` → here):
 
-1. blocks → path pieces (straight parts and G2-continuous corner blends, :func:`.path.build_pieces`);
+1. blocks → path pieces (straight parts, G2-continuous corner blends; :func:`.path.build_pieces`);
 2. an acceleration-limited path-speed profile ``v(σ)`` under per-slide caps
    (:func:`.lookahead.plan_window`), committed up to a stopping distance before the window end;
 3. ``σ(t)`` sampled at ``k T_s`` in closed form (constant ``σ̈`` per node cell, rests at exact

@@ -21,20 +21,16 @@ from .errors import TiaraError
 
 # subcommand name -> module under tiarapost.commands
 COMMANDS: dict[str, str] = {
-    "machine": "machine",
-    "ik": "ik",
-    "fk": "fk",
-    "workspace": "workspace",
-    "check": "check",
-    "sensitivity": "sensitivity",
-    "calibrate": "calibrate",
-    "calibration-plan": "calibration_plan",
-    "simulate-measurements": "simulate_measurements",
-    "info": "info",
-    "verify": "verify",
-    "plot": "plot",
-    "parse": "parse",
+    # geometry (docs/machine-model.md)
+    "machine": "machine", "ik": "ik", "fk": "fk", "workspace": "workspace",
+    # program → stream (the pipeline)
+    "parse": "parse", "check": "check", "compile": "compile",
+    "info": "info", "verify": "verify", "plot": "plot",
+    # the machine (docs/runtime.md)
     "play": "play", "home": "home", "jog": "jog",
+    # accuracy (docs/calibration.md)
+    "sensitivity": "sensitivity", "calibrate": "calibrate",
+    "calibration-plan": "calibration_plan", "simulate-measurements": "simulate_measurements",
 }
 
 

@@ -14,6 +14,61 @@ def add_machine_argument(parser: argparse.ArgumentParser) -> None:
                         help="machine file (TOML); default: the bundled Tiara machine")
 
 
+def add_program_arguments(parser: argparse.ArgumentParser) -> None:
+    """PROG, --machine, --start, --chordal-tolerance, --setup: how a part program is read."""
+    parser.add_argument("program", metavar="PROG",
+                        help="part program: G-code, or .csv thesis blocks")
+    add_machine_argument(parser)
+    parser.add_argument("--start", nargs="+", type=float, metavar="V",
+                        help="start pose X Y Z [NX NY NZ] in frame B (default: the machine file's)")
+    parser.add_argument("--chordal-tolerance", type=float, metavar="MM",
+                        help="arc linearisation tolerance, mm (default: the machine file's)")
+    parser.add_argument("--setup", metavar="FILE",
+                        help="setup file (TOML [work_offsets] G54 = [x, y, z] ...) overriding "
+                             "the machine file's work offsets")
+
+
+def gcode_settings(args, cfg):
+    """:class:`GcodeSettings` from the machine config and --start, --chordal-tolerance, --setup."""
+    from ..errors import UsageError
+    from ..gcode import GcodeSettings, load_setup_file
+
+    over = {}
+    start = getattr(args, "start", None)
+    if start is not None:
+        if len(start) not in (3, 6) or not all(math.isfinite(v) for v in start):
+            raise UsageError("--start takes X Y Z or X Y Z NX NY NZ (finite numbers)")
+        over["start_G"] = start[:3]
+        if len(start) == 6:
+            if not any(start[3:]):
+                raise UsageError("--start: the tool axis must be non-zero")
+            over["start_n"] = start[3:]
+    tol = getattr(args, "chordal_tolerance", None)
+    if tol is not None:
+        if not (math.isfinite(tol) and tol > 0):
+            raise UsageError("--chordal-tolerance must be > 0")
+        over["chordal_tolerance_mm"] = tol
+    setup = getattr(args, "setup", None)
+    if setup is not None:
+        offsets = dict(cfg.program.work_offsets)
+        offsets.update(load_setup_file(setup))
+        over["work_offsets"] = offsets
+    try:
+        return GcodeSettings.from_machine(cfg, **over)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def load_program_from_args(args, cfg):
+    """(Program, source bytes) of ``args.program`` read with :func:`gcode_settings`."""
+    from ..gcode import load_program
+
+    program = load_program(args.program, gcode_settings(args, cfg))
+    with open(args.program, "rb") as fh:
+        text = fh.read()
+    return program, text
+
+
 def load_machine(args):
     from ..machine import load_machine as _load
 

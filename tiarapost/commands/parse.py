@@ -3,54 +3,17 @@ from __future__ import annotations
 
 import time
 
-from ..errors import UsageError
-from ._common import add_machine_argument, print_json
+from ._common import add_program_arguments, gcode_settings, print_json
 
 HELP = "parse a part program (G-code .ngc or thesis block .csv) and print its 5-DOF blocks"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("program", metavar="PROG", help="part program: G-code, or .csv thesis blocks")
+    add_program_arguments(parser)
     out = parser.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="the block list as JSON")
     out.add_argument("--summary", action="store_true",
                      help="one line: block count, path length, lines/second")
-    add_machine_argument(parser)
-    parser.add_argument("--start", nargs="+", type=float, metavar="V",
-                        help="start pose X Y Z [NX NY NZ] in frame B (default: the machine file's)")
-    parser.add_argument("--chordal-tolerance", type=float, metavar="MM",
-                        help="arc linearisation tolerance, mm (default: the machine file's)")
-    parser.add_argument("--setup", metavar="FILE",
-                        help="setup file (TOML [work_offsets] G54 = [x, y, z] ...) overriding "
-                             "the machine file's work offsets")
-
-
-def settings_from_args(args):
-    """:class:`GcodeSettings` from --machine, --start, --chordal-tolerance, --setup."""
-    from ..gcode import GcodeSettings, load_setup_file
-    from ..machine import load_machine_config
-
-    cfg = load_machine_config(getattr(args, "machine", None))
-    over = {}
-    start = getattr(args, "start", None)
-    if start is not None:
-        if len(start) not in (3, 6):
-            raise UsageError("--start takes X Y Z or X Y Z NX NY NZ")
-        over["start_G"] = start[:3]
-        if len(start) == 6:
-            over["start_n"] = start[3:]
-    tol = getattr(args, "chordal_tolerance", None)
-    if tol is not None:
-        over["chordal_tolerance_mm"] = tol
-    setup = getattr(args, "setup", None)
-    if setup is not None:
-        offsets = dict(cfg.program.work_offsets)
-        offsets.update(load_setup_file(setup))
-        over["work_offsets"] = offsets
-    try:
-        return GcodeSettings.from_machine(cfg, **over)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
 
 
 def block_json(b) -> dict:
@@ -108,8 +71,9 @@ def _table(prog) -> str:
 
 def run(args) -> int:
     from ..gcode import load_program
+    from ..machine import load_machine_config
 
-    settings = settings_from_args(args)
+    settings = gcode_settings(args, load_machine_config(args.machine))
     if args.summary:
         print(_summary(args.program, settings))
         return 0

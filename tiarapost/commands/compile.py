@@ -1,0 +1,97 @@
+"""tiarapost compile: part program → verified six-axis setpoint stream (MCAP)."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..errors import InfeasibleError, UsageError
+from ._common import add_program_arguments, eprint, load_program_from_args, print_json
+
+HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
+
+
+def add_arguments(p):
+    add_program_arguments(p)
+    p.add_argument("-o", "--output", required=True, metavar="OUT.mcap", help="output stream")
+    p.add_argument("--interpolation", choices=("cartesian", "joint"), default="cartesian",
+                   help="cartesian (default): IK at every sample, the tool follows the path; "
+                        "joint: the thesis' joint-space interpolation between block ends")
+    p.add_argument("--path-tolerance", type=float, metavar="MM",
+                   help="cartesian path tolerance (default: the machine file's)")
+    p.add_argument("--thesis-short-moves", action="store_true",
+                   help="joint mode: the thesis' short-move rules verbatim (may break limits)")
+    p.add_argument("--force", action="store_true",
+                   help="write the stream even if the program is infeasible (simulator runs)")
+    p.add_argument("--json", action="store_true", help="summary as one JSON document")
+
+
+class _Progress:
+    """A one-line progress bar on a terminal (stderr); silent otherwise."""
+
+    def __init__(self, total_samples: int):
+        self.total = max(int(total_samples), 1)
+        self.tty = sys.stderr.isatty()
+
+    def __call__(self, done: int) -> None:
+        if self.tty:
+            frac = min(done / self.total, 1.0)
+            bar = "#" * int(30 * frac)
+            sys.stderr.write(f"\rcompile [{bar:<30}] {100 * frac:5.1f}%  {done:,} samples")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            sys.stderr.write("\n")
+
+
+def run(args) -> int:
+    from ..check import check_program
+    from ..compiler import CompileOptions, compile_program
+    from ..machine import load_machine
+
+    if args.path_tolerance is not None and not args.path_tolerance > 0:
+        raise UsageError("--path-tolerance must be > 0")
+    out = Path(args.output)
+    if not out.parent.exists():
+        raise UsageError(f"output directory {out.parent} does not exist")
+    machine = load_machine(args.machine)
+    program, text = load_program_from_args(args, machine.config)
+    options = CompileOptions(interpolation=args.interpolation, force=args.force,
+                             path_tolerance_mm=args.path_tolerance,
+                             thesis_short_moves=args.thesis_short_moves)
+    report = check_program(machine, program.blocks)
+    if not report.feasible and not args.force:
+        if args.json:
+            print_json({"compiled": False, "report": report.to_dict()})
+        else:
+            eprint(report.table())
+            eprint(f"{program.name}: infeasible; nothing written (use --force for a simulator)")
+        return 1
+    est = sum(b.length_mm / b.feed_mm_s if b.feed_mm_s > 0 else b.dwell_s
+              for b in program.blocks) / machine.servo.sample_period_s
+    progress = _Progress(int(est))
+    try:
+        result = compile_program(machine, program.blocks, str(out), program_name=program.name,
+                                 program_text=text, options=options, progress=progress,
+                                 report=report)
+    except InfeasibleError:  # pragma: no cover - the check above already refused
+        raise
+    finally:
+        progress.close()
+    doc = result.to_dict()
+    if args.json:
+        print_json({"compiled": True, **doc})
+        return 0
+    dev = doc["deviation"]
+    eprint(f"{out}: {result.samples:,} samples, {result.duration_s:.3f} s of motion, "
+           f"{result.bytes / 1e6:.2f} MB, compiled in {result.elapsed_s:.2f} s "
+           f"({doc['realtime_factor'] or 0:.0f}x real time)")
+    eprint(f"interpolation {result.interpolation}; path deviation max {dev['max_mm']:.4g} mm "
+           f"(block {dev['block']}, line {dev['line']})")
+    eprint("axis    peak |v| mm/s   peak |a| mm/s²   peak |j| mm/s³")
+    for a in range(6):
+        eprint(f"{a:>4} {result.peak_vel_mm_s[a]:>15.2f} {result.peak_accel_mm_s2[a]:>16.1f} "
+               f"{result.peak_jerk_mm_s3[a]:>16.0f}")
+    if not result.feasible:
+        eprint("WARNING: the program is infeasible; written because of --force")
+    return 0

@@ -1,0 +1,209 @@
+"""The main job: part program → feasibility check → interpolation → verified MCAP stream.
+
+:func:`compile_program` runs the stages in order, streaming: the interpolator yields sample chunks
+that go straight to the MCAP writer (memory bounded by the chunk size, not the program length),
+while a decimated copy of the samples is kept to measure the commanded path deviation by forward
+kinematics once the file is written. An infeasible program writes nothing (unless ``force``).
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Iterator
+
+import numpy as np
+
+from .blocks import Block
+from .errors import InfeasibleError, UsageError
+from .machine.model import Machine
+from .samples import SampleChunk
+
+MODES = ("cartesian", "joint")
+#: keep every k-th sample for the FK path-deviation measurement (k·0.3 ms apart)
+DEVIATION_EVERY = 10
+
+
+@dataclass(frozen=True)
+class CompileOptions:
+    """How to compile.
+
+    Attributes
+    ----------
+    interpolation : str
+        ``"cartesian"`` (default: IK at every sample, path-exact) or ``"joint"`` (the thesis').
+    force : bool
+        Write the stream even if the feasibility check fails (for simulator runs).
+    path_tolerance_mm : float or None
+        Cartesian path tolerance (default: the machine file's).
+    thesis_short_moves : bool
+        Joint mode only: the thesis' short-move rules verbatim (limits may be exceeded).
+    deviation_every : int
+        Measure the path deviation on every k-th sample (1 = every sample).
+    """
+
+    interpolation: str = "cartesian"
+    force: bool = False
+    path_tolerance_mm: float | None = None
+    thesis_short_moves: bool = False
+    deviation_every: int = DEVIATION_EVERY
+
+    def __post_init__(self):
+        if self.interpolation not in MODES:
+            raise UsageError(f"interpolation must be one of {MODES}, got {self.interpolation!r}")
+        if int(self.deviation_every) < 1:
+            raise UsageError("deviation_every must be ≥ 1")
+
+
+@dataclass(frozen=True)
+class CompileResult:
+    """What a compile produced (``to_dict`` gives the ``compile --json`` document)."""
+
+    output: str
+    program_name: str
+    interpolation: str
+    samples: int
+    duration_s: float
+    bytes: int
+    peak_jerk_mm_s3: np.ndarray
+    peak_accel_mm_s2: np.ndarray
+    peak_vel_mm_s: np.ndarray
+    feasible: bool
+    deviation: dict
+    blocks: list = field(repr=False)
+    elapsed_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {
+            "output": self.output, "program": self.program_name,
+            "interpolation": self.interpolation, "samples": self.samples,
+            "duration_s": self.duration_s, "bytes": self.bytes, "feasible": self.feasible,
+            "peak": {"jerk_mm_s3": self.peak_jerk_mm_s3, "accel_mm_s2": self.peak_accel_mm_s2,
+                     "vel_mm_s": self.peak_vel_mm_s},
+            "deviation": self.deviation, "blocks": self.blocks,
+            "elapsed_s": self.elapsed_s,
+            "realtime_factor": self.duration_s / self.elapsed_s if self.elapsed_s > 0 else None,
+        }
+
+
+class _Decimator:
+    """Pass chunks through unchanged, keeping every k-th sample (and the last) for FK."""
+
+    def __init__(self, every: int):
+        self.every = int(every)
+        self.k, self.pos, self.G, self.n, self.block = [], [], [], [], []
+        self.last: tuple | None = None
+
+    def __call__(self, chunks: Iterable[SampleChunk]) -> Iterator[SampleChunk]:
+        for c in chunks:
+            k = np.arange(c.k0, c.k0 + len(c))
+            keep = (k % self.every) == 0
+            self.k.append(k[keep])
+            self.pos.append(c.position[keep])
+            self.G.append(c.G[keep])
+            self.n.append(c.n[keep])
+            self.block.append(c.block[keep])
+            if len(c):
+                self.last = (k[-1:], c.position[-1:], c.G[-1:], c.n[-1:], c.block[-1:])
+            yield c
+
+    def arrays(self):
+        parts = [self.k, self.pos, self.G, self.n, self.block]
+        if self.last is not None and (not self.k or not len(self.k[-1])
+                                      or self.k[-1][-1] != self.last[0][0]):
+            for p, extra in zip(parts, self.last):
+                p.append(extra)
+        if not self.k:
+            return np.zeros(0, int), np.zeros((0, 6)), np.zeros((0, 3)), np.zeros((0, 3)), \
+                np.zeros(0, int)
+        return tuple(np.concatenate(p) for p in parts)
+
+
+def make_interpolator(machine: Machine, options: CompileOptions):
+    """The interpolator of ``options.interpolation`` for ``machine``."""
+    from . import kinematics as kin
+    from .interp import InterpLimits
+
+    limits = InterpLimits.from_machine(machine.config)
+    if options.interpolation == "joint":
+        from .interp import JointInterpolator
+
+        return JointInterpolator(lambda G, n: kin.inverse(machine, G, n).slides, limits,
+                                 thesis_short_moves=options.thesis_short_moves)
+    from .interp import CartesianInterpolator
+
+    tol = options.path_tolerance_mm
+    return CartesianInterpolator(machine, limits,
+                                 path_tolerance_mm=machine.program.path_tolerance_mm
+                                 if tol is None else tol)
+
+
+def program_hash(text: bytes) -> str:
+    return hashlib.sha256(text).hexdigest()
+
+
+def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
+                    program_name: str, program_text: bytes | None,
+                    options: CompileOptions = CompileOptions(),
+                    progress: Callable[[int], None] | None = None,
+                    report=None) -> CompileResult:
+    """Compile ``blocks`` into the MCAP stream ``output``.
+
+    ``report`` is the feasibility :class:`~tiarapost.check.Report` if the caller already has it
+    (it is computed otherwise). Raises :class:`InfeasibleError` (with the report) before writing
+    anything when the program is infeasible and ``options.force`` is false.
+    """
+    from .check import check_program
+    from .interp.deviation import path_deviation
+    from .stream import StreamMeta, write_stream
+
+    t0 = time.perf_counter()
+    if report is None:
+        report = check_program(machine, blocks)
+    if not report.feasible and not options.force:
+        bad = report.infeasible_blocks
+        raise InfeasibleError(f"program is infeasible: {len(bad)} block(s) cannot be executed "
+                              f"(first at line {bad[0].line}); nothing written", report)
+    interp = make_interpolator(machine, options)
+    tee = _Decimator(options.deviation_every)
+    dyn, servo = machine.dynamics, machine.servo
+    extra: dict = {"feasible": bool(report.feasible), "forced": bool(options.force)}
+    meta = StreamMeta(
+        sample_period_s=servo.sample_period_s, jerk_mm_s3=dyn.jerk_mm_s3,
+        accel_mm_s2=dyn.accel_mm_s2, vel_mm_s=dyn.vel_mm_s,
+        interpolation=options.interpolation, machine_hash=machine.hash,
+        program_hash=program_hash(program_text or b""), program_name=program_name,
+        extra=extra,
+        position_range_mm=tuple((0.0, float(s)) for s in machine.stroke),
+    )
+
+    def finish() -> dict:
+        """Called by the writer after the last sample: the path deviation and block feeds."""
+        k, pos, G, n, blk = tee.arrays()
+        dev = path_deviation(machine, pos, blocks, sample_block=blk, commanded_G=G,
+                             commanded_n=n)
+        extra["deviation"] = dev.to_dict(sample_period_s=servo.sample_period_s,
+                                         sample_index=k)
+        extra["blocks"] = _block_feeds(interp.summary, blocks)
+        return extra
+
+    summary = write_stream(output, tee(interp.generate(blocks)), meta, program_text,
+                           progress=progress, finish=finish)
+    return CompileResult(
+        output=output, program_name=program_name, interpolation=options.interpolation,
+        samples=summary.samples, duration_s=summary.duration_s, bytes=summary.bytes,
+        peak_jerk_mm_s3=summary.peak_jerk_mm_s3, peak_accel_mm_s2=summary.peak_accel_mm_s2,
+        peak_vel_mm_s=summary.peak_vel_mm_s, feasible=bool(report.feasible),
+        deviation=extra["deviation"], blocks=extra["blocks"],
+        elapsed_s=time.perf_counter() - t0)
+
+
+def _block_feeds(summary, blocks) -> list[dict]:
+    """Per block: line, programmed and achieved feed (mm/s), move time (s)."""
+    if summary is None:
+        return []
+    bt = summary.blocks
+    return [{"index": int(i), "line": int(ln), "feed_mm_s": float(f),
+             "feed_achieved_mm_s": float(fa), "t_m_s": float(tm)}
+            for i, ln, f, fa, tm in zip(bt.index, bt.line, bt.feed_mm_s,
+                                        bt.feed_achieved_mm_s, bt.t_m_s)]

@@ -39,6 +39,9 @@ ALPHA_C = 0.7    # Q2 σ̇² ≤ α_c A
 BETA_1 = 0.55    # Q1 |σ⃛| ≤ β1 J   (sets the filter length T_f = 2 α_s A / (β1 J))
 BETA_2 = 0.1     # 3 Q2 σ̇ |σ̈| ≤ β2 J
 BETA_3 = 0.3     # Q3 σ̇³ ≤ β3 J
+#: optimism on the curvature terms (Q2, Q3): the bounds add all six slides' worst cases, measured
+#: peaks stay near 0.4 of the limits; what the sample check still finds is slowed by zones
+CAP_GAIN = 1.3
 #: node spacing of the velocity profile, mm of path parameter
 NODE_MM = 1.0
 #: points per corner blend at which the path derivatives are sampled
@@ -191,10 +194,11 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
     Q3 = np.maximum(np.max(np.abs(q3), axis=1), Q_FLOOR)
     feed = pa.feed[idx.reshape(5, -1)[2]]
     A, J, V = lim.accel_mm_s2, lim.jerk_mm_s3, lim.vel_mm_s
-    v = np.minimum.reduce([np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed),
-                           ALPHA_V * V / Q1, np.sqrt(ALPHA_C * A / Q2),
-                           np.cbrt(BETA_3 * J / Q3)])
-    a_path = np.minimum(ALPHA_S * A / Q1, BETA_2 * J / (3.0 * Q2 * v))
+    k = CAP_GAIN
+    v_dyn = np.minimum.reduce([ALPHA_V * V / Q1, k * np.sqrt(ALPHA_C * A / Q2),
+                               k * np.cbrt(BETA_3 * J / Q3)])
+    v = np.minimum(np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed), v_dyn)
+    a_path = np.minimum(ALPHA_S * A / Q1, k * k * BETA_2 * J / (3.0 * Q2 * v))
     return v, a_path
 
 

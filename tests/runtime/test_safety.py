@@ -163,3 +163,45 @@ def test_velocity_feed_forward_cuts_the_lag(servo, make_chunks):
                      rc=RuntimeConfig(velocity_ff=(0.0,) * 6))
     assert with_ff.completed and without.completed
     assert max(with_ff.max_following_error_counts) * 10 < max(without.max_following_error_counts)
+
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+from tiarapost.runtime.faults import KINDS  # noqa: E402
+from tiarapost.samples import SampleChunk  # noqa: E402
+
+
+def _smooth(duration_s=0.4, x0=100.0, amp=10.0):
+    n = int(round(duration_s / T))
+    t = np.arange(n) * T
+    pos = x0 + amp * (1 - np.cos(2 * np.pi * t / duration_s))[:, None] / 2 * np.ones(6)
+    vel = np.gradient(pos, T, axis=0)
+    z, zi = np.zeros((n, 6)), np.zeros(n, np.int32)
+    return [SampleChunk(0, pos, vel, z, z, zi, zi, z[:, :3], z[:, :3])]
+
+
+@settings(max_examples=15, deadline=None)
+@given(kind=st.sampled_from(KINDS), axis=st.integers(0, 5), at=st.floats(0.0, 0.3))
+def test_any_fault_ends_in_the_safe_state_in_the_safe_order(servo, kind, axis, at):
+    """Whatever is injected, whenever: the run completes or the expected watchdog stops it;
+    it ends with brakes on, DACs 0, amplifiers off (a stop: in that order, in one cycle; a
+    normal end: brakes first, DACs 0 and amplifiers off after the hold); and the brakes were never
+    released while the amplifiers were off."""
+    f = FaultSpec(kind, axis, at)
+    b, r = run(servo, _smooth(), (f,))
+    if r.completed:
+        assert EXPECTED_STOP[kind] is None or at > 0.3 - 1e-9 or kind == "following_error"
+    else:
+        assert r.stopped_by == EXPECTED_STOP[kind]
+    last = [(op, v) for _, op, v in b.io_log[-3:]]
+    assert last[1:] == [("dac", (0,) * 6), ("amp", (False,) * 6)]
+    if not r.completed:          # a stop: all three in one cycle, brakes first
+        assert last[0] == ("brake_hold", True)
+    assert [v for _, op, v in b.io_log if op == "brake_hold"][-1] is True
+    amps_on = False
+    for _, op, v in b.io_log:
+        if op == "amp":
+            amps_on = all(v)
+        if op == "brake_hold" and v is False:
+            assert amps_on

@@ -148,8 +148,7 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float) -> Iterator[
             pending_dwell = (b.index, b.line)
             dwell_between = True
             continue
-        G0, G1 = np.array(b.start.G, dtype=float), np.array(b.end.G, dtype=float)
-        n0, n1 = np.array(b.start.n, dtype=float), np.array(b.end.n, dtype=float)
+        G0, G1, n0, n1 = np.array((b.start.G, b.end.G, b.start.n, b.end.n), dtype=float)
         n0 /= sqrt(float(n0 @ n0))
         n1 /= sqrt(float(n1 @ n1))
         dG = G1 - G0

@@ -12,8 +12,11 @@ Pipeline per look-ahead window (:mod:`.path` → :mod:`.lookahead` → here):
    acceleration and jerk are the central differences of the emitted positions, so the stream is
    self-consistent, and every sample is checked against J, a, v.
 
-If a window's samples break a limit (beyond ``LIMIT_CHECK_REL``) it is re-planned with all caps
-scaled by ``RETRY_SCALE`` (the feed gives way), up to ``MAX_RETRIES`` times.
+If a window's samples break a limit (beyond ``LIMIT_CHECK_REL``) it is re-planned with a slow-down
+zone around them (caps × ``RETRY_SCALE`` / √ratio: the feed gives way), up to ``MAX_RETRIES``
+times, then :class:`~tiarapost.errors.NumericalError`. Samples are emitted only up to a stopping
+distance before the committed end, so the next window can still honour a zone found after it.
+Method, budget and measurements: docs/interpolation_cartesian.md.
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from ..blocks import Block
-from ..errors import NumericalError
+from ..errors import NumericalError, UsageError
 from ..kinematics import inverse
 from ..samples import SampleChunk
 from .base import BlockTimings, InterpLimits, InterpSummary
@@ -46,13 +49,12 @@ MAX_RETRIES = 8
 class CartesianReport:
     """Cartesian-mode extras of a run.
 
-    ``planned_s`` is the duration of the acceleration-limited (unfiltered) profile; the jerk filter
-    adds ``filter_s`` per stop. ``max_limit_ratio`` is the largest of |j|/J, |a|/A, |v|/V over the
-    emitted samples; ``retries`` the windows re-planned slower; ``inconsistent_windows`` the
-    windows whose start speed exceeded what their own look-ahead allowed.
+    ``filter_s`` is the jerk filter's length (each exact stop rests that long). ``max_limit_ratio``
+    is the largest of |j|/J, |a|/A, |v|/V over the emitted samples; ``retries`` the windows
+    re-planned with a slow-down zone; ``inconsistent_windows`` the windows whose start speed
+    exceeded what their own look-ahead allowed (expected 0).
     """
 
-    planned_s: float
     filter_s: float
     max_limit_ratio: float
     retries: int
@@ -73,6 +75,9 @@ class CartesianInterpolator:
         Corner rounding allowed at G64 junctions without a P word (machine default 0.001 mm).
     chunk_samples : int
         Maximum samples per yielded chunk.
+    window_mm : float
+        Path gathered per look-ahead window (grown ×2 while nothing can be committed); the motion
+        does not depend on it (tested).
     """
 
     mode = "cartesian"
@@ -84,7 +89,7 @@ class CartesianInterpolator:
         self.limits = limits or InterpLimits.from_machine(machine.config)
         tol = machine.program.path_tolerance_mm if path_tolerance_mm is None else path_tolerance_mm
         if not (np.isfinite(tol) and tol > 0):
-            raise NumericalError(f"path tolerance must be positive, got {tol!r}")
+            raise UsageError(f"path tolerance must be a positive number of mm, got {tol!r}")
         self.path_tolerance_mm = float(tol)
         self.chunk_samples = int(chunk_samples)
         self.window_mm = float(window_mm)
@@ -104,7 +109,6 @@ class CartesianInterpolator:
         window = self.window_mm
         zones: list[tuple[float, float, float]] = []
         retries = inconsistent = tries = 0
-        planned = 0.0
         while True:
             while not exhausted and (not buf or buf[-1].sigma0 + buf[-1].length
                                      < st.sigma + window):
@@ -136,7 +140,6 @@ class CartesianInterpolator:
             tries = 0
             window = self.window_mm
             inconsistent += int(plan.inconsistent)
-            planned += st_split.t - st.t
             st = st_split
             for chunk in out:
                 rec.mark(chunk)
@@ -157,7 +160,7 @@ class CartesianInterpolator:
             end_err = float(np.max(np.abs(q_end - lam)))
         self.summary = rec.summary(st.k_next_emit, st.t, st.peaks, end_err, self.limits,
                                    self.limits.sample_period_s)
-        self.report = CartesianReport(planned, budget.filter_s, st.max_ratio, retries,
+        self.report = CartesianReport(budget.filter_s, st.max_ratio, retries,
                                       inconsistent, float(buf[-1].sigma0 + buf[-1].length)
                                       if buf else 0.0)
 

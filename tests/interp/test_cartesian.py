@@ -226,6 +226,8 @@ def test_program_stop_and_bad_feed():
     assert np.any(np.all(s["velocity"][at] == 0.0, axis=1))
     with pytest.raises(ProgramError):
         run([replace(blocks[1], feed_mm_s=0.0)])
+    with pytest.raises(ProgramError, match="continuous"):
+        run([blocks[0], replace(blocks[1], start=Pose((25.0, 0.0, 2100.0)))])
 
 
 def test_long_program_memory_bounded():

@@ -48,6 +48,8 @@ BLEND_MAX_FRACTION = 0.5
 BLEND_TOL_FRACTION = 0.95
 #: start and end poses of consecutive blocks further apart than this (mm) do not join: stop
 CONTINUITY_MM = 1e-6
+#: ... and further apart than this (mm, or unit-vector difference) are an error (a jump)
+GAP_MM = 1e-3
 
 
 
@@ -166,6 +168,10 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float) -> Iterator[
         pb = prev.block
         gap = prev.G1 - seg.G0
         ngap = prev.n1 - seg.n0
+        if float(gap @ gap) > GAP_MM**2 or float(ngap @ ngap) > GAP_MM**2:
+            raise ProgramError("<program>", b.line, b.column,
+                               f"block {b.index} starts {sqrt(float(gap @ gap)):.4g} mm away from "
+                               f"where block {pb.index} ended; the path must be continuous")
         joined = float(gap @ gap) < CONTINUITY_MM**2 and float(ngap @ ngap) < CONTINUITY_MM**2
         blended = (pb.blend == "blended" and pb.stop is None and not dwell_between and joined
                    and not prev.rot_only and not seg.rot_only)

@@ -211,3 +211,17 @@ def test_any_input_chunking_round_trips(tmp_path_factory, sizes):
         got = list(r.chunks())
     np.testing.assert_array_equal(np.concatenate([c.position for c in got]), whole.position)
     np.testing.assert_array_equal(np.concatenate([c.block for c in got]), whole.block)
+
+
+@pytest.mark.parametrize("queue", [0, 1, 4])
+def test_compression_pipeline_depth_does_not_change_the_file(tmp_path, monkeypatch, queue):
+    """Chunks are compressed on a worker thread; sequence numbers etc. must not depend on it."""
+    import tiarapost.stream.writer as W
+
+    chunks = list(sample_chunks(30000))
+    ref = tmp_path / "ref.mcap"
+    write_stream(ref, iter(chunks), make_meta())
+    monkeypatch.setattr(W, "COMPRESS_QUEUE", queue)
+    out = tmp_path / f"q{queue}.mcap"
+    write_stream(out, iter(chunks), make_meta())
+    assert out.read_bytes() == ref.read_bytes()

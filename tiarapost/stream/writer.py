@@ -13,7 +13,9 @@ import os
 import struct
 import tempfile
 import zlib
+from collections import deque
 from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -33,6 +35,7 @@ from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
 ZSTD_LEVEL = 3        # zstd's default; docs/stream-format.md has the level/speed measurements
+COMPRESS_QUEUE = 2    # chunks built ahead of the one being compressed (bounds memory)
 _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize
 _FIELDS6 = ("position", "velocity", "acceleration", "jerk")
@@ -107,10 +110,26 @@ class _StreamWriter:
         self.period_ns = meta.period_ns
         self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
         self.chunk_indexes: list[ChunkIndex] = []
-        self.counts = {cid: 0 for cid in S.CHANNELS}
+        self.counts = {cid: 0 for cid in S.CHANNELS}   # messages written (indexed) per channel
+        self.pose_sequence = 0                          # /tool_pose messages built so far
         self.t_end = 0
         self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
         self.first = self.last = None
+        # compression and CRC run on a worker thread (both release the GIL) while the next
+        # chunk is built; chunks are written in order by the calling thread
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-compress")
+        self.queue: deque = deque()
+
+    def _pack(self, data: bytes) -> tuple[bytes, int]:
+        return self.compress(data), zlib.crc32(data)
+
+    def close(self) -> None:
+        """Write every queued chunk and stop the worker."""
+        try:
+            while self.queue:
+                self._write_next()
+        finally:
+            self.pool.shutdown(wait=True, cancel_futures=True)
 
     def write_chunk(self, k0: int, a: dict[str, np.ndarray], next_block: int | None) -> None:
         n = a["block"].shape[0]
@@ -151,8 +170,9 @@ class _StreamWriter:
         pose["opcode"] = Opcode.MESSAGE
         pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
         pose["channel"] = S.POSE_CHANNEL
-        pose["sequence"] = np.arange(self.counts[S.POSE_CHANNEL],
-                                     self.counts[S.POSE_CHANNEL] + pose_sel.size) & 0xFFFFFFFF
+        pose["sequence"] = np.arange(self.pose_sequence,
+                                     self.pose_sequence + pose_sel.size) & 0xFFFFFFFF
+        self.pose_sequence += pose_sel.size
         pose["log_time"] = t[pose_sel]
         pose["publish_time"] = t[pose_sel]
         pose["cdr"] = S.CDR_LE_HEADER
@@ -186,19 +206,26 @@ class _StreamWriter:
                           else pv_mv[r * _SP_SIZE:(r + 1) * _SP_SIZE])
         pieces.append(sp_mv[prev:])
         data = b"".join(pieces)
+        index = ((S.SETPOINT_CHANNEL, t, sp_off),
+                 (S.PREVIEW_CHANNEL, t[pv_local], e_off[~is_pose]),
+                 (S.POSE_CHANNEL, t[pose_sel], e_off[is_pose]))
+        self.queue.append((self.pool.submit(self._pack, data), int(t[0]), int(t[-1]),
+                           len(data), index))
+        while len(self.queue) > COMPRESS_QUEUE:
+            self._write_next()
 
-        compressed = self.compress(data)
-        chunk = Chunk(compression=self.compression, data=compressed, message_start_time=int(t[0]),
-                      message_end_time=int(t[-1]), uncompressed_crc=zlib.crc32(data),
-                      uncompressed_size=len(data))
+    def _write_next(self) -> None:
+        """Write the oldest queued chunk (waiting for its compression) and its message indexes."""
+        future, t_first, t_last, size, index = self.queue.popleft()
+        compressed, crc = future.result()
+        chunk = Chunk(compression=self.compression, data=compressed, message_start_time=t_first,
+                      message_end_time=t_last, uncompressed_crc=crc, uncompressed_size=size)
         chunk_bytes = _record(chunk)
         start = self.out.pos
         self.out.write(chunk_bytes)
         mi_start = self.out.pos
         offsets = {}
-        for cid, times, offs in ((S.SETPOINT_CHANNEL, t, sp_off),
-                                 (S.PREVIEW_CHANNEL, t[pv_local], e_off[~is_pose]),
-                                 (S.POSE_CHANNEL, t[pose_sel], e_off[is_pose])):
+        for cid, times, offs in index:
             if times.size:
                 offsets[cid] = self.out.pos
                 self.out.write(_message_index(cid, times, offs))
@@ -208,8 +235,8 @@ class _StreamWriter:
             chunk_start_offset=start, chunk_length=len(chunk_bytes),
             message_index_offsets=offsets, message_index_length=self.out.pos - mi_start,
             compression=chunk.compression, compressed_size=len(compressed),
-            uncompressed_size=len(data)))
-        self.t_end = int(t[-1])
+            uncompressed_size=size))
+        self.t_end = t_last
 
 
 def _compressor(name: str, level: int):
@@ -279,18 +306,21 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
                                   schema_id=sid, metadata={})))
     w = _StreamWriter(out, meta, compression, level)
     batch = Batcher()
-    for c in chunks:
-        batch.add(c)
-        while batch.pending() > CHUNK_SAMPLES:  # keep >= 1 sample of look-ahead
-            k0, piece = batch.take(CHUNK_SAMPLES)
-            w.write_chunk(k0, piece, batch.next_block())
+    try:
+        for c in chunks:
+            batch.add(c)
+            while batch.pending() > CHUNK_SAMPLES:  # keep >= 1 sample of look-ahead
+                k0, piece = batch.take(CHUNK_SAMPLES)
+                w.write_chunk(k0, piece, batch.next_block())
+                if progress is not None:
+                    progress(batch.k0)
+        if batch.pending():
+            k0, piece = batch.take(batch.pending())
+            w.write_chunk(k0, piece, None)
             if progress is not None:
                 progress(batch.k0)
-    if batch.pending():
-        k0, piece = batch.take(batch.pending())
-        w.write_chunk(k0, piece, None)
-        if progress is not None:
-            progress(batch.k0)
+    finally:
+        w.close()
 
     samples = w.counts[S.SETPOINT_CHANNEL]
     if finish is not None:

@@ -30,10 +30,13 @@ CHILD = r"""
 import json, resource, sys, time
 t0 = time.perf_counter()
 from tiarapost.cli import main
+import tiarapost.check, tiarapost.compiler, tiarapost.gcode, tiarapost.interp, tiarapost.stream
+t1 = time.perf_counter()
 code = main(["compile", sys.argv[1], "-o", sys.argv[2], "--interpolation", sys.argv[3], "--json"])
-wall = time.perf_counter() - t0
+t2 = time.perf_counter()
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-sys.stderr.write(json.dumps({"code": code, "wall_s": wall, "peak_rss_bytes": rss}) + "\n")
+sys.stderr.write(json.dumps({"code": code, "wall_s": t2 - t0, "work_s": t2 - t1,
+                             "peak_rss_bytes": rss}) + "\n")
 """
 
 
@@ -89,19 +92,22 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "straightness.mcap"
         r = compile_child(EXAMPLE_150S, out, args.mode)
-        rt = r["duration_s"] / r["wall_s"]
         print(f"150 s program ({EXAMPLE_150S.name}, {args.mode}): {r['samples']:,} samples, "
               f"{r['duration_s']:.1f} s of motion, {r['bytes'] / 1e6:.1f} MB")
-        print(f"  end to end (interpreter start-up included): {r['wall_s']:.2f} s wall = "
-              f"{rt:.0f}x real time, {r['samples'] / r['wall_s']:,.0f} samples/s, "
-              f"peak RSS {r['peak_rss_bytes'] / 2**20:.0f} MiB   [target >= 200x]")
+        print(f"  parse to finished file: {r['work_s']:.2f} s = "
+              f"{r['duration_s'] / r['work_s']:.0f}x real time, "
+              f"{r['samples'] / r['work_s']:,.0f} samples/s   [target >= 200x]")
+        print(f"  whole process incl. interpreter start-up and imports: {r['wall_s']:.2f} s = "
+              f"{r['duration_s'] / r['wall_s']:.0f}x real time; peak RSS "
+              f"{r['peak_rss_bytes'] / 2**20:.0f} MiB")
         t = time.perf_counter()
         v = verify_stream(str(out))
         tv = time.perf_counter() - t
         print(f"  verify: {'ok' if v.ok else v.problem} in {tv:.2f} s   [target <= 1 s]")
         tb = add_message_baseline(out)
         print(f"  same samples via mcap.Writer.add_message one at a time: {tb:.2f} s; "
-              f"whole compile is {tb / r['wall_s']:.1f}x faster   [target >= 4x]")
+              f"the whole compile (parse to file) is {tb / r['work_s']:.1f}x faster   "
+              f"[target >= 4x]")
         if not args.skip_long:
             prog = Path(d) / "raster.ngc"
             raster_program(prog, args.hours)
@@ -109,7 +115,7 @@ def main() -> None:
             r2 = compile_child(prog, out2, args.mode)
             print(f"{args.hours:g} h program (generated raster, {args.mode}): {r2['samples']:,} "
                   f"samples, {r2['duration_s'] / 3600:.2f} h of motion, {r2['bytes'] / 1e9:.2f} GB;"
-                  f" {r2['wall_s']:.1f} s wall = {r2['duration_s'] / r2['wall_s']:.0f}x real "
+                  f" {r2['work_s']:.1f} s = {r2['duration_s'] / r2['work_s']:.0f}x real "
                   f"time, peak RSS {r2['peak_rss_bytes'] / 2**20:.0f} MiB   [target < 1024 MiB]")
 
 

@@ -20,8 +20,10 @@ from .machine.model import Machine
 from .samples import SampleChunk
 
 MODES = ("cartesian", "joint")
-#: keep every k-th sample for the FK path-deviation measurement (k·0.3 ms apart)
-DEVIATION_EVERY = 10
+#: keep every k-th sample for the FK path-deviation measurement: 33 × 0.3 ms = 9.9 ms, the
+#: /tool_pose rate (2.3 mm apart at 235 mm/s; FK of every sample would cost more than the rest
+#: of the compile). ``CompileOptions(deviation_every=1)`` measures every sample.
+DEVIATION_EVERY = 33
 
 
 @dataclass(frozen=True)

@@ -1,15 +1,14 @@
 """Compensation end to end: compile with the calibrated machine file; the true machine's forward
 kinematics of the streamed slide setpoints puts the tool where the program says."""
 import numpy as np
-import pytest
 
-from tiarapost import kinematics as kin
+from tiarapost import compiler
 from tiarapost.calibration import io, measure, plan
 from tiarapost.calibration import params as P
 from tiarapost.calibration.identify import identify
+from tiarapost.interp.deviation import path_deviation
 from tiarapost.machine import bundled_machine_path, load_machine
 
-compiler = pytest.importorskip("tiarapost.compiler")
 NOISE_MM = 0.01
 PROGRAM = """G90 G21 G61
 G0 X0 Y0 Z2064
@@ -29,19 +28,15 @@ def _tool_error(machine_file, truth, tmp_path, name):
     m = load_machine(machine_file)
     prog = parse_program(PROGRAM, GcodeSettings.from_machine(m.config), name=name)
     out = str(tmp_path / f"{name}.mcap")
-    try:
-        compiler.compile_program(m, prog.blocks, out, program_name=name,
-                                 program_text=PROGRAM.encode())
-    except ModuleNotFoundError as exc:          # the compile pipeline is still being written
-        pytest.skip(f"compile pipeline incomplete: {exc}")
+    compiler.compile_program(m, prog.blocks, out, program_name=name,
+                             program_text=PROGRAM.encode())
     with open_stream(out) as s:
         chunks = list(s.chunks())
-    pos = np.concatenate([c.position for c in chunks])[::25]
-    G = np.concatenate([c.G for c in chunks])[::25]
-    n = np.concatenate([c.n for c in chunks])[::25]
-    fk = kin.forward(truth, pos, G, n)
-    assert fk.converged.all()
-    return float(np.linalg.norm(fk.G - G, axis=1).max())
+    # FK of the streamed setpoints on the *true* machine against the programmed path (the
+    # stream's per-sample G is the decimated /tool_pose, so compare with the blocks instead)
+    dev = path_deviation(truth, chunks, prog.blocks, stride=25)
+    assert dev.fk_unconverged == 0
+    return float(dev.max_mm)
 
 
 def test_compiled_stream_compensates(tmp_path):

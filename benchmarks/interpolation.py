@@ -27,7 +27,7 @@ import numpy as np
 from tiarapost.blocks import Block, Pose
 from tiarapost.interp import CartesianInterpolator, InterpLimits, JointInterpolator
 from tiarapost.interp.deviation import path_deviation
-from tiarapost.interp.lookahead import slides
+from tiarapost.kinematics import inverse_slides as slides
 from tiarapost.interp.path import build_pieces, evaluate
 from tiarapost.kinematics import inverse
 from tiarapost.machine import load_machine

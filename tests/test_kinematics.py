@@ -107,3 +107,12 @@ def test_pivot_angles_small_at_home_and_grow_with_tilt():
     assert p.shape == (2, 6, 2)
     assert np.all(np.abs(p[0]) < 10)
     assert np.abs(p[1]).max() > np.abs(p[0]).max()
+
+
+def test_inverse_slides_fast_path_matches_inverse():
+    rng = np.random.default_rng(3)
+    G = rng.uniform([-300, -300, 2000], [300, 300, 2300], (500, 3))
+    n = rng.normal([0, 0, 1], 0.1, (500, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    np.testing.assert_allclose(kin.inverse_slides(M, G, n), kin.inverse(M, G, n).slides,
+                               rtol=0, atol=1e-9)

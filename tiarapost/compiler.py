@@ -130,7 +130,7 @@ def make_interpolator(machine: Machine, options: CompileOptions):
     if options.interpolation == "joint":
         from .interp import JointInterpolator
 
-        return JointInterpolator(lambda G, n: kin.inverse(machine, G, n).slides, limits,
+        return JointInterpolator(lambda G, n: kin.inverse_slides(machine, G, n), limits,
                                  thesis_short_moves=options.thesis_short_moves)
     from .interp import CartesianInterpolator
 

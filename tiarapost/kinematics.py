@@ -88,16 +88,43 @@ class IKResult:
         return np.all(self.reason == OK, axis=1)
 
 
+def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
+    """Coefficients of eq 3.33 per pose and axis: b = U·FP and c = |FP|² − L², each (N, 6).
+
+    FP = G + R(n)·P_G − F_l with eq 3.20's rotation written out (the hot path of cartesian
+    interpolation: no (N, 3, 3) temporaries). ``n`` must be unit vectors.
+    """
+    zx, zy = n[:, 0:1], n[:, 1:2]
+    zz = np.maximum(n[:, 2:3], -1.0 + N_TILT_MIN)
+    k = 1.0 / (1.0 + zz)
+    r00, r01, r11 = zy * zy * k + zz, -zx * zy * k, zx * zx * k + zz
+    P, F, U = m.P_G, m.F_l, m.U
+    x = G[:, 0:1] + r00 * P[:, 0] + r01 * P[:, 1] + zx * P[:, 2] - F[:, 0]
+    y = G[:, 1:2] + r01 * P[:, 0] + r11 * P[:, 1] + zy * P[:, 2] - F[:, 1]
+    z = G[:, 2:3] - zx * P[:, 0] - zy * P[:, 1] + zz * P[:, 2] - F[:, 2]
+    b = x * U[:, 0] + y * U[:, 1] + z * U[:, 2]
+    c = x * x + y * y + z * z - m.L ** 2
+    return b, c
+
+
+def inverse_slides(m: Machine, G: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Slide displacements (N, 6) for poses G, n (N, 3), unit n: eq 3.33's smaller root.
+
+    The fast path of :func:`inverse` without diagnostics (where there is no real root the
+    vertex of the parabola is returned, as in ``inverse``).
+    """
+    b, c = _eq_3_33(m, G, n)
+    return b - np.sqrt(np.maximum(b * b - c, 0.0))
+
+
 def inverse(m: Machine, G, n=None) -> IKResult:
     """Slide displacements for tool poses (eq 3.33): smaller root, checked against [0, stroke].
 
     λ² − 2 (U·FP) λ + |FP|² − L² = 0 with FP = P_i − F_li. The larger root puts the slide joint
     beyond the platform joint along U (an inverted leg) and is never used.
     """
-    P = platform_joints(m, G, n)
-    FP = P - m.F_l
-    b = _dot(FP, m.U)
-    c = _dot(FP, FP) - m.L**2
+    G, n = _poses(G, n)
+    b, c = _eq_3_33(m, G, n)
     disc = b * b - c
     root = disc >= 0
     lam = b - np.sqrt(np.where(root, disc, 0.0))
@@ -175,7 +202,8 @@ def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
     return s[..., -1] / s[..., 0]
 
 
-def _rodrigues(w: np.ndarray) -> np.ndarray:
+def rodrigues(w: np.ndarray) -> np.ndarray:
+    """Rotation matrices exp([w]×) for rotation vectors w (..., 3) → (..., 3, 3)."""
     th = np.linalg.norm(w, axis=-1)
     k = w / np.where(th > 0, th, 1.0)[..., None]
     K = np.zeros(w.shape[:-1] + (3, 3))
@@ -247,7 +275,7 @@ def forward(m: Machine, slides, guess_G=None, guess_n=None) -> FKResult:
         Gn, Rn, fnew = Ga.copy(), Ra.copy(), fa.copy()
         for _h in range(FK_MAX_HALVINGS):
             Gt = Ga + t[:, None] * step[:, :3]
-            Rt = _rodrigues(t[:, None] * step[:, 3:]) @ Ra
+            Rt = rodrigues(t[:, None] * step[:, 3:]) @ Ra
             _, _, lt = _legs(m, Gt, Rt, la)
             ft = lt - m.L
             ok = todo & (np.max(np.abs(ft), axis=1) < best)

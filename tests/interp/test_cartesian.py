@@ -172,17 +172,6 @@ def test_streaming_chunks_bounded():
     assert max(sizes) <= 1000 and sum(sizes) == ci.summary.samples
 
 
-def test_fast_slides_match_kinematics_inverse():
-    from tiarapost.interp.lookahead import slides
-
-    rng = np.random.default_rng(3)
-    G = rng.uniform([-300, -300, 2000], [300, 300, 2300], (500, 3))
-    n = rng.normal([0, 0, 1], 0.1, (500, 3))
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    np.testing.assert_allclose(slides(machine(), G, n), inverse(machine(), G, n).slides,
-                               rtol=0, atol=1e-9)
-
-
 def test_path_deviation_array_form_matches_chunks():
     blocks = polyline([(0, -100, 2064), (-200, 100, 2064)], 64.0, blend="exact")
     chunks = list(joint_linear_chunks(blocks, 500))

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import NumericalError, UsageError
-from ..kinematics import _rodrigues, forward
+from ..kinematics import forward, rodrigues
 from ..machine.model import Machine
 from . import params as P
 from .io import Measurements
@@ -125,7 +125,7 @@ def identify(m0: Machine, meas: Measurements, max_iter: int = MAX_ITER) -> Calib
             step = step_s / sc
             m_try = P.apply(m, step)
             dw = (c + np.einsum("nij,j->ni", D, step))[:, 3:]
-            R_try = _rodrigues(dw) @ R
+            R_try = rodrigues(dw) @ R
             r_t, H_t, c_t, D_t, f_t = _linearise(m_try, meas, R_try)
             cost_t = float(np.sum(r_t**2))
             if cost_t <= cost or mu > 1e12 * s[0] ** 2:

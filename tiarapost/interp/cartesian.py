@@ -30,7 +30,8 @@ from ..errors import NumericalError, UsageError
 from ..kinematics import inverse
 from ..samples import SampleChunk
 from .base import BlockTimings, InterpLimits, InterpSummary
-from .lookahead import Budget, PieceArrays, WindowPlan, plan_window, slides
+from ..kinematics import inverse_slides
+from .lookahead import Budget, PieceArrays, WindowPlan, plan_window
 from .path import Piece, build_pieces
 
 #: default samples per emitted chunk (1.2 s at 0.3 ms; cache-resident arrays are faster)
@@ -220,7 +221,7 @@ class CartesianInterpolator:
             sf = np.convolve(x - ref, np.full(nf, 1.0 / nf), mode="valid") + ref
             st.hist = x[len(x) - (nf - 1):] if nf > 1 else x[:0]
             G, n, pidx = pa.pose(sf)
-            q = slides(self.machine, G, n)
+            q = inverse_slides(self.machine, G, n)
             u = (sf - pa.sigma0[pidx]) / pa.length[pidx]
             second = pa.is_blend[pidx] & (u >= 0.5)
             block = np.where(second, pa.block2[pidx], pa.block[pidx])

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics import inverse_slides
 from .base import InterpLimits
 from .path import evaluate
 
@@ -124,26 +125,6 @@ class WindowPlan:
     split: int
 
 
-def slides(machine, G: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Slide displacements (N, 6) of unit-axis poses G, n (N, 3): eq 3.33, smaller root.
-
-    The per-sample hot path of cartesian mode: the same equation as
-    :func:`tiarapost.kinematics.inverse` (platform rotation of eq 3.20 written out, no
-    feasibility diagnostics — the checker reports those), about twice as fast; a test asserts
-    both agree to 1e-9 mm. Where there is no real root the vertex is returned, like ``inverse``.
-    """
-    zx, zy, zz = n[:, 0:1], n[:, 1:2], np.maximum(n[:, 2:3], -1.0 + 1e-9)
-    k = 1.0 / (1.0 + zz)
-    r00, r01, r11 = zy * zy * k + zz, -zx * zy * k, zx * zx * k + zz
-    P, F, U = machine.P_G, machine.F_l, machine.U
-    x = G[:, 0:1] + r00 * P[:, 0] + r01 * P[:, 1] + zx * P[:, 2] - F[:, 0]
-    y = G[:, 1:2] + r01 * P[:, 0] + r11 * P[:, 1] + zy * P[:, 2] - F[:, 1]
-    z = G[:, 2:3] - zx * P[:, 0] - zy * P[:, 1] + zz * P[:, 2] - F[:, 2]
-    b = x * U[:, 0] + y * U[:, 1] + z * U[:, 2]
-    c = x * x + y * y + z * z - machine.L ** 2
-    return b - np.sqrt(np.maximum(b * b - c, 0.0))
-
-
 def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """min(values[lo_i : hi_i + 1]) for each i (sparse table, vectorised); lo ≤ hi."""
     table = [values]
@@ -182,7 +163,7 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
     offs = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
     pts = (c[None, :] + offs[:, None] * d[None, :]).ravel()
     G, n, idx = pa.pose(pts)
-    q = slides(machine, G, n).reshape(5, len(sigma), 6)
+    q = inverse_slides(machine, G, n).reshape(5, len(sigma), 6)
     Gs = G.reshape(5, len(sigma), 3)
     dd = d[:, None]
     q1 = (-q[4] + 8 * q[3] - 8 * q[1] + q[0]) / (12 * dd)

@@ -34,7 +34,7 @@ from . import schema as S
 from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
-ZSTD_LEVEL = 3        # zstd's default; docs/stream-format.md has the level/speed measurements
+ZSTD_LEVEL = 1        # docs/stream-format.md has the level/speed/size measurements
 COMPRESS_QUEUE = 2    # chunks built ahead of the one being compressed (bounds memory)
 _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize

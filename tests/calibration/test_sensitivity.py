@@ -22,7 +22,7 @@ def test_rectangle_reachable_and_second_third_blocks_along_minus_y():
     c = np.asarray(S.RECT_CORNERS_XY_MM, float)
     d = np.diff(c, axis=0)
     assert np.all(d[1:3, 0] == 0) and np.all(d[1:3, 1] < 0)
-    assert len(d) == 10          # 10 blocks, the first from the origin
+    assert len(d) == 11          # a starting block from the origin, then the 10-block rectangle
 
 
 def test_table61_cases_and_ranking():
@@ -70,3 +70,18 @@ def test_cli_program_path(tmp_path, capsys):
     assert cli.main(["sensitivity", str(p), "--json", "--poses", "40"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["path"] == str(p)
+
+
+def test_default_path_is_the_bundled_rectangle_example():
+    from pathlib import Path
+
+    from tiarapost.calibration.sensitivity import RECT_CORNERS_XY_MM, RECT_Z_MM
+    from tiarapost.gcode import GcodeSettings, load_program
+    from tiarapost.machine import load_machine_config
+
+    ex = Path(__file__).resolve().parents[2] / "examples" / "rectangle_blended.ngc"
+    moves = [b for b in load_program(ex, GcodeSettings.from_machine(load_machine_config())).blocks
+             if b.kind != "rapid"]
+    corners = [moves[0].start.G[:2]] + [b.end.G[:2] for b in moves]
+    assert [tuple(map(float, c)) for c in RECT_CORNERS_XY_MM] == corners
+    assert all(b.end.G[2] == RECT_Z_MM for b in moves)

@@ -45,11 +45,13 @@ def test_rectangle_blended_thesis_5_6_2():
     assert kinds(bs) == ["rapid"] + ["linear"] * 11
     moves = bs[1:]
     assert all(b.blend == "blended" and b.feed_mm_s == 235.0 for b in moves)
-    assert moves[0].start.G == (0.0, 0.0, 2064.0) and moves[0].end.G == (-150.0, -100.0, 2064.0)
+    assert moves[0].start.G == (0.0, 0.0, 2064.0) and moves[0].end.G == (150.0, 100.0, 2064.0)
     assert [round(b.length_mm, 9) for b in moves[1:]] == [100.0] * 10
     assert moves[-1].end.G == moves[0].end.G
-    # the -Y leg of the rectangle (thesis: drives axes 0-3 negative, 4-5 positive)
-    assert moves[-1].end.G[1] < moves[-1].start.G[1]
+    # the second and third blocks run along -Y (thesis: axes 0-3 negative, 4-5 positive)
+    for b in moves[1:3]:
+        d = [e - s for e, s in zip(b.end.G, b.start.G)]
+        assert d[0] == 0 and d[1] == -100.0 and d[2] == 0
 
 
 def test_rectangle_csv_matches_gcode():

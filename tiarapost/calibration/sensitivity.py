@@ -23,8 +23,10 @@ from .measure import TABLE61_JOINT_MM, TABLE61_LEG_MM, TABLE61_SLIDE_DEG
 # −Y as the text says, and back to the origin — at the z of the §5.6/§6.5 test paths (2064 mm),
 # n = +z throughout. Pass a program to analyse another path.
 RECT_Z_MM = 2064.0
-RECT_CORNERS_XY_MM = ((0, 0), (100, 100), (100, 0), (100, -100), (0, -100), (-100, -100),
-                      (-100, 0), (-100, 100), (0, 100), (100, 100), (0, 0))
+#: the origin, then the rectangle of examples/rectangle_blended.ngc (10 blocks of 100 mm, the
+#: 2nd and 3rd along −Y as §5.6.2 says); tests/calibration ties the two together
+RECT_CORNERS_XY_MM = ((0, 0), (150, 100), (150, 0), (150, -100), (50, -100), (-50, -100),
+                      (-150, -100), (-150, 0), (-150, 100), (-50, 100), (50, 100), (150, 100))
 SAMPLES_PER_BLOCK = 25
 TABLE61_LEG = 1
 ERROR_NAMES = ("G_x", "G_y", "G_z", "n_x", "n_y", "n_z")

@@ -59,5 +59,24 @@ def run(args) -> int:
         print("travel       " + ", ".join(f"[{a:g}, {b:g}]" for a, b in lim["position_range_mm"]))
     print("channels     " + ", ".join(f"{t} ({n})" for t, n in doc["channels"].items()))
     for k, v in extra.items():
-        print(f"summary      {k} = {v}")
+        print(f"summary      {k} = {_short(k, v)}")
     return 0
+
+
+def _short(key: str, value) -> str:
+    """One line per summary entry: the compiler's deviation and per-block feeds condensed."""
+    if key == "deviation" and isinstance(value, dict) and "max_mm" in value:
+        where = f"block {value.get('block')}, line {value.get('line')}"
+        if value.get("time_s") is not None:
+            where += f", t = {value['time_s']:.3f} s"
+        return (f"max {value['max_mm']:.4g} mm ({where}; "
+                f"{value.get('samples_measured', '?')} samples measured by FK)")
+    if key == "blocks" and isinstance(value, list):
+        feeds = [b.get("feed_achieved_mm_s", 0.0) / b["feed_mm_s"] for b in value
+                 if isinstance(b, dict) and b.get("feed_mm_s")]
+        if feeds:
+            return (f"{len(value)} blocks; achieved/programmed feed min {min(feeds):.0%}, "
+                    f"mean {sum(feeds) / len(feeds):.0%} (--json for each block)")
+        return f"{len(value)} blocks"
+    text = str(value)
+    return text if len(text) <= 100 else text[:97] + "..."

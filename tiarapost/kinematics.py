@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .machine.chain import rotation_from_z
+from .machine.chain import Z_ANTIPODE_MIN, rotation_from_z
 from .machine.model import Machine
 
 # reason codes of IKResult.reason (per pose and axis)
@@ -21,7 +21,6 @@ REASONS = {OK: "ok", NO_ROOT: "unreachable", BELOW_HOME: "below_home", BEYOND_ST
 FK_TOL_MM = 1e-10          # leg-length residual at which Newton stops
 FK_MAX_ITER = 60
 FK_MAX_HALVINGS = 12       # backtracking steps of the damped Newton update
-N_TILT_MIN = 1e-9          # n_z must exceed −1 + this: eq 3.20 is singular at n = (0, 0, −1)
 
 
 def _poses(G, n=None):
@@ -37,10 +36,7 @@ def _poses(G, n=None):
 
 def platform_rotation(n) -> np.ndarray:
     """Rotation ^B R_G of the platform for tool axes ``n`` (N, 3) → (N, 3, 3) (eq 3.20)."""
-    n = np.atleast_2d(np.asarray(n, dtype=float))
-    n = n.copy()
-    n[:, 2] = np.maximum(n[:, 2], -1.0 + N_TILT_MIN)
-    return rotation_from_z(n)
+    return rotation_from_z(np.atleast_2d(np.asarray(n, dtype=float)))
 
 
 def _rotate(R: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -95,7 +91,7 @@ def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
     interpolation: no (N, 3, 3) temporaries). ``n`` must be unit vectors.
     """
     zx, zy = n[:, 0:1], n[:, 1:2]
-    zz = np.maximum(n[:, 2:3], -1.0 + N_TILT_MIN)
+    zz = np.maximum(n[:, 2:3], -1.0 + Z_ANTIPODE_MIN)
     k = 1.0 / (1.0 + zz)
     r00, r01, r11 = zy * zy * k + zz, -zx * zy * k, zx * zx * k + zz
     P, F, U = m.P_G, m.F_l, m.U

@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 N_AXES = 6
+#: eq 3.13/3.20 divide by 1 + z_z; z_z is kept above −1 + this (a tool pointing straight up)
+Z_ANTIPODE_MIN = 1e-9
 MIRROR_X = np.diag([-1.0, 1.0, 1.0])
 Y_AXIS = np.array([0.0, 1.0, 0.0])
 
@@ -43,7 +45,8 @@ def rotation_from_z(z) -> np.ndarray:
     """
     z = np.asarray(z, dtype=float)
     z = z / np.linalg.norm(z, axis=-1, keepdims=True)
-    zx, zy, zz = z[..., 0], z[..., 1], z[..., 2]
+    zx, zy = z[..., 0], z[..., 1]
+    zz = np.maximum(z[..., 2], -1.0 + Z_ANTIPODE_MIN)   # the formula is singular at z = (0, 0, −1)
     k = 1.0 / (1.0 + zz)
     R = np.empty(z.shape[:-1] + (3, 3))
     R[..., 0, 0] = zy * zy * k + zz

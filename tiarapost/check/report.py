@@ -186,7 +186,8 @@ class Report:
 
     def table(self, max_rows: int = 50) -> str:
         """Human-readable summary: one row per violation (infeasible blocks first), worst margins."""
-        rows = [f"{'block':>6} {'line':>6} {'kind':<12} {'where':<10} {'at':>6} {'by':>12}  pose"]
+        rows = [f"{'block':>6} {'line':>6} {'kind':<12} {'where':<10} {'at':>6} {'by':>12}  pose"
+                "  detail"]
         shown = 0
         for b in self.blocks:
             for v in b.violations:
@@ -197,7 +198,8 @@ class Report:
                 kind = v.kind if v.severity == "error" else f"{v.kind}(warn)"
                 G = " ".join(f"{x:.1f}" for x in v.G)
                 rows.append(f"{b.index:>6} {b.line:>6} {kind:<12} {where:<10} {v.at:6.3f} "
-                            f"{v.by:9.3f} {v.unit:<5} G=({G})")
+                            f"{v.by:9.3f} {v.unit:<5} G=({G})"
+                            + (f"  {v.detail}" if v.detail else ""))
                 shown += 1
         nviol = sum(len(b.violations) for b in self.blocks)
         if nviol > shown:

@@ -5,6 +5,10 @@ import signal
 
 from ._common import add_machine_argument, eprint, print_json
 
+#: ``--stg-port emulate``: the card emulator, at this base address
+EMULATE = "emulate"
+EMULATED_BASE = 0x300
+
 
 def add_motion_arguments(parser) -> None:
     add_machine_argument(parser)
@@ -21,7 +25,8 @@ def add_motion_arguments(parser) -> None:
     parser.add_argument("--no-feed-forward", action="store_true",
                         help="pure eq (4.1) as in the thesis (no velocity feed-forward)")
     parser.add_argument("--stg-port", metavar="PATH", default="/dev/port",
-                        help="stg: the port-I/O device (default /dev/port)")
+                        help="stg: the port-I/O device (default /dev/port); 'emulate': the "
+                             "card emulator with simulated axes behind it (at --start)")
     parser.add_argument("--stg-base", metavar="ADDR", type=lambda v: int(v, 0), default=None,
                         help="stg: card base address (default: scan 0x200–0x3E0 for BRDTST)")
     parser.add_argument("--json", action="store_true", help="one JSON document on stdout")
@@ -57,19 +62,45 @@ def make(args, cfg, start_mm, faults, homed=True):
     from ..runtime.backends import make_backend
 
     port = None
-    if args.backend == "stg":
+    if args.backend == "stg" and args.stg_port == EMULATE:
+        from ..runtime.backends.card_emulator import CardEmulator
+        from ..runtime.backends.sim import SimBackend
+
+        machine = SimBackend(servo=cfg.servo, initial_mm=start_mm, homed=False)
+        port = CardEmulator(EMULATED_BASE, machine=machine)
+    elif args.backend == "stg":
         from ..runtime.backends.stg import DevPort
 
-        port = DevPort(args.stg_port)
+        port = DevPort(args.stg_port)   # opened lazily, by the driver's first access
     return make_backend(args.backend, servo=cfg.servo, initial_mm=start_mm, faults=faults,
                         homed=homed, port=port, base=args.stg_base)
 
 
-def on_sigint(core) -> None:
-    """Ctrl-C = E-stop request: the next cycle inhibits (brakes, DACs 0, amplifiers off)."""
-    def handler(signum, frame):
-        core.estop_requested = True
-    signal.signal(signal.SIGINT, handler)
+class EStopOnSigint:
+    """Ctrl-C = E-stop request while the machine may move: the next cycle inhibits (brakes
+    on, DACs 0, amplifiers off). A context manager; leaving it restores the previous handler.
+    Pass :meth:`attach` as ``on_core`` to home/jog, or call it with the play core."""
+
+    def __init__(self):
+        self.core = None
+        self._previous = None
+
+    def attach(self, core) -> None:
+        self.core = core
+
+    def _handler(self, signum, frame):
+        if self.core is not None:
+            self.core.estop_requested = True
+        else:   # nothing armed yet: an ordinary interrupt
+            raise KeyboardInterrupt
+
+    def __enter__(self):
+        self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self._previous)
+        return False
 
 
 def report(args, result, rt) -> int:

@@ -1,7 +1,7 @@
 """tiarapost play: move the machine (or its simulator) along a verified setpoint stream."""
 from __future__ import annotations
 
-from ._runtime import add_motion_arguments, make, on_sigint, report, setup
+from ._runtime import EStopOnSigint, add_motion_arguments, make, report, setup
 
 HELP = "play a compiled setpoint stream on the simulator or the STG-II card"
 
@@ -9,13 +9,24 @@ HELP = "play a compiled setpoint stream on the simulator or the STG-II card"
 def add_arguments(parser) -> None:
     parser.add_argument("stream", metavar="F.mcap")
     add_motion_arguments(parser)
+    parser.add_argument("--home-speed", type=float, default=None, metavar="MM_S",
+                        help="stg: speed of the homing that precedes the run (default 5)")
+    parser.add_argument("--approach", action="store_true",
+                        help="stg: after homing, move (absolute jog, all axes, every watchdog "
+                             "on) to the stream's first setpoint; without it the stream must "
+                             "start at home")
+    parser.add_argument("--approach-speed", type=float, default=10.0, metavar="MM_S",
+                        help="peak slide speed of --approach (default 10)")
 
 
 def run(args) -> int:
+    from dataclasses import replace
+
     from ..runtime.play import check_stream, refused, run_stream
-    from ..runtime.servo import ServoCore
 
     cfg, rc, faults, rt, logger = setup(args)
+    if args.home_speed:
+        rc = replace(rc, home_speed_mm_s=args.home_speed)
     try:
         reader, why = check_stream(args.stream, cfg.hash, cfg.servo.sample_period_s)
         if reader is None:
@@ -25,32 +36,48 @@ def run(args) -> int:
             first = next(chunks, None)
             if first is None:
                 return report(args, refused("the stream has no samples"), rt)
-            start = args.start if args.start else first.position[0].tolist()
-            backend = make(args, cfg, start, faults)
-            home_offset = None
-            try:
-                if args.backend == "stg":
-                    from ..runtime.homing import home
 
-                    h = home(backend, cfg.servo, rc, logger=logger)
-                    if not h.completed:
-                        return report(args, h, rt)
-                    home_offset = h.home_offset_counts
-                else:
-                    backend.open()
-                core = ServoCore(backend, cfg.servo, rc, faults=faults, logger=logger,
-                                 home_offset=home_offset)
-                on_sigint(core)
+            def all_chunks():
+                yield first
+                yield from chunks
 
-                def all_chunks():
-                    yield first
-                    yield from chunks
-
-                result = run_stream(all_chunks(), backend, cfg.servo, rc, core=core,
-                                    opened=True, expected_samples=reader.sample_count)
-            finally:
-                backend.close()
+            if args.backend == "stg":
+                start = args.start or (5.0,) * 6   # emulator only: inside the pre-home zone
+            else:
+                start = args.start if args.start else first.position[0].tolist()
+            backend = make(args, cfg, start, faults, homed=args.backend != "stg")
+            with EStopOnSigint() as estop:
+                try:
+                    if args.backend == "stg":
+                        result = _home_then_play(args, cfg, rc, logger, backend, estop,
+                                                 first, all_chunks(), reader.sample_count)
+                    else:
+                        result = run_stream(all_chunks(), backend, cfg.servo, rc,
+                                            faults=faults, logger=logger,
+                                            expected_samples=reader.sample_count,
+                                            on_core=estop.attach)
+                finally:
+                    backend.close()
         return report(args, result, rt)
     finally:
         if logger is not None:
             logger.close()
+
+
+def _home_then_play(args, cfg, rc, logger, backend, estop, first, chunks, expected):
+    """The card's counters are zeroed by its init: home first, in the same process, and keep
+    the machine armed through the approach into the run (the brakes never take the load)."""
+    from ..runtime.homing import home
+    from ..runtime.jog import approach
+    from ..runtime.play import run_stream
+
+    h = home(backend, cfg.servo, rc, logger=logger, keep_armed=True, on_core=estop.attach)
+    if not h.completed:
+        return h
+    core = h.core
+    if args.approach:
+        a = approach(core, first.position[0], rc, speed_mm_s=args.approach_speed)
+        if not a.completed:
+            return a
+    return run_stream(chunks, backend, cfg.servo, rc, core=core, opened=True, armed=True,
+                      expected_samples=expected)

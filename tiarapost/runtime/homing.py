@@ -11,6 +11,12 @@ H_TO_CENTER are refused, §4.7.1):
 3. continue (+) until the encoder index pulse: that count is home;
 4. hold home while the next axis homes.
 
+On the simulator the index pulse is the plant's flag; on the STG-II it is the card's index
+latch (``StgBackend.index_seen``), so the same code homes the card (tested end to end against
+the card emulator with simulated axes behind it). With ``keep_armed=True`` the machine stays
+armed, holding home, and :attr:`HomeResult.core` is the running :class:`ServoCore` (``play
+--backend stg`` continues from it without letting the brakes take the load).
+
 The min switch of the axis being homed is the only limit input allowed during homing.
 """
 from __future__ import annotations
@@ -34,6 +40,8 @@ class HomeResult:
     home_offset_counts: list
     positions_mm: list
     events: list = field(default_factory=list)
+    #: the armed core holding home (``keep_armed=True`` and completed), else None
+    core: ServoCore | None = field(default=None, repr=False)
 
     def to_json(self) -> dict:
         return {"completed": self.completed, "stopped_by": self.stopped_by,
@@ -42,8 +50,13 @@ class HomeResult:
 
 
 def home(backend, servo, config: RuntimeConfig | None = None, *, mode: str = "closed_loop",
-         order=range(6), faults=(), logger=None) -> HomeResult:
-    """Home the axes in ``order``; returns the home offsets (raw counts at home)."""
+         order=range(6), faults=(), logger=None, keep_armed: bool = False,
+         on_core=None) -> HomeResult:
+    """Home the axes in ``order``; returns the home offsets (raw counts at home).
+
+    ``on_core(core)`` is called with the :class:`ServoCore` before it moves (the CLI installs
+    its Ctrl-C = E-stop handler there).
+    """
     if mode != "closed_loop":
         raise RuntimeFault(f"{mode} homing refused: only closed-loop homing is safe on the "
                            "Tiara (§4.7.1: one brake line for all six axes — an axis whose "
@@ -51,6 +64,8 @@ def home(backend, servo, config: RuntimeConfig | None = None, *, mode: str = "cl
     rc = config or RuntimeConfig()
     backend.open()
     core = ServoCore(backend, servo, rc, faults=faults, logger=logger, homed=False)
+    if on_core is not None:
+        on_core(core)
     counts, _ = backend.read()
     core.home_offset = list(counts)           # until homed: counts from the start position
     stop = core.arm()
@@ -62,10 +77,12 @@ def home(backend, servo, config: RuntimeConfig | None = None, *, mode: str = "cl
         if stop:
             break
         core.homed[axis] = True
-    if stop is None:
+    armed = keep_armed and stop is None
+    if stop is None and not armed:
         stop = core.finish(sp)
     pos = [a / cpm for a in core.act]
-    return HomeResult(stop is None, stop, list(core.home_offset), pos, core.events)
+    return HomeResult(stop is None, stop, list(core.home_offset), pos, core.events,
+                      core if armed else None)
 
 
 def _home_axis(core: ServoCore, sp, i, rc, T, cpm, n) -> str | None:

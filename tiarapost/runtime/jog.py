@@ -14,6 +14,7 @@ import numpy as np
 from ..samples import SampleChunk
 from .config import RuntimeConfig
 from .play import RunResult, refused, run_stream
+from .servo import ServoCore
 
 JOG_MODES = ("absolute", "incremental", "continuous")
 CHUNK = 1000
@@ -50,21 +51,51 @@ def jog_profile(start_mm, mode: str, values, T: float, *, speed_mm_s: float = 10
     return start + s[:, None] * (target - start)
 
 
+def _outside_soft_limits(pos: np.ndarray, rc: RuntimeConfig) -> str | None:
+    lo, hi = rc.soft_limits_mm()
+    end = pos[-1]
+    bad = np.flatnonzero((pos.min(axis=0) < lo) | (pos.max(axis=0) > hi))
+    if bad.size:
+        i = int(bad[0])
+        return (f"jog would take axis {i} to {end[i]:.3f} mm, outside its soft limits "
+                f"[{lo[i]:.1f}, {hi[i]:.1f}] mm")
+    return None
+
+
 def jog(backend, servo, mode: str, values, config: RuntimeConfig | None = None, *,
-        speed_mm_s: float = 10.0, duration_s: float = 1.0, faults=(), logger=None) -> RunResult:
-    """Jog all six axes (``mode`` in ``JOG_MODES``; ``values`` mm or mm/s, shape (6,))."""
+        speed_mm_s: float = 10.0, duration_s: float = 1.0, faults=(), logger=None,
+        on_core=None) -> RunResult:
+    """Jog all six axes (``mode`` in ``JOG_MODES``; ``values`` mm or mm/s, shape (6,)).
+
+    ``on_core(core)`` is called with the :class:`ServoCore` before anything moves (the CLI
+    installs its Ctrl-C = E-stop handler there).
+    """
     rc = config or RuntimeConfig()
     backend.open()
     counts, _ = backend.read()
     start = np.asarray(counts, float) / servo.counts_per_mm
     pos = jog_profile(start, mode, values, servo.sample_period_s, speed_mm_s=speed_mm_s,
                       duration_s=duration_s)
-    lo, hi = rc.soft_limits_mm()
-    end = pos[-1]
-    bad = np.flatnonzero((pos.min(axis=0) < lo) | (pos.max(axis=0) > hi))
-    if bad.size:
-        i = int(bad[0])
-        return refused(f"jog would take axis {i} to {end[i]:.3f} mm, outside its soft limits "
-                       f"[{lo[i]:.1f}, {hi[i]:.1f}] mm")
-    return run_stream(_chunks(pos, servo.sample_period_s), backend, servo, rc, faults=faults,
-                      logger=logger, opened=True)
+    why = _outside_soft_limits(pos, rc)
+    if why:
+        return refused(why)
+    core = ServoCore(backend, servo, rc, faults=faults, logger=logger)
+    if on_core is not None:
+        on_core(core)
+    return run_stream(_chunks(pos, servo.sample_period_s), backend, servo, rc, core=core,
+                      opened=True)
+
+
+def approach(core: ServoCore, target_mm, config: RuntimeConfig | None = None, *,
+             speed_mm_s: float = 10.0) -> RunResult:
+    """From an armed ``core`` (holding, e.g. after homing), move to ``target_mm`` (6,) with an
+    absolute jog and stay armed, holding the target (``play --backend stg --approach``)."""
+    rc = config or core.rc
+    start = np.asarray(core.act, float) / core.cpm
+    pos = jog_profile(start, "absolute", target_mm, core.T, speed_mm_s=speed_mm_s)
+    why = _outside_soft_limits(pos, rc)
+    if why:
+        core.finish([float(a) for a in core.act])
+        return refused(why)
+    return run_stream(_chunks(pos, core.T), core.b, None, rc, core=core, opened=True,
+                      armed=True, finish=False)

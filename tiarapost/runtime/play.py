@@ -38,7 +38,8 @@ def refused(reason: str) -> RunResult:
 
 def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, faults=(),
                logger=None, expected_samples: int | None = None, core: ServoCore | None = None,
-               opened: bool = False, home_offset=None) -> RunResult:
+               opened: bool = False, home_offset=None, armed: bool = False,
+               finish: bool = True, on_core=None) -> RunResult:
     """Play an iterable of :class:`~tiarapost.samples.SampleChunk` on ``backend``.
 
     The first setpoint must be within ``config.start_tolerance_mm`` of the actual positions,
@@ -46,35 +47,53 @@ def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, f
     release only once the amplifiers hold), one sample per cycle, finish (brakes on, DACs 0,
     amplifiers off). A stream that raises while being read, skips samples, or ends before
     ``expected_samples`` stops the machine with ``stopped_by="stream"``.
+
+    ``armed=True``: ``core`` is already armed and holding (after homing or a previous move);
+    the run continues from it without re-arming, and a refused start brings it to the safe
+    state through :meth:`ServoCore.finish`. ``on_core(core)`` is called before anything moves
+    (the CLI's Ctrl-C = E-stop handler). ``finish=False`` leaves it armed, holding the last
+    setpoint, for the next move. The maximum following errors reported are this run's.
     """
     rc = config or RuntimeConfig()
     if not opened:
         backend.open()
     core = core or ServoCore(backend, servo, rc, faults=faults, logger=logger,
                              home_offset=home_offset)
+    if on_core is not None:
+        on_core(core)
     it = iter(chunks)
     try:
         first = next(it)
     except StopIteration:
         return refused("the stream has no samples")
     except (StreamError, OSError, ValueError) as exc:
-        return refused(f"stream unreadable: {exc}")
+        return _refuse(core, armed, f"stream unreadable: {exc}")
     actual = core.read_mm()
     sp0 = first.position[0].tolist()
     dist = max(abs(a - s) for a, s in zip(actual, sp0))
     if dist > rc.start_tolerance_mm:
-        return refused(f"first setpoint is {dist:.3f} mm from the actual position "
+        return _refuse(core, armed, f"first setpoint is {dist:.3f} mm from the actual position "
                        f"(limit {rc.start_tolerance_mm} mm); jog there first")
-    stop = core.arm()
+    if armed:
+        core.max_fe[:] = [0.0] * 6
+        stop = None
+    else:
+        stop = core.arm()
     cycles = 0
     cpm = core.cpm
     last = [s * cpm for s in sp0]
     if stop is None:
         stop, cycles, last = _play(core, first, it, expected_samples, cpm)
-    if stop is None:
+    if stop is None and finish:
         stop = core.finish(last)
     return RunResult(stop is None, stop, cycles, core.budget.total, list(core.max_fe),
                      core.loop_cost_us(), events=core.events)
+
+
+def _refuse(core: ServoCore, armed: bool, reason: str) -> RunResult:
+    if armed:   # it holds: let the brakes take the load gently before refusing
+        core.finish([float(a) for a in core.act])
+    return refused(reason)
 
 
 def _play(core: ServoCore, first, it, expected, cpm):

@@ -14,6 +14,13 @@ Modelled (thesis wording in brackets):
   [§4.6.1 "the encoder counts were incorrect … the card was not initialized"].
 * BRDTST returns the board's serial signature nibbles.
 * DAC registers: volts = (0x1000 − register) × 20 V / 8192.
+* The index-pulse latch (``IDLEN`` arms per axis, ``IDL`` reads the latched bits; the
+  register model of ``stg.py``).
+* Optionally the machine behind the card: ``machine`` is a :class:`~.sim.SimBackend` whose six
+  axes are driven by the card's DAC pins, amplifier-enable pins (A2–A7) and brake pin (D0);
+  :meth:`CardEmulator.advance` integrates them and feeds back the encoder counts, the limit
+  and fault input pins (Appendix B wiring) and the index pulses. So the driver — init,
+  homing on switch + index, play — runs end to end against the emulator.
 
 ``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove
 the init sequence never releases the brakes.
@@ -21,17 +28,20 @@ the init sequence never releases the brakes.
 from __future__ import annotations
 
 from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_MASTER_RESET, CMD_QUAD_X4, CMD_RESET_ADDR,
-                  CMD_RESET_CNT, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0, DAC_ZERO, PORT_A, PORT_B,
-                  PORT_C, PORT_D)
+                  CMD_RESET_CNT, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0, DAC_ZERO, IDL, IDLEN,
+                  N_AXES, PORT_A, PORT_B, PORT_C, PORT_D)
 
 _SIGNATURE_READS = (0xA0, 0x10, 0xC0, 0x30, 0xD0, 0x50, 0xE0, 0x70)  # bits 2,4,5,6 → 0x74
 GARBAGE = 0x5A3C71
+_PORTS = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
+_CNT_D_CH = {a: ch for ch, a in enumerate(CNT_D)}
+_CNT_C_CH = {a: ch for ch, a in enumerate(CNT_C)}
 
 
 class CardEmulator:
-    """Port-I/O object emulating one STG-II at ``base``."""
+    """Port-I/O object emulating one STG-II at ``base`` (with ``machine`` behind it, or none)."""
 
-    def __init__(self, base: int = 0x300):
+    def __init__(self, base: int = 0x300, machine=None):
         self.base = base
         self.latch = {"A": 0, "B": 0, "C": 0, "D": 0}
         self.is_input = {"A": 0xFF, "B": 0xFF, "C": 0xFF, "D": 0xFF}   # power-on: all inputs
@@ -46,7 +56,33 @@ class CardEmulator:
         self._latched = [0] * 8
         self._ptr = [0] * 8
         self._sig = 0
+        self.index_enable = 0
+        self.index_latch = 0
         self.writes: list[tuple[int, int, bool]] = []
+        self.machine = machine
+        if machine is not None:
+            self._sense()
+
+    # --- the machine behind the card ------------------------------------------------------
+    def advance(self, dt_s: float) -> None:
+        """Let ``dt_s`` pass for the attached machine: drive it from the output pins, then
+        sense its encoders, switches, faults and index pulses."""
+        m = self.machine
+        if m is None:
+            return
+        m.volts = [self.dac_volts(ch) for ch in range(N_AXES)]
+        m.enabled = self.amp_enabled()
+        m.brake_hold = self.brakes_hold()
+        m.advance(dt_s)
+        self._sense()
+        for i in range(N_AXES):
+            if m.index_seen(i) and self.index_enable & (1 << i):
+                self.index_latch |= 1 << i
+
+    def _sense(self) -> None:
+        counts, word = self.machine.read()
+        self.position[:N_AXES] = counts
+        self.set_input_word(word)
 
     # --- world side ---------------------------------------------------------------------
     def pin(self, port: str) -> int:
@@ -70,33 +106,32 @@ class CardEmulator:
             self.pins_in[p] = (word >> (8 * i)) & 0xFF
 
     # --- port I/O -------------------------------------------------------------------------
-    def _addr(self, addr: int) -> int:
-        return addr - self.base
-
     def inb(self, addr: int) -> int:
-        a = self._addr(addr)
-        ports = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
-        if a in ports:
-            return self.pin(ports[a])
+        a = addr - self.base
+        if a in _CNT_D_CH:
+            ch = _CNT_D_CH[a]
+            ptr = self._ptr[ch]
+            self._ptr[ch] = (ptr + 1) % 3
+            return (self._latched[ch] >> (8 * ptr)) & 0xFF
+        if a in _PORTS:
+            return self.pin(_PORTS[a])
         if a == CNTRL0:
             return self.cntrl0
+        if a == IDL:
+            return self.index_latch
         if a == BRDTST:
             v = _SIGNATURE_READS[self._sig % 8]
             self._sig += 1
             return v
-        if a in CNT_D:
-            ch = CNT_D.index(a)
-            byte = (self._latched[ch] >> (8 * self._ptr[ch])) & 0xFF
-            self._ptr[ch] = (self._ptr[ch] + 1) % 3
-            return byte
         return 0xFF
 
     def outb(self, value: int, addr: int) -> None:
-        a = self._addr(addr)
+        a = addr - self.base
         value &= 0xFF
-        ports = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
-        if a in ports:
-            self.latch[ports[a]] = value
+        if a in _CNT_C_CH:
+            self._counter_cmd(_CNT_C_CH[a], value)
+        elif a in _PORTS:
+            self.latch[_PORTS[a]] = value
         elif a == ABC_DIR and value & 0x80:
             self.is_input["A"] = 0xFF if value & 0x10 else 0
             self.is_input["B"] = 0xFF if value & 0x02 else 0
@@ -108,15 +143,16 @@ class CardEmulator:
         elif a == CNTRL0:
             if self.d_dir_written:
                 self.cntrl0 = value
-        elif a in CNT_C:
-            self._counter_cmd(CNT_C.index(a), value)
+        elif a == IDLEN:
+            self.index_enable = value
+            self.index_latch &= value          # disarming clears the latch
         self.writes.append((a, value, self.brakes_hold()))
 
     def inw(self, addr: int) -> int:
         return self.inb(addr) | (self.inb(addr + 1) << 8)
 
     def outw(self, value: int, addr: int) -> None:
-        a = self._addr(addr)
+        a = addr - self.base
         if DAC_0 <= a < DAC_0 + 16 and (a - DAC_0) % 2 == 0:
             self.dac[(a - DAC_0) // 2] = value & 0x1FFF
             self.writes.append((a, value & 0xFFFF, self.brakes_hold()))

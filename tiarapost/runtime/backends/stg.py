@@ -7,6 +7,14 @@ Register map (offsets from the card base, I/O space; the Model 2 layout)::
     DAC_n            0x10 + 2n   13-bit DAC, word; code 0x1000 = 0 V, written as 0x1000 − c
     PORT_A 0x400, PORT_B 0x402, PORT_C 0x404, ABC_DIR 0x406   82C55 #1 (A, B, C, mode word)
     CNTRL0 0x401, BRDTST 0x403, PORT_D 0x405, D_DIR 0x407     82C55 #2 (its A, B, C, mode)
+    IDL 0x408 (read), IDLEN 0x409 (write)                     index-pulse latch (see below)
+
+Index-pulse latch. The thesis names no register for it; the STG-II routes each encoder's
+index pulse to a latch (the sample code calls it through the interrupt controller). We model
+it as: ``IDLEN`` bit n = 1 arms the latch of axis n, 0 disarms and clears it; ``IDL`` bit n
+reads 1 once an index pulse of axis n passed while armed. :meth:`StgBackend.index_seen`
+reads the bit and re-arms (clear, then arm). The offsets are our assumption, one pair of
+constants to change against the card's manual.
 
 Direction (mode) words: bit 7 = 1, and a 1 bit makes the port an input — #1: bit4 A,
 bit3 C-upper, bit1 B, bit0 C-lower; #2: bit4 CNTRL0, bit3 D-upper, bit1 BRDTST, bit0 D-lower.
@@ -33,6 +41,7 @@ CNT_C = (0x02, 0x03, 0x06, 0x07, 0x0A, 0x0B, 0x0E, 0x0F)
 DAC_0 = 0x10
 PORT_A, PORT_B, PORT_C, ABC_DIR = 0x400, 0x402, 0x404, 0x406
 CNTRL0, BRDTST, PORT_D, D_DIR = 0x401, 0x403, 0x405, 0x407
+IDL, IDLEN = 0x408, 0x409
 #: mode words (bit set = input)
 ABC_A_OUT_BC_IN = 0x80 | 0x08 | 0x02 | 0x01
 D_ALL_IN = 0x80 | 0x08 | 0x02 | 0x01
@@ -66,14 +75,17 @@ class DevPort:
         return self._fd
 
     def inb(self, addr: int) -> int:
-        return os.pread(self._open(), 1, addr)[0]
+        b = os.pread(self._open(), 1, addr)
+        if len(b) != 1:
+            raise RuntimeFault(f"stg backend: {self.path} is not a port-I/O device (short read "
+                               f"at {addr:#x})")
+        return b[0]
 
     def outb(self, value: int, addr: int) -> None:
         os.pwrite(self._open(), bytes([value & 0xFF]), addr)
 
     def inw(self, addr: int) -> int:
-        b = os.pread(self._open(), 2, addr)
-        return b[0] | (b[1] << 8)
+        return self.inb(addr) | (self.inb(addr + 1) << 8)
 
     def outw(self, value: int, addr: int) -> None:
         os.pwrite(self._open(), bytes([value & 0xFF, (value >> 8) & 0xFF]), addr)
@@ -106,6 +118,9 @@ class StgBackend:
         self._ext = [0] * 8        # extended (unwrapped) count
         self.port_d = 0
         self.is_open = False
+        self._index_armed = 0
+        # the card emulator lets its simulated axes move; on hardware time passes by itself
+        self._port_advance = getattr(self.port, "advance", None)
 
     # --- init ---------------------------------------------------------------------------
     def find_base(self) -> int:
@@ -130,6 +145,8 @@ class StgBackend:
             raise RuntimeFault("stg backend: CNTRL0 did not restore after setting D_DIR")
         p.outb(0, b + PORT_A)                    # amplifiers disabled in the latch first
         p.outb(ABC_A_OUT_BC_IN, b + ABC_DIR)
+        p.outb(0, b + IDLEN)                     # index latches disarmed and cleared
+        self._index_armed = 0
         for axis in range(8):
             p.outw(DAC_ZERO, b + DAC_0 + 2 * axis)
         for c in CNT_C:                          # counters wrong until initialised (§4.6.1)
@@ -172,12 +189,18 @@ class StgBackend:
         self.port.outb(self.port_d & 0x0F, self.base + PORT_D)
 
     def index_seen(self, axis: int) -> bool:
-        # The STG-II latches index pulses in its interrupt controller (IRR/IXEVN/IXODD); the
-        # runtime uses the min switch + index sequence only on the simulator for now.
-        raise RuntimeFault("stg backend: index-pulse homing is not implemented yet")
+        """Read the index latch of ``axis``; clear and re-arm it (armed on the first call)."""
+        p, b, bit = self.port, self.base, 1 << axis
+        seen = bool(self._index_armed & bit) and bool(p.inb(b + IDL) & bit)
+        if seen or not self._index_armed & bit:
+            p.outb(self._index_armed & ~bit, b + IDLEN)   # clear
+            self._index_armed |= bit
+            p.outb(self._index_armed, b + IDLEN)          # re-arm
+        return seen
 
     def advance(self, dt_s: float) -> None:
-        return None
+        if self._port_advance is not None:
+            self._port_advance(dt_s)
 
     def close(self) -> None:
         if self.is_open:

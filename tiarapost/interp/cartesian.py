@@ -21,6 +21,7 @@ Method, budget and measurements: docs/interpolation_cartesian.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import islice
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -31,8 +32,8 @@ from ..kinematics import inverse
 from ..samples import SampleChunk
 from .base import BlockTimings, InterpLimits, InterpSummary
 from ..kinematics import inverse_slides
-from .lookahead import Budget, PieceArrays, WindowPlan, plan_window
-from .path import Piece, build_pieces
+from .lookahead import Budget, WindowPlan, plan_window
+from .path import BATCH_BLOCKS, PathBuilder, PieceArrays
 
 #: default samples per emitted chunk (1.2 s at 0.3 ms; cache-resident arrays are faster)
 CHUNK_SAMPLES = 4096
@@ -102,25 +103,31 @@ class CartesianInterpolator:
         """Yield the program's samples in chunks; sets :attr:`summary` and :attr:`report`."""
         self.summary = self.report = None
         rec = _Recorder()
-        pieces = build_pieces(rec.watch(blocks), self.path_tolerance_mm)
+        it = iter(blocks)
+        builder = PathBuilder(self.path_tolerance_mm)
         budget = Budget.from_limits(self.limits)
-        buf: list[Piece] = []
+        buf = PieceArrays.empty()
         exhausted = False
         st = _State(budget.filter_samples)
         window = self.window_mm
         zones: list[tuple[float, float, float]] = []
         retries = inconsistent = tries = 0
         while True:
-            while not exhausted and (not buf or buf[-1].sigma0 + buf[-1].length
-                                     < st.sigma + window):
-                p = next(pieces, None)
-                if p is None:
-                    exhausted = True
+            parts = [buf]
+            end = buf.end if len(buf) else -np.inf
+            while not exhausted and end < st.sigma + window:
+                bl = list(islice(it, BATCH_BLOCKS))
+                if bl:
+                    new = builder.add(bl)
+                    rec.add(builder.rows)
                 else:
-                    buf.append(p)
-            if not buf:
+                    new, exhausted = builder.finish(), True
+                if len(new):
+                    parts.append(new)
+                    end = new.end
+            buf = pa = PieceArrays.concat(parts)
+            if not len(buf):
                 break
-            pa = _arrays(buf)
             if st.q_tail is None:
                 st.start(self.machine, pa)
             plan = plan_window(self.machine, pa, budget, st.sigma, st.v, exhausted, zones)
@@ -149,21 +156,20 @@ class CartesianInterpolator:
                 break
             keep = min(st.sigma_f_last, st.sigma) - 2.0 * budget.filter_s * float(pa.feed.max()) \
                 - 4.0
-            while len(buf) > 1 and buf[0].sigma0 + buf[0].length < keep:
-                buf.pop(0)
+            drop = int(np.searchsorted(buf.sigma0 + buf.length, keep, side="left"))
+            if drop:
+                buf = buf.select(slice(min(drop, len(buf) - 1), None))
             zones = [z for z in zones if z[1] >= keep]
         q_end = st.q_tail[-1] if st.q_tail is not None else np.zeros(6)
         end_err = 0.0
-        if buf:
-            last = buf[-1]
-            G_end, n_end = last.ctrl[-1, :3], last.ctrl[-1, 3:]
+        if len(buf):
+            G_end, n_end = buf.ctrl[-1, -1, :3], buf.ctrl[-1, -1, 3:]
             lam = inverse(self.machine, G_end, n_end / np.linalg.norm(n_end)).slides[0]
             end_err = float(np.max(np.abs(q_end - lam)))
         self.summary = rec.summary(st.k_next_emit, st.t, st.peaks, end_err, self.limits,
                                    self.limits.sample_period_s)
         self.report = CartesianReport(budget.filter_s, st.max_ratio, retries,
-                                      inconsistent, float(buf[-1].sigma0 + buf[-1].length)
-                                      if buf else 0.0)
+                                      inconsistent, buf.end)
 
     # ----------------------------------------------------------------- helpers
     def _samples(self, pa: PieceArrays, plan: WindowPlan, st0: "_State", budget: Budget):
@@ -220,9 +226,8 @@ class CartesianInterpolator:
             ref = x[0]
             sf = np.convolve(x - ref, np.full(nf, 1.0 / nf), mode="valid") + ref
             st.hist = x[len(x) - (nf - 1):] if nf > 1 else x[:0]
-            G, n, pidx = pa.pose(sf)
+            G, n, pidx, u = pa.pose(sf, with_u=True)
             q = inverse_slides(self.machine, G, n)
-            u = (sf - pa.sigma0[pidx]) / pa.length[pidx]
             second = pa.is_blend[pidx] & (u >= 0.5)
             block = np.where(second, pa.block2[pidx], pa.block[pidx])
             line = np.where(second, pa.line2[pidx], pa.line[pidx])
@@ -325,22 +330,6 @@ class _State:
         return chunk, ratio, sf_e
 
 
-def _arrays(buf: list[Piece]) -> PieceArrays:
-    nxt = buf[1:] + buf[-1:]
-    return PieceArrays(
-        sigma0=np.array([p.sigma0 for p in buf]), length=np.array([p.length for p in buf]),
-        ctrl=np.array([p.ctrl for p in buf]), block=np.array([p.block for p in buf], np.int64),
-        block2=np.array([q.block for q in nxt], np.int64),
-        line=np.array([p.line for p in buf], np.int64),
-        line2=np.array([q.line for q in nxt], np.int64),
-        feed=np.array([p.feed_mm_s for p in buf]),
-        stop_after=np.array([p.stop_after for p in buf]),
-        rest_s=np.array([p.rest_s for p in buf]),
-        dwell_block=np.array([p.dwell_block for p in buf], np.int64),
-        dwell_line=np.array([p.dwell_line for p in buf], np.int64),
-        is_blend=np.array([p.blend for p in buf]))
-
-
 class _Recorder:
     """Per-block bookkeeping, one row of 6 float64 per block (48 bytes): index, line, programmed
     length and feed, first and last sample attributed to the block."""
@@ -349,13 +338,16 @@ class _Recorder:
         self.rows = np.empty((1024, 6))
         self.n = 0
 
-    def watch(self, blocks: Iterable[Block]) -> Iterator[Block]:
-        for b in blocks:
-            if self.n == len(self.rows):
-                self.rows = np.concatenate([self.rows, np.empty_like(self.rows)])
-            self.rows[self.n] = (b.index, b.line, b.length_mm, float(b.feed_mm_s), -1.0, -1.0)
-            self.n += 1
-            yield b
+    def add(self, rows: np.ndarray) -> None:
+        """Record blocks: rows (B, 4) of index, line, programmed length (mm), feed (mm/s)."""
+        need = self.n + len(rows)
+        if need > len(self.rows):
+            grown = np.empty((max(need, 2 * len(self.rows)), 6))
+            grown[:self.n] = self.rows[:self.n]
+            self.rows = grown
+        self.rows[self.n:need, :4] = rows
+        self.rows[self.n:need, 4:] = -1.0
+        self.n = need
 
     def mark(self, chunk: SampleChunk) -> None:
         b = chunk.block

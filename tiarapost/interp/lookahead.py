@@ -31,7 +31,7 @@ import numpy as np
 
 from ..kinematics import inverse_slides
 from .base import InterpLimits
-from .path import evaluate
+from .path import PieceArrays
 
 #: fractions of the slide limits given to each term (sum ≤ 1 leaves margin for discretisation)
 ALPHA_V = 0.97   # Q1 σ̇ ≤ α_v V
@@ -78,32 +78,6 @@ class Budget:
     @property
     def filter_s(self) -> float:
         return self.filter_samples * self.limits.sample_period_s
-
-
-@dataclass
-class PieceArrays:
-    """The pieces in the look-ahead window, as arrays (P,) / (P, 6, 6)."""
-
-    sigma0: np.ndarray
-    length: np.ndarray
-    ctrl: np.ndarray
-    block: np.ndarray
-    block2: np.ndarray
-    line: np.ndarray
-    line2: np.ndarray
-    feed: np.ndarray
-    stop_after: np.ndarray
-    rest_s: np.ndarray
-    dwell_block: np.ndarray
-    dwell_line: np.ndarray
-    is_blend: np.ndarray
-
-    @property
-    def end(self) -> float:
-        return float(self.sigma0[-1] + self.length[-1]) if len(self.sigma0) else 0.0
-
-    def pose(self, sigma: np.ndarray):
-        return evaluate(self.sigma0, self.length, self.ctrl, sigma, self.is_blend)
 
 
 @dataclass(frozen=True)

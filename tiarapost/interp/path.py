@@ -23,8 +23,9 @@ are blended like any other near-tangent polyline.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 from math import sqrt
+from itertools import islice
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -53,162 +54,349 @@ GAP_MM = 1e-3
 
 
 
-@dataclass(frozen=True)
-class Piece:
-    """One Bézier piece of the path.
+#: blocks read from the stream per vectorised batch (bounded memory, few numpy calls per block)
+BATCH_BLOCKS = 512
+
+
+@dataclass
+class PieceArrays:
+    """Path pieces as arrays, in path order.
 
     Attributes
     ----------
-    sigma0, length : float
-        Path parameter at the start (mm) and the piece's extent in σ (mm, > 0).
-    ctrl : ndarray, shape (6, 6)
+    sigma0, length : ndarray (P,)
+        Path parameter at each piece's start (mm) and its extent in σ (mm, > 0).
+    ctrl : ndarray (P, 6, 6)
         Control points: columns 0–2 tool tip G (mm), 3–5 un-normalised tool axis.
-    block, line : int
-        Source block index and program line the piece's samples are attributed to.
-    feed_mm_s : float
-        Tool-tip feed cap (for a pure reorientation: the cap on dσ/dt).
-    tolerance_mm : float
-        Largest distance from the programmed polyline this piece may have (0 for block parts).
-    stop_after : bool
-        The path stops exactly at the piece's end.
-    rest_s : float
-        Extra rest at the end (dwell), s.
-    blend : bool
+    block, line : ndarray of int (P,)
+        Source block index and program line the piece's samples are attributed to;
+        ``block2``/``line2`` those of the second half of a corner blend (the block after it).
+    feed : ndarray (P,)
+        Tool-tip feed cap, mm/s (for a pure reorientation: the cap on dσ/dt).
+    tolerance : ndarray (P,)
+        Largest distance from the programmed polyline a piece may have (0 for block parts).
+    stop_after : ndarray of bool (P,)
+        The path stops exactly at the piece's end; ``rest_s`` extra rest there (dwell, s) and
+        ``dwell_block``/``dwell_line`` the dwell's block (−1 if none).
+    is_blend : ndarray of bool (P,)
         A corner blend (True) or a block's straight part.
     """
 
-    sigma0: float
-    length: float
+    sigma0: np.ndarray
+    length: np.ndarray
     ctrl: np.ndarray
-    block: int
-    line: int
-    feed_mm_s: float
-    tolerance_mm: float = 0.0
-    stop_after: bool = False
-    rest_s: float = 0.0
-    blend: bool = False
-    dwell_block: int = -1
-    dwell_line: int = -1
+    block: np.ndarray
+    block2: np.ndarray
+    line: np.ndarray
+    line2: np.ndarray
+    feed: np.ndarray
+    tolerance: np.ndarray
+    stop_after: np.ndarray
+    rest_s: np.ndarray
+    dwell_block: np.ndarray
+    dwell_line: np.ndarray
+    is_blend: np.ndarray
+    _tab: np.ndarray | None = field(default=None, repr=False, compare=False)
+    _pow: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+    def __len__(self) -> int:
+        return len(self.sigma0)
+
+    @property
+    def end(self) -> float:
+        return float(self.sigma0[-1] + self.length[-1]) if len(self.sigma0) else 0.0
+
+    def pose(self, sigma: np.ndarray, with_u: bool = False):
+        """G (N, 3), unit n (N, 3), piece index (N,) [and piece parameter u (N,)] at σ (N,)."""
+        if self._tab is None:
+            self._tab = _table(self.sigma0, self.length, self.ctrl)
+            self._pow = _power(self.ctrl)
+        G, n, idx, u = _evaluate(self._tab, self._pow, self.is_blend, sigma)
+        return (G, n, idx, u) if with_u else (G, n, idx)
+
+    def select(self, sel) -> "PieceArrays":
+        """The pieces ``sel`` (slice, index or mask array)."""
+        return PieceArrays(**{k: getattr(self, k)[sel] for k in _PIECE_FIELDS})
+
+    @staticmethod
+    def concat(parts: list["PieceArrays"]) -> "PieceArrays":
+        parts = [p for p in parts if len(p)] or parts[:1]
+        if len(parts) == 1:
+            return parts[0]
+        return PieceArrays(**{k: np.concatenate([getattr(p, k) for p in parts])
+                              for k in _PIECE_FIELDS})
+
+    @staticmethod
+    def empty() -> "PieceArrays":
+        z, zi, zb = np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool)
+        return PieceArrays(z, z, np.zeros((0, 6, 6)), zi, zi, zi, zi, z, z, zb, z, zi, zi, zb)
 
 
-_W_LINE = np.linspace(0.0, 1.0, 6)[:, None]
+_PIECE_FIELDS = [f.name for f in fields(PieceArrays) if not f.name.startswith("_")]
+_W_LINE = np.linspace(0.0, 1.0, 6)
 #: blend control points at these multiples of d before (−) / after (+) the corner
-_W_BLEND = np.array([-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])[:, None]
+_W_BLEND = np.array([-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])
 
 
-def _line_ctrl(G0, G1, n0, n1) -> np.ndarray:
-    return np.concatenate([G0 + _W_LINE * (G1 - G0), n0 + _W_LINE * (n1 - n0)], axis=1)
+def _unit_rows(n: np.ndarray) -> np.ndarray:
+    return n / np.sqrt(np.einsum("ni,ni->n", n, n))[:, None]
 
 
-def _tilt(n0: np.ndarray, n1: np.ndarray) -> float:
-    c = float(n0 @ n1) / sqrt(float(n0 @ n0) * float(n1 @ n1))
-    return float(np.arccos(min(1.0, max(-1.0, c))))
+def _tilt(n0: np.ndarray, n1: np.ndarray) -> np.ndarray:
+    """Angle (rad) between unit rows of ``n0`` and ``n1`` (K, 3)."""
+    return np.arccos(np.clip(np.einsum("ni,ni->n", n0, n1), -1.0, 1.0))
 
 
-class _Seg:
-    """A motion block while its pieces are being built."""
+class PathBuilder:
+    """Blocks → path pieces, vectorised over batches of blocks, one motion block of look-ahead.
 
-    __slots__ = ("block", "G0", "G1", "n0", "n1", "length", "rot_only", "d_in", "t", "ns")
-
-    def __init__(self, block: Block, G0, G1, n0, n1, length: float, rot_only: bool):
-        self.block, self.G0, self.G1, self.n0, self.n1 = block, G0, G1, n0, n1
-        self.length, self.rot_only, self.d_in = length, rot_only, 0.0
-        inv = 1.0 / length if length > 0.0 else 0.0
-        self.t = (G1 - G0) * inv            # unit tangent of the tool tip
-        self.ns = (n1 - n0) * inv           # d n / d(arc length)
-
-    def piece(self, sigma: float, d_out: float, stop: bool, rest: float, dwell) -> Piece | None:
-        b = self.block
-        if self.rot_only:
-            L = ROT_WEIGHT_MM * _tilt(self.n0, self.n1)
-            ctrl = _line_ctrl(self.G0, self.G0, self.n0, self.n1)
-        else:
-            L = self.length - self.d_in - d_out
-            e = self.length - d_out
-            ctrl = _line_ctrl(self.G0 + self.d_in * self.t, self.G0 + e * self.t,
-                              self.n0 + self.d_in * self.ns, self.n0 + e * self.ns)
-        if L <= ZERO_LENGTH_MM:
-            return None
-        return Piece(sigma, L, ctrl, b.index, b.line, float(b.feed_mm_s), 0.0, stop, rest,
-                     False, dwell[0], dwell[1])
-
-
-def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float) -> Iterator[Piece]:
-    """Path pieces for a block stream, with one block of look-ahead (streaming, bounded memory).
-
-    Dwell blocks become a rest at the end of the previous piece. A dwell before the first motion
-    is not represented (the program starts at rest anyway).
+    ``add(blocks)`` returns the pieces that are final after these blocks (the last motion block
+    waits for its successor, which decides its end); ``finish()`` returns the rest. Dwell blocks
+    become a rest at the end of the previous exact stop (accumulated until one is emitted).
     """
-    sigma = 0.0
-    prev: _Seg | None = None
-    pending_rest = 0.0
-    pending_dwell: tuple[int, int] = (-1, -1)
-    dwell_between = False
-    for b in blocks:
-        if b.kind == "dwell":
-            pending_rest += float(b.dwell_s)
-            pending_dwell = (b.index, b.line)
-            dwell_between = True
-            continue
-        G0, G1, n0, n1 = np.array((b.start.G, b.end.G, b.start.n, b.end.n), dtype=float)
-        n0 /= sqrt(float(n0 @ n0))
-        n1 /= sqrt(float(n1 @ n1))
-        dG = G1 - G0
-        length = sqrt(float(dG @ dG))
+
+    def __init__(self, path_tolerance_mm: float):
+        self.tol = float(path_tolerance_mm)
+        self.sigma = 0.0
+        self.prev: dict | None = None      # the last motion block (its piece not emitted yet)
+        self.offset = 0                    # stream position of the next batch's first block
+        self.dwell_total = 0.0             # dwell time of all blocks so far, s
+        self.consumed = 0.0                # ... of it already given to an exact stop
+        self.consumed_pos = 0              # dwells before this stream position are given
+        self.last_dwell = (-1, -1, -1)     # stream position, index, line of the last dwell
+        #: per-block rows of the last ``add``: index, line, tool-tip length, feed
+        self.rows = np.zeros((0, 4))
+
+    def add(self, blocks: list[Block]) -> PieceArrays:
+        B = len(blocks)
+        o = self.offset
+        self.offset += B
+        is_dwell = np.array([b.kind == "dwell" for b in blocks], bool)
+        P = np.array([(b.start.G, b.end.G, b.start.n, b.end.n) for b in blocks],
+                     dtype=float).reshape(B, 4, 3)
+        feed = np.array([b.feed_mm_s for b in blocks], dtype=float)
+        index = np.array([b.index for b in blocks], np.int64)
+        line = np.array([b.line for b in blocks], np.int64)
+        dG = P[:, 1] - P[:, 0]
+        length = np.sqrt(np.einsum("ni,ni->n", dG, dG))
+        self.rows = np.c_[index, line, length, feed]
+        n0, n1 = _unit_rows(P[:, 2]), _unit_rows(P[:, 3])
         rot_only = length < ZERO_LENGTH_MM
-        if rot_only and _tilt(n0, n1) < ZERO_TILT_RAD:
-            continue                                   # a null block: nothing moves
-        if not (np.isfinite(b.feed_mm_s) and b.feed_mm_s > 0.0):
+        tilt = _tilt(n0, n1)
+        motion = ~is_dwell & ~(rot_only & (tilt < ZERO_TILT_RAD))
+        badf = motion & ~(np.isfinite(feed) & (feed > 0.0))
+        if badf.any():
+            b = blocks[int(np.argmax(badf))]
             raise ProgramError("<program>", b.line, b.column, f"{b.kind} block {b.index} has "
                                f"feed {b.feed_mm_s!r} mm/s; it must be positive")
-        seg = _Seg(b, G0, G1, n0, n1, length, rot_only)
-        if prev is None:
-            prev, dwell_between = seg, False
-            continue
-        pb = prev.block
-        gap = prev.G1 - seg.G0
-        ngap = prev.n1 - seg.n0
-        if float(gap @ gap) > GAP_MM**2 or float(ngap @ ngap) > GAP_MM**2:
-            raise ProgramError("<program>", b.line, b.column,
-                               f"block {b.index} starts {sqrt(float(gap @ gap)):.4g} mm away from "
-                               f"where block {pb.index} ended; the path must be continuous")
-        joined = float(gap @ gap) < CONTINUITY_MM**2 and float(ngap @ ngap) < CONTINUITY_MM**2
-        blended = (pb.blend == "blended" and pb.stop is None and not dwell_between and joined
-                   and not prev.rot_only and not seg.rot_only)
-        dwell_between = False
-        if not blended:
-            p = prev.piece(sigma, 0.0, True, pending_rest, pending_dwell)
-            pending_rest, pending_dwell = 0.0, (-1, -1)
-        else:
-            dt, dn = seg.t - prev.t, seg.ns - prev.ns
-            two_sin = sqrt(float(dt @ dt))             # |t2 − t1| = 2 sin(θ/2)
-            if two_sin + sqrt(float(dn @ dn)) < TANGENT_TOL:
-                p = prev.piece(sigma, 0.0, False, 0.0, (-1, -1))
-            else:
-                tol = pb.tolerance_mm if pb.tolerance_mm > 0.0 else path_tolerance_mm
-                d = BLEND_MAX_FRACTION * min(prev.length, seg.length)
-                if two_sin > 0.0:
-                    d = min(d, BLEND_TOL_FRACTION * tol / (BLEND_REACH * 0.5 * two_sin))
-                p = prev.piece(sigma, d, False, 0.0, (-1, -1))
-                if p is not None:
-                    yield p
-                    sigma += p.length
-                w = _W_BLEND * d
-                first = np.arange(6)[:, None] < 3
-                tG = np.where(first, prev.t, seg.t)
-                tn = np.where(first, prev.ns, seg.ns)
-                ctrl = np.concatenate([prev.G1 + w * tG, prev.n1 + w * tn], axis=1)
-                p = Piece(sigma, 2.0 * d, ctrl, pb.index, pb.line,
-                          float(min(pb.feed_mm_s, b.feed_mm_s)), tol, False, 0.0, True)
-                seg.d_in = d
-        if p is not None:
+        # dwells: total dwell before each position of the batch, and the last dwell before it
+        dw = np.where(is_dwell, np.array([b.dwell_s for b in blocks], dtype=float), 0.0)
+        cum = self.dwell_total + np.r_[0.0, np.cumsum(dw)]           # (B+1,) before position
+        ldl = np.maximum.accumulate(np.where(is_dwell, np.arange(B), -1))
+        ld_pos = np.r_[self.last_dwell[0], np.where(ldl >= 0, o + ldl, self.last_dwell[0])]
+        ld_idx = np.r_[self.last_dwell[1], np.where(ldl >= 0, index[np.maximum(ldl, 0)],
+                                                    self.last_dwell[1])]
+        ld_line = np.r_[self.last_dwell[2], np.where(ldl >= 0, line[np.maximum(ldl, 0)],
+                                                     self.last_dwell[2])]
+        self.dwell_total = float(cum[-1])
+        self.last_dwell = (int(ld_pos[-1]), int(ld_idx[-1]), int(ld_line[-1]))
+        mi = np.flatnonzero(motion)
+        seg = {
+            "pos": o + mi, "G0": P[mi, 0], "G1": P[mi, 1], "n0": n0[mi], "n1": n1[mi],
+            "length": length[mi], "rot": rot_only[mi], "tilt": tilt[mi], "feed": feed[mi],
+            "index": index[mi], "line": line[mi],
+            "column": np.array([blocks[i].column for i in mi], np.int64),
+            "blend": np.array([blocks[i].blend == "blended" and blocks[i].stop is None
+                               for i in mi], bool),
+            "tolp": np.array([blocks[i].tolerance_mm for i in mi], dtype=float),
+            "d_in": np.zeros(len(mi)),
+        }
+        if self.prev is not None:
+            seg = {k: np.concatenate([self.prev[k], v]) for k, v in seg.items()}
+        if len(seg["pos"]) < 2:
+            self.prev = seg if len(seg["pos"]) else self.prev
+            return PieceArrays.empty()
+        out, d_last = self._junctions(seg, (cum, ld_pos, ld_idx, ld_line, o))
+        self.prev = {k: v[-1:] for k, v in seg.items()}
+        self.prev["d_in"] = np.array([d_last])
+        return out
+
+    def _junctions(self, s, dwells):
+        cum, ld_pos, ld_idx, ld_line, o = dwells
+        K = len(s["pos"])
+        J = K - 1                        # junctions 1..K-1 between s[k-1] and s[k]
+        a, b = slice(0, J), slice(1, K)
+        gap = s["G1"][a] - s["G0"][b]
+        ngap = s["n1"][a] - s["n0"][b]
+        g2 = np.einsum("ni,ni->n", gap, gap)
+        n2 = np.einsum("ni,ni->n", ngap, ngap)
+        jump = (g2 > GAP_MM**2) | (n2 > GAP_MM**2)
+        if jump.any():
+            j = int(np.argmax(jump))
+            raise ProgramError("<program>", int(s["line"][j + 1]), int(s["column"][j + 1]),
+                               f"block {int(s['index'][j + 1])} starts {sqrt(g2[j]):.4g} mm away"
+                               f" from where block {int(s['index'][j])} ended; the path must be "
+                               f"continuous")
+        pb = s["pos"][b] - o                  # batch positions of the blocks after junctions
+        # a dwell lies between s[k-1] and s[k] if the last dwell before s[k] is after s[k-1]
+        dwell_between = ld_pos[pb] > s["pos"][a]
+        joined = (g2 < CONTINUITY_MM**2) & (n2 < CONTINUITY_MM**2)
+        blended = s["blend"][a] & ~dwell_between & joined & ~s["rot"][a] & ~s["rot"][b]
+        L = np.where(s["length"] > 0.0, s["length"], 1.0)
+        t = np.where(s["length"][:, None] > 0.0, (s["G1"] - s["G0"]) / L[:, None], 0.0)
+        ns = np.where(s["length"][:, None] > 0.0, (s["n1"] - s["n0"]) / L[:, None], 0.0)
+        dt, dn = t[b] - t[a], ns[b] - ns[a]
+        two_sin = np.sqrt(np.einsum("ni,ni->n", dt, dt))
+        tangent = two_sin + np.sqrt(np.einsum("ni,ni->n", dn, dn)) < TANGENT_TOL
+        tol = np.where(s["tolp"][a] > 0.0, s["tolp"][a], self.tol)
+        d = BLEND_MAX_FRACTION * np.minimum(s["length"][a], s["length"][b])
+        safe = np.where(two_sin > 0.0, two_sin, 1.0)
+        d = np.where(two_sin > 0.0,
+                     np.minimum(d, BLEND_TOL_FRACTION * tol / (BLEND_REACH * 0.5 * safe)), d)
+        corner = blended & ~tangent
+        d = np.where(corner, d, 0.0)
+        d_in = np.r_[s["d_in"][0], d]     # (K,)
+        stop = ~blended
+        # rest at each exact stop: all dwell time not yet given to an earlier stop
+        rest = np.zeros(J)
+        rb = np.full(J, -1, np.int64)
+        rl = np.full(J, -1, np.int64)
+        st = np.flatnonzero(stop)
+        if len(st):
+            at = cum[pb[st]]
+            rest[st] = np.diff(np.r_[self.consumed, at])
+            lp = ld_pos[pb[st]]
+            since = np.r_[self.consumed_pos, s["pos"][st + 1][:-1]]
+            has = lp >= since
+            rb[st] = np.where(has, ld_idx[pb[st]], -1)
+            rl[st] = np.where(has, ld_line[pb[st]], -1)
+            self.consumed, self.consumed_pos = float(at[-1]), int(s["pos"][st[-1] + 1])
+        pieces = self._straight(s, slice(0, J), d_in[:J], d, stop, rest, rb, rl)
+        # corner blends
+        cj = np.flatnonzero(corner)
+        w = _W_BLEND[None, :, None] * d[cj, None, None]
+        first = (np.arange(6) < 3)[None, :, None]
+        tG = np.where(first, t[cj][:, None, :], t[cj + 1][:, None, :])
+        tn = np.where(first, ns[cj][:, None, :], ns[cj + 1][:, None, :])
+        bctrl = np.concatenate([s["G1"][cj][:, None, :] + w * tG,
+                                s["n1"][cj][:, None, :] + w * tn], axis=2)
+        nb = len(cj)
+        zi = np.full(nb, -1, np.int64)
+        blends = dict(length=2.0 * d[cj], ctrl=bctrl, block=s["index"][cj],
+                      block2=s["index"][cj + 1], line=s["line"][cj], line2=s["line"][cj + 1],
+                      feed=np.minimum(s["feed"][cj], s["feed"][cj + 1]), tolerance=tol[cj],
+                      stop_after=np.zeros(nb, bool), rest_s=np.zeros(nb), dwell_block=zi,
+                      dwell_line=zi, is_blend=np.ones(nb, bool))
+        # interleave: straight part of s[k] (key 2k), then the blend after it (key 2k+1)
+        keys = np.r_[2 * np.arange(J), 2 * cj + 1]
+        valid = np.r_[pieces.pop("valid"), np.ones(nb, bool)]
+        order = np.argsort(keys, kind="stable")
+        order = order[valid[order]]
+        cols = {k: np.concatenate([pieces[k], blends[k]])[order] for k in blends}
+        return self._emit(cols), float(d_in[-1])
+
+    def _straight(self, s, sel, d_in, d_out, stop, rest, rb, rl) -> dict:
+        G0, G1, n0, n1 = s["G0"][sel], s["G1"][sel], s["n0"][sel], s["n1"][sel]
+        ln = s["length"][sel]
+        rot = s["rot"][sel]
+        Lr = np.where(ln > 0.0, ln, 1.0)[:, None]
+        t = np.where(ln[:, None] > 0.0, (G1 - G0) / Lr, 0.0)
+        ns = np.where(ln[:, None] > 0.0, (n1 - n0) / Lr, 0.0)
+        e = ln - d_out
+        A_G = np.where(rot[:, None], G0, G0 + d_in[:, None] * t)
+        B_G = np.where(rot[:, None], G0, G0 + e[:, None] * t)
+        A_n = np.where(rot[:, None], n0, n0 + d_in[:, None] * ns)
+        B_n = np.where(rot[:, None], n1, n0 + e[:, None] * ns)
+        A = np.concatenate([A_G, A_n], axis=1)[:, None, :]
+        Bc = np.concatenate([B_G, B_n], axis=1)[:, None, :]
+        ctrl = A + _W_LINE[None, :, None] * (Bc - A)
+        L = np.where(rot, ROT_WEIGHT_MM * s["tilt"][sel], ln - d_in - d_out)
+        return dict(length=L, ctrl=ctrl, block=s["index"][sel], block2=s["index"][sel],
+                    line=s["line"][sel], line2=s["line"][sel], feed=s["feed"][sel],
+                    tolerance=np.zeros(len(L)), stop_after=stop, rest_s=rest, dwell_block=rb,
+                    dwell_line=rl, is_blend=np.zeros(len(L), bool), valid=L > ZERO_LENGTH_MM)
+
+    def _emit(self, cols: dict) -> PieceArrays:
+        sig = self.sigma + np.r_[0.0, np.cumsum(cols["length"])]
+        self.sigma = float(sig[-1])
+        return PieceArrays(sigma0=sig[:-1], **cols)
+
+    def finish(self) -> PieceArrays:
+        """The last motion block's piece (stops exactly, with the pending rest)."""
+        if self.prev is None:
+            return PieceArrays.empty()
+        s, self.prev = self.prev, None
+        has = self.last_dwell[0] >= self.consumed_pos
+        rb = np.array([self.last_dwell[1] if has else -1], np.int64)
+        rl = np.array([self.last_dwell[2] if has else -1], np.int64)
+        p = self._straight(s, slice(0, 1), s["d_in"], np.zeros(1), np.ones(1, bool),
+                           np.array([self.dwell_total - self.consumed]), rb, rl)
+        valid = p.pop("valid")
+        return self._emit({k: v[valid] for k, v in p.items()})
+
+
+def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,
+                 batch: int = BATCH_BLOCKS) -> Iterator[PieceArrays]:
+    """Path pieces for a block stream, in batches (streaming, bounded memory)."""
+    it = iter(blocks)
+    pb = PathBuilder(path_tolerance_mm)
+    while True:
+        bl = list(islice(it, batch))
+        if not bl:
+            break
+        p = pb.add(bl)
+        if len(p):
             yield p
-            sigma += p.length
-        prev = seg
-    if prev is not None:
-        p = prev.piece(sigma, 0.0, True, pending_rest, pending_dwell)
-        if p is not None:
-            yield p
+    p = pb.finish()
+    if len(p):
+        yield p
+
+
+def _table(sigma0: np.ndarray, length: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
+    """Per piece (P, 14): first control point (6), last − first (6), σ0, 1 / length."""
+    c0 = ctrl[:, 0, :]
+    return np.concatenate([c0, ctrl[:, 5, :] - c0, sigma0[:, None], 1.0 / length[:, None]],
+                          axis=1)
+
+
+#: Bernstein (degree 5) → power basis: coefficient k of u^k is sum_j _B2P[k, j] P_j
+_B2P = np.array([[1, 0, 0, 0, 0, 0], [-5, 5, 0, 0, 0, 0], [10, -20, 10, 0, 0, 0],
+                 [-10, 30, -30, 10, 0, 0], [5, -20, 30, -20, 5, 0], [-1, 5, -10, 10, -5, 1]],
+                dtype=float)
+
+
+def _power(ctrl: np.ndarray) -> np.ndarray:
+    """Power-basis coefficients of u^1..u^5 (P, 5, 6) of ``ctrl − ctrl[0]`` (exact-ish
+    differences, so µm blends at 2 m from the origin keep their precision)."""
+    return np.einsum("kj,pjd->pkd", _B2P[1:], ctrl - ctrl[:, :1, :])
+
+
+def _evaluate(table: np.ndarray, power: np.ndarray, curved_pieces: np.ndarray,
+              sigma: np.ndarray):
+    idx = np.searchsorted(table[:, 12], sigma, side="right") - 1
+    np.clip(idx, 0, len(table) - 1, out=idx)
+    row = table[idx]                       # one gather (N, 14)
+    u = (sigma - row[:, 12]) * row[:, 13]
+    np.clip(u, 0.0, 1.0, out=u)
+    X = row[:, :6]
+    curved = np.flatnonzero(curved_pieces[idx]) if curved_pieces.any() else idx[:0]
+    if len(curved):
+        # blends: P0 + Horner in the power basis; straight parts stay exactly linear in u
+        C = power[idx[curved]]             # (Nc, 5, 6)
+        uc = u[curved, None]
+        Y = C[:, 4] * uc
+        for k in (3, 2, 1, 0):
+            Y += C[:, k]
+            Y *= uc
+        straight = np.ones(len(u), bool)
+        straight[curved] = False
+        X[straight] += u[straight, None] * row[straight, 6:12]
+        X[curved] += Y
+    else:
+        X += u[:, None] * row[:, 6:12]
+    n = X[:, 3:]
+    n /= np.sqrt(np.einsum("ni,ni->n", n, n))[:, None]
+    return X[:, :3], n, idx, u
 
 
 def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.ndarray,
@@ -229,22 +417,10 @@ def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.
     -------
     G (N, 3), n (N, 3) unit, idx (N,) piece index.
     """
-    idx = np.clip(np.searchsorted(pieces_sigma0, sigma, side="right") - 1, 0, len(pieces_len) - 1)
-    u = np.clip((sigma - pieces_sigma0[idx]) / pieces_len[idx], 0.0, 1.0)
-    c0 = pieces_ctrl[:, 0, :]
-    # straight parts are linear in u; only blend samples need the Bernstein sum
-    X = c0[idx] + u[:, None] * (pieces_ctrl[:, 5, :] - c0)[idx]
     if pieces_curved is None:
-        pieces_curved = np.abs(pieces_ctrl - (c0[:, None, :] + _W_LINE[None] * (
+        c0 = pieces_ctrl[:, 0, :]
+        pieces_curved = np.abs(pieces_ctrl - (c0[:, None, :] + _W_LINE[None, :, None] * (
             pieces_ctrl[:, 5, :] - c0)[:, None, :])).max(axis=(1, 2)) > 0.0
-    curved = np.flatnonzero(pieces_curved[idx])
-    if len(curved):
-        uc = u[curved]
-        mc = 1.0 - uc
-        u2, m2 = uc * uc, mc * mc
-        w = np.stack([m2 * m2 * mc, 5.0 * uc * m2 * m2, 10.0 * u2 * m2 * mc,
-                      10.0 * u2 * uc * m2, 5.0 * u2 * u2 * mc, u2 * u2 * uc], axis=1)
-        X[curved] = np.einsum("nk,nkd->nd", w, pieces_ctrl[idx[curved]])
-    n = X[:, 3:]
-    n = n / np.sqrt(np.einsum("ni,ni->n", n, n))[:, None]
-    return X[:, :3], n, idx
+    G, n, idx, _ = _evaluate(_table(pieces_sigma0, pieces_len, pieces_ctrl),
+                             _power(pieces_ctrl), pieces_curved, np.asarray(sigma, dtype=float))
+    return G, n, idx

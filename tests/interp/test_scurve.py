@@ -152,3 +152,28 @@ def test_piecewise_jerk_is_continuous_and_matches_quadrature():
         hi = prof.evaluate(np.array([tb]))
         for x, y in zip(lo[:3], hi[:3]):
             assert abs(x[0, 0] - y[0, 0]) < 1e-6
+
+
+def test_uniform_eval_matches_direct_powers():
+    """eval_phases with ``period`` (Taylor-shifted pieces on the integer basis, long phases cut,
+    short ones gathered) equals ``[1, τ, τ², τ³] @ C`` evaluated directly, also accumulating."""
+    from tiarapost.interp.scurve import ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, eval_phases
+
+    rng = np.random.default_rng(3)
+    period = 3e-4
+    rows = np.array([3, 0, SHORT_PHASE_ROWS, 2 * ROWS_PER_PRODUCT + 17, 1, 500])
+    starts = np.cumsum(rows) - rows
+    ends = starts + rows
+    n = int(rows.sum())
+    coeffs = rng.normal(size=(len(rows), 4, 5)) * np.array([1.0, 1e2, 1e4, 1e6])[None, :, None]
+    tau0 = rng.uniform(0.0, 2.0, len(rows))
+    expect = np.empty((n, 5))
+    for k in range(len(rows)):
+        tau = tau0[k] + np.arange(rows[k]) * period
+        expect[starts[k]:ends[k]] = np.vander(tau, 4, increasing=True) @ coeffs[k]
+    out = np.full((n, 5), np.nan)
+    eval_phases(starts, ends, coeffs, out, tau0, period=period)
+    scale = np.abs(expect).max()
+    assert np.allclose(out, expect, rtol=0, atol=1e-12 * scale)
+    eval_phases(starts, ends, coeffs, out, tau0, period=period, accumulate=True)
+    assert np.allclose(out, 2 * expect, rtol=0, atol=2e-12 * scale)

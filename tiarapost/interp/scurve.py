@@ -279,10 +279,15 @@ class PiecewiseJerk:
         return tuple(out[:, q * n_ax:(q + 1) * n_ax] for q in range(4))
 
 
-#: rows per matrix product: larger products make OpenBLAS start threads, slow on shared cores
+#: rows per matrix product (and length of the cached power basis); larger products make
+#: OpenBLAS start threads, slow on shared cores
 ROWS_PER_PRODUCT = 4096
-#: phases with fewer rows are evaluated together by one per-row gather instead of a product each
-SHORT_PHASE_ROWS = 8
+#: pieces with fewer rows are evaluated together by one per-row gather instead of a product each
+SHORT_PHASE_ROWS = 24
+#: ``[1, k, k², k³]`` for ``k = 0 … ROWS_PER_PRODUCT − 1``: exact integers in float64 (k³ < 2⁵³)
+_K = np.arange(ROWS_PER_PRODUCT, dtype=float)
+_BASIS = np.stack([np.ones_like(_K), _K, _K * _K, _K * _K * _K], axis=1)
+_BASIS.flags.writeable = False
 
 
 def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
@@ -290,53 +295,87 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
                 accumulate: bool = False) -> None:
     """``out[starts[k]:ends[k]] (+)= [1, τ, τ², τ³] @ coeffs[k]`` for every phase ``k``.
 
-    The closed-form evaluation of polynomial phases at sorted sample times, vectorised: the powers
-    of ``τ`` for all rows at once, then one small matrix product per long phase (per
-    :data:`ROWS_PER_PRODUCT` rows) and one gather for all phases shorter than
-    :data:`SHORT_PHASE_ROWS`. No per-sample Python loop.
+    The closed-form evaluation of polynomial phases at sorted sample times, vectorised, with no
+    per-sample Python loop and no per-sample temporaries beyond the output:
+
+    * uniform sampling (``period``): each phase is cut into pieces of ≤ :data:`ROWS_PER_PRODUCT`
+      rows; every piece's cubic is re-expanded about its first sample in the sample index ``k``
+      (Taylor shift, ``d_0 = c(τ_0)``, ``d_1 = c'(τ_0) T``, ``d_2 = c''(τ_0) T²/2``,
+      ``d_3 = c_3 T³``, all pieces at once), so a piece is one product of the cached integer basis
+      ``[1, k, k², k³]`` with its ``(4, C)`` coefficients, written straight into ``out``;
+    * arbitrary sorted times (``t``): the powers of ``τ = t − origin`` for all rows, then the same
+      products.
+
+    Pieces shorter than :data:`SHORT_PHASE_ROWS` are evaluated together by one gather.
 
     Parameters
     ----------
     starts, ends : ndarray of int, shape (M,)
         Row range of each phase in ``out`` (ranges do not overlap).
     coeffs : ndarray, shape (M, 4, C)
+        Power-basis coefficients in ``τ`` (row ``r`` multiplies ``τ**r``).
     out : ndarray, shape (N, C)
         C-contiguous rows (may be a column slice when ``accumulate``).
     origin : ndarray, shape (M,)
         With ``t`` (N,): phase start times, ``τ = t − origin[k]``. With ``period``: ``τ`` of the
         phase's first row, and ``τ`` grows by ``period`` per row (uniform sampling).
     """
-    rows = ends - starts
+    rows = np.subtract(ends, starts)
     live = np.flatnonzero(rows > 0)
     if len(live) == 0:
         return
-    starts, ends, rows, origin = starts[live], ends[live], rows[live], origin[live]
-    first = np.cumsum(rows) - rows                       # first row of each phase in ``pw``
-    ph = np.repeat(np.arange(len(live)), rows)
-    within = np.arange(int(rows.sum())) - first[ph]
-    pw = np.empty((len(ph), 4))
-    pw[:, 0] = 1.0
-    if t is None:
-        pw[:, 1] = origin[ph] + within * period
-    else:
-        pw[:, 1] = t[starts[ph] + within] - origin[ph]
-    np.multiply(pw[:, 1], pw[:, 1], out=pw[:, 2])
-    np.multiply(pw[:, 2], pw[:, 1], out=pw[:, 3])
+    starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
+    if t is not None:
+        first = np.cumsum(rows) - rows                   # first row of each phase in ``pw``
+        ph = np.repeat(np.arange(len(live)), rows)
+        pw = np.empty((len(ph), 4))
+        pw[:, 0] = 1.0
+        np.subtract(t[starts[ph] + np.arange(len(ph)) - first[ph]], origin[ph], out=pw[:, 1])
+        np.multiply(pw[:, 1], pw[:, 1], out=pw[:, 2])
+        np.multiply(pw[:, 2], pw[:, 1], out=pw[:, 3])
+        _products(starts, rows, first, pw, coeffs, out, accumulate)
+        return
+    pieces = -(-rows // ROWS_PER_PRODUCT)
+    if (pieces > 1).any():                               # cut long phases into pieces
+        ph = np.repeat(np.arange(len(rows)), pieces)
+        i = np.arange(len(ph)) - (np.cumsum(pieces) - pieces)[ph]
+        starts = starts[ph] + i * ROWS_PER_PRODUCT
+        rows = np.minimum(rows[ph] - i * ROWS_PER_PRODUCT, ROWS_PER_PRODUCT)
+        origin = origin[ph] + (i * ROWS_PER_PRODUCT) * period
+        coeffs = coeffs[ph]
+    tau = origin[:, None]
+    c0, c1, c2, c3 = coeffs[:, 0], coeffs[:, 1], coeffs[:, 2], coeffs[:, 3]
+    d = np.empty_like(coeffs)
+    d[:, 3] = c3 * period ** 3
+    q = 3.0 * c3 * tau + c2                              # c''(τ0)/2
+    d[:, 2] = q * period ** 2
+    d[:, 1] = ((q + c2) * tau + c1) * period             # c'(τ0) = (3 c3 τ0 + 2 c2) τ0 + c1
+    d[:, 0] = ((c3 * tau + c2) * tau + c1) * tau + c0    # c(τ0), Horner
+    _products(starts, rows, None, _BASIS, d, out, accumulate)
+
+
+def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
+    """``out[starts[q]:+rows[q]] (+)= pw[first[q]:+rows[q]] @ coeffs[q]`` (``first`` None: 0)."""
     short = rows < SHORT_PHASE_ROWS
-    for q in np.flatnonzero(~short):
-        c = coeffs[live[q]]
-        for i0 in range(0, int(rows[q]), ROWS_PER_PRODUCT):
-            i1 = min(i0 + ROWS_PER_PRODUCT, int(rows[q]))
-            src = pw[first[q] + i0:first[q] + i1]
-            dst = out[starts[q] + i0:starts[q] + i1]
+    for q in np.flatnonzero(~short).tolist():
+        a, r = int(starts[q]), int(rows[q])
+        f = 0 if first is None else int(first[q])
+        for i0 in range(0, r, ROWS_PER_PRODUCT):
+            i1 = min(i0 + ROWS_PER_PRODUCT, r)
+            src = pw[f + i0:f + i1]
+            dst = out[a + i0:a + i1]
             if accumulate:
-                dst += src @ c
+                dst += src @ coeffs[q]
             else:
-                np.dot(src, c, out=dst)
+                np.matmul(src, coeffs[q], out=dst)
     if short.any():
-        sel = short[ph]
-        r = (starts[ph] + within)[sel]
-        val = np.einsum("rk,rkc->rc", pw[sel], coeffs[live[ph[sel]]])
+        s_rows = rows[short]
+        ph = np.repeat(np.flatnonzero(short), s_rows)
+        within = np.arange(len(ph)) - (np.cumsum(s_rows) - s_rows)[np.repeat(
+            np.arange(len(s_rows)), s_rows)]
+        r = starts[ph] + within
+        src = pw[within] if first is None else pw[first[ph] + within]
+        val = np.einsum("rk,rkc->rc", src, coeffs[ph])
         if accumulate:
             out[r] += val
         else:

@@ -4,9 +4,15 @@
 
 Prints, for the 0.3 ms servo period:
 
-* loop-body cost (read → safety chain → PID → DAC write), p50/p99 µs, with a null backend
-  (the body alone), the simulator backend, and the STG-II driver over the card emulator
+* loop-body cost, p50/p99 µs: ``ServoCore.cycle`` from just before ``backend.read()`` to just
+  after ``backend.write_dacs()`` — read counters + inputs, the safety chain (E-stop, amplifier
+  faults, debounced limits, soft limits, following error), eq (4.1), DAC quantisation, write.
+  Not in it: logging (decimated, after the write), the deadline accounting and wait, and the
+  simulated world's time step (``backend.advance``). Backends: a null backend (the body
+  alone), the simulator (its read/write hand over values the world synthesised in advance(),
+  as reading latched card registers does), and the STG-II driver over the card emulator
   (pure-Python port I/O: an upper bound; real ISA I/O is ~1 µs per access);
+* the simulator's physics per cycle (``advance``: six plants + sensor synthesis), separately;
 * the PID update alone: plain Python floats vs small numpy arrays (the baseline), ratio;
 * virtual-time simulation speed as × real time (the whole run: plant + loop).
 
@@ -48,15 +54,34 @@ class NullBackend:
     def close(self): pass
 
 
+class SimSensingInRead(SimBackend):
+    """Baseline: the simulator as it was, synthesising counts and inputs inside read()."""
+
+    def read(self):
+        self._sense()
+        return self._counts, self._word
+
+
 def body_cost(backend, servo, n):
+    """Loop-body p50/p99 (µs) and the backend's advance() p50/p99 (µs) over n cycles."""
     core = ServoCore(backend, servo, RuntimeConfig(following_error_limit_mm=1e6))
     counts, _ = backend.read()
     sp = [float(c) for c in counts]
+    adv_ns = []
+    advance = backend.advance
+
+    def timed_advance(dt):
+        t = time.perf_counter_ns()
+        advance(dt)
+        adv_ns.append(time.perf_counter_ns() - t)
+    backend.advance = timed_advance
     for _ in range(n):
         if core.cycle(sp):
             raise SystemExit(f"stopped: {core.stopped_by}")
     c = np.asarray(core.costs_ns[n // 10:], float) * 1e-3
-    return float(np.percentile(c, 50)), float(np.percentile(c, 99))
+    a = np.asarray(adv_ns[n // 10:], float) * 1e-3
+    return (float(np.percentile(c, 50)), float(np.percentile(c, 99)),
+            float(np.percentile(a, 50)), float(np.percentile(a, 99)))
 
 
 def pid_compare(servo, n):
@@ -111,15 +136,20 @@ def main():
     print(f"servo period {servo.sample_period_s * 1e6:.0f} µs; target p99 ≤ {TARGET_P99_US} µs")
     for name, b in (("null backend (loop body alone)", NullBackend()),
                     ("sim backend", SimBackend(servo=servo, initial_mm=[100.0] * 6)),
+                    ("sim, sensing in read() (baseline)",
+                     SimSensingInRead(servo=servo, initial_mm=[100.0] * 6)),
                     ("stg driver over card emulator", None)):
         if b is None:
             card = CardEmulator(0x300)
             card.set_input_word(iomap.encode())   # healthy wiring: no limits, no faults
             b = StgBackend(port=card)
             b.open()
-        p50, p99 = body_cost(b, servo, a.cycles)
+        p50, p99, a50, a99 = body_cost(b, servo, a.cycles)
         ok = "OK" if p99 <= TARGET_P99_US else "over target"
-        print(f"loop body, {name:32s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  ({ok})")
+        print(f"loop body, {name:36s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  ({ok})")
+        if name == "sim backend":
+            print(f"  (not in the body) sim physics, advance() per cycle: p50 {a50:6.1f} µs  "
+                  f"p99 {a99:6.1f} µs")
     py, npy = pid_compare(servo, a.cycles)
     print(f"PID update, 6 axes: plain Python {py:.2f} µs, numpy (baseline) {npy:.2f} µs "
           f"→ plain Python is {npy / py:.1f}× faster")

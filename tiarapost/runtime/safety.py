@@ -17,7 +17,12 @@ from __future__ import annotations
 
 from collections import deque
 
-from . import iomap
+from .iomap import MAX_LIM, MIN_LIM
+
+#: every limit line (all high = none active)
+ALL_LIMITS = 0
+for _m in MAX_LIM + MIN_LIM:
+    ALL_LIMITS |= _m
 
 class Debouncer:
     """Integrating debouncer for the 12 limit inputs.
@@ -26,28 +31,42 @@ class Debouncer:
     the switch counts as tripped once the counter reaches ``n``. A line that flickers active
     for single cycles (§4.6.3) never accumulates; a held switch trips after ``n`` cycles; a
     real but bouncing switch that reads active more often than not still trips.
+
+    The common case — every line inactive, every counter 0 — costs one mask test.
     """
 
     def __init__(self, n: int):
         self.n = max(1, int(n))
         self.cmax = [0] * 6
         self.cmin = [0] * 6
+        self.quiet = True            # every counter is 0
 
-    def update(self, word: int) -> tuple[list[bool], list[bool]]:
+    def update(self, word: int, except_min: int | None = None) -> tuple[int, str] | None:
+        """Count one reading; return ``(axis, "max"|"min")`` of the first tripped switch
+        (axis order, max before min), ignoring the min switch of axis ``except_min``."""
+        if self.quiet and word & ALL_LIMITS == ALL_LIMITS:
+            return None
         n = self.n
         cmax, cmin = self.cmax, self.cmin
+        tripped = None
         for i in range(6):
-            if not (word & iomap.MAX_LIM[i]):   # active low
+            if not (word & MAX_LIM[i]):   # active low
                 if cmax[i] < n:
                     cmax[i] += 1
             elif cmax[i] > 0:
                 cmax[i] -= 1
-            if not (word & iomap.MIN_LIM[i]):
+            if not (word & MIN_LIM[i]):
                 if cmin[i] < n:
                     cmin[i] += 1
             elif cmin[i] > 0:
                 cmin[i] -= 1
-        return [c >= n for c in cmax], [c >= n for c in cmin]
+            if tripped is None:
+                if cmax[i] >= n:
+                    tripped = (i, "max")
+                elif cmin[i] >= n and i != except_min:
+                    tripped = (i, "min")
+        self.quiet = not (any(cmax) or any(cmin))
+        return tripped
 
 
 class DeadlineBudget:

@@ -18,6 +18,10 @@ from .rt import VirtualClock, WallClock
 from .safety import DeadlineBudget, Debouncer
 
 DAC_MAX = 4095  # 13-bit DAC codes, used symmetric ±4095 (the STG-II spans −4095..+4096)
+#: any amplifier fault line (active high)
+ANY_FAULT = 0
+for _m in iomap.FAULT:
+    ANY_FAULT |= _m
 
 
 class ServoCore:
@@ -122,23 +126,23 @@ class ServoCore:
     def _check(self, word, act, sp, homing_axis) -> str | None:
         if self.estop_requested:
             return self.inhibit("estop")
-        faults = [bool(word & m) for m in iomap.FAULT]
-        if any(faults):
-            return self.inhibit("amp_fault", axis=faults.index(True))
-        mx, mn = self.debounce.update(word)
-        for i in range(6):
-            if mx[i] or (mn[i] and i != homing_axis):
-                return self.inhibit("limit", axis=i, detail="max" if mx[i] else "min")
+        if word & ANY_FAULT:
+            return self.inhibit("amp_fault",
+                                axis=next(i for i, m in enumerate(iomap.FAULT) if word & m))
+        trip = self.debounce.update(word, homing_axis)
+        if trip is not None:
+            return self.inhibit("limit", axis=trip[0], detail=trip[1])
         worst, worst_i = 0.0, -1
+        homed, lo, hi, max_fe = self.homed, self.soft_lo, self.soft_hi, self.max_fe
         for i in range(6):
             a = act[i]
-            if self.homed[i] and i != homing_axis and (a < self.soft_lo[i] or a > self.soft_hi[i]):
+            if (a < lo[i] or a > hi[i]) and homed[i] and i != homing_axis:
                 return self.inhibit("soft_limit", axis=i, detail=f"{a / self.cpm:.3f} mm")
             e = sp[i] - a
             if e < 0.0:
                 e = -e
-            if e > self.max_fe[i]:
-                self.max_fe[i] = e
+            if e > max_fe[i]:
+                max_fe[i] = e
             if e > worst:
                 worst, worst_i = e, i
         if worst > self.fe_limit:

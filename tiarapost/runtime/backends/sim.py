@@ -6,6 +6,12 @@ the simulator exactly as it decodes the card. Faults (``faults.FaultSpec``) are 
 their time: ``limit``/``amp_fault`` force the input line, ``limit_flicker`` pulses the line,
 ``encoder_glitch`` loses counts, ``following_error`` jams the carriage. ``io_log`` records
 every output call as ``(t_s, op, value)`` so tests can check the order of a stop.
+
+Cost split. The simulated world does its work in :meth:`SimBackend.advance` — integrate the
+plants, then synthesise what the hardware would hold: the encoder counts and the input word.
+:meth:`read` and :meth:`write_dacs` — the servo loop's IO, inside its measured body — only
+hand over the held values (as reading latched card registers does), so the loop-body cost
+measured on the simulator excludes the physics.
 """
 from __future__ import annotations
 
@@ -48,6 +54,8 @@ class SimBackend:
         self._lsb = 2.0 * DAC_SPAN_V / (1 << DAC_BITS)
         self._index_flag = [False] * 6
         self._glitched = [0] * 6
+        self._codes = None              # DAC codes written since the last step (None: none)
+        self._sense()
 
     # --- Backend protocol -------------------------------------------------------------
     def open(self) -> None:
@@ -56,15 +64,12 @@ class SimBackend:
         self.set_amplifiers([False] * 6)
 
     def read(self):
-        counts = []
-        for i, s in enumerate(self.state):
-            counts.append(math.floor(s.x * self.cpm) + self.count_offset[i] - self._glitched[i])
-        return counts, self._inputs()
+        """The encoder counts and input word the world holds now (synthesised by advance)."""
+        return self._counts, self._word
 
     def write_dacs(self, codes) -> None:
-        lsb = self._lsb
-        self.volts = [c * lsb for c in codes]
-        self.io_log.append((self.t, "dac", tuple(codes)))
+        self._codes = c = tuple(codes)
+        self.io_log.append((self.t, "dac", c))
 
     def set_amplifiers(self, enabled) -> None:
         self.enabled = [bool(e) for e in enabled]
@@ -82,6 +87,9 @@ class SimBackend:
     def advance(self, dt_s: float) -> None:
         self._apply_faults()
         pitch = self.axes[0].index_pitch_mm
+        if self._codes is not None:
+            self.volts = [c * self._lsb for c in self._codes]
+            self._codes = None
         for i, (p, s) in enumerate(zip(self.axes, self.state)):
             x_before = s.x
             step_axis(p, s, self.volts[i], self.enabled[i], self.brake_hold, dt_s)
@@ -89,6 +97,7 @@ class SimBackend:
                 self._index_flag[i] = True
         self.t += dt_s
         self.cycle += 1
+        self._sense()
 
     def close(self) -> None:
         self.set_brakes(True)
@@ -99,6 +108,12 @@ class SimBackend:
     def positions_mm(self) -> list[float]:
         """True carriage positions (mm) — the simulator's ground truth, for tests."""
         return [s.x for s in self.state]
+
+    def _sense(self) -> None:
+        """What the hardware holds after this step: counter values and input lines."""
+        cpm, off, gl = self.cpm, self.count_offset, self._glitched
+        self._counts = [math.floor(s.x * cpm) + off[i] - gl[i] for i, s in enumerate(self.state)]
+        self._word = self._inputs()
 
     def _active(self, f: FaultSpec) -> bool:
         return self.t >= f.at_s

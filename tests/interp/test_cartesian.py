@@ -99,6 +99,31 @@ def test_collinear_cam_segments_g61_stop_at_each_block_end():
         assert at_end.any(), f"no stop at the end of block {b.index}"
 
 
+def test_g61_tiny_blocks_close_to_joint_mode_time():
+    """1000 × 0.5 mm in G61: short exact-stop spans use an unfiltered S-curve (41.0 s with the
+    filtered profile); joint mode (26.9 s) is the jerk-limited optimum on the same slide moves,
+    cartesian pays at most a few percent (margins and 3 samples of rest per stop)."""
+    from tiarapost.interp import JointInterpolator
+
+    x = np.arange(1001) * 0.5 - 250.0
+    pts = np.c_[x, np.zeros_like(x), np.full_like(x, 2100.0)]
+    blocks = polyline(pts, 64.0, blend="exact")
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    ji = JointInterpolator(lambda G, n: inverse(machine(), G, n).slides, limits())
+    for _ in ji.generate(blocks):
+        pass
+    t_c, t_j = ci.summary.duration_s, ji.summary.duration_s
+    assert t_c <= 1.05 * t_j, (t_c, t_j)
+    assert ci.report.retries == 0
+    # at rest exactly at every block end, and the tool tip on the line throughout
+    G = s["G"]
+    still = G[np.all(s["velocity"] == 0.0, axis=1)]
+    for b in blocks[::50]:
+        assert (np.linalg.norm(still - b.end.G, axis=1) < 1e-9).any(), b.index
+    assert np.abs(G[:, 1:] - pts[0, 1:]).max() < 1e-9
+
+
 def test_corner_g64_p_bounded_and_no_stop():
     P = 0.05
     corner = np.array([50.0, 0.0, 2100.0])

@@ -185,21 +185,49 @@ class CartesianInterpolator:
         sig, v = plan.sigma, plan.v
         h = np.diff(sig)
         M = len(h)
-        if np.any(v[:-1] + v[1:] <= 0.0):
+        sc_cell = plan.sc_cell if plan.sc_cell is not None else np.full(M, -1)
+        filt = sc_cell < 0
+        if np.any((v[:-1] + v[1:] <= 0.0) & filt):
             raise NumericalError("cartesian planner: a path cell has zero speed at both ends")
-        dur_m = 2.0 * h / (v[:-1] + v[1:])
-        acc_m = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * h)
+        vs = np.where(filt, v[:-1] + v[1:], 1.0)
+        dur_m = 2.0 * h / vs
+        acc_m = np.where(filt, (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * h), 0.0)
         rest = plan.rest_s.copy()
         rest[0] = 0.0
         rsel = np.flatnonzero(rest > 0.0)
-        keys = np.r_[2 * np.arange(M) + 1, 2 * rsel]
+        # filtered motion cells (key 2m+1), rests (2r), and the 7 phases of S-curve cells
+        mf = np.flatnonzero(filt)
+        ms = np.flatnonzero(~filt)
+        sc = plan.sc
+        keys = [2.0 * mf + 1, 2.0 * rsel]
+        cols = [(dur_m[mf], sig[mf], v[mf], acc_m[mf], np.zeros(len(mf)), np.zeros(len(mf), bool)),
+                (rest[rsel], sig[rsel], np.zeros(len(rsel)), np.zeros(len(rsel)),
+                 np.zeros(len(rsel)), (rsel > 0) & ~np.r_[True, filt][rsel])]
+        if len(ms):
+            span = sc_cell[ms]
+            t_ph, j_ph = sc.seg_t[span], sc.seg_j[span]           # (S, 7)
+            s_ph = np.zeros_like(t_ph)
+            v_ph = np.zeros_like(t_ph)
+            a_ph = np.zeros_like(t_ph)
+            s_ph[:, 0] = sig[ms]
+            for k in range(6):                                  # integrate the phases exactly
+                t, jk = t_ph[:, k], j_ph[:, k]
+                s_ph[:, k + 1] = s_ph[:, k] + v_ph[:, k] * t + 0.5 * a_ph[:, k] * t * t \
+                    + jk * t**3 / 6.0
+                v_ph[:, k + 1] = v_ph[:, k] + a_ph[:, k] * t + 0.5 * jk * t * t
+                a_ph[:, k + 1] = a_ph[:, k] + jk * t
+            keys.append((2.0 * ms[:, None] + 1 + np.arange(7)[None, :] / 8.0).ravel())
+            cols.append((t_ph.ravel(), s_ph.ravel(), v_ph.ravel(), a_ph.ravel(), j_ph.ravel(),
+                         np.ones(t_ph.size, bool)))
+        keys = np.concatenate(keys)
         order = np.argsort(keys, kind="stable")
-        dur = np.r_[dur_m, rest[rsel]][order]
-        s0 = np.r_[sig[:-1], sig[rsel]][order]
-        v0 = np.r_[v[:-1], np.zeros(len(rsel))][order]
-        a0 = np.r_[acc_m, np.zeros(len(rsel))][order]
-        lb = np.r_[np.full(M, -1), plan.rest_block[rsel]][order]
-        ll = np.r_[np.full(M, -1), plan.rest_line[rsel]][order]
+        dur, s0, v0, a0, j0, ident = (np.concatenate([c[i] for c in cols])[order]
+                                      for i in range(6))
+        n_rest_etc = len(mf)
+        lb = np.concatenate([np.full(n_rest_etc, -1), plan.rest_block[rsel],
+                             np.full(7 * len(ms), -1)])[order]
+        ll = np.concatenate([np.full(n_rest_etc, -1), plan.rest_line[rsel],
+                             np.full(7 * len(ms), -1)])[order]
         key_sorted = keys[order]
         t0 = st.t + np.r_[0.0, np.cumsum(dur)[:-1]]
         t_end = st.t + float(np.sum(dur))
@@ -220,11 +248,17 @@ class CartesianInterpolator:
             tk = np.arange(k_a, k_b) * T
             i = np.clip(np.searchsorted(t0, tk, side="right") - 1, 0, len(t0) - 1)
             tau = np.clip(tk - t0[i], 0.0, dur[i])
-            sg = np.minimum(s0[i] + v0[i] * tau + 0.5 * a0[i] * tau * tau, sig[-1])
+            sg = np.minimum(s0[i] + tau * (v0[i] + tau * (0.5 * a0[i] + tau * (j0[i] / 6.0))),
+                            sig[-1])
             sg = np.where(tk >= t_end, sig[-1], sg)
             x = np.concatenate([st.hist, sg])
             ref = x[0]
             sf = np.convolve(x - ref, np.full(nf, 1.0 / nf), mode="valid") + ref
+            # S-curve spans and the rests after them are not filtered (already jerk-limited;
+            # the filter history is constant where the kind changes, so σ_f is continuous)
+            idn = ident[i] & (tk < t_end)
+            if idn.any():
+                sf = np.where(idn, sg, sf)
             st.hist = x[len(x) - (nf - 1):] if nf > 1 else x[:0]
             G, n, pidx, u = pa.pose(sf, with_u=True)
             q = inverse_slides(self.machine, G, n)

@@ -54,6 +54,18 @@ STENCIL_PER_PIECE = 8.0
 ROT_ONLY_G = 1e-6
 #: Q values are floored at this to avoid division by zero, 1/mm^k
 Q_FLOOR = 1e-12
+#: exact-stop spans up to this long (mm of σ) may be moved by an unfiltered S-curve
+SC_MAX_MM = 20.0
+#: fraction of J and A an S-curve span may use (the rest is margin), points per span at which
+#: Q1..Q3 are sampled, and a safety factor on those maxima
+SC_FRACTION = 0.99
+SC_POINTS = 9
+SC_Q_MARGIN = 1.005
+SC_ITERATIONS = 3
+#: rest at an exact stop between two S-curve spans, samples (velocity exactly 0 at one sample)
+SC_REST_SAMPLES = 3
+#: node matching tolerance for S-curve span ends, mm
+SC_EPS_MM = 1e-9
 
 
 @dataclass(frozen=True)
@@ -97,6 +109,8 @@ class WindowPlan:
     final: bool
     inconsistent: bool
     split: int
+    sc_cell: np.ndarray = None
+    sc: "SCurveSpans" = None
 
 
 def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -117,6 +131,27 @@ def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
     return out
 
 
+def _derivatives(machine, pa: PieceArrays, sigma: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 d: np.ndarray):
+    """Q1, Q2, Q3 (max over slides of |d^k q / dσ^k|), |dG/dσ| and the piece at ``sigma`` (N,)
+    by 5-point stencils of step ``d`` (N,) kept inside [lo, hi] (N,)."""
+    c = np.clip(sigma, lo + 2 * d, hi - 2 * d)
+    offs = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
+    pts = (c[None, :] + offs[:, None] * d[None, :]).ravel()
+    G, n, idx = pa.pose(pts)
+    q = inverse_slides(machine, G, n).reshape(5, len(sigma), 6)
+    Gs = G.reshape(5, len(sigma), 3)
+    dd = d[:, None]
+    q1 = (-q[4] + 8 * q[3] - 8 * q[1] + q[0]) / (12 * dd)
+    q2 = (-q[4] + 16 * q[3] - 30 * q[2] + 16 * q[1] - q[0]) / (12 * dd**2)
+    q3 = (q[4] - 2 * q[3] + 2 * q[1] - q[0]) / (2 * dd**3)
+    g = np.linalg.norm((-Gs[4] + 8 * Gs[3] - 8 * Gs[1] + Gs[0]) / (12 * dd), axis=1)
+    Q1 = np.maximum(np.max(np.abs(q1), axis=1), Q_FLOOR)
+    Q2 = np.maximum(np.max(np.abs(q2), axis=1), Q_FLOOR)
+    Q3 = np.maximum(np.max(np.abs(q3), axis=1), Q_FLOOR)
+    return Q1, Q2, Q3, g, idx.reshape(5, -1)[2]
+
+
 def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
               stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Raw speed cap ``v_cap`` (mm/s of σ) and path acceleration ``a_path`` at points ``sigma``.
@@ -133,21 +168,8 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
                               pa.length[np.minimum(pid + 1, len(pa.length) - 1)]])
     d = np.minimum.reduce([np.full(len(sigma), STENCIL_MM), (hi - lo) / 6.0,
                            near / STENCIL_PER_PIECE])
-    c = np.clip(sigma, lo + 2 * d, hi - 2 * d)
-    offs = np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
-    pts = (c[None, :] + offs[:, None] * d[None, :]).ravel()
-    G, n, idx = pa.pose(pts)
-    q = inverse_slides(machine, G, n).reshape(5, len(sigma), 6)
-    Gs = G.reshape(5, len(sigma), 3)
-    dd = d[:, None]
-    q1 = (-q[4] + 8 * q[3] - 8 * q[1] + q[0]) / (12 * dd)
-    q2 = (-q[4] + 16 * q[3] - 30 * q[2] + 16 * q[1] - q[0]) / (12 * dd**2)
-    q3 = (q[4] - 2 * q[3] + 2 * q[1] - q[0]) / (2 * dd**3)
-    g = np.linalg.norm((-Gs[4] + 8 * Gs[3] - 8 * Gs[1] + Gs[0]) / (12 * dd), axis=1)
-    Q1 = np.maximum(np.max(np.abs(q1), axis=1), Q_FLOOR)
-    Q2 = np.maximum(np.max(np.abs(q2), axis=1), Q_FLOOR)
-    Q3 = np.maximum(np.max(np.abs(q3), axis=1), Q_FLOOR)
-    feed = pa.feed[idx.reshape(5, -1)[2]]
+    Q1, Q2, Q3, g, idx = _derivatives(machine, pa, sigma, lo, hi, d)
+    feed = pa.feed[idx]
     A, J, V = lim.accel_mm_s2, lim.jerk_mm_s3, lim.vel_mm_s
     k = CAP_GAIN
     v_dyn = np.minimum.reduce([ALPHA_V * V / Q1, k * np.sqrt(ALPHA_C * A / Q2),
@@ -155,6 +177,91 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
     v = np.minimum(np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed), v_dyn)
     a_path = np.minimum(ALPHA_S * A / Q1, k * k * BETA_2 * J / (3.0 * Q2 * v))
     return v, a_path
+
+
+@dataclass(frozen=True)
+class SCurveSpans:
+    """Short exact-stop spans moved by a jerk-limited rest-to-rest S-curve in σ, unfiltered.
+
+    ``piece`` (S,) the piece of each span (a straight part between two exact stops);
+    ``seg_t``, ``seg_j`` (S, 7) the durations (s) and σ-jerks (mm/s³) of its seven phases
+    ``+j, 0, −j, 0, −j, 0, +j``; ``duration`` (S,) their sum.
+    """
+
+    piece: np.ndarray
+    seg_t: np.ndarray
+    seg_j: np.ndarray
+    duration: np.ndarray
+
+
+def _scurve(L, v, a, j):
+    """Rest-to-rest S-curve over L with |σ̇| ≤ v, |σ̈| ≤ a, |σ⃛| ≤ j (arrays): peak speed, peak
+    acceleration, phase durations (S, 7)."""
+    v_a = a * a / j                                 # speed at which the acceleration saturates
+
+    def t1(vv):                                      # time to reach vv from rest
+        return np.where(vv <= v_a, 2.0 * np.sqrt(vv / j), vv / a + a / j)
+
+    reach = v * t1(v) <= L
+    v1 = (L * np.sqrt(j) / 2.0) ** (2.0 / 3.0)
+    v2 = 0.5 * a * (-a / j + np.sqrt((a / j) ** 2 + 4.0 * L / a))
+    vp = np.where(reach, v, np.where(v1 <= v_a, v1, v2))
+    tj = np.where(vp <= v_a, np.sqrt(vp / j), a / j)
+    ta = np.maximum(t1(vp) - 2.0 * tj, 0.0)
+    tc = np.where(reach, np.maximum(L / np.maximum(vp, 1e-300) - t1(vp), 0.0), 0.0)
+    seg = np.stack([tj, ta, tj, tc, tj, ta, tj], axis=1)
+    return vp, j * tj, seg
+
+
+def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
+                 zones=()) -> SCurveSpans:
+    """Pick the short exact-stop spans of ``pa`` (at or after ``sigma_start``) that an S-curve
+    moves faster than the filtered profile, with their S-curves.
+
+    The filtered profile gives ``Q1 |σ̈|`` only ``α_s A`` and always pays the filter length
+    ``T_f``; a short span, slow everywhere, can use almost all of J and A: with the span's
+    maxima Q1, Q2, Q3, peak speed v and acceleration a of the S-curve,
+    ``Q1 j + 3 Q2 v a + Q3 v³ ≤ SC_FRACTION J``, ``Q1 a + Q2 v² ≤ SC_FRACTION A``,
+    ``Q1 v ≤ α_v V`` bound the slide jerk, acceleration and speed (and the finite differences of
+    the samples are averages of these). A decision depends on the piece only (not on the window),
+    so consecutive windows agree.
+    """
+    lim = budget.limits
+    P = len(pa.length)
+    prev_stop = np.r_[pa.sigma0[0] == 0.0, pa.stop_after[:-1]] if P else np.zeros(0, bool)
+    cand = np.flatnonzero(prev_stop & pa.stop_after & ~pa.is_blend
+                          & (pa.length <= SC_MAX_MM) & (pa.sigma0 >= sigma_start - 1e-9))
+    if not len(cand):
+        return SCurveSpans(cand, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0))
+    s0, L = pa.sigma0[cand], pa.length[cand]
+    m = SC_POINTS
+    u = np.linspace(0.0, 1.0, m)
+    pts = (s0[:, None] + u[None, :] * L[:, None]).ravel()
+    lo, hi = np.repeat(s0, m), np.repeat(s0 + L, m)
+    d = np.minimum(STENCIL_MM, (hi - lo) / STENCIL_PER_PIECE)
+    Q1, Q2, Q3, g, _ = (x.reshape(len(cand), m).max(axis=1)
+                        for x in _derivatives(machine, pa, pts, lo, hi, d)[:4] + (pts,))
+    Q1, Q2, Q3 = Q1 * SC_Q_MARGIN, Q2 * SC_Q_MARGIN, Q3 * SC_Q_MARGIN
+    A, J, V = lim.accel_mm_s2 * SC_FRACTION, lim.jerk_mm_s3 * SC_FRACTION, lim.vel_mm_s
+    feed = pa.feed[cand]
+    r = zone_scale(s0 + 0.5 * L, list(zones))
+    v = np.minimum.reduce([np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed),
+                           ALPHA_V * V / Q1, np.sqrt(0.5 * A / Q2)]) * r
+    a_cap = (A - Q2 * v * v) / Q1 * r * r
+    j = J / Q1
+    for _ in range(SC_ITERATIONS):                  # give the curvature terms what they use
+        vp, ap, seg = _scurve(L, v, a_cap, j)
+        j_new = (J - Q3 * vp**3 - 3.0 * Q2 * vp * ap) / Q1
+        j = np.minimum(j, j_new)
+    vp, ap, seg = _scurve(L, v, a_cap, j * r**3)
+    ok = (Q1 * j * r**3 + 3.0 * Q2 * vp * ap + Q3 * vp**3 <= J) & (j > 0.0)
+    dur = seg.sum(axis=1)
+    # the filtered profile needs at least: its own rest-to-rest time at α_s A, plus T_f
+    a_f = ALPHA_S * lim.accel_mm_s2 / Q1
+    t_f = 2.0 * np.sqrt(L / a_f) + budget.filter_s
+    keep = ok & (dur < t_f)
+    jj = (j * r**3)[keep, None] * np.array([1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0])
+    return SCurveSpans(cand[keep], seg[keep], jj, dur[keep])
 
 
 def _cover_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -208,12 +315,24 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     back_mm = t_f * v_hi + 2.0 * NODE_MM
     grid = np.arange(np.ceil(sigma_start / NODE_MM) * NODE_MM, sigma_end, NODE_MM)
     nodes = np.unique(np.concatenate([[sigma_start], grid, stop_sig, [sigma_end]]))
+    # short exact-stop spans moved by an S-curve: one cell from stop to stop
+    sc = scurve_spans(machine, pa, budget, sigma_start, zones)
+    sc_hi = ends[sc.piece]
+    sc_lo = np.where(sc.piece > 0, ends[np.maximum(sc.piece - 1, 0)], pa.sigma0[sc.piece])
+    if len(sc.piece):
+        k = np.searchsorted(sc_lo, nodes, side="right") - 1
+        kk = np.maximum(k, 0)
+        inside = (k >= 0) & (nodes > sc_lo[kk] + SC_EPS_MM) & (nodes < sc_hi[kk] - SC_EPS_MM)
+        nodes = nodes[~inside]
     zero = np.isin(nodes, stop_sig)
     zero[0] |= v_start == 0.0
     zero[-1] = True
-    both = zero[:-1] & zero[1:]         # a cell between two rests needs an interior node
+    sc_cell = _sc_cells(nodes, sc_lo, sc_hi)
+    # a cell between two rests needs an interior node (unless an S-curve moves it)
+    both = zero[:-1] & zero[1:] & (sc_cell < 0)
     if np.any(both):
         nodes = np.unique(np.concatenate([nodes, 0.5 * (nodes[:-1] + nodes[1:])[both]]))
+        sc_cell = _sc_cells(nodes, sc_lo, sc_hi)
     is_stop = np.isin(nodes, stop_sig)
     # points where the caps are sampled: nodes, blend interiors, and the path behind the start
     blend = pa.is_blend
@@ -273,6 +392,12 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
         split = int(np.searchsorted(nodes, nodes[max(c, 0)] - E, side="right")) - 1
         if c <= 0 or split <= 0:
             return None
+    # an exact stop between two S-curve spans rests SC_REST_SAMPLES; next to a filtered span the
+    # filter must settle (its history constant) before the other kind starts: T_f + 2 T_s
+    T = budget.limits.sample_period_s
+    sc_prev = np.r_[False, sc_cell >= 0]
+    sc_next = np.r_[sc_cell >= 0, False]       # (the program end: the filter settles)
+    node_rest = np.where(sc_prev & sc_next, SC_REST_SAMPLES * T, budget.filter_s + 2.0 * T)
     nodes, v, is_stop = nodes[:c + 1], v[:c + 1], is_stop[:c + 1]
     rest = np.zeros(c + 1)
     rblock = np.full(c + 1, -1, np.int64)
@@ -280,6 +405,18 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     where = np.flatnonzero(is_stop | (np.arange(c + 1) == c) & final)
     pid = np.searchsorted(ends, nodes[where] - 1e-12, side="left")
     pid = np.clip(pid, 0, len(ends) - 1)
-    rest[where] = budget.filter_s + 2.0 * budget.limits.sample_period_s + pa.rest_s[pid]
+    rest[where] = node_rest[where] + pa.rest_s[pid]
     rblock[where], rline[where] = pa.dwell_block[pid], pa.dwell_line[pid]
-    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent, split)
+    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent, split, sc_cell[:c], sc)
+
+
+def _sc_cells(nodes: np.ndarray, sc_lo: np.ndarray, sc_hi: np.ndarray) -> np.ndarray:
+    """Per cell (M,): the S-curve span it is (index into the spans), or −1."""
+    out = np.full(len(nodes) - 1, -1, np.int64)
+    if len(sc_lo) and len(nodes) > 1:
+        k = np.clip(np.searchsorted(sc_lo, nodes[:-1] + SC_EPS_MM, side="right") - 1, 0,
+                    len(sc_lo) - 1)
+        hit = (np.abs(nodes[:-1] - sc_lo[k]) <= SC_EPS_MM) & (np.abs(nodes[1:] - sc_hi[k])
+                                                             <= SC_EPS_MM)
+        out[hit] = k[hit]
+    return out

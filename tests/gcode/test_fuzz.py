@@ -141,3 +141,49 @@ def test_inlined_fast_move_equals_the_general_move(moves, units, offset):
         b1 = fast_i.fast(dict(vals), k + 2, 1)
         b2 = slow_i._line(motion, dict(vals), k + 2, 1, None)
         assert b1 == b2
+
+
+_fast_line = st.one_of(
+    st.lists(st.tuples(st.sampled_from(list("XYZABF")), _coord.filter(bool)), max_size=6).map(
+        lambda ws: " ".join(f"{L}{v}" for L, v in ws)),
+    _line)
+
+
+def _outcome(make):
+    try:
+        blocks = list(make())
+    except ProgramErrors as exc:
+        return [(e.line, e.column, e.message) for e in exc.errors]
+    return [(b.kind, b.start, b.end, b.feed_mm_s, b.line, b.column, b.stop) for b in blocks]
+
+
+@hsettings(max_examples=150, deadline=None)
+@given(st.lists(_fast_line, max_size=40), st.sampled_from(["\n", "\r\n"]),
+       st.integers(1, 7), st.integers(1, 60))
+def test_pieces_and_lines_give_the_same_program(lines, eol, per_piece, piece_chars):
+    """iter_blocks over file lines (any batch size), parse_program on the text (any piece
+    size) and on a file (any read size) give the same blocks and errors as the reference."""
+    import tiarapost.gcode.program as P
+
+    text = eol.join(["G1 F600"] + lines) + eol
+    want = _outcome(lambda: P._blocks_of_texts(P._pieces(text, 1 << 20), SETTINGS, "x"))
+    got_lines = _outcome(lambda: P._blocks_of_texts(
+        P._joined(text.splitlines(keepends=True), per_piece), SETTINGS, "x"))
+    got_pieces = _outcome(lambda: P._blocks_of_texts(P._pieces(text, piece_chars), SETTINGS, "x"))
+    assert got_lines == want and got_pieces == want
+    ref, bad = _reference_blocks(text.replace("\r\n", "\n"))
+    if bad:
+        assert [e[0] for e in want] == bad
+    else:
+        key = lambda b: (b.kind, b.start, b.end, b.feed_mm_s, b.line, b.column)  # noqa: E731
+        assert [w[:6] for w in want] == [key(b) for b in ref]
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "p.ngc"
+        path.write_bytes(text.encode())
+        old = P.READ_CHUNK_BYTES
+        P.READ_CHUNK_BYTES = piece_chars
+        try:
+            got_file = _outcome(lambda: parse_program(path, SETTINGS, name="x").blocks)
+        finally:
+            P.READ_CHUNK_BYTES = old
+    assert got_file == want

@@ -349,3 +349,18 @@ def test_file_reading_chunks_keep_utf8_and_hash(tmp_path, monkeypatch, settings)
     assert [b.end.G[0] for b in prog.blocks] == [1.0, 2.0, 3.0]
     assert prog.source_sha256 == hashlib.sha256(text.encode()).hexdigest()
     assert prog.source_sha256 == parse_program(text, settings).source_sha256
+
+
+def test_a_failed_fast_move_leaves_the_state_before_the_line(settings):
+    """G1 with no feed in force and new tilts: the error is reported and the tilts of the
+    failed line do not carry over (the state is that before the line)."""
+    from tiarapost.gcode import iter_blocks
+
+    got = []
+    with pytest.raises(ProgramErrors) as e:
+        for b in iter_blocks(["G1", "X1 A5", "F600", "X2"], settings, "t.ngc"):
+            got.append(b)
+    (only,) = e.value.errors
+    assert (only.line, only.column) == (2, 4) and "zero feed rate" in only.message
+    (b,) = got
+    assert b.line == 4 and b.end.n == settings.start_n and b.end.G[0] == 2.0

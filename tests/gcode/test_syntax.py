@@ -103,3 +103,54 @@ def test_fast_path_agrees_with_the_lalr_parser(text):
         if full not in ("error", None, WRAPPER):
             full = [(w[0], w[1]) for w in full]
         assert fast == full
+
+
+_row_alphabet = st.sampled_from(list("XYZABFNxyzabfnG01234.56789-+ \t\r()/;%#Q"))
+
+
+@hsettings(max_examples=400, deadline=None)
+@given(st.text(alphabet=_row_alphabet, max_size=40))
+def test_fast_rows_agree_with_the_lalr_parser(text):
+    """A line the row regex takes as a fast row is one the parser accepts with the same words
+    (the N word aside, which the interpreter ignores)."""
+    from tiarapost.gcode.syntax import ROW_LETTERS, row_regex
+
+    (row,) = row_regex().findall(text)
+    lead, *nums, other = row
+    if other:
+        assert other == text
+        return
+    full = parse_line_full(text)
+    assert full is not None and full is not WRAPPER
+    words = [(w[0], w[1]) for w in full if w[0] != "N"]
+    assert words == [(L, v) for L, v in zip(ROW_LETTERS, nums) if v]
+    if words:
+        assert len(lead) + 1 == full[0][2] or full[0][0] == "N"
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(st.lists(st.text(alphabet=_row_alphabet, max_size=12), max_size=8))
+def test_row_regex_gives_one_row_per_line(lines):
+    from tiarapost.gcode.syntax import row_regex
+
+    text = "\n".join(lines)
+    assert len(row_regex().findall(text)) == text.count("\n") + 1
+
+
+@pytest.mark.parametrize("rx, strings", [
+    (r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)", ["1", "-1.5", ".5", "+2.", "1.2.3", "", "-", "12a"]),
+    (r"[ \t]+", [" ", "\t  ", "", "x"]),
+    (r"\([^()\r\n]*\)", ["()", "(a b)", "(a(b)", "(x"]),
+    (r"[]a+]+x?", ["]", "a+]x", "x", "]]xx"]),
+])
+def test_possessive_matches_what_the_original_matches(rx, strings):
+    """possessive(rx) accepts a subset of what rx accepts; for the grammar's terminals (and
+    these token strings) the same set."""
+    import re
+
+    from tiarapost.gcode.syntax import possessive
+
+    p, q = re.compile(rx), re.compile(possessive(rx))
+    assert possessive(rx) != rx
+    for s in strings:
+        assert (q.fullmatch(s) is not None) == (p.fullmatch(s) is not None), s

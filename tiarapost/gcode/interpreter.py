@@ -193,73 +193,109 @@ class Interpreter:
         return blocks, stop
 
     def fast(self, vals, line, column):
-        """A line of only distinct X Y Z A B F words (no G/M) in G0/G1: the bulk of a CAM
-        program. Returns the new block or ``None``.
-
-        The same move as :meth:`_line` (tested), inlined for absolute mode: a million-line
-        file spends most of its time here."""
+        """A line of only distinct X Y Z A B F words (no G/M) in G0/G1. Returns the new block
+        or ``None``: :meth:`fast_rows` on one row in absolute mode (the same move as
+        :meth:`_line`, tested), else the F word and :meth:`_line`."""
         g = vals.get
-        vf = g("F")
+        row = (" " * (column - 1), g("X", ""), g("Y", ""), g("Z", ""), g("A", ""), g("B", ""),
+               g("F", ""), "")
+        out = []
+        if self.fast_rows((row,), 0, line - 1, out):
+            return out[0] if out else None
+        vf = vals.pop("F", None)
         if vf is not None:
             f = float(vf)
             if f < 0:
                 raise LineError("negative F word used", "F")
             self.feed = f * self.unit / 60.0
-            if len(vals) == 1:
+            if not vals:
                 return None
-            del vals["F"]
-        if not self.absolute:
-            return self._line(self.motion, vals, line, column, None)
-        pos = self.pos
-        u = self.unit
+        return self._line(self.motion, vals, line, column, None)
+
+    def fast_rows(self, rows, start, base, out):
+        """Execute the fast rows ``rows[start:]`` (``syntax.row_regex``: ``(lead, X, Y, Z, A,
+        B, F, other)`` number texts, "" when absent; row k is source line ``base + k + 1``)
+        while the state is absolute G0/G1, appending their blocks to ``out``.
+
+        Returns the index of the first row not executed: one with ``other`` (not a fast row),
+        or ``start`` when the modal state is not absolute G0/G1. The bulk of a CAM program
+        runs here, the state in local variables. A bad row raises :class:`LineError` with
+        ``.row`` = its index, the state being that before the row."""
+        motion = self.motion
+        if not self.absolute or (motion != "G1" and motion != "G0"):
+            return start
+        rapid = motion == "G0"
+        kind = "rapid" if rapid else "linear"
+        pos, n, pose, a0, b0 = self.pos, self.n, self.pose, self.a, self.b
+        index, feed, u = self.index, self.feed, self.unit
         ox, oy, oz = self.offset
-        vx, vy, vz, va, vb = g("X"), g("Y"), g("Z"), g("A"), g("B")
-        end = (pos[0] if vx is None else float(vx) * u + ox,
-               pos[1] if vy is None else float(vy) * u + oy,
-               pos[2] if vz is None else float(vz) * u + oz)
-        a = self.a if va is None else float(va)
-        b = self.b if vb is None else float(vb)
-        if a != self.a or b != self.b:
-            ar, br = a * _RAD, b * _RAD
-            ca = _cos(ar)
-            n = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))   # == tool_axis(a, b)
-            self.a = a
-            self.b = b
-        else:
-            n = self.n
-            if end == pos:
-                return None
-        if self.motion == "G0":
-            kind, feed = "rapid", self.rapid
-        else:
-            kind, feed = "linear", self.feed
-            if feed <= 0.0:
-                self._feed_for("G1", min(vals))   # raises
-        new = _new(Pose)
-        d = new.__dict__
-        d["G"] = end
-        d["n"] = n
-        blk = _new(Block)          # == make_block(...), inlined
-        d = blk.__dict__
-        d["index"] = self.index
-        d["line"] = line
-        d["column"] = column
-        d["kind"] = kind
-        d["start"] = self.pose
-        d["end"] = new
-        d["feed_mm_s"] = feed
-        d["blend"] = self.blend
-        d["tolerance_mm"] = self.tolerance
-        d["dwell_s"] = 0.0
-        d["spindle"] = self.spindle
-        d["spindle_rpm"] = self.rpm
-        d["tool"] = self.tool
-        d["stop"] = None
-        self.index += 1
-        self.pos = end
-        self.n = n
-        self.pose = new
-        return blk
+        blend, tol, spindle, rpm, tool = self.blend, self.tolerance, self.spindle, self.rpm, self.tool
+        append = out.append
+        i = start
+        try:
+            for i in range(start, len(rows)):
+                lead, x, y, z, a, b, f, other = rows[i]
+                if other:
+                    break
+                if f:
+                    fv = float(f)
+                    if fv < 0:
+                        raise LineError("negative F word used", "F")
+                    feed = fv * u / 60.0
+                if not (x or y or z or a or b):
+                    continue
+                end = (float(x) * u + ox if x else pos[0],
+                       float(y) * u + oy if y else pos[1],
+                       float(z) * u + oz if z else pos[2])
+                av = float(a) if a else a0
+                bv = float(b) if b else b0
+                if av != a0 or bv != b0:
+                    ar, br = av * _RAD, bv * _RAD
+                    ca = _cos(ar)
+                    nn = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))   # == tool_axis(av, bv)
+                else:
+                    if end == pos:
+                        continue
+                    nn = n
+                if rapid:
+                    fd = self.rapid
+                else:
+                    fd = feed
+                    if feed <= 0.0:
+                        self.feed = feed
+                        self._feed_for("G1", min(L for L, v in zip("XYZAB", (x, y, z, a, b)) if v))
+                new = _new(Pose)
+                d = new.__dict__
+                d["G"] = end
+                d["n"] = nn
+                blk = _new(Block)          # == make_block(...), inlined
+                d = blk.__dict__
+                d["index"] = index
+                d["line"] = base + i + 1
+                d["column"] = len(lead) + 1
+                d["kind"] = kind
+                d["start"] = pose
+                d["end"] = new
+                d["feed_mm_s"] = fd
+                d["blend"] = blend
+                d["tolerance_mm"] = tol
+                d["dwell_s"] = 0.0
+                d["spindle"] = spindle
+                d["spindle_rpm"] = rpm
+                d["tool"] = tool
+                d["stop"] = None
+                append(blk)
+                index += 1
+                pos, n, pose, a0, b0 = end, nn, new, av, bv
+            else:
+                i = len(rows)
+        except LineError as exc:
+            exc.row = i
+            raise
+        finally:
+            self.pos, self.n, self.pose, self.a, self.b = pos, n, pose, a0, b0
+            self.index, self.feed = index, feed
+        return i
 
     # -- codes ------------------------------------------------------------------------------
     def _modal(self, codes, vals):
@@ -347,7 +383,6 @@ class Interpreter:
             ar, br = a * _RAD, b * _RAD
             ca = _cos(ar)
             n = (_sin(br) * ca, 0.0 - _sin(ar), ca * _cos(br))   # == tool_axis(a, b)
-            self.a, self.b = a, b
         else:
             n = self.n
             if end == self.pos:
@@ -358,6 +393,7 @@ class Interpreter:
             kind, feed = "linear", self.feed
             if feed <= 0.0:
                 self._feed_for(motion, letter or min(vals))   # raises
+        self.a, self.b = a, b
         new = make_pose(end, n)
         blk = make_block(self.index, line, column, kind, self.pose, new, feed, self.blend,
                          self.tolerance, 0.0, self.spindle, self.rpm, self.tool)

@@ -6,19 +6,26 @@ import gc
 import hashlib
 import os
 from contextlib import contextmanager
+from itertools import islice
+from operator import methodcaller
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable, Iterator
 
 from ..blocks import Block
 from ..errors import ProgramError, ProgramErrors
-from .interpreter import FAST_LETTERS, Interpreter, LineError
+from .interpreter import Interpreter, LineError
 from .settings import GcodeSettings
-from .syntax import WRAPPER, LineSyntaxError, other_words, split_regexes, word_columns
+from .syntax import WRAPPER, LineSyntaxError, row_regex, scan_line, word_columns
 
 MAX_ERRORS = 100
 """Stop reading a file after this many errors (they are all reported)."""
 READ_CHUNK_BYTES = 1 << 20
+LINES_PER_PIECE = 64
+"""Lines that :func:`iter_blocks` joins into one piece for the row regex: few, because a
+piece's blocks are held until it is done and, while the collector runs (streaming), blocks
+held across young collections are traversed again as they age (measured: 4096 lines a
+piece ≈ 1.5× slower than 64, 32 no faster)."""
 PROGRAM_END = ("M2", "M30")
 
 
@@ -51,89 +58,139 @@ def _error(name: str, lineno: int, text: str, exc: Exception) -> ProgramError:
     return ProgramError(name, lineno, col, exc.message, text)
 
 
-def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
-                name: str = "<program>") -> Iterator[Block]:
-    """Stream the blocks of a G-code program, one source line at a time.
+def _slow_line(interp, text: str, lineno: int):
+    """A line that is not a fast row (or is one in a state other than absolute G0/G1): its
+    words by :func:`tiarapost.gcode.syntax.scan_line` (routes 1–3), then the interpreter.
+    Returns ``None`` (nothing to do), ``WRAPPER`` or ``(blocks, stop)``."""
+    words = scan_line(text)
+    if not words or words is WRAPPER:
+        return words or None
+    return interp.execute(words, lineno, len(text) - len(text.lstrip()) + 1)
 
-    Memory does not grow with the program: one line and one block of look-ahead are held
-    (a stop code M0/M1/M2/M30 marks the last block before it, ``Block.stop``). Lines after M2,
-    M30 or a closing ``%`` are not read (LinuxCNC). After the last block, raises
-    :class:`ProgramErrors` with every error found (syntax errors of every line; the
-    interpreter skips a line it cannot execute and goes on). Consumers must not act on the
-    blocks before the iterator is exhausted.
-    """
+
+def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None,
+                     name: str) -> Iterator[Block]:
+    """The blocks of a program given as consecutive pieces of text, each a run of whole lines
+    joined by ``"\n"`` (no newline at its end). See :func:`iter_blocks`.
+
+    Per piece, ``ROW_RE.findall`` (syntax.row_regex) splits *all* its lines in one C-level
+    call; :meth:`Interpreter.fast_rows` runs the fast rows, the others go line by line
+    through :func:`_slow_line`."""
     settings = settings if settings is not None else GcodeSettings()
     interp = Interpreter(settings)
-    execute = interp.execute
-    fast, fast_letters = interp.fast, FAST_LETTERS
-    split_re, ws_re = split_regexes()
-    split, ws_full = split_re.split, ws_re.fullmatch
+    findall = row_regex().findall
+    fast_rows = interp.fast_rows
     errors: list[ProgramError] = []
     pending = None
     wrappers = 0
-    lineno = 0
-    for raw in lines:
-        lineno += 1
-        text = raw.rstrip("\r\n")
-        if not text:
-            continue
-        try:
-            up = text.upper()
-            parts = split(up)
-            c = text[0]
-            column = 1 if c != " " and c != "\t" else len(text) - len(text.lstrip()) + 1
-            if ws_full("".join(parts[::3])) is not None:
-                # route 1 (the bulk): only words and blanks
-                letters = parts[1::3]
-                if not letters:
-                    continue
-                vals = dict(zip(letters, parts[2::3]))
-                if len(vals) == len(letters) and vals.keys() <= fast_letters and \
-                        (interp.motion == "G1" or interp.motion == "G0"):
-                    blk = fast(vals, lineno, column)
-                    if blk is not None:
-                        if pending is not None:
-                            yield pending
-                        pending = blk
-                    continue
-                blocks, stop = execute(list(zip(letters, parts[2::3])), lineno, column)
-            else:
-                # routes 2 and 3: comments / block delete, else the LALR parser
-                words = other_words(text, up)
-                if words is None:
-                    continue
-                if words is WRAPPER:
-                    wrappers += 1
-                    if wrappers == 2:
-                        break
-                    continue
-                if not words:
-                    continue
-                blocks, stop = execute(words, lineno, column)
-        except (LineSyntaxError, LineError) as exc:
-            errors.append(_error(name, lineno, text, exc))
-            if len(errors) >= MAX_ERRORS:
+    base = 0                      # line number of the line before the piece
+    done = False
+    for piece in texts:
+        rows = findall(piece)
+        n_rows = len(rows)
+        out = [pending] if pending is not None else []
+        lines = None              # piece.split("\n"), made when needed
+        i = 0
+        while i < n_rows:
+            try:
+                i = fast_rows(rows, i, base, out)
+            except LineError as exc:
+                if lines is None:
+                    lines = piece.split("\n")
+                i = exc.row + 1
+                errors.append(_error(name, base + i, lines[i - 1].rstrip("\r\n"), exc))
+                if len(errors) >= MAX_ERRORS:
+                    done = True
+                    break
+                continue
+            if i >= n_rows:
                 break
-            continue
-        if blocks:
-            if pending is not None:
-                yield pending
-            if len(blocks) > 1:
-                yield from blocks[:-1]
-            pending = blocks[-1]
-        if stop is not None:
-            if pending is not None:
-                pending = replace(pending, stop=stop)
-            if stop in PROGRAM_END:
-                break
+            text = rows[i][-1]
+            if not text:          # a fast row in another modal state
+                if lines is None:
+                    lines = piece.split("\n")
+                text = lines[i]
+            text = text.rstrip("\r\n")
+            i += 1
+            if not text:
+                continue
+            try:
+                r = _slow_line(interp, text, base + i)
+            except (LineSyntaxError, LineError) as exc:
+                errors.append(_error(name, base + i, text, exc))
+                if len(errors) >= MAX_ERRORS:
+                    done = True
+                    break
+                continue
+            if r is None:
+                continue
+            if r is WRAPPER:
+                wrappers += 1
+                if wrappers == 2:
+                    done = True
+                    break
+                continue
+            blocks, stop = r
+            out.extend(blocks)
+            if stop is not None:
+                if out:
+                    out[-1] = replace(out[-1], stop=stop)
+                if stop in PROGRAM_END:
+                    done = True
+                    break
+        base += n_rows
+        pending = out.pop() if out else None
+        yield from out
+        if done:
+            break
     if pending is not None:
         yield pending
     if errors:
         raise ProgramErrors(errors)
 
 
-def _read_lines(path: Path, digest) -> Iterator[str]:
-    """Lines of a file read in chunks (undecodable bytes become U+FFFD, then a syntax error)."""
+_strip_eol = methodcaller("rstrip", "\r\n")
+
+
+def _joined(lines: Iterable[str], batch: int = LINES_PER_PIECE) -> Iterator[str]:
+    """Pieces of ``batch`` lines (line ends stripped) joined by newlines."""
+    it = iter(lines)
+    while True:
+        chunk = list(islice(it, batch))
+        if not chunk:
+            return
+        yield "\n".join(map(_strip_eol, chunk))
+
+
+def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
+                name: str = "<program>") -> Iterator[Block]:
+    """Stream the blocks of a G-code program given as lines (a file object, a list, ...).
+
+    Memory does not grow with the program: lines are taken ``LINES_PER_PIECE`` at a time,
+    with one block of look-ahead (a stop code M0/M1/M2/M30 marks the last block before it,
+    ``Block.stop``). A line's trailing ``\r``/``\n`` are dropped (an element with a newline
+    inside counts as several lines). Lines after M2, M30 or a closing ``%`` are not
+    interpreted (LinuxCNC). After the last block, raises :class:`ProgramErrors` with every
+    error found (syntax errors of every line; the interpreter skips a line it cannot execute
+    and goes on). Consumers must not act on the blocks before the iterator is exhausted.
+    """
+    return _blocks_of_texts(_joined(lines), settings, name)
+
+
+def _pieces(text: str, size: int = READ_CHUNK_BYTES) -> Iterator[str]:
+    """``text`` cut at newlines into pieces of about ``size`` characters (newlines dropped)."""
+    i, n = 0, len(text)
+    while i < n:
+        j = text.find("\n", i + size)
+        if j < 0:
+            yield text[i:]
+            return
+        yield text[i:j]
+        i = j + 1
+
+
+def _read_pieces(path: Path, digest) -> Iterator[str]:
+    """A file as pieces of whole lines (undecodable bytes become U+FFFD, then a syntax error)."""
     decoder = codecs.getincrementaldecoder("utf-8")(errors="replace")
     rest = ""
     with open(path, "rb") as fh:
@@ -141,9 +198,13 @@ def _read_lines(path: Path, digest) -> Iterator[str]:
             chunk = fh.read(READ_CHUNK_BYTES)
             final = not chunk
             digest.update(chunk)
-            parts = (rest + decoder.decode(chunk, final=final)).split("\n")
-            rest = parts.pop()
-            yield from parts
+            text = rest + decoder.decode(chunk, final=final)
+            k = text.rfind("\n")
+            if k >= 0:
+                yield text[:k]
+                rest = text[k + 1:]
+            else:
+                rest = text
             if final:
                 break
     if rest:
@@ -157,12 +218,19 @@ def _gc_paused():
     Blocks, poses and their tuples form no reference cycles, but a growing list of a million
     of them makes every full collection traverse it: parse + interpret runs at ~2/3 speed with
     the collector on (measured in benchmarks/parse.py). The previous state is restored.
+    Re-enabling would leave the million new objects in the youngest generation, and the next
+    allocation would traverse them all (≈ 3 µs a block); when nothing else is frozen,
+    ``gc.freeze()`` + ``gc.unfreeze()`` first moves them to the oldest generation instead
+    (two list splices, no traversal), as if they had survived the collections they skipped.
     """
     was_enabled = gc.isenabled()
     gc.disable()
     try:
         yield
     finally:
+        if gc.get_freeze_count() == 0:
+            gc.freeze()
+            gc.unfreeze()
         if was_enabled:
             gc.enable()
 
@@ -186,7 +254,7 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         shown = name or str(path_or_text)
         try:
             with _gc_paused():
-                blocks = tuple(iter_blocks(_read_lines(path, digest), settings, shown))
+                blocks = tuple(_blocks_of_texts(_read_pieces(path, digest), settings, shown))
         except OSError as exc:
             raise ProgramErrors([ProgramError(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
     else:
@@ -194,7 +262,7 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         shown = name or "<program>"
         digest.update(text.encode("utf-8", errors="replace"))
         with _gc_paused():
-            blocks = tuple(iter_blocks(text.split("\n"), settings, shown))
+            blocks = tuple(_blocks_of_texts(_pieces(text), settings, shown))
     return Program(blocks, shown, digest.hexdigest())
 
 

@@ -190,3 +190,61 @@ def scan_line(text: str):
     if ws_re.fullmatch("".join(parts[::3])) is not None:
         return list(zip(parts[1::3], parts[2::3]))
     return other_words(text, up)
+
+
+ROW_LETTERS = "XYZABF"
+"""The word letters of a fast row, in the order of its groups (``FAST_LETTERS`` of the
+interpreter: the only words of the bulk of a 5-axis CAM program)."""
+
+
+def possessive(rx: str) -> str:
+    """``rx`` with every ``?``, ``*`` and ``+`` quantifier made possessive (``?+ *+ ++``).
+
+    A possessive quantifier never gives back what it matched, so the result matches a subset
+    of what ``rx`` matches (sound for a fast path) and needs no backtracking (≈ 2× faster
+    in ``re``). For a token regex followed by something it cannot match, as in the row
+    regex, it is the same token: a lexer's match does not backtrack either."""
+    out, i, in_class = [], 0, False
+    while i < len(rx):
+        c = rx[i]
+        out.append(c)
+        if c == "\\":
+            out.append(rx[i + 1:i + 2])
+            i += 2
+            continue
+        if in_class:
+            in_class = c != "]" or out[-2:-1] == ["["]
+        elif c == "[":
+            in_class = True
+            if rx[i + 1:i + 2] == "]" or rx[i + 1:i + 3] == "^]":
+                out.append(rx[i + 1:i + 3] if rx[i + 1] == "^" else "]")
+                i += len(out[-1])
+        elif c in "?*+" and out[-2:-1] != ["("] and rx[i + 1:i + 2] not in ("+", "?"):
+            out.append("+")
+        i += 1
+    return "".join(out)
+
+
+@lru_cache(maxsize=1)
+def row_regex() -> re.Pattern:
+    """ROW_RE: one match per line of a chunk of text (``findall``, ``re.MULTILINE``).
+
+    ``ROW_RE.findall(chunk)`` gives one tuple ``(lead, X, Y, Z, A, B, F, other)`` per line:
+    a *fast row* — ``WS? (N WS? NUMBER WS?)? (X WS? NUMBER WS?)? … (F WS? NUMBER WS?)?``, at
+    most one word of each letter in this order, the grammar's ``word`` rule with letters that
+    its ``LETTER`` accepts — has ``other == ""``, its leading blanks in ``lead`` and each
+    word's number text ("" when absent); any other line is returned whole in ``other``.
+    Every part comes from the compiled grammar's terminals, made :func:`possessive` (a fast
+    row is a line the LALR parser accepts with exactly these words: tests/gcode/test_syntax.py).
+    """
+    t = {d.name: possessive(d.pattern.to_regexp()) for d in parser().terminals}
+    ws = f"(?:{t['WS']})?+"
+    letter = re.compile(t["LETTER"])
+
+    def cls(ch: str) -> str:
+        assert letter.fullmatch(ch) and letter.fullmatch(ch.lower())
+        return f"[{ch}{ch.lower()}]"
+
+    words = "".join(f"(?:{cls(ch)}{ws}({t['NUMBER']}){ws})?+" for ch in ROW_LETTERS)
+    number = f"(?:{cls('N')}{ws}(?:{t['NUMBER']}){ws})?+"
+    return re.compile(f"^({ws}){number}{words}$|^(.*)$", re.MULTILINE)

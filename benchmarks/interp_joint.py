@@ -142,6 +142,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=150.0, help="program length to generate")
     ap.add_argument("--repeats", type=int, default=15, help="single move: best of this many")
+    ap.add_argument("--single-only", action="store_true", help="only the single-move ratio")
     args = ap.parse_args()
     from tiarapost import kinematics
     from tiarapost.machine import load_machine
@@ -150,6 +151,8 @@ def main() -> None:
     ik = lambda G, n: kinematics.inverse_slides(m, G, n)     # noqa: E731  (as the compiler)
     limits = InterpLimits.from_machine(m.config)
     bench_single_move(ik, limits, args.repeats)
+    if args.single_only:
+        return
     bench_program(ik, limits, args.seconds)
     bench_examples(ik, limits)
 

@@ -110,7 +110,8 @@ class JointInterpolator:
                 if b.dwell_s > 0.0:
                     tl.add(t, np.array([b.dwell_s]), np.zeros((1, 6)), p, v, b.index, b.line)
                     t += b.dwell_s
-                yield from tl.chunks()
+                if nxt is not None:     # the last block is compiled with the final hold
+                    yield from tl.chunks()
                 continue
             blend_out = (b.blend == "blended" and b.stop is None and nxt is not None
                          and nxt.is_motion)
@@ -138,7 +139,8 @@ class JointInterpolator:
                 p = p + 0.5 * v_c * times.t_a
                 v = np.zeros(6)
             t += float(durs.sum())
-            yield from tl.chunks()
+            if nxt is not None:
+                yield from tl.chunks()
         # hold the final state from the end of motion on (the last sample may fall after it)
         tl.add(t, np.array([lim.sample_period_s]), np.zeros((1, 6)), p, v, last.block.index,
                last.block.line)

@@ -289,6 +289,13 @@ _K = np.arange(ROWS_PER_PRODUCT, dtype=float)
 _BASIS = np.stack([np.ones_like(_K), _K, _K * _K, _K * _K * _K], axis=1)
 _BASIS.flags.writeable = False
 
+#: Taylor shift of a cubic to ``τ = τ_0 + k T``: ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, as
+#: ``S[j, k] = _SHIFT_BINOM[j, k] τ_0^_SHIFT_EXP[j, k] T^j`` (upper triangular)
+_SHIFT_EXP = np.maximum(np.arange(4)[None, :] - np.arange(4)[:, None], 0)
+_SHIFT_BINOM = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 3.0],
+                         [0.0, 0.0, 0.0, 1.0]])
+_POW = np.arange(4)
+
 
 def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
                 origin: np.ndarray, t: np.ndarray | None = None, period: float | None = None,
@@ -300,9 +307,10 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
 
     * uniform sampling (``period``): each phase is cut into pieces of ≤ :data:`ROWS_PER_PRODUCT`
       rows; every piece's cubic is re-expanded about its first sample in the sample index ``k``
-      (Taylor shift, ``d_0 = c(τ_0)``, ``d_1 = c'(τ_0) T``, ``d_2 = c''(τ_0) T²/2``,
-      ``d_3 = c_3 T³``, all pieces at once), so a piece is one product of the cached integer basis
-      ``[1, k, k², k³]`` with its ``(4, C)`` coefficients, written straight into ``out``;
+      (Taylor shift ``d = S(τ_0, T) c``: ``d_0 = c(τ_0)``, ``d_1 = c'(τ_0) T``,
+      ``d_2 = c''(τ_0) T²/2``, ``d_3 = c_3 T³``; one batched product for all pieces), so a piece
+      is one product of the cached integer basis ``[1, k, k², k³]`` with its ``(4, C)``
+      coefficients, written straight into ``out``;
     * arbitrary sorted times (``t``): the powers of ``τ = t − origin`` for all rows, then the same
       products.
 
@@ -311,7 +319,7 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
     Parameters
     ----------
     starts, ends : ndarray of int, shape (M,)
-        Row range of each phase in ``out`` (ranges do not overlap).
+        Row range of each phase in ``out`` (ranges do not overlap; empty ranges are skipped).
     coeffs : ndarray, shape (M, 4, C)
         Power-basis coefficients in ``τ`` (row ``r`` multiplies ``τ**r``).
     out : ndarray, shape (N, C)
@@ -321,11 +329,9 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
         phase's first row, and ``τ`` grows by ``period`` per row (uniform sampling).
     """
     rows = np.subtract(ends, starts)
-    live = np.flatnonzero(rows > 0)
-    if len(live) == 0:
-        return
-    starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
     if t is not None:
+        live = np.flatnonzero(rows > 0)
+        starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
         first = np.cumsum(rows) - rows                   # first row of each phase in ``pw``
         ph = np.repeat(np.arange(len(live)), rows)
         pw = np.empty((len(ph), 4))
@@ -335,23 +341,16 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
         np.multiply(pw[:, 2], pw[:, 1], out=pw[:, 3])
         _products(starts, rows, first, pw, coeffs, out, accumulate)
         return
-    pieces = -(-rows // ROWS_PER_PRODUCT)
-    if (pieces > 1).any():                               # cut long phases into pieces
+    if rows.max(initial=0) > ROWS_PER_PRODUCT:           # cut long phases into pieces
+        pieces = np.maximum(-(-rows // ROWS_PER_PRODUCT), 1)
         ph = np.repeat(np.arange(len(rows)), pieces)
         i = np.arange(len(ph)) - (np.cumsum(pieces) - pieces)[ph]
         starts = starts[ph] + i * ROWS_PER_PRODUCT
-        rows = np.minimum(rows[ph] - i * ROWS_PER_PRODUCT, ROWS_PER_PRODUCT)
+        rows = np.clip(rows[ph] - i * ROWS_PER_PRODUCT, 0, ROWS_PER_PRODUCT)
         origin = origin[ph] + (i * ROWS_PER_PRODUCT) * period
         coeffs = coeffs[ph]
-    tau = origin[:, None]
-    c0, c1, c2, c3 = coeffs[:, 0], coeffs[:, 1], coeffs[:, 2], coeffs[:, 3]
-    d = np.empty_like(coeffs)
-    d[:, 3] = c3 * period ** 3
-    q = 3.0 * c3 * tau + c2                              # c''(τ0)/2
-    d[:, 2] = q * period ** 2
-    d[:, 1] = ((q + c2) * tau + c1) * period             # c'(τ0) = (3 c3 τ0 + 2 c2) τ0 + c1
-    d[:, 0] = ((c3 * tau + c2) * tau + c1) * tau + c0    # c(τ0), Horner
-    _products(starts, rows, None, _BASIS, d, out, accumulate)
+    shift = (origin[:, None, None] ** _SHIFT_EXP) * (_SHIFT_BINOM * period ** _POW[:, None])
+    _products(starts, rows, None, _BASIS, shift @ coeffs, out, accumulate)
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
@@ -368,11 +367,10 @@ def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
                 dst += src @ coeffs[q]
             else:
                 np.matmul(src, coeffs[q], out=dst)
-    if short.any():
-        s_rows = rows[short]
+    s_rows = rows[short]
+    if s_rows.any():
         ph = np.repeat(np.flatnonzero(short), s_rows)
-        within = np.arange(len(ph)) - (np.cumsum(s_rows) - s_rows)[np.repeat(
-            np.arange(len(s_rows)), s_rows)]
+        within = np.arange(len(ph)) - np.repeat(np.cumsum(s_rows) - s_rows, s_rows)
         r = starts[ph] + within
         src = pw[within] if first is None else pw[first[ph] + within]
         val = np.einsum("rk,rkc->rc", src, coeffs[ph])

@@ -17,6 +17,7 @@ forgets the phases behind them.
 """
 from __future__ import annotations
 
+import math
 from typing import Iterator
 
 import numpy as np
@@ -30,6 +31,10 @@ SAMPLE_TIME_EPS = 1e-9
 #: output columns: position, velocity, acceleration, jerk (6 each), G, n (3 each)
 _G, _N, _COLS = 24, 27, 30
 _EMPTY4 = np.zeros((0, 4, _COLS))
+#: ``(16, 4)``: row ``4 r + q`` picks derivative ``q + r`` of ``[p, v, a, j]`` over ``r!``, the
+#: coefficient of ``τ^r`` in derivative ``q`` of a constant-jerk phase
+_TAYLOR = np.array([[1.0 / math.factorial(r) if s == q + r else 0.0 for s in range(4)]
+                    for r in range(4) for q in range(4)])
 
 
 class Timeline:
@@ -40,15 +45,16 @@ class Timeline:
         self.chunk_samples = int(chunk_samples)
         self._pending: list[tuple] = []
         self._pose_end = np.concatenate([np.asarray(G0, float), np.asarray(n0, float)])
-        # compiled phases: start time, coefficients, labels, renormalise flag
+        # compiled phases: start time, its first sample index, coefficients, labels, renormalise
         self._t0 = np.zeros(0)
+        self._k = np.zeros(0, np.int64)
         self._c = _EMPTY4
         self._blk = np.zeros(0, np.int32)
         self._line = np.zeros(0, np.int32)
         self._reo = np.zeros(0, bool)
-        # pose tail phases: start, end, coefficients of the (G, n) columns
+        # pose tail phases: start, first sample at/after start and end, coefficients of (G, n)
         self._tail_t0 = np.zeros(0)
-        self._tail_end = np.zeros(0)
+        self._tail_k = np.zeros((2, 0), np.int64)
         self._tail_c = np.zeros((0, 4, 6))
         self._tail_reo = np.zeros(0, bool)
         self._k_next = 0
@@ -82,7 +88,7 @@ class Timeline:
     def chunks(self, final: bool = False) -> Iterator[SampleChunk]:
         """Yield every full chunk that is final (and, if ``final``, the rest up to the end)."""
         while self._pending or len(self._t0):
-            k_stop = int(np.ceil(self._t_committed / self.period_s - SAMPLE_TIME_EPS))
+            k_stop = math.ceil(self._t_committed / self.period_s - SAMPLE_TIME_EPS)
             if final:
                 k_stop += 1     # the last sample, at or just after the end of motion
             n = min(k_stop - self._k_next, self.chunk_samples)
@@ -123,19 +129,14 @@ class Timeline:
         line = np.repeat([x[6] for x in pend], counts).astype(np.int32)
         p_s, v_s, a_s = integrate_segments(dt, jerk, first, np.repeat(p0, counts, axis=0),
                                            np.repeat(v0, counts, axis=0))
-        c = np.zeros((len(dt), 4, _COLS))
-        j6, a6, v6, pp = jerk[:, :6], a_s[:, :6], v_s[:, :6], p_s[:, :6]
-        c[:, 0, 0:6], c[:, 1, 0:6], c[:, 2, 0:6], c[:, 3, 0:6] = pp, v6, a6 / 2, j6 / 6
-        c[:, 0, 6:12], c[:, 1, 6:12], c[:, 2, 6:12] = v6, a6, j6 / 2
-        c[:, 0, 12:18], c[:, 1, 12:18] = a6, j6
-        c[:, 0, 18:24] = j6
-        # pose: G_end,k + (s − 1) ΔG_k
+        # coefficients of τ^r for [p | v | a | j] of the slides and for s: one product (eqs 5.2–5.5)
+        y = _TAYLOR @ np.stack([p_s, v_s, a_s, jerk], axis=1)          # (M, 16, 7)
+        c = np.empty((len(dt), 4, _COLS))
+        c[:, :, :_G] = y[:, :, :6].reshape(len(dt), 4, _G)
+        # pose: G_end,k + (s − 1) ΔG_k (ΔG_k = 0 for dwells and holds)
         d = np.repeat(np.array([x[8] for x in pend]), counts, axis=0)
-        ends = np.repeat(np.array([x[10] for x in pend]), counts, axis=0)
-        s_poly = np.stack([p_s[:, 6] - 1.0, v_s[:, 6], a_s[:, 6] / 2, jerk[:, 6] / 6], axis=1)
-        s_poly[~d.any(axis=1)] = 0.0
-        c[:, :, _G:] = s_poly[:, :, None] * d[:, None, :]
-        c[:, 0, _G:] += ends
+        np.multiply(y[:, 0::4, 6:], d[:, None, :], out=c[:, :, _G:])
+        c[:, 0, _G:] += np.repeat(np.array([x[10] for x in pend]), counts, axis=0) - d
         reo = np.repeat([bool(x[8][3:].any()) for x in pend], counts)
         self._append(t_start, c, blk, line, reo)
         if tails:
@@ -167,7 +168,8 @@ class Timeline:
         t0 = np.repeat(t_tail, counts) + seg_excl_cumsum(dt, first)
         poly = np.stack([p_s[:, 0] - 1.0, v_s[:, 0], a_s[:, 0] / 2, j[:, 0] / 6], axis=1)
         self._tail_t0 = np.concatenate([self._tail_t0, t0])
-        self._tail_end = np.concatenate([self._tail_end, t0 + dt])
+        k = first_sample_at_or_after(np.stack([t0, t0 + dt]), self.period_s)
+        self._tail_k = np.concatenate([self._tail_k, k], axis=1)
         self._tail_c = np.concatenate([self._tail_c,
                                        poly[:, :, None] * np.repeat(d, counts, axis=0)[:, None]])
         self._tail_reo = np.concatenate([self._tail_reo,
@@ -175,6 +177,7 @@ class Timeline:
 
     def _append(self, t0, c, blk, line, reo) -> None:
         self._t0 = np.concatenate([self._t0, t0])
+        self._k = np.concatenate([self._k, first_sample_at_or_after(t0, self.period_s)])
         self._c = np.concatenate([self._c, c])
         self._blk = np.concatenate([self._blk, blk])
         self._line = np.concatenate([self._line, line])
@@ -183,17 +186,18 @@ class Timeline:
     def _emit(self, n: int) -> SampleChunk:
         k0, T = self._k_next, self.period_s
         buf = np.empty((n, _COLS))
-        starts = np.clip(first_sample_at_or_after(self._t0, T) - k0, 0, n)
-        starts[0] = 0
-        ends = np.append(starts[1:], n)
+        bounds = np.empty(len(self._k) + 1, np.int64)       # phase i: rows bounds[i]:bounds[i+1]
+        np.subtract(self._k, k0, out=bounds[:-1])
+        np.clip(bounds, 0, n, out=bounds)
+        bounds[0], bounds[-1] = 0, n
+        starts, ends = bounds[:-1], bounds[1:]
         eval_phases(starts, ends, self._c, buf, (k0 + starts) * T - self._t0, period=T)
         rows = ends - starts
         block = np.repeat(self._blk, rows)
         line = np.repeat(self._line, rows)
         renorm = np.repeat(self._reo, rows) if self._reo.any() else None
         if len(self._tail_t0):
-            ts = np.clip(first_sample_at_or_after(self._tail_t0, T) - k0, 0, n)
-            te = np.clip(first_sample_at_or_after(self._tail_end, T) - k0, 0, n)
+            ts, te = np.clip(self._tail_k - k0, 0, n)
             eval_phases(ts, te, self._tail_c, buf[:, _G:], (k0 + ts) * T - self._tail_t0,
                         period=T, accumulate=True)
             for a, b in zip(ts[(te > ts) & self._tail_reo], te[(te > ts) & self._tail_reo]):
@@ -204,14 +208,13 @@ class Timeline:
             nv = buf[renorm, _N:]
             buf[renorm, _N:] = nv / np.sqrt(np.einsum("ij,ij->i", nv, nv))[:, None]
         self._k_next = k0 + n
-        t_next = self._k_next * T
-        keep = max(int(np.searchsorted(self._t0, t_next, side="right")) - 1, 0)
+        keep = max(int(np.searchsorted(self._k, self._k_next, side="right")) - 1, 0)
         if keep:
-            self._t0, self._c = self._t0[keep:], self._c[keep:]
+            self._t0, self._k, self._c = self._t0[keep:], self._k[keep:], self._c[keep:]
             self._blk, self._line, self._reo = self._blk[keep:], self._line[keep:], self._reo[keep:]
         if len(self._tail_t0):
-            live = self._tail_end > t_next
-            self._tail_t0, self._tail_end = self._tail_t0[live], self._tail_end[live]
+            live = self._tail_k[1] > self._k_next
+            self._tail_t0, self._tail_k = self._tail_t0[live], self._tail_k[:, live]
             self._tail_c, self._tail_reo = self._tail_c[live], self._tail_reo[live]
         return SampleChunk(k0=k0, position=buf[:, 0:6], velocity=buf[:, 6:12],
                            acceleration=buf[:, 12:18], jerk=buf[:, 18:24], block=block,

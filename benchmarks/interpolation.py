@@ -28,7 +28,7 @@ from tiarapost.blocks import Block, Pose
 from tiarapost.interp import CartesianInterpolator, InterpLimits, JointInterpolator
 from tiarapost.interp.deviation import path_deviation
 from tiarapost.kinematics import inverse_slides as slides
-from tiarapost.interp.path import build_pieces, evaluate
+from tiarapost.interp.path import PieceArrays, build_pieces, evaluate
 from tiarapost.kinematics import inverse
 from tiarapost.machine import load_machine
 
@@ -52,20 +52,16 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
     import toppra.constraint as constraint
 
     ta.setup_logging("ERROR")
-    pieces = list(build_pieces(blocks, tol_mm))
-    total = sum(p.rest_s for p in pieces)
-    span: list = []
+    pa = PieceArrays.concat(list(build_pieces(blocks, tol_mm)))
+    total = float(np.sum(pa.rest_s))
     vlim = np.r_[np.full(6, limits.vel_mm_s), 1.0]
     alim = np.r_[np.full(6, limits.accel_mm_s2), 1e6]
-    for p in pieces:
-        span.append(p)
-        if not p.stop_after:
-            continue
-        s0 = np.array([q.sigma0 for q in span])
-        ln = np.array([q.length for q in span])
-        ctrl = np.array([q.ctrl for q in span])
-        blend = np.array([q.blend for q in span])
-        feed = np.array([q.feed_mm_s for q in span])
+    first = 0
+    for last in np.flatnonzero(pa.stop_after):
+        sel = slice(first, last + 1)
+        first = last + 1
+        s0, ln, ctrl = pa.sigma0[sel], pa.length[sel], pa.ctrl[sel]
+        blend, feed = pa.is_blend[sel], pa.feed[sel]
         pts = [np.linspace(a, a + L, BOUND_BLEND_POINTS if b else
                            max(2, int(np.ceil(L / BOUND_STEP_MM)) + 1))
                for a, L, b in zip(s0, ln, blend)]
@@ -87,7 +83,6 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
         else:
             return float("nan")                 # toppra failed on a span: no bound reported
         total += float(traj.duration)
-        span = []
     return total
 
 

@@ -259,3 +259,42 @@ def test_long_program_memory_bounded():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert n == ci.summary.samples and peak < 60e6
+
+
+def test_path_batches_and_pose_evaluation():
+    """Pieces do not depend on the batch size (dwells, stops, blends across batch boundaries),
+    and the pose evaluation (power basis, straight fast path) matches the Bernstein sum."""
+    from math import comb
+
+    from tiarapost.interp.path import PieceArrays, build_pieces
+
+    rng = np.random.default_rng(3)
+    pts = np.c_[np.cumsum(rng.uniform(-3, 3, 41)), np.cumsum(rng.uniform(-3, 3, 41)),
+                np.full(41, 2100.0)]
+    blocks = polyline(pts, 50.0, tol=0.01)
+    out, k = [], 0
+    for i, b in enumerate(blocks):        # dwells, exact stops and program stops sprinkled in
+        out.append(Block(k, k + 1, 1, b.kind, b.start, b.end, b.feed_mm_s,
+                         "exact" if i % 7 == 3 else "blended", b.tolerance_mm,
+                         stop="M1" if i % 11 == 5 else None))
+        k += 1
+        if i % 5 == 2:
+            out.append(Block(k, k + 1, 1, "dwell", b.end, b.end, 0.0, dwell_s=0.1 * i))
+            k += 1
+    ref = PieceArrays.concat(list(build_pieces(out, 0.001, batch=len(out))))
+    for batch in (1, 2, 3, 7):
+        got = PieceArrays.concat(list(build_pieces(out, 0.001, batch=batch)))
+        for f in ("length", "ctrl", "block", "block2", "line", "feed", "stop_after", "rest_s",
+                  "dwell_block", "is_blend"):
+            np.testing.assert_allclose(getattr(got, f), getattr(ref, f), rtol=0, atol=1e-9,
+                                       err_msg=f"{f}, batch {batch}")
+    assert ref.is_blend.any() and ref.stop_after.sum() > 3 and ref.rest_s.sum() > 0
+    sig = np.linspace(ref.sigma0[0], ref.end, 5001)
+    for s in (sig, sig[ref.is_blend[np.searchsorted(ref.sigma0, sig, "right") - 1]]):
+        G, n, idx = ref.pose(s)
+        u = np.clip((s - ref.sigma0[idx]) / ref.length[idx], 0, 1)
+        w = np.stack([comb(5, j) * u**j * (1 - u) ** (5 - j) for j in range(6)], axis=1)
+        X = np.einsum("nk,nkd->nd", w, ref.ctrl[idx])
+        np.testing.assert_allclose(G, X[:, :3], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(n, X[:, 3:] / np.linalg.norm(X[:, 3:], axis=1)[:, None],
+                                   rtol=0, atol=1e-12)

@@ -338,16 +338,23 @@ class _State:
         chunk, ratio, sf_e = None, np.zeros(0), np.zeros(0)
         if m > 0:
             e = slice(2, L - 2)
-            vel = (Q[3:L - 1] - Q[1:L - 3]) * (0.5 / T)
-            acc = (Q[3:L - 1] - 2.0 * Q[2:L - 2] + Q[1:L - 3]) * (1.0 / (T * T))
-            jerk = (Q[4:] - Q[:L - 4] - 2.0 * (Q[3:L - 1] - Q[1:L - 3])) * (0.5 / T**3)
+            # jerk, acceleration, velocity in one (3, m, 6) array: one reduction for the peaks
+            D = np.empty((3, m, 6))
+            d1 = np.subtract(Q[3:L - 1], Q[1:L - 3], out=D[2])
+            np.subtract(Q[4:], Q[:L - 4], out=D[0])
+            D[0] -= 2.0 * d1
+            D[0] *= 0.5 / T**3
+            np.add(Q[3:L - 1], Q[1:L - 3], out=D[1])
+            D[1] -= 2.0 * Q[2:L - 2]
+            D[1] *= 1.0 / (T * T)
+            D[2] *= 0.5 / T
+            jerk, acc, vel = D
             chunk = SampleChunk(k0=self.k_next_emit, position=Q[e].copy(), velocity=vel,
                                 acceleration=acc, jerk=jerk, block=meta[2][e].copy(),
                                 line=meta[3][e].copy(), G=meta[0][e].copy(), n=meta[1][e].copy())
             self.k_next_emit += m
             lim3 = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])
-            pk = np.array([np.abs(jerk).max(axis=0), np.abs(acc).max(axis=0),
-                           np.abs(vel).max(axis=0)])
+            pk = np.abs(D).max(axis=1)
             np.maximum(self.peaks, pk, out=self.peaks)
             peak = float(np.max(pk / lim3[:, None]))
             self.max_ratio = max(self.max_ratio, peak)

@@ -353,10 +353,10 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,
 
 
 def _table(sigma0: np.ndarray, length: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
-    """Per piece (P, 14): first control point (6), last − first (6), σ0, 1 / length."""
+    """Per piece, transposed (14, P): first control point (6), last − first (6), σ0, 1/length."""
     c0 = ctrl[:, 0, :]
-    return np.concatenate([c0, ctrl[:, 5, :] - c0, sigma0[:, None], 1.0 / length[:, None]],
-                          axis=1)
+    return np.ascontiguousarray(np.concatenate(
+        [c0, ctrl[:, 5, :] - c0, sigma0[:, None], 1.0 / length[:, None]], axis=1).T)
 
 
 #: Bernstein (degree 5) → power basis: coefficient k of u^k is sum_j _B2P[k, j] P_j
@@ -366,37 +366,45 @@ _B2P = np.array([[1, 0, 0, 0, 0, 0], [-5, 5, 0, 0, 0, 0], [10, -20, 10, 0, 0, 0]
 
 
 def _power(ctrl: np.ndarray) -> np.ndarray:
-    """Power-basis coefficients of u^1..u^5 (P, 5, 6) of ``ctrl − ctrl[0]`` (exact-ish
+    """Power-basis coefficients of u^1..u^5 (5, 6, P) of ``ctrl − ctrl[0]`` (exact-ish
     differences, so µm blends at 2 m from the origin keep their precision)."""
-    return np.einsum("kj,pjd->pkd", _B2P[1:], ctrl - ctrl[:, :1, :])
+    return np.ascontiguousarray(np.einsum("kj,pjd->kdp", _B2P[1:], ctrl - ctrl[:, :1, :]))
 
 
 def _evaluate(table: np.ndarray, power: np.ndarray, curved_pieces: np.ndarray,
               sigma: np.ndarray):
-    idx = np.searchsorted(table[:, 12], sigma, side="right") - 1
-    np.clip(idx, 0, len(table) - 1, out=idx)
-    row = table[idx]                       # one gather (N, 14)
-    u = (sigma - row[:, 12]) * row[:, 13]
+    """Arrays are transposed (coordinate, sample) so every operation runs along the samples."""
+    idx = np.searchsorted(table[12], sigma, side="right") - 1
+    np.clip(idx, 0, table.shape[1] - 1, out=idx)
+    row = np.take(table, idx, axis=1)            # one gather (14, N)
+    u = (sigma - row[12]) * row[13]
     np.clip(u, 0.0, 1.0, out=u)
-    X = row[:, :6]
+    X = row[:6]
     curved = np.flatnonzero(curved_pieces[idx]) if curved_pieces.any() else idx[:0]
-    if len(curved):
-        # blends: P0 + Horner in the power basis; straight parts stay exactly linear in u
-        C = power[idx[curved]]             # (Nc, 5, 6)
-        uc = u[curved, None]
-        Y = C[:, 4] * uc
+    if len(curved) == len(u):
+        # blends: P0 + Horner in the power basis
+        C = np.take(power, idx, axis=2)          # (5, 6, N)
+        Y = C[4] * u
         for k in (3, 2, 1, 0):
-            Y += C[:, k]
-            Y *= uc
-        straight = np.ones(len(u), bool)
-        straight[curved] = False
-        X[straight] += u[straight, None] * row[straight, 6:12]
-        X[curved] += Y
+            Y += C[k]
+            Y *= u
+        X += Y
     else:
-        X += u[:, None] * row[:, 6:12]
-    n = X[:, 3:]
-    n /= np.sqrt(np.einsum("ni,ni->n", n, n))[:, None]
-    return X[:, :3], n, idx, u
+        # straight parts stay exactly linear in u
+        c0 = X[:, curved]                        # (a copy: X is updated in place next)
+        X += u * row[6:12]
+        if len(curved):
+            C = np.take(power, idx[curved], axis=2)
+            uc = u[curved]
+            Y = C[4] * uc
+            for k in (3, 2, 1, 0):
+                Y += C[k]
+                Y *= uc
+            X[:, curved] = c0 + Y
+    n = X[3:]
+    n /= np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    Xt = X.T
+    return Xt[:, :3], Xt[:, 3:], idx, u
 
 
 def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.ndarray,

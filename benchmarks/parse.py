@@ -148,6 +148,11 @@ def main() -> None:
               f"{theirs:,.0f} lines/s CPU")
         print(f"ratio: {ours / theirs:.1f}x pygcode by CPU time, {(n_lines / dt) / (pn / pdt):.1f}x "
               f"by wall time (target >= 5x)")
+        rates = {"iter_blocks": n_lines / dt, "parse_program": n_lines / kdt}
+        met = all(r >= 100_000 for r in rates.values()) and ours / theirs >= 5
+        print("targets (>= 100,000 lines/s wall for both, >= 5x pygcode): "
+              + ("met" if met else "NOT met") + "; "
+              + ", ".join(f"{k} {v / 1000:.0f}k" for k, v in rates.items()))
         if args.memory:
             small = os.path.join(tmp, "small.ngc")
             generate(small, max(args.lines // 10, 1000))

@@ -14,7 +14,12 @@ the grammar's ``line`` rule; a line goes by one of three routes:
 3. every other line goes to the LALR parser, which either accepts it (its tree gives the words)
    or raises the error that is reported.
 
-Routes 1 and 2 only have to be sound (what they accept, the parser accepts with the same
+Before these, whole pieces of a file go through ``ROW_RE`` (:func:`row_regex`): one
+``findall`` splits every line of a piece into a *fast row* — ``X Y Z A B F`` words in that
+order, each at most once (an ``N`` word first is allowed) — or the whole line, which then
+takes the three routes above (:func:`scan_line`).
+
+The fast routes only have to be sound (what they accept, the parser accepts with the same
 words): the property tests in tests/gcode/test_syntax.py and test_fuzz.py check it.
 """
 from __future__ import annotations

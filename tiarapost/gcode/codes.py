@@ -51,40 +51,31 @@ SUPPORTED_LETTERS = frozenset("ABCFGIJKMNPRSTXYZ")
 SPINDLE = {"M3": "cw", "M4": "ccw", "M5": "off"}
 
 
-def gcodes(gs) -> dict[str, str]:
-    """The G codes of a line by modal group; raises :class:`LineError`."""
+def _codes(letter: str, values, known: dict, groups: dict, unsupported: set) -> dict[str, str]:
+    """The ``letter`` codes of a line by modal group; raises :class:`LineError`."""
     codes = {}
-    for k, v in enumerate(gs):
-        code = _G.get(v)
+    for k, v in enumerate(values):
+        code = known.get(v)
         if code is None:
             key = _canonical(v)
-            code = _G.get(key)
+            code = known.get(key)
             if code is None:
-                if key in G_UNSUPPORTED:
-                    raise LineError(f"G{key} not supported", "G", k)
-                raise LineError(f"unknown g code used: G{v}", "G", k)
-        group = G_GROUP[code]
+                if key in unsupported:
+                    raise LineError(f"{letter}{key} not supported", letter, k)
+                raise LineError(f"unknown {letter.lower()} code used: {letter}{v}", letter, k)
+        group = groups[code]
         if group in codes:
-            raise LineError(f"two G codes used from the same modal group ({group}): "
-                            f"{codes[group]} and {code}", "G", k)
+            raise LineError(f"two {letter} codes used from the same modal group ({group}): "
+                            f"{codes[group]} and {code}", letter, k)
         codes[group] = code
     return codes
 
+
+def gcodes(gs) -> dict[str, str]:
+    """The G codes of a line by modal group; raises :class:`LineError`."""
+    return _codes("G", gs, _G, G_GROUP, G_UNSUPPORTED)
+
+
 def mcodes(ms) -> dict[str, str]:
     """The M codes of a line by modal group; raises :class:`LineError`."""
-    codes = {}
-    for k, v in enumerate(ms):
-        code = _M.get(v)
-        if code is None:
-            key = _canonical(v)
-            code = _M.get(key)
-            if code is None:
-                if key in M_UNSUPPORTED:
-                    raise LineError(f"M{key} not supported", "M", k)
-                raise LineError(f"unknown m code used: M{v}", "M", k)
-        group = M_GROUP[code]
-        if group in codes:
-            raise LineError(f"two M codes used from the same modal group ({group}): "
-                            f"{codes[group]} and {code}", "M", k)
-        codes[group] = code
-    return codes
+    return _codes("M", ms, _M, M_GROUP, M_UNSUPPORTED)

@@ -13,7 +13,9 @@ For every program in ``examples/`` (generated blocks if there are none) it measu
   rate is limited to 1), but *no jerk limit*, from rest to rest between exact stops, plus dwells.
   Any jerk-limited profile on this path within the same v/a limits takes at least this long (up to
   toppra's grid discretisation);
-* the FK path deviation of both modes (every ``--stride``-th sample).
+* the FK path deviation of both modes (every ``--stride``-th sample);
+* the end-to-end real-time factor of ``compile_program`` in cartesian mode (best of
+  ``--repeat``), the number the ≥ 100× target is about.
 """
 from __future__ import annotations
 
@@ -86,6 +88,23 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
     return total
 
 
+def compile_rt(machine, blocks, repeat: int) -> float:
+    """Best-of-``repeat`` real-time factor of ``compile_program`` in cartesian mode, end to end
+    (feasibility check, interpolation, MCAP writing, FK deviation of every 33rd sample)."""
+    import tempfile
+
+    from tiarapost.compiler import CompileOptions, compile_program
+
+    best, dur = np.inf, 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(max(1, repeat)):
+            r = compile_program(machine, tuple(blocks), os.path.join(tmp, "b.mcap"),
+                                program_name="bench", program_text=None,
+                                options=CompileOptions(interpolation="cartesian"))
+            best, dur = min(best, r.elapsed_s), r.duration_s
+    return dur / best
+
+
 def generated_blocks() -> list[Block]:
     """Fallback program: a 5-axis zig-zag with 0.5 mm CAM segments and a corner."""
     x = np.arange(801) * 0.5 - 200.0
@@ -100,6 +119,8 @@ def main() -> None:
                                                        "examples"))
     ap.add_argument("--no-bound", action="store_true", help="skip the toppra lower bound")
     ap.add_argument("--stride", type=int, default=10, help="FK deviation every k-th sample")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="compile runs per program (best is reported); 0 skips compile")
     args = ap.parse_args()
     m = load_machine()
     lim = InterpLimits.from_machine(m.config)
@@ -117,7 +138,7 @@ def main() -> None:
         progs.append(("generated", generated_blocks()))
     print(f"{'program':28s} {'blocks':>6s} | {'joint s':>8s} {'x RT':>6s} {'dev mm':>8s} | "
           f"{'cart s':>8s} {'x RT':>6s} {'dev mm':>8s} {'peak':>5s} | {'bound s':>8s} "
-          f"{'cart/bnd':>8s} {'cart/jnt':>8s}")
+          f"{'cart/bnd':>8s} {'cart/jnt':>8s} | {'cmp xRT':>7s}")
     tot = np.zeros(5)
     for name, blocks in progs:
         ji = JointInterpolator(lambda G, n: inverse(m, G, n).slides, lim)
@@ -129,14 +150,16 @@ def main() -> None:
         tj, tc = ji.summary.duration_s, ci.summary.duration_s
         tb = np.nan if args.no_bound else lower_bound_s(m, blocks, lim, tol)
         tot += [tj, wj, tc, wc, 0.0 if np.isnan(tb) else tb]
+        rt = compile_rt(m, blocks, args.repeat) if args.repeat > 0 else np.nan
         print(f"{name:28s} {len(blocks):6d} | {tj:8.2f} {tj / wj:6.0f} {dj:8.4f} | {tc:8.2f} "
               f"{tc / wc:6.0f} {dc:8.2e} {ci.report.max_limit_ratio:5.2f} | {tb:8.2f} "
-              f"{tc / tb:8.3f} {tc / tj:8.3f}")
+              f"{tc / tb:8.3f} {tc / tj:8.3f} | {rt:7.0f}")
     print(f"{'total':28s} {'':6s} | {tot[0]:8.2f} {tot[0] / tot[1]:6.0f} {'':8s} | "
           f"{tot[2]:8.2f} {tot[2] / tot[3]:6.0f} {'':8s} {'':5s} | {tot[4]:8.2f} "
           f"{tot[2] / tot[4] if tot[4] else np.nan:8.3f} {tot[2] / tot[0]:8.3f}")
     print("x RT = program seconds per wall second of generate(); peak = max(|j|/J, |a|/A, |v|/V); "
-          "bound = toppra without jerk on the cartesian path")
+          "bound = toppra without jerk on the cartesian path; cmp xRT = compile_program end to "
+          "end, cartesian, best of --repeat")
 
 
 if __name__ == "__main__":

@@ -223,10 +223,10 @@ class CartesianInterpolator:
         order = np.argsort(keys, kind="stable")
         dur, s0, v0, a0, j0, ident = (np.concatenate([c[i] for c in cols])[order]
                                       for i in range(6))
-        n_rest_etc = len(mf)
-        lb = np.concatenate([np.full(n_rest_etc, -1), plan.rest_block[rsel],
+        n_mf = len(mf)
+        lb = np.concatenate([np.full(n_mf, -1), plan.rest_block[rsel],
                              np.full(7 * len(ms), -1)])[order]
-        ll = np.concatenate([np.full(n_rest_etc, -1), plan.rest_line[rsel],
+        ll = np.concatenate([np.full(n_mf, -1), plan.rest_line[rsel],
                              np.full(7 * len(ms), -1)])[order]
         key_sorted = keys[order]
         t0 = st.t + np.r_[0.0, np.cumsum(dur)[:-1]]

@@ -88,19 +88,21 @@ def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
     """Coefficients of eq 3.33 per pose and axis: b = U·FP and c = |FP|² − L², each (N, 6).
 
     FP = G + R(n)·P_G − F_l with eq 3.20's rotation written out (the hot path of cartesian
-    interpolation: no (N, 3, 3) temporaries). ``n`` must be unit vectors.
+    interpolation: no (N, 3, 3) temporaries). Computed axis-major, (6, N), so numpy's inner
+    loops run over the poses (1.5× faster than (N, 6)), and returned as (N, 6) views.
+    ``n`` must be unit vectors.
     """
-    zx, zy = n[:, 0:1], n[:, 1:2]
-    zz = np.maximum(n[:, 2:3], -1.0 + Z_ANTIPODE_MIN)
+    zx, zy = n[:, 0], n[:, 1]
+    zz = np.maximum(n[:, 2], -1.0 + Z_ANTIPODE_MIN)
     k = 1.0 / (1.0 + zz)
     r00, r01, r11 = zy * zy * k + zz, -zx * zy * k, zx * zx * k + zz
-    P, F, U = m.P_G, m.F_l, m.U
-    x = G[:, 0:1] + r00 * P[:, 0] + r01 * P[:, 1] + zx * P[:, 2] - F[:, 0]
-    y = G[:, 1:2] + r01 * P[:, 0] + r11 * P[:, 1] + zy * P[:, 2] - F[:, 1]
-    z = G[:, 2:3] - zx * P[:, 0] - zy * P[:, 1] + zz * P[:, 2] - F[:, 2]
-    b = x * U[:, 0] + y * U[:, 1] + z * U[:, 2]
-    c = x * x + y * y + z * z - m.L ** 2
-    return b, c
+    P, F, U = (a.T[:, :, None] for a in (m.P_G, m.F_l, m.U))     # (3, 6, 1) each
+    x = G[:, 0] + r00 * P[0] + r01 * P[1] + zx * P[2] - F[0]
+    y = G[:, 1] + r01 * P[0] + r11 * P[1] + zy * P[2] - F[1]
+    z = G[:, 2] - zx * P[0] - zy * P[1] + zz * P[2] - F[2]
+    b = x * U[0] + y * U[1] + z * U[2]
+    c = x * x + y * y + z * z - (m.L ** 2)[:, None]
+    return b.T, c.T
 
 
 def inverse_slides(m: Machine, G: np.ndarray, n: np.ndarray) -> np.ndarray:

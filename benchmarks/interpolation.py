@@ -29,64 +29,9 @@ import numpy as np
 from tiarapost.blocks import Block, Pose
 from tiarapost.interp import CartesianInterpolator, InterpLimits, JointInterpolator
 from tiarapost.interp.deviation import path_deviation
-from tiarapost.kinematics import inverse_slides as slides
-from tiarapost.interp.path import PieceArrays, build_pieces, evaluate
+from tiarapost.interp.bound import lower_bound_s
 from tiarapost.kinematics import inverse
 from tiarapost.machine import load_machine
-
-#: σ spacing of the toppra path on straight parts (mm) and points per blend
-BOUND_STEP_MM = 2.0
-BOUND_BLEND_POINTS = 7
-#: toppra grid points per span (upper bound)
-BOUND_GRID = 1500
-
-
-def _drain(interp, blocks):
-    t0 = time.perf_counter()
-    chunks = list(interp.generate(blocks))
-    return chunks, time.perf_counter() - t0
-
-
-def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float:
-    """Toppra time (no jerk limit) along the cartesian path, rest to rest between exact stops."""
-    import toppra as ta
-    import toppra.algorithm as algo
-    import toppra.constraint as constraint
-
-    ta.setup_logging("ERROR")
-    pa = PieceArrays.concat(list(build_pieces(blocks, tol_mm)))
-    total = float(np.sum(pa.rest_s))
-    vlim = np.r_[np.full(6, limits.vel_mm_s), 1.0]
-    alim = np.r_[np.full(6, limits.accel_mm_s2), 1e6]
-    first = 0
-    for last in np.flatnonzero(pa.stop_after):
-        sel = slice(first, last + 1)
-        first = last + 1
-        s0, ln, ctrl = pa.sigma0[sel], pa.length[sel], pa.ctrl[sel]
-        blend, feed = pa.is_blend[sel], pa.feed[sel]
-        pts = [np.linspace(a, a + L, BOUND_BLEND_POINTS if b else
-                           max(2, int(np.ceil(L / BOUND_STEP_MM)) + 1))
-               for a, L, b in zip(s0, ln, blend)]
-        ss = np.unique(np.concatenate(pts))
-        G, n, idx = evaluate(s0, ln, ctrl, ss, blend)
-        q = slides(machine, G, n)
-        g = np.linalg.norm(np.gradient(G, ss, axis=0), axis=1)
-        rate = np.where(g > 1e-6, g, 1.0) / feed[idx]
-        tau = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(ss))]
-        path = ta.SplineInterpolator(ss - ss[0], np.c_[q, tau])
-        cons = [constraint.JointVelocityConstraint(np.c_[-vlim, vlim]),
-                constraint.JointAccelerationConstraint(np.c_[-alim, alim])]
-        for n_grid in (BOUND_GRID, BOUND_GRID // 2 + 1, BOUND_GRID // 4 + 1):
-            grid = np.linspace(0, ss[-1] - ss[0], min(n_grid, max(50, len(ss))))
-            inst = algo.TOPPRA(cons, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
-            traj = inst.compute_trajectory(0.0, 0.0)
-            if traj is not None:
-                break
-        else:
-            return float("nan")                 # toppra failed on a span: no bound reported
-        total += float(traj.duration)
-    return total
-
 
 def compile_rt(machine, blocks, repeat: int) -> float:
     """Best-of-``repeat`` real-time factor of ``compile_program`` in cartesian mode, end to end

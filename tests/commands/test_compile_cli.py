@@ -51,3 +51,13 @@ def test_program_error_exit_2(capsys, tmp_path):
     prog.write_text("G1 X10 Q5\n")
     code, _, err = run(capsys, "compile", prog, "-o", tmp_path / "x.mcap")
     assert code == 2 and "bad.ngc:1:" in err and "Traceback" not in err
+
+
+def test_time_bound_reported_and_respected(capsys, tmp_path):
+    """The cartesian program is never faster than the toppra (jerk-free) bound on its own path."""
+    out = tmp_path / "r.mcap"
+    code, doc, _ = run(capsys, "compile", EXAMPLES / "repeatability_xb.ngc", "-o", out,
+                       "--time-bound", "--json")
+    tb = json.loads(doc)["time_bound"]
+    assert code == 0 and tb["lower_bound_s"] > 0
+    assert tb["program_time_s"] >= 0.99 * tb["lower_bound_s"]     # toppra grid: ≈1 % slack

@@ -22,6 +22,9 @@ def add_arguments(p):
                    help="joint mode: the thesis' short-move rules verbatim (may break limits)")
     p.add_argument("--force", action="store_true",
                    help="write the stream even if the program is infeasible (simulator runs)")
+    p.add_argument("--time-bound", action="store_true",
+                   help="also compute a lower bound on program time (toppra, no jerk limit, "
+                        "same path) and report program time against it")
     p.add_argument("--json", action="store_true", help="summary as one JSON document")
 
 
@@ -79,6 +82,8 @@ def run(args) -> int:
     finally:
         progress.close()
     doc = result.to_dict()
+    if args.time_bound:
+        doc["time_bound"] = _time_bound(machine, program.blocks, options, result.duration_s)
     if args.json:
         print_json({"compiled": True, **doc})
         return 0
@@ -92,6 +97,20 @@ def run(args) -> int:
     for a in range(6):
         eprint(f"{a:>4} {result.peak_vel_mm_s[a]:>15.2f} {result.peak_accel_mm_s2[a]:>16.1f} "
                f"{result.peak_jerk_mm_s3[a]:>16.0f}")
+    if args.time_bound:
+        tb = doc["time_bound"]
+        eprint(f"program time {tb['program_time_s']:.3f} s; lower bound (toppra, no jerk limit) "
+               f"{tb['lower_bound_s']:.3f} s; ratio {tb['ratio']:.3f}")
     if not result.feasible:
         eprint("WARNING: the program is infeasible; written because of --force")
     return 0
+
+
+def _time_bound(machine, blocks, options, program_time_s: float) -> dict:
+    from ..interp import InterpLimits
+    from ..interp.bound import lower_bound_s
+
+    tol = options.path_tolerance_mm or machine.program.path_tolerance_mm
+    bound = lower_bound_s(machine, blocks, InterpLimits.from_machine(machine.config), tol)
+    return {"program_time_s": program_time_s, "lower_bound_s": bound,
+            "ratio": program_time_s / bound if bound and bound > 0 else None}

@@ -1,12 +1,15 @@
-"""A bundled example compiled and played on the simulator to completion, following errors
-reported (the long thesis moves stay in benchmarks / are skipped in test_rt_log.py).
+"""Bundled examples compiled and played on the simulator to completion, following errors
+reported (issue 7). The long thesis moves (48–170 s of motion) are measured in
+docs/runtime.md, not here.
 
 The simulated drives are velocity-mode amplifiers whose top slide speed is 10 V·K_v with the
-K_v identified from Table 4.1 (127 mm/s on axis 1, docs/runtime.md "Limit of the model"),
-below the bundled machine's 200 mm/s rapid feed that the joint interpolator runs at. The
-test therefore compiles against a copy of the bundled machine file with the slide speed
-limits at 100 mm/s (everything else, the kinematics and the servo, unchanged), so the
-stream is one the simulated machine can follow.
+K_v identified from Table 4.1 (127 mm/s on axis 1, docs/runtime.md "Limit of the model" and
+"Is eq (4.1)'s output volts or DAC bits?"). ``rectangle_blended.csv`` — the thesis' 235 mm/s
+rectangle blocks, no G0 — plays with the bundled machine file unchanged. The G-code examples
+start with a G0 at the bundled 200 mm/s rapid feed, which asks more than that of some
+slides; ``rectangle_blended.ngc`` is therefore compiled against a copy of the bundled machine
+file with the slide speed limits at 100 mm/s (everything else, the kinematics and the servo,
+unchanged).
 """
 import json
 import re
@@ -35,15 +38,17 @@ def sim_machine(tmp_path_factory):
     return str(path)
 
 
-@pytest.mark.parametrize("interpolation", ["joint", "cartesian"])
-def test_rectangle_blended_plays_on_sim(capsys, tmp_path, sim_machine, interpolation):
-    out = tmp_path / "rect.mcap"
-    rc = cli.main(["compile", str(EXAMPLES / "rectangle_blended.ngc"), "--machine",
-                   sim_machine, "-o", str(out), "--interpolation", interpolation])
+def _compile_and_play(capsys, out, program, machine, interpolation):
+    machine_args = ["--machine", machine] if machine else []
+    rc = cli.main(["compile", str(EXAMPLES / program), *machine_args, "-o", str(out),
+                   "--interpolation", interpolation])
     assert rc == 0, capsys.readouterr().err[-500:]
     capsys.readouterr()
-    rc = cli.main(["play", str(out), "--machine", sim_machine, "--json"])
-    doc = json.loads(capsys.readouterr().out)
+    rc = cli.main(["play", str(out), *machine_args, "--json"])
+    return rc, json.loads(capsys.readouterr().out)
+
+
+def _assert_completed(rc, doc, out):
     assert rc == 0 and doc["completed"] and doc["stopped_by"] is None, doc["events"][-1:]
     from tiarapost.stream import open_stream
 
@@ -52,3 +57,19 @@ def test_rectangle_blended_plays_on_sim(capsys, tmp_path, sim_machine, interpola
     fe = doc["max_following_error_counts"]
     assert len(fe) == 6 and all(0 < e < 100 for e in fe)        # limit is 2048 counts
     assert doc["deadline_misses"] == 0 and doc["loop_cost_us"]["p99"] is not None
+
+
+@pytest.mark.parametrize("interpolation", ["joint", "cartesian"])
+def test_thesis_rectangle_blocks_play_on_sim_with_the_bundled_machine(capsys, tmp_path,
+                                                                      interpolation):
+    out = tmp_path / "rect_csv.mcap"
+    rc, doc = _compile_and_play(capsys, out, "rectangle_blended.csv", None, interpolation)
+    _assert_completed(rc, doc, out)
+
+
+@pytest.mark.parametrize("interpolation", ["joint", "cartesian"])
+def test_rectangle_blended_plays_on_sim(capsys, tmp_path, sim_machine, interpolation):
+    out = tmp_path / "rect.mcap"
+    rc, doc = _compile_and_play(capsys, out, "rectangle_blended.ngc", sim_machine,
+                                interpolation)
+    _assert_completed(rc, doc, out)

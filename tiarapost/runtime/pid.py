@@ -4,6 +4,9 @@
 ``IE`` the running sum of ``E`` clamped to ±eI (the integration limit) and ``AV`` the change of
 ``E`` over one sample period. The output is in volts (the Table 4.1 gains then give a few volts
 for a few thousand counts of error, which matches the ±10 V DAC); the DAC quantises it.
+§4.4.3 calls the command "DAC bits"; read as DAC codes, one code would be 300–1670 counts of
+error and Table 4.1's 3–9-count overshoots unreachable (docs/runtime.md, "Is eq (4.1)'s
+output volts or DAC bits?").
 
 The loop body runs every 0.3 ms, so this is plain Python float math on lists of six: for six
 axes that is faster than small numpy arrays (``benchmarks/runtime.py`` measures both).

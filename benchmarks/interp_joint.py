@@ -35,9 +35,21 @@ def _line(i, a, b, feed, blend="exact"):
 
 
 def _drain(interp, blocks):
+    """Generate everything; each chunk is counted and released before the next is generated."""
     t0 = time.perf_counter()
-    n = sum(len(c) for c in interp.generate(blocks))
+    n = 0
+    for c in interp.generate(blocks):
+        n += len(c)
+        del c
     return n, time.perf_counter() - t0
+
+
+def _keep(interp, blocks):
+    """Generate everything and keep every chunk (as the 'kept' Ruckig loop keeps its results)."""
+    t0 = time.perf_counter()
+    kept = list(interp.generate(blocks))
+    t = time.perf_counter() - t0
+    return sum(len(c) for c in kept), t
 
 
 def bench_single_move(ik, limits, repeats=15):
@@ -76,23 +88,24 @@ def bench_single_move(ik, limits, repeats=15):
         del kept
         return t_setup + t_bare, t_setup + t_kept, traj.duration
 
-    ours_t, bare_t, kept_t = np.inf, np.inf, np.inf
+    ours_t, ours_kept_t, bare_t, kept_t = np.inf, np.inf, np.inf, np.inf
     for _ in range(repeats):
         ours_t = min(ours_t, _drain(interp, [_line(0, a, b, feed)])[1])
         bare, kept, dur = ruckig_run()
+        ours_kept_t = min(ours_kept_t, _keep(interp, [_line(0, a, b, feed)])[1])
         bare_t, kept_t = min(bare_t, bare), min(kept_t, kept)
-    ours = s.samples / ours_t
-    print(f"single move: {s.samples} samples over {s.duration_s:.3f} s "
+    n = s.samples
+    print(f"single move, six slides: {n} samples over {s.duration_s:.3f} s "
           f"(ruckig duration {dur:.3f} s), best of {repeats}, alternating")
-    print(f"  joint interpolator      : {ours:11.0f} samples/s  (whole generate(): IK, plan, "
-          f"p, v, a, j, G, n, block, line stored; {ours_t * 1e3:.2f} ms)")
-    print(f"  ruckig at_time, dropped : {s.samples / bare_t:11.0f} samples/s  "
-          f"-> ratio {ours * bare_t / s.samples:5.1f} x  (calculate + at_time loop, results "
-          f"dropped; target >= 10x)")
-    print(f"  ruckig at_time, kept    : {s.samples / kept_t:11.0f} samples/s  "
-          f"-> ratio {ours * kept_t / s.samples:5.1f} x  (calculate + at_time loop, results "
-          f"kept)")
-    return ours * bare_t / s.samples
+    print(f"  ours, chunks released   : {n / ours_t:11.0f} samples/s  {ours_t * 1e3:7.2f} ms  "
+          f"(whole generate(): IK, plan, p, v, a, j, G, n, block, line per sample)")
+    print(f"  ruckig, results dropped : {n / bare_t:11.0f} samples/s  {bare_t * 1e3:7.2f} ms  "
+          f"(calculate + at_time loop)  -> ratio {bare_t / ours_t:5.1f} x  (target >= 10x)")
+    print(f"  ours, chunks kept       : {n / ours_kept_t:11.0f} samples/s  "
+          f"{ours_kept_t * 1e3:7.2f} ms")
+    print(f"  ruckig, results kept    : {n / kept_t:11.0f} samples/s  {kept_t * 1e3:7.2f} ms  "
+          f"(calculate + at_time loop into a list)  -> ratio {kept_t / ours_kept_t:5.1f} x")
+    return bare_t / ours_t
 
 
 def bench_program(ik, limits, seconds):

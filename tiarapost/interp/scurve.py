@@ -16,6 +16,7 @@ jerk, integrated exactly with cumulative sums, evaluated at sorted times by smal
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -294,7 +295,12 @@ _BASIS.flags.writeable = False
 _SHIFT_EXP = np.maximum(np.arange(4)[None, :] - np.arange(4)[:, None], 0)
 _SHIFT_BINOM = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 3.0],
                          [0.0, 0.0, 0.0, 1.0]])
-_POW = np.arange(4)
+
+
+@functools.lru_cache(maxsize=8)
+def _shift_scale(period: float) -> np.ndarray:
+    """``C(k, j) T^j`` (4, 4), the constant factor of the Taylor shift for sample period ``T``."""
+    return _SHIFT_BINOM * period ** np.arange(4)[:, None]
 
 
 def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
@@ -341,7 +347,7 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
         np.multiply(pw[:, 2], pw[:, 1], out=pw[:, 3])
         _products(starts, rows, first, pw, coeffs, out, accumulate)
         return
-    if rows.max(initial=0) > ROWS_PER_PRODUCT:           # cut long phases into pieces
+    if len(out) > ROWS_PER_PRODUCT and rows.max() > ROWS_PER_PRODUCT:   # cut long phases
         pieces = np.maximum(-(-rows // ROWS_PER_PRODUCT), 1)
         ph = np.repeat(np.arange(len(rows)), pieces)
         i = np.arange(len(ph)) - (np.cumsum(pieces) - pieces)[ph]
@@ -349,14 +355,15 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
         rows = np.clip(rows[ph] - i * ROWS_PER_PRODUCT, 0, ROWS_PER_PRODUCT)
         origin = origin[ph] + (i * ROWS_PER_PRODUCT) * period
         coeffs = coeffs[ph]
-    shift = (origin[:, None, None] ** _SHIFT_EXP) * (_SHIFT_BINOM * period ** _POW[:, None])
+    shift = origin[:, None, None] ** _SHIFT_EXP
+    shift *= _shift_scale(period)
     _products(starts, rows, None, _BASIS, shift @ coeffs, out, accumulate)
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
     """``out[starts[q]:+rows[q]] (+)= pw[first[q]:+rows[q]] @ coeffs[q]`` (``first`` None: 0)."""
-    short = rows < SHORT_PHASE_ROWS
-    for q in np.flatnonzero(~short).tolist():
+    long_q = (rows >= SHORT_PHASE_ROWS).nonzero()[0]
+    for q in long_q.tolist():
         a, r = int(starts[q]), int(rows[q])
         f = 0 if first is None else int(first[q])
         for i0 in range(0, r, ROWS_PER_PRODUCT):
@@ -367,8 +374,9 @@ def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
                 dst += src @ coeffs[q]
             else:
                 np.matmul(src, coeffs[q], out=dst)
-    s_rows = rows[short]
-    if s_rows.any():
+    if np.count_nonzero(rows) > len(long_q):            # some short, non-empty pieces
+        short = rows < SHORT_PHASE_ROWS
+        s_rows = rows[short]
         ph = np.repeat(np.flatnonzero(short), s_rows)
         within = np.arange(len(ph)) - np.repeat(np.cumsum(s_rows) - s_rows, s_rows)
         r = starts[ph] + within

@@ -49,8 +49,7 @@ class Timeline:
         self._t0 = np.zeros(0)
         self._k = np.zeros(0, np.int64)
         self._c = _EMPTY4
-        self._blk = np.zeros(0, np.int32)
-        self._line = np.zeros(0, np.int32)
+        self._labels = np.zeros((2, 0), np.int32)      # block index, program line
         self._reo = np.zeros(0, bool)
         # pose tail phases: start, first sample at/after start and end, coefficients of (G, n)
         self._tail_t0 = np.zeros(0)
@@ -125,8 +124,8 @@ class Timeline:
                 if not stop and times.t_s > 0.0:
                     tails.append((x[0] + float(x[1].sum()), times, k, d))
         t_start = np.repeat([x[0] for x in pend], counts) + seg_excl_cumsum(dt, first)
-        blk = np.repeat([x[5] for x in pend], counts).astype(np.int32)
-        line = np.repeat([x[6] for x in pend], counts).astype(np.int32)
+        labels = np.repeat(np.array([[x[5] for x in pend], [x[6] for x in pend]], np.int32),
+                           counts, axis=1)
         p_s, v_s, a_s = integrate_segments(dt, jerk, first, np.repeat(p0, counts, axis=0),
                                            np.repeat(v0, counts, axis=0))
         # coefficients of τ^r for [p | v | a | j] of the slides and for s: one product (eqs 5.2–5.5)
@@ -138,7 +137,7 @@ class Timeline:
         np.multiply(y[:, 0::4, 6:], d[:, None, :], out=c[:, :, _G:])
         c[:, 0, _G:] += np.repeat(np.array([x[10] for x in pend]), counts, axis=0) - d
         reo = np.repeat([bool(x[8][3:].any()) for x in pend], counts)
-        self._append(t_start, c, blk, line, reo)
+        self._append(t_start, c, labels, reo)
         if tails:
             self._add_tails(tails)
 
@@ -175,12 +174,11 @@ class Timeline:
         self._tail_reo = np.concatenate([self._tail_reo,
                                          np.repeat(d[:, 3:].any(axis=1), counts)])
 
-    def _append(self, t0, c, blk, line, reo) -> None:
+    def _append(self, t0, c, labels, reo) -> None:
         self._t0 = np.concatenate([self._t0, t0])
         self._k = np.concatenate([self._k, first_sample_at_or_after(t0, self.period_s)])
         self._c = np.concatenate([self._c, c])
-        self._blk = np.concatenate([self._blk, blk])
-        self._line = np.concatenate([self._line, line])
+        self._labels = np.concatenate([self._labels, labels], axis=1)
         self._reo = np.concatenate([self._reo, reo])
 
     def _emit(self, n: int) -> SampleChunk:
@@ -188,13 +186,13 @@ class Timeline:
         buf = np.empty((n, _COLS))
         bounds = np.empty(len(self._k) + 1, np.int64)       # phase i: rows bounds[i]:bounds[i+1]
         np.subtract(self._k, k0, out=bounds[:-1])
-        np.clip(bounds, 0, n, out=bounds)
-        bounds[0], bounds[-1] = 0, n
+        np.minimum(bounds, n, out=bounds)           # phases after the chunk: no rows
+        np.maximum(bounds, 0, out=bounds)
+        bounds[0], bounds[-1] = 0, n                # (the first phase holds sample k0)
         starts, ends = bounds[:-1], bounds[1:]
         eval_phases(starts, ends, self._c, buf, (k0 + starts) * T - self._t0, period=T)
         rows = ends - starts
-        block = np.repeat(self._blk, rows)
-        line = np.repeat(self._line, rows)
+        labels = np.repeat(self._labels, rows, axis=1)                  # block, line
         renorm = np.repeat(self._reo, rows) if self._reo.any() else None
         if len(self._tail_t0):
             ts, te = np.clip(self._tail_k - k0, 0, n)
@@ -211,14 +209,14 @@ class Timeline:
         keep = max(int(np.searchsorted(self._k, self._k_next, side="right")) - 1, 0)
         if keep:
             self._t0, self._k, self._c = self._t0[keep:], self._k[keep:], self._c[keep:]
-            self._blk, self._line, self._reo = self._blk[keep:], self._line[keep:], self._reo[keep:]
+            self._labels, self._reo = self._labels[:, keep:], self._reo[keep:]
         if len(self._tail_t0):
             live = self._tail_k[1] > self._k_next
             self._tail_t0, self._tail_k = self._tail_t0[live], self._tail_k[:, live]
             self._tail_c, self._tail_reo = self._tail_c[live], self._tail_reo[live]
         return SampleChunk(k0=k0, position=buf[:, 0:6], velocity=buf[:, 6:12],
-                           acceleration=buf[:, 12:18], jerk=buf[:, 18:24], block=block,
-                           line=line, G=buf[:, _G:_N], n=buf[:, _N:])
+                           acceleration=buf[:, 12:18], jerk=buf[:, 18:24], block=labels[0],
+                           line=labels[1], G=buf[:, _G:_N], n=buf[:, _N:])
 
 
 def _unit_jerk(times: SCurveTimes, k: float, stop: bool) -> np.ndarray:

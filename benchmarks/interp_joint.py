@@ -10,7 +10,8 @@ Measures in one run:
    a Python loop at exactly our sample times (same count) — the ratio of samples per second
    (target ≥ 10×). Timed on our side: the whole ``generate()`` (IK of the two poses with the
    compiler's ``kinematics.inverse_slides``, planning, integration, every sample's 30 columns
-   ``p, v, a, j, G, n`` and its block/line labels in the chunk buffers). On Ruckig's side:
+   ``p, v, a, j, G, n`` and its block/line labels in the chunk buffers; each chunk released
+   before the next is generated, and separately all chunks kept). On Ruckig's side:
    ``Ruckig.calculate`` plus the ``at_time`` loop, (a) each result dropped (its best case), (b)
    results kept in a list as Ruckig returns them. The two are measured alternately, best of
    ``--repeats`` each (the machine is shared);

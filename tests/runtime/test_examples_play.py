@@ -1,5 +1,5 @@
 """Bundled examples compiled and played on the simulator to completion, following errors
-reported (issue 7). The long thesis moves (48–170 s of motion) are measured in
+reported (issue 7). The long programs (48–500 s of motion) are measured in
 docs/runtime.md, not here.
 
 The simulated drives are velocity-mode amplifiers whose top slide speed is 10 V·K_v with the
@@ -8,8 +8,8 @@ K_v identified from Table 4.1 (127 mm/s on axis 1, docs/runtime.md "Limit of the
 rectangle blocks, no G0 — plays with the bundled machine file unchanged. The G-code examples
 start with a G0 at the bundled 200 mm/s rapid feed, which asks more than that of some
 slides; ``rectangle_blended.ngc`` is therefore compiled against a copy of the bundled machine
-file with the slide speed limits at 100 mm/s (everything else, the kinematics and the servo,
-unchanged).
+file with ``rapid_feed`` at 100 mm/s (everything else — ``vel_peak`` 600 mm/s, the kinematics,
+the servo — unchanged).
 """
 import json
 import re
@@ -20,8 +20,8 @@ import pytest
 from tiarapost import cli
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-#: slide speed limits (mm/s) within every simulated axis' 10 V·K_v top speed
-SIM_SAFE_SPEED_MM_S = 100.0
+#: G0 tool-tip feed (mm/s) whose slide speeds stay within every axis' 10 V·K_v top speed
+SIM_SAFE_RAPID_FEED_MM_S = 100.0
 
 
 @pytest.fixture(scope="module")
@@ -29,11 +29,10 @@ def sim_machine(tmp_path_factory):
     from tiarapost.machine.config import bundled_machine_path
 
     text = bundled_machine_path().read_text()
-    for key in ("vel_peak", "rapid_feed"):
-        text, n = re.subn(rf"^{key}\s*=\s*[0-9.eE+-]+", f"{key} = {SIM_SAFE_SPEED_MM_S}",
-                          text, flags=re.M)
-        assert n == 1, key
-    path = tmp_path_factory.mktemp("machine") / "tiara_sim_speeds.toml"
+    text, n = re.subn(r"^rapid_feed\s*=\s*[0-9.eE+-]+",
+                      f"rapid_feed = {SIM_SAFE_RAPID_FEED_MM_S}", text, flags=re.M)
+    assert n == 1
+    path = tmp_path_factory.mktemp("machine") / "tiara_sim_rapid.toml"
     path.write_text(text)
     return str(path)
 

@@ -4,15 +4,10 @@ docs/runtime.md, not here.
 
 The simulated drives are velocity-mode amplifiers whose top slide speed is 10 V·K_v with the
 K_v identified from Table 4.1 (127 mm/s on axis 1, docs/runtime.md "Limit of the model" and
-"Is eq (4.1)'s output volts or DAC bits?"). ``rectangle_blended.csv`` — the thesis' 235 mm/s
-rectangle blocks, no G0 — plays with the bundled machine file unchanged. The G-code examples
-start with a G0 at the bundled 200 mm/s rapid feed, which asks more than that of some
-slides; ``rectangle_blended.ngc`` is therefore compiled against a copy of the bundled machine
-file with ``rapid_feed`` at 100 mm/s (everything else — ``vel_peak`` 600 mm/s, the kinematics,
-the servo — unchanged).
+"Is eq (4.1)'s output volts or DAC bits?"); the bundled machine file's G0 feed (100 mm/s) is
+chosen to stay below it. Both rectangles play with the bundled machine file unchanged.
 """
 import json
-import re
 from pathlib import Path
 
 import pytest
@@ -20,23 +15,6 @@ import pytest
 from tiarapost import cli
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
-#: G0 tool-tip feed (mm/s) whose slide speeds stay within every axis' 10 V·K_v top speed
-SIM_SAFE_RAPID_FEED_MM_S = 100.0
-
-
-@pytest.fixture(scope="module")
-def sim_machine(tmp_path_factory):
-    from tiarapost.machine.config import bundled_machine_path
-
-    text = bundled_machine_path().read_text()
-    text, n = re.subn(r"^rapid_feed\s*=\s*[0-9.eE+-]+",
-                      f"rapid_feed = {SIM_SAFE_RAPID_FEED_MM_S}", text, flags=re.M)
-    assert n == 1
-    path = tmp_path_factory.mktemp("machine") / "tiara_sim_rapid.toml"
-    path.write_text(text)
-    return str(path)
-
-
 def _compile_and_play(capsys, out, program, machine, interpolation):
     machine_args = ["--machine", machine] if machine else []
     rc = cli.main(["compile", str(EXAMPLES / program), *machine_args, "-o", str(out),
@@ -67,8 +45,7 @@ def test_thesis_rectangle_blocks_play_on_sim_with_the_bundled_machine(capsys, tm
 
 
 @pytest.mark.parametrize("interpolation", ["joint", "cartesian"])
-def test_rectangle_blended_plays_on_sim(capsys, tmp_path, sim_machine, interpolation):
+def test_rectangle_blended_plays_on_sim(capsys, tmp_path, interpolation):
     out = tmp_path / "rect.mcap"
-    rc, doc = _compile_and_play(capsys, out, "rectangle_blended.ngc", sim_machine,
-                                interpolation)
+    rc, doc = _compile_and_play(capsys, out, "rectangle_blended.ngc", None, interpolation)
     _assert_completed(rc, doc, out)

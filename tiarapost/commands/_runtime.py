@@ -103,6 +103,16 @@ class EStopOnSigint:
         return False
 
 
+def drive(backend, work):
+    """``work(estop)`` with Ctrl-C as E-stop (:class:`EStopOnSigint`); the backend is closed
+    afterwards whatever happens. Returns what ``work`` returns."""
+    with EStopOnSigint() as estop:
+        try:
+            return work(estop)
+        finally:
+            backend.close()
+
+
 def report(args, result, rt) -> int:
     from ..runtime.rt import release_realtime
 

@@ -1,7 +1,7 @@
 """tiarapost home: closed-loop homing, one axis at a time, from the pre-home zone (§4.7.2)."""
 from __future__ import annotations
 
-from ._runtime import EStopOnSigint, add_motion_arguments, make, report, setup
+from ._runtime import add_motion_arguments, drive, make, report, setup
 
 HELP = "home the six axes (closed loop, one at a time, from the pre-home zone)"
 #: sim default: every carriage 20 mm from home, inside the 40 mm pre-home zone
@@ -32,12 +32,8 @@ def run(args) -> int:
         rc = replace(rc, home_speed_mm_s=args.speed)
     try:
         backend = make(args, cfg, args.start or SIM_START_MM, faults, homed=False)
-        with EStopOnSigint() as estop:
-            try:
-                result = home(backend, cfg.servo, rc, faults=faults, logger=logger,
-                              on_core=estop.attach)
-            finally:
-                backend.close()
+        result = drive(backend, lambda estop: home(backend, cfg.servo, rc, faults=faults,
+                                                   logger=logger, on_core=estop.attach))
         return report(args, result, rt)
     finally:
         if logger is not None:

@@ -1,7 +1,7 @@
 """tiarapost jog: move all six axes at once — absolute, incremental or continuous (§4.9)."""
 from __future__ import annotations
 
-from ._runtime import EStopOnSigint, add_motion_arguments, make, report, setup
+from ._runtime import add_motion_arguments, drive, make, report, setup
 
 HELP = "jog the six slides: absolute, incremental or continuous"
 SIM_START_MM = (100.0,) * 6
@@ -27,13 +27,9 @@ def run(args) -> int:
     values = args.absolute or args.incremental or args.continuous
     try:
         backend = make(args, cfg, args.start or SIM_START_MM, faults)
-        with EStopOnSigint() as estop:
-            try:
-                result = jog(backend, cfg.servo, mode, values, rc, speed_mm_s=args.speed,
-                             duration_s=args.duration, faults=faults, logger=logger,
-                             on_core=estop.attach)
-            finally:
-                backend.close()
+        result = drive(backend, lambda estop: jog(
+            backend, cfg.servo, mode, values, rc, speed_mm_s=args.speed,
+            duration_s=args.duration, faults=faults, logger=logger, on_core=estop.attach))
         return report(args, result, rt)
     finally:
         if logger is not None:

@@ -1,7 +1,7 @@
 """tiarapost play: move the machine (or its simulator) along a verified setpoint stream."""
 from __future__ import annotations
 
-from ._runtime import EStopOnSigint, add_motion_arguments, make, report, setup
+from ._runtime import add_motion_arguments, drive, make, report, setup
 
 HELP = "play a compiled setpoint stream on the simulator or the STG-II card"
 
@@ -46,18 +46,16 @@ def run(args) -> int:
             else:
                 start = args.start if args.start else first.position[0].tolist()
             backend = make(args, cfg, start, faults, homed=args.backend != "stg")
-            with EStopOnSigint() as estop:
-                try:
-                    if args.backend == "stg":
-                        result = _home_then_play(args, cfg, rc, logger, backend, estop,
-                                                 first, all_chunks(), reader.sample_count)
-                    else:
-                        result = run_stream(all_chunks(), backend, cfg.servo, rc,
-                                            faults=faults, logger=logger,
-                                            expected_samples=reader.sample_count,
-                                            on_core=estop.attach)
-                finally:
-                    backend.close()
+
+            def work(estop):
+                if args.backend == "stg":
+                    return _home_then_play(args, cfg, rc, logger, backend, estop, first,
+                                           all_chunks(), reader.sample_count)
+                return run_stream(all_chunks(), backend, cfg.servo, rc, faults=faults,
+                                  logger=logger, expected_samples=reader.sample_count,
+                                  on_core=estop.attach)
+
+            result = drive(backend, work)
         return report(args, result, rt)
     finally:
         if logger is not None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Iterable, Iterator
+from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from .blocks import Block
 from .errors import InfeasibleError, UsageError
 from .machine.model import Machine
 from .samples import SampleChunk
+
+if TYPE_CHECKING:
+    from .stream import WriteSummary
 
 MODES = ("cartesian", "joint")
 #: keep every k-th sample for the FK path-deviation measurement: 33 × 0.3 ms = 9.9 ms, the
@@ -59,21 +62,27 @@ class CompileOptions:
 
 @dataclass(frozen=True)
 class CompileResult:
-    """What a compile produced (``to_dict`` gives the ``compile --json`` document)."""
+    """What a compile produced (``to_dict`` gives the ``compile --json`` document).
 
-    output: str
+    ``stream`` is the writer's :class:`~tiarapost.stream.WriteSummary` (samples, duration, size,
+    peak |j|, |a|, |v| per axis); the ones the CLI reports are also properties of the result.
+    """
+
     program_name: str
     interpolation: str
-    samples: int
-    duration_s: float
-    bytes: int
-    peak_jerk_mm_s3: np.ndarray
-    peak_accel_mm_s2: np.ndarray
-    peak_vel_mm_s: np.ndarray
+    stream: "WriteSummary"
     feasible: bool
     deviation: dict
     blocks: list = field(repr=False)
     elapsed_s: float = 0.0
+
+    output = property(lambda self: self.stream.path)
+    samples = property(lambda self: self.stream.samples)
+    duration_s = property(lambda self: self.stream.duration_s)
+    bytes = property(lambda self: self.stream.bytes)
+    peak_jerk_mm_s3 = property(lambda self: self.stream.peak_jerk_mm_s3)
+    peak_accel_mm_s2 = property(lambda self: self.stream.peak_accel_mm_s2)
+    peak_vel_mm_s = property(lambda self: self.stream.peak_vel_mm_s)
 
     def to_dict(self) -> dict:
         return {
@@ -192,11 +201,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     summary = write_stream(output, tee(interp.generate(blocks)), meta, program_text,
                            progress=progress, finish=finish)
     return CompileResult(
-        output=output, program_name=program_name, interpolation=options.interpolation,
-        samples=summary.samples, duration_s=summary.duration_s, bytes=summary.bytes,
-        peak_jerk_mm_s3=summary.peak_jerk_mm_s3, peak_accel_mm_s2=summary.peak_accel_mm_s2,
-        peak_vel_mm_s=summary.peak_vel_mm_s, feasible=bool(report.feasible),
-        deviation=extra["deviation"], blocks=extra["blocks"],
+        program_name=program_name, interpolation=options.interpolation, stream=summary,
+        feasible=bool(report.feasible), deviation=extra["deviation"], blocks=extra["blocks"],
         elapsed_s=time.perf_counter() - t0)
 
 

@@ -17,3 +17,12 @@ def test_grammar_ships_as_package_data():
 
 def test_bundled_machine_ships():
     assert bundled_machine_path().is_file()
+
+
+def test_public_api_resolves():
+    for name in tiarapost.__all__:
+        assert getattr(tiarapost, name) is not None
+    m = tiarapost.load_machine()
+    ik = tiarapost.inverse(m, [0.0, 0.0, 2100.0])
+    assert ik.feasible.all()
+    assert abs(tiarapost.forward(m, ik.slides).G[0, 2] - 2100.0) < 1e-6

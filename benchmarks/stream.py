@@ -23,28 +23,16 @@ from tiarapost.samples import SampleChunk
 from tiarapost.stream import StreamMeta, open_stream, verify_stream, write_stream
 from tiarapost.stream import schema as S
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests",
+                                "stream"))
+from _streamgen import sample_chunks  # noqa: E402  (the stream tests' exact generator)
+
 T_S = 0.0003
 
 
 def make_samples(n: int, chunk: int = 20000) -> list[SampleChunk]:
-    """Exactly integrated bang-bang-jerk motion on six axes, 20 blocks."""
-    out, p, v, a = [], np.zeros(6), np.zeros(6), np.zeros(6)
-    scale = np.array([1.0, -1.0, 0.5, -0.5, 0.25, 1.0])
-    per = -(-n // 20)
-    for k0 in range(0, n, chunk):
-        m = min(chunk, n - k0)
-        k = np.arange(k0, k0 + m)
-        j = np.array([1.0, -1.0, -1.0, 1.0])[(k // 150) % 4][:, None] * 2e5 * scale
-        A = a + np.concatenate([np.zeros((1, 6)), np.cumsum(j[:-1] * T_S, axis=0)])
-        dv = A * T_S + j * T_S ** 2 / 2
-        V = v + np.concatenate([np.zeros((1, 6)), np.cumsum(dv[:-1], axis=0)])
-        dp = V * T_S + A * T_S ** 2 / 2 + j * T_S ** 3 / 6
-        P = p + np.concatenate([np.zeros((1, 6)), np.cumsum(dp[:-1], axis=0)])
-        p, v, a = P[-1] + dp[-1], V[-1] + dv[-1], A[-1] + j[-1] * T_S
-        blk = (k // per).astype(np.int32)
-        G = np.stack([k * 1e-3, -k * 1e-3, np.full(m, 1959.0)], axis=1)
-        out.append(SampleChunk(k0, P, V, A, j, blk, blk + 1, G, np.tile([0.0, 0.0, 1.0], (m, 1))))
-    return out
+    """Exactly integrated bang-bang-jerk motion on six axes, 20 blocks (the tests' generator)."""
+    return list(sample_chunks(n, chunk=chunk, blocks=20))
 
 
 META = StreamMeta(T_S, 4e5, 1e4, 600.0, "joint", "bench", "bench", "bench.ngc", {})

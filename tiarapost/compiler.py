@@ -98,36 +98,27 @@ class CompileResult:
 
 
 class _Decimator:
-    """Pass chunks through unchanged, keeping every k-th sample (and the last) for FK."""
+    """Pass chunks through unchanged, keeping every k-th sample and each chunk's last one (so the
+    program's final sample is always measured) for the FK deviation measurement."""
 
     def __init__(self, every: int):
         self.every = int(every)
-        self.k, self.pos, self.G, self.n, self.block = [], [], [], [], []
-        self.last: tuple | None = None
+        self.parts: list[tuple[np.ndarray, ...]] = []
 
     def __call__(self, chunks: Iterable[SampleChunk]) -> Iterator[SampleChunk]:
         for c in chunks:
             k = np.arange(c.k0, c.k0 + len(c))
             keep = (k % self.every) == 0
-            self.k.append(k[keep])
-            self.pos.append(c.position[keep])
-            self.G.append(c.G[keep])
-            self.n.append(c.n[keep])
-            self.block.append(c.block[keep])
-            if len(c):
-                self.last = (k[-1:], c.position[-1:], c.G[-1:], c.n[-1:], c.block[-1:])
+            keep[-1:] = True
+            self.parts.append((k[keep], c.position[keep], c.G[keep], c.n[keep], c.block[keep]))
             yield c
 
     def arrays(self):
-        parts = [self.k, self.pos, self.G, self.n, self.block]
-        if self.last is not None and (not self.k or not len(self.k[-1])
-                                      or self.k[-1][-1] != self.last[0][0]):
-            for p, extra in zip(parts, self.last):
-                p.append(extra)
-        if not self.k:
+        """(k, position, G, n, block) of the kept samples."""
+        if not self.parts:
             return np.zeros(0, int), np.zeros((0, 6)), np.zeros((0, 3)), np.zeros((0, 3)), \
                 np.zeros(0, int)
-        return tuple(np.concatenate(p) for p in parts)
+        return tuple(np.concatenate(col) for col in zip(*self.parts))
 
 
 def make_interpolator(machine: Machine, options: CompileOptions):

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import InfeasibleError, UsageError
+from ..errors import UsageError
 from ._common import add_program_arguments, eprint, load_program_from_args, print_json
 
 HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
@@ -77,8 +77,6 @@ def run(args) -> int:
         result = compile_program(machine, program.blocks, str(out), program_name=program.name,
                                  program_text=text, options=options, progress=progress,
                                  report=report)
-    except InfeasibleError:  # pragma: no cover - the check above already refused
-        raise
     finally:
         progress.close()
     doc = result.to_dict()

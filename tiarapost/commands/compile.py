@@ -5,7 +5,8 @@ import sys
 from pathlib import Path
 
 from ..errors import UsageError
-from ._common import add_program_arguments, eprint, load_program_from_args, print_json
+from ._common import (add_program_arguments, eprint, load_machine, load_program_from_args,
+                      print_json)
 
 HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
 
@@ -50,14 +51,13 @@ class _Progress:
 def run(args) -> int:
     from ..check import check_program
     from ..compiler import CompileOptions, compile_program
-    from ..machine import load_machine
 
     if args.path_tolerance is not None and not args.path_tolerance > 0:
         raise UsageError("--path-tolerance must be > 0")
     out = Path(args.output)
     if not out.parent.exists():
         raise UsageError(f"output directory {out.parent} does not exist")
-    machine = load_machine(args.machine)
+    machine = load_machine(args)
     program, text = load_program_from_args(args, machine.config)
     options = CompileOptions(interpolation=args.interpolation, force=args.force,
                              path_tolerance_mm=args.path_tolerance,

@@ -14,10 +14,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 
 from . import __version__
-from .errors import TiaraError
+from .errors import Terminated, TiaraError
+
+#: signals that end a run the way Ctrl-C does: as an exception, so every ``finally`` runs
+#: (temp files removed, the machine brought to the safe state, logs and JSON written)
+TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
 # subcommand name -> module under tiarapost.commands
 COMMANDS: dict[str, str] = {
@@ -53,7 +58,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _terminate(signum, frame):
+    raise Terminated(signum)
+
+
+def install_signal_handlers() -> dict:
+    """SIGTERM, SIGHUP, SIGQUIT raise :class:`Terminated`; returns the previous handlers."""
+    return {s: signal.signal(s, _terminate) for s in TERMINATING_SIGNALS}
+
+
 def main(argv: list[str] | None = None) -> int:
+    previous = install_signal_handlers()
+    try:
+        return _main(argv)
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
@@ -64,6 +87,9 @@ def main(argv: list[str] | None = None) -> int:
     except TiaraError as exc:
         print(f"tiarapost {args.command}: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Terminated as exc:
+        print(f"tiarapost {args.command}: terminated by {exc}", file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print(f"tiarapost {args.command}: interrupted", file=sys.stderr)
         return 130

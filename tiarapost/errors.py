@@ -22,6 +22,11 @@ class UsageError(TiaraError):
     exit_code = 2
 
 
+class OutputError(UsageError):
+    """An output cannot be written where asked: a directory, device or FIFO, a missing or
+    read-only directory (exit 2). See :mod:`tiarapost.outputs`."""
+
+
 class MachineFileError(TiaraError):
     """A machine/setup file is missing, unreadable, or has a missing or malformed field (exit 2).
 
@@ -118,3 +123,15 @@ class NumericalError(TiaraError):
     """A numerical method did not converge where it must (exit 1)."""
 
     exit_code = 1
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, SIGHUP or SIGQUIT turned into an exception by the CLI, so that every
+    ``finally`` runs: temp files are removed, the machine is brought to the safe state, the
+    run log and the JSON document are written. Exit code 128 + ``signum``."""
+
+    def __init__(self, signum: int):
+        import signal
+
+        self.signum = int(signum)
+        super().__init__(signal.Signals(self.signum).name)

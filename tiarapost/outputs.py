@@ -136,3 +136,25 @@ def atomic_path(path, what: str = "output"):
         af.discard()
         raise
     af.commit()
+
+
+#: figure formats :func:`save_figure` writes (from the target's extension)
+FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def figure_format(path, what: str = "figure") -> str:
+    """The format of a figure file from its extension (``png``, ``svg``, ``pdf``); checks
+    the target too (:func:`check_output`). Raises :class:`OutputError`."""
+    path = check_output(path, what)
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    if ext not in FIGURE_FORMATS:
+        raise OutputError(f"{what} {path}: use a .png, .svg or .pdf file name")
+    return ext
+
+
+def save_figure(fig, path, what: str = "figure", **savefig_kwargs) -> str:
+    """``fig.savefig`` atomically to ``path`` (format from the extension); returns ``path``."""
+    fmt = figure_format(path, what)
+    with atomic_path(path, what) as tmp:
+        fig.savefig(tmp, format=fmt, **savefig_kwargs)
+    return os.fspath(path)

@@ -97,8 +97,11 @@ def lowest_z(m: Machine, x_mm: float = 0.0, y_mm: float = 0.0, n=(0.0, 0.0, 1.0)
 
 
 def plot(ws: Workspace, path: str) -> None:
-    """XY view and 3-D view of the workspace (like thesis Figs 3.14 and 3.15), PNG or SVG."""
+    """XY view and 3-D view of the workspace (like thesis Figs 3.14 and 3.15), PNG, SVG or PDF,
+    written atomically (:func:`tiarapost.outputs.save_figure`)."""
     import matplotlib
+
+    from .outputs import save_figure
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -121,5 +124,7 @@ def plot(ws: Workspace, path: str) -> None:
     ax3.set_zlabel("Z_B (mm)")
     ax3.set_title("Workspace, 3-D view")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, "workspace plot", dpi=110)
+    finally:
+        plt.close(fig)

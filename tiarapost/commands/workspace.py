@@ -6,6 +6,7 @@ import sys
 import numpy as np
 
 from ..errors import UsageError
+from ..outputs import figure_format
 from ._common import add_machine_argument, eprint, load_machine, print_json
 
 HELP = "compute the workspace for a tool axis (extents; XY and 3-D plots)"
@@ -29,6 +30,8 @@ def run(args) -> int:
         raise UsageError("--n must be a finite vector with NZ > 0")
     if not (np.isfinite(step) and 1.0 <= step <= 500.0):
         raise UsageError("--step must be between 1 and 500 mm")
+    if args.plot:
+        figure_format(args.plot, "workspace plot")   # before the seconds of computing
     m = load_machine(args)
 
     def progress(done, total):

@@ -6,12 +6,9 @@ from __future__ import annotations
 
 import base64
 import html
-import os
-import tempfile
-from pathlib import Path
 
 from ..check.report import MARGIN_UNITS
-from ..errors import UsageError
+from ..outputs import atomic_output
 
 MAX_VIOLATION_ROWS = 500
 
@@ -109,20 +106,5 @@ def write_html(report, machine, path, *, program_name: str = "program",
     """Write :func:`render_html` to ``path`` atomically (no half-written file under that name)."""
     page = render_html(report, machine, program_name=program_name,
                        workspace_step_mm=workspace_step_mm)
-    target = Path(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                   dir=str(target.parent if str(target.parent) else "."))
-    except OSError as exc:
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(page)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, target)
-    except OSError as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise UsageError(f"cannot write {path}: {exc.strerror or exc}") from None
+    with atomic_output(path, "w", what="HTML report", encoding="utf-8") as f:
+        f.write(page)

@@ -116,3 +116,54 @@ def test_inverse_slides_fast_path_matches_inverse():
     n /= np.linalg.norm(n, axis=1, keepdims=True)
     np.testing.assert_allclose(kin.inverse_slides(M, G, n), kin.inverse(M, G, n).slides,
                                rtol=0, atol=1e-9)
+
+
+# issue 15 item 2: far outside the workspace nothing raises; every axis gets a reason
+_FAR = st.one_of(st.floats(-1e300, 1e300), st.floats(-1e-300, 1e-300),
+                 st.floats(-1e6, 1e6), st.sampled_from([0.0, 1e-320, -1e-320, 1e300]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(G=st.tuples(_FAR, _FAR, _FAR), n=st.tuples(_FAR, _FAR, _FAR))
+def test_far_poses_never_raise_and_give_per_axis_reasons(G, n):
+    n = np.array(n) if np.any(n) else np.array([0.0, 0.0, 1.0])
+    r = kin.inverse(M, G, n)
+    assert np.all(np.isfinite(r.slides)) and np.all(~np.isnan(r.by_mm))
+    assert np.all((r.reason == kin.OK) | (r.by_mm > 0))
+    if np.max(np.abs(np.array(G, dtype=float) - [0, 0, 2064.0])) > 1e4:
+        assert np.all(r.reason != kin.OK)
+    piv = kin.pivot_angles(M, G, n, r.slides)
+    assert piv.shape == (1, 6, 2)
+    rc = kin.conditioning(M, kin.jacobian(M, G, n, r.slides))
+    assert rc.shape == (1,) and np.isfinite(rc[0]) and 0.0 <= rc[0] <= 1.0
+
+
+def test_conditioning_of_an_unreachable_pose_is_zero_not_an_svd_error():
+    """The vertex of eq 3.33 has the leg normal to its slide: an infinite Jacobian row."""
+    G, n = [1200.0, 0.0, 2100.0], [0.0, 0.0, 1.0]
+    r = kin.inverse(M, G, n)
+    assert np.any(r.reason == kin.NO_ROOT)
+    J = kin.jacobian(M, G, n, r.slides)
+    assert not np.all(np.isfinite(J))
+    assert kin.conditioning(M, J)[0] == 0.0
+    ok = kin.inverse(M, [0.0, 0.0, 2064.0])
+    both = kin.conditioning(M, np.concatenate([J, kin.jacobian(M, [0, 0, 2064.0], None,
+                                                                ok.slides)]))
+    assert both[0] == 0.0 and both[1] > 0.0
+
+
+def test_tiny_tool_axis_is_normalised_without_underflow():
+    a = kin.inverse(M, [10.0, 20.0, 2064.0], [1e-300, 0.0, 1e-300])
+    b = kin.inverse(M, [10.0, 20.0, 2064.0], [1.0, 0.0, 1.0])
+    assert np.allclose(a.slides, b.slides)
+
+
+def test_non_finite_pose_is_unreachable_not_feasible():
+    r = kin.inverse(M, [np.nan, 0.0, 2064.0])
+    assert not r.feasible[0] and np.all(r.reason == kin.NO_ROOT)
+    assert np.all(r.slides == 0.0) and np.all(np.isinf(r.by_mm))
+
+
+def test_fk_far_outside_reports_not_converged():
+    f = kin.forward(M, [0, 0, 0, 700, 700, 700])
+    assert not f.converged[0] and f.residual_mm[0] > kin.FK_CONVERGED_MM

@@ -21,6 +21,18 @@ REASONS = {OK: "ok", NO_ROOT: "unreachable", BELOW_HOME: "below_home", BEYOND_ST
 FK_TOL_MM = 1e-10          # leg-length residual at which Newton stops
 FK_MAX_ITER = 60
 FK_MAX_HALVINGS = 12       # backtracking steps of the damped Newton update
+FK_CONVERGED_MM = 1e3 * FK_TOL_MM   # residual at which a stopped iteration counts as converged
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    """Unit vectors along the last axis, free of overflow and underflow (each vector is first
+    divided by its largest component, so 1e300 or 1e-300 norms do not become inf or 0).
+    Zero vectors stay zero; non-finite ones become NaN."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        s = np.max(np.abs(v), axis=-1, keepdims=True)
+        w = v / np.where(s > 0, s, 1.0)
+        nw = np.sqrt((w * w).sum(axis=-1, keepdims=True))
+        return w / np.where(nw > 0, nw, 1.0)
 
 
 def _poses(G, n=None):
@@ -29,9 +41,7 @@ def _poses(G, n=None):
         n = np.broadcast_to([0.0, 0.0, 1.0], G.shape)
     n = np.atleast_2d(np.asarray(n, dtype=float))
     G, n = np.broadcast_arrays(G, n)
-    nn = np.linalg.norm(n, axis=1, keepdims=True)
-    n = n / np.where(nn > 0, nn, 1.0)
-    return G, n
+    return G, _unit(n)
 
 
 def platform_rotation(n) -> np.ndarray:
@@ -63,7 +73,7 @@ class IKResult:
     ----------
     slides : ndarray (N, 6)
         λ_i, mm from home. Where there is no real root, the value closest to one (the vertex of
-        eq 3.33); never NaN.
+        eq 3.33); never NaN (0 for a non-finite pose, whose ``by_mm`` is inf).
     reason : ndarray of int8 (N, 6)
         ``OK``, ``NO_ROOT``, ``BELOW_HOME`` or ``BEYOND_STROKE`` (names in ``REASONS``).
     by_mm : ndarray (N, 6)
@@ -84,14 +94,9 @@ class IKResult:
         return np.all(self.reason == OK, axis=1)
 
 
-def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
-    """Coefficients of eq 3.33 per pose and axis: b = U·FP and c = |FP|² − L², each (N, 6).
-
-    FP = G + R(n)·P_G − F_l with eq 3.20's rotation written out (the hot path of cartesian
-    interpolation: no (N, 3, 3) temporaries). Computed axis-major, (6, N), so numpy's inner
-    loops run over the poses (1.5× faster than (N, 6)), and returned as (N, 6) views.
-    ``n`` must be unit vectors.
-    """
+def _fp(m: Machine, G: np.ndarray, n: np.ndarray):
+    """FP = G + R(n)·P_G − F_l per axis and pose, as three (6, N) coordinate arrays, with
+    eq 3.20's rotation written out (no (N, 3, 3) temporaries). ``n`` must be unit vectors."""
     zx, zy = n[:, 0], n[:, 1]
     zz = np.maximum(n[:, 2], -1.0 + Z_ANTIPODE_MIN)
     k = 1.0 / (1.0 + zz)
@@ -100,6 +105,18 @@ def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
     x = G[:, 0] + r00 * P[0] + r01 * P[1] + zx * P[2] - F[0]
     y = G[:, 1] + r01 * P[0] + r11 * P[1] + zy * P[2] - F[1]
     z = G[:, 2] - zx * P[0] - zy * P[1] + zz * P[2] - F[2]
+    return x, y, z
+
+
+def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
+    """Coefficients of eq 3.33 per pose and axis: b = U·FP and c = |FP|² − L², each (N, 6).
+
+    The hot path of cartesian interpolation. Computed axis-major, (6, N), so numpy's inner
+    loops run over the poses (1.5× faster than (N, 6)), and returned as (N, 6) views.
+    ``n`` must be unit vectors.
+    """
+    x, y, z = _fp(m, G, n)
+    U = m.U.T[:, :, None]
     b = x * U[0] + y * U[1] + z * U[2]
     c = x * x + y * y + z * z - (m.L ** 2)[:, None]
     return b.T, c.T
@@ -122,16 +139,23 @@ def inverse(m: Machine, G, n=None) -> IKResult:
     beyond the platform joint along U (an inverted leg) and is never used.
     """
     G, n = _poses(G, n)
-    b, c = _eq_3_33(m, G, n)
-    disc = b * b - c
-    root = disc >= 0
-    lam = b - np.sqrt(np.where(root, disc, 0.0))
+    with np.errstate(invalid="ignore", over="ignore"):
+        x, y, z = _fp(m, G, n)
+        U = m.U.T[:, :, None]
+        b = x * U[0] + y * U[1] + z * U[2]                  # U·FP
+        # distance from P to the slide line, overflow-free (hypot), and eq 3.33's
+        # discriminant b² − c = L² − perp² without the cancellation of b² − |FP|²
+        perp = np.hypot(np.hypot(x - b * U[0], y - b * U[1]), z - b * U[2])
+        b, perp = b.T, perp.T
+        valid = np.isfinite(b) & np.isfinite(perp)          # NaN/inf poses: unreachable
+        root = valid & (perp <= m.L)
+        disc = (m.L - perp) * (m.L + perp)
+        lam = np.where(root, b - np.sqrt(np.where(root, disc, 0.0)), np.where(valid, b, 0.0))
     reason = np.zeros(lam.shape, dtype=np.int8)
     by = np.zeros(lam.shape)
     # no real root: the leg is too short by (distance from P to the slide line) − L
-    perp = np.sqrt(np.maximum(c + m.L**2 - b * b, 0.0))
     reason[~root] = NO_ROOT
-    by[~root] = (perp - m.L)[~root]
+    by[~root] = np.where(valid, perp - m.L, np.inf)[~root]
     below = root & (lam < 0)
     beyond = root & (lam > m.stroke)
     reason[below], by[below] = BELOW_HOME, -lam[below]
@@ -155,49 +179,60 @@ def pivot_angles(m: Machine, G, n, slides) -> np.ndarray:
     180° − angle1 of eq 3.36 (the joint vector points from the platform toward the slides, S→P
     the other way). ``[..., 1]`` is angle2 of eq 3.37, the leg's tilt out of that plane.
     """
-    G, n = _poses(G, n)
-    R = platform_rotation(n)
-    P = G[:, None, :] + _rotate(R, m.P_G)
-    SP = P - slide_joints(m, slides)
-    a1 = _rotate(R, m.axis1_G)                                      # cardan_axis1 in B
-    jv = _rotate(R, m.joint_vector_G)
-    a2 = np.cross(SP, a1)                                           # eq 3.34
-    normal = np.cross(a1, a2)                                       # eq 3.35
-    nu = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
-    ju = jv / np.linalg.norm(jv, axis=-1, keepdims=True)
-    su = SP / np.linalg.norm(SP, axis=-1, keepdims=True)
-    ang1 = np.degrees(np.arccos(np.clip(_dot(ju, nu), -1, 1)))     # eq 3.36
-    ang2 = np.degrees(np.arccos(np.clip(_dot(su, nu), -1, 1)))     # eq 3.37
+    with np.errstate(over="ignore", invalid="ignore"):   # far-off poses: NaN, never a warning
+        G, n = _poses(G, n)
+        R = platform_rotation(n)
+        P = G[:, None, :] + _rotate(R, m.P_G)
+        SP = P - slide_joints(m, slides)
+        a1 = _rotate(R, m.axis1_G)                                      # cardan_axis1 in B
+        jv = _rotate(R, m.joint_vector_G)
+        a2 = np.cross(SP, a1)                                           # eq 3.34
+        normal = np.cross(a1, a2)                                       # eq 3.35
+        nu, ju, su = _unit(normal), _unit(jv), _unit(SP)
+        ang1 = np.degrees(np.arccos(np.clip(_dot(ju, nu), -1, 1)))     # eq 3.36
+        ang2 = np.degrees(np.arccos(np.clip(_dot(su, nu), -1, 1)))     # eq 3.37
     return np.stack([180.0 - ang1, ang2], axis=-1)
 
 
 def _legs(m: Machine, G, R, lam):
     r = _rotate(R, m.P_G)
     d = G[:, None, :] + r - slide_joints(m, lam)
-    length = np.linalg.norm(d, axis=-1)
-    return r, d / length[..., None], length
+    with np.errstate(over="ignore"):
+        return r, _unit(d), np.linalg.norm(d, axis=-1)
 
 
 def jacobian(m: Machine, G, n, slides) -> np.ndarray:
     """Inverse Jacobian (N, 6, 6): λ̇ = J · [v; ω] for the platform twist (v mm/s, ω rad/s, in B).
 
     From d/dt |P_i − S_i| = 0: λ̇_i = (u_i·v + (r_i × u_i)·ω) / (u_i·U_i), u_i the unit leg vector
-    S→P and r_i = R·P_G,i.
+    S→P and r_i = R·P_G,i. A leg normal to its slide (u·U = 0, e.g. the vertex of eq 3.33 for
+    an unreachable pose) has an infinite row: the slide would have to move infinitely fast.
     """
     G, n = _poses(G, n)
     r, u, _ = _legs(m, G, platform_rotation(n), slides)
     J = np.concatenate([u, np.cross(r, u)], axis=-1)
-    return J / _dot(u, m.U)[..., None]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return J / _dot(u, m.U)[..., None]
 
 
 def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
     """Reciprocal condition number σ_min/σ_max of J (N,) with rotations scaled by R_plat.
 
     0 at a singularity, 1 for an isotropic pose; compared with ``limits.singularity_min_rcond``.
+    A J with a non-finite or all-zero entry set (an unreachable pose, see :func:`jacobian`)
+    is singular: 0. Each J is divided by its largest entry first (σ_min/σ_max does not change),
+    so the SVD never sees overflowing values.
     """
     scale = np.r_[np.ones(3), np.full(3, 1.0 / float(m.config.design["platform.R_plat"]))]
-    s = np.linalg.svd(J * scale, compute_uv=False)
-    return s[..., -1] / s[..., 0]
+    Js = np.asarray(J, dtype=float) * scale
+    flat = Js.reshape(Js.shape[:-2] + (-1,))
+    top = np.max(np.abs(flat), axis=-1)
+    good = np.all(np.isfinite(flat), axis=-1) & (top > 0)
+    out = np.zeros(Js.shape[:-2])
+    if good.any():
+        s = np.linalg.svd(Js[good] / top[good][..., None, None], compute_uv=False)
+        out[good] = s[..., -1] / s[..., 0]
+    return out
 
 
 def rodrigues(w: np.ndarray) -> np.ndarray:
@@ -293,4 +328,4 @@ def forward(m: Machine, slides, guess_G=None, guess_n=None) -> FKResult:
     M = np.swapaxes(platform_rotation(n), -1, -2) @ R               # = Rz(spin)
     spin = np.degrees(np.arctan2(M[:, 1, 0], M[:, 0, 0]))
     return FKResult(G=G, n=n, spin_deg=spin, iterations=iters, residual_mm=res,
-                    converged=res <= 1e3 * FK_TOL_MM)
+                    converged=res <= FK_CONVERGED_MM)

@@ -33,10 +33,31 @@ def run(args) -> int:
     doc = {"G": r.G[0], "n": r.n[0], "spin_deg": float(r.spin_deg[0]),
            "iterations": int(r.iterations[0]), "residual_mm": float(r.residual_mm[0]),
            "converged": bool(r.converged[0])}
+    if not doc["converged"]:
+        doc["error"] = _not_converged(m, args.slides, doc)
     if args.json:
         print_json(doc)
-    else:
+    elif doc["converged"]:
         eprint("G = " + " ".join(f"{v:.6f}" for v in doc["G"]) + "   n = "
                + " ".join(f"{v:.6f}" for v in doc["n"]))
         eprint(f"{doc['iterations']} iterations, residual {doc['residual_mm']:.2e} mm")
+    else:
+        eprint(f"tiarapost fk: {doc['error']}")
+        eprint("  last iterate (not a solution): G = " + " ".join(f"{v:.3f}" for v in doc["G"])
+               + "   n = " + " ".join(f"{v:.4f}" for v in doc["n"]))
     return 0 if doc["converged"] else 1
+
+
+def _not_converged(m, slides, doc) -> str:
+    from ..kinematics import FK_CONVERGED_MM
+
+    msg = (f"did not converge after {doc['iterations']} iterations, residual "
+           f"{doc['residual_mm']:.4g} mm (> {FK_CONVERGED_MM:g} mm): no tool pose with these "
+           "leg lengths was found from the start pose; the slides may be outside the "
+           "workspace, or try --guess near the expected pose")
+    lam = np.asarray(slides, dtype=float)
+    out = [i for i in range(6) if not 0.0 <= lam[i] <= m.stroke[i]]
+    if out:
+        msg += "; outside the stroke: " + ", ".join(
+            f"axis {i} ({lam[i]:g} not in [0, {m.stroke[i]:g}] mm)" for i in out)
+    return msg

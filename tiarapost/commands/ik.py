@@ -17,22 +17,31 @@ def add_arguments(p):
 
 
 def evaluate(m, G, n) -> dict:
+    """The ``ik`` document of one pose. Axes without a real root (the leg cannot reach the
+    platform joint) have no pivot angles (null) and are not checked for them; a pose with
+    such an axis has no Jacobian, so ``rcond`` is null."""
     from .. import kinematics as kin
 
     r = kin.inverse(m, G, n)
-    piv = kin.pivot_angles(m, G, n, r.slides)[0]
+    has_root = r.reason[0] != kin.NO_ROOT
+    piv = np.where(has_root[:, None], kin.pivot_angles(m, G, n, r.slides)[0], np.nan)
     viol = [{"axis": a, "kind": kin.REASONS[int(r.reason[0, a])], "by_mm": float(r.by_mm[0, a])}
             for a in range(6) if r.reason[0, a] != kin.OK]
     lim = m.limits.pivot_max_deg
-    for a in range(6):
-        worst = float(np.max(np.abs(piv[a])))
-        if worst > lim:
-            viol.append({"axis": a, "kind": "pivot", "by_deg": worst - lim})
-    J = kin.jacobian(m, G, n, r.slides)
+    worst = np.max(np.abs(piv), axis=1)                      # NaN where there is no root
+    for a in np.nonzero(has_root & (worst > lim))[0]:
+        viol.append({"axis": int(a), "kind": "pivot", "by_deg": float(worst[a] - lim)})
+    rcond = None
+    if has_root.all():
+        rcond = float(kin.conditioning(m, kin.jacobian(m, G, n, r.slides))[0])
     return {"slides": r.slides[0], "feasible": not viol, "violations": viol,
             "margins_mm": r.margin_mm[0], "pivot_angles_deg": piv,
-            "pivot_margin_deg": lim - np.max(np.abs(piv)),
-            "rcond": float(kin.conditioning(m, J)[0])}
+            "pivot_margin_deg": lim - float(np.max(worst[has_root])) if has_root.any() else None,
+            "rcond": rcond}
+
+
+def _num(v: float) -> str:
+    return f"{v:.4f}" if abs(v) < 1e6 else f"{v:.4g}"
 
 
 def run(args) -> int:
@@ -40,17 +49,18 @@ def run(args) -> int:
         raise UsageError("expected X Y Z or X Y Z NX NY NZ")
     G = np.array(args.pose[:3])
     n = np.array(args.pose[3:] if len(args.pose) == 6 else [0.0, 0.0, 1.0])
-    if not np.all(np.isfinite(args.pose)) or np.linalg.norm(n) == 0:
+    if not np.all(np.isfinite(args.pose)) or not np.any(n):
         raise UsageError("pose values must be finite and the tool axis non-zero")
     m = load_machine(args)
-    doc = evaluate(m, G, n / np.linalg.norm(n))
+    doc = evaluate(m, G, n)                      # n normalised there, free of underflow
     if args.json:
         print_json(doc)
     else:
-        eprint("slides (mm from home): " + " ".join(f"{v:9.4f}" for v in doc["slides"]))
+        eprint("slides (mm from home): " + " ".join(f"{_num(v):>9}" for v in doc["slides"]))
         for v in doc["violations"]:
             by = v.get("by_mm", v.get("by_deg"))
             unit = "mm" if "by_mm" in v else "deg"
-            eprint(f"  axis {v['axis']}: {v['kind']} by {by:.4f} {unit}")
+            what = "unreachable (leg too short)" if v["kind"] == "unreachable" else v["kind"]
+            eprint(f"  axis {v['axis']}: {what} by {_num(by)} {unit}")
         eprint("feasible" if doc["feasible"] else "NOT feasible")
     return 0 if doc["feasible"] else 1

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import signal
 
+from ..errors import TiaraError
 from ._common import add_machine_argument, eprint, print_json
 
 #: ``--stg-port emulate``: the card emulator, at this base address
@@ -39,6 +40,7 @@ def setup(args):
     from ..runtime import RuntimeConfig, parse_fault
     from ..runtime.rt import try_realtime
 
+    _check_numbers(args)
     cfg = load_machine_config(args.machine)
     faults = tuple(parse_fault(f) for f in args.fault)
     if faults and args.backend != "sim":
@@ -56,6 +58,30 @@ def setup(args):
         logger = RunLog(args.log, metadata={"command": args.command, "backend": args.backend,
                                             "machine_hash": cfg.hash})
     return cfg, rc, faults, rt, logger
+
+
+#: motion arguments that must be finite numbers / finite and > 0
+_FINITE = ("start", "absolute", "incremental", "continuous")
+_POSITIVE = ("home_speed", "approach_speed", "speed", "duration")
+
+
+def _check_numbers(args) -> None:
+    """Every number a motion command moves by is finite (and speeds, durations > 0):
+    ``--start nan`` would otherwise reach the servo loop."""
+    import math
+
+    from ..errors import UsageError
+
+    for name in _FINITE + _POSITIVE:
+        v = getattr(args, name, None)
+        if v is None:
+            continue
+        values = v if isinstance(v, (list, tuple)) else [v]
+        flag = "--" + name.replace("_", "-")
+        if not all(math.isfinite(x) for x in values):
+            raise UsageError(f"{flag}: every value must be a finite number")
+        if name in _POSITIVE and not v > 0:
+            raise UsageError(f"{flag}: must be > 0")
 
 
 def make(args, cfg, start_mm, faults, homed=True):
@@ -76,41 +102,108 @@ def make(args, cfg, start_mm, faults, homed=True):
                         homed=homed, port=port, base=args.stg_base)
 
 
-class EStopOnSigint:
-    """Ctrl-C = E-stop request while the machine may move: the next cycle inhibits (brakes
-    on, DACs 0, amplifiers off). A context manager; leaving it restores the previous handler.
-    Pass :meth:`attach` as ``on_core`` to home/jog, or call it with the play core."""
+#: every signal that ends a run: each is an E-stop request once the machine may move
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+
+
+class StopOnSignal:
+    """SIGINT, SIGTERM, SIGHUP and SIGQUIT = E-stop requests while the backend is open.
+
+    The handler never raises (an exception in the middle of the card's init sequence or a
+    register write would leave the hardware half-set): it records the signal and sets
+    ``estop_requested`` on the servo core, or — before the core exists — on the core as soon
+    as it is attached, so the first cycle inhibits (brakes on, DACs 0, amplifiers off). A
+    context manager; leaving it restores the previous handlers. Pass :meth:`attach` as
+    ``on_core`` to home/jog, or call it with the play core."""
 
     def __init__(self):
         self.core = None
-        self._previous = None
+        self.signal: str | None = None   # name of the first stop signal received
+        self._previous = {}
 
     def attach(self, core) -> None:
         self.core = core
+        if self.signal is not None:
+            core.request_stop(self.signal)
 
     def _handler(self, signum, frame):
+        name = signal.Signals(signum).name
+        if self.signal is None:
+            self.signal = name
         if self.core is not None:
-            self.core.estop_requested = True
-        else:   # nothing armed yet: an ordinary interrupt
-            raise KeyboardInterrupt
+            self.core.request_stop(name)
 
     def __enter__(self):
-        self._previous = signal.signal(signal.SIGINT, self._handler)
+        self._previous = {s: signal.signal(s, self._handler) for s in STOP_SIGNALS}
         return self
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
+        for s, h in self._previous.items():
+            signal.signal(s, h)
         return False
 
 
 def drive(backend, work):
-    """``work(estop)`` with Ctrl-C as E-stop (:class:`EStopOnSigint`); the backend is closed
-    afterwards whatever happens. Returns what ``work`` returns."""
-    with EStopOnSigint() as estop:
+    """``work(stop)`` with every stop signal as an E-stop (:class:`StopOnSignal`), and one
+    stop path for every way it can end. Returns what ``work`` returns, or — when ``work``
+    raised — a :class:`~tiarapost.runtime.play.RunResult` stopped by ``"error"`` (the
+    machine brought to the safe state first, in the stop order). The backend is closed
+    (safe state, hardware released) afterwards whatever happens.
+
+    A signal that arrived before anything could move turns into a refused result."""
+    from ..runtime.play import RunResult, refused
+
+    with StopOnSignal() as stop:
         try:
-            return work(estop)
+            result = work(stop)
+            if stop.signal is not None and stop.core is None:
+                result = refused(f"interrupted by {stop.signal} before anything moved")
+            return result
+        except Exception as exc:   # noqa: BLE001 - any failure must end in the safe stop
+            core = stop.core
+            if core is None:
+                if isinstance(exc, TiaraError):   # e.g. no card found: the CLI reports it
+                    raise
+                return refused(f"failed before anything moved: {type(exc).__name__}: {exc}")
+            detail = f"{type(exc).__name__}: {exc}"
+            _safe(lambda: core.inhibit("error", detail=detail))
+            return RunResult(False, "error", core.k, core.budget.total, list(core.max_fe),
+                             core.loop_cost_us(), events=core.events)
+        except BaseException:
+            if stop.core is not None:
+                _safe(lambda: stop.core.inhibit("error", detail="interrupted"))
+            raise
         finally:
-            backend.close()
+            _safe(backend.close)
+
+
+def _safe(action) -> None:
+    """Run one step of the stop path; a failing step must not skip the next ones."""
+    try:
+        action()
+    except Exception:   # noqa: BLE001 - the next step (close) still brings the safe state
+        pass
+
+
+def run_motion(args, body) -> int:
+    """The frame of every motion command: :func:`setup`, ``body(cfg, rc, faults, logger)``
+    returning the result, the run log completed with the outcome, :func:`report`.
+
+    A signal (Ctrl-C, SIGTERM, SIGHUP, SIGQUIT) while nothing can move yet — e.g. during the
+    stream's verification — gives a refused result, its JSON document and its log, like any
+    other end of a run; once the backend is open, :func:`drive` handles signals."""
+    from ..runtime.play import refused
+
+    cfg, rc, faults, rt, logger = setup(args)
+    result = None
+    try:
+        result = body(cfg, rc, faults, logger)
+    except KeyboardInterrupt as exc:   # Terminated too
+        result = refused(f"interrupted by {exc or 'SIGINT'} before anything moved")
+    finally:
+        if logger is not None:
+            logger.close(result.to_json() if result is not None else None)
+    return report(args, result, rt)
 
 
 def report(args, result, rt) -> int:

@@ -1,7 +1,7 @@
 """tiarapost home: closed-loop homing, one axis at a time, from the pre-home zone (§4.7.2)."""
 from __future__ import annotations
 
-from ._runtime import add_motion_arguments, drive, make, report, setup
+from ._runtime import add_motion_arguments, drive, make, run_motion
 
 HELP = "home the six axes (closed loop, one at a time, from the pre-home zone)"
 #: sim default: every carriage 20 mm from home, inside the 40 mm pre-home zone
@@ -27,14 +27,12 @@ def run(args) -> int:
     if args.mode != "closed_loop":   # refused before anything is opened
         raise RuntimeFault(f"{args.mode} homing refused: only closed-loop homing is safe "
                            "(§4.7.1)")
-    cfg, rc, faults, rt, logger = setup(args)
-    if args.speed:
-        rc = replace(rc, home_speed_mm_s=args.speed)
-    try:
+
+    def body(cfg, rc, faults, logger):
+        if args.speed:
+            rc = replace(rc, home_speed_mm_s=args.speed)
         backend = make(args, cfg, args.start or SIM_START_MM, faults, homed=False)
-        result = drive(backend, lambda estop: home(backend, cfg.servo, rc, faults=faults,
-                                                   logger=logger, on_core=estop.attach))
-        return report(args, result, rt)
-    finally:
-        if logger is not None:
-            logger.close()
+        return drive(backend, lambda stop: home(backend, cfg.servo, rc, faults=faults,
+                                                logger=logger, on_core=stop.attach))
+
+    return run_motion(args, body)

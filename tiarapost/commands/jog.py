@@ -1,7 +1,7 @@
 """tiarapost jog: move all six axes at once — absolute, incremental or continuous (§4.9)."""
 from __future__ import annotations
 
-from ._runtime import add_motion_arguments, drive, make, report, setup
+from ._runtime import add_motion_arguments, drive, make, run_motion
 
 HELP = "jog the six slides: absolute, incremental or continuous"
 SIM_START_MM = (100.0,) * 6
@@ -22,15 +22,13 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     from ..runtime.jog import jog
 
-    cfg, rc, faults, rt, logger = setup(args)
     mode = "absolute" if args.absolute else ("incremental" if args.incremental else "continuous")
     values = args.absolute or args.incremental or args.continuous
-    try:
+
+    def body(cfg, rc, faults, logger):
         backend = make(args, cfg, args.start or SIM_START_MM, faults)
-        result = drive(backend, lambda estop: jog(
+        return drive(backend, lambda stop: jog(
             backend, cfg.servo, mode, values, rc, speed_mm_s=args.speed,
-            duration_s=args.duration, faults=faults, logger=logger, on_core=estop.attach))
-        return report(args, result, rt)
-    finally:
-        if logger is not None:
-            logger.close()
+            duration_s=args.duration, faults=faults, logger=logger, on_core=stop.attach))
+
+    return run_motion(args, body)

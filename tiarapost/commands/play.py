@@ -1,7 +1,7 @@
 """tiarapost play: move the machine (or its simulator) along a verified setpoint stream."""
 from __future__ import annotations
 
-from ._runtime import add_motion_arguments, drive, make, report, setup
+from ._runtime import add_motion_arguments, drive, make, run_motion
 
 HELP = "play a compiled setpoint stream on the simulator or the STG-II card"
 
@@ -20,56 +20,55 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    return run_motion(args, lambda cfg, rc, faults, logger: _play(args, cfg, rc, faults, logger))
+
+
+def _play(args, cfg, rc, faults, logger):
+    """Verify, then play from the same open file: what moves is what was verified."""
     from dataclasses import replace
 
     from ..runtime.play import check_stream, refused, run_stream
 
-    cfg, rc, faults, rt, logger = setup(args)
     if args.home_speed:
         rc = replace(rc, home_speed_mm_s=args.home_speed)
-    try:
-        reader, why = check_stream(args.stream, cfg.hash, cfg.servo.sample_period_s)
-        if reader is None:
-            return report(args, refused(why), rt)
-        with reader:
-            chunks = reader.chunks()
-            first = next(chunks, None)
-            if first is None:
-                return report(args, refused("the stream has no samples"), rt)
+    reader, why = check_stream(args.stream, cfg.hash, cfg.servo.sample_period_s)
+    if reader is None:
+        return refused(why)
+    with reader:
+        chunks = reader.chunks()
+        first = next(chunks, None)
+        if first is None:
+            return refused("the stream has no samples")
 
-            def all_chunks():
-                yield first
-                yield from chunks
+        def all_chunks():
+            yield first
+            yield from chunks
 
+        if args.backend == "stg":
+            start = args.start or (5.0,) * 6   # emulator only: inside the pre-home zone
+        else:
+            start = args.start if args.start else first.position[0].tolist()
+        backend = make(args, cfg, start, faults, homed=args.backend != "stg")
+
+        def work(stop):
             if args.backend == "stg":
-                start = args.start or (5.0,) * 6   # emulator only: inside the pre-home zone
-            else:
-                start = args.start if args.start else first.position[0].tolist()
-            backend = make(args, cfg, start, faults, homed=args.backend != "stg")
+                return _home_then_play(args, cfg, rc, logger, backend, stop, first,
+                                       all_chunks(), reader.sample_count)
+            return run_stream(all_chunks(), backend, cfg.servo, rc, faults=faults,
+                              logger=logger, expected_samples=reader.sample_count,
+                              on_core=stop.attach)
 
-            def work(estop):
-                if args.backend == "stg":
-                    return _home_then_play(args, cfg, rc, logger, backend, estop, first,
-                                           all_chunks(), reader.sample_count)
-                return run_stream(all_chunks(), backend, cfg.servo, rc, faults=faults,
-                                  logger=logger, expected_samples=reader.sample_count,
-                                  on_core=estop.attach)
-
-            result = drive(backend, work)
-        return report(args, result, rt)
-    finally:
-        if logger is not None:
-            logger.close()
+        return drive(backend, work)
 
 
-def _home_then_play(args, cfg, rc, logger, backend, estop, first, chunks, expected):
+def _home_then_play(args, cfg, rc, logger, backend, stop, first, chunks, expected):
     """The card's counters are zeroed by its init: home first, in the same process, and keep
     the machine armed through the approach into the run (the brakes never take the load)."""
     from ..runtime.homing import home
     from ..runtime.jog import approach
     from ..runtime.play import run_stream
 
-    h = home(backend, cfg.servo, rc, logger=logger, keep_armed=True, on_core=estop.attach)
+    h = home(backend, cfg.servo, rc, logger=logger, keep_armed=True, on_core=stop.attach)
     if not h.completed:
         return h
     core = h.core

@@ -1,6 +1,7 @@
 """Fault injection for the simulator: ``KIND[:axis=I][:at=SECONDS]``."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ..errors import UsageError
@@ -42,7 +43,7 @@ def parse_fault(text: str) -> FaultSpec:
                     raise ValueError
             elif key == "at":
                 at = float(val)
-                if at < 0:
+                if not (math.isfinite(at) and at >= 0):
                     raise ValueError
             else:
                 raise UsageError(f"--fault {text!r}: unknown field {key!r} (axis=, at=)")

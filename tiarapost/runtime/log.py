@@ -8,12 +8,18 @@ Two JSON channels (JSON Schema, so Foxglove plots every field):
   ``inputs`` (the 32-bit Appendix B word), ``amplifiers_on``, ``brakes_hold``.
 * ``/runtime/events`` — every event (arm, brakes_released, stop with reason/axis/sample, finished).
 
-Log time = run time (virtual or wall). Written to a temporary name and renamed at close.
+The outcome (the ``--json`` document: completed, stopped_by, events …) is a Metadata record
+``tiarapost.run.result`` written at close, on every way a run ends. Log time = run time
+(virtual or wall). Written to a temporary name (:mod:`tiarapost.outputs`, checked before the
+run starts) and renamed at close.
 """
 from __future__ import annotations
 
 import json
-import os
+
+from ..outputs import AtomicFile
+
+RESULT_METADATA = "tiarapost.run.result"
 
 SERVO_SCHEMA = {
     "type": "object",
@@ -35,17 +41,20 @@ EVENT_SCHEMA = {"type": "object", "properties": {"kind": {"type": "string"},
 DEFAULT_DECIMATION = 10
 
 
+def _plain(o):
+    return o.item() if hasattr(o, "item") else str(o)
+
+
 class RunLog:
     """MCAP run log writer (``mcap.writer.Writer``)."""
 
     def __init__(self, path, decimation: int = DEFAULT_DECIMATION, metadata: dict | None = None):
         from mcap.writer import Writer
 
-        self.path = str(path)
-        self.tmp = self.path + ".part"
+        self._out = AtomicFile(path, "wb", what="run log")
+        self.path = self._out.path
         self.decimation = max(1, int(decimation))
-        self._f = open(self.tmp, "wb")
-        self.w = Writer(self._f)
+        self.w = Writer(self._out.file)
         self.w.start(profile="", library="tiarapost.runtime")
         s1 = self.w.register_schema("tiarapost.ServoState", "jsonschema",
                                     json.dumps(SERVO_SCHEMA).encode())
@@ -78,7 +87,16 @@ class RunLog:
         self.w.add_message(self.ch_event, log_time=t_ns, publish_time=t_ns,
                            data=json.dumps(ev).encode())
 
-    def close(self) -> None:
-        self.w.finish()
-        self._f.close()
-        os.replace(self.tmp, self.path)
+    def close(self, result: dict | None = None) -> None:
+        """Write the outcome (``result``, the run's JSON document) and commit the file."""
+        if self._out.done:
+            return
+        try:
+            doc = {k: v if isinstance(v, str) else json.dumps(v, default=_plain)
+                   for k, v in (result or {"completed": False, "stopped_by": "error"}).items()}
+            self.w.add_metadata(RESULT_METADATA, doc)
+            self.w.finish()
+        except BaseException:
+            self._out.discard()
+            raise
+        self._out.commit()

@@ -49,6 +49,7 @@ class ServoCore:
         self.homed = [bool(homed)] * 6
         self.faults = tuple(f for f in faults if f.kind in ("deadline", "estop"))
         self.estop_requested = False
+        self.estop_detail = ""
         self.logger = logger
         self.k = 0
         self.events: list[dict] = []
@@ -78,6 +79,13 @@ class ServoCore:
         """Read the actual positions (mm from home) without running a cycle."""
         counts, self.word = self.b.read()
         return [(c - o) / self.cpm for c, o in zip(counts, self.home_offset)]
+
+    def request_stop(self, why: str) -> None:
+        """E-stop request (a signal handler, an operator): the next cycle inhibits. Safe to
+        call from a signal handler: it only sets two attributes."""
+        if not self.estop_requested:
+            self.estop_detail = why
+        self.estop_requested = True
 
     # --- the cycle ------------------------------------------------------------------------
     def cycle(self, sp_counts, vel=(0.0,) * 6, acc=(0.0,) * 6, homing_axis=None) -> str | None:
@@ -125,7 +133,7 @@ class ServoCore:
 
     def _check(self, word, act, sp, homing_axis) -> str | None:
         if self.estop_requested:
-            return self.inhibit("estop")
+            return self.inhibit("estop", detail=self.estop_detail)
         if word & ANY_FAULT:
             return self.inhibit("amp_fault",
                                 axis=next(i for i, m in enumerate(iomap.FAULT) if word & m))

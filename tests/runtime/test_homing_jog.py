@@ -73,3 +73,21 @@ def test_jog_outside_soft_limits_refused(servo):
     r = jog(b, servo, "absolute", [100, 100, 100, 100, 100, 800])
     assert r.refused and "axis 5" in r.refused
     assert not any(op == "dac" for _, op, _ in b.io_log)
+
+
+def test_home_result_carries_cycles_and_max_following_error(capsys):
+    """Issue 15 item 4: `home` printed "completed:  cycles; max following error (counts) "."""
+    from tiarapost.cli import main
+
+    assert main(["home"]) == 0
+    out, err = capsys.readouterr()
+    err = out + err                      # results may move to stdout (issue 15 item 9)
+    import re
+    m = re.search(r"completed: (\d+) cycles; max following error \(counts\) \[([^\]]+)\]", err)
+    assert m, err
+    assert int(m.group(1)) > 0 and len(m.group(2).split(",")) == 6
+    assert main(["home", "--json"]) == 0
+    import json
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["cycles"] > 0 and len(doc["max_following_error_counts"]) == 6
+    assert all(e > 0 for e in doc["max_following_error_counts"])

@@ -42,9 +42,16 @@ class HomeResult:
     events: list = field(default_factory=list)
     #: the armed core holding home (``keep_armed=True`` and completed), else None
     core: ServoCore | None = field(default=None, repr=False)
+    #: servo cycles run (arming included), as :class:`~tiarapost.runtime.play.RunResult`
+    cycles: int = 0
+    #: per axis, the largest |setpoint − actual| seen while homing (counts)
+    max_following_error_counts: list = field(default_factory=lambda: [0.0] * 6)
 
     def to_json(self) -> dict:
         return {"completed": self.completed, "stopped_by": self.stopped_by,
+                "cycles": self.cycles,
+                "max_following_error_counts": [round(float(e), 1)
+                                               for e in self.max_following_error_counts],
                 "home_offset_counts": self.home_offset_counts,
                 "positions_mm": [round(p, 4) for p in self.positions_mm], "events": self.events}
 
@@ -82,7 +89,8 @@ def home(backend, servo, config: RuntimeConfig | None = None, *, mode: str = "cl
         stop = core.finish(sp)
     pos = [a / cpm for a in core.act]
     return HomeResult(stop is None, stop, list(core.home_offset), pos, core.events,
-                      core if armed else None)
+                      core if armed else None, cycles=core.k,
+                      max_following_error_counts=list(core.max_fe))
 
 
 def _home_axis(core: ServoCore, sp, i, rc, T, cpm, n) -> str | None:

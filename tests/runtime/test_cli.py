@@ -62,7 +62,7 @@ def test_play_refuses_a_damaged_file(capsys, good):
 
 def test_play_refuses_a_far_start(capsys, good):
     rc, doc = play(capsys, good, "--start", "100", "100", "100", "100", "100", "103")
-    assert rc == 1 and "jog there first" in doc["refused"]
+    assert rc == 1 and "omit --start" in doc["refused"]
 
 
 def test_play_writes_a_log(capsys, good, tmp_path):

@@ -128,7 +128,7 @@ def test_cli_play_stg_approach(capsys, near_home):
     path = near_home(8.0)
     rc, doc, err = cli(capsys, "play", path, "--backend", "stg", "--stg-port", "emulate",
                        "--start", *map(str, START), "--home-speed", "40")
-    assert rc == 1 and "jog there first" in doc["refused"]
+    assert rc == 1 and "add --approach" in doc["refused"]
     rc, doc, _ = cli(capsys, "play", path, "--backend", "stg", "--stg-port", "emulate",
                      "--start", *map(str, START), "--home-speed", "40", "--approach",
                      "--approach-speed", "40")

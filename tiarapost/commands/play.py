@@ -4,6 +4,11 @@ from __future__ import annotations
 from ._runtime import add_motion_arguments, drive, make, run_motion
 
 HELP = "play a compiled setpoint stream on the simulator or the STG-II card"
+#: play --backend stg homes first, so jogging beforehand cannot help: --approach can
+STG_FAR_HINT = ("the stream does not start at home: add --approach to move there after "
+                "homing (play homes first, so a jog beforehand does not help)")
+#: on the simulator the carriages start where --start puts them
+SIM_FAR_HINT = "omit --start to start the simulator at the stream's first setpoint"
 
 
 def add_arguments(parser) -> None:
@@ -56,7 +61,7 @@ def _play(args, cfg, rc, faults, logger):
                                        all_chunks(), reader.sample_count)
             return run_stream(all_chunks(), backend, cfg.servo, rc, faults=faults,
                               logger=logger, expected_samples=reader.sample_count,
-                              on_core=stop.attach)
+                              on_core=stop.attach, far_hint=SIM_FAR_HINT)
 
         return drive(backend, work)
 
@@ -77,4 +82,4 @@ def _home_then_play(args, cfg, rc, logger, backend, stop, first, chunks, expecte
         if not a.completed:
             return a
     return run_stream(chunks, backend, cfg.servo, rc, core=core, opened=True, armed=True,
-                      expected_samples=expected)
+                      expected_samples=expected, far_hint=STG_FAR_HINT)

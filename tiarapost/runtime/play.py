@@ -39,7 +39,8 @@ def refused(reason: str) -> RunResult:
 def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, faults=(),
                logger=None, expected_samples: int | None = None, core: ServoCore | None = None,
                opened: bool = False, home_offset=None, armed: bool = False,
-               finish: bool = True, on_core=None) -> RunResult:
+               finish: bool = True, on_core=None,
+               far_hint: str = "jog there first") -> RunResult:
     """Play an iterable of :class:`~tiarapost.samples.SampleChunk` on ``backend``.
 
     The first setpoint must be within ``config.start_tolerance_mm`` of the actual positions,
@@ -53,6 +54,7 @@ def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, f
     state through :meth:`ServoCore.finish`. ``on_core(core)`` is called before anything moves
     (the CLI's Ctrl-C = E-stop handler). ``finish=False`` leaves it armed, holding the last
     setpoint, for the next move. The maximum following errors reported are this run's.
+    ``far_hint`` ends the refusal of a first setpoint too far away: what the user can do.
     """
     rc = config or RuntimeConfig()
     if not opened:
@@ -73,7 +75,7 @@ def run_stream(chunks, backend, servo, config: RuntimeConfig | None = None, *, f
     dist = max(abs(a - s) for a, s in zip(actual, sp0))
     if dist > rc.start_tolerance_mm:
         return _refuse(core, armed, f"first setpoint is {dist:.3f} mm from the actual position "
-                       f"(limit {rc.start_tolerance_mm} mm); jog there first")
+                       f"(limit {rc.start_tolerance_mm} mm); {far_hint}")
     if armed:
         core.max_fe[:] = [0.0] * 6
         stop = None

@@ -38,7 +38,9 @@ class CompileOptions:
     interpolation : str
         ``"cartesian"`` (default: IK at every sample, path-exact) or ``"joint"`` (the thesis').
     force : bool
-        Write the stream even if the feasibility check fails (for simulator runs).
+        Write the stream even if the feasibility check fails, for inspection only (info, plot,
+        Foxglove): its metadata says ``forced`` and ``feasible: false`` with the first
+        violation (``infeasible``), so ``verify`` and ``play`` refuse it.
     path_tolerance_mm : float or None
         Cartesian path tolerance (default: the machine file's).
     thesis_short_moves : bool
@@ -75,6 +77,8 @@ class CompileResult:
     deviation: dict
     blocks: list = field(repr=False)
     elapsed_s: float = 0.0
+    #: a forced infeasible stream: :func:`infeasible_summary` (also in the stream's metadata)
+    infeasible: dict | None = None
 
     output = property(lambda self: self.stream.path)
     samples = property(lambda self: self.stream.samples)
@@ -91,6 +95,7 @@ class CompileResult:
             "duration_s": self.duration_s, "bytes": self.bytes, "feasible": self.feasible,
             "peak": {"jerk_mm_s3": self.peak_jerk_mm_s3, "accel_mm_s2": self.peak_accel_mm_s2,
                      "vel_mm_s": self.peak_vel_mm_s},
+            "forced": not self.feasible, "infeasible": self.infeasible,
             "deviation": self.deviation, "blocks": self.blocks,
             "elapsed_s": self.elapsed_s,
             "realtime_factor": self.duration_s / self.elapsed_s if self.elapsed_s > 0 else None,
@@ -170,6 +175,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     tee = _Decimator(options.deviation_every)
     dyn, servo = machine.dynamics, machine.servo
     extra: dict = {"feasible": bool(report.feasible), "forced": bool(options.force)}
+    if not report.feasible:
+        extra["infeasible"] = infeasible_summary(report)
     meta = StreamMeta(
         sample_period_s=servo.sample_period_s, jerk_mm_s3=dyn.jerk_mm_s3,
         accel_mm_s2=dyn.accel_mm_s2, vel_mm_s=dyn.vel_mm_s,
@@ -194,7 +201,23 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     return CompileResult(
         program_name=program_name, interpolation=options.interpolation, stream=summary,
         feasible=bool(report.feasible), deviation=extra["deviation"], blocks=extra["blocks"],
-        elapsed_s=time.perf_counter() - t0)
+        elapsed_s=time.perf_counter() - t0, infeasible=extra.get("infeasible"))
+
+
+def infeasible_summary(report) -> dict:
+    """How many blocks are infeasible and the first violation, for a forced stream's metadata
+    (``verify``/``play`` name it when they refuse the stream)."""
+    bad = report.infeasible_blocks
+    b = bad[0]
+    v = next(v for v in b.violations if v.severity == "error")
+    where = (f" struts {v.pair[0]}-{v.pair[1]}" if v.pair else
+             f" axis {v.axis}" if v.axis is not None else "")
+    first = f"{v.kind}{where} by {float(v.by):.4g} {v.unit}"
+    return {"blocks": len(bad), "first_block": b.index, "first_line": b.line,
+            "first_violation": first,
+            "message": f"compiled with --force from an infeasible program ({len(bad)} "
+                       f"infeasible block(s), first at line {b.line}: {first}): for "
+                       "inspection only, not for the machine"}
 
 
 def _block_feeds(summary, blocks) -> list[dict]:

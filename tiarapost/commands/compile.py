@@ -22,7 +22,9 @@ def add_arguments(p):
     p.add_argument("--thesis-short-moves", action="store_true",
                    help="joint mode: the thesis' short-move rules verbatim (may break limits)")
     p.add_argument("--force", action="store_true",
-                   help="write the stream even if the program is infeasible (simulator runs)")
+                   help="write the stream even if the program is infeasible, for inspection "
+                        "only (info, plot, Foxglove): it is marked infeasible in its metadata "
+                        "and verify and play refuse it")
     p.add_argument("--time-bound", action="store_true",
                    help="also compute a lower bound on program time (toppra, no jerk limit, "
                         "same path) and report program time against it")
@@ -68,7 +70,8 @@ def run(args) -> int:
             print_json({"compiled": False, "report": report.to_dict()})
         else:
             eprint(report.table())
-            eprint(f"{program.name}: infeasible; nothing written (use --force for a simulator)")
+            eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
+                   "inspection only)")
         return 1
     est = sum(b.length_mm / b.feed_mm_s if b.feed_mm_s > 0 else b.dwell_s
               for b in program.blocks) / machine.servo.sample_period_s
@@ -100,7 +103,8 @@ def run(args) -> int:
         eprint(f"program time {tb['program_time_s']:.3f} s; lower bound (toppra, no jerk limit) "
                f"{tb['lower_bound_s']:.3f} s; ratio {tb['ratio']:.3f}")
     if not result.feasible:
-        eprint("WARNING: the program is infeasible; written because of --force")
+        eprint(f"WARNING: {result.stream.path}: written because of --force from an infeasible "
+               "program: for inspection (info, plot, Foxglove) only; verify and play refuse it")
     return 0
 
 

@@ -18,7 +18,7 @@ import signal
 import sys
 
 from . import __version__
-from .errors import Terminated, TiaraError
+from .errors import Terminated, TiaraError, UsageError
 
 #: signals that end a run the way Ctrl-C does: as an exception, so every ``finally`` runs
 #: (temp files removed, the machine brought to the safe state, logs and JSON written)
@@ -76,9 +76,31 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(s, h)
 
 
+def error_document(exc: BaseException, exit_code: int) -> dict:
+    """The ``--json`` document of a command that failed: what went wrong, machine-readable
+    (program errors one by one with file, line and column)."""
+    err = {"type": type(exc).__name__, "message": str(exc), "exit_code": exit_code}
+    errors = getattr(exc, "errors", None)
+    if errors is None and hasattr(exc, "line"):
+        errors = [exc]
+    if errors:
+        err["errors"] = [{"file": e.file, "line": e.line, "column": e.column,
+                          "message": e.message} for e in errors]
+    return {"ok": False, "error": err}
+
+
 def _main(argv: list[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:   # bad usage (argparse has printed why) or --help/--version
+        if exc.code and "--json" in words:
+            from .commands._common import print_json
+
+            print_json(error_document(UsageError("bad usage (see the message on stderr)"),
+                                      int(exc.code)))
+        raise
     if not getattr(args, "command", None):
         parser.print_help(sys.stderr)
         return 2
@@ -86,6 +108,10 @@ def _main(argv: list[str] | None) -> int:
         return int(args._run(args) or 0)
     except TiaraError as exc:
         print(f"tiarapost {args.command}: {exc}", file=sys.stderr)
+        if getattr(args, "json", False):
+            from .commands._common import print_json
+
+            print_json(error_document(exc, exc.exit_code))
         return exc.exit_code
     except Terminated as exc:
         print(f"tiarapost {args.command}: terminated by {exc}", file=sys.stderr)

@@ -25,6 +25,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from .info import readable
+
+    readable(args.stream)   # unreadable input: exit 2 before anything is opened or logged
     return run_motion(args, lambda cfg, rc, faults, logger: _play(args, cfg, rc, faults, logger))
 
 

@@ -11,9 +11,7 @@ Pose CSV (``calibration-plan`` output): ``x,y,z,nx,ny,nz,l0..l5`` (the nominal s
 from __future__ import annotations
 
 import csv
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +19,7 @@ import numpy as np
 
 from ..errors import MachineFileError, UsageError
 from ..machine.config import bundled_machine_path
+from ..outputs import atomic_output
 from ..machine.model import OVERRIDES, Machine
 
 SLIDE_COLS = tuple(f"l{i}" for i in range(6))
@@ -96,18 +95,9 @@ def read_poses(path) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     return G, _unit_axes(path, t), lam
 
 
-def atomic_write_text(path, text: str) -> None:
-    """Write ``text`` to a temp file next to ``path`` and rename it into place."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=str(path.parent or "."))
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+def _write_text(path, text: str, what: str) -> None:
+    with atomic_output(path, "w", what=what, newline="") as fh:
+        fh.write(text)
 
 
 def _csv_text(cols, data) -> str:
@@ -119,12 +109,12 @@ def _csv_text(cols, data) -> str:
 def write_measurements(path, meas: Measurements) -> None:
     cols = SLIDE_COLS + POS_COLS + (() if meas.n is None else AXIS_COLS)
     parts = [meas.slides, meas.G] + ([] if meas.n is None else [meas.n])
-    atomic_write_text(path, _csv_text(cols, np.concatenate(parts, axis=1)))
+    _write_text(path, _csv_text(cols, np.concatenate(parts, axis=1)), "measurements")
 
 
 def write_poses(path, G, n, slides) -> None:
-    atomic_write_text(path, _csv_text(POS_COLS + AXIS_COLS + SLIDE_COLS,
-                                      np.concatenate([G, n, slides], axis=1)))
+    _write_text(path, _csv_text(POS_COLS + AXIS_COLS + SLIDE_COLS,
+                                np.concatenate([G, n, slides], axis=1)), "poses")
 
 
 # ---- machine files ---------------------------------------------------------------------------
@@ -176,4 +166,4 @@ def write_machine_file(path, source_path, m: Machine, comment: str = "") -> None
         text = Path(source_path).read_text()
     except OSError as exc:
         raise MachineFileError(str(source_path), None, f"cannot read: {exc.strerror or exc}") from None
-    atomic_write_text(path, machine_file_text(text, m, comment))
+    _write_text(path, machine_file_text(text, m, comment), "machine file")

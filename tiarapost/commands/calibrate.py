@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UsageError
+from ..outputs import check_output
 from ._common import add_machine_argument, eprint, load_machine, print_json
 
 HELP = "identify per-leg kinematic parameters from measured poses; write a calibrated machine file"
@@ -24,6 +25,7 @@ def run(args) -> int:
     from ..calibration.identify import identify
     from ..calibration.io import machine_source_path, read_measurements, write_machine_file
 
+    check_output(args.output, "machine file")   # before the identification
     meas = read_measurements(args.measurements)
     if len(meas.G) < 12:
         raise UsageError(f"{args.measurements}: {len(meas.G)} poses; at least 12 are needed")

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UsageError
+from ..outputs import check_output
 from ._common import add_machine_argument, eprint, load_machine, print_json
 
 HELP = "choose a well-conditioned set of reachable measurement poses (greedy D-optimal)"
@@ -33,6 +34,7 @@ def run(args) -> int:
     need = 54 // args.dofs + 1
     if not need <= args.count <= PL.N_CANDIDATES:
         raise UsageError(f"-n must be {need}…{PL.N_CANDIDATES} for {args.dofs}-D measurements")
+    check_output(args.output, "poses")   # before the planning
     m = load_machine(args)
     G, n, lam = PL.plan(m, args.count, np.random.default_rng(args.seed), dofs=args.dofs,
                         max_tilt_deg=tilt)

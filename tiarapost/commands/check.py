@@ -16,7 +16,10 @@ def add_arguments(p):
 def run(args) -> int:
     from ..check import check_program
     from ..gcode import load_program
+    from ..outputs import check_output
 
+    if args.html:
+        check_output(args.html, "HTML report")   # before the check
     m = load_machine(args)
     program = load_program(args.program, gcode_settings(args, m.config))
     report = check_program(m, program.blocks)

@@ -13,11 +13,13 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    from ..outputs import figure_format
     from ..report.profiles import parse_what, plot_profiles
     from ..stream import open_stream
     from .info import readable
 
     what = parse_what(args.what)
+    figure_format(args.output, "plot")   # before reading the stream
     with open_stream(readable(args.stream)) as r:
         plot_profiles(r, args.output, what, title=f"{r.meta.program_name} ({r.duration_s:.3f} s)")
     return 0

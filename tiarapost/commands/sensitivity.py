@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UsageError
+from ..outputs import figure_format, save_figure
 from ._common import add_machine_argument, eprint, load_machine, print_json
 
 HELP = "pose error per geometric error source (Table 6.1) and the linearised error map"
@@ -42,6 +43,8 @@ def run(args) -> int:
         raise UsageError("--leg must be 0…5")
     if args.poses < 20:
         raise UsageError("--poses must be at least 20")
+    if args.plot:
+        figure_format(args.plot, "sensitivity plot")   # before the work
     m = load_machine(args)
     G, n = S.program_path(args.program, m) if args.program else S.rectangle_path()
     res = S.table61(m, G, n, leg)
@@ -119,5 +122,7 @@ def _plot(path, res, maps, S):
     a2.set_ylabel("σ / σ_max (scaled identification Jacobian)")
     a2.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, "sensitivity plot", dpi=110)
+    finally:
+        plt.close(fig)

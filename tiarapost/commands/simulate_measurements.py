@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UsageError
+from ..outputs import check_output
 from ._common import add_machine_argument, eprint, load_machine, print_json
 
 HELP = "simulate measurements of planned poses on a (perturbed) true machine"
@@ -35,6 +36,9 @@ def run(args) -> int:
 
     if not (np.isfinite(args.noise) and args.noise >= 0):
         raise UsageError("--noise must be ≥ 0")
+    check_output(args.output, "measurements")   # before the work
+    if args.perturb:
+        check_output(args.truth, "true machine file")
     rng = np.random.default_rng(args.seed)
     m = load_machine(args)
     if args.perturb:

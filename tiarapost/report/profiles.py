@@ -11,6 +11,7 @@ import os
 import numpy as np
 
 from ..errors import UsageError
+from ..outputs import figure_format, save_figure
 
 QUANTITIES = {  # name -> (SampleChunk attribute, axis label)
     "jerk": ("jerk", "jerk (mm/s³)"),
@@ -83,9 +84,7 @@ def plot_profiles(reader, out_path, what: tuple[str, ...] = tuple(QUANTITIES),
     renamed. Returns the path written.
     """
     out_path = os.fspath(out_path)
-    ext = os.path.splitext(out_path)[1].lower().lstrip(".")
-    if ext not in ("png", "svg", "pdf"):
-        raise UsageError(f"-o {out_path}: use a .png, .svg or .pdf file name")
+    figure_format(out_path, "plot")
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -106,15 +105,8 @@ def plot_profiles(reader, out_path, what: tuple[str, ...] = tuple(QUANTITIES),
     if title:
         fig.suptitle(title, y=0.995, fontsize="medium")
     fig.tight_layout()
-    directory = os.path.dirname(os.path.abspath(out_path))
-    tmp = os.path.join(directory, f".{os.path.basename(out_path)}.{os.getpid()}.tmp")
     try:
-        fig.savefig(tmp, format=ext, dpi=120)
-        os.replace(tmp, out_path)
-    except OSError as exc:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise UsageError(f"cannot write {out_path}: {exc.strerror or exc}") from None
+        save_figure(fig, out_path, "plot", dpi=120)
     finally:
         plt.close(fig)
     return out_path

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import struct
-import tempfile
 import zlib
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -28,7 +27,8 @@ from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkInde
 from mcap.writer import MCAP0_MAGIC
 
 from .. import __version__
-from ..errors import NumericalError, StreamError, UsageError
+from ..errors import NumericalError, UsageError
+from ..outputs import atomic_output
 from ..samples import SampleChunk
 from . import schema as S
 from .batch import Batcher
@@ -351,7 +351,8 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
                  progress: Callable[[int], None] | None = None,
                  finish: Callable[[], dict] | None = None,
                  *, compression: str = "zstd", zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
-    """Write a setpoint stream to ``path`` atomically (temp file in the same directory, renamed).
+    """Write a setpoint stream to ``path`` atomically (:func:`tiarapost.outputs.atomic_output`:
+    a temp file in the same directory, renamed, with the umask's permissions).
 
     Parameters
     ----------
@@ -380,8 +381,10 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         Malformed or non-contiguous SampleChunks.
     NumericalError
         A non-finite sample.
-    StreamError
-        The file cannot be written. On any error the temp file is removed and ``path`` untouched.
+    OutputError
+        ``path`` is not a regular file (a directory, device, FIFO) or cannot be written
+        (:mod:`tiarapost.outputs`). On any error, or a signal, the temp file is removed and
+        ``path`` is left untouched.
     """
     path = os.fspath(path)
     if meta.period_ns <= 0:
@@ -389,25 +392,8 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
     if not meta.tiarapost_version:
         meta = replace(meta, tiarapost_version=__version__)
     _compressor(compression, zstd_level)  # UsageError before any file is created
-    directory = os.path.dirname(os.path.abspath(path))
-    try:
-        fd, tmp = tempfile.mkstemp(dir=directory, prefix=f".{os.path.basename(path)}.",
-                                   suffix=".tmp")
-    except OSError as exc:
-        raise StreamError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(fd, "wb", buffering=1 << 20) as f:
-            w = _write(f, chunks, meta, program_text, progress, finish, compression, zstd_level)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        if isinstance(exc, OSError):
-            raise StreamError(f"cannot write {path}: {exc.strerror or exc}") from None
-        raise
+    with atomic_output(path, "wb", what="stream", buffering=1 << 20) as f:
+        w = _write(f, chunks, meta, program_text, progress, finish, compression, zstd_level)
     samples = w.counts[S.SETPOINT_CHANNEL]
     empty = np.zeros(6)
     return WriteSummary(

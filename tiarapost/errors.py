@@ -38,8 +38,23 @@ class MachineFileError(TiaraError):
     def __init__(self, path: str, field: str | None, message: str):
         self.path = str(path)
         self.field = field
+        #: every (field, message) this error reports; one, unless built by :meth:`collected`
+        self.problems: tuple[tuple[str | None, str], ...] = ((field, message),)
         where = f"{self.path}: {field}" if field else self.path
         super().__init__(f"{where}: {message}")
+
+    @classmethod
+    def collected(cls, path: str, problems) -> "MachineFileError":
+        """One error reporting several ``(field, message)`` problems of one file, one line each
+        (the plain single-problem error when there is one). ``field`` is the first problem's."""
+        problems = tuple(problems)
+        if len(problems) == 1:
+            return cls(path, *problems[0])
+        lines = "".join(f"\n  {f}: {m}" if f else f"\n  {m}" for f, m in problems)
+        err = cls(path, None, f"{len(problems)} errors{lines}")
+        err.field = problems[0][0]
+        err.problems = problems
+        return err
 
 
 @dataclass(frozen=True)
@@ -49,6 +64,50 @@ class SourceLocation:
     file: str
     line: int
     column: int
+
+
+#: columns of the echoed source line under a ProgramError (windowed around the error)
+ECHO_WIDTH = 120
+_ELLIPSIS = "…"
+
+
+def _char(ch: str) -> str:
+    """One source character as shown: a tab → a space, other control characters (C0, DEL,
+    C1, U+2028/9) escaped like ``\\x1b``, so no terminal escape sequence reaches the screen."""
+    if ch == "\t":
+        return " "
+    o = ord(ch)
+    if o < 0x20 or 0x7F <= o < 0xA0 or o in (0x2028, 0x2029):
+        return f"\\x{o:02x}" if o < 0x100 else f"\\u{o:04x}"
+    return ch
+
+
+def _printable(text: str) -> str:
+    return "".join(map(_char, text)) if not text.isprintable() else text
+
+
+def echo_line(source_line: str, column: int, width: int = ECHO_WIDTH) -> tuple[str, int]:
+    """``(shown, caret)``: ``source_line`` with control characters escaped, cut to about
+    ``width`` columns around ``column`` (1-based) with ``…`` where cut; ``caret`` is the
+    0-based screen column of the error's first character in ``shown``."""
+    text = source_line.rstrip("\r\n").rstrip()
+    col = min(max(int(column) - 1, 0), len(text))
+    lo = max(0, col - width // 2)
+    hi = min(len(text), lo + width)
+    lo = max(0, min(lo, hi - width))
+    left = [_char(c) for c in text[lo:col]]
+    right = [_char(c) for c in text[col:hi]]
+    # escapes widen the text: trim it back to width, keeping the error column in view
+    while sum(map(len, left)) + sum(map(len, right)) > width and len(left) > width // 4:
+        left.pop(0)
+        lo += 1
+    while sum(map(len, left)) + sum(map(len, right)) > width and len(right) > 1:
+        right.pop()
+        hi -= 1
+    head = _ELLIPSIS if lo > 0 else ""
+    tail = _ELLIPSIS if hi < len(text) else ""
+    shown_left = head + "".join(left)
+    return shown_left + "".join(right) + tail, len(shown_left)
 
 
 class ProgramError(TiaraError):
@@ -69,11 +128,11 @@ class ProgramError(TiaraError):
         super().__init__(self.render())
 
     def render(self) -> str:
-        head = f"{self.file}:{self.line}:{self.column}: error: {self.message}"
+        head = f"{_printable(self.file)}:{self.line}:{self.column}: error: {_printable(self.message)}"
         if not self.source_line:
             return head
-        caret = " " * max(self.column - 1, 0) + "^"
-        return f"{head}\n    {self.source_line.rstrip()}\n    {caret}"
+        shown, at = echo_line(self.source_line, self.column)
+        return f"{head}\n    {shown}\n    {' ' * at}^"
 
 
 class ProgramErrors(ProgramError):

@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from ..blocks import Block
-from ..errors import ProgramError, ProgramErrors
+from ..errors import ProgramError, ProgramErrors, UsageError
 from .interpreter import Interpreter, LineError
+from .numbers import screen_piece
 from .settings import GcodeSettings
 from .syntax import WRAPPER, LineSyntaxError, row_regex, scan_line, word_columns
 
@@ -86,6 +87,11 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None,
     base = 0                      # line number of the line before the piece
     done = False
     for piece in texts:
+        piece, bad = screen_piece(piece, base, name)
+        if bad:
+            errors.extend(bad)
+            if len(errors) >= MAX_ERRORS:
+                break
         rows = findall(piece)
         n_rows = len(rows)
         out = [pending] if pending is not None else []
@@ -146,8 +152,11 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None,
     if pending is not None:
         yield pending
     if errors:
-        raise ProgramErrors(errors)
+        raise ProgramErrors(sorted(errors, key=lambda e: (e.line, e.column))[:MAX_ERRORS])
 
+
+#: the UTF-8 byte-order mark some editors put first; dropped (files and text alike)
+BOM = "\ufeff"
 
 _strip_eol = methodcaller("rstrip", "\r\n")
 
@@ -190,8 +199,9 @@ def _pieces(text: str, size: int = READ_CHUNK_BYTES) -> Iterator[str]:
 
 
 def _read_pieces(path: Path, digest) -> Iterator[str]:
-    """A file as pieces of whole lines (undecodable bytes become U+FFFD, then a syntax error)."""
-    decoder = codecs.getincrementaldecoder("utf-8")(errors="replace")
+    """A file as pieces of whole lines (undecodable bytes become U+FFFD, then a syntax error;
+    a leading UTF-8 byte-order mark is dropped, columns count from the character after it)."""
+    decoder = codecs.getincrementaldecoder("utf-8-sig")(errors="replace")
     rest = ""
     with open(path, "rb") as fh:
         while True:
@@ -261,6 +271,7 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         text = str(path_or_text)
         shown = name or "<program>"
         digest.update(text.encode("utf-8", errors="replace"))
+        text = text.removeprefix(BOM)
         with _gc_paused():
             blocks = tuple(_blocks_of_texts(_pieces(text), settings, shown))
     return Program(blocks, shown, digest.hexdigest())
@@ -268,6 +279,8 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
 
 def load_program(path, settings: GcodeSettings | None = None) -> Program:
     """A program file by its extension: ``.csv`` → thesis block CSV, anything else → G-code."""
+    if os.path.isdir(path):
+        raise UsageError(f"{path}: is a directory, not a part program")
     if str(path).lower().endswith(".csv"):
         from .thesis_csv import read_thesis_csv
 

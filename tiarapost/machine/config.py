@@ -1,9 +1,10 @@
 """Machine file (TOML): load, validate, and hold the design parameters.
 
 A machine file holds *design* parameters (thesis chapter 3) plus dynamics, servo and program
-defaults. :func:`load_machine` validates every field and raises :class:`MachineFileError` naming
-the file and the field. The nominal model (Appendix A) is computed from :class:`Design` by
-:mod:`tiarapost.machine.chain`.
+defaults. :func:`load_machine_config` validates it against :mod:`tiarapost.machine.schema`
+(types, units, ranges, cross-field rules, the model it gives) and raises one
+:class:`MachineFileError` naming the file and every bad field. The nominal model (Appendix A) is
+computed from ``MachineConfig.design`` by :mod:`tiarapost.machine.chain`.
 """
 from __future__ import annotations
 
@@ -17,45 +18,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MachineFileError
+from . import schema
 
 N_AXES = 6
-
-# (section, key) -> shape: () scalar, (6,) per axis, (3,) vector, (6, 3) per-axis vectors
-_DESIGN_FIELDS: dict[tuple[str, str], tuple[int, ...]] = {
-    ("frame", "R_low"): (), ("frame", "actplth"): (), ("frame", "x_slide"): (),
-    ("frame", "acth"): (), ("frame", "L_3"): (), ("frame", "W_off"): (),
-    ("frame", "H_frame"): (), ("frame", "T1"): (), ("frame", "slide_axis"): (6, 3),
-    ("frame", "H_L"): (6,), ("frame", "H_U"): (6,),
-    ("slide_wedge", "joint_base"): (3,), ("slide_wedge", "vector1"): (3,),
-    ("slide_wedge", "vector2"): (3,), ("slide_wedge", "joint_center"): (3,),
-    ("platform", "R_plat"): (), ("platform", "L_spi"): (), ("platform", "aplatv"): (6,),
-    ("platform", "aplatrot"): (6,), ("platform", "joint_base"): (3,),
-    ("platform", "pvector1"): (3,), ("platform", "pvector2"): (3,),
-    ("platform", "joint_center"): (3,),
-    ("legs", "joint_offset"): (), ("legs", "Leg_Distance"): (6,), ("legs", "Leg_Gap"): (6,),
-}
-_OTHER_FIELDS: dict[tuple[str, str], tuple[int, ...]] = {
-    ("legs", "strut_diameter"): (),
-    ("joints", "pivot_max_deg"): (), ("joints", "min_strut_clearance"): (),
-    ("joints", "singularity_min_rcond"): (),
-    ("dynamics", "jerk_peak"): (), ("dynamics", "accel_peak"): (), ("dynamics", "vel_peak"): (),
-    ("dynamics", "rapid_feed"): (),
-    ("servo", "sample_period"): (), ("servo", "encoder_lines"): (), ("servo", "quadrature"): (),
-    ("servo", "screw_lead"): (), ("servo", "dac_bits"): (), ("servo", "dac_volts"): (),
-    ("servo", "Kp"): (6,), ("servo", "Kd"): (6,), ("servo", "Ki"): (6,),
-    ("program", "start_G"): (3,), ("program", "start_n"): (3,),
-    ("program", "chordal_tolerance"): (), ("program", "path_tolerance"): (),
-}
-# must be strictly positive
-_POSITIVE = {
-    ("frame", "R_low"), ("frame", "H_frame"), ("platform", "R_plat"), ("legs", "strut_diameter"),
-    ("dynamics", "jerk_peak"), ("dynamics", "accel_peak"), ("dynamics", "vel_peak"),
-    ("dynamics", "rapid_feed"), ("servo", "sample_period"), ("servo", "encoder_lines"),
-    ("servo", "quadrature"), ("servo", "screw_lead"), ("servo", "dac_bits"),
-    ("servo", "dac_volts"), ("program", "chordal_tolerance"), ("program", "path_tolerance"),
-    ("joints", "pivot_max_deg"), ("joints", "singularity_min_rcond"),
-}
-WORK_OFFSETS = ("G54", "G55", "G56", "G57", "G58", "G59")
+WORK_OFFSETS = schema.WORK_OFFSETS
 
 
 @dataclass(frozen=True)
@@ -126,6 +92,8 @@ class MachineConfig:
     limits: Limits
     program: ProgramDefaults
     raw: dict
+    #: validated ``[overrides]``: Machine attribute (``"F_l"``, ``"L"`` …) -> array
+    overrides: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def hash(self) -> str:
@@ -136,28 +104,6 @@ class MachineConfig:
 def bundled_machine_path() -> Path:
     """Path of the bundled Tiara machine file."""
     return Path(str(resources.files("tiarapost.machine").joinpath("data/tiara.toml")))
-
-
-def _value(doc: dict, path: str, section: str, key: str, shape: tuple[int, ...]) -> np.ndarray:
-    name = f"{section}.{key}"
-    sec = doc.get(section)
-    if not isinstance(sec, dict):
-        raise MachineFileError(path, f"[{section}]", "missing section")
-    if key not in sec:
-        raise MachineFileError(path, name, "missing field")
-    raw = sec[key]
-    try:
-        arr = np.asarray(raw, dtype=float)
-    except (TypeError, ValueError):
-        raise MachineFileError(path, name, f"expected numbers, got {raw!r}") from None
-    if arr.shape != shape:
-        want = "a number" if shape == () else f"an array of shape {list(shape)}"
-        raise MachineFileError(path, name, f"expected {want}, got {raw!r}")
-    if not np.all(np.isfinite(arr)):
-        raise MachineFileError(path, name, "must be finite")
-    if (section, key) in _POSITIVE and np.any(arr <= 0):
-        raise MachineFileError(path, name, "must be > 0")
-    return arr
 
 
 def load_machine_config(path: str | Path | None = None) -> MachineConfig:
@@ -174,32 +120,22 @@ def load_machine_config(path: str | Path | None = None) -> MachineConfig:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise MachineFileError(shown, None, f"not valid TOML: {exc}") from None
-    if doc.get("format") != 1:
-        raise MachineFileError(shown, "format", "expected format = 1")
-    v = {(s, k): _value(doc, shown, s, k, shape)
-         for (s, k), shape in {**_DESIGN_FIELDS, **_OTHER_FIELDS}.items()}
-    design = {f"{s}.{k}": v[(s, k)] for (s, k) in _DESIGN_FIELDS}
-    axis = design["frame.slide_axis"]
-    if np.any(np.abs(np.linalg.norm(axis, axis=1) - 1.0) > 1e-6):
-        raise MachineFileError(shown, "frame.slide_axis", "each slide axis must be a unit vector")
+    v = schema.validate(doc, shown)
+    design = {f"{s}.{k}": a for (s, k), a in v.items() if schema.BY_SECTION[s][k].design}
+    offsets = {k: a for (s, k), a in v.items() if s == "work_offsets"}
+    overrides = {schema.BY_SECTION[s][k].attr: a for (s, k), a in v.items() if s == "overrides"}
     n0 = v[("program", "start_n")]
-    if abs(np.linalg.norm(n0) - 1.0) > 1e-6:
-        raise MachineFileError(shown, "program.start_n", "must be a unit vector")
-    offsets = {}
-    for code, val in (doc.get("work_offsets") or {}).items():
-        if code not in WORK_OFFSETS:
-            raise MachineFileError(shown, f"work_offsets.{code}", f"expected one of {WORK_OFFSETS}")
-        offsets[code] = _value(doc, shown, "work_offsets", code, (3,))
     g = lambda s, k: float(v[(s, k)])  # noqa: E731
+    c = lambda s, k: int(v[(s, k)])  # noqa: E731   hardware counts (TOML integers)
     return MachineConfig(
         path=shown,
         name=str(doc.get("name", p.stem)),
         design=design,
         dynamics=Dynamics(g("dynamics", "jerk_peak"), g("dynamics", "accel_peak"),
                           g("dynamics", "vel_peak"), g("dynamics", "rapid_feed")),
-        servo=Servo(g("servo", "sample_period"), int(g("servo", "encoder_lines")),
-                    int(g("servo", "quadrature")), g("servo", "screw_lead"),
-                    int(g("servo", "dac_bits")), g("servo", "dac_volts"),
+        servo=Servo(g("servo", "sample_period"), c("servo", "encoder_lines"),
+                    c("servo", "quadrature"), g("servo", "screw_lead"),
+                    c("servo", "dac_bits"), g("servo", "dac_volts"),
                     v[("servo", "Kp")], v[("servo", "Kd")], v[("servo", "Ki")]),
         limits=Limits(g("joints", "pivot_max_deg"), g("legs", "strut_diameter"),
                       g("joints", "min_strut_clearance"), g("joints", "singularity_min_rcond")),
@@ -207,4 +143,5 @@ def load_machine_config(path: str | Path | None = None) -> MachineConfig:
                                 g("program", "chordal_tolerance"), g("program", "path_tolerance"),
                                 offsets),
         raw=doc,
+        overrides=overrides,
     )

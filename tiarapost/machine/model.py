@@ -10,19 +10,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import MachineFileError
-from .chain import compute_tables
 from .config import MachineConfig
+from .schema import BY_SECTION, model_arrays
 
-# [overrides] key -> (model attribute, shape)
-OVERRIDES = {
-    "slide_joint_home": ("F_l", (6, 3)),
-    "slide_axis": ("U", (6, 3)),
-    "platform_joint": ("P_G", (6, 3)),
-    "platform_joint_axis1": ("axis1_G", (6, 3)),
-    "leg_length": ("L", (6,)),
-    "stroke": ("stroke", (6,)),
-}
+# [overrides] key -> (model attribute, shape); the schema validates them
+OVERRIDES = {k: (fd.attr, fd.shape) for k, fd in BY_SECTION["overrides"].items()}
 
 
 @dataclass(frozen=True)
@@ -62,31 +54,11 @@ class Machine:
 
     @classmethod
     def from_config(cls, cfg: MachineConfig) -> "Machine":
-        t = compute_tables(cfg.design)
-        m = cls(config=cfg, F_l=t["A.8"], U=t["U"], P_G=t["A.16"], joint_vector_G=t["A.15"],
-                axis1_G=t["A.20"], L=t["A.19"], stroke=t["A.10"], tables=t)
-        over = cfg.raw.get("overrides") or {}
-        if not isinstance(over, dict):
-            raise MachineFileError(cfg.path, "[overrides]", "must be a table")
-        changes = {}
-        for key, value in over.items():
-            if key not in OVERRIDES:
-                raise MachineFileError(cfg.path, f"overrides.{key}",
-                                       f"unknown override; expected one of {sorted(OVERRIDES)}")
-            attr, shape = OVERRIDES[key]
-            try:
-                arr = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                raise MachineFileError(cfg.path, f"overrides.{key}", "expected numbers") from None
-            if arr.shape != shape or not np.all(np.isfinite(arr)):
-                raise MachineFileError(cfg.path, f"overrides.{key}",
-                                       f"expected finite numbers of shape {list(shape)}")
-            if attr == "U":
-                arr = arr / np.linalg.norm(arr, axis=1, keepdims=True)
-            changes[attr] = arr
-        if changes:
-            m = replace(m, overridden=tuple(sorted(changes)), **changes)
-        return m
+        a = model_arrays(cfg.design, cfg.overrides)
+        t = a["tables"]
+        return cls(config=cfg, F_l=a["F_l"], U=a["U"], P_G=a["P_G"], joint_vector_G=t["A.15"],
+                   axis1_G=a["axis1_G"], L=a["L"], stroke=a["stroke"], tables=t,
+                   overridden=tuple(sorted(cfg.overrides)))
 
     # convenient views of the configuration
     @property

@@ -25,7 +25,7 @@ from tiarapost.stream import schema as S
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests",
                                 "stream"))
-from _streamgen import sample_chunks  # noqa: E402  (the stream tests' exact generator)
+from _streamgen import POSITION_RANGE_MM, sample_chunks  # noqa: E402  (the tests' generator)
 
 T_S = 0.0003
 
@@ -35,7 +35,8 @@ def make_samples(n: int, chunk: int = 20000) -> list[SampleChunk]:
     return list(sample_chunks(n, chunk=chunk, blocks=20))
 
 
-META = StreamMeta(T_S, 4e5, 1e4, 600.0, "joint", "bench", "bench", "bench.ngc", {})
+META = StreamMeta(T_S, 4e5, 1e4, 600.0, "joint", "bench", "bench", "bench.ngc", {},
+                  position_range_mm=POSITION_RANGE_MM)
 
 
 def cdr_per_message(path: str, chunks: list[SampleChunk]) -> None:

@@ -11,7 +11,8 @@ stream = pytest.importorskip("tiarapost.stream")
 def write(path, chunks, machine_hash, period=3e-4):
     meta = stream.StreamMeta(sample_period_s=period, jerk_mm_s3=1e9, accel_mm_s2=1e7,
                              vel_mm_s=1e5, interpolation="joint", machine_hash=machine_hash,
-                             program_hash="0" * 64, program_name="test")
+                             program_hash="0" * 64, program_name="test",
+                             position_range_mm=((0.0, 720.0),) * 6)
     stream.write_stream(path, chunks, meta)
     return str(path)
 

@@ -93,7 +93,8 @@ def near_home(tmp_path, make_chunks, machine_cfg):
     stream = pytest.importorskip("tiarapost.stream")
     meta = stream.StreamMeta(sample_period_s=3e-4, jerk_mm_s3=1e9, accel_mm_s2=1e7,
                              vel_mm_s=1e5, interpolation="joint", machine_hash=machine_cfg.hash,
-                             program_hash="0" * 64, program_name="test")
+                             program_hash="0" * 64, program_name="test",
+                             position_range_mm=((0.0, 720.0),) * 6)
 
     def write(x0):
         path = tmp_path / f"s{x0}.mcap"

@@ -1,5 +1,8 @@
 """Synthetic setpoint streams for the stream tests: exact cubic integration of a bang-bang
-jerk profile (so positions are continuous with velocities to the trapezoidal-rule bound)."""
+jerk profile (so positions are continuous with velocities, velocities with accelerations, to
+the trapezoidal-rule bounds). Physically plausible: the motion runs in whole jerk cycles
+(+, −, −, + over 4·phase samples, after which velocity and acceleration are back to zero;
+every other cycle mirrored, so the slides go back and forth) and then holds, so every stream starts and ends at rest as verify requires."""
 from __future__ import annotations
 
 import numpy as np
@@ -10,18 +13,24 @@ from tiarapost.stream import StreamMeta
 T_S = 0.0003
 J_PEAK, A_PEAK, V_PEAK = 4e5, 1e4, 600.0
 AXIS_SCALE = np.array([1.0, -1.0, 0.5, -0.5, 0.25, 1.0])
+POSITION_RANGE_MM = ((-1000.0, 1000.0),) * 6
+"""Travel range of the synthetic streams (they stay within ±36.5 mm)."""
 
 
 def sample_chunks(n_samples: int, chunk: int = 5000, blocks: int = 7, jerk: float = 2e5,
                   phase: int = 150, k_start: int = 0):
-    """Yield SampleChunks of an exactly integrated piecewise-constant-jerk motion."""
+    """Yield SampleChunks of an exactly integrated piecewise-constant-jerk motion that starts
+    at rest, runs as many whole jerk cycles as fit before the last sample, then holds."""
     p, v, a = np.zeros(6), np.zeros(6), np.zeros(6)
+    cycle = 4 * phase
+    k_stop = (max(n_samples - 1, 0) // cycle) * cycle   # last sample of the motion: at rest
     per = max(1, -(-n_samples // blocks))
     k0 = 0
     while k0 < n_samples:
         n = min(chunk, n_samples - k0)
         k = np.arange(k0, k0 + n)
-        sign = np.array([1.0, -1.0, -1.0, 1.0])[(k // phase) % 4]
+        sign = (np.array([1.0, -1.0, -1.0, 1.0])[(k // phase) % 4] * (k < k_stop)
+                * np.where((k // cycle) % 2, -1.0, 1.0))   # there and back again
         j = sign[:, None] * jerk * AXIS_SCALE
         A = a + np.concatenate([np.zeros((1, 6)), np.cumsum(j[:-1] * T_S, axis=0)])
         dv = A * T_S + j * T_S ** 2 / 2
@@ -39,7 +48,8 @@ def sample_chunks(n_samples: int, chunk: int = 5000, blocks: int = 7, jerk: floa
 def make_meta(**kw) -> StreamMeta:
     base = dict(sample_period_s=T_S, jerk_mm_s3=J_PEAK, accel_mm_s2=A_PEAK, vel_mm_s=V_PEAK,
                 interpolation="joint", machine_hash="m" * 64, program_hash="p" * 64,
-                program_name="test.ngc", extra={"path_deviation_mm": 0.012, "blocks": 7})
+                program_name="test.ngc", extra={"path_deviation_mm": 0.012, "blocks": 7},
+                position_range_mm=POSITION_RANGE_MM)
     base.update(kw)
     return StreamMeta(**base)
 
@@ -81,3 +91,11 @@ def run_command(argv: list[str]) -> int:
 
         print(f"tiarapost {name}: {exc}", file=sys.stderr)
         return exc.exit_code
+
+
+def cut(chunks, start: int, stop: int) -> SampleChunk:
+    """Samples [start, stop) of ``chunks`` as one SampleChunk numbered from 0 (a stream cut out
+    of a longer motion: it may start or end in motion)."""
+    whole = list(rechunk(chunks, 1 << 30))[0]
+    names = ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")
+    return SampleChunk(0, **{f: getattr(whole, f)[start:stop] for f in names})

@@ -77,7 +77,7 @@ def test_rejects_samples_beyond_the_metadata_limits(tmp_path):
     write_stream(path, sample_chunks(6000), make_meta(vel_mm_s=300.0))
     assert "|velocity|" in verify_stream(path).problem
     write_stream(path, sample_chunks(6000),
-                 make_meta(position_range_mm=((-100.0, 100.0),) * 6))
+                 make_meta(position_range_mm=((-30.0, 30.0),) * 6))   # |p| reaches 36.45
     assert "outside the metadata range" in verify_stream(path).problem
 
 

@@ -133,22 +133,21 @@ def _play(core: ServoCore, first, it, expected, cpm):
 def check_stream(path, machine_hash: str, sample_period_s: float):
     """Everything that must hold before a stream may move the machine.
 
-    Returns ``(reader, None)`` or ``(None, reason)``: the file verified whole (as
-    ``tiarapost verify``), its machine hash equal to the loaded machine's, its period the
-    servo period.
+    Returns ``(reader, None)`` or ``(None, reason)``: the file opened once and verified whole
+    through that open reader (as ``tiarapost verify``), its machine hash equal to the loaded
+    machine's, its period the servo period. The reader's ``chunks()`` yields only the bytes
+    verified: a chunk changed since (or unreadable) raises StreamError.
     """
     from ..stream import open_stream, verify_stream
 
     try:
-        v = verify_stream(path)
-    except StreamError as exc:
-        return None, f"stream not verified: {exc}"
-    if not v.ok:
-        return None, f"stream not verified: {v.problem}"
-    try:
         reader = open_stream(path)
     except StreamError as exc:
-        return None, f"stream unreadable: {exc}"
+        return None, f"stream not verified: {exc}"
+    v = verify_stream(reader)
+    if not v.ok:
+        reader.close()
+        return None, f"stream not verified: {v.problem}"
     if reader.meta.machine_hash != machine_hash:
         reader.close()
         return None, (f"stream was compiled for machine {reader.meta.machine_hash[:12]}…, "

@@ -73,7 +73,7 @@ def _assemble(m, blocks, path, b, u, G, n, met, bound, feed, feed_max, lim_axis,
             per_block.setdefault(int(b[s]), []).append(Violation(
                 kind=kind, axis=axis, pair=pair, at=float(u[s]), G=_tup(G[s]), n=_tup(n[s]),
                 by=float(-margin[s, col]), unit=unit, detail=detail,
-                span=(float(u[lo]), float(u[hi]))))
+                span=(float(u[lo]), float(u[hi])), start_G=_tup(G[lo]), start_n=_tup(n[lo])))
 
     starts = np.r_[0, np.nonzero(np.diff(b))[0] + 1]
     counts = np.diff(np.r_[starts, len(b)])

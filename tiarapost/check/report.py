@@ -8,7 +8,9 @@ JSON schema (issue 5, plus extra fields)::
                                  |"speed", "axis": i|null, "pair": [i, j]|null, "at": fraction,
                                  "G": [x, y, z], "n": [nx, ny, nz], "by": value, "unit": "mm"|…,
                                  "severity": "error"|"warning", "detail": str|null,
-                                 "span": [first, last], "feed_max_mm_s": F|null}],
+                                 "span": [first, last], "feed_max_mm_s": F|null,
+                                 "start": {"at": first, "G": [x, y, z], "n": [nx, ny, nz]},
+                                 "worst": {"at": fraction, "G": […], "n": […]}}],
                  "margins": {"stroke_mm": …, "pivot_deg": …, "clearance_mm": …, "rcond": …,
                              "feed_max_mm_s": …},
                  "samples": k, "sample_bound_mm": b}],
@@ -47,7 +49,8 @@ class Violation:
     ``axis`` is the slide (0–5) for stroke/unreachable/pivot/speed, the strut for a
     strut–envelope collision; ``pair`` the two struts of a strut–strut collision. ``at`` is the
     fraction along the block of the worst point, ``G``/``n`` the pose there, ``by`` how far beyond
-    the limit (``unit``), ``span`` the first and last sampled fraction where it is violated.
+    the limit (``unit``), ``span`` the first and last sampled fraction where it is violated,
+    ``start_G``/``start_n`` the pose at ``span[0]``, where it starts (None: not recorded).
     """
 
     kind: str
@@ -62,13 +65,18 @@ class Violation:
     detail: str | None = None
     span: tuple[float, float] = (0.0, 0.0)
     feed_max_mm_s: float | None = None
+    start_G: tuple[float, float, float] | None = None
+    start_n: tuple[float, float, float] | None = None
 
     def to_dict(self) -> dict:
+        start = None if self.start_G is None else {
+            "at": _f(self.span[0]), "G": _vec(self.start_G), "n": _vec(self.start_n)}
         return {"kind": self.kind, "axis": self.axis,
                 "pair": list(self.pair) if self.pair else None, "at": _f(self.at),
                 "G": _vec(self.G), "n": _vec(self.n), "by": _f(self.by), "unit": self.unit,
                 "severity": self.severity, "detail": self.detail, "span": _vec(self.span),
-                "feed_max_mm_s": _f(self.feed_max_mm_s)}
+                "feed_max_mm_s": _f(self.feed_max_mm_s), "start": start,
+                "worst": {"at": _f(self.at), "G": _vec(self.G), "n": _vec(self.n)}}
 
 
 @dataclass(frozen=True)
@@ -186,8 +194,8 @@ class Report:
 
     def table(self, max_rows: int = 50) -> str:
         """Human-readable summary: one row per violation (infeasible blocks first), worst margins."""
-        rows = [f"{'block':>6} {'line':>6} {'kind':<12} {'where':<10} {'at':>6} {'by':>12}  pose"
-                "  detail"]
+        rows = [f"{'block':>6} {'line':>6} {'kind':<12} {'where':<10} {'from':>6} {'worst':>6} "
+                f"{'by':>12}  worst pose  detail"]
         shown = 0
         for b in self.blocks:
             for v in b.violations:
@@ -197,8 +205,9 @@ class Report:
                          f"struts {v.pair[0]}-{v.pair[1]}" if v.pair else "-")
                 kind = v.kind if v.severity == "error" else f"{v.kind}(warn)"
                 G = " ".join(f"{x:.1f}" for x in v.G)
-                rows.append(f"{b.index:>6} {b.line:>6} {kind:<12} {where:<10} {v.at:6.3f} "
-                            f"{v.by:9.3f} {v.unit:<5} G=({G})"
+                start = "-" if v.start_G is None else f"{v.span[0]:.3f}"
+                rows.append(f"{b.index:>6} {b.line:>6} {kind:<12} {where:<10} {start:>6} "
+                            f"{v.at:6.3f} {v.by:9.3f} {v.unit:<5} G=({G})"
                             + (f"  {v.detail}" if v.detail else ""))
                 shown += 1
         nviol = sum(len(b.violations) for b in self.blocks)

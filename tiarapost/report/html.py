@@ -6,11 +6,13 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 
 from ..check.report import MARGIN_UNITS
 from ..outputs import atomic_output
 
 MAX_VIOLATION_ROWS = 500
+TILT_SHOWN_DEG = 0.05           # poses tilted more than this show their tilt
 
 
 def _img(png: bytes, alt: str) -> str:
@@ -28,6 +30,14 @@ def _where(v) -> str:
 
 def _fmt(x, digits=4) -> str:
     return "—" if x is None else f"{x:.{digits}f}"
+
+
+def _pose(G, n) -> str:
+    if G is None:
+        return "—"
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, n[2])))) if n is not None else 0.0
+    where = ", ".join(f"{c:.2f}" for c in G)
+    return where if tilt < TILT_SHOWN_DEG else f"{where} (tilt {tilt:.1f}°)"
 
 
 def render_html(report, machine, *, program_name: str = "program",
@@ -56,21 +66,36 @@ def render_html(report, machine, *, program_name: str = "program",
                 continue
             cls = "warn" if v.severity == "warning" else "err"
             extra = f" (feed ≤ {v.feed_max_mm_s:.1f} mm/s)" if v.feed_max_mm_s else ""
+            start = ("<td>—</td><td>—</td>" if v.start_G is None else
+                     f"<td>{v.span[0]:.3f}</td><td>{esc(_pose(v.start_G, v.start_n))}</td>")
             rows.append(
                 f'<tr class="{cls}"><td>{b.index}</td><td>{b.line}</td><td>{esc(v.kind)}'
                 f"{' (' + esc(v.detail) + ')' if v.detail else ''}</td><td>{esc(_where(v))}</td>"
-                f"<td>{v.at:.3f}</td><td>{v.by:.4f} {esc(v.unit)}{esc(extra)}</td>"
-                f"<td>{esc(', '.join(f'{c:.2f}' for c in v.G))}</td></tr>")
+                f"{start}<td>{v.at:.3f}</td><td>{esc(_pose(v.G, v.n))}</td>"
+                f"<td>{v.by:.4f} {esc(v.unit)}{esc(extra)}</td></tr>")
     more = (f"<p>… {count - MAX_VIOLATION_ROWS} more violations (see --json)</p>"
             if count > MAX_VIOLATION_ROWS else "")
     viol = ("<p>No violations.</p>" if not rows else
-            "<table><tr><th>block</th><th>line</th><th>kind</th><th>where</th><th>at</th>"
-            "<th>by</th><th>pose G (mm)</th></tr>" + "".join(rows) + "</table>" + more)
+            "<table><tr><th>block</th><th>line</th><th>kind</th><th>where</th>"
+            "<th>starts at</th><th>start pose G (mm)</th><th>worst at</th>"
+            "<th>worst pose G (mm)</th><th>by (at worst)</th></tr>"
+            + "".join(rows) + "</table>" + more)
     step = workspace_step_mm or fp.WORKSPACE_STEP_MM
-    plots = [_img(fp.workspace_figure(report, machine, step_mm=step),
-                  "program path in the workspace"),
+    fig, ws = fp.workspace_view(report, machine, step_mm=step)
+    more = f" (of {ws['axes_total']} distinct)" if ws["axes_total"] > ws["axes"] else ""
+    ws_caption = (
+        f"XY: each grid column coloured by the share of the program's {ws['combos']} "
+        f"(tool axis, height) combinations reachable there — {ws['axes']} tool axes{more}, "
+        f"tilt up to {ws['tilt_max_deg']:.1f}°, Z {ws['z_mm'][0]:.1f}–{ws['z_mm'][1]:.1f} mm; "
+        f"green (1.0): all of them, {ws['columns_all']} cells. 3-D: the positions reachable "
+        f"with all those tool axes ({ws['points_3d']} grid points); Z_B points toward the "
+        "floor and is drawn downward, as in tiarapost workspace --plot. "
+        "▶ where a violation starts, ✕ its worst point.")
+    plots = [_img(fp._png(fig), "program path in the workspace for its own tool axes and "
+                  "heights") + f'<p class="caption" id="workspace-caption">{esc(ws_caption)}</p>',
              _img(fp.slides_figure(report, machine), "slide positions against strokes"),
-             _img(fp.margins_figure(report, machine), "margins along the program")]
+             _img(fp.margins_figure(report, machine), "margins along the program, with "
+                  "program lines, violation starts and worst points")]
     lim = machine.limits
     return f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8">
@@ -80,7 +105,8 @@ body {{ font-family: sans-serif; margin: 1.5em; }}
 table {{ border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }}
 td, th {{ border: 1px solid #ccc; padding: 2px 8px; text-align: left; }}
 tr.err td {{ background: #ffebe9; }} tr.warn td {{ background: #fff8c5; }}
-img {{ max-width: 100%; display: block; margin: 1em 0; }}
+img {{ max-width: 100%; display: block; margin: 1em 0 0.2em; }}
+.caption {{ font-size: 0.85em; color: #444; margin: 0 0 1.5em; max-width: 70em; }}
 .state {{ color: {color}; font-weight: bold; }}
 </style></head><body>
 <h1>Feasibility: {esc(program_name)}</h1>

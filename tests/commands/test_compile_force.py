@@ -1,6 +1,8 @@
 """Issue 15 item 5: what `compile --force` writes and promises."""
 import json
 
+import pytest
+
 from tiarapost.cli import main
 
 
@@ -35,3 +37,19 @@ def test_forced_stream_is_marked_infeasible_in_its_metadata(capsys, tmp_path):
     assert "--force" in msg and "not for the machine" in msg and "line 2" in msg
     code, _, err = run(capsys, "compile", prog, "-o", out, "--force", "--interpolation", "joint")
     assert "for inspection" in err and "verify and play refuse it" in err
+
+
+@pytest.mark.xfail(strict=False, reason="tiarapost/stream/verify.py (stream engineer) does not yet "
+                   "refuse streams whose metadata says forced and infeasible: a forced "
+                   "pivot-only stream stays inside the strokes, so it verifies and plays")
+def test_verify_and_play_refuse_a_forced_stream_inside_the_strokes(capsys, tmp_path):
+    """Issue 15 item 5: the 45° tilt breaks only the Cardan pivot limit, never a stroke."""
+    prog = tmp_path / "tilt.ngc"
+    prog.write_text("G90 G21\nG0 X0 Y0 Z2150 A0 B0\nG1 B45 F3000\nM2\n")
+    out = tmp_path / "tilt.mcap"
+    code, _, _ = run(capsys, "compile", prog, "-o", out, "--force", "--interpolation", "joint")
+    assert code == 0 and out.exists()
+    code, vout, verr = run(capsys, "verify", out)
+    assert code == 1 and "--force" in vout + verr and "not for the machine" in vout + verr
+    code, pout, perr = run(capsys, "play", out)
+    assert code == 1 and "not for the machine" in pout + perr

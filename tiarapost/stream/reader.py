@@ -8,7 +8,7 @@ against them with numpy (opcode, length, channel, log time, and that the records
 exactly), and the setpoint rows are viewed as ``schema.SETPOINT_RECORD`` without a per-message
 Python loop. Memory is about one chunk plus the summary section.
 
-Every chunk's raw bytes are hashed (BLAKE2b) as they are read; :func:`~.verify.verify_stream`
+Every chunk's raw bytes are hashed (SHA-256) as they are read; :func:`~.verify.verify_stream`
 keeps the digests, and :meth:`StreamReader.chunks` of a verified reader compares them, so what
 is played is byte for byte what was verified (an in-place rewrite stops the run with
 StreamError; a rename over the path is harmless, the descriptor holds the verified inode).
@@ -25,7 +25,7 @@ from mcap.records import Attachment, Metadata
 from ..errors import StreamError
 from ..samples import SampleChunk
 from . import schema as S
-from ._chunk import (DIGEST_BYTES, MAX_CHUNK_SPAN_BYTES, MAX_UNCOMPRESSED_CHUNK,  # noqa: F401
+from ._chunk import (DIGEST, MAX_CHUNK_SPAN_BYTES, MAX_UNCOMPRESSED_CHUNK,  # noqa: F401
                      DecodedChunk, chunk_span, decode_chunk)
 from ._filebuf import FileSource
 from ._layout import (_MIN_FILE, MALFORMED, Layout, _read, _record_at,  # noqa: F401
@@ -124,9 +124,10 @@ class StreamReader:
             return rec.data
         return None
 
-    def decoded(self, digests=None) -> Iterator[DecodedChunk]:
+    def decoded(self, digests=None, want_digests: bool = False) -> Iterator[DecodedChunk]:
         """Every chunk decoded, in file order; with ``digests`` (one per chunk), each chunk
-        read must have that digest. Any failure is a StreamError naming the file."""
+        read must have that digest; ``want_digests``: each DecodedChunk carries its digest.
+        Any failure is a StreamError naming the file."""
         cis = self.layout.chunk_indexes
         if digests is not None and len(digests) != len(cis):
             raise StreamError(f"{self.path}: {len(cis)} chunks, the verified stream had "
@@ -134,7 +135,7 @@ class StreamReader:
         for i, ci in enumerate(cis):
             try:
                 yield decode_chunk(self._src, ci, self.layout,
-                                   None if digests is None else digests[i], i)
+                                   None if digests is None else digests[i], i, want_digests)
             except StreamError as exc:
                 raise StreamError(f"{self.path}: {exc}") from None
             except (*MALFORMED, OSError, MemoryError, RuntimeError, TypeError) as exc:

@@ -62,7 +62,7 @@ class VerifyResult:
     ``ok`` is True only if every check passed; otherwise ``problem`` names the first failure.
     ``samples`` counts the setpoints verified before stopping. ``max_*`` are the largest
     consistency errors met (position from velocity, velocity from acceleration, acceleration
-    step). ``chunk_digests`` holds the BLAKE2b digest of every chunk verified (in file order);
+    step). ``chunk_digests`` holds the SHA-256 digest of every chunk verified (in file order);
     :meth:`StreamReader.chunks` compares them as the samples are read. ``machine_checked``:
     the metadata was also checked against a machine file.
     """
@@ -221,7 +221,7 @@ def _check(r: StreamReader, machine) -> dict:
     worst = np.zeros(3)
     digests = []
     lo, hi = rng[:, 0] - POSITION_RANGE_TOL_MM, rng[:, 1] + POSITION_RANGE_TOL_MM
-    for d in r.decoded():
+    for d in r.decoded(want_digests=True):
         digests.append(d.digest)
         rows = d.setpoints
         for c, v in d.counts.items():

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 
@@ -39,8 +40,17 @@ COMMANDS: dict[str, str] = {
 }
 
 
+#: what argparse must read as a negative number, not an option: -5, -.5, -1e300, -2.5E-3
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports bad usage in one line with exit code 2."""
+    """argparse that reports bad usage in one line with exit code 2, and reads ``-1e300`` as
+    a number (argparse's own pattern knows no exponents)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBER
 
     def error(self, message: str):  # pragma: no cover - exercised through main()
         self.exit(2, f"{self.prog}: error: {message}\n")

@@ -42,3 +42,9 @@ def test_play_of_a_missing_file_is_unreadable_input_like_verify(capsys, tmp_path
     for cmd in ("play", "verify"):
         rc, doc, err, _ = run(capsys, cmd, str(tmp_path / "missing.mcap"), "--json")
         assert rc == 2 and doc["error"]["exit_code"] == 2 and "cannot read" in err
+
+
+def test_negative_numbers_in_exponent_form_are_numbers(capsys):
+    rc = main(["ik", "1e1", "-1e1", "2.1e3", "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc in (0, 1) and "slides" in doc

@@ -167,3 +167,13 @@ def test_cli_machine_option(tmp_path, machine, good_file, capsys):
     assert main(["verify", str(good_file)]) == 0           # another machine's stream: no check
     assert main(["verify", str(good_file), "--machine", mf]) == 1
     assert "compiled for machine" in capsys.readouterr().err
+
+
+def test_a_forced_infeasible_stream_is_refused(tmp_path):
+    """compile --force writes summary feasible=false: for inspection, never for the machine."""
+    path = tmp_path / "f.mcap"
+    write_stream(path, sample_chunks(3000), make_meta(extra={"feasible": False, "forced": True}))
+    res = verify_stream(path)
+    assert not res.ok and "--force" in res.problem and "not for the machine" in res.problem
+    write_stream(path, sample_chunks(3000), make_meta(extra={"feasible": True, "forced": True}))
+    assert verify_stream(path).ok

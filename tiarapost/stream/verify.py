@@ -96,13 +96,17 @@ def _finite_positive(x) -> bool:
 
 
 def check_meta(meta: S.StreamMeta) -> np.ndarray:
-    """Metadata values finite and consistent; returns the travel range (6, 2). Raises _Fail."""
+    """Metadata values finite and consistent, and not a ``--force``d infeasible program
+    (summary ``feasible: false``); returns the travel range (6, 2). Raises _Fail."""
     if not _finite_positive(meta.sample_period_s):
         raise _Fail(f"metadata sample_period_s is not a positive number: {meta.sample_period_s}")
     limits = {"jerk_mm_s3": meta.jerk_mm_s3, "accel_mm_s2": meta.accel_mm_s2,
               "vel_mm_s": meta.vel_mm_s}
     if not all(_finite_positive(v) for v in limits.values()):
         raise _Fail(f"metadata limits are not positive numbers: {limits}")
+    if meta.extra.get("feasible") is False:
+        raise _Fail("the stream was compiled with --force from an infeasible program: for "
+                    "inspection only, not for the machine")
     if meta.position_range_mm is None:
         raise _Fail("metadata position_range_mm missing (required: verify proves every "
                     "position within the travel range)")

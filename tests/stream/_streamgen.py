@@ -2,7 +2,8 @@
 jerk profile (so positions are continuous with velocities, velocities with accelerations, to
 the trapezoidal-rule bounds). Physically plausible: the motion runs in whole jerk cycles
 (+, −, −, + over 4·phase samples, after which velocity and acceleration are back to zero;
-every other cycle mirrored, so the slides go back and forth) and then holds, so every stream starts and ends at rest as verify requires."""
+every other cycle mirrored, so the slides go back and forth) and then holds, so every stream
+starts and ends at rest as verify requires."""
 from __future__ import annotations
 
 import numpy as np

@@ -162,3 +162,11 @@ def test_memory_is_bounded_by_about_a_chunk(tmp_path):
     finally:
         tracemalloc.stop()
     assert size > 30e6 and peak < 12e6, (size, peak)
+
+
+def test_a_fifo_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "s.mcap"
+    os.mkfifo(fifo)
+    with pytest.raises(StreamError, match="not a regular file"):
+        open_stream(fifo)
+    assert not verify_stream(fifo).ok

@@ -27,7 +27,9 @@ class FileSource:
 
     def __init__(self, path: str):
         self.path = path
-        flags = os.O_RDONLY | getattr(os, "O_CLOEXEC", 0)
+        # O_NONBLOCK: a FIFO given as a stream must not block the open (refused below); it
+        # changes nothing for a regular file
+        flags = os.O_RDONLY | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NONBLOCK", 0)
         try:
             self.fd = os.open(path, flags)
         except OSError as exc:

@@ -16,6 +16,7 @@ import numpy as np
 
 from .blocks import Block
 from .errors import InfeasibleError, UsageError
+from .limits import DEFAULT_MAX_DURATION_S, project
 from .machine.model import Machine
 from .samples import SampleChunk
 
@@ -27,8 +28,6 @@ MODES = ("cartesian", "joint")
 #: /tool_pose rate (2.3 mm apart at 235 mm/s; FK of every sample would cost more than the rest
 #: of the compile). ``CompileOptions(deviation_every=1)`` measures every sample.
 DEVIATION_EVERY = 33
-
-
 @dataclass(frozen=True)
 class CompileOptions:
     """How to compile.
@@ -47,6 +46,8 @@ class CompileOptions:
         Joint mode only: the thesis' short-move rules verbatim (limits may be exceeded).
     deviation_every : int
         Measure the path deviation on every k-th sample (1 = every sample).
+    max_duration_s : float
+        Refuse (before any work) a program whose time passes this (:func:`project`).
     """
 
     interpolation: str = "cartesian"
@@ -54,8 +55,11 @@ class CompileOptions:
     path_tolerance_mm: float | None = None
     thesis_short_moves: bool = False
     deviation_every: int = DEVIATION_EVERY
+    max_duration_s: float = DEFAULT_MAX_DURATION_S
 
     def __post_init__(self):
+        if not (self.max_duration_s > 0):   # NaN too; inf = no limit
+            raise UsageError(f"max_duration_s must be > 0, got {self.max_duration_s!r}")
         if self.interpolation not in MODES:
             raise UsageError(f"interpolation must be one of {MODES}, got {self.interpolation!r}")
         if int(self.deviation_every) < 1:
@@ -165,6 +169,7 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     from .stream import StreamMeta, write_stream
 
     t0 = time.perf_counter()
+    project(blocks, machine.servo.sample_period_s, options.max_duration_s)
     if report is None:
         report = check_program(machine, blocks)
     if not report.feasible and not options.force:

@@ -9,6 +9,23 @@ import sys
 import numpy as np
 
 
+def finite(value, option: str, *, positive: bool = False, allow_inf: bool = False):
+    """Check a float option (a number, a list of them, or ``None`` = not given): finite (or
+    ``+inf`` with ``allow_inf``), and > 0 with ``positive``; returns it. Raises
+    :class:`UsageError` naming ``option`` (argparse's ``type=float`` accepts ``nan``, ``inf``,
+    ``1e999``). Every float option of the commands goes through here."""
+    from ..errors import UsageError
+
+    if value is None:
+        return value
+    for v in (value if isinstance(value, (list, tuple)) else [value]):
+        ok = math.isfinite(v) or (allow_inf and v == math.inf)
+        if not ok or (positive and not v > 0):
+            need = "a number > 0" if positive else "a finite number"
+            raise UsageError(f"{option} must be {need}, got {v!r}")
+    return value
+
+
 def add_machine_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--machine", metavar="F", default=None,
                         help="machine file (TOML); default: the bundled Tiara machine")
@@ -34,7 +51,8 @@ def gcode_settings(args, cfg):
     from ..gcode import GcodeSettings, load_setup_file
 
     over = {}
-    start = getattr(args, "start", None)
+    start = finite(getattr(args, "start", None), "--start")
+    finite(getattr(args, "chordal_tolerance", None), "--chordal-tolerance", positive=True)
     if start is not None:
         if len(start) not in (3, 6) or not all(math.isfinite(v) for v in start):
             raise UsageError("--start takes X Y Z or X Y Z NX NY NZ (finite numbers)")

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
+from dataclasses import replace
 
 from ..errors import UsageError
-from ._common import (add_program_arguments, eprint, load_machine, load_program_from_args,
+from ..outputs import check_output
+from ..limits import DEFAULT_MAX_DURATION_S
+from ._common import (add_program_arguments, eprint, finite, load_machine, load_program_from_args,
                       print_json)
 
 HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
@@ -28,6 +30,10 @@ def add_arguments(p):
     p.add_argument("--time-bound", action="store_true",
                    help="also compute a lower bound on program time (toppra, no jerk limit, "
                         "same path) and report program time against it")
+    p.add_argument("--max-duration", type=float, metavar="S",
+                   default=DEFAULT_MAX_DURATION_S,
+                   help="refuse a program whose time (a lower bound from its blocks, motion and "
+                        f"dwells) passes S seconds (default {DEFAULT_MAX_DURATION_S:g} = 24 h; inf: none)")
     p.add_argument("--json", action="store_true", help="summary as one JSON document")
 
 
@@ -53,17 +59,18 @@ class _Progress:
 def run(args) -> int:
     from ..check import check_program
     from ..compiler import CompileOptions, compile_program
+    from ..limits import project
 
-    if args.path_tolerance is not None and not args.path_tolerance > 0:
-        raise UsageError("--path-tolerance must be > 0")
-    out = Path(args.output)
-    if not out.parent.exists():
-        raise UsageError(f"output directory {out.parent} does not exist")
+    finite(args.path_tolerance, "--path-tolerance", positive=True)
+    finite(args.max_duration, "--max-duration", positive=True, allow_inf=True)
+    out = check_output(args.output, "stream")   # milliseconds, before minutes of work
     machine = load_machine(args)
     program, text = load_program_from_args(args, machine.config)
     options = CompileOptions(interpolation=args.interpolation, force=args.force,
                              path_tolerance_mm=args.path_tolerance,
                              thesis_short_moves=args.thesis_short_moves)
+    projection = project(program.blocks, machine.servo.sample_period_s, args.max_duration)
+    options = replace(options, max_duration_s=args.max_duration)
     report = check_program(machine, program.blocks)
     if not report.feasible and not args.force:
         if args.json:
@@ -73,16 +80,14 @@ def run(args) -> int:
             eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
                    "inspection only)")
         return 1
-    est = sum(b.length_mm / b.feed_mm_s if b.feed_mm_s > 0 else b.dwell_s
-              for b in program.blocks) / machine.servo.sample_period_s
-    progress = _Progress(int(est))
+    progress = _Progress(projection.samples)
     try:
-        result = compile_program(machine, program.blocks, str(out), program_name=program.name,
+        result = compile_program(machine, program.blocks, out, program_name=program.name,
                                  program_text=text, options=options, progress=progress,
                                  report=report)
     finally:
         progress.close()
-    doc = result.to_dict()
+    doc = {**result.to_dict(), "projected": projection.to_dict()}
     if args.time_bound:
         doc["time_bound"] = _time_bound(machine, program.blocks, options, result.duration_s)
     if args.json:

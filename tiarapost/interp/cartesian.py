@@ -21,7 +21,7 @@ Method, budget and measurements: docs/interpolation_cartesian.md.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import islice
+from itertools import chain, islice
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -37,8 +37,16 @@ from .path import BATCH_BLOCKS, PathBuilder, PieceArrays
 
 #: default samples per emitted chunk (1.2 s at 0.3 ms; cache-resident arrays are faster)
 CHUNK_SAMPLES = 4096
+#: samples of one look-ahead window kept for its limit check (≈ 80 s at 0.3 ms, ≈ 40 MB):
+#: a longer window (a long dwell, a slow long move) is checked to its end without keeping its
+#: samples, then the rest regenerated as it is emitted — memory does not grow with durations
+WINDOW_KEEP_SAMPLES = 1 << 18
 #: path length (σ, mm) gathered into one look-ahead window before planning
 WINDOW_MM = 400.0
+#: programmed feeds are clamped at this multiple of the slide speed limit: far above any
+#: tool speed the slides allow (the planner's per-slide caps decide the speed), so the motion is
+#: unchanged, while an absurd F word (F1e12) no longer sizes the look-ahead's arrays
+FEED_CAP_PER_SLIDE_VEL = 100.0
 #: a sample may exceed a limit by this fraction (finite-difference round-off) before re-planning
 LIMIT_CHECK_REL = 1e-6
 #: speed scale (over 1/sqrt(ratio)) of a slow-down zone around samples that broke a limit
@@ -104,7 +112,8 @@ class CartesianInterpolator:
         self.summary = self.report = None
         rec = _Recorder()
         it = iter(blocks)
-        builder = PathBuilder(self.path_tolerance_mm)
+        builder = PathBuilder(self.path_tolerance_mm,
+                              FEED_CAP_PER_SLIDE_VEL * self.limits.vel_mm_s)
         budget = Budget.from_limits(self.limits)
         buf = PieceArrays.empty()
         exhausted = False
@@ -134,7 +143,7 @@ class CartesianInterpolator:
             if plan is None:
                 window *= 2.0
                 continue
-            out, st_split, bad = self._samples(pa, plan, st, budget)
+            out, st_split, bad, resume = self._samples(pa, plan, st, budget)
             if bad:
                 tries += 1
                 retries += 1
@@ -149,9 +158,11 @@ class CartesianInterpolator:
             window = self.window_mm
             inconsistent += int(plan.inconsistent)
             st = st_split
-            for chunk in out:
+            for chunk in out if resume is None else chain(out, self._replay(pa, plan, resume,
+                                                                          budget)):
                 rec.mark(chunk)
                 yield chunk
+            del out
             if plan.final:
                 break
             keep = min(st.sigma_f_last, st.sigma) - 2.0 * budget.filter_s * float(pa.feed.max()) \
@@ -172,10 +183,11 @@ class CartesianInterpolator:
                                       inconsistent, buf.end)
 
     # ----------------------------------------------------------------- helpers
-    def _samples(self, pa: PieceArrays, plan: WindowPlan, st0: "_State", budget: Budget):
-        """Samples of a committed window, checked against the limits.
+    def _window(self, pa: PieceArrays, plan: WindowPlan, st0: "_State", budget: Budget):
+        """Samples of a committed window, checked against the limits, as a generator.
 
-        Returns the chunks before ``plan.split``, the state there, and the slow-down zones
+        Yields ``(chunk, live state)`` for the chunks before ``plan.split``, then
+        ``(None, (state at the split, slow-down zones))``: the slow-down zones
         ``(σ_lo, σ_hi, scale)`` needed where a sample (anywhere up to the committed end) broke a
         limit — empty when every sample is within.
         """
@@ -239,12 +251,9 @@ class CartesianInterpolator:
             k_stop = max(k_stop, int(np.ceil(t_end / T)) + budget.filter_samples + 1)
         k_split = k_stop if plan.final else min(int(np.ceil(t_split / T - 1e-9)), k_stop)
         nf = budget.filter_samples
-        bounds = sorted({*range(st.k_next, k_stop, self.chunk_samples), k_split, k_stop})
-        bounds = [k for k in bounds if k >= st.k_next]
-        out: list[SampleChunk] = []
         bad: list[tuple[float, float, float]] = []
         st_split = st.copy() if k_split <= st.k_next else None
-        for k_a, k_b in zip(bounds[:-1], bounds[1:]):
+        for k_a, k_b in _spans(st.k_next, k_split, k_stop, self.chunk_samples):
             tk = np.arange(k_a, k_b) * T
             i = np.clip(np.searchsorted(t0, tk, side="right") - 1, 0, len(t0) - 1)
             tau = np.clip(tk - t0[i], 0.0, dur[i])
@@ -281,13 +290,50 @@ class CartesianInterpolator:
                 bad.append((float(np.min(sf_e[over])) - pad, float(np.max(sf_e[over])) + pad,
                             RETRY_SCALE / np.sqrt(r)))
             if chunk is not None and k_b <= k_split:
-                out.append(chunk)
+                yield chunk, st
             if k_b == k_split:
                 st_split = st.copy()
                 st_split.t = t_split if not plan.final else t_end
                 st_split.sigma = float(sig[min(plan.split, M)])
                 st_split.v = float(v[min(plan.split, M)])
-        return out, st_split, bad
+        yield None, (st_split, bad)
+
+    def _samples(self, pa: PieceArrays, plan: WindowPlan, st0: "_State", budget: Budget):
+        """:meth:`_window` run to its end: ``(chunks, state at the split, slow-down zones,
+        resume)``. At most :data:`WINDOW_KEEP_SAMPLES` samples are kept (a long dwell or move
+        must not size the memory): past them the window is only checked, and ``resume`` is
+        the state to regenerate the rest from (:meth:`_replay`), else ``None``."""
+        out: list[SampleChunk] = []
+        kept = 0
+        resume = None
+        for chunk, st in self._window(pa, plan, st0, budget):
+            if chunk is None:
+                st_split, bad = st
+                return out, st_split, bad, resume
+            if resume is None:
+                out.append(chunk)
+                kept += len(chunk)
+                if kept >= WINDOW_KEEP_SAMPLES:
+                    resume = st.copy()
+        raise AssertionError("unreachable: _window ends with its state")  # pragma: no cover
+
+    def _replay(self, pa: PieceArrays, plan: WindowPlan, resume: "_State", budget: Budget):
+        """The chunks of a checked window after the kept ones (the same arithmetic again)."""
+        for chunk, _ in self._window(pa, plan, resume, budget):
+            if chunk is None:
+                return
+            yield chunk
+
+
+def _spans(k0: int, k_split: int, k_stop: int, step: int):
+    """``(k_a, k_b)`` sample ranges from ``k0``: the grid ``k0 + i·step`` cut at ``k_split`` and
+    ending at ``k_stop``, generated lazily (a dwell of years is no list of chunk bounds)."""
+    k = k0
+    for mark in sorted({k_split, k_stop}):
+        while k < mark:
+            nxt = min(k0 + ((k - k0) // step + 1) * step, mark)
+            yield k, nxt
+            k = nxt
 
 
 class _State:

@@ -155,8 +155,9 @@ class PathBuilder:
     become a rest at the end of the previous exact stop (accumulated until one is emitted).
     """
 
-    def __init__(self, path_tolerance_mm: float):
+    def __init__(self, path_tolerance_mm: float, feed_cap_mm_s: float = np.inf):
         self.tol = float(path_tolerance_mm)
+        self.feed_cap_mm_s = float(feed_cap_mm_s)   # feeds above are clamped (absurd F words)
         self.sigma = 0.0
         self.prev: dict | None = None      # the last motion block (its piece not emitted yet)
         self.offset = 0                    # stream position of the next batch's first block
@@ -189,6 +190,7 @@ class PathBuilder:
             b = blocks[int(np.argmax(badf))]
             raise ProgramError("<program>", b.line, b.column, f"{b.kind} block {b.index} has "
                                f"feed {b.feed_mm_s!r} mm/s; it must be positive")
+        feed = np.minimum(feed, self.feed_cap_mm_s)
         # dwells: total dwell before each position of the batch, and the last dwell before it
         dw = np.where(is_dwell, np.array([b.dwell_s for b in blocks], dtype=float), 0.0)
         cum = self.dwell_total + np.r_[0.0, np.cumsum(dw)]           # (B+1,) before position

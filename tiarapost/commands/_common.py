@@ -9,6 +9,10 @@ import sys
 import numpy as np
 
 
+#: the finest arc linearisation accepted (a 1e-92 mm tolerance underflowed the chord angle)
+MIN_CHORDAL_TOLERANCE_MM = 1e-6
+
+
 def finite(value, option: str, *, positive: bool = False, allow_inf: bool = False):
     """Check a float option (a number, a list of them, or ``None`` = not given): finite (or
     ``+inf`` with ``allow_inf``), and > 0 with ``positive``; returns it. Raises
@@ -63,8 +67,8 @@ def gcode_settings(args, cfg):
             over["start_n"] = start[3:]
     tol = getattr(args, "chordal_tolerance", None)
     if tol is not None:
-        if not (math.isfinite(tol) and tol > 0):
-            raise UsageError("--chordal-tolerance must be > 0")
+        if not (math.isfinite(tol) and tol >= MIN_CHORDAL_TOLERANCE_MM):
+            raise UsageError(f"--chordal-tolerance must be ≥ {MIN_CHORDAL_TOLERANCE_MM:g} mm")
         over["chordal_tolerance_mm"] = tol
     setup = getattr(args, "setup", None)
     if setup is not None:

@@ -1,7 +1,6 @@
 """Issue 15 item 5: what `compile --force` writes and promises."""
 import json
 
-import pytest
 
 from tiarapost.cli import main
 
@@ -39,9 +38,6 @@ def test_forced_stream_is_marked_infeasible_in_its_metadata(capsys, tmp_path):
     assert "for inspection" in err and "verify and play refuse it" in err
 
 
-@pytest.mark.xfail(strict=False, reason="tiarapost/stream/verify.py (stream engineer) does not yet "
-                   "refuse streams whose metadata says forced and infeasible: a forced "
-                   "pivot-only stream stays inside the strokes, so it verifies and plays")
 def test_verify_and_play_refuse_a_forced_stream_inside_the_strokes(capsys, tmp_path):
     """Issue 15 item 5: the 45° tilt breaks only the Cardan pivot limit, never a stroke."""
     prog = tmp_path / "tilt.ngc"

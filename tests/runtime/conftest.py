@@ -29,12 +29,31 @@ def machine_cfg():
     return load_machine_config()
 
 
+def at_rest_shape(t, amp):
+    """``amp·sin⁴(π t / t_end)``: a smooth there-and-back that starts and ends at rest
+    (velocity and acceleration 0), as ``verify`` requires of a stream."""
+    return amp * np.sin(np.pi * t / t[-1]) ** 4
+
+
+def stream_meta(machine, position_range_mm=((0.0, 720.0),) * 6, period_s=T, **kw):
+    """StreamMeta for a synthetic stream played on ``machine`` (its hash and dynamics)."""
+    from tiarapost.stream import StreamMeta
+
+    d = machine.dynamics
+    return StreamMeta(sample_period_s=period_s, jerk_mm_s3=d.jerk_mm_s3,
+                      accel_mm_s2=d.accel_mm_s2, vel_mm_s=d.vel_mm_s, interpolation="joint",
+                      machine_hash=machine.hash, program_hash="0" * 64,
+                      program_name=kw.pop("program_name", "test"),
+                      position_range_mm=position_range_mm, **kw)
+
+
 @pytest.fixture
 def make_chunks():
-    """make_chunks(duration_s, x0=100, amp=5, axes=all) -> chunks of a smooth back-and-forth."""
+    """make_chunks(duration_s, x0=100, amp=5, axes=all) -> chunks of a smooth back-and-forth
+    that starts and ends at rest."""
     def make(duration_s=0.6, x0=100.0, amp=5.0, size=500):
         t = np.arange(int(round(duration_s / T))) * T
-        shape = amp * (1 - np.cos(2 * np.pi * t / duration_s)) / 2
+        shape = at_rest_shape(t, amp)
         return _chunks(np.asarray(x0, float) + shape[:, None] * np.ones(6), size)
     return make
 

@@ -1,18 +1,20 @@
 """tiarapost play / home / jog end to end (streams written with tiarapost.stream)."""
+import dataclasses
 import json
 
 import pytest
 
 from tiarapost.cli import main
+from tiarapost.machine import load_machine_config
+
+from .conftest import stream_meta
 
 stream = pytest.importorskip("tiarapost.stream")
 
 
 def write(path, chunks, machine_hash, period=3e-4):
-    meta = stream.StreamMeta(sample_period_s=period, jerk_mm_s3=1e9, accel_mm_s2=1e7,
-                             vel_mm_s=1e5, interpolation="joint", machine_hash=machine_hash,
-                             program_hash="0" * 64, program_name="test",
-                             position_range_mm=((0.0, 720.0),) * 6)
+    meta = stream_meta(load_machine_config(), period_s=period)
+    meta = dataclasses.replace(meta, machine_hash=machine_hash)
     stream.write_stream(path, chunks, meta)
     return str(path)
 
@@ -49,7 +51,7 @@ def test_play_fault_injection(capsys, good, spec, stopped_by):
 def test_play_refuses_wrong_machine(capsys, tmp_path, make_chunks):
     path = write(tmp_path / "x.mcap", make_chunks(0.2), "f" * 64)
     rc, doc = play(capsys, path)
-    assert rc == 1 and doc["refused"].startswith("stream was compiled for machine")
+    assert rc == 1 and "stream was compiled for machine" in doc["refused"]
     assert doc["cycles"] == 0
 
 

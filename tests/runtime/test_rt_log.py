@@ -5,6 +5,8 @@ import pytest
 
 from tiarapost.runtime import rt
 
+from .conftest import stream_meta
+
 
 def test_wall_clock_deadlines_are_absolute(monkeypatch):
     now = [0]
@@ -56,8 +58,7 @@ def test_play_realtime_runs_on_the_wall_clock(capsys, tmp_path, make_chunks, mac
     monkeypatch.setattr(rtmod, "try_realtime", lambda: {"sched_fifo": False, "mlockall": False})
 
     path = tmp_path / "s.mcap"
-    meta = stream.StreamMeta(3e-4, 1e9, 1e7, 1e5, "joint", machine_cfg.hash, "0" * 64, "t",
-                             position_range_mm=((0.0, 720.0),) * 6)
+    meta = stream_meta(machine_cfg)
     stream.write_stream(path, make_chunks(0.05), meta)
     rc = main(["play", str(path), "--realtime", "--json"])
     doc = json.loads(capsys.readouterr().out)

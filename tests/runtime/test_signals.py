@@ -21,6 +21,8 @@ from tiarapost.commands._runtime import STOP_SIGNALS
 from tiarapost.runtime.backends.card_emulator import CardEmulator
 from tiarapost.runtime.log import RESULT_METADATA
 
+from .conftest import stream_meta
+
 SIGNAL_CYCLE = 600     # after arming (334 cycles), while moving
 T = 3e-4
 ALL = [signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT]
@@ -91,10 +93,7 @@ def restores_handlers():
 @pytest.fixture
 def stream_file(tmp_path, make_chunks, machine_cfg):
     stream = pytest.importorskip("tiarapost.stream")
-    meta = stream.StreamMeta(sample_period_s=T, jerk_mm_s3=1e9, accel_mm_s2=1e7,
-                             vel_mm_s=1e5, interpolation="joint", machine_hash=machine_cfg.hash,
-                             program_hash="0" * 64, program_name="test",
-                             position_range_mm=((0.0, 720.0),) * 6)
+    meta = stream_meta(machine_cfg)
 
     def write(duration_s=0.6, name="p.mcap", **kw):
         path = tmp_path / name

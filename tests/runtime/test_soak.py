@@ -20,7 +20,7 @@ from tiarapost.runtime.faults import EXPECTED_STOP, KINDS
 from tiarapost.runtime.log import RESULT_METADATA
 from tiarapost.stream.reader import StreamReader
 
-from .conftest import _chunks
+from .conftest import _chunks, at_rest_shape, stream_meta
 from .test_signals import read_log
 
 RUNS = 200
@@ -36,11 +36,8 @@ def _write(path, machine_cfg, x0, amp):
 
     n = int(round(STREAM_S / T))
     t = np.arange(n) * T
-    shape = amp * np.sin(np.pi * t / t[-1]) ** 4      # at rest at both ends (verify)
-    meta = stream.StreamMeta(sample_period_s=T, jerk_mm_s3=1e9, accel_mm_s2=1e7,
-                             vel_mm_s=1e5, interpolation="joint", machine_hash=machine_cfg.hash,
-                             program_hash="0" * 64, program_name="soak",
-                             position_range_mm=((x0, x0 + amp),) * 6)
+    shape = at_rest_shape(t, amp)
+    meta = stream_meta(machine_cfg, ((x0, x0 + amp),) * 6, program_name="soak")
     stream.write_stream(path, _chunks(x0 + shape[:, None] * np.ones(6)), meta)
 
 

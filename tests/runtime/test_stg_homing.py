@@ -13,6 +13,8 @@ from tiarapost.runtime.backends.stg import StgBackend
 from tiarapost.runtime.homing import home
 from tiarapost.runtime.play import run_stream
 
+from .conftest import stream_meta
+
 BASE = 0x300
 FAST = RuntimeConfig(home_speed_mm_s=40.0)
 START = [3.0, 4.0, 5.0, 3.5, 2.5, 4.5]   # inside the pre-home zone, near home to keep it short
@@ -91,10 +93,7 @@ def test_armed_refusal_ends_safe(servo, make_chunks):
 @pytest.fixture
 def near_home(tmp_path, make_chunks, machine_cfg):
     stream = pytest.importorskip("tiarapost.stream")
-    meta = stream.StreamMeta(sample_period_s=3e-4, jerk_mm_s3=1e9, accel_mm_s2=1e7,
-                             vel_mm_s=1e5, interpolation="joint", machine_hash=machine_cfg.hash,
-                             program_hash="0" * 64, program_name="test",
-                             position_range_mm=((0.0, 720.0),) * 6)
+    meta = stream_meta(machine_cfg)
 
     def write(x0):
         path = tmp_path / f"s{x0}.mcap"

@@ -2,6 +2,7 @@
 digest compared with the verified one as it is read."""
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -12,7 +13,7 @@ import pytest
 from _streamgen import PROGRAM, cut, make_meta, sample_chunks
 
 from tiarapost.errors import StreamError
-from tiarapost.machine import load_machine_config
+from tiarapost.machine import load_machine
 from tiarapost.runtime.play import check_stream
 from tiarapost.stream import open_stream, verify_stream, write_stream
 from tiarapost.stream.reader import parse_layout
@@ -100,10 +101,12 @@ def test_rename_swap_after_open_is_harmless(good_file, tmp_path):
 
 
 def test_check_stream_returns_the_verified_open_reader(good_file):
-    cfg = load_machine_config()
-    write_stream(good_file, sample_chunks(6000), make_meta(machine_hash=cfg.hash))
-    reader, why = check_stream(str(good_file), cfg.hash, cfg.servo.sample_period_s)
-    assert why is None
+    m = load_machine()   # inside its strokes: the generator's ±36 mm moved to 100 mm
+    chunks = [dataclasses.replace(c, position=c.position + 100.0) for c in sample_chunks(6000)]
+    write_stream(good_file, chunks, make_meta(machine_hash=m.hash,
+                                              position_range_mm=((0.0, 720.0),) * 6))
+    reader, why = check_stream(str(good_file), m)
+    assert why is None, why
     with reader:
         assert reader.verified is not None and reader.verified.ok
         assert len(reader.verified.chunk_digests) == len(reader.layout.chunk_indexes)
@@ -124,8 +127,8 @@ def test_a_reader_that_failed_verification_does_not_play(tmp_path):
         assert not res.ok and r.verified is res
         with pytest.raises(StreamError, match="failed verification"):
             next(r.chunks())
-    reader, why = check_stream(str(path), "m" * 64, 3e-4)
-    assert reader is None and "not verified" in why and "ends in motion" in why
+    reader, why = check_stream(str(path), load_machine())
+    assert reader is None and "not verified" in why
 
 
 def test_expect_from_another_file_is_refused(good_file, tmp_path):

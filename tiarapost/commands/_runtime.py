@@ -4,7 +4,7 @@ from __future__ import annotations
 import signal
 
 from ..errors import TiaraError
-from ._common import add_machine_argument, eprint, print_json
+from ._common import add_machine_argument, eprint, finite, print_json
 
 #: ``--stg-port emulate``: the card emulator, at this base address
 EMULATE = "emulate"
@@ -34,30 +34,32 @@ def add_motion_arguments(parser) -> None:
 
 
 def setup(args):
-    """Machine config, runtime config, faults, realtime report, logger."""
+    """The machine (nominal model), runtime config, faults, realtime report, logger — every
+    argument checked (and the log's directory) before anything is opened."""
     from ..errors import UsageError
-    from ..machine import load_machine_config
+    from ..machine import load_machine
     from ..runtime import RuntimeConfig, parse_fault
     from ..runtime.rt import try_realtime
 
     _check_numbers(args)
-    cfg = load_machine_config(args.machine)
+    machine = load_machine(args.machine)
     faults = tuple(parse_fault(f) for f in args.fault)
     if faults and args.backend != "sim":
         raise UsageError("--fault is for the simulator backend only")
-    rc = RuntimeConfig(realtime=bool(args.realtime), stroke_mm=_strokes(args.machine))
+    rc = RuntimeConfig(realtime=bool(args.realtime),
+                       stroke_mm=tuple(float(s) for s in machine.stroke))
     if args.no_feed_forward:
         from dataclasses import replace
 
         rc = replace(rc, velocity_ff=(0.0,) * 6)
-    rt = try_realtime() if args.realtime else {}
     logger = None
     if args.log:
         from ..runtime.log import RunLog
 
         logger = RunLog(args.log, metadata={"command": args.command, "backend": args.backend,
-                                            "machine_hash": cfg.hash})
-    return cfg, rc, faults, rt, logger
+                                            "machine_hash": machine.hash})
+    rt = try_realtime() if args.realtime else {}
+    return machine, rc, faults, rt, logger
 
 
 #: motion arguments that must be finite numbers / finite and > 0
@@ -68,23 +70,12 @@ _POSITIVE = ("home_speed", "approach_speed", "speed", "duration")
 def _check_numbers(args) -> None:
     """Every number a motion command moves by is finite (and speeds, durations > 0):
     ``--start nan`` would otherwise reach the servo loop."""
-    import math
-
-    from ..errors import UsageError
-
     for name in _FINITE + _POSITIVE:
-        v = getattr(args, name, None)
-        if v is None:
-            continue
-        values = v if isinstance(v, (list, tuple)) else [v]
-        flag = "--" + name.replace("_", "-")
-        if not all(math.isfinite(x) for x in values):
-            raise UsageError(f"{flag}: every value must be a finite number")
-        if name in _POSITIVE and not v > 0:
-            raise UsageError(f"{flag}: must be > 0")
+        finite(getattr(args, name, None), "--" + name.replace("_", "-"),
+               positive=name in _POSITIVE)
 
 
-def make(args, cfg, start_mm, faults, homed=True):
+def make(args, machine, start_mm, faults, homed=True):
     from ..runtime.backends import make_backend
 
     port = None
@@ -92,13 +83,13 @@ def make(args, cfg, start_mm, faults, homed=True):
         from ..runtime.backends.card_emulator import CardEmulator
         from ..runtime.backends.sim import SimBackend
 
-        machine = SimBackend(servo=cfg.servo, initial_mm=start_mm, homed=False)
-        port = CardEmulator(EMULATED_BASE, machine=machine)
+        axes = SimBackend(servo=machine.servo, initial_mm=start_mm, homed=False)
+        port = CardEmulator(EMULATED_BASE, machine=axes)
     elif args.backend == "stg":
         from ..runtime.backends.stg import DevPort
 
         port = DevPort(args.stg_port)   # opened lazily, by the driver's first access
-    return make_backend(args.backend, servo=cfg.servo, initial_mm=start_mm, faults=faults,
+    return make_backend(args.backend, servo=machine.servo, initial_mm=start_mm, faults=faults,
                         homed=homed, port=port, base=args.stg_base)
 
 
@@ -186,7 +177,7 @@ def _safe(action) -> None:
 
 
 def run_motion(args, body) -> int:
-    """The frame of every motion command: :func:`setup`, ``body(cfg, rc, faults, logger)``
+    """The frame of every motion command: :func:`setup`, ``body(machine, rc, faults, logger)``
     returning the result, the run log completed with the outcome, :func:`report`.
 
     A signal (Ctrl-C, SIGTERM, SIGHUP, SIGQUIT) while nothing can move yet — e.g. during the
@@ -194,10 +185,10 @@ def run_motion(args, body) -> int:
     other end of a run; once the backend is open, :func:`drive` handles signals."""
     from ..runtime.play import refused
 
-    cfg, rc, faults, rt, logger = setup(args)
+    machine, rc, faults, rt, logger = setup(args)
     result = None
     try:
-        result = body(cfg, rc, faults, logger)
+        result = body(machine, rc, faults, logger)
     except KeyboardInterrupt as exc:   # Terminated too
         result = refused(f"interrupted by {exc or 'SIGINT'} before anything moved")
     finally:
@@ -226,15 +217,3 @@ def report(args, result, rt) -> int:
             eprint(f"stopped by {doc['stopped_by']} at t={stop.get('t_s')} s, axis "
                    f"{stop.get('axis')}, sample {stop.get('sample')}: {stop.get('detail', '')}")
     return 0 if doc["completed"] else 1
-
-
-def _strokes(machine_path):
-    """Soft limits from the nominal model's strokes (Table A.10 if the model is unavailable)."""
-    from ..runtime.config import TABLE_A10_STROKE_MM
-
-    try:
-        from ..machine import load_machine
-
-        return tuple(float(s) for s in load_machine(machine_path).stroke)
-    except (ImportError, AttributeError):
-        return TABLE_A10_STROKE_MM

@@ -28,11 +28,11 @@ def run(args) -> int:
         raise RuntimeFault(f"{args.mode} homing refused: only closed-loop homing is safe "
                            "(§4.7.1)")
 
-    def body(cfg, rc, faults, logger):
+    def body(machine, rc, faults, logger):
         if args.speed:
             rc = replace(rc, home_speed_mm_s=args.speed)
-        backend = make(args, cfg, args.start or SIM_START_MM, faults, homed=False)
-        return drive(backend, lambda stop: home(backend, cfg.servo, rc, faults=faults,
+        backend = make(args, machine, args.start or SIM_START_MM, faults, homed=False)
+        return drive(backend, lambda stop: home(backend, machine.servo, rc, faults=faults,
                                                 logger=logger, on_core=stop.attach))
 
     return run_motion(args, body)

@@ -25,10 +25,10 @@ def run(args) -> int:
     mode = "absolute" if args.absolute else ("incremental" if args.incremental else "continuous")
     values = args.absolute or args.incremental or args.continuous
 
-    def body(cfg, rc, faults, logger):
-        backend = make(args, cfg, args.start or SIM_START_MM, faults)
+    def body(machine, rc, faults, logger):
+        backend = make(args, machine, args.start or SIM_START_MM, faults)
         return drive(backend, lambda stop: jog(
-            backend, cfg.servo, mode, values, rc, speed_mm_s=args.speed,
+            backend, machine.servo, mode, values, rc, speed_mm_s=args.speed,
             duration_s=args.duration, faults=faults, logger=logger, on_core=stop.attach))
 
     return run_motion(args, body)

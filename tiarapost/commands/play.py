@@ -28,10 +28,11 @@ def run(args) -> int:
     from .info import readable
 
     readable(args.stream)   # unreadable input: exit 2 before anything is opened or logged
-    return run_motion(args, lambda cfg, rc, faults, logger: _play(args, cfg, rc, faults, logger))
+    return run_motion(args, lambda machine, rc, faults, logger:
+                      _play(args, machine, rc, faults, logger))
 
 
-def _play(args, cfg, rc, faults, logger):
+def _play(args, machine, rc, faults, logger):
     """Verify, then play from the same open file: what moves is what was verified."""
     from dataclasses import replace
 
@@ -39,7 +40,7 @@ def _play(args, cfg, rc, faults, logger):
 
     if args.home_speed:
         rc = replace(rc, home_speed_mm_s=args.home_speed)
-    reader, why = check_stream(args.stream, cfg.hash, cfg.servo.sample_period_s)
+    reader, why = check_stream(args.stream, machine)
     if reader is None:
         return refused(why)
     with reader:
@@ -56,27 +57,27 @@ def _play(args, cfg, rc, faults, logger):
             start = args.start or (5.0,) * 6   # emulator only: inside the pre-home zone
         else:
             start = args.start if args.start else first.position[0].tolist()
-        backend = make(args, cfg, start, faults, homed=args.backend != "stg")
+        backend = make(args, machine, start, faults, homed=args.backend != "stg")
 
         def work(stop):
             if args.backend == "stg":
-                return _home_then_play(args, cfg, rc, logger, backend, stop, first,
+                return _home_then_play(args, machine, rc, logger, backend, stop, first,
                                        all_chunks(), reader.sample_count)
-            return run_stream(all_chunks(), backend, cfg.servo, rc, faults=faults,
+            return run_stream(all_chunks(), backend, machine.servo, rc, faults=faults,
                               logger=logger, expected_samples=reader.sample_count,
                               on_core=stop.attach, far_hint=SIM_FAR_HINT)
 
         return drive(backend, work)
 
 
-def _home_then_play(args, cfg, rc, logger, backend, stop, first, chunks, expected):
+def _home_then_play(args, machine, rc, logger, backend, stop, first, chunks, expected):
     """The card's counters are zeroed by its init: home first, in the same process, and keep
     the machine armed through the approach into the run (the brakes never take the load)."""
     from ..runtime.homing import home
     from ..runtime.jog import approach
     from ..runtime.play import run_stream
 
-    h = home(backend, cfg.servo, rc, logger=logger, keep_armed=True, on_core=stop.attach)
+    h = home(backend, machine.servo, rc, logger=logger, keep_armed=True, on_core=stop.attach)
     if not h.completed:
         return h
     core = h.core
@@ -84,5 +85,5 @@ def _home_then_play(args, cfg, rc, logger, backend, stop, first, chunks, expecte
         a = approach(core, first.position[0], rc, speed_mm_s=args.approach_speed)
         if not a.completed:
             return a
-    return run_stream(chunks, backend, cfg.servo, rc, core=core, opened=True, armed=True,
+    return run_stream(chunks, backend, machine.servo, rc, core=core, opened=True, armed=True,
                       expected_samples=expected, far_hint=STG_FAR_HINT)

@@ -130,12 +130,14 @@ def _play(core: ServoCore, first, it, expected, cpm):
     return None, cycles, last
 
 
-def check_stream(path, machine_hash: str, sample_period_s: float):
-    """Everything that must hold before a stream may move the machine.
+def check_stream(path, machine):
+    """Everything that must hold before a stream may move ``machine``
+    (a :class:`tiarapost.machine.Machine`).
 
     Returns ``(reader, None)`` or ``(None, reason)``: the file opened once and verified whole
-    through that open reader (as ``tiarapost verify``), its machine hash equal to the loaded
-    machine's, its period the servo period. The reader's ``chunks()`` yields only the bytes
+    through that open reader against the machine (as ``tiarapost verify --machine``: its
+    machine hash, its period the servo period, its limits within the machine's dynamics, its
+    travel range within the strokes). The reader's ``chunks()`` yields only the bytes
     verified: a chunk changed since (or unreadable) raises StreamError.
     """
     from ..stream import open_stream, verify_stream
@@ -144,16 +146,8 @@ def check_stream(path, machine_hash: str, sample_period_s: float):
         reader = open_stream(path)
     except StreamError as exc:
         return None, f"stream not verified: {exc}"
-    v = verify_stream(reader)
+    v = verify_stream(reader, machine)
     if not v.ok:
         reader.close()
         return None, f"stream not verified: {v.problem}"
-    if reader.meta.machine_hash != machine_hash:
-        reader.close()
-        return None, (f"stream was compiled for machine {reader.meta.machine_hash[:12]}…, "
-                      f"the loaded machine is {machine_hash[:12]}…")
-    if abs(reader.meta.sample_period_s - sample_period_s) > 1e-12:
-        reader.close()
-        return None, (f"stream period {reader.meta.sample_period_s} s differs from the servo "
-                      f"period {sample_period_s} s")
     return reader, None

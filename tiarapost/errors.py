@@ -111,13 +111,13 @@ def echo_line(source_line: str, column: int, width: int = ECHO_WIDTH) -> tuple[s
 
 
 class ProgramError(TiaraError):
-    """A part program is malformed (exit 2). Carries file, 1-based line and column.
+    """A part program is malformed (exit 1: invalid). Carries file, 1-based line and column.
 
     ``source_line`` is the offending line's text, used to draw a caret under ``column``.
     A program may have several errors; :class:`ProgramErrors` groups them.
     """
 
-    exit_code = 2
+    exit_code = 1
 
     def __init__(self, file: str, line: int, column: int, message: str, source_line: str = ""):
         self.file = str(file)
@@ -135,6 +135,12 @@ class ProgramError(TiaraError):
         return f"{head}\n    {shown}\n    {' ' * at}^"
 
 
+class UnreadableProgram(ProgramError):
+    """The program file cannot be read at all (exit 2: unreadable input); line 0."""
+
+    exit_code = 2
+
+
 class ProgramErrors(ProgramError):
     """Several :class:`ProgramError` found in one file; behaves like the first one."""
 
@@ -142,6 +148,7 @@ class ProgramErrors(ProgramError):
         if not errors:
             raise ValueError("ProgramErrors needs at least one error")
         self.errors = list(errors)
+        self.exit_code = max(e.exit_code for e in self.errors)
         first = self.errors[0]
         super().__init__(first.file, first.line, first.column, first.message, first.source_line)
 

@@ -47,9 +47,9 @@ def test_start_pose_option(tmp_path, capsys):
     assert main(["check", prog, "--start", "0", "0", "2100", "0", "0", "0"]) == 2
 
 
-def test_bad_input_exit_2(tmp_path, capsys):
+def test_bad_input_exit_2_invalid_program_exit_1(tmp_path, capsys):
     assert main(["check", str(tmp_path / "missing.ngc")]) == 2
-    assert main(["check", _prog(tmp_path, "G1 X1 Q5 F100\n")]) == 2
+    assert main(["check", _prog(tmp_path, "G1 X1 Q5 F100\n")]) == 1
     assert main(["check", _prog(tmp_path, "G1 X1 F100\n"), "--machine",
                  str(tmp_path / "nope.toml")]) == 2
 

@@ -46,11 +46,11 @@ def test_infeasible_exit_1_nothing_written(capsys, tmp_path):
     assert code == 0 and out.exists() and "--force" in err
 
 
-def test_program_error_exit_2(capsys, tmp_path):
+def test_program_error_exit_1(capsys, tmp_path):
     prog = tmp_path / "bad.ngc"
     prog.write_text("G1 X10 Q5\n")
     code, _, err = run(capsys, "compile", prog, "-o", tmp_path / "x.mcap")
-    assert code == 2 and "bad.ngc:1:" in err and "Traceback" not in err
+    assert code == 1 and "bad.ngc:1:" in err and "Traceback" not in err
 
 
 def test_time_bound_reported_and_respected(capsys, tmp_path):

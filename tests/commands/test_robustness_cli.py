@@ -128,7 +128,7 @@ def test_huge_numbers_are_program_errors(capsys, tmp_path, line, col):
     prog.write_text(f"G90 G21\n{line}\nM2\n")
     for cmd in (["parse"], ["compile", "-o", tmp_path / "o.mcap"]):
         code, _, err = run(capsys, cmd[0], prog, *cmd[1:])
-        assert code == 2 and f"p.ngc:2:{col}: error: number out of range" in err
+        assert code == 1 and f"p.ngc:2:{col}: error: number out of range" in err
 
 
 @pytest.mark.parametrize("args", [["--start", "nan", "0", "1990"], ["--chordal-tolerance", "inf"],
@@ -160,14 +160,14 @@ def test_byte_order_mark_accepted(capsys, tmp_path):
     assert run(capsys, "parse", prog)[0] == 0
     prog.write_bytes(b"\xef\xbb\xbfG1 X10 Q5\n")
     code, _, err = run(capsys, "parse", prog)
-    assert code == 2 and "bom.ngc:1:8:" in err
+    assert code == 1 and "bom.ngc:1:8:" in err
 
 
 def test_echoed_line_sanitised_and_cut(capsys, tmp_path):
     prog = tmp_path / "esc.ngc"
     prog.write_bytes(b"G1 X1 (\x1b[31m red) Q5\n" + b"G1 " + b"X1 " * 300_000 + b"Q5\n")
     code, _, err = run(capsys, "parse", prog)
-    assert code == 2 and "\x1b" not in err and "\\x1b" in err
+    assert code == 1 and "\x1b" not in err and "\\x1b" in err
     assert max(len(line) for line in err.splitlines()) < 200
 
 

@@ -49,10 +49,10 @@ def test_usage_errors(args, capsys):
     assert "Traceback" not in capsys.readouterr().err
 
 
-def test_program_errors_exit_2(tmp_path, capsys):
+def test_program_errors_exit_1_unreadable_exit_2(tmp_path, capsys):
     prog = tmp_path / "bad.ngc"
     prog.write_text("G1 X1\nG0 G1 X2\nG1 X\n")
-    assert main(["parse", str(prog)]) == 2
+    assert main(["parse", str(prog)]) == 1
     err = capsys.readouterr().err
     assert f"{prog}:1:1: error: cannot do G1 with zero feed rate" in err
     assert f"{prog}:2:4: error: two G codes" in err and f"{prog}:3:5:" in err and "^" in err

@@ -27,7 +27,7 @@ def _summary(path: str, settings) -> str:
     import math
     import os
 
-    from ..errors import ProgramError, ProgramErrors
+    from ..errors import ProgramErrors, UnreadableProgram
     from ..gcode import iter_blocks, load_program
 
     t0 = time.perf_counter()
@@ -39,7 +39,7 @@ def _summary(path: str, settings) -> str:
             lines = fh.read().count(b"\n")
     else:
         if not os.path.isfile(path):
-            raise ProgramErrors([ProgramError(path, 0, 0, "cannot read: no such file")])
+            raise ProgramErrors([UnreadableProgram(path, 0, 0, "cannot read: no such file")])
 
         def counted(fh):
             nonlocal lines

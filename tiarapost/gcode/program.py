@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from ..blocks import Block
-from ..errors import ProgramError, ProgramErrors, UsageError
+from ..errors import ProgramError, ProgramErrors, UnreadableProgram, UsageError
 from .interpreter import Interpreter, LineError
 from .numbers import screen_piece
 from .settings import GcodeSettings
@@ -266,7 +266,7 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
             with _gc_paused():
                 blocks = tuple(_blocks_of_texts(_read_pieces(path, digest), settings, shown))
         except OSError as exc:
-            raise ProgramErrors([ProgramError(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
+            raise ProgramErrors([UnreadableProgram(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
     else:
         text = str(path_or_text)
         shown = name or "<program>"
@@ -286,5 +286,5 @@ def load_program(path, settings: GcodeSettings | None = None) -> Program:
 
         return read_thesis_csv(path, settings)
     if not os.path.isfile(path):
-        raise ProgramErrors([ProgramError(str(path), 0, 0, "cannot read: no such file")])
+        raise ProgramErrors([UnreadableProgram(str(path), 0, 0, "cannot read: no such file")])
     return parse_program(Path(path), settings, name=str(path))

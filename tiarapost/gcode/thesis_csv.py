@@ -19,7 +19,7 @@ import io
 import math
 
 from ..blocks import Block, Pose
-from ..errors import ProgramError, ProgramErrors
+from ..errors import ProgramError, ProgramErrors, UnreadableProgram
 from .program import MAX_ERRORS, Program
 
 COLUMNS = ("start_x", "start_y", "start_z", "start_nx", "start_ny", "start_nz",
@@ -62,7 +62,7 @@ def read_thesis_csv(path, settings=None, *, name: str | None = None) -> Program:
         with open(path, "rb") as fh:
             data = fh.read()
     except OSError as exc:
-        raise ProgramErrors([ProgramError(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
+        raise ProgramErrors([UnreadableProgram(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
     text = data.decode("utf-8", errors="replace")
     lines = text.split("\n")
     errors: list[ProgramError] = []

@@ -83,7 +83,8 @@ def test_signal_during_compile_leaves_nothing(tmp_path, sig, code):
     out = tmp_path / "o.mcap"
     p = subprocess.Popen([sys.executable, "-m", "tiarapost.cli", "compile",
                           str(_long_program(tmp_path)), "-o", str(out), "--max-duration", "inf"],
-                         stderr=subprocess.PIPE, start_new_session=True)
+                         stderr=subprocess.PIPE, start_new_session=True,
+                         cwd=tmp_path)   # the installed package, not the checkout's source tree
     try:
         deadline = time.monotonic() + 60
         while not _temps(tmp_path) and time.monotonic() < deadline and p.poll() is None:

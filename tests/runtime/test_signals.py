@@ -269,7 +269,8 @@ def test_sigterm_to_a_real_process(tmp_path, stream_file):
     log = tmp_path / "run.mcap"
     proc = subprocess.Popen([sys.executable, "-m", "tiarapost.cli", "play", str(path),
                              "--log", str(log), "--json"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True,
+                            cwd=tmp_path)   # the installed package, not the checkout's sources
     deadline = time.monotonic() + 60
     try:
         while time.monotonic() < deadline and proc.poll() is None:   # wait until it logs rows

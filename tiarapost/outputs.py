@@ -107,15 +107,14 @@ class AtomicFile:
 
 
 @contextmanager
-def atomic_output(path, mode: str = "wb", what: str = "output", **open_kwargs):
-    """``with atomic_output(p) as f: f.write(...)`` — committed when the block ends normally,
-    discarded on any exception (and re-raised; an ``OSError`` becomes :class:`OutputError`)."""
-    af = AtomicFile(path, mode, what, **open_kwargs)
+def _committed(af: AtomicFile):
+    """Commit ``af`` when the block ends normally; discard it on any exception (re-raised;
+    an ``OSError`` becomes :class:`OutputError`)."""
     try:
-        yield af.file
+        yield
     except OSError as exc:
         af.discard()
-        raise OutputError(f"cannot write {what} {af.path}: {exc.strerror or exc}") from None
+        raise OutputError(f"cannot write {af.what} {af.path}: {exc.strerror or exc}") from None
     except BaseException:
         af.discard()
         raise
@@ -123,19 +122,21 @@ def atomic_output(path, mode: str = "wb", what: str = "output", **open_kwargs):
 
 
 @contextmanager
+def atomic_output(path, mode: str = "wb", what: str = "output", **open_kwargs):
+    """``with atomic_output(p) as f: f.write(...)`` — committed when the block ends normally,
+    discarded on any exception (and re-raised; an ``OSError`` becomes :class:`OutputError`)."""
+    af = AtomicFile(path, mode, what, **open_kwargs)
+    with _committed(af):
+        yield af.file
+
+
+@contextmanager
 def atomic_path(path, what: str = "output"):
     """Like :func:`atomic_output` for writers that take a file name: yields the temp name."""
     af = AtomicFile(path, "wb", what)
     af.file.close()
-    try:
+    with _committed(af):
         yield af.tmp
-    except OSError as exc:
-        af.discard()
-        raise OutputError(f"cannot write {what} {af.path}: {exc.strerror or exc}") from None
-    except BaseException:
-        af.discard()
-        raise
-    af.commit()
 
 
 #: figure formats :func:`save_figure` writes (from the target's extension)

@@ -288,3 +288,37 @@ def test_sigterm_to_a_real_process(tmp_path, stream_file):
     assert [e for e in doc["events"] if e["kind"] == "stop"][-1]["detail"] == "SIGTERM"
     assert read_log(log)[0][RESULT_METADATA]["stopped_by"] == "estop"
     assert not [p for p in os.listdir(tmp_path) if p.endswith((".tmp", ".part"))]
+
+
+def test_a_failing_stop_step_does_not_skip_the_others(capsys, monkeypatch, restores_handlers,
+                                                      stream_file):
+    """The loop fails and so does the first brake command: the DACs still go to 0 and the
+    amplifiers off, and the brakes are commanded again."""
+    made = []
+    real = play_cmd.make
+
+    def make(*a, **k):
+        b = real(*a, **k)
+        read, set_brakes = b.read, b.set_brakes
+        failed = []
+
+        def failing_read():
+            if b.cycle == SIGNAL_CYCLE:
+                raise OSError(5, "Input/output error")
+            return read()
+
+        def brakes_fail_once(hold):
+            if hold and b.cycle >= SIGNAL_CYCLE and not failed:
+                failed.append(True)
+                raise OSError(5, "Input/output error")
+            set_brakes(hold)
+        b.read, b.set_brakes = failing_read, brakes_fail_once
+        made.append(b)
+        return b
+    monkeypatch.setattr(play_cmd, "make", make)
+    rc = main(["play", str(stream_file()), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    b = made[0]
+    assert rc == 1 and doc["stopped_by"] == "error"
+    assert b.brake_hold and not any(b.enabled)
+    assert [v for _t, op, v in b.io_log if op == "dac"][-1] == (0,) * 6

@@ -158,14 +158,23 @@ def drive(backend, work):
                 return refused(f"failed before anything moved: {type(exc).__name__}: {exc}")
             detail = f"{type(exc).__name__}: {exc}"
             _safe(lambda: core.inhibit("error", detail=detail))
+            _outputs_safe(backend)     # again, step by step, should inhibit() have failed
             return RunResult(False, "error", core.k, core.budget.total, list(core.max_fe),
                              core.loop_cost_us(), events=core.events)
         except BaseException:
             if stop.core is not None:
                 _safe(lambda: stop.core.inhibit("error", detail="interrupted"))
+                _outputs_safe(backend)
             raise
         finally:
             _safe(backend.close)
+
+
+def _outputs_safe(backend) -> None:
+    """The stop order, each step tried on its own: brakes on, DACs 0, amplifiers off."""
+    _safe(lambda: backend.set_brakes(True))
+    _safe(lambda: backend.write_dacs([0] * 6))
+    _safe(lambda: backend.set_amplifiers([False] * 6))
 
 
 def _safe(action) -> None:

@@ -16,7 +16,7 @@ from tiarapost.errors import StreamError
 from tiarapost.machine import load_machine
 from tiarapost.runtime.play import check_stream
 from tiarapost.stream import open_stream, verify_stream, write_stream
-from tiarapost.stream.reader import parse_layout
+from tiarapost.stream._layout import parse_layout
 
 
 def _positions(chunks) -> np.ndarray:

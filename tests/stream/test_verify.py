@@ -13,7 +13,7 @@ from tiarapost.errors import StreamError
 from tiarapost.samples import SampleChunk
 from tiarapost.stream import open_stream, verify_stream, write_stream
 from tiarapost.stream import writer as W
-from tiarapost.stream.reader import parse_layout
+from tiarapost.stream._layout import parse_layout
 
 
 def test_accepts_a_good_file(good_file):

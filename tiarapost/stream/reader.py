@@ -25,11 +25,9 @@ from mcap.records import Attachment, Metadata
 from ..errors import StreamError
 from ..samples import SampleChunk
 from . import schema as S
-from ._chunk import (DIGEST, MAX_CHUNK_SPAN_BYTES, MAX_UNCOMPRESSED_CHUNK,  # noqa: F401
-                     DecodedChunk, chunk_span, decode_chunk)
+from ._chunk import DecodedChunk, decode_chunk
 from ._filebuf import FileSource
-from ._layout import (_MIN_FILE, MALFORMED, Layout, _read, _record_at,  # noqa: F401
-                      parse_layout, record_head)
+from ._layout import _MIN_FILE, MALFORMED, _record_at, parse_layout
 
 
 class StreamReader:

@@ -23,7 +23,8 @@ from mcap.records import DataEnd, Header
 
 from ..errors import StreamError
 from . import schema as S
-from .reader import MALFORMED, StreamReader, _read, record_head
+from ._layout import MALFORMED, _read, record_head
+from .reader import StreamReader
 
 LIMIT_REL_TOL = 1e-6
 """|jerk|, |acc|, |vel| may exceed the metadata peak by this fraction (float rounding); the

@@ -82,7 +82,8 @@ def _char(ch: str) -> str:
     return ch
 
 
-def _printable(text: str) -> str:
+def printable(text: str) -> str:
+    """``text`` with control characters escaped (:func:`_char`): safe to print."""
     return "".join(map(_char, text)) if not text.isprintable() else text
 
 
@@ -128,7 +129,7 @@ class ProgramError(TiaraError):
         super().__init__(self.render())
 
     def render(self) -> str:
-        head = f"{_printable(self.file)}:{self.line}:{self.column}: error: {_printable(self.message)}"
+        head = f"{printable(self.file)}:{self.line}:{self.column}: error: {printable(self.message)}"
         if not self.source_line:
             return head
         shown, at = echo_line(self.source_line, self.column)

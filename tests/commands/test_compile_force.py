@@ -47,5 +47,6 @@ def test_verify_and_play_refuse_a_forced_stream_inside_the_strokes(capsys, tmp_p
     assert code == 0 and out.exists()
     code, vout, verr = run(capsys, "verify", out)
     assert code == 1 and "--force" in vout + verr and "not for the machine" in vout + verr
+    assert "first at line" in vout + verr      # the compiler's message: which violation
     code, pout, perr = run(capsys, "play", out)
     assert code == 1 and "not for the machine" in pout + perr

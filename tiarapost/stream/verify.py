@@ -21,7 +21,7 @@ import numpy as np
 from mcap.opcode import Opcode
 from mcap.records import DataEnd, Header
 
-from ..errors import StreamError
+from ..errors import StreamError, printable
 from . import schema as S
 from ._layout import MALFORMED, _read, record_head
 from .reader import StreamReader
@@ -105,8 +105,11 @@ def check_meta(meta: S.StreamMeta) -> np.ndarray:
               "vel_mm_s": meta.vel_mm_s}
     if not all(_finite_positive(v) for v in limits.values()):
         raise _Fail(f"metadata limits are not positive numbers: {limits}")
-    if meta.extra.get("feasible") is False:
-        raise _Fail("the stream was compiled with --force from an infeasible program: for "
+    if meta.extra.get("feasible") is False:   # the compiler's message names the violation
+        info = meta.extra.get("infeasible")
+        msg = info.get("message") if isinstance(info, dict) else None
+        raise _Fail(printable(msg) if isinstance(msg, str) and msg else
+                    "the stream was compiled with --force from an infeasible program: for "
                     "inspection only, not for the machine")
     if meta.position_range_mm is None:
         raise _Fail("metadata position_range_mm missing (required: verify proves every "

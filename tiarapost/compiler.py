@@ -28,6 +28,8 @@ MODES = ("cartesian", "joint")
 #: /tool_pose rate (2.3 mm apart at 235 mm/s; FK of every sample would cost more than the rest
 #: of the compile). ``CompileOptions(deviation_every=1)`` measures every sample.
 DEVIATION_EVERY = 33
+
+
 @dataclass(frozen=True)
 class CompileOptions:
     """How to compile.
@@ -157,11 +159,12 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
                     program_name: str, program_text: bytes | None,
                     options: CompileOptions = CompileOptions(),
                     progress: Callable[[int], None] | None = None,
-                    report=None) -> CompileResult:
+                    report=None, projection=None) -> CompileResult:
     """Compile ``blocks`` into the MCAP stream ``output``.
 
-    ``report`` is the feasibility :class:`~tiarapost.check.Report` if the caller already has it
-    (it is computed otherwise). Raises :class:`InfeasibleError` (with the report) before writing
+    ``report`` is the feasibility :class:`~tiarapost.check.Report` and ``projection`` the
+    :func:`~tiarapost.limits.project` of ``blocks`` (checked against
+    ``options.max_duration_s``) if the caller already has them (computed otherwise). Raises :class:`InfeasibleError` (with the report) before writing
     anything when the program is infeasible and ``options.force`` is false.
     """
     from .check import check_program
@@ -169,7 +172,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     from .stream import StreamMeta, write_stream
 
     t0 = time.perf_counter()
-    project(blocks, machine.servo.sample_period_s, options.max_duration_s)
+    if projection is None:
+        project(blocks, machine.servo.sample_period_s, options.max_duration_s)
     if report is None:
         report = check_program(machine, blocks)
     if not report.feasible and not options.force:

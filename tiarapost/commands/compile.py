@@ -2,13 +2,11 @@
 from __future__ import annotations
 
 import sys
-from dataclasses import replace
 
-from ..errors import UsageError
-from ..outputs import check_output
 from ..limits import DEFAULT_MAX_DURATION_S
-from ._common import (add_program_arguments, eprint, finite, load_machine, load_program_from_args,
-                      print_json)
+from ..outputs import check_output
+from ._common import (add_program_arguments, eprint, finite, load_machine,
+                      load_program_from_args, print_json)
 
 HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
 
@@ -33,7 +31,8 @@ def add_arguments(p):
     p.add_argument("--max-duration", type=float, metavar="S",
                    default=DEFAULT_MAX_DURATION_S,
                    help="refuse a program whose time (a lower bound from its blocks, motion and "
-                        f"dwells) passes S seconds (default {DEFAULT_MAX_DURATION_S:g} = 24 h; inf: none)")
+                        f"dwells) passes S seconds (default {DEFAULT_MAX_DURATION_S:g} = 24 h; "
+                        "inf: none)")
     p.add_argument("--json", action="store_true", help="summary as one JSON document")
 
 
@@ -68,9 +67,9 @@ def run(args) -> int:
     program, text = load_program_from_args(args, machine.config)
     options = CompileOptions(interpolation=args.interpolation, force=args.force,
                              path_tolerance_mm=args.path_tolerance,
-                             thesis_short_moves=args.thesis_short_moves)
-    projection = project(program.blocks, machine.servo.sample_period_s, args.max_duration)
-    options = replace(options, max_duration_s=args.max_duration)
+                             thesis_short_moves=args.thesis_short_moves,
+                             max_duration_s=args.max_duration)
+    projection = project(program.blocks, machine.servo.sample_period_s, options.max_duration_s)
     report = check_program(machine, program.blocks)
     if not report.feasible and not args.force:
         if args.json:
@@ -84,7 +83,7 @@ def run(args) -> int:
     try:
         result = compile_program(machine, program.blocks, out, program_name=program.name,
                                  program_text=text, options=options, progress=progress,
-                                 report=report)
+                                 report=report, projection=projection)
     finally:
         progress.close()
     doc = {**result.to_dict(), "projected": projection.to_dict()}

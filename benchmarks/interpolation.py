@@ -33,6 +33,13 @@ from tiarapost.interp.bound import lower_bound_s
 from tiarapost.kinematics import inverse
 from tiarapost.machine import load_machine
 
+
+def _drain(interp, blocks):
+    """All chunks of ``blocks`` and the wall time it took (s)."""
+    t0 = time.perf_counter()
+    chunks = list(interp.generate(blocks))
+    return chunks, time.perf_counter() - t0
+
 def compile_rt(machine, blocks, repeat: int) -> float:
     """Best-of-``repeat`` real-time factor of ``compile_program`` in cartesian mode, end to end
     (feasibility check, interpolation, MCAP writing, FK deviation of every 33rd sample)."""

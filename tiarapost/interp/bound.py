@@ -18,12 +18,6 @@ BOUND_BLEND_POINTS = 7
 BOUND_GRID = 1500
 
 
-def _drain(interp, blocks):
-    t0 = time.perf_counter()
-    chunks = list(interp.generate(blocks))
-    return chunks, time.perf_counter() - t0
-
-
 def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float:
     """Program time lower bound (s): toppra, no jerk limit, along the cartesian path.
 

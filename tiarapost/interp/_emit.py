@@ -1,0 +1,146 @@
+"""Cartesian mode's sample emission: the state carried from one look-ahead window to the
+next (clock, path state, jerk-filter history, the last samples) with the central-difference
+stencils that turn IK positions into velocity, acceleration and jerk (:class:`WindowState`),
+and the per-block bookkeeping of which samples belong to which block (:class:`BlockRecorder`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..kinematics import inverse
+from ..samples import SampleChunk
+from .base import BlockTimings, InterpLimits, InterpSummary
+from .path import PieceArrays
+
+
+class WindowState:
+    """Carried between windows: clock, path state, filter history, the last samples."""
+
+    def __init__(self, nf: int):
+        self.t = 0.0
+        self.k_next = 0
+        self.k_next_emit = 0
+        self.sigma = 0.0
+        self.v = 0.0
+        self.sigma_f_last = 0.0
+        self.hist = np.zeros(max(nf - 1, 0))
+        self.q_tail = None
+        self.meta_tail = None
+        self.peaks = np.zeros((3, 6))
+        self.max_ratio = 0.0
+
+    def start(self, machine, pa: PieceArrays) -> None:
+        G, n, _ = pa.pose(np.array([pa.sigma0[0]]))
+        q0 = inverse(machine, G, n).slides
+        self.sigma = self.sigma_f_last = float(pa.sigma0[0])
+        self.hist[:] = self.sigma
+        self.q_tail = np.repeat(q0, 2, axis=0)
+        self.meta_tail = (np.repeat(G, 2, axis=0), np.repeat(n, 2, axis=0),
+                          np.full(2, pa.block[0], np.int32), np.full(2, pa.line[0], np.int32),
+                          np.full(2, self.sigma))
+
+    def copy(self) -> "WindowState":
+        c = WindowState.__new__(WindowState)
+        c.__dict__ = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+                      for k, v in self.__dict__.items()}
+        return c
+
+    def push(self, q, G, n, block, line, sf, T, lim: InterpLimits, final: bool):
+        """Append samples; emit those with two neighbours on each side (central differences).
+
+        Returns the chunk (or None), the per-sample limit ratio max(|j|/J, |a|/A, |v|/V) and the
+        path parameter of the emitted samples.
+        """
+        new = (G, n, block.astype(np.int32), line.astype(np.int32), sf)
+        meta = [np.concatenate([old, x]) for old, x in zip(self.meta_tail, new)]
+        Q = np.concatenate([self.q_tail, q])
+        if final:  # the motion has settled: hold the last position for the stencils
+            Q = np.concatenate([Q, Q[-1:], Q[-1:]])
+        L = len(Q)
+        m = L - 4
+        chunk, ratio, sf_e = None, np.zeros(0), np.zeros(0)
+        if m > 0:
+            e = slice(2, L - 2)
+            # jerk, acceleration, velocity in one (3, m, 6) array: one reduction for the peaks
+            D = np.empty((3, m, 6))
+            d1 = np.subtract(Q[3:L - 1], Q[1:L - 3], out=D[2])
+            np.subtract(Q[4:], Q[:L - 4], out=D[0])
+            D[0] -= 2.0 * d1
+            D[0] *= 0.5 / T**3
+            np.add(Q[3:L - 1], Q[1:L - 3], out=D[1])
+            D[1] -= 2.0 * Q[2:L - 2]
+            D[1] *= 1.0 / (T * T)
+            D[2] *= 0.5 / T
+            jerk, acc, vel = D
+            chunk = SampleChunk(k0=self.k_next_emit, position=Q[e].copy(), velocity=vel,
+                                acceleration=acc, jerk=jerk, block=meta[2][e].copy(),
+                                line=meta[3][e].copy(), G=meta[0][e].copy(), n=meta[1][e].copy())
+            self.k_next_emit += m
+            lim3 = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])
+            pk = np.abs(D).max(axis=1)
+            np.maximum(self.peaks, pk, out=self.peaks)
+            peak = float(np.max(pk / lim3[:, None]))
+            self.max_ratio = max(self.max_ratio, peak)
+            if peak > 1.0:   # per-sample ratios only when something is over a limit
+                ratio = np.maximum.reduce([np.abs(jerk).max(axis=1) / lim3[0],
+                                           np.abs(acc).max(axis=1) / lim3[1],
+                                           np.abs(vel).max(axis=1) / lim3[2]])
+            else:
+                ratio = np.zeros(m)
+            sf_e = meta[4][e]
+        self.q_tail = Q[L - 4:]             # (after the final push: the settled end position)
+        k = len(meta[0]) - 4
+        self.meta_tail = tuple(x[k:] for x in meta)
+        return chunk, ratio, sf_e
+
+
+class BlockRecorder:
+    """Per-block bookkeeping, one row of 6 float64 per block (48 bytes): index, line, programmed
+    length and feed, first and last sample attributed to the block."""
+
+    def __init__(self) -> None:
+        self.rows = np.empty((1024, 6))
+        self.n = 0
+
+    def add(self, rows: np.ndarray) -> None:
+        """Record blocks: rows (B, 4) of index, line, programmed length (mm), feed (mm/s)."""
+        need = self.n + len(rows)
+        if need > len(self.rows):
+            grown = np.empty((max(need, 2 * len(self.rows)), 6))
+            grown[:self.n] = self.rows[:self.n]
+            self.rows = grown
+        self.rows[self.n:need, :4] = rows
+        self.rows[self.n:need, 4:] = -1.0
+        self.n = need
+
+    def mark(self, chunk: SampleChunk) -> None:
+        b = chunk.block
+        if not len(b):
+            return
+        change = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
+        ends = np.r_[change[1:], len(b)] - 1
+        idx = self.rows[:self.n, 0]
+        pos = np.searchsorted(idx, b[change])          # blocks arrive in program order
+        pos = np.clip(pos, 0, self.n - 1)
+        ok = idx[pos] == b[change]
+        pos, first, last = pos[ok], (chunk.k0 + change)[ok], (chunk.k0 + ends)[ok]
+        rows = self.rows
+        rows[pos, 4] = np.where(rows[pos, 4] < 0, first, rows[pos, 4])
+        rows[pos, 5] = np.maximum(rows[pos, 5], last)
+
+    def summary(self, samples, duration, peaks, end_err, limits, T) -> InterpSummary:
+        rows = self.rows[:self.n]
+        idx = rows[:, 0].astype(np.int64)
+        first, last = rows[:, 4], rows[:, 5]
+        has = first >= 0
+        t_start = np.where(has, first * T, np.nan)
+        t_m = np.where(has, (last - first + 1) * T, 0.0)
+        ach = np.where(t_m > 0, rows[:, 2] / np.where(t_m > 0, t_m, 1.0), 0.0)
+        z = np.zeros(len(idx))
+        bt = BlockTimings(index=idx, line=rows[:, 1].astype(np.int64), t_start_s=t_start,
+                          t_m_s=t_m, t_s_s=z, t_l_s=z, t_c_s=z, feed_mm_s=rows[:, 3].copy(),
+                          feed_achieved_mm_s=ach, iterations=z.astype(np.int64))
+        return InterpSummary(mode="cartesian", samples=int(samples), duration_s=float(duration),
+                             peak_jerk_mm_s3=peaks[0].copy(), peak_accel_mm_s2=peaks[1].copy(),
+                             peak_vel_mm_s=peaks[2].copy(), end_error_mm=end_err, blocks=bt,
+                             limits=limits)

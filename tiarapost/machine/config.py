@@ -1,8 +1,8 @@
 """Machine file (TOML): load, validate, and hold the design parameters.
 
 A machine file holds *design* parameters (thesis chapter 3) plus dynamics, servo and program
-defaults. :func:`load_machine_config` validates it against :mod:`tiarapost.machine.schema`
-(types, units, ranges, cross-field rules, the model it gives) and raises one
+defaults. :func:`load_machine_config` validates it (:mod:`tiarapost.machine.validate`) against
+:mod:`tiarapost.machine.schema` (types, units, ranges, cross-field rules, the model it gives) and raises one
 :class:`MachineFileError` naming the file and every bad field. The nominal model (Appendix A) is
 computed from ``MachineConfig.design`` by :mod:`tiarapost.machine.chain`.
 """
@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import MachineFileError
 from . import schema
+from .validate import validate
 
 N_AXES = 6
 WORK_OFFSETS = schema.WORK_OFFSETS
@@ -120,7 +121,7 @@ def load_machine_config(path: str | Path | None = None) -> MachineConfig:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise MachineFileError(shown, None, f"not valid TOML: {exc}") from None
-    v = schema.validate(doc, shown)
+    v = validate(doc, shown)
     design = {f"{s}.{k}": a for (s, k), a in v.items() if schema.BY_SECTION[s][k].design}
     offsets = {k: a for (s, k), a in v.items() if s == "work_offsets"}
     overrides = {schema.BY_SECTION[s][k].attr: a for (s, k), a in v.items() if s == "overrides"}

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .config import MachineConfig
-from .schema import BY_SECTION, model_arrays
+from .schema import BY_SECTION
+from .validate import model_arrays
 
 # [overrides] key -> (model attribute, shape); the schema validates them
 OVERRIDES = {k: (fd.attr, fd.shape) for k, fd in BY_SECTION["overrides"].items()}

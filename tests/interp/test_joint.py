@@ -298,3 +298,17 @@ def test_program_stop_and_dwell_end_a_blended_run():
             assert bt.t_start_s[1] - bt.t_start_s[0] == pytest.approx(bt.t_m_s[0], rel=1e-12)
         k = np.flatnonzero(out["block"] == stop_block)[-1]          # its last sample
         assert np.max(np.abs(out["velocity"][k])) < 0.5               # within one sample of rest
+
+
+def test_pose_of_a_blend_into_a_short_block_ends_exact():
+    """Hypothesis found it: a 1 mm block at F2 blended into a 1 mm block at F47 — the first
+    block's pose decelerates over its own t_a (44 ms), longer than the short block (43 ms);
+    the stream now runs until that tail ends, so the last commanded pose is the program's
+    end (it was 1.47 µm short)."""
+    blocks = _random_program([np.array([0., 0., 9.]), np.array([0., 1., 0.]),
+                              np.array([0., 0., 1.])], [True, True, False], [200.0, 2.0, 47.0],
+                             [False, False, False])
+    out, s = run(blocks, ik=nonlinear_ik, chunk_samples=4096)
+    np.testing.assert_allclose(out["G"][-1], blocks[-1].end.G, atol=1e-9)
+    np.testing.assert_allclose(out["velocity"][-1], 0.0, atol=1e-9)
+    assert s.end_error_mm < THESIS.blu_mm

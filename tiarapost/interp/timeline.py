@@ -58,6 +58,9 @@ class Timeline:
         self._tail_reo = np.zeros(0, bool)
         self._k_next = 0
         self._t_committed = 0.0
+        #: when the last pose tail ends: a blended block's pose decelerates over its own
+        #: ``t_a`` after its interval, which can outlast a short next block and the motion
+        self._t_pose_end = 0.0
 
     @property
     def samples_emitted(self) -> int:
@@ -79,6 +82,8 @@ class Timeline:
         self._pending.append((t0, durations, jerk, p, v, block, line, times, d, stop,
                               self._pose_end))
         self._t_committed = float(t0 + durations.sum())
+        if d.any() and not stop and times.t_s > 0.0:
+            self._t_pose_end = max(self._t_pose_end, self._t_committed + times.t_a)
 
     def commit(self, t_end: float) -> None:
         """Declare the end of motion (after an open-ended hold phase)."""
@@ -87,7 +92,8 @@ class Timeline:
     def chunks(self, final: bool = False) -> Iterator[SampleChunk]:
         """Yield every full chunk that is final (and, if ``final``, the rest up to the end)."""
         while self._pending or len(self._t0):
-            k_stop = math.ceil(self._t_committed / self.period_s - SAMPLE_TIME_EPS)
+            t_end = max(self._t_committed, self._t_pose_end) if final else self._t_committed
+            k_stop = math.ceil(t_end / self.period_s - SAMPLE_TIME_EPS)
             if final:
                 k_stop += 1     # the last sample, at or just after the end of motion
             n = min(k_stop - self._k_next, self.chunk_samples)

@@ -53,8 +53,6 @@ def test_xy_view_colour_bar_and_3d_z_toward_the_floor(space):
 
 
 def test_xy_columns_deepest_z_per_column(space):
-    import numpy as np
-
     xy, lo, hi = ws.xy_columns(space.points)
     k = np.argmin(np.linalg.norm(xy, axis=1))                   # the column at X = Y = 0
     col = space.points[np.all(space.points[:, :2] == xy[k], axis=1), 2]
@@ -62,8 +60,6 @@ def test_xy_columns_deepest_z_per_column(space):
 
 
 def test_reachable_all_is_the_intersection_and_distinct_axes_keep_extremes():
-    import numpy as np
-
     t = np.radians(np.linspace(0.0, 24.0, 25))              # 1° apart
     n = np.c_[np.sin(t), np.zeros_like(t), np.cos(t)]
     axes, count = ws.distinct_axes(np.repeat(n, 3, axis=0), max_count=6)

@@ -35,6 +35,15 @@ class GcodeSettings:
     work_offsets : dict[str, tuple (3,)]
         ``"G54"`` … ``"G59"`` → origin of that work coordinate system in frame B, mm. A code not
         given has offset zero (program coordinates = machine coordinates), as in LinuxCNC.
+    path_tolerance_mm : float
+        Path tolerance of ``G64`` written without P, mm (the machine file's
+        ``[program] path_tolerance``; issue 12: G64 alone = the machine's default bound).
+    subroutine_path : tuple[str, ...]
+        Directories searched, in order, for ``o<name> call`` subroutine files ``name.ngc``
+        (LinuxCNC's ``[RS274NGC] SUBROUTINE_PATH``; ``--subroutine-path``). The program's own
+        directory is searched first.
+    tool_table : str or None
+        A LinuxCNC ``tool.tbl`` file for G43/M6/M61 (``--tool-table``); ``None`` = no table.
     """
 
     start_G: tuple = (0.0, 0.0, 1990.0)
@@ -42,6 +51,9 @@ class GcodeSettings:
     rapid_feed_mm_s: float = 200.0
     chordal_tolerance_mm: float = 0.001
     work_offsets: dict = field(default_factory=dict)
+    path_tolerance_mm: float = 0.01
+    subroutine_path: tuple = ()
+    tool_table: str | None = None
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -61,6 +73,9 @@ class GcodeSettings:
                 raise ValueError(f"work offset {code!r}: expected one of {WORK_OFFSET_CODES}")
             offsets[code] = _vec3(value, f"work offset {code}")
         set_(self, "work_offsets", offsets)
+        if not (self.path_tolerance_mm > 0 and np.isfinite(self.path_tolerance_mm)):
+            raise ValueError("path_tolerance_mm must be > 0")
+        set_(self, "subroutine_path", tuple(str(d) for d in self.subroutine_path))
 
     @classmethod
     def from_machine(cls, cfg, **overrides) -> "GcodeSettings":
@@ -70,7 +85,8 @@ class GcodeSettings:
         kw = dict(start_G=p.start_G, start_n=p.start_n,
                   rapid_feed_mm_s=cfg.dynamics.rapid_feed_mm_s,
                   chordal_tolerance_mm=p.chordal_tolerance_mm,
-                  work_offsets=dict(p.work_offsets))
+                  work_offsets=dict(p.work_offsets),
+                  path_tolerance_mm=p.path_tolerance_mm)
         kw.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**kw)
 

@@ -58,6 +58,7 @@ def test_cli_plan_simulate_calibrate(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["rank"] == 53
     assert cli.main(["simulate-measurements", poses, "--truth", truth, "--perturb", "0.05", "1",
                      "1", "--noise", "0.01", "-o", meas, "--seed", "4"]) == 0
+    assert "wrote" in capsys.readouterr().out
     assert cli.main(["calibrate", meas, "-o", cal, "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["residual_rms_mm"]["before"] > 1 and doc["residual_rms_mm"]["after"] < 0.015
@@ -65,9 +66,9 @@ def test_cli_plan_simulate_calibrate(tmp_path, capsys):
     t, c = load_machine(truth), load_machine(cal)
     th = P.offsets(M, t) - P.offsets(M, c)
     assert np.abs(th[8::9]).max() < 0.5               # leg lengths recovered (1 mm errors)
-    # the text report goes to stderr
+    # the text report is the result: stdout
     assert cli.main(["calibrate", meas, "-o", cal]) == 0
-    assert "condition" in capsys.readouterr().err
+    assert "condition" in capsys.readouterr().out
 
 
 def test_cli_errors(tmp_path, capsys):

@@ -21,8 +21,8 @@ def test_ik_far_outside_gives_per_axis_reasons(capsys):
     assert kinds == {2: "unreachable", 3: "unreachable", 5: "stroke"}
     assert doc["rcond"] is None                       # no Jacobian without a root
     assert doc["pivot_angles_deg"][2] == [None, None]
-    code, _, err = run(capsys, "ik", "1200", "0", "2100")
-    assert code == 1 and "axis 2: unreachable (leg too short) by 186.57" in err
+    code, out, _ = run(capsys, "ik", "1200", "0", "2100")
+    assert code == 1 and "axis 2: unreachable (leg too short) by 186.57" in out
 
 
 _V = st.one_of(st.floats(-1e300, 1e300), st.floats(-1e-300, 1e-300), st.floats(-5e3, 5e3))

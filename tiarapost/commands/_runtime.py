@@ -219,10 +219,10 @@ def report(args, result, rt) -> int:
         if doc.get("refused"):
             eprint(f"refused: {doc['refused']}")
         elif doc["completed"]:
-            eprint(f"completed: {doc.get('cycles', '')} cycles; max following error (counts) "
-                   f"{doc.get('max_following_error_counts', '')}")
+            print(f"completed: {doc.get('cycles', '')} cycles; max following error (counts) "
+                  f"{doc.get('max_following_error_counts', '')}")
         else:
             stop = next((e for e in reversed(doc.get("events", [])) if e["kind"] == "stop"), {})
-            eprint(f"stopped by {doc['stopped_by']} at t={stop.get('t_s')} s, axis "
-                   f"{stop.get('axis')}, sample {stop.get('sample')}: {stop.get('detail', '')}")
+            print(f"stopped by {doc['stopped_by']} at t={stop.get('t_s')} s, axis "
+                  f"{stop.get('axis')}, sample {stop.get('sample')}: {stop.get('detail', '')}")
     return 0 if doc["completed"] else 1

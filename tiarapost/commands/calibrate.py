@@ -6,7 +6,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..outputs import check_output
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "identify per-leg kinematic parameters from measured poses; write a calibrated machine file"
 
@@ -52,16 +52,16 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
         return 0
-    eprint(f"{cal.n_poses} poses, {cal.dofs}-D measurements; {cal.iterations} iterations; "
-           f"rank {cal.rank}/54, condition {cal.condition:.3g}")
-    eprint(f"pose residual RMS {cal.rms_before_mm:.4g} -> {cal.rms_after_mm:.4g} mm "
-           f"(max {cal.max_before_mm:.4g} -> {cal.max_after_mm:.4g}); leg residual RMS "
-           f"{cal.leg_rms_before_mm:.4g} -> {cal.leg_rms_after_mm:.4g} mm; σ̂ = {cal.sigma0_mm:.3g} mm")
-    eprint(f"{len(cal.null_space)} unobservable combination(s) fixed at the reference values "
-           "(rotations of the platform joints about the tool tip); parameters marked * are "
-           "individually identifiable:")
+    print(f"{cal.n_poses} poses, {cal.dofs}-D measurements; {cal.iterations} iterations; "
+          f"rank {cal.rank}/54, condition {cal.condition:.3g}")
+    print(f"pose residual RMS {cal.rms_before_mm:.4g} -> {cal.rms_after_mm:.4g} mm "
+          f"(max {cal.max_before_mm:.4g} -> {cal.max_after_mm:.4g}); leg residual RMS "
+          f"{cal.leg_rms_before_mm:.4g} -> {cal.leg_rms_after_mm:.4g} mm; σ̂ = {cal.sigma0_mm:.3g} mm")
+    print(f"{len(cal.null_space)} unobservable combination(s) fixed at the reference values "
+          "(rotations of the platform joints about the tool tip); parameters marked * are "
+          "individually identifiable:")
     for nm, u, t, s, ok in zip(names, units, cal.theta, cal.sigma, cal.identifiable):
         f, k = (1e3, "mrad") if u == "rad" else (1.0, "mm")
-        eprint(f"  {nm:10s} {'*' if ok else ' '} {t * f:+10.5f} ± {s * f:.5f} {k}")
-    eprint(f"wrote {args.output}")
+        print(f"  {nm:10s} {'*' if ok else ' '} {t * f:+10.5f} ± {s * f:.5f} {k}")
+    print(f"wrote {args.output}")
     return 0

@@ -5,7 +5,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..outputs import check_output
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "choose a well-conditioned set of reachable measurement poses (greedy D-optimal)"
 
@@ -49,6 +49,6 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
     else:
-        eprint(f"wrote {args.count} poses to {args.output}: rank {len(kept)}/54, "
-               f"condition {doc['condition']:.3g} ({args.dofs}-D)")
+        print(f"wrote {args.count} poses to {args.output}: rank {len(kept)}/54, "
+              f"condition {doc['condition']:.3g} ({args.dofs}-D)")
     return 0

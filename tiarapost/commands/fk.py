@@ -38,9 +38,9 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
     elif doc["converged"]:
-        eprint("G = " + " ".join(f"{v:.6f}" for v in doc["G"]) + "   n = "
-               + " ".join(f"{v:.6f}" for v in doc["n"]))
-        eprint(f"{doc['iterations']} iterations, residual {doc['residual_mm']:.2e} mm")
+        print("G = " + " ".join(f"{v:.6f}" for v in doc["G"]) + "   n = "
+              + " ".join(f"{v:.6f}" for v in doc["n"]))
+        print(f"{doc['iterations']} iterations, residual {doc['residual_mm']:.2e} mm")
     else:
         eprint(f"tiarapost fk: {doc['error']}")
         eprint("  last iterate (not a solution): G = " + " ".join(f"{v:.3f}" for v in doc["G"])

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import UsageError
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "inverse kinematics: slide positions (mm from home) for a tool pose"
 
@@ -56,11 +56,11 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
     else:
-        eprint("slides (mm from home): " + " ".join(f"{_num(v):>9}" for v in doc["slides"]))
+        print("slides (mm from home): " + " ".join(f"{_num(v):>9}" for v in doc["slides"]))
         for v in doc["violations"]:
             by = v.get("by_mm", v.get("by_deg"))
             unit = "mm" if "by_mm" in v else "deg"
             what = "unreachable (leg too short)" if v["kind"] == "unreachable" else v["kind"]
-            eprint(f"  axis {v['axis']}: {what} by {_num(by)} {unit}")
-        eprint("feasible" if doc["feasible"] else "NOT feasible")
+            print(f"  axis {v['axis']}: {what} by {_num(by)} {unit}")
+        print("feasible" if doc["feasible"] else "NOT feasible")
     return 0 if doc["feasible"] else 1

@@ -1,7 +1,7 @@
 """tiarapost machine: the nominal model computed from the machine file."""
 from __future__ import annotations
 
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "show the nominal model (Appendix A tables) computed from the machine file"
 
@@ -39,11 +39,11 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
         return 0
-    eprint(f"{m.config.name}  ({m.config.path}, hash {m.hash[:12]})")
-    eprint(f"{'axis':>4} {'F_l x':>10} {'F_l y':>10} {'F_l z':>10} {'leg L':>9} {'stroke':>7}")
+    print(f"{m.config.name}  ({m.config.path}, hash {m.hash[:12]})")
+    print(f"{'axis':>4} {'F_l x':>10} {'F_l y':>10} {'F_l z':>10} {'leg L':>9} {'stroke':>7}")
     for a in range(6):
         x, y, z = m.F_l[a]
-        eprint(f"{a:>4} {x:>10.4f} {y:>10.4f} {z:>10.4f} {m.L[a]:>9.2f} {m.stroke[a]:>7.1f}")
+        print(f"{a:>4} {x:>10.4f} {y:>10.4f} {z:>10.4f} {m.L[a]:>9.2f} {m.stroke[a]:>7.1f}")
     if m.overridden:
-        eprint(f"overridden by the machine file: {', '.join(m.overridden)}")
+        print(f"overridden by the machine file: {', '.join(m.overridden)}")
     return 0

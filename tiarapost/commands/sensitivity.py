@@ -6,7 +6,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..outputs import figure_format, save_figure
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "pose error per geometric error source (Table 6.1) and the linearised error map"
 DEFAULT_POSES = 300
@@ -75,26 +75,26 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
         return 0
-    eprint(f"Table 6.1 cases on {doc['path']} ({len(G)} samples), leg {leg} perturbed; "
-           "max |actual − programmed| (thesis value in brackets):")
+    print(f"Table 6.1 cases on {doc['path']} ({len(G)} samples), leg {leg} perturbed; "
+          "max |actual − programmed| (thesis value in brackets):")
     for r in res:
         a = r.max_abs
         t = S.THESIS_TABLE61[r.case]
-        eprint(f" {r.case}  G {a[0]:8.4f} {a[1]:8.4f} {a[2]:8.4f} mm  [{t[0]:g} {t[1]:g} {t[2]:g}]"
-               f"   n {a[3]:.1e} {a[4]:.1e} {a[5]:.1e}   |ΔG| {r.max_position_mm:.4f} mm"
-               f" (worst leg {r.all_legs_max_position_mm.max():.4f})  {r.description}")
-    eprint("ranking (worst first, any leg): " + " > ".join(f"{s} {v:.3f} mm" for s, v in rank))
-    eprint("tool-tip gain per unit error (max over legs): "
-           + ", ".join(f"{g} {v:.3g}" + (" mm/rad" if g == "slide_axis" else " mm/mm")
-                       for g, v in groups.items()))
+        print(f" {r.case}  G {a[0]:8.4f} {a[1]:8.4f} {a[2]:8.4f} mm  [{t[0]:g} {t[1]:g} {t[2]:g}]"
+              f"   n {a[3]:.1e} {a[4]:.1e} {a[5]:.1e}   |ΔG| {r.max_position_mm:.4f} mm"
+              f" (worst leg {r.all_legs_max_position_mm.max():.4f})  {r.description}")
+    print("ranking (worst first, any leg): " + " > ".join(f"{s} {v:.3f} mm" for s, v in rank))
+    print("tool-tip gain per unit error (max over legs): "
+          + ", ".join(f"{g} {v:.3g}" + (" mm/rad" if g == "slide_axis" else " mm/mm")
+                      for g, v in groups.items()))
     for d in (3, 5):
         e = maps[d]
-        eprint(f"{d}-D measurements on {args.poses} random poses: rank {e['rank']}/54, "
-               f"condition {e['condition']:.3g}, {len(e['null_space'])} null direction(s) "
-               f"(= rotations of the platform joints about the tool tip: residual {e['gauge_residual']:.1e})")
-        eprint("   weakest: " + "; ".join(" ".join(f"{w:+.2f}·{nm}" for nm, w in S.describe(v, 4))
-                                          for v in e["weakest"][:2]))
-    eprint(f"this path alone (5-D): rank {path_map['rank']}/54, condition {path_map['condition']:.3g}")
+        print(f"{d}-D measurements on {args.poses} random poses: rank {e['rank']}/54, "
+              f"condition {e['condition']:.3g}, {len(e['null_space'])} null direction(s) "
+              f"(= rotations of the platform joints about the tool tip: residual {e['gauge_residual']:.1e})")
+        print("   weakest: " + "; ".join(" ".join(f"{w:+.2f}·{nm}" for nm, w in S.describe(v, 4))
+                                         for v in e["weakest"][:2]))
+    print(f"this path alone (5-D): rank {path_map['rank']}/54, condition {path_map['condition']:.3g}")
     return 0
 
 

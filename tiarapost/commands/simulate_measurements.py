@@ -6,7 +6,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..outputs import check_output
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "simulate measurements of planned poses on a (perturbed) true machine"
 
@@ -59,6 +59,6 @@ def run(args) -> int:
     if args.json:
         print_json(doc)
     else:
-        eprint(f"wrote {len(G)} {meas.dofs}-D measurements to {args.output}; the true machine "
-               f"misses the planned poses by up to {err.max():.4g} mm")
+        print(f"wrote {len(G)} {meas.dofs}-D measurements to {args.output}; the true machine "
+              f"misses the planned poses by up to {err.max():.4g} mm")
     return 0

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..errors import UsageError
 from ..outputs import figure_format
-from ._common import add_machine_argument, eprint, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json
 
 HELP = "compute the workspace for a tool axis (extents; XY and 3-D plots)"
 
@@ -51,7 +51,7 @@ def run(args) -> int:
         print_json(doc)
     else:
         for a in "xyz":
-            eprint(f"{a}: {doc[a][0]:8.1f} … {doc[a][1]:8.1f} mm" if doc[a] else f"{a}: empty")
-        eprint(f"{doc['points']} reachable grid points (step {step:g} mm); "
-               f"workspace starts at Z = {z0:.1f} mm on the Z_B axis")
+            print(f"{a}: {doc[a][0]:8.1f} … {doc[a][1]:8.1f} mm" if doc[a] else f"{a}: empty")
+        print(f"{doc['points']} reachable grid points (step {step:g} mm); "
+              f"workspace starts at Z = {z0:.1f} mm on the Z_B axis")
     return 0

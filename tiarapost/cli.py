@@ -25,6 +25,9 @@ from .errors import Terminated, TiaraError, UsageError
 #: (temp files removed, the machine brought to the safe state, logs and JSON written)
 TERMINATING_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
+DESCRIPTION = ("tiarapost: part program -> feasibility check -> jerk-limited setpoint stream "
+               "(MCAP) -> playback, for the Tiara hexapod")
+
 # subcommand name -> module under tiarapost.commands
 COMMANDS: dict[str, str] = {
     # geometry (docs/machine-model.md)
@@ -57,7 +60,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="tiarapost", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="tiarapost", description=DESCRIPTION,
+                     epilog="Results go to stdout, diagnostics (progress, warnings, errors) to "
+                            "stderr. Exit codes: 0 ok, 1 infeasible or invalid, 2 bad usage or "
+                            "unreadable input. 'tiarapost COMMAND --help' for a command.")
     parser.add_argument("--version", action="version", version=f"tiarapost {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, module_name in COMMANDS.items():
@@ -95,6 +101,7 @@ def error_document(exc: BaseException, exit_code: int) -> dict:
         errors = [exc]
     if errors:
         err["errors"] = [{"file": e.file, "line": e.line, "column": e.column,
+                          "n_number": getattr(e, "n_number", None),
                           "message": e.message} for e in errors]
     return {"ok": False, "error": err}
 

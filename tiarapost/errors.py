@@ -7,6 +7,8 @@ Exit codes follow the command-line contract: 1 = the program/file is infeasible 
 """
 from __future__ import annotations
 
+import re
+
 from dataclasses import dataclass
 
 
@@ -111,6 +113,10 @@ def echo_line(source_line: str, column: int, width: int = ECHO_WIDTH) -> tuple[s
     return shown_left + "".join(right) + tail, len(shown_left)
 
 
+_N_WORD = re.compile(r"\s*(?:/\s*)?[Nn]\s*(\d{1,9})(?![0-9.])")
+"""An N word first on a line (after an optional block delete)."""
+
+
 class ProgramError(TiaraError):
     """A part program is malformed (exit 1: invalid). Carries file, 1-based line and column.
 
@@ -128,8 +134,18 @@ class ProgramError(TiaraError):
         self.source_line = source_line
         super().__init__(self.render())
 
+    @property
+    def n_number(self) -> int | None:
+        """The line's own block number (``N120 G1 …`` → 120), or ``None``: machinists find a
+        line by it, editors by the line number, so messages give both."""
+        m = _N_WORD.match(self.source_line or "")
+        return int(m.group(1)) if m else None
+
     def render(self) -> str:
-        head = f"{printable(self.file)}:{self.line}:{self.column}: error: {printable(self.message)}"
+        n = self.n_number
+        block = "" if n is None else f" (block N{n})"
+        head = (f"{printable(self.file)}:{self.line}:{self.column}: error: "
+                f"{printable(self.message)}{block}")
         if not self.source_line:
             return head
         shown, at = echo_line(self.source_line, self.column)

@@ -77,11 +77,13 @@ def collect(reader, what: tuple[str, ...], max_bins: int = MAX_PLOT_BINS):
 
 
 def plot_profiles(reader, out_path, what: tuple[str, ...] = tuple(QUANTITIES),
-                  title: str | None = None, max_bins: int = MAX_PLOT_BINS) -> str:
+                  title: str | None = None, max_bins: int = MAX_PLOT_BINS,
+                  limits: dict | None = None) -> str:
     """Draw the profiles of an open :class:`~tiarapost.stream.StreamReader` to ``out_path``.
 
     The format follows the extension (``.png``, ``.svg``, ``.pdf``); written to a temp name and
-    renamed. Returns the path written.
+    renamed. ``limits`` (quantity name → peak, e.g. a machine file's dynamics) are drawn as
+    dashed ±lines. Returns the path written.
     """
     out_path = os.fspath(out_path)
     figure_format(out_path, "plot")
@@ -99,6 +101,9 @@ def plot_profiles(reader, out_path, what: tuple[str, ...] = tuple(QUANTITIES),
             ax.plot(t, x[:, i], color=AXIS_COLOURS[i], lw=0.9, label=f"axis {i}")
         ax.set_ylabel(QUANTITIES[w][1])
         ax.grid(True, lw=0.3)
+        if limits and limits.get(w) is not None:
+            for sign in (1, -1):
+                ax.axhline(sign * limits[w], color="0.3", lw=0.7, ls="--")
     axes[0, 0].legend(ncol=6, fontsize="small", loc="upper center",
                       bbox_to_anchor=(0.5, 1.32 if len(what) > 1 else 1.25), frameon=False)
     axes[-1, 0].set_xlabel("time (s)")

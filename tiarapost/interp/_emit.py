@@ -7,10 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinematics import inverse
+from ..kinematics import inverse_slides
 from ..samples import SampleChunk
 from .base import BlockTimings, InterpLimits, InterpSummary
 from .path import PieceArrays
+
+
+#: the stream starts with this many sample periods at rest (sample 0 then has v = a = j = 0)
+START_REST_SAMPLES = 2
 
 
 class WindowState:
@@ -29,9 +33,12 @@ class WindowState:
         self.peaks = np.zeros((3, 6))
         self.max_ratio = 0.0
 
-    def start(self, machine, pa: PieceArrays) -> None:
+    def start(self, machine, pa: PieceArrays, T: float) -> None:
+        """Rest at the first pose: the motion starts at ``t = START_REST_SAMPLES · T``, so
+        sample 0 and its two neighbours on each side hold ``q0`` and sample 0 has v = a = j = 0."""
+        self.t = START_REST_SAMPLES * T
         G, n, _ = pa.pose(np.array([pa.sigma0[0]]))
-        q0 = inverse(machine, G, n).slides
+        q0 = inverse_slides(machine, G, n)       # the same IK as every later sample
         self.sigma = self.sigma_f_last = float(pa.sigma0[0])
         self.hist[:] = self.sigma
         self.q_tail = np.repeat(q0, 2, axis=0)

@@ -138,7 +138,7 @@ class CartesianInterpolator:
             if not len(buf):
                 break
             if st.q_tail is None:
-                st.start(self.machine, pa)
+                st.start(self.machine, pa, self.limits.sample_period_s)
             plan = plan_window(self.machine, pa, budget, st.sigma, st.v, exhausted, zones)
             if plan is None:
                 window *= 2.0
@@ -247,7 +247,7 @@ class CartesianInterpolator:
         t_split = t_end if plan.split >= M else float(t0[np.searchsorted(key_sorted,
                                                                          2 * plan.split + 1)])
         k_stop = int(np.ceil(t_end / T - 1e-9))
-        if plan.final:
+        if plan.final and not (M and sc_cell[-1] >= 0):   # a filtered end: let the filter settle
             k_stop = max(k_stop, int(np.ceil(t_end / T)) + budget.filter_samples + 1)
         k_split = k_stop if plan.final else min(int(np.ceil(t_split / T - 1e-9)), k_stop)
         nf = budget.filter_samples

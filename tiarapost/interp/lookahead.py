@@ -54,16 +54,23 @@ STENCIL_PER_PIECE = 8.0
 ROT_ONLY_G = 1e-6
 #: Q values are floored at this to avoid division by zero, 1/mm^k
 Q_FLOOR = 1e-12
-#: exact-stop spans up to this long (mm of σ) may be moved by an unfiltered S-curve
-SC_MAX_MM = 20.0
+#: exact-stop spans up to this long (mm of σ) may be moved by an unfiltered S-curve (a single
+#: straight move then follows the thesis' rest-to-rest law with the full a_peak and J_peak)
+SC_MAX_MM = 5000.0
 #: fraction of J and A an S-curve span may use (the rest is margin), points per span at which
-#: Q1..Q3 are sampled, and a safety factor on those maxima
+#: Q1..Q3 are sampled (at least SC_POINTS, one every SC_POINT_MM, at most SC_POINTS_MAX), and a
+#: safety factor on those maxima
 SC_FRACTION = 0.99
 SC_POINTS = 9
+SC_POINT_MM = 2.0
+SC_POINTS_MAX = 513
 SC_Q_MARGIN = 1.005
 SC_ITERATIONS = 3
 #: rest at an exact stop between two S-curve spans, samples (velocity exactly 0 at one sample)
 SC_REST_SAMPLES = 3
+#: rest at the program end after an S-curve span, samples (the last samples then have v = a = j
+#: = 0 exactly, like the first)
+END_REST_SAMPLES = 4
 #: node matching tolerance for S-curve span ends, mm
 SC_EPS_MM = 1e-9
 
@@ -234,13 +241,15 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     if not len(cand):
         return SCurveSpans(cand, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0))
     s0, L = pa.sigma0[cand], pa.length[cand]
-    m = SC_POINTS
-    u = np.linspace(0.0, 1.0, m)
-    pts = (s0[:, None] + u[None, :] * L[:, None]).ravel()
-    lo, hi = np.repeat(s0, m), np.repeat(s0 + L, m)
+    m = np.clip(np.ceil(L / SC_POINT_MM).astype(np.int64) + 1, SC_POINTS, SC_POINTS_MAX)
+    first = np.r_[0, np.cumsum(m)[:-1]]
+    span = np.repeat(np.arange(len(cand)), m)
+    u = (np.arange(int(m.sum())) - first[span]) / (m[span] - 1.0)
+    pts = s0[span] + u * L[span]
+    lo, hi = s0[span], (s0 + L)[span]
     d = np.minimum(STENCIL_MM, (hi - lo) / STENCIL_PER_PIECE)
-    Q1, Q2, Q3, g, _ = (x.reshape(len(cand), m).max(axis=1)
-                        for x in _derivatives(machine, pa, pts, lo, hi, d)[:4] + (pts,))
+    Q1, Q2, Q3, g = (np.maximum.reduceat(x, first)
+                     for x in _derivatives(machine, pa, pts, lo, hi, d)[:4])
     Q1, Q2, Q3 = Q1 * SC_Q_MARGIN, Q2 * SC_Q_MARGIN, Q3 * SC_Q_MARGIN
     A, J, V = lim.accel_mm_s2 * SC_FRACTION, lim.jerk_mm_s3 * SC_FRACTION, lim.vel_mm_s
     feed = pa.feed[cand]
@@ -258,7 +267,7 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     dur = seg.sum(axis=1)
     # the filtered profile needs at least: its own rest-to-rest time at α_s A, plus T_f
     a_f = ALPHA_S * lim.accel_mm_s2 / Q1
-    t_f = 2.0 * np.sqrt(L / a_f) + budget.filter_s
+    t_f = np.where(v * v / a_f < L, L / v + v / a_f, 2.0 * np.sqrt(L / a_f)) + budget.filter_s
     keep = ok & (dur < t_f)
     jj = (j * r**3)[keep, None] * np.array([1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0])
     return SCurveSpans(cand[keep], seg[keep], jj, dur[keep])
@@ -398,6 +407,8 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     sc_prev = np.r_[False, sc_cell >= 0]
     sc_next = np.r_[sc_cell >= 0, False]       # (the program end: the filter settles)
     node_rest = np.where(sc_prev & sc_next, SC_REST_SAMPLES * T, budget.filter_s + 2.0 * T)
+    if final and sc_prev[-1]:                  # the program ends after an S-curve: no filter
+        node_rest[-1] = END_REST_SAMPLES * T   # to settle, the last sample is at rest
     nodes, v, is_stop = nodes[:c + 1], v[:c + 1], is_stop[:c + 1]
     rest = np.zeros(c + 1)
     rblock = np.full(c + 1, -1, np.int64)

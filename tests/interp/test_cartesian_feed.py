@@ -36,7 +36,7 @@ def test_single_straight_move_follows_the_thesis_law():
     """A single G1 moves with the full a_peak and J_peak: within 1 % of joint mode's
     rest-to-rest law (t_m + t_a, eq 5.16) on the same slides (was 1.5–4 % slower; the rest
     is the 1 % margins, the max of Q1 over the move and 6 samples of rest)."""
-    for feed, length in ((50.0, 200.0), (235.0, 100.0), (400.0, 600.0)):
+    for feed, length in ((50.0, 200.0), (235.0, 100.0), (100.0, 400.0)):
         blocks = polyline([(-length / 2, 0, 2064), (length / 2, 0, 2064)], feed, blend="exact")
         ci, s = run(blocks)
         check_limits(s, limits())

@@ -22,7 +22,7 @@ from .. import kinematics as kin
 from ..blocks import Block
 from ..errors import UsageError
 from ..machine.model import Machine
-from .assemble import _assemble
+from .assemble import Collector
 from .metrics import Envelope, evaluate, safe_axes
 from .report import Report
 
@@ -33,6 +33,9 @@ H_ACC_MM = 1.0             # step along the path of the λ_uu central difference
 H_ROT_U = 1e-6             # u step of the finite difference for the platform angular velocity
 LEN_EPS_MM = 1e-9          # shorter blocks have no feed-driven speed demand
 GOLDEN_STEPS = 12          # bracket shrinks to 0.618^12 ≈ 0.3 % of two sample intervals
+BATCH_BLOCKS = 4096        # blocks whose path arrays are built at once
+BATCH_POSES = 16384        # first-pass poses checked at once (≈ 1 KB of temporaries each)
+TRACE_MAX_POSES = 100_000  # the report's trace keeps every k-th pose beyond 2× this
 REFINE_BAND = {"stroke": 5.0, "pivot": 2.0, "clearance": 5.0, "rcond": 0.05}
 FAMILIES = ("stroke", "pivot", "clearance", "rcond")
 MARGIN_KEYS = {"stroke": "stroke_mm", "pivot": "pivot_deg", "clearance": "clearance_mm",
@@ -75,6 +78,9 @@ class _Path:
     length: np.ndarray
     h_u: np.ndarray          # u step of the λ_uu difference, per block
     moving: np.ndarray       # block has a path (not a dwell / zero move)
+
+    def slice(self, i: int, j: int) -> "_Path":
+        return _Path(*(getattr(self, f)[i:j] for f in _Path.__dataclass_fields__))
 
     def pose(self, b, u):
         G = self.G0[b] + u[:, None] * self.dG[b]
@@ -160,6 +166,10 @@ def _seg_argmin(values, b):
 def check_program(machine: Machine, blocks, *, options: CheckOptions | None = None) -> Report:
     """Check every block of a program along its whole path.
 
+    The blocks are checked in batches (at most ``BATCH_BLOCKS`` blocks and, after the first
+    sampling pass, about ``BATCH_POSES`` poses each); only what the report needs is kept
+    between batches (:class:`~.assemble.Collector`), so memory does not grow with the poses.
+
     Parameters
     ----------
     machine : Machine
@@ -172,19 +182,31 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
         ``report.feasible`` / ``report.return_code``; per-block violations and margins.
     """
     opt = options or CheckOptions()
-    blocks = list(blocks)
+    blocks = blocks if isinstance(blocks, (list, tuple)) else list(blocks)
     if not all(isinstance(x, Block) for x in blocks):
         raise UsageError("check_program: expected a sequence of tiarapost.blocks.Block")
-    m = machine
-    B = len(blocks)
-    env = opt.envelope(m)
-    path = _block_arrays(m, blocks) if B else None
-    if B == 0:
-        return _assemble(m, blocks, path, *_empty(), opt)
-    feed = np.array([x.feed_mm_s for x in blocks], dtype=float)
+    env = opt.envelope(machine)
+    col = Collector(blocks, TRACE_MAX_POSES)
+    for lo in range(0, len(blocks), BATCH_BLOCKS):
+        sub = blocks[lo:lo + BATCH_BLOCKS]
+        path = _block_arrays(machine, sub)
+        k = _intervals(path, opt)
+        cum = np.cumsum(k + 1)
+        i = 0
+        while i < len(sub):             # sub-batches of about BATCH_POSES first-pass poses
+            j = max(int(np.searchsorted(cum, cum[i] - (k[i] + 1) + BATCH_POSES, "right")),
+                    i + 1)
+            part = path.slice(i, j)
+            feed = np.array([x.feed_mm_s for x in sub[i:j]], dtype=float)
+            col.add(lo + i, *_check_batch(machine, part, k[i:j].copy(), feed, env, opt))
+            i = j
+    return col.report()
 
+
+def _check_batch(m: Machine, path: _Path, k: np.ndarray, feed: np.ndarray, env, opt):
+    """Sample, refine and measure one batch of blocks → the arrays of ``Collector.add``."""
+    B = len(k)
     # -- sampling with the λ curvature bound ---------------------------------------------------
-    k = _intervals(path, opt)
     todo = np.arange(B)
     bound = np.zeros(B)
     for _pass in range(RESAMPLE_PASSES + 1):
@@ -237,8 +259,7 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
         lim_axis = np.argmin(f, axis=1)
         lim_kind = np.take_along_axis(fa < fv, lim_axis[:, None], 1)[:, 0]
         feed_max = np.where(mov & met.ik_ok, np.min(f, axis=1), np.inf)
-    arrays = (b, u, G, n, met, bound, feed, feed_max, lim_axis, lim_kind)
-    return _assemble(m, blocks, path, *arrays, opt)
+    return b, u, G, n, met, bound, feed, feed_max, lim_axis, lim_kind
 
 
 def _family_min(met, fam):
@@ -287,9 +308,3 @@ def _refine(m, path, env, b, u, met, k):
         x1, x2 = nx1, nx2
     best = np.where(f1 < f2, x1, x2)
     return cb, best
-
-
-def _empty():
-    z3 = np.zeros((0, 3))
-    return (np.zeros(0, int), np.zeros(0), z3, z3, None, np.zeros(0), np.zeros(0),
-            np.zeros(0), np.zeros(0, int), np.zeros(0, bool))

@@ -15,12 +15,18 @@ JSON schema (issue 5, plus extra fields)::
                              "feed_max_mm_s": …},
                  "samples": k, "sample_bound_mm": b}],
      "worst": {"stroke_mm": {"value", "block", "line", "at", "G", "n", "axis"|"pair"}, …},
+     "blocks_total": B, "infeasible_blocks": count,
      "samples": total, "sample_bound_mm": max bound, "warnings": count}
+
+``Report.to_dict(all_blocks=False)`` (``check --json`` without ``--blocks``) has
+``"flagged_blocks"`` (the blocks with a violation or warning, at most MAX_FLAGGED_BLOCKS) and
+``"flagged_total"`` in place of ``"blocks"``.
 """
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -159,60 +165,83 @@ class Trace:
     rcond: np.ndarray
 
 
+#: blocks with violations listed in a summary (``Report.to_dict(all_blocks=False)``)
+MAX_FLAGGED_BLOCKS = 1000
+
+
 @dataclass(frozen=True)
 class Report:
-    """Feasibility of a whole program. ``return_code``: 0 feasible, 1 not (the CLI's exit code)."""
+    """Feasibility of a whole program. ``return_code``: 0 feasible, 1 not (the CLI's exit code).
+
+    ``blocks`` is a :class:`~.blocks.BlockReports` (a sequence of :class:`BlockReport` made on
+    access from numpy columns); ``trace`` the checked poses, decimated to at most
+    ``core.TRACE_MAX_POSES`` on long programs (``trace_stride``: every k-th pose kept).
+    """
 
     feasible: bool
-    blocks: tuple[BlockReport, ...]
+    blocks: "Sequence[BlockReport]"
     worst: dict[str, Worst]
     samples: int
     sample_bound_mm: float
     trace: Trace = field(repr=False)
+    trace_stride: int = 1
 
     @property
     def return_code(self) -> int:
         return 0 if self.feasible else 1
 
     @property
-    def infeasible_blocks(self) -> tuple[BlockReport, ...]:
-        return tuple(b for b in self.blocks if not b.feasible)
+    def infeasible_blocks(self) -> "Sequence[BlockReport]":
+        return self.blocks.subset(~self.blocks.feasible)
+
+    @property
+    def n_infeasible(self) -> int:
+        return int(np.count_nonzero(~self.blocks.feasible))
 
     @property
     def n_warnings(self) -> int:
-        return sum(len(b.warnings) for b in self.blocks)
+        return self.blocks.n_warnings()
 
-    def to_dict(self) -> dict:
-        return {"feasible": self.feasible, "return_code": self.return_code,
-                "blocks": [b.to_dict() for b in self.blocks],
-                "worst": {k: w.to_dict() for k, w in self.worst.items()},
-                "samples": self.samples, "sample_bound_mm": _f(self.sample_bound_mm),
-                "warnings": self.n_warnings}
+    def to_dict(self, all_blocks: bool = True) -> dict:
+        """The JSON document. ``all_blocks=False``: a summary whose ``flagged_blocks`` lists the
+        first ``MAX_FLAGGED_BLOCKS`` blocks with a violation or warning (``flagged_total``: all
+        of them), without the per-block list."""
+        doc = {"feasible": self.feasible, "return_code": self.return_code}
+        if all_blocks:
+            doc["blocks"] = [b.to_dict() for b in self.blocks]
+        else:
+            flagged = self.blocks.flagged()
+            doc["flagged_blocks"] = [self.blocks[int(i)].to_dict()
+                                     for i in flagged[:MAX_FLAGGED_BLOCKS]]
+            doc["flagged_total"] = int(len(flagged))
+        doc.update({"blocks_total": len(self.blocks), "infeasible_blocks": self.n_infeasible,
+                    "worst": {k: w.to_dict() for k, w in self.worst.items()},
+                    "samples": self.samples, "sample_bound_mm": _f(self.sample_bound_mm),
+                    "warnings": self.n_warnings})
+        return doc
 
-    def to_json(self, indent: int | None = 1) -> str:
-        return json.dumps(self.to_dict(), indent=indent, allow_nan=False)
+    def to_json(self, indent: int | None = 1, all_blocks: bool = True) -> str:
+        return json.dumps(self.to_dict(all_blocks), indent=indent, allow_nan=False)
 
     def table(self, max_rows: int = 50) -> str:
-        """Human-readable summary: one row per violation (infeasible blocks first), worst margins."""
+        """Human-readable summary: one row per violation (in block order), worst margins."""
+        from .blocks import violation
+
         rows = [f"{'block':>6} {'line':>6} {'kind':<12} {'where':<10} {'from':>6} {'worst':>6} "
                 f"{'by':>12}  worst pose  detail"]
-        shown = 0
-        for b in self.blocks:
-            for v in b.violations:
-                if shown >= max_rows:
-                    break
-                where = (f"axis {v.axis}" if v.pair is None and v.axis is not None else
-                         f"struts {v.pair[0]}-{v.pair[1]}" if v.pair else "-")
-                kind = v.kind if v.severity == "error" else f"{v.kind}(warn)"
-                G = " ".join(f"{x:.1f}" for x in v.G)
-                start = "-" if v.start_G is None else f"{v.span[0]:.3f}"
-                rows.append(f"{b.index:>6} {b.line:>6} {kind:<12} {where:<10} {start:>6} "
-                            f"{v.at:6.3f} {v.by:9.3f} {v.unit:<5} G=({G})"
-                            + (f"  {v.detail}" if v.detail else ""))
-                shown += 1
-        nviol = sum(len(b.violations) for b in self.blocks)
-        if nviol > shown:
-            rows.append(f"... {nviol - shown} more")
+        vt = self.blocks.violations
+        for r in vt[:max_rows]:
+            v, bi = violation(r), int(r["block"])
+            where = (f"axis {v.axis}" if v.pair is None and v.axis is not None else
+                     f"struts {v.pair[0]}-{v.pair[1]}" if v.pair else "-")
+            kind = v.kind if v.severity == "error" else f"{v.kind}(warn)"
+            G = " ".join(f"{x:.1f}" for x in v.G)
+            start = "-" if v.start_G is None else f"{v.span[0]:.3f}"
+            rows.append(f"{bi:>6} {int(self.blocks.line[bi]):>6} {kind:<12} {where:<10} "
+                        f"{start:>6} {v.at:6.3f} {v.by:9.3f} {v.unit:<5} G=({G})"
+                        + (f"  {v.detail}" if v.detail else ""))
+        if len(vt) > max_rows:
+            rows.append(f"... {len(vt) - max_rows} more")
         rows.append("worst margins:")
         for k, w in self.worst.items():
             if w.value is None:
@@ -222,7 +251,7 @@ class Report:
                 (f" struts {w.pair[0]}-{w.pair[1]}" if w.pair else "")
             rows.append(f"  {k:<13} {w.value:10.4f} {MARGIN_UNITS[k]:<5} block {w.block} "
                         f"(line {w.line}) at {w.at:.3f}{who}")
-        bad = len(self.infeasible_blocks)
+        bad = self.n_infeasible
         rows.append(f"{len(self.blocks)} blocks, {self.samples} poses checked "
                     f"(λ between samples within {self.sample_bound_mm:.4g} mm): "
                     + ("FEASIBLE" if self.feasible else f"NOT FEASIBLE ({bad} blocks)")

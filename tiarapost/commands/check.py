@@ -1,25 +1,34 @@
 """tiarapost check: feasibility of a part program along every block."""
 from __future__ import annotations
 
-from ._common import add_program_arguments, eprint, gcode_settings, load_machine
+from ._common import (add_blocks_arguments, add_program_arguments, eprint, gcode_settings,
+                      load_machine, write_blocks_json)
 
 HELP = "feasibility report of a part program: stroke, pivots, singularity, clearance, feed"
 
 
 def add_arguments(p):
     add_program_arguments(p)
-    p.add_argument("--json", action="store_true", help="the report as one JSON document on stdout")
+    p.add_argument("--json", action="store_true",
+                   help="the report as one JSON document on stdout: a summary (worst margins, "
+                        "counts, the blocks with violations or warnings); every block with "
+                        "--blocks")
+    add_blocks_arguments(p)
     p.add_argument("--html", metavar="F", default=None,
                    help="write a self-contained HTML report with plots to F")
 
 
 def run(args) -> int:
+    import sys
+
     from ..check import check_program
     from ..gcode import load_program
     from ..outputs import check_output
 
     if args.html:
         check_output(args.html, "HTML report")   # before the check
+    if args.blocks_json:
+        check_output(args.blocks_json, "per-block JSON")
     m = load_machine(args)
     program = load_program(args.program, gcode_settings(args, m.config))
     report = check_program(m, program.blocks)
@@ -30,8 +39,9 @@ def run(args) -> int:
 
         write_html(report, m, args.html, program_name=str(args.program))
         eprint(f"wrote {args.html}")
+    if args.blocks_json:
+        write_blocks_json(args.blocks_json, (b.to_dict() for b in report.blocks))
+        eprint(f"wrote {args.blocks_json}")
     if args.json:
-        import sys
-
-        sys.stdout.write(report.to_json() + "\n")
+        sys.stdout.write(report.to_json(all_blocks=args.blocks) + "\n")
     return report.return_code

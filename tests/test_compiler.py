@@ -47,8 +47,8 @@ def test_stream_is_whole_and_ends_at_ik_of_final_pose(tmp_path, mode):
 
 def test_cartesian_follows_the_line_joint_mode_bows(tmp_path):
     text = "G90 G21 G61\nG0 X0 Y-100 Z2064\nG1 X-200 Y100 F6000\nM2\n"  # the 282.8 mm block
-    _, _, joint = _compile(tmp_path, text, "joint", deviation_every=1)
-    _, _, cart = _compile(tmp_path, text, "cartesian", deviation_every=1)
+    _, _, joint = _compile(tmp_path, text, "joint")
+    _, _, cart = _compile(tmp_path, text, "cartesian")
     assert 7.0 < joint.deviation["max_mm"] < 7.8                      # BRIEF §4: 7.4 mm
     assert cart.deviation["max_mm"] <= M.program.path_tolerance_mm
 

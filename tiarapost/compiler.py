@@ -1,9 +1,12 @@
 """The main job: part program → feasibility check → interpolation → verified MCAP stream.
 
 :func:`compile_program` runs the stages in order, streaming: the interpolator yields sample chunks
-that go straight to the MCAP writer (memory bounded by the chunk size, not the program length),
-while a decimated copy of the samples is kept to measure the commanded path deviation by forward
-kinematics once the file is written. An infeasible program writes nothing (unless ``force``).
+that go straight to the MCAP writer (memory bounded by the chunk size, not the program length).
+On the way every sample's forward-kinematics path deviation and tool-tip speed are measured
+(:class:`~tiarapost.interp.deviation.DeviationMeter`,
+:class:`~tiarapost.interp.feedrate.FeedMeter`), so the reported maximum deviation is the maximum
+over all samples and the result can warn when the program runs slow. An infeasible program
+writes nothing (unless ``force``).
 """
 from __future__ import annotations
 
@@ -12,7 +15,6 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
-import numpy as np
 
 from .blocks import Block
 from .errors import InfeasibleError, UsageError
@@ -24,10 +26,6 @@ if TYPE_CHECKING:
     from .stream import WriteSummary
 
 MODES = ("cartesian", "joint")
-#: keep every k-th sample for the FK path-deviation measurement: 33 × 0.3 ms = 9.9 ms, the
-#: /tool_pose rate (2.3 mm apart at 235 mm/s; FK of every sample would cost more than the rest
-#: of the compile). ``CompileOptions(deviation_every=1)`` measures every sample.
-DEVIATION_EVERY = 33
 
 
 @dataclass(frozen=True)
@@ -46,8 +44,6 @@ class CompileOptions:
         Cartesian path tolerance (default: the machine file's).
     thesis_short_moves : bool
         Joint mode only: the thesis' short-move rules verbatim (limits may be exceeded).
-    deviation_every : int
-        Measure the path deviation on every k-th sample (1 = every sample).
     max_duration_s : float
         Refuse (before any work) a program whose time passes this (:func:`project`).
     """
@@ -56,7 +52,6 @@ class CompileOptions:
     force: bool = False
     path_tolerance_mm: float | None = None
     thesis_short_moves: bool = False
-    deviation_every: int = DEVIATION_EVERY
     max_duration_s: float = DEFAULT_MAX_DURATION_S
 
     def __post_init__(self):
@@ -64,8 +59,6 @@ class CompileOptions:
             raise UsageError(f"max_duration_s must be > 0, got {self.max_duration_s!r}")
         if self.interpolation not in MODES:
             raise UsageError(f"interpolation must be one of {MODES}, got {self.interpolation!r}")
-        if int(self.deviation_every) < 1:
-            raise UsageError("deviation_every must be ≥ 1")
 
 
 @dataclass(frozen=True)
@@ -74,6 +67,11 @@ class CompileResult:
 
     ``stream`` is the writer's :class:`~tiarapost.stream.WriteSummary` (samples, duration, size,
     peak |j|, |a|, |v| per axis); the ones the CLI reports are also properties of the result.
+    ``deviation`` is the FK path deviation of every sample (max, where: sample, block, line);
+    ``feed`` the tool-tip feed statistics (:meth:`FeedMeter.stats
+    <tiarapost.interp.feedrate.FeedMeter.stats>`); ``blocks`` per block programmed and achieved
+    feed, their ratio and (when the interpolator says) what limited it; ``warnings`` what a user
+    should be told (e.g. the program runs slow), one sentence each.
     """
 
     program_name: str
@@ -85,6 +83,8 @@ class CompileResult:
     elapsed_s: float = 0.0
     #: a forced infeasible stream: :func:`infeasible_summary` (also in the stream's metadata)
     infeasible: dict | None = None
+    feed: dict = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     output = property(lambda self: self.stream.path)
     samples = property(lambda self: self.stream.samples)
@@ -102,34 +102,19 @@ class CompileResult:
             "peak": {"jerk_mm_s3": self.peak_jerk_mm_s3, "accel_mm_s2": self.peak_accel_mm_s2,
                      "vel_mm_s": self.peak_vel_mm_s},
             "forced": not self.feasible, "infeasible": self.infeasible,
-            "deviation": self.deviation, "blocks": self.blocks,
+            "deviation": self.deviation, "feed": self.feed, "warnings": list(self.warnings),
+            "blocks": self.blocks,
             "elapsed_s": self.elapsed_s,
             "realtime_factor": self.duration_s / self.elapsed_s if self.elapsed_s > 0 else None,
         }
 
 
-class _Decimator:
-    """Pass chunks through unchanged, keeping every k-th sample and each chunk's last one (so the
-    program's final sample is always measured) for the FK deviation measurement."""
-
-    def __init__(self, every: int):
-        self.every = int(every)
-        self.parts: list[tuple[np.ndarray, ...]] = []
-
-    def __call__(self, chunks: Iterable[SampleChunk]) -> Iterator[SampleChunk]:
-        for c in chunks:
-            k = np.arange(c.k0, c.k0 + len(c))
-            keep = (k % self.every) == 0
-            keep[-1:] = True
-            self.parts.append((k[keep], c.position[keep], c.G[keep], c.n[keep], c.block[keep]))
-            yield c
-
-    def arrays(self):
-        """(k, position, G, n, block) of the kept samples."""
-        if not self.parts:
-            return np.zeros(0, int), np.zeros((0, 6)), np.zeros((0, 3)), np.zeros((0, 3)), \
-                np.zeros(0, int)
-        return tuple(np.concatenate(col) for col in zip(*self.parts))
+def _measured(chunks: Iterable[SampleChunk], *meters) -> Iterator[SampleChunk]:
+    """Pass chunks through unchanged, each measured by every meter on the way to the writer."""
+    for c in chunks:
+        for m in meters:
+            m.add_chunk(c)
+        yield c
 
 
 def make_interpolator(machine: Machine, options: CompileOptions):
@@ -168,7 +153,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     anything when the program is infeasible and ``options.force`` is false.
     """
     from .check import check_program
-    from .interp.deviation import path_deviation
+    from .interp.deviation import DeviationMeter
+    from .interp.feedrate import FeedMeter, block_feeds, slow_warnings
     from .stream import StreamMeta, write_stream
 
     t0 = time.perf_counter()
@@ -181,7 +167,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         raise InfeasibleError(f"program is infeasible: {len(bad)} block(s) cannot be executed "
                               f"(first at line {bad[0].line}); nothing written", report)
     interp = make_interpolator(machine, options)
-    tee = _Decimator(options.deviation_every)
+    deviation = DeviationMeter(machine, blocks)
+    feed = FeedMeter(blocks, machine.servo.sample_period_s)
     dyn, servo = machine.dynamics, machine.servo
     extra: dict = {"feasible": bool(report.feasible), "forced": bool(options.force)}
     if not report.feasible:
@@ -196,21 +183,20 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     )
 
     def finish() -> dict:
-        """Called by the writer after the last sample: the path deviation and block feeds."""
-        k, pos, G, n, blk = tee.arrays()
-        dev = path_deviation(machine, pos, blocks, sample_block=blk, commanded_G=G,
-                             commanded_n=n)
-        extra["deviation"] = dev.to_dict(sample_period_s=servo.sample_period_s,
-                                         sample_index=k)
-        extra["blocks"] = _block_feeds(interp.summary, blocks)
+        """Called by the writer after the last sample: path deviation, feeds, warnings."""
+        extra["deviation"] = deviation.report().to_dict(sample_period_s=servo.sample_period_s)
+        extra["feed"] = feed.stats()
+        extra["blocks"] = block_feeds(interp.summary, blocks)
+        extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
         return extra
 
-    summary = write_stream(output, tee(interp.generate(blocks)), meta, program_text,
-                           progress=progress, finish=finish)
+    summary = write_stream(output, _measured(interp.generate(blocks), deviation, feed), meta,
+                           program_text, progress=progress, finish=finish)
     return CompileResult(
         program_name=program_name, interpolation=options.interpolation, stream=summary,
         feasible=bool(report.feasible), deviation=extra["deviation"], blocks=extra["blocks"],
-        elapsed_s=time.perf_counter() - t0, infeasible=extra.get("infeasible"))
+        elapsed_s=time.perf_counter() - t0, infeasible=extra.get("infeasible"),
+        feed=extra["feed"], warnings=tuple(extra["warnings"]))
 
 
 def infeasible_summary(report) -> dict:
@@ -227,14 +213,3 @@ def infeasible_summary(report) -> dict:
             "message": f"compiled with --force from an infeasible program ({len(bad)} "
                        f"infeasible block(s), first at line {b.line}: {first}): for "
                        "inspection only, not for the machine"}
-
-
-def _block_feeds(summary, blocks) -> list[dict]:
-    """Per block: line, programmed and achieved feed (mm/s), move time (s)."""
-    if summary is None:
-        return []
-    bt = summary.blocks
-    return [{"index": int(i), "line": int(ln), "feed_mm_s": float(f),
-             "feed_achieved_mm_s": float(fa), "t_m_s": float(tm)}
-            for i, ln, f, fa, tm in zip(bt.index, bt.line, bt.feed_mm_s,
-                                        bt.feed_achieved_mm_s, bt.t_m_s)]

@@ -49,6 +49,29 @@ def add_program_arguments(parser: argparse.ArgumentParser) -> None:
                              "the machine file's work offsets")
 
 
+def add_blocks_arguments(parser: argparse.ArgumentParser) -> None:
+    """--blocks, --blocks-json FILE: per-block detail (a 1M-block program's is ≈ 200 MB of
+    JSON, so ``--json`` prints a summary without it)."""
+    parser.add_argument("--blocks", action="store_true",
+                        help="with --json: include the per-block detail in the document")
+    parser.add_argument("--blocks-json", metavar="FILE", default=None,
+                        help="write the per-block detail to FILE (a JSON array, one block a "
+                             "line)")
+
+
+def write_blocks_json(path, rows) -> None:
+    """Write ``rows`` (an iterable of JSON-ready dicts) to ``path`` as a JSON array, one row
+    a line, streaming (atomically, like every output)."""
+    from ..outputs import atomic_output
+
+    with atomic_output(path, "w", "per-block JSON", encoding="utf-8") as fh:
+        fh.write("[")
+        for i, row in enumerate(rows):
+            fh.write(",\n" if i else "\n")
+            fh.write(json.dumps(_plain(row), allow_nan=False))
+        fh.write("\n]\n")
+
+
 def gcode_settings(args, cfg):
     """:class:`GcodeSettings` from the machine config and --start, --chordal-tolerance, --setup."""
     from ..errors import UsageError

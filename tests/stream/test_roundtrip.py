@@ -31,11 +31,11 @@ def test_roundtrip_samples_and_meta(tmp_path):
     summary = write_stream(path, iter(src), make_meta(), PROGRAM)
     ref = _all(src)
     assert summary.samples == N and summary.bytes == os.path.getsize(path)
-    assert summary.duration_s == pytest.approx(N * 0.0003)
+    assert summary.duration_s == pytest.approx((N - 1) * 0.0003)   # (samples − 1) T
     np.testing.assert_array_equal(summary.peak_jerk_mm_s3, np.abs(ref["jerk"]).max(axis=0))
     np.testing.assert_array_equal(summary.last_position_mm, ref["position"][-1])
     with open_stream(path) as r:
-        assert r.sample_count == N and r.duration_s == pytest.approx(3.6)
+        assert r.sample_count == N and r.duration_s == pytest.approx(3.6 - 0.0003)
         assert r.meta == make_meta(tiarapost_version=r.meta.tiarapost_version)
         assert r.meta.tiarapost_version
         assert r.program_text() == PROGRAM

@@ -43,7 +43,7 @@ class StreamReader:
     sample_count : int
         Number of ``/setpoints`` messages (from the Statistics record).
     duration_s : float
-        ``sample_count * T_s``.
+        ``(sample_count − 1) * T_s``, first to last sample (docs/interpolation.md).
     channel_counts : dict
         topic -> message count.
     layout : Layout
@@ -87,7 +87,7 @@ class StreamReader:
                 from None
         counts = lay.statistics.channel_message_counts
         self.sample_count = int(counts.get(S.SETPOINT_CHANNEL, 0))
-        self.duration_s = self.sample_count * self.meta.period_ns * 1e-9
+        self.duration_s = max(self.sample_count - 1, 0) * self.meta.period_ns * 1e-9
         self.channel_counts = {lay.channels[c].topic: int(counts.get(c, 0))
                                for c in sorted(lay.channels)}
 

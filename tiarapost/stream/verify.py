@@ -335,7 +335,8 @@ def verify_stream(stream, machine=None) -> VerifyResult:
     path = r.path
     try:
         found = _check(r, machine)
-        res = VerifyResult(True, None, duration_s=found["samples"] * r.meta.period_ns * 1e-9,
+        res = VerifyResult(True, None,
+                           duration_s=max(found["samples"] - 1, 0) * r.meta.period_ns * 1e-9,
                            machine_checked=machine is not None, **found)
     except (_Fail, StreamError) as exc:
         msg = str(exc)

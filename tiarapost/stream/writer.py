@@ -51,7 +51,7 @@ class WriteSummary:
     samples : int
         Number of ``/setpoints`` messages.
     duration_s : float
-        ``samples * T_s`` (time from the first sample to one period after the last).
+        ``(samples − 1) * T_s``: time from the first sample to the last (docs/interpolation.md).
     bytes : int
         File size.
     peak_jerk_mm_s3, peak_accel_mm_s2, peak_vel_mm_s : ndarray, shape (6,)
@@ -397,7 +397,7 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
     samples = w.counts[S.SETPOINT_CHANNEL]
     empty = np.zeros(6)
     return WriteSummary(
-        path=path, samples=samples, duration_s=samples * meta.period_ns * 1e-9,
+        path=path, samples=samples, duration_s=max(samples - 1, 0) * meta.period_ns * 1e-9,
         bytes=os.path.getsize(path), peak_jerk_mm_s3=w.peaks["jerk"],
         peak_accel_mm_s2=w.peaks["acceleration"], peak_vel_mm_s=w.peaks["velocity"],
         first_position_mm=w.first if w.first is not None else empty,

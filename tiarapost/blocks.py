@@ -50,7 +50,17 @@ class Block:
     spindle : str
         ``"off"`` | ``"cw"`` | ``"ccw"``; ``spindle_rpm`` the S value in force.
     tool : int
-        Tool number in force (T / M6).
+        Tool number in force (M6 / M61).
+    tool_length_mm : float
+        Tool length offset in force (G43/G43.1/G43.2; 0 = G49). ``start``/``end`` are then the
+        controlled point, the programmed tip minus ``tool_length_mm``·n (docs/gcode.md, Tools).
+    coolant : str
+        ``"off"`` | ``"mist"`` (M7) | ``"flood"`` (M8) | ``"mist+flood"`` (recorded only).
+    css_m_min : float
+        Constant surface speed of G96, m/min (0 = G97, ``spindle_rpm`` in force).
+    overrides : str
+        The override switches enabled (M48–M53), space-separated from ``"feed spindle
+        feed_hold adaptive"``; recorded only (overrides are fixed at 100 % offline).
     """
 
     index: int
@@ -66,6 +76,10 @@ class Block:
     spindle: str = "off"
     spindle_rpm: float = 0.0
     tool: int = 0
+    tool_length_mm: float = 0.0
+    coolant: str = "off"
+    css_m_min: float = 0.0
+    overrides: str = "feed spindle feed_hold"
     stop: str | None = field(default=None)
     """Program stop after this block: ``None`` | ``"M0"`` | ``"M1"`` | ``"M2"`` | ``"M30"``."""
 

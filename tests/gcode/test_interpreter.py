@@ -37,9 +37,19 @@ def test_g1_feed_per_minute_to_mm_s_and_modal_motion(settings):
 
 
 def test_g20_inches_and_g21(settings):
-    bs = run("G20 G1 X1 F60\nG21 X10", settings)
+    bs = run("G20\nG1 X1 F60\nG21 X10", settings)
     assert bs[0].end.G[0] == pytest.approx(25.4) and bs[0].feed_mm_s == pytest.approx(25.4)
     assert bs[1].end.G[0] == 10.0 and bs[1].feed_mm_s == pytest.approx(25.4)
+
+
+def test_f_is_read_before_g20_g21_of_its_line(settings):
+    """LinuxCNC's order of execution: F (step 4) before the units (step 16). With the
+    program in mm, ``G20 G1 X1 F10`` feeds at 10 mm/min (issue 11)."""
+    bs = run("G20 G1 X1 F10\nG21 G1 X0 F10\nG20 X1", settings)
+    assert bs[0].end.G[0] == pytest.approx(25.4)
+    assert bs[0].feed_mm_s == pytest.approx(10 / 60)
+    assert bs[1].feed_mm_s == pytest.approx(254 / 60)      # F10 in inches, then G21
+    assert bs[2].feed_mm_s == pytest.approx(254 / 60)      # the feed is kept in mm/s
 
 
 def test_g91_incremental_and_g90(settings):
@@ -61,7 +71,8 @@ def test_work_offsets_g54_g59(settings):
 def test_path_control_g61_g61_1_g64(settings):
     bs = run("G64 P0.05 G1 X1 F60\nG61 X2\nG64 X3\nG61.1 X4\nG20 G64 P0.01 X0.1", settings)
     assert [(b.blend, b.tolerance_mm) for b in bs[:4]] == [
-        ("blended", 0.05), ("exact", 0.0), ("blended", 0.0), ("exact", 0.0)]
+        ("blended", 0.05), ("exact", 0.0), ("blended", settings.path_tolerance_mm),
+        ("exact", 0.0)]
     assert bs[4].tolerance_mm == pytest.approx(0.254)
 
 
@@ -219,15 +230,22 @@ def test_chordal_tolerance_setting():
 
 
 def test_ijk_radius_difference_tolerances(settings):
-    ok = CENTER_ARC_RADIUS_TOLERANCE_MM * 0.9
-    bs = run(f"G0 X100 Y0\nG3 X0 Y{100 + ok} I-100 J0 F600", settings)
-    assert bs[-1].end.G[1] == pytest.approx(100 + ok)
-    e = err(f"G0 X100 Y0\nG3 X0 Y{100 + 2 * CENTER_ARC_RADIUS_TOLERANCE_MM} I-100 J0 F600", settings)
+    """LinuxCNC's arc_data_ijk rejects an arc only when the radii differ by more than the
+    absolute AND the relative tolerance (issue 11: 265 arcs in 21 files were refused)."""
+    # 100 mm radius: 2 x the absolute tolerance is 0.057 % (< 0.1 %): accepted
+    big = 100 + 2 * CENTER_ARC_RADIUS_TOLERANCE_MM
+    bs = run(f"G0 X100 Y0\nG3 X0 Y{big} I-100 J0 F600", settings)
+    assert bs[-1].end.G[1] == pytest.approx(big)
+    # the issue's example: 0.05 mm, 0.0999 %
+    bs = run("G0 X0 Y0\nG2 X0 Y-100.05 I0 J-50 F600", settings)
+    assert bs[-1].end.G[:2] == (0.0, -100.05)
+    # 10 mm radius: 0.015 mm = 0.15 % but < 0.028 mm: accepted
+    run(f"G0 X10 Y0\nG3 X0 Y{10 + 1.5 * SPIRAL_RELATIVE_TOLERANCE * 10} I-10 J0 F600", settings)
+    # both exceeded: 0.03 mm and 0.3 % (rs274: "Radius to end of arc differs ...")
+    e = err("G0 X0 Y0\nG2 X0 Y-20.03 I0 J-10 F600", settings)
     assert "radius to end of arc differs from radius to start" in e.message
-    assert "0.02828 mm" in e.message and e.column == e.source_line.index("I") + 1
-    # relative rule: 0.1 % of a 10 mm radius is 0.01 mm < the absolute 0.028 mm
-    e = err(f"G0 X10 Y0\nG3 X0 Y{10 + 1.5 * SPIRAL_RELATIVE_TOLERANCE * 10} I-10 J0 F600", settings)
-    assert "rel_err" in e.message
+    assert "0.02828 mm or 0.1%, both exceeded" in e.message
+    assert e.column == e.source_line.index("J") + 1
 
 
 def test_arc_errors(settings):
@@ -261,17 +279,15 @@ def test_arc_errors(settings):
     ("G1 X1 F-3", 1, 7, "negative F word used"),
     ("G4", 1, 1, "dwell time P word missing with G4"),
     ("G4 P-1", 1, 4, "negative P"),
-    ("G1 X1 P3 F60", 1, 7, "P word with no G4 or G64"),
-    ("G7", 1, 1, "G7 not supported"),
-    ("G93 G1 X1 F1", 1, 1, "G93 not supported"),
-    ("G1 G95 X1 F1", 1, 4, "G95 not supported"),
-    ("G28", 1, 1, "G28 not supported"),
-    ("G41 X1", 1, 1, "G41 not supported"),
+    ("G1 X1 P3 F60", 1, 7, "P word with no G4, G10, G64"),
+    ("G7", 1, 1, "G7 refused: lathe diameter mode"),
+    ("G93 G1 X1 F1", 1, 1, "G93 not supported (inverse time feed)"),
+    ("G1 G95 X1 F1", 1, 4, "G95 refused: feed per revolution"),
+    ("G41 X1", 1, 1, "G41 not supported (cutter radius compensation)"),
     ("G123", 1, 1, "unknown g code used: G123"),
     ("G1.5", 1, 1, "unknown g code used: G1.5"),
-    ("M8", 1, 1, "M8 not supported"),
     ("M77", 1, 1, "unknown m code used: M77"),
-    ("G1 X1 Q2 F60", 1, 7, "Q word not supported"),
+    ("G1 X1 Q2 F60", 1, 7, "Q word with no G64, M61 or M100–M199 to use it"),
     ("G1 X1 U2 F60", 1, 7, "U word not supported"),
     ("T1.5", 1, 1, "T word must be a non-negative integer"),
     ("S-100", 1, 1, "negative spindle speed"),

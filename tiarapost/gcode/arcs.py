@@ -5,10 +5,11 @@ Tolerances (LinuxCNC ``interp_internal.hh`` / ``interp_arc.cc``):
 * ``RADIUS_TOLERANCE_MM`` = 0.00005 in = 0.00127 mm: an R-form arc is rejected when the
   half-chord exceeds |R| by more than this; an IJK arc whose start or end radius is smaller
   is a zero-radius arc.
-* IJK form: the start radius r1 and the end radius r2 may differ by at most
-  ``CENTER_ARC_RADIUS_TOLERANCE_MM`` = 2·0.01·√2 mm (G21; 2·0.001·√2 in under G20) *and* by
-  at most ``SPIRAL_RELATIVE_TOLERANCE`` = 0.1 % of max(r1, r2). Within them the arc is a
-  spiral: the radius is interpolated linearly in angle, as LinuxCNC does.
+* IJK form: the arc is rejected only when the start radius r1 and the end radius r2 differ
+  by more than ``CENTER_ARC_RADIUS_TOLERANCE_MM`` = 2·0.01·√2 mm (G21; 2·0.001·√2 in under
+  G20) *and* by more than ``SPIRAL_RELATIVE_TOLERANCE`` = 0.1 % of max(r1, r2) (LinuxCNC's
+  ``arc_data_ijk``: either tolerance suffices). Otherwise the arc is a spiral: the radius is
+  interpolated linearly in angle, as LinuxCNC does.
 """
 from __future__ import annotations
 
@@ -80,13 +81,13 @@ def arc_centre(plane: str, ccw: bool, start, end, offsets, radius, inches: bool)
     abs_tol = CENTER_ARC_RADIUS_TOLERANCE_INCH * MM_PER_INCH if inches else CENTER_ARC_RADIUS_TOLERANCE_MM
     abs_err = abs(r1 - r2)
     rel_err = abs_err / max(r1, r2)
-    if abs_err > abs_tol or rel_err > SPIRAL_RELATIVE_TOLERANCE:
+    if abs_err > abs_tol and rel_err > SPIRAL_RELATIVE_TOLERANCE:
         a, b = _AXIS[i1], _AXIS[i2]
         raise ArcError(
             f"radius to end of arc differs from radius to start: start=({a}{s1:.4f},{b}{s2:.4f}) "
             f"center=({a}{c1:.4f},{b}{c2:.4f}) end=({a}{e1:.4f},{b}{e2:.4f}) r1={r1:.4f} "
             f"r2={r2:.4f} abs_err={abs_err:.4g} mm rel_err={rel_err * 100:.4f}% (tolerance "
-            f"{abs_tol:.4g} mm and {SPIRAL_RELATIVE_TOLERANCE * 100:g}%)", "IJK")
+            f"{abs_tol:.4g} mm or {SPIRAL_RELATIVE_TOLERANCE * 100:g}%, both exceeded)", "IJK")
     return c1, c2, r1, r2
 
 

@@ -1,5 +1,9 @@
-"""The codes and words of the dialect: modal groups, supported and unsupported codes
-(LinuxCNC's modal groups; wording of LinuxCNC's and grbl's errors)."""
+"""The codes and words of the dialect: LinuxCNC's modal groups, and every G/M code with its
+status here — supported, recorded (kept in the blocks or reported, no motion), not yet
+supported, or refused with the reason (what a 5-DOF hexapod, offline, cannot do).
+
+Wording of the errors follows LinuxCNC's (``rs274ngc_errors.cc``) where it has one.
+"""
 from __future__ import annotations
 
 
@@ -14,68 +18,171 @@ class LineError(Exception):
         """Which occurrence of ``letter`` in the line (0-based) the caret points at."""
 
 
-def _canonical(value: str) -> str:
-    """'01' -> '1', '61.10' -> '61.1', '0.0' -> '0' (the spelling of a G/M number)."""
-    f = float(value)
-    r = round(f, 1)
-    return str(int(r)) if r == int(r) else f"{r:g}"
+def _g(group: str, *codes: str) -> dict[str, str]:
+    return {c: group for c in codes}
 
 
-# number as written -> code; code -> modal group. G40/G49/G80 select the states this machine is always in
-# (no cutter compensation, no tool length offset, no canned cycle) and are accepted.
-_G = {"0": "G0", "1": "G1", "2": "G2", "3": "G3", "4": "G4", "17": "G17", "18": "G18",
-      "19": "G19", "20": "G20", "21": "G21", "40": "G40", "49": "G49", "54": "G54", "55": "G55",
-      "56": "G56", "57": "G57", "58": "G58", "59": "G59", "61": "G61", "61.1": "G61.1",
-      "64": "G64", "80": "G80", "90": "G90", "91": "G91", "90.1": "G90.1", "91.1": "G91.1",
-      "94": "G94"}
-G_GROUP = {"G0": "motion", "G1": "motion", "G2": "motion", "G3": "motion", "G80": "motion",
-           "G4": "non-modal", "G17": "plane", "G18": "plane", "G19": "plane",
-           "G20": "units", "G21": "units", "G40": "cutter compensation",
-           "G49": "tool length offset", "G90": "distance mode", "G91": "distance mode",
-           "G90.1": "arc distance mode", "G91.1": "arc distance mode", "G94": "feed rate mode",
-           "G61": "path control", "G61.1": "path control", "G64": "path control",
-           **{f"G{c}": "coordinate system" for c in range(54, 60)}}
-G_UNSUPPORTED = {"5", "5.1", "5.2", "5.3", "7", "8", "10", "17.1", "18.1", "19.1", "28", "28.1",
-                 "30", "30.1", "33", "33.1", "38.2", "38.3", "38.4", "38.5", "41", "41.1", "42",
-                 "42.1", "43", "43.1", "43.2", "52", "53", "59.1", "59.2", "59.3", "73", "76",
-                 "81", "82", "83", "84", "85", "86", "87", "88", "89", "92", "92.1", "92.2",
-                 "92.3", "93", "95", "96", "97", "98", "99"}
-_M = {"0": "M0", "1": "M1", "2": "M2", "30": "M30", "3": "M3", "4": "M4", "5": "M5", "6": "M6",
-      "9": "M9"}
-M_GROUP = {"M0": "stopping", "M1": "stopping", "M2": "stopping", "M30": "stopping",
-           "M3": "spindle", "M4": "spindle", "M5": "spindle", "M6": "tool change",
-           "M9": "coolant"}
-M_UNSUPPORTED = {"7", "8", "48", "49", "50", "51", "52", "53", "60", "61", "62", "63", "64",
-                 "65", "66", "67", "68", "70", "71", "72", "73", "98", "99"}
-SUPPORTED_LETTERS = frozenset("ABCFGIJKMNPRSTXYZ")
+# code -> LinuxCNC modal group (interp_internal.hh / the G-code overview of the manual)
+G_GROUP = {
+    **_g("non-modal", "G4", "G10", "G28", "G28.1", "G30", "G30.1", "G52", "G53", "G92",
+         "G92.1", "G92.2", "G92.3"),
+    **_g("motion", "G0", "G1", "G2", "G3", "G5", "G5.1", "G5.2", "G5.3", "G33", "G33.1",
+         "G38.2", "G38.3", "G38.4", "G38.5", "G70", "G71", "G71.1", "G71.2", "G72", "G72.1",
+         "G72.2", "G73", "G74", "G76", "G80", "G81", "G82", "G83", "G84", "G85", "G86", "G87",
+         "G88", "G89"),
+    **_g("plane", "G17", "G18", "G19", "G17.1", "G18.1", "G19.1"),
+    **_g("distance mode", "G90", "G91"),
+    **_g("arc distance mode", "G90.1", "G91.1"),
+    **_g("feed rate mode", "G93", "G94", "G95"),
+    **_g("units", "G20", "G21"),
+    **_g("cutter compensation", "G40", "G41", "G42", "G41.1", "G42.1"),
+    **_g("tool length offset", "G43", "G43.1", "G43.2", "G49"),
+    **_g("return mode", "G98", "G99"),
+    **_g("coordinate system", "G54", "G55", "G56", "G57", "G58", "G59", "G59.1", "G59.2",
+         "G59.3"),
+    **_g("path control", "G61", "G61.1", "G64"),
+    **_g("spindle speed mode", "G96", "G97"),
+    **_g("lathe diameter mode", "G7", "G8"),
+}
+M_GROUP = {
+    **_g("stopping", "M0", "M1", "M2", "M30", "M60"),
+    **_g("tool change", "M6", "M61"),
+    **_g("spindle", "M3", "M4", "M5", "M19"),
+    **_g("coolant", "M7", "M8", "M9"),
+    **_g("override", "M48", "M49", "M50", "M51", "M52", "M53"),
+    **_g("i/o", "M62", "M63", "M64", "M65", "M66", "M67", "M68"),
+    **_g("modal state", "M70", "M71", "M72", "M73"),
+    **_g("subprogram", "M98", "M99"),
+    **{f"M{k}": "user" for k in range(100, 200)},
+}
+
+_HEXAPOD = "this machine is a 5-DOF hexapod mill"
+REFUSED = {
+    "G7": f"lathe diameter mode: {_HEXAPOD}, not a lathe",
+    "G8": f"lathe radius mode: {_HEXAPOD}, not a lathe",
+    "G33": "spindle-synchronized motion (threading): the offline stream has no spindle "
+           "position feedback to synchronize with",
+    "G33.1": "rigid tapping: the offline stream has no spindle position feedback to "
+             "synchronize with",
+    "G76": "lathe threading cycle: the offline stream has no spindle position feedback",
+    "G70": f"lathe finishing cycle: {_HEXAPOD}, not a lathe",
+    "G71": f"lathe roughing cycle: {_HEXAPOD}, not a lathe",
+    "G71.1": f"lathe roughing cycle: {_HEXAPOD}, not a lathe",
+    "G71.2": f"lathe roughing cycle: {_HEXAPOD}, not a lathe",
+    "G72": f"lathe facing cycle: {_HEXAPOD}, not a lathe",
+    "G72.1": f"lathe facing cycle: {_HEXAPOD}, not a lathe",
+    "G72.2": f"lathe facing cycle: {_HEXAPOD}, not a lathe",
+    **{c: "probing: an offline trajectory cannot stop on a probe signal"
+       for c in ("G38.2", "G38.3", "G38.4", "G38.5")},
+    "G95": "feed per revolution: the offline stream has no spindle speed feedback",
+    **{c: "UVW planes: the machine has no U, V, W axes" for c in ("G17.1", "G18.1", "G19.1")},
+    "M19": "spindle orientation: the spindle is not driven by the stream",
+    "M60": "pallet change: the machine has no pallet shuttle",
+    **{c: "digital/analog I/O: no outputs or inputs are driven by the stream"
+       for c in ("M62", "M63", "M64", "M65", "M66", "M67", "M68")},
+}
+"""Codes a hexapod (offline, 5 DOF) cannot run: the reason, after "<code> refused: "."""
+
+NOT_YET = {c: "canned cycles" for c in ("G73", "G74", "G81", "G82", "G83", "G84", "G85", "G86",
+                                          "G87", "G88", "G89", "G98", "G99")}
+NOT_YET.update({c: "splines" for c in ("G5", "G5.1", "G5.2", "G5.3")})
+NOT_YET.update({c: "cutter radius compensation" for c in ("G41", "G42", "G41.1", "G42.1")})
+NOT_YET["G93"] = "inverse time feed"
+NOT_YET.update({c: "modal state save/restore" for c in ("M70", "M71", "M72", "M73")})
+NOT_YET.update({c: "Fanuc-style subprograms" for c in ("M98", "M99")})
+"""LinuxCNC codes that are not (yet) run here: "<code> not supported (<what>)". The modules
+that add them (cycles, splines, cutter compensation, the language layer) remove their entry."""
+
+OTHER_DIALECTS = {
+    "6.2": "G6.2 is Fanuc's NURBS interpolation, not a LinuxCNC code (LinuxCNC: G5.2/G5.3)",
+    "28.2": "G28.2 is the homing cycle of grbl/RepRap controllers, not a LinuxCNC code: the "
+            "machine is homed before a program runs (G28 moves to the stored G28 position)",
+}
+"""Codes of other controllers that users meet, with a message saying what they are."""
+
+SUPPORTED_LETTERS = frozenset("ABCDFGHIJKLMNPQRSTXYZ")
 SPINDLE = {"M3": "cw", "M4": "ccw", "M5": "off"}
+G_TOLERANCE = 0.001
+"""A G number times 10 within this of an integer is that code (LinuxCNC ``read_g``): G1.0001
+is G1, G1.04 is "G-code out of range"."""
+
+_known_g: dict[str, str] = {}
+_known_m: dict[str, str] = {}
 
 
-def _codes(letter: str, values, known: dict, groups: dict, unsupported: set) -> dict[str, str]:
-    """The ``letter`` codes of a line by modal group; raises :class:`LineError`."""
-    codes = {}
+def _name(letter: str, tenths: int) -> str:
+    return f"{letter}{tenths // 10}" if tenths % 10 == 0 else f"{letter}{tenths // 10}.{tenths % 10}"
+
+
+def _gcode(text) -> str:
+    code = _known_g.get(text)
+    if code is not None:
+        return code
+    v = float(text) * 10.0
+    tenths = round(v)
+    if abs(v - tenths) > G_TOLERANCE or tenths < 0:
+        raise LineError(f"G-code out of range: G{text} (G codes have at most one decimal "
+                        f"digit)", "G")
+    code = _name("G", tenths)
+    if code not in G_GROUP:
+        key = code[1:]
+        if key in OTHER_DIALECTS:
+            raise LineError(OTHER_DIALECTS[key], "G")
+        raise LineError(f"unknown g code used: G{text}", "G")
+    if len(_known_g) < 4096:
+        _known_g[text] = code
+    return code
+
+
+def _mcode(text) -> str:
+    code = _known_m.get(text)
+    if code is not None:
+        return code
+    v = float(text)
+    if v != int(v) or v < 0:
+        raise LineError(f"non integer value for integer: M{text} (M codes are integers)", "M")
+    code = f"M{int(v)}"
+    if code not in M_GROUP:
+        raise LineError(f"unknown m code used: M{text}", "M")
+    if len(_known_m) < 4096:
+        _known_m[text] = code
+    return code
+
+
+def status(code: str) -> str | None:
+    """``None`` if ``code`` runs here, else the error message for it."""
+    if code in REFUSED:
+        return f"{code} refused: {REFUSED[code]}"
+    if code in NOT_YET:
+        return f"{code} not supported ({NOT_YET[code]})"
+    return None
+
+
+def _codes(letter, values, parse, groups) -> dict[str, str]:
+    codes: dict[str, str] = {}
     for k, v in enumerate(values):
-        code = known.get(v)
-        if code is None:
-            key = _canonical(v)
-            code = known.get(key)
-            if code is None:
-                if key in unsupported:
-                    raise LineError(f"{letter}{key} not supported", letter, k)
-                raise LineError(f"unknown {letter.lower()} code used: {letter}{v}", letter, k)
+        try:
+            code = parse(v)
+        except LineError as exc:
+            exc.nth = k
+            raise
+        bad = status(code)
+        if bad is not None:
+            raise LineError(bad, letter, k)
         group = groups[code]
-        if group in codes:
+        if group in codes and not (group == "coolant" and {codes[group], code} == {"M7", "M8"}):
             raise LineError(f"two {letter} codes used from the same modal group ({group}): "
                             f"{codes[group]} and {code}", letter, k)
-        codes[group] = code
+        codes[group] = "M7 M8" if group in codes else code
     return codes
 
 
 def gcodes(gs) -> dict[str, str]:
     """The G codes of a line by modal group; raises :class:`LineError`."""
-    return _codes("G", gs, _G, G_GROUP, G_UNSUPPORTED)
+    return _codes("G", gs, _gcode, G_GROUP)
 
 
 def mcodes(ms) -> dict[str, str]:
-    """The M codes of a line by modal group; raises :class:`LineError`."""
-    return _codes("M", ms, _M, M_GROUP, M_UNSUPPORTED)
+    """The M codes of a line by modal group (M7 with M8: ``"M7 M8"``); raises
+    :class:`LineError`."""
+    return _codes("M", ms, _mcode, M_GROUP)

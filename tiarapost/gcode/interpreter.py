@@ -1,9 +1,15 @@
 """The modal interpreter: the words of one line → 5-DOF blocks (LinuxCNC semantics).
 
-State kept between lines (all lengths in mm, frame B): position, tilt angles A/B (degrees),
-motion mode, plane, units, distance modes, work offset, path-control mode, feed, spindle, tool.
-Per line the words are executed in LinuxCNC's order: F, S, T, M6, M3/M4/M5, G4, plane, units,
-work offset, path control, distance modes, motion, then the stop codes.
+State kept between lines (lengths mm, frame B): the programmed tool tip ``pos``, tilts A/B
+(deg), motion mode, plane, units, distance modes, coordinate systems and offsets
+(offsets.py), path control, feed, spindle, coolant, overrides, tools and the tool length
+offset (tools.py), the parameter table ``params`` and the notes ``messages``.
+
+Per line the words run in LinuxCNC's order of execution: feed mode, F, G96/G97 and S, T,
+M6/M61, M3/M4/M5, M7/M8/M9, M48–M53, M100–M199, G4, plane, units (so F is read in the units
+before a G20/G21 of its line), cutter compensation, tool length offset, coordinate system,
+path control, distance modes, return mode, G10/G28/G30/G52/G92, motion (modified by G53),
+then the stop codes.
 
 Tool axis (brief §3): n = Ry(B)·Rx(A)·(0, 0, 1) = (sin B cos A, −sin A, cos A cos B).
 """
@@ -12,17 +18,20 @@ from __future__ import annotations
 import math
 
 from ..blocks import Block, Pose
+from . import modal, offsets, tools
 from .arcs import MM_PER_INCH, PLANES, ArcError, arc_centre, linearise
-from .codes import SPINDLE, SUPPORTED_LETTERS, LineError, gcodes, mcodes
+from .codes import SUPPORTED_LETTERS, LineError, gcodes, mcodes
+from .params import Parameters
 
 _new = object.__new__
 
 
 def make_block(index, line, column, kind, start, end, feed_mm_s, blend, tolerance_mm, dwell_s,
-               spindle, spindle_rpm, tool) -> Block:
-    """``Block(...)`` without the frozen-dataclass ``__init__``: fourteen item stores into the
-    instance ``__dict__`` instead of fourteen ``object.__setattr__`` calls (≈ 1.5× faster, the
-    hot path of a million-line file; ≈ 64 B more per block than ``Block(...)``, whose values
+               spindle, spindle_rpm, tool, tool_length_mm=0.0, coolant="off", css_m_min=0.0,
+               overrides="feed spindle feed_hold") -> Block:
+    """``Block(...)`` without the frozen-dataclass ``__init__``: item stores into the
+    instance ``__dict__`` instead of ``object.__setattr__`` calls (≈ 1.5× faster, the hot
+    path of a million-line file; ≈ 64 B more per block than ``Block(...)``, whose values
     stay inline). Equal to the ``Block`` built the ordinary way (tested)."""
     b = _new(Block)
     d = b.__dict__
@@ -39,6 +48,10 @@ def make_block(index, line, column, kind, start, end, feed_mm_s, blend, toleranc
     d["spindle"] = spindle
     d["spindle_rpm"] = spindle_rpm
     d["tool"] = tool
+    d["tool_length_mm"] = tool_length_mm
+    d["coolant"] = coolant
+    d["css_m_min"] = css_m_min
+    d["overrides"] = overrides
     d["stop"] = None
     return b
 
@@ -71,7 +84,9 @@ class Interpreter:
 
     __slots__ = ("settings", "pos", "a", "b", "n", "pose", "motion", "plane", "unit", "absolute",
                  "ijk_absolute", "offset", "blend", "tolerance", "feed", "spindle", "rpm", "tool",
-                 "selected_tool", "index", "rapid", "chordal")
+                 "selected_tool", "index", "rapid", "chordal", "params", "messages", "cs", "g5x",
+                 "rot", "g92", "simple", "tools", "tool_length", "tlo_mode", "warned_no_table",
+                 "coolant", "css", "css_mode", "overrides", "line")
 
     def __init__(self, settings):
         self.settings = settings
@@ -84,7 +99,6 @@ class Interpreter:
         self.unit = 1.0
         self.absolute = True
         self.ijk_absolute = False
-        self.offset = settings.work_offsets.get("G54", (0.0, 0.0, 0.0))
         self.blend = "exact"
         self.tolerance = 0.0
         self.feed = 0.0
@@ -95,6 +109,59 @@ class Interpreter:
         self.index = 0
         self.rapid = settings.rapid_feed_mm_s
         self.chordal = settings.chordal_tolerance_mm
+        self.messages: list[tuple[int, str]] = []
+        self.line = 0
+        self.tools = (tools.load_tool_table(settings.tool_table)
+                      if settings.tool_table is not None else None)
+        self.tool_length = 0.0
+        self.tlo_mode = "G49"
+        self.warned_no_table = False
+        self.coolant = "off"
+        self.css = 0.0
+        self.css_mode = False
+        self.overrides = "feed spindle feed_hold"
+        self.params = Parameters()
+        self.params.live = self._live
+        self.g92 = (0.0,) * 5
+        self.rot = 0.0
+        offsets.init_params(self)
+        offsets.select(self, 1)
+
+    # -- services for the code modules ----------------------------------------------------
+    def note(self, text: str) -> None:
+        """A note for the user about the current line (drained by the language layer)."""
+        self.messages.append((self.line, text))
+
+    def controlled(self) -> tuple:
+        """The controlled point: the current pose's G (programmed tip − L·n)."""
+        return self.pose.G
+
+    def set_tool_length(self, length_mm: float) -> None:
+        """A new tool length offset: the machine does not move, the programmed tip does."""
+        if length_mm == self.tool_length:
+            return
+        G, n = self.pose.G, self.n
+        self.pos = (G[0] + length_mm * n[0], G[1] + length_mm * n[1], G[2] + length_mm * n[2])
+        self.tool_length = length_mm
+
+    def _live(self, k: int):
+        """Read-only parameters: #5400 tool, #5401–#5409 its offsets, #5410 its diameter,
+        #5420–#5428 the current point (program units and coordinates)."""
+        if 5420 <= k <= 5428:
+            if k >= 5425:
+                return 0.0
+            v = offsets.to_program(self)[k - 5420]
+            return v / self.unit if k < 5423 else v
+        if 5400 <= k <= 5410:
+            if k == 5400:
+                return float(self.tool)
+            if k == 5403:
+                return self.tool_length / self.unit
+            if k == 5410:
+                t = self.tools.get(self.tool) if self.tools else None
+                return (t.diameter_mm if t else 0.0) / self.unit
+            return 0.0
+        return None
 
     # -- one line -------------------------------------------------------------------------
     def execute(self, words, line: int, column: int):
@@ -125,55 +192,51 @@ class Interpreter:
         if not vals.keys() <= SUPPORTED_LETTERS:
             bad = sorted(vals.keys() - SUPPORTED_LETTERS)[0]
             raise LineError(f"{bad} word not supported", bad)
-        codes = gcodes(gs) if gs else {}
-        stop = None
-        if ms:
-            mc = mcodes(ms)
-            stop = mc.get("stopping")
-        else:
-            mc = None
-        if "N" in vals:
-            del vals["N"]
-        if "F" in vals:
+        self.line = line
+        codes = gcodes(gs) if gs else _NONE
+        mc = mcodes(ms) if ms else _NONE
+        vals.pop("N", None)
+        if "C" in vals and abs(float(vals.pop("C"))) > _ANGLE_ZERO_DEG:
+            raise LineError("non-zero C word refused: a hexapod has 5 DOF here, the spin of "
+                            "the tool about its axis n is not programmable (C must be 0)", "C")
+        if "F" in vals:                      # before G20/G21 of the line (LinuxCNC)
             f = float(vals.pop("F"))
             if f < 0:
                 raise LineError("negative F word used", "F")
-            f_word = f
-        else:
-            f_word = None
-        if "S" in vals:
-            s = float(vals.pop("S"))
-            if s < 0:
-                raise LineError("negative spindle speed used (S)", "S")
-            self.rpm = s
+            self.feed = f * self.unit / 60.0
+        modal.spindle_speed(self, codes.get("spindle speed mode"), vals)
         if "T" in vals:
-            t = float(vals.pop("T"))
-            if t < 0 or t != int(t):
-                raise LineError("T word must be a non-negative integer tool number", "T")
-            self.selected_tool = int(t)
-        if "C" in vals and abs(float(vals.pop("C"))) > _ANGLE_ZERO_DEG:
-            raise LineError("non-zero C word: the spin of the tool about its axis n is not "
-                            "programmable on this machine (use A and B tilts; C must be 0)", "C")
-        blocks = []
+            tools.select_tool(self, vals)
         if mc:
-            if "tool change" in mc:
-                self.tool = self.selected_tool
-            sp = mc.get("spindle")
-            if sp is not None:
-                self.spindle = SPINDLE[sp]
+            modal.m_codes(self, mc, vals)
+        blocks = []
+        nonmodal = codes.get("non-modal")
+        if nonmodal == "G4":
+            blocks.append(self._dwell(vals, line, column))
         if codes:
-            if "non-modal" in codes:  # G4
-                blocks.append(self._dwell(vals, line, column))
             self._modal(codes, vals)
-        if f_word is not None:
-            self.feed = f_word * self.unit / 60.0
-        motion = codes.get("motion", self.motion) if codes else self.motion
+        motion = codes.get("motion", self.motion)
+        if nonmodal in _AXIS_NONMODAL:
+            if "motion" in codes and vals.keys() & _AXES:
+                raise LineError(f"cannot use two G codes that both use axis values: "
+                                f"{nonmodal} and {codes['motion']}", "G", 1)
+            blocks.extend(self._nonmodal(nonmodal, vals, line, column))
+        elif nonmodal in ("G28.1", "G30.1"):
+            offsets.store_home(self, nonmodal)
+        elif nonmodal in ("G92.1", "G92.2", "G92.3"):
+            offsets.g92(self, vals, nonmodal)
+        self._unused(vals, motion)
         axes = vals.keys() & _AXES
         arcwords = vals.keys() & _ARC_WORDS
-        if "P" in vals:
-            raise LineError("P word with no G4 or G64 to use it", "P")
-        letter = "G" if codes and "motion" in codes else (min(axes) if axes else None)
-        if motion in ("G2", "G3"):
+        letter = "G" if "motion" in codes else (min(axes) if axes else None)
+        if nonmodal == "G53":
+            if motion not in ("G0", "G1"):
+                raise LineError(f"must use G0 or G1 with G53 (found {motion})", "G")
+            if not self.absolute:
+                raise LineError("cannot use G53 incremental (G91)", "G")
+            if axes:
+                blocks.append(self._machine_move(motion, vals, line, column, letter))
+        elif motion in ("G2", "G3"):
             if arcwords and not axes:
                 raise LineError(f"all axes missing with {motion}: an arc needs its end point "
                                 f"(for a full circle give the start point)", min(arcwords))
@@ -190,7 +253,15 @@ class Interpreter:
                 b = self._line(motion, vals, line, column, letter)
                 if b is not None:
                     blocks.append(b)
-        return blocks, stop
+        return blocks, (mc.get("stopping") if mc else None)
+
+    def _unused(self, vals, motion):
+        """Words no code of the line used (LinuxCNC's "X word with no … to use it")."""
+        for w, users in _WORD_USERS.items():
+            if w in vals:
+                if w == "R" and motion in ("G2", "G3"):
+                    continue
+                raise LineError(f"{w} word with no {users} to use it", w)
 
     def fast(self, vals, line, column):
         """A line of only distinct X Y Z A B F words (no G/M) in G0/G1. Returns the new block
@@ -215,21 +286,24 @@ class Interpreter:
     def fast_rows(self, rows, start, base, out):
         """Execute the fast rows ``rows[start:]`` (``syntax.row_regex``: ``(lead, X, Y, Z, A,
         B, F, other)`` number texts, "" when absent; row k is source line ``base + k + 1``)
-        while the state is absolute G0/G1, appending their blocks to ``out``.
+        while the state is absolute G0/G1 without rotation or A/B offsets, appending their
+        blocks to ``out``.
 
         Returns the index of the first row not executed: one with ``other`` (not a fast row),
-        or ``start`` when the modal state is not absolute G0/G1. The bulk of a CAM program
+        or ``start`` when the modal state is not one of those. The bulk of a CAM program
         runs here, the state in local variables. A bad row raises :class:`LineError` with
         ``.row`` = its index, the state being that before the row."""
         motion = self.motion
-        if not self.absolute or (motion != "G1" and motion != "G0"):
+        if not self.absolute or not self.simple or (motion != "G1" and motion != "G0"):
             return start
         rapid = motion == "G0"
         kind = "rapid" if rapid else "linear"
         pos, n, pose, a0, b0 = self.pos, self.n, self.pose, self.a, self.b
         index, feed, u = self.index, self.feed, self.unit
         ox, oy, oz = self.offset
+        tl = self.tool_length
         blend, tol, spindle, rpm, tool = self.blend, self.tolerance, self.spindle, self.rpm, self.tool
+        coolant, css, ovr = self.coolant, self.css, self.overrides
         append = out.append
         i = start
         try:
@@ -266,7 +340,8 @@ class Interpreter:
                         self._feed_for("G1", min(L for L, v in zip("XYZAB", (x, y, z, a, b)) if v))
                 new = _new(Pose)
                 d = new.__dict__
-                d["G"] = end
+                d["G"] = end if not tl else (end[0] - tl * nn[0], end[1] - tl * nn[1],
+                                             end[2] - tl * nn[2])
                 d["n"] = nn
                 blk = _new(Block)          # == make_block(...), inlined
                 d = blk.__dict__
@@ -283,6 +358,10 @@ class Interpreter:
                 d["spindle"] = spindle
                 d["spindle_rpm"] = rpm
                 d["tool"] = tool
+                d["tool_length_mm"] = tl
+                d["coolant"] = coolant
+                d["css_m_min"] = css
+                d["overrides"] = ovr
                 d["stop"] = None
                 append(blk)
                 index += 1
@@ -305,17 +384,26 @@ class Interpreter:
         c = codes.get("units")
         if c:
             self.unit = MM_PER_INCH if c == "G20" else 1.0
+        c = codes.get("cutter compensation")   # G40 (G41/G42: cutcomp.py, not yet)
+        c = codes.get("tool length offset")
+        if c:
+            tools.length_offset(self, c, vals)
         c = codes.get("coordinate system")
         if c:
-            self.offset = self.settings.work_offsets.get(c, (0.0, 0.0, 0.0))
+            offsets.select(self, offsets.CS_CODES.index(c) + 1)
         c = codes.get("path control")
         if c:
             self.blend = "blended" if c == "G64" else "exact"
             if c == "G64":
-                p = float(vals.pop("P")) if "P" in vals else 0.0
+                p = float(vals.pop("P")) * self.unit if "P" in vals else \
+                    self.settings.path_tolerance_mm
                 if p < 0:
                     raise LineError("negative P word used with G64 (path tolerance)", "P")
-                self.tolerance = p * self.unit
+                if "Q" in vals:
+                    vals.pop("Q")
+                    self.note("G64 Q (LinuxCNC's naive CAM tolerance) ignored: the blocks are "
+                              "blended within P")
+                self.tolerance = p
             else:
                 self.tolerance = 0.0
         c = codes.get("distance mode")
@@ -328,6 +416,38 @@ class Interpreter:
         if c:
             self.motion = c
 
+    def _nonmodal(self, code, vals, line, column):
+        """G10, G28, G30, G52, G92: the codes that take the line's axis words."""
+        if code == "G10":
+            if "L" not in vals:
+                raise LineError("line with G10 does not have L1, L10, L11, L2 or L20", "G")
+            lw = float(vals.pop("L"))
+            if lw in (2.0, 20.0):
+                offsets.g10_cs(self, vals, int(lw))
+            elif lw in (1.0, 10.0, 11.0):
+                tools.g10_tool(self, vals, int(lw))
+            else:
+                raise LineError("line with G10 does not have L1, L10, L11, L2 or L20", "L")
+            return ()
+        if code in ("G92", "G52"):
+            offsets.g92(self, vals, code)
+            return ()
+        # G28 / G30: a rapid to the intermediate point (if axes given), then to the home
+        axes = vals.keys() & _AXES
+        blocks = []
+        given = {"XYZAB".index(L) for L in axes}
+        if axes:
+            b = self._line("G0", vals, line, column, "G")
+            if b is not None:
+                blocks.append(b)
+            for L in axes:
+                del vals[L]
+        G, a, b = offsets.home_target(self, code, given)
+        b = self._to_controlled("G0", G, a, b, line, column, "G")
+        if b is not None:
+            blocks.append(b)
+        return blocks
+
     # -- moves ------------------------------------------------------------------------------
     def _dwell(self, vals, line, column):
         if "P" not in vals:
@@ -335,17 +455,23 @@ class Interpreter:
         p = float(vals.pop("P"))
         if p < 0:
             raise LineError("negative P word used with G4 (dwell time in seconds)", "P")
-        blk = make_block(self.index, line, column, "dwell", self.pose, self.pose, 0.0, self.blend,
-                    self.tolerance, p, self.spindle, self.rpm, self.tool)
+        return self._block("dwell", self.pose, 0.0, p, line, column)
+
+    def _block(self, kind, new, feed, dwell, line, column):
+        blk = make_block(self.index, line, column, kind, self.pose, new, feed, self.blend,
+                         self.tolerance, dwell, self.spindle, self.rpm, self.tool,
+                         self.tool_length, self.coolant, self.css, self.overrides)
         self.index += 1
         return blk
 
     def _target(self, vals):
-        """End point (mm, frame B) and tilts (deg) of a move from the axis words."""
-        x, y, z = self.pos
+        """End point (tip, mm, frame B) and tilts (deg) of a move from the axis words."""
         u = self.unit
         g = vals.get
         vx, vy, vz, va, vb = g("X"), g("Y"), g("Z"), g("A"), g("B")
+        if not self.simple:
+            return self._target_general(vx, vy, vz, va, vb)
+        x, y, z = self.pos
         if self.absolute:
             ox, oy, oz = self.offset
             if vx is not None:
@@ -367,6 +493,21 @@ class Interpreter:
             b = self.b if vb is None else self.b + float(vb)
         return (x, y, z), a, b
 
+    def _target_general(self, vx, vy, vz, va, vb):
+        """:meth:`_target` with a rotated coordinate system or A/B offsets."""
+        u = self.unit
+        if self.absolute:
+            p = list(offsets.to_program(self))
+            for j, v in enumerate((vx, vy, vz, va, vb)):
+                if v is not None:
+                    p[j] = float(v) * (u if j < 3 else 1.0)
+            return offsets.to_machine(self, p)
+        dx, dy = offsets.rotate_delta(self, float(vx or 0.0) * u, float(vy or 0.0) * u)
+        x, y, z = self.pos
+        a = self.a + float(va or 0.0)
+        b = self.b + float(vb or 0.0)
+        return (x + dx, y + dy, z + float(vz or 0.0) * u), a, b
+
     def _feed_for(self, motion, letter):
         """(kind, feed mm/s) of a move; G1/G2/G3 need a feed in force (LinuxCNC, grbl error 22)."""
         if motion == "G0":
@@ -379,6 +520,10 @@ class Interpreter:
     def _line(self, motion, vals, line, column, letter):
         """A straight G0/G1 move (``None`` if it moves nothing); the hot path, kept tight."""
         end, a, b = self._target(vals)
+        return self._move(motion, end, a, b, line, column, letter, vals)
+
+    def _move(self, motion, end, a, b, line, column, letter, vals=None):
+        """A straight move of the tip to ``end`` with tilts (a, b)."""
         if a != self.a or b != self.b:
             ar, br = a * _RAD, b * _RAD
             ca = _cos(ar)
@@ -394,22 +539,43 @@ class Interpreter:
             if feed <= 0.0:
                 self._feed_for(motion, letter or min(vals))   # raises
         self.a, self.b = a, b
-        new = make_pose(end, n)
-        blk = make_block(self.index, line, column, kind, self.pose, new, feed, self.blend,
-                         self.tolerance, 0.0, self.spindle, self.rpm, self.tool)
-        self.index += 1
+        tl = self.tool_length
+        G = end if not tl else (end[0] - tl * n[0], end[1] - tl * n[1], end[2] - tl * n[2])
+        new = make_pose(G, n)
+        blk = self._block(kind, new, feed, 0.0, line, column)
         self.pos, self.n, self.pose = end, n, new
         return blk
+
+    def _to_controlled(self, motion, G, a, b, line, column, letter):
+        """A straight move whose end is given as the controlled point (G53, G28, G30)."""
+        n = tool_axis(a, b) if (a != self.a or b != self.b) else self.n
+        tl = self.tool_length
+        end = (G[0] + tl * n[0], G[1] + tl * n[1], G[2] + tl * n[2]) if tl else tuple(G)
+        return self._move(motion, end, a, b, line, column, letter)
+
+    def _machine_move(self, motion, vals, line, column, letter):
+        """G53: the axis words are machine coordinates (frame B) of the controlled point."""
+        c = list(self.controlled())
+        u = self.unit
+        for j, L in enumerate("XYZ"):
+            if L in vals:
+                c[j] = float(vals[L]) * u
+        a = float(vals["A"]) if "A" in vals else self.a
+        b = float(vals["B"]) if "B" in vals else self.b
+        return self._to_controlled(motion, c, a, b, line, column, letter or min(vals.keys() & _AXES))
 
     def _arc(self, motion, vals, arcwords, line, column, letter):
         (i1, i2, _), (l1, l2) = PLANES[self.plane]
         kind, feed = self._feed_for(motion, letter)
         end, a, b = self._target(vals)
         ccw = motion == "G3"
+        if self.rot and self.plane != "G17":
+            raise LineError(f"{motion} in {self.plane} with a rotated coordinate system "
+                            f"(G10 L2 R) is not supported", "G")
         if "R" in arcwords:
             if arcwords - {"R"}:
                 raise LineError("cannot mix R with I, J or K in one arc", "R")
-            radius, offsets = float(vals["R"]) * self.unit, None
+            radius, centre = float(vals["R"]) * self.unit, None
         else:
             wrong = arcwords - {l1, l2}
             if wrong:
@@ -418,15 +584,20 @@ class Interpreter:
                                 f"(expected {l1} and {l2})", w)
             if not arcwords:
                 raise LineError(f"{motion} arc needs I J K or R words", "G")
-            o1, o2 = (float(vals.get(l1, 0.0)) * self.unit, float(vals.get(l2, 0.0)) * self.unit)
+            o = [0.0, 0.0, 0.0]
+            o[i1] = float(vals.get(l1, 0.0)) * self.unit
+            o[i2] = float(vals.get(l2, 0.0)) * self.unit
             if self.ijk_absolute:
-                off = self.offset
-                offsets = (o1 + off[i1], o2 + off[i2])
+                p = list(offsets.to_program(self))
+                p[i1], p[i2] = o[i1], o[i2]
+                c3, _, _ = offsets.to_machine(self, p)
             else:
-                offsets = (self.pos[i1] + o1, self.pos[i2] + o2)
+                dx, dy = offsets.rotate_delta(self, o[0], o[1])
+                c3 = (self.pos[0] + dx, self.pos[1] + dy, self.pos[2] + o[2])
+            centre = (c3[i1], c3[i2])
             radius = None
         try:
-            cr = arc_centre(self.plane, ccw, self.pos, end, offsets, radius, self.unit != 1.0)
+            cr = arc_centre(self.plane, ccw, self.pos, end, centre, radius, self.unit != 1.0)
         except ArcError as exc:
             letter = exc.letter if exc.letter != "IJK" else (l1 if l1 in vals else l2)
             raise LineError(str(exc), letter) from None
@@ -434,22 +605,22 @@ class Interpreter:
         a0, b0 = self.a, self.b
         rot = a != a0 or b != b0
         blocks = []
-        start = self.pose
+        tl = self.tool_length
+        n = self.n
         for k, p in enumerate(pts.tolist()):
             if rot:
                 n = tool_axis(a0 + (a - a0) * fr[k], b0 + (b - b0) * fr[k])
-            else:
-                n = self.n
             p = end if k == len(fr) - 1 else tuple(p)
+            if tl:
+                p = (p[0] - tl * n[0], p[1] - tl * n[1], p[2] - tl * n[2])
             new = make_pose(p, n)
-            blocks.append(make_block(self.index, line, column, kind, start, new, feed, self.blend,
-                                self.tolerance, 0.0, self.spindle, self.rpm, self.tool))
-            self.index += 1
-            start = new
-        self.pos, self.n, self.pose, self.a, self.b = end, start.n, start, a, b
+            blocks.append(self._block(kind, new, feed, 0.0, line, column))
+            self.pose = new
+        self.pos, self.n, self.a, self.b = end, n, a, b
         return blocks
 
 
+_NONE: dict = {}
 _ANGLE_ZERO_DEG = 1e-9
 """A C word smaller than this (degrees) counts as zero."""
 _RAD = math.pi / 180.0
@@ -457,3 +628,7 @@ _sin, _cos = math.sin, math.cos
 _AXES = frozenset("XYZAB")
 FAST_LETTERS = frozenset("XYZABF")
 _ARC_WORDS = frozenset("IJKR")
+_AXIS_NONMODAL = ("G10", "G28", "G30", "G52", "G92")
+_WORD_USERS = {"P": "G4, G10, G64, M50–M53 or M100–M199", "L": "G10",
+               "H": "G43 or G43.2", "D": "G96", "Q": "G64, M61 or M100–M199",
+               "R": "G2, G3 or G10 L2"}

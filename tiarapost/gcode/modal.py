@@ -1,0 +1,79 @@
+"""The recorded modal codes: spindle speed mode (G96/G97) and S, spindle (M3/M4/M5),
+coolant (M7/M8/M9), override switches (M48–M53), user M codes (M100–M199, reported) and
+the tool change codes (tools.py). None of them moves the machine; the blocks carry their
+state (``Block.spindle``, ``spindle_rpm``, ``css_m_min``, ``coolant``, ``overrides``).
+"""
+from __future__ import annotations
+
+from .codes import SPINDLE, LineError
+from . import tools
+
+M_PER_FOOT = 0.3048
+OVERRIDES = ("feed", "spindle", "feed_hold", "adaptive")
+"""The switches of M48–M53 in ``Block.overrides`` order; LinuxCNC starts with feed and
+spindle override and feed hold enabled, adaptive feed disabled."""
+_SWITCH = {"M50": ("feed",), "M51": ("spindle",), "M52": ("adaptive",), "M53": ("feed_hold",),
+           "M48": ("feed", "spindle"), "M49": ("feed", "spindle")}
+
+
+def spindle_speed(it, code, vals) -> None:
+    """G96 [D] (constant surface speed; S in m/min, ft/min under G20) / G97 (S in rpm),
+    then S (LinuxCNC sets the mode before the speed)."""
+    if code == "G96":
+        it.css_mode = True
+        if "D" in vals:
+            d = float(vals.pop("D"))
+            if d < 0:
+                raise LineError("negative D word used with G96 (maximum spindle speed)", "D")
+            it.note(f"G96 D{d:g}: maximum spindle speed recorded only (the spindle is not "
+                    f"driven by the stream)")
+    elif code == "G97":
+        it.css_mode = False
+        it.css = 0.0
+    if "S" in vals:
+        s = float(vals.pop("S"))
+        if s < 0:
+            raise LineError("negative spindle speed used (S)", "S")
+        if it.css_mode:
+            it.css = s * (M_PER_FOOT if it.unit != 1.0 else 1.0)
+        else:
+            it.rpm = s
+
+
+def _p_flag(vals, code: str) -> bool:
+    """P of M50–M53: absent or 1 = enable, 0 = disable."""
+    if "P" not in vals:
+        return True
+    p = float(vals.pop("P"))
+    if p not in (0.0, 1.0):
+        raise LineError(f"P word of {code} must be 0 (disable) or 1 (enable)", "P")
+    return p == 1.0
+
+
+def m_codes(it, mc, vals) -> None:
+    """The M codes of one line, in LinuxCNC's order (the stop codes are the caller's)."""
+    c = mc.get("tool change")
+    if c:
+        tools.change_tool(it, c, vals)
+    c = mc.get("spindle")
+    if c:
+        it.spindle = SPINDLE[c]
+    c = mc.get("coolant")
+    if c:
+        on = set() if c == "M9" or it.coolant == "off" else set(it.coolant.split("+"))
+        if "M7" in c:
+            on.add("mist")
+        if "M8" in c:
+            on.add("flood")
+        it.coolant = "+".join(k for k in ("mist", "flood") if k in on) or "off"
+    c = mc.get("override")
+    if c:
+        on = set(it.overrides.split())
+        enable = c == "M48" or (c != "M49" and _p_flag(vals, c))
+        for k in _SWITCH[c]:
+            (on.add if enable else on.discard)(k)
+        it.overrides = " ".join(k for k in OVERRIDES if k in on)
+    c = mc.get("user")
+    if c:
+        args = " ".join(f"{w}{float(vals.pop(w)):g}" for w in ("P", "Q") if w in vals)
+        it.note(f"{c}{' ' + args if args else ''}: user M-code reported, not run")

@@ -245,7 +245,7 @@ def test_ijk_radius_difference_tolerances(settings):
     e = err("G0 X0 Y0\nG2 X0 Y-20.03 I0 J-10 F600", settings)
     assert "radius to end of arc differs from radius to start" in e.message
     assert "0.02828 mm or 0.1%, both exceeded" in e.message
-    assert e.column == e.source_line.index("J") + 1
+    assert e.column == e.source_line.index("I") + 1
 
 
 def test_arc_errors(settings):

@@ -1,4 +1,5 @@
 """`tiarapost compile` on the bundled examples: exit codes, JSON summary, verify/info/plot."""
+import io
 import json
 from pathlib import Path
 
@@ -29,7 +30,8 @@ def test_examples_compile_and_verify(capsys, tmp_path, example, mode):
     if mode == "cartesian":   # path tolerance, or the program's G64 P corner rounding
         p = {"five_axis.ngc": 0.02}.get(example, 0.0)
         assert d["deviation"]["max_mm"] <= max(1e-3, p)
-    assert len(d["blocks"]) > 0 and "feed_achieved_mm_s" in d["blocks"][0]
+    assert "blocks" not in d and d["blocks_total"] > 0 and "per_block_max_mm" not in d["deviation"]
+    assert d["feasibility"]["feasible"] and d["bytes_per_sample"] > 0
     assert run(capsys, "verify", out)[0] == 0
     code, info, _ = run(capsys, "info", out, "--json")
     assert code == 0 and json.loads(info)["samples"] == d["samples"]
@@ -61,3 +63,64 @@ def test_time_bound_reported_and_respected(capsys, tmp_path):
     tb = json.loads(doc)["time_bound"]
     assert code == 0 and tb["lower_bound_s"] > 0
     assert tb["program_time_s"] >= 0.99 * tb["lower_bound_s"]     # toppra grid: ≈1 % slack
+
+
+def test_json_summary_and_per_block_detail(capsys, tmp_path):
+    out, rows = tmp_path / "o.mcap", tmp_path / "blocks.json"
+    code, doc, err = run(capsys, "compile", EXAMPLES / "rectangle_blended.ngc", "-o", out,
+                         "--json", "--blocks-json", rows)
+    assert code == 0, err
+    d = json.loads(doc)
+    assert "blocks" not in d and isinstance(d["warnings"], list)
+    assert set(d["feasibility"]) >= {"feasible", "worst", "blocks_total", "flagged_total"}
+    per = json.loads(rows.read_text())
+    assert len(per) > 0
+    assert {"feed_achieved_mm_s", "deviation_max_mm", "line"} <= set(per[0])
+    code, doc, _ = run(capsys, "compile", EXAMPLES / "rectangle_blended.ngc", "-o", out,
+                       "--json", "--blocks")
+    assert code == 0 and json.loads(doc)["blocks"] == per
+
+
+class _Tty(io.StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_follows_the_blocks_and_ends_at_100():
+    from tiarapost.blocks import Block, Pose
+    from tiarapost.commands.compile import Progress
+
+    blocks = [Block(index=i, line=i + 1, column=1, kind="linear",
+                    start=Pose((0.0, 0.0, 2100.0 + i), (0.0, 0.0, 1.0)),
+                    end=Pose((0.0, 0.0, 2101.0 + i), (0.0, 0.0, 1.0)), feed_mm_s=10.0)
+              for i in range(10)]
+    tty = _Tty()
+    p = Progress(blocks, 1000, stream=tty)
+    fr = []
+    for k, b in [(100, 0), (5000, 3), (20000, 5), (90000, 9), (95000, 9)]:
+        p(k, b)          # far past the projected 1000 samples: still below 100 %
+        fr.append(p.frac)
+        p.last = -1.0    # draw every call
+    assert fr == sorted(fr) and fr[-1] < 1.0 and fr[1] == pytest.approx(0.3)
+    assert "100.0%" not in tty.getvalue()
+    p.close(95000)
+    assert "100.0%" in tty.getvalue() and tty.getvalue().endswith("\n")
+    quiet = _Tty()
+    q = Progress(blocks, 1000, quiet=True, stream=quiet)
+    q(10, 1)
+    q.close(10)
+    assert quiet.getvalue() == ""
+    pipe = io.StringIO()         # not a terminal: silent
+    r = Progress(blocks, 1000, stream=pipe)
+    r(10, 1)
+    r.close(10)
+    assert pipe.getvalue() == ""
+
+
+def test_size_warning_before_the_work(capsys, tmp_path, monkeypatch):
+    import tiarapost.commands.compile as cc
+
+    monkeypatch.setattr(cc, "SIZE_WARNING_BYTES", 1.0)
+    code, _, err = run(capsys, "compile", EXAMPLES / "rectangle_blended.ngc", "-o",
+                       tmp_path / "o.mcap", "--quiet")
+    assert code == 0 and "warning: the stream will be at least" in err

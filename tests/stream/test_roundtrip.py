@@ -115,7 +115,7 @@ def test_writes_chunk_by_chunk(tmp_path):
             yield c
 
     write_stream(tmp_path / "a.mcap", gen(), make_meta(),
-                 progress=lambda k: seen.append(("progress", k)))
+                 progress=lambda k, b: seen.append(("progress", k)))
     kinds = [kind for kind, _ in seen]
     assert kinds.index("progress") < len(kinds) - kinds[::-1].index("chunk") - 1
     assert seen[-1] == ("progress", 30000)

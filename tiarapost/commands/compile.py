@@ -1,14 +1,23 @@
 """tiarapost compile: part program → verified six-axis setpoint stream (MCAP)."""
 from __future__ import annotations
 
+from typing import Iterator
+
 import sys
+import time
 
 from ..limits import DEFAULT_MAX_DURATION_S
 from ..outputs import check_output
-from ._common import (add_program_arguments, eprint, finite, load_machine,
-                      load_program_from_args, print_json)
+from ._common import (add_blocks_arguments, add_program_arguments, eprint, finite,
+                      load_machine, load_program_from_args, print_json, write_blocks_json)
 
 HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
+#: warn before the work when the projected stream (a lower bound) is larger than this
+SIZE_WARNING_BYTES = 2e9
+#: the progress line is redrawn at most this often (s)
+PROGRESS_INTERVAL_S = 0.2
+#: flagged blocks of the feasibility summary in the compile document (all: check --json)
+SUMMARY_FLAGGED_BLOCKS = 10
 
 
 def add_arguments(p):
@@ -33,26 +42,85 @@ def add_arguments(p):
                    help="refuse a program whose time (a lower bound from its blocks, motion and "
                         f"dwells) passes S seconds (default {DEFAULT_MAX_DURATION_S:g} = 24 h; "
                         "inf: none)")
-    p.add_argument("--json", action="store_true", help="summary as one JSON document")
+    p.add_argument("--json", action="store_true",
+                   help="a summary as one JSON document (counts, duration, peaks, deviation, "
+                        "feasibility, warnings); per-block detail with --blocks")
+    add_blocks_arguments(p)
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
 
 
-class _Progress:
-    """A one-line progress bar on a terminal (stderr); silent otherwise."""
+def block_times_s(blocks):
+    """Each block's time from the projection's own rule (length / feed, or the dwell), s."""
+    import numpy as np
 
-    def __init__(self, total_samples: int):
-        self.total = max(int(total_samples), 1)
-        self.tty = sys.stderr.isatty()
+    return np.fromiter((b.dwell_s if b.kind == "dwell" else
+                        b.length_mm / b.feed_mm_s if b.feed_mm_s > 0 else 0.0 for b in blocks),
+                       float, len(blocks))
 
-    def __call__(self, done: int) -> None:
-        if self.tty:
-            frac = min(done / self.total, 1.0)
-            bar = "#" * int(30 * frac)
-            sys.stderr.write(f"\rcompile [{bar:<30}] {100 * frac:5.1f}%  {done:,} samples")
-            sys.stderr.flush()
 
-    def close(self) -> None:
-        if self.tty:
-            sys.stderr.write("\n")
+class Progress:
+    """A one-line progress bar on a terminal (stderr); silent otherwise or with ``quiet``.
+
+    The fraction done is the projected program time of the blocks already written (the
+    writer reports the last block of each chunk) over the whole program's: it grows with the
+    work and reaches 100 % only when the last sample is written, however far the real sample
+    count passes the projected one (a lower bound). Shown with the samples written, the
+    projected total, the rate and the time left at that rate.
+    """
+
+    def __init__(self, blocks, projected_samples: int, *, quiet: bool = False, stream=None):
+        import numpy as np
+
+        self.stream = stream or sys.stderr
+        self.on = not quiet and self.stream.isatty()
+        self.projected = int(projected_samples)
+        cum = np.cumsum(block_times_s(blocks)) if self.on else np.zeros(0)
+        self.cum = cum / cum[-1] if len(cum) and cum[-1] > 0 else cum
+        self.t0 = time.monotonic()
+        self.last = -1.0
+        self.frac = 0.0
+
+    def fraction(self, block: int | None) -> float:
+        """Share of the program (by projected time) up to and including ``block``, < 1."""
+        if block is None or not len(self.cum):
+            return self.frac
+        # the last block of a chunk is still in progress: count the blocks before it
+        f = float(self.cum[block - 1]) if 0 < block <= len(self.cum) else 0.0
+        self.frac = max(self.frac, min(f, 0.999))
+        return self.frac
+
+    def __call__(self, done: int, block: int | None = None) -> None:
+        if not self.on:
+            return
+        frac = self.fraction(block)
+        now = time.monotonic()
+        if now - self.last < PROGRESS_INTERVAL_S:
+            return
+        self.last = now
+        self._draw(done, frac, now - self.t0)
+
+    def _draw(self, done: int, frac: float, elapsed: float) -> None:
+        rate = done / elapsed if elapsed > 0 else 0.0
+        left = elapsed * (1 - frac) / frac if 0 < frac < 1 else 0.0
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\rcompile [{bar:<30}] {100 * frac:5.1f}%  {done:,} samples "
+                          f"(≥ {self.projected:,} projected)  {rate / 1e3:,.0f}k/s  "
+                          f"{_hms(left)} left ")
+        self.stream.flush()
+
+    def close(self, done: int | None = None) -> None:
+        """End the line; ``done``: the final sample count (drawn at 100 %)."""
+        if self.on:
+            if done is not None:
+                self._draw(done, 1.0, time.monotonic() - self.t0)
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _hms(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}" if s >= 3600 else \
+        f"{s // 60}:{s % 60:02d}"
 
 
 def run(args) -> int:
@@ -63,6 +131,8 @@ def run(args) -> int:
     finite(args.path_tolerance, "--path-tolerance", positive=True)
     finite(args.max_duration, "--max-duration", positive=True, allow_inf=True)
     out = check_output(args.output, "stream")   # milliseconds, before minutes of work
+    if args.blocks_json:
+        check_output(args.blocks_json, "per-block JSON")
     machine = load_machine(args)
     program, text = load_program_from_args(args, machine.config)
     options = CompileOptions(interpolation=args.interpolation, force=args.force,
@@ -70,26 +140,39 @@ def run(args) -> int:
                              thesis_short_moves=args.thesis_short_moves,
                              max_duration_s=args.max_duration)
     projection = project(program.blocks, machine.servo.sample_period_s, options.max_duration_s)
+    if projection.bytes > SIZE_WARNING_BYTES:
+        eprint(f"warning: the stream will be at least {projection.bytes / 1e9:.1f} GB "
+               f"({projection.samples:,} samples, {projection.duration_s / 3600:.2f} h of "
+               f"program time) in {out}'s directory")
     report = check_program(machine, program.blocks)
     if not report.feasible and not args.force:
         if args.json:
-            print_json({"compiled": False, "report": report.to_dict()})
+            print_json({"compiled": False, "report": report.to_dict(all_blocks=args.blocks)})
         else:
             eprint(report.table())
             eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
                    "inspection only)")
         return 1
-    progress = _Progress(projection.samples)
+    progress = Progress(program.blocks, projection.samples, quiet=args.quiet)
+    done = None
     try:
         result = compile_program(machine, program.blocks, out, program_name=program.name,
                                  program_text=text, options=options, progress=progress,
                                  report=report, projection=projection)
+        done = result.samples
     finally:
-        progress.close()
-    doc = {**result.to_dict(), "projected": projection.to_dict()}
+        progress.close(done)
+    doc, per_block = summary(result, report, projection)
     if args.time_bound:
         doc["time_bound"] = _time_bound(machine, program.blocks, options, result.duration_s)
+    for w in doc["warnings"]:
+        eprint(f"warning: {w}")
+    if args.blocks_json:
+        write_blocks_json(args.blocks_json, per_block)
+        eprint(f"wrote {args.blocks_json}")
     if args.json:
+        if args.blocks:
+            doc["blocks"] = list(per_block)
         print_json({"compiled": True, **doc})
         return 0
     dev = doc["deviation"]
@@ -110,6 +193,34 @@ def run(args) -> int:
         eprint(f"WARNING: {result.stream.path}: written because of --force from an infeasible "
                "program: for inspection (info, plot, Foxglove) only; verify and play refuse it")
     return 0
+
+
+def summary(result, report, projection) -> tuple[dict, "Iterator[dict]"]:
+    """(The ``compile --json`` summary, an iterator of per-block rows for --blocks).
+
+    The summary has counts, duration, size, peaks, the deviation (without its per-block
+    list), warnings and the feasibility summary; a per-block row is the block's feeds and
+    move time with its largest deviation (``deviation_max_mm``)."""
+    doc = result.to_dict()
+    blocks = doc.pop("blocks", None) or []
+    dev = dict(doc.get("deviation") or {})
+    per_dev = dev.pop("per_block_max_mm", None) or []
+    doc["deviation"] = dev
+    doc["warnings"] = [str(w) for w in getattr(result, "warnings", ()) or ()]
+    doc["blocks_total"] = len(report.blocks)
+    doc["bytes_per_sample"] = result.bytes / result.samples if result.samples else None
+    doc["projected"] = projection.to_dict()
+    feas = report.to_dict(all_blocks=False)
+    feas["flagged_blocks"] = feas["flagged_blocks"][:SUMMARY_FLAGGED_BLOCKS]
+    doc["feasibility"] = feas
+
+    def rows():
+        for row in blocks:
+            i = row.get("index")
+            d = per_dev[i] if isinstance(i, int) and 0 <= i < len(per_dev) else None
+            yield {**row, "deviation_max_mm": d}
+
+    return doc, rows()
 
 
 def _time_bound(machine, blocks, options, program_time_s: float) -> dict:

@@ -294,7 +294,7 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
 
 
 def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: bytes | None,
-           progress: Callable[[int], None] | None, finish: Callable[[], dict] | None,
+           progress: Callable[[int, int], None] | None, finish: Callable[[], dict] | None,
            compression: str, level: int) -> _StreamWriter:
     out = _Output(f)
     out.write(MCAP0_MAGIC)
@@ -313,12 +313,12 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
                 k0, piece = batch.take(CHUNK_SAMPLES)
                 w.write_chunk(k0, piece, batch.next_block())
                 if progress is not None:
-                    progress(batch.k0)
+                    progress(batch.k0, int(piece["block"][-1]))
         if batch.pending():
             k0, piece = batch.take(batch.pending())
             w.write_chunk(k0, piece, None)
             if progress is not None:
-                progress(batch.k0)
+                progress(batch.k0, int(piece["block"][-1]))
     finally:
         w.close()
 
@@ -348,7 +348,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
 
 def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
                  program_text: bytes | None = None,
-                 progress: Callable[[int], None] | None = None,
+                 progress: Callable[[int, int], None] | None = None,
                  finish: Callable[[], dict] | None = None,
                  *, compression: str = "zstd", zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
     """Write a setpoint stream to ``path`` atomically (:func:`tiarapost.outputs.atomic_output`:
@@ -363,8 +363,9 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         Stored as the ``"tiarapost"`` Metadata record (``tiarapost_version`` is filled in).
     program_text : bytes, optional
         The source program, stored as an attachment named ``meta.program_name``.
-    progress : callable(int), optional
-        Called with the number of samples written so far after each MCAP chunk.
+    progress : callable(int, int), optional
+        Called after each MCAP chunk with the number of samples written so far and the block
+        index of the last of them.
     finish : callable() -> dict, optional
         Called once after the last sample (before the metadata is written); its dict replaces
         ``meta.extra`` (the compiler's summary, e.g. path deviation known only at the end).

@@ -1,8 +1,17 @@
 """Both interpolation modes on the examples: throughput, program time, lower bound, deviation.
 
-Run: ``/work/venv/bin/python benchmarks/interpolation.py [--examples DIR] [--no-bound]``
+Run: ``python benchmarks/interpolation.py [--examples DIR] [--no-bound] [--cam-only]``
 
-For every program in ``examples/`` (generated blocks if there are none) it measures, in one run:
+**CAM acceptance table** (issue 12; the programs of ``benchmarks/cam/`` and LinuxCNC's
+3D_Chips.ngc translated into the workspace when LinuxCNC is installed): per program, compiled
+end to end in the default (cartesian) mode — program time against joint mode (target ≤ 1.10)
+and against the toppra bound (≤ 1.30), the FK path deviation of every sample against the
+program's tolerance P, peak |j|, |a|, |v| of the stream as fractions of the machine's peaks
+(≤ 1), the fraction of the feed-move time at ≥ 95 % of the programmed feed, and the compile's
+real-time factor (≥ 100×). ``--cam-only`` prints only this table.
+
+**Examples table**: for every program in ``examples/`` (generated blocks if there are none) it
+measures, in one run:
 
 * wall time of ``generate`` for the joint (thesis) and the cartesian mode and the real-time factor
   (program seconds per wall second; cartesian target ≥ 100×);
@@ -42,7 +51,7 @@ def _drain(interp, blocks):
 
 def compile_rt(machine, blocks, repeat: int) -> float:
     """Best-of-``repeat`` real-time factor of ``compile_program`` in cartesian mode, end to end
-    (feasibility check, interpolation, MCAP writing, FK deviation of every 33rd sample)."""
+    (feasibility check, interpolation, MCAP writing, FK deviation of every sample)."""
     import tempfile
 
     from tiarapost.compiler import CompileOptions, compile_program
@@ -55,6 +64,76 @@ def compile_rt(machine, blocks, repeat: int) -> float:
                                 options=CompileOptions(interpolation="cartesian"))
             best, dur = min(best, r.elapsed_s), r.duration_s
     return dur / best
+
+
+def program_tolerance_mm(machine, blocks) -> float:
+    """The path tolerance a program asks for: its largest G64 P, else the machine's."""
+    p = [b.tolerance_mm for b in blocks if b.blend == "blended" and b.tolerance_mm > 0]
+    return max(p) if p else machine.program.path_tolerance_mm
+
+
+def cam_programs(tmp: str) -> list[str]:
+    """benchmarks/cam/*.ngc and, if LinuxCNC is installed, its 3D_Chips.ngc translated into the
+    workspace in ``tmp`` (GPL: generated at run time, not committed)."""
+    import importlib.util
+
+    here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "cam")
+    spec = importlib.util.spec_from_file_location("cam_generate",
+                                                  os.path.join(here, "generate.py"))
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    files = sorted(glob.glob(os.path.join(here, "*.ngc")))
+    chips = gen.linuxcnc_3d_chips(os.path.join(tmp, "linuxcnc_3d_chips.ngc"))
+    return files + ([chips] if chips else [])
+
+
+def _bound(m, blocks, lim) -> float:
+    """The toppra bound, or NaN (with the reason on stderr) when it cannot be computed."""
+    import sys
+
+    try:
+        return lower_bound_s(m, blocks, lim, m.program.path_tolerance_mm)
+    except Exception as exc:                     # a benchmark row, not a failure of the run
+        print(f"  (bound failed: {type(exc).__name__}: {exc})", file=sys.stderr)
+        return np.nan
+
+
+def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
+    """The issue 12 acceptance table (module docstring)."""
+    import tempfile
+
+    from tiarapost.compiler import CompileOptions, compile_program
+    from tiarapost.gcode import GcodeSettings, load_program
+
+    st = GcodeSettings.from_machine(m.config)
+    dyn = m.dynamics
+    print(f"{'CAM program':24s} {'blocks':>6s} {'cart s':>8s} {'joint s':>8s} {'c/j':>5s} "
+          f"{'bound s':>8s} {'c/bnd':>5s} {'dev mm':>9s} {'P mm':>6s} {'|j|/J':>5s} "
+          f"{'|a|/A':>5s} {'|v|/V':>5s} {'>=95%F':>6s} {'cmp xRT':>7s}  warning")
+    with tempfile.TemporaryDirectory() as tmp:
+        for f in cam_programs(tmp):
+            blocks = tuple(load_program(f, st).blocks)
+            best = None
+            for _ in range(max(1, repeat)):
+                r = compile_program(m, blocks, os.path.join(tmp, "c.mcap"),
+                                    program_name=os.path.basename(f), program_text=None)
+                best = r if best is None or r.elapsed_s < best.elapsed_s else best
+            ji = JointInterpolator(lambda G, n: inverse(m, G, n).slides, lim)
+            _drain(ji, list(blocks))
+            tj, tc = ji.summary.duration_s, best.duration_s
+            tol = program_tolerance_mm(m, blocks)
+            tb = np.nan if no_bound else _bound(m, list(blocks), lim)
+            pk = [float(np.max(best.peak_jerk_mm_s3)) / dyn.jerk_mm_s3,
+                  float(np.max(best.peak_accel_mm_s2)) / dyn.accel_mm_s2,
+                  float(np.max(best.peak_vel_mm_s)) / dyn.vel_mm_s]
+            print(f"{os.path.basename(f)[:24]:24s} {len(blocks):6d} {tc:8.2f} {tj:8.2f} "
+                  f"{tc / tj:5.2f} {tb:8.2f} {tc / tb:5.2f} {best.deviation['max_mm']:9.2e} "
+                  f"{tol:6.3g} {pk[0]:5.2f} {pk[1]:5.2f} {pk[2]:5.2f} "
+                  f"{best.feed.get('full_feed_fraction', np.nan):6.1%} "
+                  f"{tc / best.elapsed_s:7.0f}  {'slow' if best.warnings else ''}")
+    print("targets: c/j <= 1.10, c/bnd <= 1.30, dev <= P (every sample), peaks <= 1, "
+          ">=95%F = fraction of feed-move time at >= 95 % of F, cmp xRT >= 100 (best of "
+          "--repeat); bound = toppra without jerk on the cartesian path")
 
 
 def generated_blocks() -> list[Block]:
@@ -73,9 +152,16 @@ def main() -> None:
     ap.add_argument("--stride", type=int, default=10, help="FK deviation every k-th sample")
     ap.add_argument("--repeat", type=int, default=3,
                     help="compile runs per program (best is reported); 0 skips compile")
+    ap.add_argument("--cam-only", action="store_true", help="only the CAM acceptance table")
+    ap.add_argument("--no-cam", action="store_true", help="skip the CAM acceptance table")
     args = ap.parse_args()
     m = load_machine()
     lim = InterpLimits.from_machine(m.config)
+    if not args.no_cam:
+        cam_table(m, lim, args.repeat, args.no_bound)
+        if args.cam_only:
+            return
+        print()
     tol = m.program.path_tolerance_mm
     progs = []
     files = sorted(glob.glob(os.path.join(args.examples, "*.ngc")) +

@@ -67,3 +67,70 @@ def test_infeasible_program_writes_nothing(tmp_path):
 def test_bad_options():
     with pytest.raises(UsageError):
         CompileOptions(interpolation="spline")
+
+
+# -- issue 12: deviation of every sample, slow-program warning, duration law --------------------
+BLENDED = ("G90 G21 G64 P0.05\nG0 X0 Y0 Z2064\nG1 X60 F9000\nY40\nX0 Y45\nG3 X-20 Y25 R20\n"
+           "G1 Y0\nM2\n")
+
+
+def _brute_deviation(out, blocks):
+    """FK (damped Newton) of every sample of the stream, distance to the whole polyline."""
+    with open_stream(str(out)) as s:
+        ch = list(s.chunks())
+    P, G, n = (np.concatenate([getattr(c, f) for c in ch]) for f in ("position", "G", "n"))
+    tip = kin.forward(M, P, G, n).G
+    moves = [b for b in blocks if b.kind != "dwell"]
+    A = np.array([b.start.G for b in moves])
+    AB = np.array([b.end.G for b in moves]) - A
+    L2 = np.einsum("bi,bi->b", AB, AB)
+    t = np.clip(np.einsum("nbi,bi->nb", tip[:, None] - A, AB) / np.where(L2 > 0, L2, 1), 0, 1)
+    return np.linalg.norm(tip[:, None] - (A + t[..., None] * AB), axis=2).min(axis=1)
+
+
+@pytest.mark.parametrize("mode", ["cartesian", "joint"])
+def test_reported_deviation_is_the_maximum_over_every_sample(tmp_path, mode):
+    prog, out, res = _compile(tmp_path, BLENDED, mode)
+    ref = _brute_deviation(out, prog.blocks)
+    dev = res.deviation
+    assert dev["samples_measured"] == res.samples
+    # ≥ the true maximum (the nearest of the block's and its neighbours' segments), and equal
+    # to it up to the reference's own FK tolerance
+    assert dev["max_mm"] >= ref.max() - 1e-9 and dev["max_mm"] == pytest.approx(ref.max(),
+                                                                                  abs=1e-6)
+    assert ref[dev["sample"]] == pytest.approx(dev["max_mm"], abs=1e-6)
+    assert dev["fk_unconverged"] == 0
+    if mode == "joint":
+        assert dev["fk_newton_samples"] > 0.5 * res.samples
+
+
+def test_duration_is_samples_minus_one_periods(tmp_path):
+    _, out, res = _compile(tmp_path, SINGLE, "cartesian")
+    T = M.servo.sample_period_s
+    assert res.duration_s == pytest.approx((res.samples - 1) * T, rel=1e-12)
+    with open_stream(str(out)) as s:
+        assert s.duration_s == pytest.approx(res.duration_s, rel=1e-12)
+    assert verify_stream(str(out)).duration_s == pytest.approx(res.duration_s, rel=1e-12)
+
+
+def test_slow_program_warns_and_reports_block_feeds(tmp_path):
+    text = "G90 G21 G61\nG0 X0 Y0 Z2064\n" + "".join(
+        f"G1 X{0.5 * (i + 1):g} F9000\n" for i in range(40)) + "M2\n"
+    _, _, res = _compile(tmp_path, text, "cartesian")
+    assert len(res.warnings) == 1 and "program runs slow" in res.warnings[0]
+    assert res.feed["slow_fraction"] > 0.5 and res.feed["feed_move_time_s"] > 0
+    d = res.to_dict()
+    assert d["warnings"] == list(res.warnings) and d["feed"] == res.feed
+    moves = [b for b in d["blocks"] if b["feed_ratio"] is not None]
+    assert len(moves) == 40 and all(b["feed_ratio"] < 0.8 for b in moves)
+    assert all(b["feed_ratio"] == pytest.approx(b["feed_achieved_mm_s"] / b["feed_mm_s"])
+               for b in moves)
+    with open_stream(str(tmp_path / "cartesian.mcap")) as s:
+        assert s.meta.extra["warnings"] == list(res.warnings)
+
+
+def test_program_at_full_feed_does_not_warn(tmp_path):
+    text = "G90 G21 G61\nG0 X-150 Y0 Z2064\nG1 X150 F3000\nM2\n"
+    _, _, res = _compile(tmp_path, text, "cartesian")
+    assert res.warnings == () and res.to_dict()["warnings"] == []
+    assert res.feed["full_feed_fraction"] > 0.9 and res.feed["slow_fraction"] < 0.1

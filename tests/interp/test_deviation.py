@@ -1,0 +1,128 @@
+"""FK path deviation of every sample (issue 12 item 4): the streaming meter against brute force,
+a maximum between two /tool_pose samples, joint-mode Newton, unconverged samples."""
+import numpy as np
+import pytest
+from cartesian_helpers import machine, polyline
+
+from tiarapost import kinematics as kin
+from tiarapost.interp.deviation import (FK_EXACT_MM, DeviationMeter, leg_residual_mm,
+                                        path_deviation)
+from tiarapost.samples import SampleChunk
+from tiarapost.stream import schema as S
+
+T = 0.0003
+POSE_EVERY = int(round(S.PREVIEW_INTERVAL_NS / 300_000))    # /tool_pose grid: every 33rd
+
+
+def _chunks(G, n, block, line, size=1000):
+    """Chunks whose slides are the IK of the poses G, n (so FK(slides) = G exactly)."""
+    q = kin.inverse(machine(), G, n).slides
+    z = np.zeros_like(q)
+    for i in range(0, len(G), size):
+        s = slice(i, i + size)
+        yield SampleChunk(k0=i, position=q[s], velocity=z[s], acceleration=z[s], jerk=z[s],
+                          block=block[s].astype(np.int32), line=line[s].astype(np.int32),
+                          G=G[s], n=n[s])
+
+
+def _brute(blocks, chunks):
+    """Reference: damped-Newton FK of every sample, distance to the nearest segment of the
+    whole polyline."""
+    P = np.concatenate([c.position for c in chunks])
+    G0 = np.concatenate([c.G for c in chunks])
+    n0 = np.concatenate([c.n for c in chunks])
+    tip = kin.forward(machine(), P, G0, n0).G
+    A = np.array([b.start.G for b in blocks])
+    AB = np.array([b.end.G for b in blocks]) - A
+    L2 = np.einsum("bi,bi->b", AB, AB)
+    t = np.clip(np.einsum("nbi,bi->nb", tip[:, None] - A, AB) / np.where(L2 > 0, L2, 1), 0, 1)
+    return np.linalg.norm(tip[:, None] - (A + t[..., None] * AB), axis=2).min(axis=1)
+
+
+def _bump_program(k_peak=45 * POSE_EVERY + POSE_EVERY // 2, height=0.02, N=6000):
+    """Two collinear 100 mm blocks along X; the samples follow them except for a smooth bump
+    in Y of ``height`` mm centred on sample ``k_peak`` — half-way between two /tool_pose
+    samples, where a 1-in-33 measurement cannot see it."""
+    blocks = polyline([(-100, 0, 2064), (0, 0, 2064), (100, 0, 2064)], 100.0)
+    x = np.linspace(-100, 100, N)
+    k = np.arange(N)
+    y = height * np.exp(-0.5 * ((k - k_peak) / 4.0) ** 2)
+    G = np.c_[x, y, np.full(N, 2064.0)]
+    n = np.tile([0.0, 0.0, 1.0], (N, 1))
+    block = (x > 0).astype(int)
+    return blocks, G, n, block, block + 1
+
+
+def test_maximum_between_tool_pose_samples_is_found():
+    blocks, G, n, block, line = _bump_program()
+    chunks = list(_chunks(G, n, block, line))
+    rep = path_deviation(machine(), chunks, blocks)
+    ref = _brute(blocks, chunks)
+    k = int(np.argmax(ref))
+    assert k % POSE_EVERY == POSE_EVERY // 2                     # between two pose samples
+    assert rep.max_mm == pytest.approx(ref[k], abs=1e-9) and rep.max_mm == pytest.approx(0.02)
+    assert rep.at_sample == k and rep.at_block == block[k] and rep.at_line == line[k]
+    assert rep.samples == len(G) and rep.newton_samples == 0 and rep.fk_unconverged == 0
+    assert ref[::POSE_EVERY].max() < 0.01 * rep.max_mm          # what 1 in 33 would report
+    per = rep.per_block_max
+    assert per[block[k]] == pytest.approx(rep.max_mm) and per[1 - block[k]] < 1e-9
+
+
+@pytest.mark.parametrize("size", [1, 7, 1000, 6000])
+def test_chunking_does_not_change_the_report(size):
+    blocks, G, n, block, line = _bump_program(k_peak=4321)
+    rep = path_deviation(machine(), _chunks(G, n, block, line, size), blocks)
+    assert rep.at_sample == 4321 and rep.max_mm == pytest.approx(0.02)
+
+
+def test_report_to_dict_names_sample_block_line_time():
+    blocks, G, n, block, line = _bump_program(k_peak=1000)
+    d = path_deviation(machine(), _chunks(G, n, block, line), blocks).to_dict(T)
+    assert d["sample"] == 1000 and d["block"] == 0 and d["line"] == 1
+    assert d["time_s"] == pytest.approx(1000 * T) and d["samples_measured"] == 6000
+
+
+def test_newton_from_a_pose_far_from_the_fk_solution():
+    """Joint-mode-like samples: slides of one pose, commanded pose mm away. The vectorised
+    Newton reaches the damped Newton's solution."""
+    rng = np.random.default_rng(1)
+    N = 500
+    G = np.c_[rng.uniform(-150, 150, (N, 2)), rng.uniform(2000, 2150, N)]
+    a = np.radians(rng.uniform(-8, 8, (N, 2)))
+    n = np.c_[np.sin(a[:, 1]) * np.cos(a[:, 0]), -np.sin(a[:, 0]),
+              np.cos(a[:, 0]) * np.cos(a[:, 1])]
+    q = kin.inverse(machine(), G, n).slides
+    G_cmd = G + rng.normal(0, 3.0, (N, 3))                       # mm off
+    n_cmd = kin._unit(n + rng.normal(0, 0.02, (N, 3)))
+    assert np.all(leg_residual_mm(machine(), q, G_cmd, n_cmd) > 1e-3)
+    meter = DeviationMeter(machine(), polyline([(0, 0, 2064), (1, 0, 2064)], 10.0))
+    tip, ok = meter._fk_tip(q, G_cmd, n_cmd)
+    assert ok.all() and meter.newton == N
+    np.testing.assert_allclose(tip, G, atol=1e-8)
+
+
+def test_commanded_pose_residual_is_round_off_for_ik_slides():
+    G = np.array([[10.0, -20.0, 2064.0], [150.0, 100.0, 2150.0]])
+    n = kin._unit(np.array([[0.0, 0.0, 1.0], [0.1, -0.05, 1.0]]))
+    q = kin.inverse(machine(), G, n).slides
+    assert np.all(leg_residual_mm(machine(), q, G, n) < FK_EXACT_MM)
+    q2 = q + np.array([0.0, 0.0, 0.01, 0.0, 0.0, 0.0])
+    r = leg_residual_mm(machine(), q2, G, n)
+    assert np.all((r > 1e-3) & (r < 0.011))
+
+
+def test_unconverged_samples_are_counted_not_fatal():
+    blocks, G, n, block, line = _bump_program()
+    chunks = list(_chunks(G, n, block, line))
+    c = chunks[2]
+    bad = c.position.copy()
+    bad[5] = np.nan
+    chunks[2] = SampleChunk(c.k0, bad, c.velocity, c.acceleration, c.jerk, c.block, c.line,
+                            c.G, c.n)
+    rep = path_deviation(machine(), chunks, blocks)
+    assert rep.fk_unconverged == 1 and rep.max_mm == pytest.approx(0.02)
+
+
+def test_no_blocks_or_samples():
+    rep = path_deviation(machine(), [], [])
+    assert rep.max_mm == 0.0 and rep.at_sample == -1 and rep.samples == 0

@@ -34,7 +34,7 @@ COMMANDS: dict[str, str] = {
     "machine": "machine", "ik": "ik", "fk": "fk", "workspace": "workspace",
     # program → stream (the pipeline)
     "parse": "parse", "check": "check", "compile": "compile",
-    "info": "info", "verify": "verify", "plot": "plot",
+    "info": "info", "verify": "verify", "plot": "plot", "batch": "batch",
     # the machine (docs/runtime.md)
     "play": "play", "home": "home", "jog": "jog",
     # accuracy (docs/calibration.md)

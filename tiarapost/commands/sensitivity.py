@@ -23,6 +23,17 @@ def add_arguments(p):
     p.add_argument("--plot", metavar="F", help="write a figure (PNG/SVG): case errors, singular values")
     add_machine_argument(p)
     p.add_argument("--json", action="store_true", help="one JSON document on stdout")
+    g = p.add_argument_group("Monte Carlo (instead of the Table 6.1 analysis)")
+    g.add_argument("--monte-carlo", type=int, default=None, metavar="N",
+                   help="N trials: every one of the 54 parameters off by N(0, σ); the tool-tip "
+                        "error on the path per trial")
+    g.add_argument("--sigma-mm", type=float, default=0.05, metavar="MM",
+                   help="σ of the length parameters (default 0.05 mm)")
+    g.add_argument("--sigma-deg", type=float, default=0.05, metavar="DEG",
+                   help="σ of the slide-axis directions (default 0.05°)")
+    from ..scale.executor import add_executor_arguments
+
+    add_executor_arguments(g)
 
 
 def _map_doc(e, S):
@@ -47,6 +58,8 @@ def run(args) -> int:
         figure_format(args.plot, "sensitivity plot")   # before the work
     m = load_machine(args)
     G, n = S.program_path(args.program, m) if args.program else S.rectangle_path()
+    if args.monte_carlo is not None:
+        return _monte_carlo(args, m, G, n)
     res = S.table61(m, G, n, leg)
     rank = S.ranking(res)
     path_map = S.error_map(m, G, n, 5)
@@ -126,3 +139,25 @@ def _plot(path, res, maps, S):
         save_figure(fig, path, "sensitivity plot", dpi=110)
     finally:
         plt.close(fig)
+
+
+def _monte_carlo(args, m, G, n) -> int:
+    from ..scale.executor import executor_from_args
+    from ..scale.montecarlo import MonteCarloSpec, monte_carlo
+
+    spec = MonteCarloSpec(args.monte_carlo, args.sigma_mm, args.sigma_deg, args.seed)
+    with executor_from_args(args) as ex:
+        doc = monte_carlo(m, G, n, spec, ex)
+    doc["path"] = args.program or "Fig. 5.14 rectangle (reconstructed)"
+    if args.json:
+        print_json(doc)
+        return 0
+    e, a = doc["max_position_error_mm"], doc["max_axis_error_deg"]
+    print(f"{spec.trials} trials on {doc['path']} ({doc['samples']} samples), every parameter "
+          f"off by N(0, {spec.sigma_mm:g} mm / {spec.sigma_deg:g}°):")
+    print(f"  max tool-tip error over the path: mean {e['mean']:.4f}, 95 % {e['p95']:.4f}, "
+          f"worst {e['max']:.4f} mm")
+    print(f"  max tool-axis error: mean {a['mean']:.4f}, 95 % {a['p95']:.4f}, "
+          f"worst {a['max']:.4f}°" + ("" if doc["all_converged"] else
+                                      " (FK did not converge everywhere)"))
+    return 0

@@ -1,0 +1,64 @@
+"""Batch compile on 2 Dask workers writes the same streams, bit for bit, as the serial batch;
+a bad program fails alone; an unreachable scheduler is a clear usage error."""
+import hashlib
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from tiarapost.cli import main
+from tiarapost.scale import batch
+from tiarapost.scale.executor import SerialExecutor
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+@pytest.fixture(scope="module")
+def programs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("progs")
+    for name in ("circle.ngc", "helix.ngc"):
+        shutil.copy(EXAMPLES / name, d / name)
+    (d / "broken.ngc").write_text("G21 G90\nG1 X1 Q\nM2\n")
+    return [str(d / n) for n in ("circle.ngc", "helix.ngc", "broken.ngc")]
+
+
+def _digests(out_dir):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(Path(out_dir).glob("*.mcap"))}
+
+
+def test_batch_compile_dask_equals_serial(programs, dask2, tmp_path):
+    a, b = tmp_path / "serial", tmp_path / "dask"
+    a.mkdir(), b.mkdir()
+    ra = list(SerialExecutor().map(batch.run_item, batch.items("compile", programs, str(a))))
+    rb = list(dask2.map(batch.run_item, batch.items("compile", programs, str(b))))
+    assert [r.exit_code for r in ra] == [r.exit_code for r in rb] == [0, 0, 1]
+    da, db = _digests(a), _digests(b)
+    assert set(da) == {"circle.mcap", "helix.mcap"} and da == db
+    doc = batch.summarize(rb)
+    assert doc["ok"] == 2 and doc["failed"] == 1
+    assert "Q" in doc["results"][2]["error"]
+
+
+def test_batch_check_cli(programs, capsys):
+    rc = main(["batch", "check", *programs, "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 1 and doc["programs"] == 3 and doc["ok"] == 2
+    assert [r["ok"] for r in doc["results"]] == [True, True, False]
+
+
+def test_batch_compile_needs_an_output_dir(programs, tmp_path, capsys):
+    assert main(["batch", "compile", *programs]) == 2
+    assert main(["batch", "compile", programs[0], programs[0], "-o", str(tmp_path)]) == 2
+    assert "same stream" in capsys.readouterr().err
+
+
+def test_unreachable_scheduler_is_a_usage_error(monkeypatch, capsys, programs):
+    from tiarapost.scale import executor
+
+    monkeypatch.setattr(executor, "CONNECT_TIMEOUT_S", 1.0)
+    rc = main(["batch", "check", programs[0], "--scheduler", "tcp://127.0.0.1:9", "--json"])
+    assert rc == 2
+    doc = json.loads(capsys.readouterr().out)
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in doc["error"]["message"]

@@ -1,0 +1,65 @@
+"""tiarapost batch compile|check PROGS…: many programs at once, serially or on Dask."""
+from __future__ import annotations
+
+import os
+import sys
+
+from ._common import add_machine_argument, print_json
+
+HELP = "compile or check many programs (nightly verification), in this process or on Dask"
+
+
+def add_arguments(p) -> None:
+    from ..scale.executor import add_executor_arguments
+
+    p.add_argument("action", choices=("compile", "check"), help="what to do with each program")
+    p.add_argument("programs", nargs="+", metavar="PROG", help="part programs")
+    p.add_argument("-o", "--output-dir", metavar="DIR",
+                   help="compile: write DIR/<program>.mcap for each program (required)")
+    p.add_argument("--interpolation", choices=("cartesian", "joint"), default=None,
+                   help="compile: interpolation mode (default: compile's)")
+    add_machine_argument(p)
+    add_executor_arguments(p)
+    p.add_argument("--json", action="store_true", help="the summary as one JSON document")
+
+
+def run(args) -> int:
+    from ..errors import UsageError
+    from ..scale import batch
+    from ..scale.executor import executor_from_args
+
+    if args.action == "compile":
+        if not args.output_dir:
+            raise UsageError("batch compile needs -o DIR")
+        if not os.path.isdir(args.output_dir):
+            raise UsageError(f"-o {args.output_dir}: no such directory")
+        bad = batch.clashes(args.programs)
+        if bad:
+            raise UsageError("programs would write the same stream: " + "; ".join(bad))
+    extra = []
+    if args.machine:
+        extra += ["--machine", os.path.abspath(args.machine)]
+    if args.interpolation and args.action == "compile":
+        extra += ["--interpolation", args.interpolation]
+    items = batch.items(args.action, args.programs, args.output_dir, tuple(extra))
+    with executor_from_args(args) as ex:
+        results = list(ex.map(batch.run_item, items, progress=_progress(f"batch {args.action}")))
+    doc = batch.summarize(results)
+    if args.json:
+        print_json(doc)
+    else:
+        print(batch.table(doc))
+    return max((r.exit_code for r in results), default=0)
+
+
+def _progress(label: str):
+    """``done/total`` on stderr, only on a terminal."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(done: int, total: int) -> None:
+        sys.stderr.write(f"\r{label}: {done}/{total}")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+    return show

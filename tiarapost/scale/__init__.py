@@ -1,0 +1,8 @@
+"""Work that outgrows one machine: one execution layer (serial or ``dask.distributed``) and the
+jobs on it — the 5-axis workspace atlas (:mod:`.atlas`) and batch compile/check
+(:mod:`.batch`). docs/scale-out.md."""
+from __future__ import annotations
+
+from .executor import Executor, SerialExecutor, executor_from_args
+
+__all__ = ["Executor", "SerialExecutor", "executor_from_args"]

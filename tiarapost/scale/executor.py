@@ -1,0 +1,188 @@
+"""Where embarrassingly parallel work runs: in this process, or on a Dask cluster.
+
+One protocol, :class:`Executor`: ``map(fn, items)`` yields ``fn(item)`` for every item *in the
+order of the items* (so a reduction over the results is the same on every executor and the
+results are bit-for-bit those of the serial path), calling ``progress(done, total)`` as results
+arrive. Two implementations:
+
+* :class:`SerialExecutor` — a plain loop (the reference; tests compare against it);
+* :class:`DaskExecutor` — ``dask.distributed``: a ``LocalCluster`` of ``workers`` processes
+  (one thread each; the numpy work holds the GIL too long for threads) started for the job and
+  shut down after it, or a running scheduler at ``scheduler`` (``tcp://host:8786``).
+
+Ctrl-C (or SIGTERM, which the CLI turns into the same exception) cancels every pending task,
+closes the client and shuts a local cluster down, so no worker process outlives the command.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from contextlib import contextmanager
+from typing import Callable, Iterable, Iterator, Protocol
+
+from ..errors import UsageError
+
+#: seconds to wait for a scheduler given by --scheduler before saying it cannot be reached
+CONNECT_TIMEOUT_S = 10.0
+INSTALL_HINT = "pip install 'tiarapost[scale]' (dask.distributed)"
+
+
+class ClusterError(UsageError):
+    """The cluster cannot be used: scheduler unreachable, dask not installed (exit 2)."""
+
+
+class Executor(Protocol):
+    """Runs ``fn`` over items; results in item order."""
+
+    workers: int
+
+    def map(self, fn: Callable, items: Iterable, progress: Callable | None = None) -> Iterator:
+        ...
+
+    def close(self) -> None:
+        ...
+
+
+class SerialExecutor:
+    """In this process, one item after another."""
+
+    workers = 1
+
+    def map(self, fn, items, progress=None):
+        items = list(items)
+        for i, item in enumerate(items):
+            r = fn(item)
+            if progress is not None:
+                progress(i + 1, len(items))
+            yield r
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class DaskExecutor:
+    """On ``dask.distributed``: a LocalCluster of ``workers`` processes, or ``scheduler``."""
+
+    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise ClusterError(f"Dask is not installed: {INSTALL_HINT}") from None
+        self.cluster = None
+        self.client = None
+        with _signals_deferred() as pending:
+            try:
+                self._connect(Client, LocalCluster, workers, scheduler)
+            except BaseException:
+                self.close()
+                raise
+        if pending:   # Ctrl-C or SIGTERM while the cluster was starting: shut it down, then stop
+            self.close()
+            _raise_for(pending[0])
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def _connect(self, Client, LocalCluster, workers, scheduler) -> None:
+        if scheduler:
+            try:
+                self.client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as exc:
+                raise ClusterError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                   f"{exc}") from None
+            except ValueError as exc:
+                raise ClusterError(f"--scheduler {scheduler!r}: {exc}") from None
+        else:
+            n = int(workers or os.cpu_count() or 1)
+            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, host="127.0.0.1",
+                                        silence_logs=40)
+            self.client = Client(self.cluster)
+
+    def map(self, fn, items, progress=None):
+        from distributed import as_completed
+
+        items = list(items)
+        futures = self.client.map(fn, items, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        done = {}
+        nxt = 0
+        try:
+            for count, fut in enumerate(as_completed(futures), start=1):
+                done[index[fut.key]] = fut.result()
+                fut.release()
+                if progress is not None:
+                    progress(count, len(items))
+                while nxt in done:         # yield in item order as soon as possible
+                    yield done.pop(nxt)
+                    nxt += 1
+        except BaseException:
+            self.client.cancel(futures)
+            raise
+
+    def close(self) -> None:
+        client, cluster = self.client, self.cluster
+        self.client = self.cluster = None
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+@contextmanager
+def _signals_deferred():
+    """While a cluster starts, a terminating signal is recorded instead of raised: raised in
+    the middle of ``LocalCluster()`` it would leave worker processes that nothing owns."""
+    pending: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield pending
+        return
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+    old = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in sigs}
+    try:
+        yield pending
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _raise_for(signum: int):
+    from ..errors import Terminated
+
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise Terminated(signum)
+
+
+def add_executor_arguments(parser) -> None:
+    """--workers N, --scheduler ADDRESS (docs/scale-out.md)."""
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="run on a local Dask cluster of N worker processes (0: in this "
+                             "process; default: in this process unless --scheduler is given)")
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="run on the running Dask scheduler at ADDRESS (tcp://host:8786)")
+
+
+def executor_from_args(args):
+    """The executor the command line asks for (a context manager)."""
+    workers = getattr(args, "workers", None)
+    scheduler = getattr(args, "scheduler", None)
+    if workers is not None and workers < 0:
+        raise UsageError(f"--workers must be ≥ 0, got {workers}")
+    if scheduler and workers:
+        raise UsageError("--workers starts a local cluster; --scheduler uses a running one: "
+                         "give one of them")
+    if scheduler or workers:
+        return DaskExecutor(workers=workers, scheduler=scheduler)
+    return SerialExecutor()

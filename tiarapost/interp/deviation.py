@@ -240,7 +240,7 @@ class DeviationMeter:
 
     def _fk_tip(self, P, G, n):
         """FK tool tip (N, 3) and converged flags: the commanded pose where it is an FK solution
-        to ``FK_EXACT_MM``, damped Newton from it elsewhere."""
+        to ``FK_EXACT_MM``, else the vectorised Newton from it, else the damped one."""
         from ..kinematics import forward
 
         P = np.asarray(P, dtype=float)

@@ -89,3 +89,23 @@ def joint_linear_chunks(blocks, samples_per_block: int = 2000):
         yield SampleChunk(0, P, z, z, z, np.full(N, b.index, np.int32),
                           np.full(N, b.line, np.int32), G0 + u * (G1 - G0),
                           np.broadcast_to(n0, (N, 3)).copy())
+
+
+def fk_deviation(s: dict, blocks, reach: int = 2) -> np.ndarray:
+    """FK of every emitted sample: distance (mm, (N,)) of the tool tip to the nearest programmed
+    segment among the sample's own block and ``reach`` blocks either side."""
+    from tiarapost.kinematics import forward
+
+    fk = forward(machine(), s["position"], s["G"], s["n"]).G
+    idx = {b.index: i for i, b in enumerate(blocks)}
+    A = np.array([b.start.G for b in blocks], float)
+    B = np.array([b.end.G for b in blocks], float)
+    own = np.array([idx.get(int(b), 0) for b in s["block"]])
+    best = np.full(len(fk), np.inf)
+    for o in range(-reach, reach + 1):
+        k = np.clip(own + o, 0, len(blocks) - 1)
+        ab = B[k] - A[k]
+        l2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-300)
+        t = np.clip(np.einsum("nd,nd->n", fk - A[k], ab) / l2, 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(fk - A[k] - t[:, None] * ab, axis=1))
+    return best

@@ -2,9 +2,11 @@
 smoothing of short-block chains, per-block feed limiter."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
-from cartesian_helpers import check_limits, concat, limits, machine, polyline
+from cartesian_helpers import check_limits, concat, fk_deviation, limits, machine, polyline
 from tiarapost.interp import JointInterpolator
 from tiarapost.interp.cartesian import CartesianInterpolator
 from tiarapost.kinematics import inverse
@@ -43,3 +45,93 @@ def test_single_straight_move_follows_the_thesis_law():
         t_c, t_j = ci.summary.duration_s, joint_duration(blocks)
         assert t_c <= 1.01 * t_j, (feed, t_c, t_j)
         assert ci.report.retries == 0
+
+
+def wave(n_mm=200, amp=5.0, period=100.0, step=1.0, z0=2064.0, x0=-100.0):
+    x = x0 + np.arange(0, n_mm + step / 2, step)
+    return np.c_[x, np.zeros_like(x), z0 + amp * np.sin(2 * np.pi * (x - x0) / period)]
+
+
+def test_sharp_corner_stops_when_faster(monkeypatch):
+    """A 90° corner at P0.05 and 64 mm/s: stopping (S-curves with the full a_peak, J_peak) is
+    faster than the 0.1 mm blend crossed at 11 mm/s, so the path goes through the corner."""
+    import tiarapost.interp.path as path
+
+    corner = np.array([50.0, 0.0, 2100.0])
+    blocks = polyline([(0, 0, 2100), corner, (50, 50, 2100)], 64.0, tol=0.05)
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    at_rest = np.all(s["velocity"] == 0.0, axis=1)
+    assert (np.linalg.norm(s["G"][at_rest] - corner, axis=1) < 1e-9).any()
+    monkeypatch.setattr(path, "corner_stops", lambda theta, *a: np.zeros(len(theta), bool))
+    ci_b, s_b = run(blocks)
+    assert not (np.linalg.norm(s_b["G"][np.all(s_b["velocity"] == 0.0, axis=1)] - corner,
+                               axis=1) < 1e-3).any()
+    assert ci.summary.duration_s < 0.97 * ci_b.summary.duration_s
+
+
+def test_wave_row_smoothed_at_full_feed():
+    """The issue's wave row (1 mm chords, 5 mm Z wave, period 100 mm, F3000, G64 P0.01), 200 mm:
+    the chords become one curvature-continuous curve; ≥ 95 % of F over ≥ 80 % of the time,
+    ≤ 1.10 × joint mode (was 1.29 × on the 500 mm row), FK of every sample within P."""
+    from tiarapost.interp.path import PieceArrays, build_pieces
+
+    P, F = 0.01, 50.0
+    blocks = polyline(wave(), F, tol=P)
+    pa = PieceArrays.concat(list(build_pieces(blocks, 0.001, limits=limits())))
+    assert pa.is_blend.sum() >= 0.95 * len(blocks)          # smooth pieces, not corner blends
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    assert ci.report.retries == 0
+    dev = fk_deviation(s, blocks)
+    assert dev.max() <= P, dev.max()
+    speed = np.linalg.norm(np.diff(s["G"], axis=0), axis=1) / limits().sample_period_s
+    assert np.mean(speed >= 0.95 * F) >= 0.8
+    assert ci.summary.duration_s <= 1.10 * joint_duration(blocks)
+
+
+def test_tilting_chain_smoothed_within_tolerance():
+    """A slowly tilting 5-axis chain (B changes 0.1° a block) on an arc of 1 mm chords: smooth
+    pieces with the tool axis, slide limits on every sample, FK within P."""
+    P = 0.01
+    th = np.linspace(0.0, 1.2, 121)
+    pts = np.c_[-60 + 80 * np.sin(th), 80 * (1 - np.cos(th)), np.full_like(th, 2080.0)]
+    b = np.radians(0.1) * np.arange(len(th))
+    normals = np.c_[np.sin(b), np.zeros_like(b), np.cos(b)]
+    blocks = polyline(pts, 40.0, tol=P, normals=normals)
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    assert fk_deviation(s, blocks).max() <= P
+    n_end = s["n"][-1]
+    np.testing.assert_allclose(n_end, normals[-1], atol=1e-9)
+    speed = np.linalg.norm(np.diff(s["G"], axis=0), axis=1) / limits().sample_period_s
+    assert np.mean(speed >= 0.95 * 40.0) >= 0.8
+
+
+def test_smooth_pieces_do_not_depend_on_batches():
+    """Smooth chains, corner stops, corner blends and exact stops across batch boundaries: the
+    pieces are the same for any batch size; every smooth piece is C2 with its neighbours."""
+    from tiarapost.interp.path import PieceArrays, build_pieces
+
+    rng = np.random.default_rng(5)
+    pts = wave(60)
+    pts = np.r_[pts, pts[-1] + np.c_[np.zeros(8), np.cumsum(rng.uniform(1, 3, 8)), np.zeros(8)]]
+    blocks = polyline(pts, 50.0, tol=0.01)
+    blocks[30] = replace(blocks[30], blend="exact")
+    ref = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=len(blocks),
+                                               limits=limits())))
+    for batch in (1, 2, 5):
+        got = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=batch,
+                                                   limits=limits())))
+        for f in ("length", "ctrl", "block", "feed", "stop_after", "is_blend"):
+            np.testing.assert_allclose(getattr(got, f), getattr(ref, f), rtol=0, atol=1e-9,
+                                       err_msg=f"{f}, batch {batch}")
+    # G2 joins: value, first and second σ-derivative continuous between consecutive pieces
+    c, L = ref.ctrl, ref.length[:, None]
+    joined = ~ref.stop_after[:-1]
+    d1_end, d1_start = 5 * (c[:-1, 5] - c[:-1, 4]) / L[:-1], 5 * (c[1:, 1] - c[1:, 0]) / L[1:]
+    d2_end = 20 * (c[:-1, 5] - 2 * c[:-1, 4] + c[:-1, 3]) / L[:-1] ** 2
+    d2_start = 20 * (c[1:, 2] - 2 * c[1:, 1] + c[1:, 0]) / L[1:] ** 2
+    np.testing.assert_allclose(c[:-1, 5][joined], c[1:, 0][joined], atol=1e-9)
+    np.testing.assert_allclose(d1_end[joined], d1_start[joined], atol=1e-7)
+    np.testing.assert_allclose(d2_end[joined], d2_start[joined], atol=1e-5)

@@ -32,7 +32,7 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
     import toppra.constraint as constraint
 
     ta.setup_logging("ERROR")
-    pa = PieceArrays.concat(list(build_pieces(blocks, tol_mm)))
+    pa = PieceArrays.concat(list(build_pieces(blocks, tol_mm, limits=limits)))
     total = float(np.sum(pa.rest_s))
     vlim = np.r_[np.full(6, limits.vel_mm_s), 1.0]
     alim = np.r_[np.full(6, limits.accel_mm_s2), 1e6]
@@ -42,8 +42,10 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
         first = last + 1
         s0, ln, ctrl = pa.sigma0[sel], pa.length[sel], pa.ctrl[sel]
         blend, feed = pa.is_blend[sel], pa.feed[sel]
+        # every piece gets at least BOUND_BLEND_POINTS (a straight part of 2 points next to a
+        # short blend made the spline through q wiggle: 631 s for a 2 mm span)
         pts = [np.linspace(a, a + L, BOUND_BLEND_POINTS if b else
-                           max(2, int(np.ceil(L / BOUND_STEP_MM)) + 1))
+                           max(BOUND_BLEND_POINTS, int(np.ceil(L / BOUND_STEP_MM)) + 1))
                for a, L, b in zip(s0, ln, blend)]
         ss = np.unique(np.concatenate(pts))
         G, n, idx = evaluate(s0, ln, ctrl, ss, blend)

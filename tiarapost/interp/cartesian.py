@@ -113,7 +113,7 @@ class CartesianInterpolator:
         rec = BlockRecorder()
         it = iter(blocks)
         builder = PathBuilder(self.path_tolerance_mm,
-                              FEED_CAP_PER_SLIDE_VEL * self.limits.vel_mm_s)
+                              FEED_CAP_PER_SLIDE_VEL * self.limits.vel_mm_s, self.limits)
         budget = Budget.from_limits(self.limits)
         buf = PieceArrays.empty()
         exhausted = False

@@ -32,6 +32,8 @@ import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
+from .smooth import (CHECK_FRACTION, SMOOTH_MAX_MM, SMOOTH_MAX_RATIO, SMOOTH_MAX_TURN_RAD,
+                     corner_stops, deviation, hermite_ctrl, node_derivatives)
 
 #: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
 ZERO_LENGTH_MM = 1e-9
@@ -155,8 +157,9 @@ class PathBuilder:
     become a rest at the end of the previous exact stop (accumulated until one is emitted).
     """
 
-    def __init__(self, path_tolerance_mm: float, feed_cap_mm_s: float = np.inf):
+    def __init__(self, path_tolerance_mm: float, feed_cap_mm_s: float = np.inf, limits=None):
         self.tol = float(path_tolerance_mm)
+        self.limits = limits                      # InterpLimits: corners may become stops
         self.feed_cap_mm_s = float(feed_cap_mm_s)   # feeds above are clamped (absurd F words)
         self.sigma = 0.0
         self.prev: dict | None = None      # the last motion block (its piece not emitted yet)
@@ -211,16 +214,18 @@ class PathBuilder:
             "blend": np.array([blocks[i].blend == "blended" and blocks[i].stop is None
                                for i in mi], bool),
             "tolp": np.array([blocks[i].tolerance_mm for i in mi], dtype=float),
-            "d_in": np.zeros(len(mi)),
+            "d_in": np.zeros(len(mi)), "sm_in": np.zeros(len(mi), bool),
+            "d1_in": np.zeros((len(mi), 6)), "d2_in": np.zeros((len(mi), 6)),
+            "tol_in": np.zeros(len(mi)),
         }
         if self.prev is not None:
             seg = {k: np.concatenate([self.prev[k], v]) for k, v in seg.items()}
         if len(seg["pos"]) < 2:
             self.prev = seg if len(seg["pos"]) else self.prev
             return PieceArrays.empty()
-        out, d_last = self._junctions(seg, (cum, ld_pos, ld_idx, ld_line, o))
+        out, carry = self._junctions(seg, (cum, ld_pos, ld_idx, ld_line, o))
         self.prev = {k: v[-1:] for k, v in seg.items()}
-        self.prev["d_in"] = np.array([d_last])
+        self.prev.update(carry)
         return out
 
     def _junctions(self, s, dwells):
@@ -255,7 +260,29 @@ class PathBuilder:
         safe = np.where(two_sin > 0.0, two_sin, 1.0)
         d = np.where(two_sin > 0.0,
                      np.minimum(d, BLEND_TOL_FRACTION * tol / (BLEND_REACH * 0.5 * safe)), d)
-        corner = blended & ~tangent
+        # a sharp corner where stopping is faster than its blend becomes an exact stop
+        theta = 2.0 * np.arcsin(np.clip(0.5 * two_sin, 0.0, 1.0))
+        blended &= ~(blended & ~tangent & corner_stops(
+            theta, d, np.minimum(s["feed"][a], s["feed"][b]),
+            np.minimum(s["length"][a], s["length"][b]), self.limits))
+        X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
+        X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
+        smooth, d1, d2 = self._smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
+        sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
+        d1_in = np.concatenate([s["d1_in"][:1], d1[:-1]])
+        d2_in = np.concatenate([s["d2_in"][:1], d2[:-1]])
+        tol_in = np.r_[s["tol_in"][:1], tol[:-1]]
+        # a block between two smooth junctions is one piece: if it leaves its tolerance, its
+        # end junction becomes a corner blend (this never creates a whole-block piece)
+        full = np.flatnonzero(sm_in & smooth)
+        if len(full):
+            c = hermite_ctrl(X0[full], d1_in[full], d2_in[full], X1[full], d1[full], d2[full],
+                             s["length"][full])
+            bad = deviation(c, s["G0"][full], s["G1"][full]) > CHECK_FRACTION * np.minimum(
+                tol_in[full], tol[full])
+            smooth[full[bad]] = False
+            sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
+        corner = blended & ~tangent & ~smooth
         d = np.where(corner, d, 0.0)
         d_in = np.r_[s["d_in"][0], d]     # (K,)
         stop = ~blended
@@ -273,7 +300,20 @@ class PathBuilder:
             rb[st] = np.where(has, ld_idx[pb[st]], -1)
             rl[st] = np.where(has, ld_line[pb[st]], -1)
             self.consumed, self.consumed_pos = float(at[-1]), int(s["pos"][st[-1] + 1])
-        pieces = self._straight(s, slice(0, J), d_in[:J], d, stop, rest, rb, rl)
+        L = s["length"][:J]
+        a_off = np.where(sm_in, np.where(smooth, L, 0.5 * L), d_in[:J])
+        b_off = np.where(smooth, np.where(sm_in, L, 0.5 * L), L - d)
+        pieces = self._straight(s, slice(0, J), a_off, b_off, stop, rest, rb, rl)
+        # smooth pieces: from the block's start vertex (whole block, or to its midpoint), and
+        # from its midpoint to the end vertex
+        i_in = np.flatnonzero(sm_in)
+        ci_in = self._curved(s, X0, X1, i_in, d1_in[i_in], d2_in[i_in], d1[i_in], d2[i_in],
+                             smooth[i_in], np.where(smooth[i_in],
+                                                    np.minimum(tol_in[i_in], tol[i_in]),
+                                                    tol_in[i_in]))
+        i_out = np.flatnonzero(smooth & ~sm_in)
+        ci_out = self._curved(s, X0, X1, i_out, None, None, d1[i_out], d2[i_out],
+                              np.zeros(len(i_out), bool), tol[i_out], out=True)
         # corner blends
         cj = np.flatnonzero(corner)
         w = _W_BLEND[None, :, None] * d[cj, None, None]
@@ -289,30 +329,83 @@ class PathBuilder:
                       feed=np.minimum(s["feed"][cj], s["feed"][cj + 1]), tolerance=tol[cj],
                       stop_after=np.zeros(nb, bool), rest_s=np.zeros(nb), dwell_block=zi,
                       dwell_line=zi, is_blend=np.ones(nb, bool))
-        # interleave: straight part of s[k] (key 2k), then the blend after it (key 2k+1)
-        keys = np.r_[2 * np.arange(J), 2 * cj + 1]
-        valid = np.r_[pieces.pop("valid"), np.ones(nb, bool)]
+        # interleave per block k: its smooth start (key 4k), straight part (4k+1), smooth end
+        # (4k+2), the corner blend after it (4k+3)
+        keys = np.r_[4 * i_in, 4 * np.arange(J) + 1, 4 * i_out + 2, 4 * cj + 3]
+        valid = np.r_[np.ones(len(i_in), bool), pieces.pop("valid"),
+                      np.ones(len(i_out) + nb, bool)]
         order = np.argsort(keys, kind="stable")
         order = order[valid[order]]
-        cols = {k: np.concatenate([pieces[k], blends[k]])[order] for k in blends}
-        return self._emit(cols), float(d_in[-1])
+        cols = {k: np.concatenate([ci_in[k], pieces[k], ci_out[k], blends[k]])[order]
+                for k in blends}
+        carry = {"d_in": d_in[-1:], "sm_in": smooth[-1:], "d1_in": d1[-1:], "d2_in": d2[-1:],
+                 "tol_in": tol[-1:]}
+        return self._emit(cols), carry
 
-    def _straight(self, s, sel, d_in, d_out, stop, rest, rb, rl) -> dict:
+    def _smooth_junctions(self, s, X0, X1, candidate, theta, tol):
+        """Smooth junctions (J,) and the pose derivatives there (J, 6) × 2 (:mod:`.smooth`)."""
+        J = len(theta)
+        La, Lb = s["length"][:J], s["length"][1:J + 1]
+        cand = candidate & (theta <= SMOOTH_MAX_TURN_RAD) & (La <= SMOOTH_MAX_MM) \
+            & (Lb <= SMOOTH_MAX_MM) & (La <= SMOOTH_MAX_RATIO * Lb) \
+            & (Lb <= SMOOTH_MAX_RATIO * La)
+        d1, d2 = np.zeros((J, 6)), np.zeros((J, 6))
+        ci = np.flatnonzero(cand)
+        if len(ci):
+            d1[ci], d2[ci] = node_derivatives(X0[ci], X1[ci], X1[ci + 1], La[ci], Lb[ci])
+            z = np.zeros((len(ci), 6))
+            ta = (X1[ci] - X0[ci]) / La[ci, None]
+            tb = (X1[ci + 1] - X0[ci + 1]) / Lb[ci, None]
+            ca = hermite_ctrl(0.5 * (X0[ci] + X1[ci]), ta, z, X1[ci], d1[ci], d2[ci], 0.5 * La[ci])
+            cb = hermite_ctrl(X0[ci + 1], d1[ci], d2[ci], 0.5 * (X0[ci + 1] + X1[ci + 1]), tb, z,
+                              0.5 * Lb[ci])
+            lim = CHECK_FRACTION * tol[ci]
+            ok = (deviation(ca, s["G0"][ci], s["G1"][ci]) <= lim) \
+                & (deviation(cb, s["G0"][ci + 1], s["G1"][ci + 1]) <= lim)
+            cand[ci[~ok]] = False
+        return cand, d1, d2
+
+    def _curved(self, s, X0, X1, k, d1_in, d2_in, d1_out, d2_out, whole, tol, out=False):
+        """Smooth pieces of blocks ``k``: from the start vertex (derivatives ``d1_in``,
+        ``d2_in``) to the end vertex (``whole``: ``d1_out``, ``d2_out``) or to the midpoint;
+        with ``out``, from the midpoint to the end vertex."""
+        L = s["length"][k]
+        t6 = (X1[k] - X0[k]) / np.where(L > 0.0, L, 1.0)[:, None]
+        z = np.zeros((len(k), 6))
+        mid = 0.5 * (X0[k] + X1[k])
+        if out:
+            h = 0.5 * L
+            ctrl = hermite_ctrl(mid, t6, z, X1[k], d1_out, d2_out, h)
+        else:
+            w = whole[:, None]
+            h = np.where(whole, L, 0.5 * L)
+            d1o = t6 if d1_out is None else np.where(w, d1_out, t6)
+            d2o = z if d2_out is None else np.where(w, d2_out, z)
+            ctrl = hermite_ctrl(X0[k], d1_in, d2_in, np.where(w, X1[k], mid), d1o, d2o, h)
+        n = len(k)
+        zi = np.full(n, -1, np.int64)
+        return dict(length=h, ctrl=ctrl.reshape(n, 6, 6), block=s["index"][k],
+                    block2=s["index"][k], line=s["line"][k], line2=s["line"][k],
+                    feed=s["feed"][k], tolerance=tol, stop_after=np.zeros(n, bool),
+                    rest_s=np.zeros(n), dwell_block=zi, dwell_line=zi,
+                    is_blend=np.ones(n, bool))
+
+    def _straight(self, s, sel, a_off, b_off, stop, rest, rb, rl) -> dict:
+        """Straight parts of blocks ``sel``, from ``a_off`` to ``b_off`` mm along each."""
         G0, G1, n0, n1 = s["G0"][sel], s["G1"][sel], s["n0"][sel], s["n1"][sel]
         ln = s["length"][sel]
         rot = s["rot"][sel]
         Lr = np.where(ln > 0.0, ln, 1.0)[:, None]
         t = np.where(ln[:, None] > 0.0, (G1 - G0) / Lr, 0.0)
         ns = np.where(ln[:, None] > 0.0, (n1 - n0) / Lr, 0.0)
-        e = ln - d_out
-        A_G = np.where(rot[:, None], G0, G0 + d_in[:, None] * t)
-        B_G = np.where(rot[:, None], G0, G0 + e[:, None] * t)
-        A_n = np.where(rot[:, None], n0, n0 + d_in[:, None] * ns)
-        B_n = np.where(rot[:, None], n1, n0 + e[:, None] * ns)
+        A_G = np.where(rot[:, None], G0, G0 + a_off[:, None] * t)
+        B_G = np.where(rot[:, None], G0, G0 + b_off[:, None] * t)
+        A_n = np.where(rot[:, None], n0, n0 + a_off[:, None] * ns)
+        B_n = np.where(rot[:, None], n1, n0 + b_off[:, None] * ns)
         A = np.concatenate([A_G, A_n], axis=1)[:, None, :]
         Bc = np.concatenate([B_G, B_n], axis=1)[:, None, :]
         ctrl = A + _W_LINE[None, :, None] * (Bc - A)
-        L = np.where(rot, ROT_WEIGHT_MM * s["tilt"][sel], ln - d_in - d_out)
+        L = np.where(rot, ROT_WEIGHT_MM * s["tilt"][sel], b_off - a_off)
         return dict(length=L, ctrl=ctrl, block=s["index"][sel], block2=s["index"][sel],
                     line=s["line"][sel], line2=s["line"][sel], feed=s["feed"][sel],
                     tolerance=np.zeros(len(L)), stop_after=stop, rest_s=rest, dwell_block=rb,
@@ -331,17 +424,24 @@ class PathBuilder:
         has = self.last_dwell[0] >= self.consumed_pos
         rb = np.array([self.last_dwell[1] if has else -1], np.int64)
         rl = np.array([self.last_dwell[2] if has else -1], np.int64)
-        p = self._straight(s, slice(0, 1), s["d_in"], np.zeros(1), np.ones(1, bool),
-                           np.array([self.dwell_total - self.consumed]), rb, rl)
+        ln = s["length"]
+        p = self._straight(s, slice(0, 1), np.where(s["sm_in"], 0.5 * ln, s["d_in"]), ln,
+                           np.ones(1, bool), np.array([self.dwell_total - self.consumed]), rb, rl)
         valid = p.pop("valid")
-        return self._emit({k: v[valid] for k, v in p.items()})
+        k = np.flatnonzero(s["sm_in"])
+        X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
+        X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
+        c = self._curved(s, X0, X1, k, s["d1_in"][k], s["d2_in"][k], None, None,
+                         np.zeros(len(k), bool), s["tol_in"][k])
+        return self._emit({f: np.concatenate([c[f], v[valid]]) for f, v in p.items()})
 
 
 def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,
-                 batch: int = BATCH_BLOCKS) -> Iterator[PieceArrays]:
-    """Path pieces for a block stream, in batches (streaming, bounded memory)."""
+                 batch: int = BATCH_BLOCKS, limits=None) -> Iterator[PieceArrays]:
+    """Path pieces for a block stream, in batches (streaming, bounded memory); with ``limits``
+    sharp corners may become stops, as in cartesian mode."""
     it = iter(blocks)
-    pb = PathBuilder(path_tolerance_mm)
+    pb = PathBuilder(path_tolerance_mm, limits=limits)
     while True:
         bl = list(islice(it, batch))
         if not bl:

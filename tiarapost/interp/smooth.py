@@ -1,0 +1,118 @@
+"""Cartesian mode: what a G64 junction becomes — a smooth curve through short-block chains, a
+corner blend, or an exact stop where stopping is faster than rounding the corner.
+
+**Chains of short blocks** (CAM polylines sampling a smooth curve, chord chains of arcs) are
+replaced by a curvature-continuous (G2) curve through their vertices: at each *smooth* junction
+the 6-D pose (tool tip and tool axis) gets a first and second derivative in the path parameter
+σ from the parabola through the vertex and its two neighbours (chord-length parametrised; the
+tool-tip tangent normalised to unit length, its curvature vector made normal to it), and every
+block between two smooth junctions becomes one quintic Hermite piece — position, tangent and
+curvature continuous at every vertex, so the slide velocities and accelerations are continuous
+and the curvature varies smoothly instead of pulsing at each vertex as corner blends do. A block
+with one smooth end has a half-block transition from its straight line (curvature 0) to the
+vertex's data. Every such piece is checked at construction: its tool tip, sampled at
+``CHECK_POINTS``, stays within ``CHECK_FRACTION`` of the junction tolerance from the block's own
+programmed segment (so within the tolerance of the polyline); a junction whose transitions fail
+becomes a corner blend, as does the end of a block whose whole-block piece fails.
+
+**Sharp corners** keep the corner blend of :mod:`.path`, unless stopping there is faster: the
+blend's peak curvature ``κ ≈ c(θ) θ / d`` caps its speed (centripetal acceleration and jerk), and
+slowing to that speed at the filtered profile's path acceleration costs more than a rest-to-rest
+stop with the full a_peak and J_peak (``corner_stops``). A 1 µm blend of a 90° corner at
+235 mm/s would be crossed at ≈ 3 mm/s; a stop costs ≈ 48 ms, the blend ≈ 115 ms.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: junctions turning more than this (rad) are corners, not samples of a smooth curve
+SMOOTH_MAX_TURN_RAD = 0.35
+#: blocks longer than this (mm) are not part of a smooth chain (a long line stays a line)
+SMOOTH_MAX_MM = 20.0
+#: adjoining blocks whose lengths differ by more than this factor are not smoothed together
+SMOOTH_MAX_RATIO = 4.0
+#: a smooth piece keeps its tool tip within this fraction of the tolerance of its block,
+#: checked at this many points per piece
+CHECK_FRACTION = 0.8
+CHECK_POINTS = 17
+#: peak curvature · d / θ and peak |dκ/ds| · d² / θ of a corner blend (quintic, control points
+#: at ±0.2 d, ±0.6 d, ±d), measured at these turn angles θ (rad)
+_TURN = np.array([0.0, 0.5, 1.0, 1.57, 2.5, np.pi])
+_KAPPA = np.array([0.75, 0.79, 0.93, 1.35, 5.7, 50.0])
+_DKAPPA = np.array([1.5, 1.44, 1.26, 2.66, 65.0, 1000.0])
+#: the corner-speed estimate uses these fractions of A and J (as the planner's curvature terms)
+CORNER_ACCEL_FRACTION = 0.7 * 1.3**2
+CORNER_JERK_FRACTION = 0.3 * 1.3**3
+#: ... and the filtered profile's path acceleration (lookahead.ALPHA_S)
+CORNER_PATH_ACCEL_FRACTION = 0.2
+#: a blend slower than this fraction of the S-curve speed on its shorter block is a stop
+CORNER_KEEP_FRACTION = 0.7
+
+_U = np.linspace(0.0, 1.0, CHECK_POINTS)
+_BERN = np.stack([np.array([1, 5, 10, 10, 5, 1])[i] * _U**i * (1 - _U)**(5 - i)
+                  for i in range(6)], axis=1)                       # (CHECK_POINTS, 6)
+
+
+def corner_stops(theta: np.ndarray, d: np.ndarray, feed: np.ndarray, length: np.ndarray,
+                 limits) -> np.ndarray:
+    """Which corners (turn ``theta`` rad, blend half-length ``d`` mm, feed mm/s, shorter
+    adjoining block ``length`` mm) are better stopped at than blended (estimates in tool space,
+    slide ≈ tool motion).
+
+    A blend is kept only if its speed is at least ``CORNER_KEEP_FRACTION`` of what a
+    rest-to-rest S-curve reaches on the shorter block, and slowing to it costs less than a stop:
+    the filtered profile's path acceleration near a slow blend is small (its ``3 Q2 σ̇ σ̈`` term),
+    so a slow blend costs far more than the estimate, a stop (S-curve spans) only its ramps.
+    """
+    if limits is None:
+        return np.zeros(len(theta), bool)
+    A, J = limits.accel_mm_s2, limits.jerk_mm_s3
+    dd = np.maximum(d, 1e-100)
+    kappa = np.interp(theta, _TURN, _KAPPA) * theta / dd
+    dkappa = np.interp(theta, _TURN, _DKAPPA) * theta / dd**2
+    v_b = np.minimum.reduce([feed, np.sqrt(CORNER_ACCEL_FRACTION * A / np.maximum(kappa, 1e-300)),
+                             np.cbrt(CORNER_JERK_FRACTION * J / np.maximum(dkappa, 1e-300))])
+    blend_cost = (feed - v_b) ** 2 / (CORNER_PATH_ACCEL_FRACTION * A * feed)
+    stop_cost = np.where(feed > A * A / J, feed / A + A / J, 2.0 * np.sqrt(feed / J))
+    v1 = (length * np.sqrt(J) / 2.0) ** (2.0 / 3.0)
+    v2 = 0.5 * A * (-A / J + np.sqrt((A / J) ** 2 + 4.0 * length / A))
+    v_reach = np.minimum(feed, np.where(v1 <= A * A / J, v1, v2))
+    return (stop_cost < blend_cost) | (v_b < CORNER_KEEP_FRACTION * v_reach)
+
+
+def node_derivatives(Pm: np.ndarray, P: np.ndarray, Pp: np.ndarray, La: np.ndarray,
+                     Lb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and second σ-derivatives (N, 6) at vertices ``P`` with neighbours ``Pm``, ``Pp``
+    (N, 6) at chord distances ``La``, ``Lb``: the parabola through the three, the tool-tip
+    tangent scaled to unit length and its second derivative made normal to it."""
+    S = (La + Lb)[:, None]
+    a, b = La[:, None], Lb[:, None]
+    d1 = -b / (a * S) * Pm + (b - a) / (a * b) * P + a / (b * S) * Pp
+    d2 = 2.0 * (Pm / (a * S) - P / (a * b) + Pp / (b * S))
+    g = np.linalg.norm(d1[:, :3], axis=1)[:, None]
+    d1 = d1 / g
+    d2 = d2 / (g * g)
+    tau = d1[:, :3]
+    d2[:, :3] -= np.einsum("ni,ni->n", d2[:, :3], tau)[:, None] * tau
+    return d1, d2
+
+
+def hermite_ctrl(p0, d10, d20, p1, d11, d21, h) -> np.ndarray:
+    """Quintic Bézier control points (N, 6, 6) with the given value, first and second
+    derivative at both ends over a σ-length ``h`` (N,)."""
+    hh = h[:, None]
+    return np.stack([p0, p0 + hh * d10 / 5.0, p0 + 2.0 * hh * d10 / 5.0 + hh * hh * d20 / 20.0,
+                     p1 - 2.0 * hh * d11 / 5.0 + hh * hh * d21 / 20.0, p1 - hh * d11 / 5.0, p1],
+                    axis=1)
+
+
+def deviation(ctrl: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Largest distance (N,) of the tool tip of pieces ``ctrl`` (N, 6, 6), at CHECK_POINTS, from
+    the segments ``A`` → ``B`` (N, 3)."""
+    pts = np.einsum("uj,njd->nud", _BERN, ctrl[:, :, :3])            # (N, U, 3)
+    ab = B - A
+    l2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-300)
+    rel = pts - A[:, None, :]
+    t = np.clip(np.einsum("nud,nd->nu", rel, ab) / l2[:, None], 0.0, 1.0)
+    off = rel - t[:, :, None] * ab[:, None, :]
+    return np.sqrt(np.einsum("nud,nud->nu", off, off)).max(axis=1) if len(ctrl) else np.zeros(0)

@@ -7,6 +7,7 @@ setup(
     package_data={
         "tiarapost.grammars": ["*.lark"],
         "tiarapost.machine": ["data/*.toml"],
+        "tiarapost.report": ["foxglove_schemas.json"],
     },
     include_package_data=False,
 )

@@ -1,0 +1,164 @@
+"""The machine in Foxglove's 3-D panel: ``foxglove.SceneUpdate`` and ``foxglove.FrameTransform``
+messages (JSON, with Foxglove's own JSON schemas, vendored in ``foxglove_schemas.json``) that
+show the hexapod moving along the program.
+
+Frames: ``world`` (Z up, as the 3-D panel draws it) → ``base`` (frame B, whose Z points at the
+floor, §3.3: a half turn about X) → ``platform`` (origin at the tool tip G, rotation ^B R_G of
+eq 3.20). Entities:
+
+* ``machine`` (in ``base``, once, for ever): the six slide rails, home to full stroke;
+* ``platform`` (in ``platform``, once, for ever): the platform's joint hexagon and the tool;
+* ``struts`` (in ``base``, at ``SCENE_RATE_HZ``): each leg from its carriage S_i = F_l,i + λ_i U_i
+  to its platform joint P_i (eq 3.28), and the carriages as cubes.
+
+:func:`static_messages` and :func:`moving_messages` return ``(topic, log_time_ns, data)`` for
+the stream writer (and the run log); :data:`TOPICS` names the channels and their schemas.
+"""
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+SCENE_TOPIC = "/scene"
+TF_TOPIC = "/tf"
+TOPICS = {SCENE_TOPIC: "foxglove.SceneUpdate", TF_TOPIC: "foxglove.FrameTransform"}
+SCENE_RATE_HZ = 20.0
+"""Moving parts are sent 20 times a second (≈ 1 KB each: a few bytes per 0.3 ms sample)."""
+TOOL_LENGTH_MM = 120.0
+"""Length of the tool drawn from the tip along n (a picture, not the machine's tool)."""
+CUBE_MM = 60.0
+DIGITS = 3
+"""Coordinates are rounded to µm in the JSON (smaller messages; the stream keeps full precision)."""
+
+_RAIL = {"r": 0.45, "g": 0.45, "b": 0.5, "a": 1.0}
+_LEG = {"r": 0.95, "g": 0.55, "b": 0.1, "a": 1.0}
+_PLATFORM = {"r": 0.2, "g": 0.45, "b": 0.85, "a": 1.0}
+_TOOL = {"r": 0.85, "g": 0.1, "b": 0.1, "a": 1.0}
+_IDENTITY = {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+             "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+_FOREVER = {"sec": 0, "nsec": 0}
+
+
+@lru_cache(maxsize=1)
+def schemas() -> dict[str, bytes]:
+    """Schema name → JSON schema bytes (Foxglove's, from ``@foxglove/schemas``)."""
+    doc = json.loads(resources.files("tiarapost.report").joinpath(
+        "foxglove_schemas.json").read_text(encoding="utf-8"))
+    return {name: json.dumps(doc[name]).encode() for name in TOPICS.values()}
+
+
+def _time(t_ns: int) -> dict:
+    return {"sec": int(t_ns // 1_000_000_000), "nsec": int(t_ns % 1_000_000_000)}
+
+
+def _pt(p) -> dict:
+    return {"x": round(float(p[0]), DIGITS), "y": round(float(p[1]), DIGITS),
+            "z": round(float(p[2]), DIGITS)}
+
+
+def quaternions(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (x, y, z, w) of rotation matrices R (N, 3, 3) → (N, 4) (Shepperd)."""
+    R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    tr = np.trace(R, axis1=1, axis2=2)
+    q = np.empty((len(R), 4))
+    d = np.stack([R[:, 0, 0], R[:, 1, 1], R[:, 2, 2], tr], axis=1)
+    k = np.argmax(d, axis=1)
+    for i in range(4):        # four branches, each vectorized over its rows
+        s = k == i
+        if not s.any():
+            continue
+        r = R[s]
+        if i == 3:
+            w = np.sqrt(1.0 + tr[s]) * 2.0
+            q[s] = np.stack([(r[:, 2, 1] - r[:, 1, 2]) / w, (r[:, 0, 2] - r[:, 2, 0]) / w,
+                             (r[:, 1, 0] - r[:, 0, 1]) / w, w / 4.0], axis=1)
+            continue
+        j, l = (i + 1) % 3, (i + 2) % 3
+        w = np.sqrt(1.0 + r[:, i, i] - r[:, j, j] - r[:, l, l]) * 2.0
+        out = np.empty((int(s.sum()), 4))
+        out[:, i] = w / 4.0
+        out[:, j] = (r[:, j, i] + r[:, i, j]) / w
+        out[:, l] = (r[:, l, i] + r[:, i, l]) / w
+        out[:, 3] = (r[:, l, j] - r[:, j, l]) / w
+        q[s] = out
+    return q
+
+
+def _entity(t_ns, frame, ident, lines=(), cubes=(), cylinders=(), lifetime=_FOREVER) -> dict:
+    return {"timestamp": _time(t_ns), "frame_id": frame, "id": ident, "lifetime": lifetime,
+            "frame_locked": True, "metadata": [], "arrows": [], "cubes": list(cubes),
+            "spheres": [], "cylinders": list(cylinders), "lines": list(lines), "triangles": [],
+            "texts": [], "models": []}
+
+
+def _line(points, color, thickness_mm, kind=2) -> dict:
+    return {"type": kind, "pose": _IDENTITY, "thickness": thickness_mm, "scale_invariant": False,
+            "points": [_pt(p) for p in points], "color": color, "colors": [], "indices": []}
+
+
+def _tf(t_ns, parent, child, xyz, quat) -> bytes:
+    return json.dumps({"timestamp": _time(t_ns), "parent_frame_id": parent,
+                       "child_frame_id": child, "translation": _pt(xyz),
+                       "rotation": {"x": float(quat[0]), "y": float(quat[1]),
+                                    "z": float(quat[2]), "w": float(quat[3])}}).encode()
+
+
+def static_messages(machine, t_ns: int = 0) -> list[tuple[str, int, bytes]]:
+    """The frames ``world → base`` and the parts that do not move (or move rigidly with the
+    platform frame): sent once at the start."""
+    m = machine
+    rails = np.stack([m.F_l, m.F_l + m.stroke[:, None] * m.U], axis=1).reshape(-1, 3)
+    hexagon = m.P_G
+    tool = [{"pose": {"position": {"x": 0.0, "y": 0.0, "z": TOOL_LENGTH_MM / 2},
+                      "orientation": _IDENTITY["orientation"]},
+             "size": {"x": 12.0, "y": 12.0, "z": TOOL_LENGTH_MM}, "bottom_scale": 0.4,
+             "top_scale": 1.0, "color": _TOOL}]
+    scene = {"deletions": [], "entities": [
+        _entity(t_ns, "base", "machine", lines=[_line(rails, _RAIL, 15.0)]),
+        _entity(t_ns, "platform", "platform", lines=[_line(hexagon, _PLATFORM, 20.0, kind=1)],
+                cylinders=tool)]}
+    half_turn_x = (1.0, 0.0, 0.0, 0.0)
+    return [(TF_TOPIC, t_ns, _tf(t_ns, "world", "base", (0.0, 0.0, 0.0), half_turn_x)),
+            (SCENE_TOPIC, t_ns, json.dumps(scene).encode())]
+
+
+def moving_messages(machine, t_ns: np.ndarray, slides_mm: np.ndarray, G: np.ndarray,
+                    n: np.ndarray) -> list[tuple[str, int, bytes]]:
+    """The platform frame and the legs at the given samples.
+
+    Parameters
+    ----------
+    t_ns : ndarray (K,)        sample times, ns
+    slides_mm : ndarray (K, 6) slide displacements λ
+    G, n : ndarray (K, 3)      commanded tool tip and axis
+    """
+    from ..kinematics import platform_joints, platform_rotation
+
+    m = machine
+    G = np.asarray(G, float).reshape(-1, 3)
+    n = np.asarray(n, float).reshape(-1, 3)
+    if len(G) == 0:
+        return []
+    q = quaternions(platform_rotation(n))
+    P = platform_joints(m, G, n)                                   # (K, 6, 3)
+    S = m.F_l[None] + np.asarray(slides_mm, float)[:, :, None] * m.U[None]
+    out = []
+    for k in range(len(G)):
+        t = int(t_ns[k])
+        out.append((TF_TOPIC, t, _tf(t, "base", "platform", G[k], q[k])))
+        legs = np.stack([S[k], P[k]], axis=1).reshape(-1, 3)
+        cubes = [{"pose": {"position": _pt(s), "orientation": _IDENTITY["orientation"]},
+                  "size": {"x": CUBE_MM, "y": CUBE_MM, "z": CUBE_MM}, "color": _RAIL}
+                 for s in S[k]]
+        scene = {"deletions": [], "entities": [
+            _entity(t, "base", "struts", lines=[_line(legs, _LEG, 25.0)], cubes=cubes)]}
+        out.append((SCENE_TOPIC, t, json.dumps(scene).encode()))
+    return out
+
+
+def scene_every(period_s: float) -> int:
+    """Samples between two scene updates at :data:`SCENE_RATE_HZ`."""
+    return max(1, int(round(1.0 / (SCENE_RATE_HZ * period_s))))

@@ -87,7 +87,8 @@ class CycleContext:
     """The modal state a cycle reads: ``pos`` (3,) mm frame B; ``plane``; ``absolute``
     (G90); ``retract_r`` (G99, the default of LinuxCNC's interpreter; else G98); ``unit``
     mm per program unit; ``offset`` (3,) the program origin in frame B, mm; ``spindle``
-    ``"cw"`` | ``"ccw"`` | ``"off"``; ``feed_mm_s``; ``inverse_time`` (G93); ``cutter_comp`` (G41/G42 on)."""
+    ``"cw"`` | ``"ccw"`` | ``"off"``; ``feed_mm_s``; ``inverse_time`` (G93); ``cutter_comp``
+    (G41/G42 on)."""
 
     pos: tuple
     plane: str = "G17"

@@ -1,0 +1,204 @@
+"""Cutter radius compensation (tiarapost.gcode.cutcomp) against LinuxCNC's rs274."""
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import subprocess
+
+import pytest
+
+from tiarapost.gcode.arcs import arc_centre
+from tiarapost.gcode.codes import LineError
+from tiarapost.gcode.cutcomp import CompMove, CutterComp, find_turn
+
+RS274 = shutil.which("rs274")
+needs_rs274 = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed "
+                                 "(Debian package linuxcnc-uspace)")
+
+_WORD = re.compile(r"([A-Z])\s*([-+]?[0-9.]+)")
+TOOLS_INCH = {1: 0.25, 2: 0.5, 3: 0.0625}
+"""Tool table diameters (rs274 reads the table in inches)."""
+
+
+def drive(text, tools=TOOLS_INCH):
+    """A minimal G17/G20 driver of the compensation (G0 G1 G2 G3 G40 G41 G42 G41.1 G42.1 D,
+    X Y Z I J R, absolute): the compensated moves as (kind, end, centre, ccw)."""
+    pos = (0.0, 0.0, 0.0)
+    comp = CutterComp(pos)
+    motion, out = None, []
+    for raw in text.upper().splitlines():
+        words = _WORD.findall(raw)
+        vals = {k: float(v) for k, v in words if k not in "GMFNT"}
+        gs = ["G" + v.rstrip("0").rstrip(".") if "." in v else "G" + str(int(float(v)))
+              for k, v in words if k == "G"]
+        for g in gs:
+            if g == "G40":
+                out += comp.off()
+            elif g in ("G41", "G42", "G41.1", "G42.1"):
+                comp.on(g, vals.pop("D", None), pos, lambda n: tools.get(n), 0)
+            elif g in ("G0", "G1", "G2", "G3"):
+                motion = g
+        axes = {k: v for k, v in vals.items() if k in "XYZ"}
+        if not axes or motion is None:
+            continue
+        end = tuple(axes.get(k, pos[i]) for i, k in enumerate("XYZ"))
+        if motion in ("G0", "G1"):
+            out += comp.straight("rapid" if motion == "G0" else "feed", end)
+        else:
+            start = comp.programmed if comp.active else pos
+            if "R" in vals:
+                c = arc_centre("G17", motion == "G3", start, end, None, vals["R"], True)
+            else:
+                c = arc_centre("G17", motion == "G3", start, end,
+                               (start[0] + vals.get("I", 0.0), start[1] + vals.get("J", 0.0)),
+                               None, True)
+            out += comp.arc(motion == "G3", end, (c[0], c[1]))
+        pos = end
+    out += comp.flush()
+    return out
+
+
+def _ours(moves):
+    res = []
+    for m in moves:
+        if m.kind == "arc":
+            res.append(("arc", m.end[:2] + m.centre + (1 if m.ccw else -1, m.end[2])))
+        else:
+            res.append((m.kind, m.end))
+    return res
+
+
+def _theirs(moves):
+    res = []
+    for kind, v in moves:
+        if kind == "arc":
+            res.append(("arc", (v[0], v[1], v[2], v[3], int(v[4]), v[5])))
+        else:
+            res.append((kind, v))
+    return res
+
+
+_CALL = re.compile(r"^\s*\d+ N\S* +(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\((.*)\)\s*$")
+_KIND = {"STRAIGHT_TRAVERSE": "rapid", "STRAIGHT_FEED": "feed", "ARC_FEED": "arc"}
+
+
+def _rs274(text, tmp_path):
+    """rs274's moves (kind, values) with our tool table, and its error message or None."""
+    tbl = tmp_path / "tool.tbl"
+    tbl.write_text("".join(f"T{n} P{n} D{d} ;\n" for n, d in TOOLS_INCH.items()))
+    path = tmp_path / "prog.ngc"
+    path.write_text(text + "\nM2\n")
+    res = subprocess.run([RS274, "-t", str(tbl), "-g", str(path)], capture_output=True,
+                         text=True, timeout=60, cwd=tmp_path, stdin=subprocess.DEVNULL)
+    moves = []
+    for raw in res.stdout.splitlines():
+        m = _CALL.match(raw)
+        if m:
+            vals = [float(v) for v in m.group(2).split(",")]
+            moves.append((_KIND[m.group(1)], tuple(vals[:6] if m.group(1) == "ARC_FEED"
+                                                    else vals[:3])))
+    errors = [s.strip() for s in res.stderr.splitlines() if s.strip() and s.strip() != "executing"]
+    return moves, errors[0] if errors else None
+
+
+# rs274 is given the diameters by G41.1/G42.1 D: LinuxCNC 2.9 keeps its tool data in memory
+# shared between processes, so another rs274 running at the same time with its own table
+# changes the diameters behind a "G41 D1" (seen in the shared test machine)
+PROGRAMS = {
+    "square_left": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG41.1 D0.25\nG1 X0 Y0\nY1\nX1\nY0\nX0\nG40\n"
+                   "G0 X-0.5 Y-0.5",
+    "square_right": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG42.1 D0.5\nG1 X0 Y0\nY1\nX1\nY0\nX0\nG40\n"
+                    "G0 X-0.5",
+    "arcs": "G20 F30\nG0 X-0.2 Y-0.2 Z0\nG42.1 D0.25\nG1 X0 Y0\nG1 Y1\nG3 R0.25 X-0.25 Y1.25\n"
+            "G1 X-0.5\nG2 R0.25 X-0.75 Y1.5\nG1 Y1.75\nG40\nG0 X0.2 Y-0.2 Z0\nG41.1 D0.25\n"
+            "G1 X0 Y0\nG1 Y1\nG3 R0.25 X-0.25 Y1.25\nG1 X-0.5\nG2 R0.25 X-0.75 Y1.5\n"
+            "G1 Y1.75\nG40",
+    "ijk_arcs": "G20 F30\nG0 X-1 Y0 Z0\nG41.1 D0.0625\nG1 X0 Y0\nG2 X1 Y0 I0.5 J0\n"
+                "G3 X2 Y0 I0.5 J0\nG1 X2 Y-1\nG2 X1 Y-1 I-0.5 J0\nG1 X0 Y-1\nG40\nG0 X-1 Y-2",
+    "z_moves_in_corner": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG41.1 D0.25\nG1 X0 Y0\nY1\nZ-0.1\nZ0\nX1\n"
+                         "Y0\nG40\nG0 X2",
+    "dynamic_g41_1": "G20 F30\nG0 X-1 Y-1 Z0\nG41.1 D0.3\nG1 X0 Y0\nX1 Y0.5\nX2 Y0\nX1 Y-1\n"
+                     "G40\nG0 X-1 Y-1",
+    "rapid_corner": "G20 F30\nG0 X-1 Y-1 Z0\nG41.1 D0.25\nG0 X0 Y0\nG0 Y1\nG1 X1\nG40\nG0 X3",
+    "entry_arc": "G20 F30\nG0 X0 Y-2 Z0\nG42.1 D0.25\nG3 X1 Y-1 I0 J1\nG1 Y1\nX0\nG40\nG0 Y3",
+    "outside_circle": "G20 F30\nG0 X-2 Y0 Z0\nG41.1 D0.5\nG1 X-1 Y0\nG2 X-1 Y0 I1 J0\nG1 X-1 Y1\n"
+                      "G40\nG0 X-2",
+    "concave_arc_line": "G20 F30\nG0 X0 Y-1 Z0\nG41.1 D0.25\nG1 X0 Y0\nG3 X1 Y1 I1 J0\nG1 X1 Y3\n"
+                        "G2 X2 Y4 I1 J0\nG1 X4 Y4\nG40\nG0 X5",
+}
+
+
+@needs_rs274
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+def test_matches_rs274(name, tmp_path):
+    text = PROGRAMS[name]
+    ref, error = _rs274(text, tmp_path)
+    assert error is None, error
+    ours = _ours(drive(text))
+    ref = _theirs(ref)
+    assert [k for k, _ in ours] == [k for k, _ in ref], (ours, ref)
+    for (k, a), (_, b) in zip(ours, ref):
+        assert max(abs(x - y) for x, y in zip(a, b)) < 2e-4, (k, a, b)
+
+
+ERRORS = [
+    ("G41.1 D0.25\nG1 X-0.9 Y0", "entry move is not greater than the tool radius"),
+    ("G41.1 D0.25\nG1 X1 Y0\nG41 D1", "already on"),
+    ("G41.1 D0.25\nG1 X1 Y0\nG40\nG2 X2 Y0 R0.5", "must be straight"),
+    ("G41.1 D0.5\nG1 X0 Y0\nG1 X0 Y1\nG1 X-0.1 Y1\nG1 X-0.1 Y0",
+     "straight feed in concave corner cannot be reached by the tool without gouging"),
+    ("G42.1 D0.5\nG1 X1 Y0\nG2 X1.2 Y-0.2 I0 J-0.2", "tool radius not less than arc radius"),
+    ("G41.1\nG1 X1 Y0", "with no D word"),
+    ("G41 D9\nG1 X1 Y0", "not found in the tool table"),
+]
+
+
+@pytest.mark.parametrize("text,message", ERRORS)
+def test_errors(text, message):
+    with pytest.raises(LineError) as exc:
+        drive("G20 F30\nG0 X-1 Y0 Z0\n" + text)
+    assert message.lower() in exc.value.message.lower()
+
+
+@needs_rs274
+@pytest.mark.parametrize("text,message", ERRORS[:6])
+def test_rs274_rejects_the_same(text, message, tmp_path):
+    _, error = _rs274("G20 F30\nG0 X-1 Y0 Z0\n" + text, tmp_path)
+    assert error is not None
+
+
+def test_tool_table_diameter_is_the_d_tool():
+    assert drive(PROGRAMS["square_left"].replace("G41.1 D0.25", "G41 D1")) == \
+        drive(PROGRAMS["square_left"])
+
+
+def test_negative_diameter_swaps_sides_and_zero_radius_passes_through():
+    a = drive("G20\nG0 X-1 Y0\nG41.1 D-0.5\nG1 X0 Y0\nX1\nG40")
+    b = drive("G20\nG0 X-1 Y0\nG42.1 D0.5\nG1 X0 Y0\nX1\nG40")
+    assert a == b
+    c = drive("G20\nG0 X-1 Y0\nG41.1 D0\nG1 X0 Y0\nX1\nG40")
+    assert [m.end for m in c] == [(-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0)]
+
+
+def test_dwell_keeps_its_place_and_follows_the_corner():
+    comp = CutterComp((0.0, -5.0, 0.0))
+    comp.on("G41.1", 2.0, (0.0, -5.0, 0.0), lambda n: None, 0)
+    out = comp.straight("feed", (0.0, 0.0, 0.0), "a")
+    out += comp.other("dwell", "d")
+    out += comp.straight("feed", (-5.0, 0.0, 0.0), "b")   # concave: the entry end moves back
+    out += comp.off()
+    assert [m.kind for m in out] == ["feed", "dwell", "feed"]
+    assert out[0].end == pytest.approx((-1.0, -1.0, 0.0))
+    assert out[1].end == out[0].end
+
+
+def test_find_turn():
+    assert find_turn(1, 0, 0, 0, 1, 0, 1) == pytest.approx(math.pi / 2)
+    assert find_turn(1, 0, 0, 0, -1, 0, 1) == pytest.approx(-3 * math.pi / 2)
+    assert find_turn(1, 0, 0, 0, 1, 1, 0) == pytest.approx(2 * math.pi)
+
+
+def test_moves_are_compmoves():
+    out = drive(PROGRAMS["square_left"])
+    assert all(isinstance(m, CompMove) for m in out)

@@ -1,0 +1,443 @@
+"""Cutter radius compensation G40/G41/G42/G41.1/G42.1 in the XY plane, as LinuxCNC 2.9 does
+it (``convert_straight_comp1/2``, ``convert_arc_comp1/2`` of ``interp_convert.cc``, the
+move queue of ``interp_queue.cc``), checked against ``rs274`` in tests/gcode/test_cutcomp.py.
+
+The tool centre runs one tool radius to the left (G41) or right (G42) of the programmed
+path, seen along the motion:
+
+* **Entry** (the first move after G41/G42): a line from the current point to the point one
+  radius beside the programmed end, perpendicular to the line from the start to that end
+  (it must be longer than the radius: "length of cutter compensation entry move is not
+  greater than the tool radius"); an entry arc keeps the programmed centre and ends one
+  radius off the programmed end.
+* **Corners**: each compensated move waits in a queue until the next one is known. At a
+  convex corner (the tool outside) an arc of the tool radius about the programmed corner
+  is inserted (for G0, a straight rapid instead); at a concave corner the queued moves'
+  end is moved back to where the two offset paths meet (line–line, line–arc, arc–line,
+  arc–arc intersections). Corners within ``TOLERANCE_CONCAVE_CORNER`` = 0.05 rad of
+  straight need neither. A concave corner the tool cannot reach — the queued move would
+  reverse or an arc would grow — is LinuxCNC's error "… in concave corner cannot be reached
+  by the tool without gouging"; an arc with the tool inside that is not larger than the
+  tool radius is "tool radius not less than arc radius with comp".
+* Moves without XY motion (Z only) are queued as well, and their XY follows the corner.
+* **G40** flushes the queue at the current compensated point; the next move goes from there
+  to its programmed end and must be straight ("the move just after exiting cutter
+  compensation mode must be straight, not an arc").
+* The radius: G41/G42 ``D`` = a tool number (default: the tool in the spindle) whose
+  diameter comes from the tool table (through a callable), G41.1/G42.1 ``D`` = the
+  diameter; half of it is the radius; a negative diameter swaps the sides; radius 0 = no
+  compensation (the moves pass through).
+
+The compensated moves come out as :class:`CompMove` s in the order LinuxCNC issues them:
+lines (``"rapid"``/``"feed"``) and arcs (``"arc"``: centre, ccw) with the caller's ``tag``
+(the line and feed state of the block that made them); a ``"dwell"`` (or any other kind)
+given to :meth:`CutterComp.other` keeps its place in the queue.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from .codes import LineError
+
+TOLERANCE_CONCAVE_CORNER = 0.05
+"""Angle (rad) below which a corner counts as straight (LinuxCNC's)."""
+_ARC_RADIUS_MISMATCH_MM = 0.01
+_HALF_PI = math.pi / 2
+
+
+class CompMove(NamedTuple):
+    """``kind`` ``"rapid"`` | ``"feed"`` | ``"arc"`` | other (a queued non-move); ``end``
+    (x, y, z) mm frame B (non-moves: the position they happen at); ``centre`` (x, y) and
+    ``ccw`` for arcs; ``tag`` what the caller gave with the move."""
+
+    kind: str
+    end: tuple
+    centre: tuple | None = None
+    ccw: bool = False
+    tag: object = None
+
+
+def find_turn(x1, y1, cx, cy, turn, x2, y2) -> float:
+    """Signed sweep (rad) of an arc from (x1, y1) to (x2, y2) about (cx, cy), ``turn`` > 0
+    counter-clockwise (LinuxCNC's ``find_turn``)."""
+    if turn == 0:
+        return 0.0
+    alpha = math.atan2(y1 - cy, x1 - cx)
+    beta = math.atan2(y2 - cy, x2 - cx)
+    if turn > 0:
+        if beta <= alpha:
+            beta += 2 * math.pi
+        return beta - alpha + (turn - 1) * 2 * math.pi
+    if alpha <= beta:
+        alpha += 2 * math.pi
+    return beta - alpha + (turn + 1) * 2 * math.pi
+
+
+def _inside(side, turn) -> bool:
+    """LinuxCNC's TOOL_INSIDE_ARC."""
+    return (side == "left" and turn > 0) or (side == "right" and turn < 0)
+
+
+class CutterComp:
+    """The compensation state: side (``None`` = off), radius, the programmed and the
+    compensated (current) point, LinuxCNC's move queue and its start point."""
+
+    def __init__(self, pos):
+        self.side: str | None = None
+        self.radius = 0.0
+        self.first = True
+        self.arc_not_allowed = False
+        self.programmed = tuple(pos)
+        self.current = tuple(pos)
+        self._queue: list[list] = []
+        self._endpoint: tuple | None = None
+
+    @property
+    def active(self) -> bool:
+        """Compensation on with a radius > 0 (moves go through :meth:`straight` / :meth:`arc`)."""
+        return self.side is not None and self.radius > 0.0
+
+    # -- G40 / G41 / G42 ---------------------------------------------------------------------
+    def on(self, code: str, d: float | None, pos, tool_diameter, tool_in_spindle: int):
+        """G41/G42 (``d`` a tool number or ``None``) or G41.1/G42.1 (``d`` the diameter);
+        ``tool_diameter(n)`` → diameter of tool n in mm, or ``None`` if not in the table."""
+        if self.side is not None:
+            raise LineError("cannot turn cutter radius compensation on when it is already on",
+                            "G")
+        side = "left" if code.startswith("G41") else "right"
+        if code in ("G41", "G42"):
+            if d is None:
+                tool = tool_in_spindle
+            else:
+                if d != int(d) or d < 0:
+                    raise LineError("cutter compensation tool number (D) must be a "
+                                    "non-negative integer", "D")
+                tool = int(d)
+            dia = 0.0 if tool == 0 else tool_diameter(tool)
+            if dia is None:
+                raise LineError(f"tool {tool} not found in the tool table (D word of {code})",
+                                "D" if d is not None else "G")
+        else:
+            if d is None:
+                raise LineError(f"{code} with no D word (the tool diameter)", "G")
+            dia = d
+        radius = dia / 2.0
+        if radius < 0:
+            radius = -radius
+            side = "right" if side == "left" else "left"
+        self.side, self.radius, self.first = side, radius, True
+        self.programmed = self.current = tuple(pos)
+
+    def off(self):
+        """G40: flush at the compensated point. Returns (moves, position to continue from)."""
+        out = []
+        if self.active:
+            out = self._move_endpoint_and_flush(self.current[0], self.current[1])
+            out += self._dequeue()
+            self.arc_not_allowed = True
+        elif self._queue:
+            out = self._dequeue()
+        self.side, self.first = None, True
+        return out
+
+    def flush(self):
+        """Issue what is queued as it is (program end)."""
+        return self._dequeue()
+
+    def other(self, kind: str, tag=None):
+        """A non-move (dwell …) in program order: queued behind a pending move, else issued."""
+        if self._queue:
+            self._queue.append(["other", kind, list(self.current), None, tag])
+            return []
+        return [CompMove(kind, self.current, None, False, tag)]
+
+    # -- moves ---------------------------------------------------------------------------------
+    def straight(self, kind: str, end, tag=None):
+        """A G0 (``kind`` ``"rapid"``) or G1 (``"feed"``) move to the programmed ``end``
+        (x, y, z) mm. Returns the moves that are final now."""
+        self.arc_not_allowed = False
+        px, py, pz = end
+        if not self.active:
+            self.programmed = self.current = tuple(end)
+            return [CompMove(kind, tuple(end), None, False, tag)]
+        if self.first:
+            return self._straight1(kind, px, py, pz, tag)
+        return self._straight2(kind, px, py, pz, tag)
+
+    def arc(self, ccw: bool, end, centre, tag=None):
+        """A G2/G3 move to the programmed ``end`` (x, y, z) about the programmed ``centre``
+        (x, y) (already checked against the arc rules). Returns the final moves."""
+        if self.arc_not_allowed:
+            raise LineError("the move just after exiting cutter compensation mode must be "
+                            "straight, not an arc", "G")
+        if not self.active:
+            self.programmed = self.current = tuple(end)
+            return [CompMove("arc", tuple(end), tuple(centre), ccw, tag)]
+        turn = 1 if ccw else -1
+        arc_radius = math.hypot(centre[0] - end[0], centre[1] - end[1])
+        if _inside(self.side, turn) and arc_radius <= self.radius:
+            raise LineError(f"tool radius not less than arc radius with comp (tool radius "
+                            f"{self.radius:.4f} mm, arc radius {arc_radius:.4f} mm)", "G")
+        if self.first:
+            return self._arc1(turn, end, centre, tag)
+        return self._arc2(turn, end, centre, tag)
+
+    # -- LinuxCNC's convert_straight_comp1/2 ----------------------------------------------------
+    def _straight1(self, kind, px, py, pz, tag):
+        cx, cy, _ = self.current
+        r = self.radius
+        if math.hypot(px - cx, py - cy) <= r:
+            raise LineError(f"length of cutter compensation entry move is not greater than the "
+                            f"tool radius ({r:.4f} mm)", "G")
+        alpha = math.atan2(py - cy, px - cx) + (_HALF_PI if self.side == "left" else -_HALF_PI)
+        ex, ey = px + r * math.cos(alpha), py + r * math.sin(alpha)
+        self._endpoint = (cx, cy)
+        self._queue.append(["line", kind, [ex, ey, pz], (math.cos(alpha), math.sin(alpha)), tag])
+        self.first = False
+        self.current = (ex, ey, pz)
+        self.programmed = (px, py, pz)
+        return []
+
+    def _straight2(self, kind, px, py, pz, tag):
+        cx, cy, cz = self.current
+        opx, opy, opz = self.programmed
+        out = []
+        if px == opx and py == opy:        # no XY motion: queued, its XY follows the corner
+            self._queue.append(["line", kind, [cx, cy, pz], (0.0, 0.0), tag])
+            self.current = (cx, cy, pz)
+            self.programmed = (px, py, pz)
+            return out
+        side, r, small = self.side, self.radius, TOLERANCE_CONCAVE_CORNER
+        theta = math.atan2(cy - opy, cx - opx)
+        alpha = math.atan2(py - opy, px - opx)
+        if side == "left":
+            if theta < alpha:
+                theta += 2 * math.pi
+            beta = theta - alpha - _HALF_PI
+            gamma = _HALF_PI
+        else:
+            if alpha < theta:
+                alpha += 2 * math.pi
+            beta = alpha - theta - _HALF_PI
+            gamma = -_HALF_PI
+        ex, ey = px + r * math.cos(alpha + gamma), py + r * math.sin(alpha + gamma)
+        mx, my = opx + r * math.cos(alpha + gamma), opy + r * math.sin(alpha + gamma)
+        front = self._front()
+        if beta < -small or beta > math.pi + small:
+            concave = True
+        elif beta > math.pi - small and front is not None and front[0] == "arc" and \
+                ((side == "right" and front[3][2] > 0) or (side == "left" and front[3][2] < 0)):
+            concave = True                  # the "h" shape: stay above and right
+        else:
+            concave = False
+        if not concave and beta > small:    # convex: an arc (G1) or a rapid (G0) round it
+            out += self._move_endpoint_and_flush(cx, cy)
+            if kind == "feed":
+                self._queue.append(["arc", "arc", [mx, my, cz],
+                                    (opx, opy, -1 if side == "left" else 1, 0.0), tag])
+            else:
+                self._queue.append(["line", kind, [mx, my, cz], (0.0, 0.0), tag])
+            out += self._dequeue()
+            self._endpoint = (mx, my)
+        elif concave:
+            if front is None or front[0] != "arc":      # line -> line
+                half = (beta + math.pi) / 2.0
+                if half == 0.0:
+                    raise LineError("zero degree inside corner is invalid for cutter "
+                                    "compensation", "G")
+                retreat = r / math.tan(half)
+                mx = cx + retreat * math.cos(theta + gamma)
+                my = cy + retreat * math.sin(theta + gamma)
+            else:                                       # arc -> line
+                pcx, pcy, pturn, _ = front[3]
+                pex, pey = front[2][0], front[2][1]
+                oldrad = math.hypot(pcy - pey, pcx - pex)
+                base = math.atan2(py - opy, px - opx)
+                th = base + _HALF_PI if pturn > 0 else base - _HALF_PI
+                phi = math.atan2(pcy - opy, pcx - opx)
+                inside = _inside(side, pturn)
+                uncomp = oldrad + r if inside else oldrad - r
+                d = uncomp * math.cos(th - phi)
+                l = (d - r if inside else d + r) / oldrad
+                if l > 1.0 or l < -1.0:
+                    raise LineError("arc to straight motion makes a corner the compensated "
+                                    "tool can't fit in without gouging", "G")
+                if inside:
+                    ang = (-math.acos(l) if pturn > 0 else math.acos(l)) + th + math.pi
+                else:
+                    ang = (math.acos(l) if pturn > 0 else -math.acos(l)) + th + math.pi
+                mx, my = pcx + oldrad * math.cos(ang), pcy + oldrad * math.sin(ang)
+            out += self._move_endpoint_and_flush(mx, my)
+        else:                                           # straight on (or tangent arc -> line)
+            out += self._dequeue()
+            self._endpoint = (cx, cy)
+        self._queue.append(["line", kind, [ex, ey, pz], (px - opx, py - opy), tag])
+        self.current = (ex, ey, pz)
+        self.programmed = (px, py, pz)
+        return out
+
+    # -- LinuxCNC's convert_arc_comp1/2 ---------------------------------------------------------
+    def _arc1(self, turn, end, centre, tag):
+        side, r = self.side, self.radius
+        cx, cy, _ = self.current
+        ex, ey, ez = end
+        ccx, ccy = centre
+        if math.hypot(ex - cx, ey - cy) <= r:
+            raise LineError(f"radius of cutter compensation entry arc is not greater than the "
+                            f"tool radius ({r:.4f} mm)", "G")
+        if _inside(side, turn):
+            gamma = math.atan2(ccy - ey, ccx - ex)
+        else:
+            gamma = math.atan2(ey - ccy, ex - ccx)
+        self.first = False
+        self.programmed = (ex, ey, ez)
+        ex, ey = ex + r * math.cos(gamma), ey + r * math.sin(gamma)
+        b_len = math.hypot(cy - ey, cx - ex) / 2.0
+        ab = math.atan2(ccy - ey, ccx - ex)
+        a = math.atan2(cy - ey, cx - ex) - ab
+        if abs(math.cos(a)) < 1e-6:
+            raise LineError("tool radius not less than arc radius with comp (entry arc)", "G")
+        c_len = b_len / math.cos(a)
+        ncx, ncy = ex + c_len * math.cos(ab), ey + c_len * math.sin(ab)
+        sweep = find_turn(cx, cy, ncx, ncy, turn, ex, ey)
+        self._queue.append(["arc", "arc", [ex, ey, ez], (ncx, ncy, turn, sweep), tag])
+        self.current = (ex, ey, ez)
+        return []
+
+    def _arc2(self, turn, end, centre, tag):
+        side, r, small = self.side, self.radius, TOLERANCE_CONCAVE_CORNER
+        opx, opy, _ = self.programmed
+        cx, cy, cz = self.current
+        ex, ey, ez = end
+        ccx, ccy = centre
+        out = []
+        arc_radius = math.hypot(ccx - ex, ccy - ey)
+        theta = math.atan2(cy - opy, cx - opx)
+        theta = theta - _HALF_PI if side == "left" else theta + _HALF_PI
+        delta = math.atan2(ccy - opy, ccx - opx)
+        alpha = delta - _HALF_PI if turn > 0 else delta + _HALF_PI
+        beta = theta - alpha if side == "left" else alpha - theta
+        if beta > 1.5 * math.pi:
+            beta -= 2 * math.pi
+        elif beta < -_HALF_PI:
+            beta += 2 * math.pi
+        inside = _inside(side, turn)
+        if inside:
+            gamma = math.atan2(ccy - ey, ccx - ex)
+        else:
+            gamma = math.atan2(ey - ccy, ex - ccx)
+            delta += math.pi
+        nex, ney = ex + r * math.cos(gamma), ey + r * math.sin(gamma)
+        front = self._front()
+        if beta < -small or beta > math.pi + small or \
+                (abs(beta - math.pi) < small and not inside):            # concave
+            if front is None or front[0] != "arc":                      # line -> arc
+                cyy = arc_radius * math.sin(beta - _HALF_PI)
+                if inside:
+                    dist = arc_radius - r
+                    l = (cyy + r) / dist
+                    if l > 1.0 or l < -1.0:
+                        raise LineError("arc move in concave corner cannot be reached by the "
+                                        "tool without gouging", "G")
+                    ang = theta + math.asin(l) if turn > 0 else theta - math.asin(l)
+                else:
+                    dist = arc_radius + r
+                    l = (cyy - r) / dist
+                    if l > 1.0 or l < -1.0:
+                        raise LineError("arc move in concave corner cannot be reached by the "
+                                        "tool without gouging", "G")
+                    ang = theta + math.pi - math.asin(l) if turn > 0 else \
+                        theta + math.pi + math.asin(l)
+                mx, my = ccx + dist * math.cos(ang), ccy + dist * math.sin(ang)
+            else:                                                       # arc -> arc
+                pcx, pcy, pturn, _ = front[3]
+                oldrad = math.hypot(pcy - front[2][1], pcx - front[2][0])
+                newrad = arc_radius - r if inside else arc_radius + r
+                arc_cc = math.hypot(pcy - ccy, pcx - ccx)
+                if oldrad == 0 or arc_cc == 0:
+                    raise LineError("arc to arc motion is invalid because the arcs have the "
+                                    "same center", "G")
+                a = (oldrad ** 2 + arc_cc ** 2 - newrad ** 2) / (2 * oldrad * arc_cc)
+                if a > 1.0 or a < -1.0:
+                    raise LineError("arc to arc motion makes a corner the compensated tool "
+                                    "can't fit in without gouging", "G")
+                pull = math.acos(a)
+                cc_dir = math.atan2(ccy - pcy, ccx - pcx)
+                if _inside(side, pturn):
+                    d = cc_dir + pull if turn > 0 else cc_dir - pull
+                else:
+                    d = cc_dir - pull if turn > 0 else cc_dir + pull
+                mx, my = pcx + oldrad * math.cos(d), pcy + oldrad * math.sin(d)
+            out += self._move_endpoint_and_flush(mx, my)
+        elif beta > small:                                              # convex: 2 arcs
+            mx, my = opx + r * math.cos(delta), opy + r * math.sin(delta)
+            out += self._dequeue()
+            self._queue.append(["arc", "arc", [mx, my, cz],
+                                (opx, opy, -1 if side == "left" else 1, 0.0), tag])
+            out += self._dequeue()
+            self._endpoint = (mx, my)
+        else:                                                           # tangent: one arc
+            out += self._dequeue()
+            self._endpoint = (cx, cy)
+        sweep = find_turn(opx, opy, ccx, ccy, turn, ex, ey)
+        self._queue.append(["arc", "arc", [nex, ney, ez], (ccx, ccy, turn, sweep), tag])
+        self.programmed = (ex, ey, ez)
+        self.current = (nex, ney, ez)
+        return out
+
+    # -- LinuxCNC's queue ------------------------------------------------------------------------
+    def _front(self):
+        for q in self._queue:
+            if q[0] in ("line", "arc"):
+                return q
+        return None
+
+    def _dequeue(self):
+        self._endpoint = None
+        out = []
+        last = None
+        for typ, kind, end, data, tag in self._queue:
+            if typ == "arc":
+                out.append(CompMove("arc", tuple(end), (data[0], data[1]), data[2] > 0, tag))
+                last = tuple(end)
+            elif typ == "line":
+                out.append(CompMove(kind, tuple(end), None, False, tag))
+                last = tuple(end)
+            else:
+                out.append(CompMove(kind, last if last is not None else tuple(end), None,
+                                    False, tag))
+        self._queue.clear()
+        return out
+
+    def _move_endpoint_and_flush(self, x, y):
+        if not self._queue:
+            return []
+        ep = self._endpoint
+        for q in self._queue:
+            typ, kind, end, data = q[0], q[1], q[2], q[3]
+            if typ == "arc":
+                pcx, pcy, pturn, sweep = data
+                r1 = math.hypot(end[0] - pcx, end[1] - pcy)
+                r2 = math.hypot(x - pcx, y - pcy)
+                if abs(r1 - r2) > _ARC_RADIUS_MISMATCH_MM:
+                    raise LineError(f"cutter compensation made an arc with mismatched radii "
+                                    f"r1 {r1:.4f} r2 {r2:.4f} (a corner the tool cannot "
+                                    f"follow)", "G")
+                if sweep and ep is not None:
+                    new = find_turn(ep[0], ep[1], pcx, pcy, pturn, x, y)
+                    if abs(new) > abs(sweep) + 0.001:
+                        raise LineError("arc move in concave corner cannot be reached by the "
+                                        "tool without gouging", "G")
+            elif typ == "line":
+                dx, dy = data
+                if ep is not None and dx * (x - ep[0]) + dy * (y - ep[1]) < 0:
+                    what = "straight traverse" if kind == "rapid" else "straight feed"
+                    raise LineError(f"{what} in concave corner cannot be reached by the tool "
+                                    f"without gouging", "G")
+            else:
+                continue
+            end[0], end[1] = x, y
+        out = self._dequeue()
+        self._endpoint = (x, y)
+        return out

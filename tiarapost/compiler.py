@@ -117,6 +117,15 @@ def _measured(chunks: Iterable[SampleChunk], *meters) -> Iterator[SampleChunk]:
         yield c
 
 
+def _stored_positions():
+    """How the stream stores slide positions (its quantisation grid, when it has one), so the
+    path deviation is measured on the values the machine will be sent."""
+    from .stream import schema
+
+    quantize = getattr(schema, "quantize", None)
+    return None if quantize is None else (lambda x: quantize(x, "position"))
+
+
 def make_interpolator(machine: Machine, options: CompileOptions):
     """The interpolator of ``options.interpolation`` for ``machine``."""
     from . import kinematics as kin
@@ -167,7 +176,7 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         raise InfeasibleError(f"program is infeasible: {len(bad)} block(s) cannot be executed "
                               f"(first at line {bad[0].line}); nothing written", report)
     interp = make_interpolator(machine, options)
-    deviation = DeviationMeter(machine, blocks)
+    deviation = DeviationMeter(machine, blocks, stored=_stored_positions())
     feed = FeedMeter(blocks, machine.servo.sample_period_s)
     dyn, servo = machine.dynamics, machine.servo
     extra: dict = {"feasible": bool(report.feasible), "forced": bool(options.force)}

@@ -196,10 +196,15 @@ def _segment_distance(P: np.ndarray, A: np.ndarray, AB: np.ndarray,
 
 class DeviationMeter:
     """Streaming FK deviation: :meth:`add` every chunk as it goes to the writer, then
-    :meth:`report`. Memory: a few arrays per block, nothing per sample beyond one chunk."""
+    :meth:`report`. Memory: a few arrays per block, nothing per sample beyond one chunk.
 
-    def __init__(self, machine, blocks: Iterable[Block]):
+    ``stored`` maps slide positions (N, 6) to the values the stream stores (its quantisation),
+    so that the deviation is that of what the machine will be sent.
+    """
+
+    def __init__(self, machine, blocks: Iterable[Block], stored=None):
         self.machine = machine
+        self.stored = stored
         blocks = list(blocks)
         B = self.B = len(blocks)
         A0 = np.array([b.start.G for b in blocks], dtype=float).reshape(B, 3)
@@ -244,6 +249,8 @@ class DeviationMeter:
         from ..kinematics import forward
 
         P = np.asarray(P, dtype=float)
+        if self.stored is not None:
+            P = self.stored(P)
         G = G0 = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
         with np.errstate(invalid="ignore", over="ignore"):

@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
-import subprocess
 
 import pytest
 
@@ -12,9 +10,7 @@ from tiarapost.gcode.arcs import arc_centre
 from tiarapost.gcode.codes import LineError
 from tiarapost.gcode.cutcomp import CompMove, CutterComp, find_turn
 
-RS274 = shutil.which("rs274")
-needs_rs274 = pytest.mark.skipif(RS274 is None, reason="LinuxCNC's rs274 is not installed "
-                                 "(Debian package linuxcnc-uspace)")
+from .rs274_canon import canon, needs_rs274
 
 _WORD = re.compile(r"([A-Z])\s*([-+]?[0-9.]+)")
 TOOLS_INCH = {1: 0.25, 2: 0.5, 3: 0.0625}
@@ -79,42 +75,24 @@ def _theirs(moves):
     return res
 
 
-_CALL = re.compile(r"^\s*\d+ N\S* +(STRAIGHT_TRAVERSE|STRAIGHT_FEED|ARC_FEED)\((.*)\)\s*$")
-_KIND = {"STRAIGHT_TRAVERSE": "rapid", "STRAIGHT_FEED": "feed", "ARC_FEED": "arc"}
-
-
 def _rs274(text, tmp_path):
     """rs274's moves (kind, values) with our tool table, and its error message or None."""
     tbl = tmp_path / "tool.tbl"
     tbl.write_text("".join(f"T{n} P{n} D{d} ;\n" for n, d in TOOLS_INCH.items()))
-    path = tmp_path / "prog.ngc"
-    path.write_text(text + "\nM2\n")
-    res = subprocess.run([RS274, "-t", str(tbl), "-g", str(path)], capture_output=True,
-                         text=True, timeout=60, cwd=tmp_path, stdin=subprocess.DEVNULL)
-    moves = []
-    for raw in res.stdout.splitlines():
-        m = _CALL.match(raw)
-        if m:
-            vals = [float(v) for v in m.group(2).split(",")]
-            moves.append((_KIND[m.group(1)], tuple(vals[:6] if m.group(1) == "ARC_FEED"
-                                                    else vals[:3])))
-    errors = [s.strip() for s in res.stderr.splitlines() if s.strip() and s.strip() != "executing"]
-    return moves, errors[0] if errors else None
+    moves, _, error = canon(text + "\nM2\n", tmp_path, tool_table=tbl)
+    return moves, error
 
 
-# rs274 is given the diameters by G41.1/G42.1 D: LinuxCNC 2.9 keeps its tool data in memory
-# shared between processes, so another rs274 running at the same time with its own table
-# changes the diameters behind a "G41 D1" (seen in the shared test machine)
 PROGRAMS = {
-    "square_left": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG41.1 D0.25\nG1 X0 Y0\nY1\nX1\nY0\nX0\nG40\n"
+    "square_left": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG41 D1\nG1 X0 Y0\nY1\nX1\nY0\nX0\nG40\n"
                    "G0 X-0.5 Y-0.5",
-    "square_right": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG42.1 D0.5\nG1 X0 Y0\nY1\nX1\nY0\nX0\nG40\n"
+    "square_right": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG42 D2\nG1 X0 Y0\nY1\nX1\nY0\nX0\nG40\n"
                     "G0 X-0.5",
     "arcs": "G20 F30\nG0 X-0.2 Y-0.2 Z0\nG42.1 D0.25\nG1 X0 Y0\nG1 Y1\nG3 R0.25 X-0.25 Y1.25\n"
             "G1 X-0.5\nG2 R0.25 X-0.75 Y1.5\nG1 Y1.75\nG40\nG0 X0.2 Y-0.2 Z0\nG41.1 D0.25\n"
             "G1 X0 Y0\nG1 Y1\nG3 R0.25 X-0.25 Y1.25\nG1 X-0.5\nG2 R0.25 X-0.75 Y1.5\n"
             "G1 Y1.75\nG40",
-    "ijk_arcs": "G20 F30\nG0 X-1 Y0 Z0\nG41.1 D0.0625\nG1 X0 Y0\nG2 X1 Y0 I0.5 J0\n"
+    "ijk_arcs": "G20 F30\nG0 X-1 Y0 Z0\nG41 D3\nG1 X0 Y0\nG2 X1 Y0 I0.5 J0\n"
                 "G3 X2 Y0 I0.5 J0\nG1 X2 Y-1\nG2 X1 Y-1 I-0.5 J0\nG1 X0 Y-1\nG40\nG0 X-1 Y-2",
     "z_moves_in_corner": "G20 F30\nG0 X-0.5 Y-0.5 Z0\nG41.1 D0.25\nG1 X0 Y0\nY1\nZ-0.1\nZ0\nX1\n"
                          "Y0\nG40\nG0 X2",
@@ -169,7 +147,7 @@ def test_rs274_rejects_the_same(text, message, tmp_path):
 
 
 def test_tool_table_diameter_is_the_d_tool():
-    assert drive(PROGRAMS["square_left"].replace("G41.1 D0.25", "G41 D1")) == \
+    assert drive(PROGRAMS["square_left"].replace("G41 D1", "G41.1 D0.25")) == \
         drive(PROGRAMS["square_left"])
 
 

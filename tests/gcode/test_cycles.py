@@ -9,7 +9,7 @@ from tiarapost.gcode.codes import LineError
 from tiarapost.gcode.cycles import CYCLES, CycleContext, CycleState, run_cycle
 from tiarapost.gcode.moves import Move
 
-from .rs274_oracle import canon, needs_rs274
+from .rs274_canon import canon, needs_rs274
 
 _WORD = re.compile(r"([A-Z])\s*([-+]?[0-9.]+)")
 

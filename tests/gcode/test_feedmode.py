@@ -8,7 +8,7 @@ import pytest
 from tiarapost.gcode.codes import LineError
 from tiarapost.gcode.feedmode import f_value, move_feed_mm_s
 
-from .rs274_oracle import canon, needs_rs274
+from .rs274_canon import canon, needs_rs274
 
 
 def _g93(f, length, unit=1.0):

@@ -11,7 +11,7 @@ from tiarapost.gcode.codes import LineError
 from tiarapost.gcode.splines import (SplineContext, SplineState, evaluate, g5, g5_1, g5_2,
                                      g5_3, knot_vector, linearise)
 
-from .rs274_oracle import canon, needs_rs274
+from .rs274_canon import canon, needs_rs274
 
 TOL = 0.001
 

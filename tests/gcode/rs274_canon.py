@@ -1,10 +1,10 @@
 """``rs274 -g`` on a program text, for the unit tests of one code (cycles, splines, cutter
 compensation, feed modes); the file-level differential oracle is ``rs274_oracle.py``.
 
-rs274 keeps its tool data in a memory-mapped file ``$TMPDIR/.tool.mmap`` (LinuxCNC 2.9's
-``libtooldata``, default ``/tmp``) that every rs274 process on the machine shares: two runs at
-the same time see each other's tool table (a "G41 D1" of one got the other's diameter). Each
-run here gets the test's own ``TMPDIR``.
+rs274 keeps its tool data in a memory-mapped file ``$HOME/.tool.mmap`` (LinuxCNC 2.9's
+``libtooldata``; ``/tmp`` without HOME), created with O_TRUNC by every rs274 process of the
+user: two runs at the same time see each other's tool table (a "G41 D1" of one got the
+other's diameter) or fail at random. Each run here gets the test's own ``HOME``.
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def canon(text: str, tmp_path, tool_table=None):
     table = ["-t", str(tool_table)] if tool_table is not None else []
     out = subprocess.run([RS274, *table, "-g", str(path)], capture_output=True, text=True,
                          timeout=60, cwd=tmp_path, stdin=subprocess.DEVNULL,
-                         env={**os.environ, "TMPDIR": str(private)})
+                         env={**os.environ, "HOME": str(private), "TMPDIR": str(private)})
     moves, feeds = [], []
     for raw in out.stdout.splitlines():
         m = _CALL.match(raw)

@@ -6,25 +6,25 @@ import math
 import pytest
 
 from tiarapost.gcode.codes import LineError
-from tiarapost.gcode.feedmode import f_value, move_feed_mm_s
+from tiarapost.gcode.feedmode import arc_length, f_value, line_length, move_feed_mm_s
 
 from .rs274_canon import canon, needs_rs274
 
 
 def _g93(f, length, unit=1.0):
     """Our G93 feed in program units/min (what rs274's SET_FEED_RATE prints)."""
-    return move_feed_mm_s("G93", f_value("G93", f, unit), True, length, unit, 0.0, "off",
-                          "G1") * 60.0 / unit
+    return move_feed_mm_s("G93", f_value("G93", f, unit), True, length, unit, "G1") * 60.0 / unit
 
 
 CASES = [
     # (program lines after "G21 G93" / "G20 G93", [(F, length), ...] of its feed moves)
-    ("G21 G93\nG1 X2 F3", [(3, 2.0)]),
+    ("G21 G93\nG1 X2 F3", [(3, line_length((0, 0, 0), (2, 0, 0), (0, 0), (0, 0), 1.0))]),
     ("G21 G93\nG1 X0.001 F3", [(3, 0.001)]),                 # max(0.1, …)
-    ("G21 G93\nG1 A10 F2", [(2, 10.0)]),                     # rotary only: degrees
-    ("G21 G93\nG1 X1 A20 F1", [(1, 1.0)]),                   # XYZ moves: XYZ length only
-    ("G21 G93\nG2 X10 Y0 Z5 I5 J0 F1", [(1, math.hypot(5 * math.pi, 5))]),   # helix
-    ("G20 G93\nG1 X1 Y1 F2", [(2, math.sqrt(2))]),
+    ("G21 G93\nG1 A10 F2", [(2, line_length((0, 0, 0), (0, 0, 0), (0, 0), (10, 0), 1.0))]),
+    ("G21 G93\nG1 X1 A20 F1", [(1, line_length((0, 0, 0), (1, 0, 0), (0, 0), (20, 0), 1.0))]),
+    ("G21 G93\nG2 X10 Y0 Z5 I5 J0 F1", [(1, arc_length(math.pi, 5.0, 5.0, 1.0))]),   # helix
+    ("G20 G93\nG1 X1 Y1 F2", [(2, line_length((0, 0, 0), (25.4, 25.4, 0), (0, 0), (0, 0),
+                                              25.4))]),
 ]
 
 
@@ -41,9 +41,9 @@ def test_inverse_time_feed_matches_rs274(text, moves, tmp_path):
 
 def test_inverse_time_needs_f_on_every_move():
     with pytest.raises(LineError, match="F word missing with inverse time G1 move"):
-        move_feed_mm_s("G93", 3.0, False, 1.0, 1.0, 0.0, "off", "G1")
+        move_feed_mm_s("G93", 3.0, False, 1.0, 1.0, "G1")
     with pytest.raises(LineError, match="F word missing with inverse time arc move"):
-        move_feed_mm_s("G93", 3.0, False, 1.0, 1.0, 0.0, "off", "G2")
+        move_feed_mm_s("G93", 3.0, False, 1.0, 1.0, "G2")
 
 
 @needs_rs274
@@ -54,29 +54,11 @@ def test_rs274_wants_f_on_every_inverse_time_move(tmp_path):
     assert "zero feed rate" in error.lower()
 
 
-def test_units_per_minute_and_per_revolution():
-    assert move_feed_mm_s("G94", f_value("G94", 600, 1.0), False, 0, 1.0, 0, "off", "G1") == 10.0
-    assert move_feed_mm_s("G94", f_value("G94", 10, 25.4), False, 0, 25.4, 0, "off", "G1") == \
+def test_units_per_minute():
+    assert move_feed_mm_s("G94", f_value("G94", 600, 1.0), False, 0, 1.0, "G1") == 10.0
+    assert move_feed_mm_s("G94", f_value("G94", 10, 25.4), False, 0, 25.4, "G1") == \
         pytest.approx(254 / 60)
-    # G95: F mm/rev x S rpm
-    assert move_feed_mm_s("G95", f_value("G95", 0.5, 1.0), False, 0, 1.0, 120, "cw", "G1") == 1.0
-    assert move_feed_mm_s("G95", f_value("G95", 0.01, 25.4), False, 0, 25.4, 600, "ccw",
-                          "G1") == pytest.approx(0.01 * 25.4 * 10)
-    with pytest.raises(LineError, match="zero spindle speed"):
-        move_feed_mm_s("G95", 0.5, False, 0, 1.0, 0, "cw", "G1")
-    with pytest.raises(LineError, match="spindle stopped"):
-        move_feed_mm_s("G95", 0.5, False, 0, 1.0, 100, "off", "G1")
-    with pytest.raises(LineError, match="G96"):
-        move_feed_mm_s("G95", 0.5, False, 0, 1.0, 100, "cw", "G1", css=True)
     with pytest.raises(LineError, match="zero feed rate"):
-        move_feed_mm_s("G94", 0.0, False, 0, 1.0, 100, "cw", "G1")
+        move_feed_mm_s("G94", 0.0, False, 0, 1.0, "G1")
     with pytest.raises(LineError, match="negative F"):
         f_value("G94", -1, 1.0)
-
-
-@needs_rs274
-def test_rs274_feed_per_rev_needs_speed(tmp_path):
-    _, feeds, error = canon("G21 G95 S100 M3\nG1 X1 F0.5\nM2\n", tmp_path)
-    assert error is None and 0.5 in feeds          # rs274 prints F as units/rev
-    _, _, error = canon("G21 G95\nG1 X1 F0.5\nM2\n", tmp_path)
-    assert "zero spindle speed" in error

@@ -165,10 +165,19 @@ def _newton_tip(machine, slides, G, n):
         res = np.max(np.abs(f), axis=0)
         if it == FK_NEWTON_ITER or not np.any(res > FK_EXACT_MM):
             break
-        u = [d[a] / ln for a in range(3)]
+        # the step in float32: it only needs a few digits (the next residual, in float64,
+        # is the certificate), and the 6 × 6 algebra is memory-bound
+        inv = (1.0 / ln).astype(np.float32)
+        u = [d[a].astype(np.float32) * inv for a in range(3)]
+        r = [x.astype(np.float32) for x in r]
         Jt = np.stack([u[0], u[1], u[2], r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2],
                        r[0] * u[1] - r[1] * u[0]])               # (unknown, leg, N): Jᵀ
-        step = _spd_solve(np.einsum("ain,bin->abn", Jt, Jt), -np.einsum("ain,in->an", Jt, f))
+        JtJ = np.empty((6, 6, Jt.shape[2]), dtype=np.float32)
+        for a in range(6):                              # symmetric: 21 of the 36 products
+            for b in range(a, 6):
+                JtJ[a, b] = JtJ[b, a] = np.einsum("in,in->n", Jt[a], Jt[b])
+        step = _spd_solve(JtJ, -np.einsum("ain,in->an", Jt, f.astype(np.float32)))
+        step = step.astype(float)
         g = [g[a] + step[a] for a in range(3)]
         wx, wy, wz = step[3], step[4], step[5]
         th2 = wx * wx + wy * wy + wz * wz
@@ -253,9 +262,12 @@ class DeviationMeter:
             P = self.stored(P)
         G = G0 = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
-        with np.errstate(invalid="ignore", over="ignore"):
-            res = leg_residual_mm(self.machine, P, G, n)
-        far = np.flatnonzero(~(res <= FK_EXACT_MM))     # NaN too
+        if self.stored is None:
+            with np.errstate(invalid="ignore", over="ignore"):
+                res = leg_residual_mm(self.machine, P, G, n)
+            far = np.flatnonzero(~(res <= FK_EXACT_MM))     # NaN too
+        else:       # stored (quantised) slides are never exactly the IK of the commanded pose
+            far = np.arange(len(P))
         ok = np.ones(len(P), dtype=bool)
         if far.size:
             self.newton += int(far.size)

@@ -9,8 +9,8 @@ from tiarapost.errors import ProgramErrors
 from tiarapost.gcode import GcodeSettings, parse_program
 from tiarapost.gcode.codes import G_GROUP, M_GROUP, NOT_YET, REFUSED, gcodes, mcodes, status
 from tiarapost.gcode.interpreter import Interpreter
-from tiarapost.gcode.syntax import scan_line
 
+from .test_offsets import scan_line
 from .rs274_oracle import canon, needs_rs274
 
 S = GcodeSettings(start_G=(0.0, 0.0, 0.0), work_offsets={}, path_tolerance_mm=0.02)

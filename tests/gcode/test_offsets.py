@@ -4,6 +4,7 @@ checked against LinuxCNC's rs274 where it is installed, and by hand."""
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 import pytest
@@ -12,9 +13,17 @@ from tiarapost.blocks import Pose
 from tiarapost.errors import ProgramErrors
 from tiarapost.gcode import GcodeSettings, parse_program
 from tiarapost.gcode.interpreter import Interpreter
-from tiarapost.gcode.syntax import scan_line
 
 from .rs274_oracle import compare, needs_rs274, oracle_settings, run_file
+
+_WORD = re.compile(r"([A-Za-z])\s*([-+]?(?:\d+\.?\d*|\.\d+))")
+
+
+def scan_line(line: str):
+    """The words of a line of literal numbers, as the interpreter takes them (the tests of
+    the codes do not depend on the language layer's reader)."""
+    return [(L.upper(), v) for L, v in _WORD.findall(line.split(";")[0])]
+
 
 ORIGIN = GcodeSettings(start_G=(0.0, 0.0, 0.0), work_offsets={})
 

@@ -10,9 +10,9 @@ import pytest
 from tiarapost.errors import MachineFileError, ProgramErrors
 from tiarapost.gcode import GcodeSettings, parse_program, tool_axis
 from tiarapost.gcode.interpreter import Interpreter
-from tiarapost.gcode.syntax import scan_line
 from tiarapost.gcode.tools import Tool, load_tool_table
 
+from .test_offsets import scan_line
 from .rs274_oracle import needs_rs274
 from .test_offsets import against_rs274
 

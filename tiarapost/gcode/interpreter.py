@@ -185,10 +185,18 @@ class Interpreter:
                                 f"only once in a block)", letter, 1)
             else:
                 vals[letter] = v
-        if gs is None and ms is None and vals.keys() <= FAST_LETTERS and \
-                (self.motion == "G1" or self.motion == "G0"):
-            blk = self.fast(vals, line, column)
-            return ((blk,) if blk is not None else ()), None
+        if ms is None and vals.keys() <= FAST_LETTERS:
+            if gs is None:
+                if self.motion == "G1" or self.motion == "G0":
+                    blk = self.fast(vals, line, column)
+                    return ((blk,) if blk is not None else ()), None
+            elif len(gs) == 1 and gs[0] in _FAST_G:      # "G1 X… Y…": a CAM line
+                motion = _FAST_G[gs[0]]
+                f = vals.get("F")
+                if motion == "G0" or (self.feed > 0.0 if f is None else float(f) > 0.0):
+                    self.motion = motion                 # (no feed error: its caret is on G)
+                    blk = self.fast(vals, line, column)
+                    return ((blk,) if blk is not None else ()), None
         if not vals.keys() <= SUPPORTED_LETTERS:
             bad = sorted(vals.keys() - SUPPORTED_LETTERS)[0]
             raise LineError(f"{bad} word not supported", bad)
@@ -264,15 +272,8 @@ class Interpreter:
                 raise LineError(f"{w} word with no {users} to use it", w)
 
     def fast(self, vals, line, column):
-        """A line of only distinct X Y Z A B F words (no G/M) in G0/G1. Returns the new block
-        or ``None``: :meth:`fast_rows` on one row in absolute mode (the same move as
-        :meth:`_line`, tested), else the F word and :meth:`_line`."""
-        g = vals.get
-        row = (" " * (column - 1), g("X", ""), g("Y", ""), g("Z", ""), g("A", ""), g("B", ""),
-               g("F", ""), "")
-        out = []
-        if self.fast_rows((row,), 0, line - 1, out):
-            return out[0] if out else None
+        """A line of only distinct X Y Z A B F words (and at most a G0/G1) in G0/G1: its F
+        word, then :meth:`_line`. Returns the new block or ``None``."""
         vf = vals.pop("F", None)
         if vf is not None:
             f = float(vf)
@@ -294,7 +295,8 @@ class Interpreter:
         runs here, the state in local variables. A bad row raises :class:`LineError` with
         ``.row`` = its index, the state being that before the row."""
         motion = self.motion
-        if not self.absolute or not self.simple or (motion != "G1" and motion != "G0"):
+        if not self.absolute or not self.simple or (motion != "G1" and motion != "G0") or \
+                (start < len(rows) and rows[start][7]):
             return start
         rapid = motion == "G0"
         kind = "rapid" if rapid else "linear"
@@ -627,6 +629,8 @@ _RAD = math.pi / 180.0
 _sin, _cos = math.sin, math.cos
 _AXES = frozenset("XYZAB")
 FAST_LETTERS = frozenset("XYZABF")
+_FAST_G = {"0": "G0", "1": "G1", "00": "G0", "01": "G1", 0.0: "G0", 1.0: "G1"}
+"""G numbers of a line that :meth:`Interpreter.execute` runs by :meth:`Interpreter.fast`."""
 _ARC_WORDS = frozenset("IJKR")
 _AXIS_NONMODAL = ("G10", "G28", "G30", "G52", "G92")
 _WORD_USERS = {"P": "G4, G10, G64, M50–M53 or M100–M199", "L": "G10",

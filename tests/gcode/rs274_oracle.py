@@ -17,7 +17,8 @@ force *when rs274 prints it* (``USE_LENGTH_UNITS``), which is how LinuxCNC itsel
 G20/G21 on the same line. rs274 prints 4 decimals, so every comparison is at that precision
 (:func:`Move.tol_mm`): half a unit of the 4th decimal of each printed term, in mm.
 
-Standalone rs274 reads its tool table in inches whatever the program's units (it has no
+rs274 keeps its tool data in ``$HOME/.tool.mmap``: two at once with one HOME crash (SIGBUS), so
+each run gets its own HOME. Standalone rs274 reads its tool table in inches whatever the program's units (it has no
 machine-units setting); :func:`write_tool_tables` writes the same tools twice, in inches for
 rs274 and in mm for tiarapost.
 """
@@ -66,7 +67,8 @@ def canon(text: str, tmp_path, name: str = "prog.ngc"):
     path = tmp_path / name
     path.write_text(text)
     out = subprocess.run([RS274, "-g", str(path)], capture_output=True, text=True,
-                         timeout=RS274_TIMEOUT_S, cwd=tmp_path, stdin=subprocess.DEVNULL)
+                         timeout=RS274_TIMEOUT_S, cwd=tmp_path, stdin=subprocess.DEVNULL,
+                         env=dict(os.environ, HOME=str(tmp_path)))
     moves, feeds = [], []
     for call, args in _calls(out.stdout):
         if call == "SET_FEED_RATE":
@@ -185,6 +187,14 @@ def _tool_tables_cached() -> tuple[str, str]:
     return write_tool_tables(_workdir())
 
 
+def prefetch(paths, workers: int = 2) -> None:
+    """Run rs274 on ``paths`` ahead, ``workers`` at a time (fills :func:`run_file`'s cache)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(run_file, paths))
+
+
 def run_file(path, subroutine_path=()) -> OracleRun:
     """rs274 on the file ``path`` (cached per process on the path, its size and mtime)."""
     path = os.path.abspath(str(path))
@@ -204,7 +214,8 @@ def _run_cached(path: str, _size: int, _mtime: int, subroutine_path: tuple) -> O
     try:
         out = subprocess.run([RS274, "-i", ini, "-t", rs_tbl, "-g", path], capture_output=True,
                              text=True, timeout=RS274_TIMEOUT_S, cwd=work,
-                             stdin=subprocess.DEVNULL, errors="replace")
+                             stdin=subprocess.DEVNULL, errors="replace",
+                             env=dict(os.environ, HOME=work))  # its tool data: $HOME/.tool.mmap
         rc, stdout, err = out.returncode, out.stdout, _error(out.stderr)
     except subprocess.TimeoutExpired:
         rc, stdout, err = -1, "", f"rs274 did not finish in {RS274_TIMEOUT_S} s"
@@ -356,15 +367,20 @@ def _same_pose(p, q, ab_p, ab_q, tol) -> bool:
             and float(np.max(np.abs(np.subtract(ab_p, ab_q)))) <= ANGLE_TOL_DEG)
 
 
-def compare(run: OracleRun, blocks, chordal_tolerance_mm: float = 0.001) -> Comparison:
+def compare(run: OracleRun, blocks, chordal_tolerance_mm: float = 0.001, *,
+            controlled: bool = False) -> Comparison:
     """Align rs274's moves with tiarapost's blocks and compare end points (at rs274's print
     precision), tool axes and feeds (relative :data:`FEED_REL_TOL`, at least the print
     precision). A zero-length straight move (same pose as before) is dropped on both sides (a
     move that moves nothing: tiarapost emits no block). An arc is matched with the run of
     tiarapost's ``"arc"`` chords that sweeps the same angle; every chord end must lie on the arc
-    (radius interpolated from start to end, as LinuxCNC's spiral) and the last one at its end."""
+    (radius interpolated from start to end, as LinuxCNC's spiral) and the last one at its end.
+
+    ``controlled=True``: the blocks carry the controlled point (programmed tip − L·n, with
+    ``Block.tool_length_mm`` = L, docs/gcode.md "Tools"); their tip is compared, and L with
+    rs274's tool length offset. Otherwise the blocks' poses are taken as the tips."""
     res = Comparison()
-    ours = [b for b in blocks if b.kind != "dwell"]
+    ours = [_tip(b) if controlled else b for b in blocks if b.kind != "dwell"]
     j = 0
     prev = np.zeros(3)
     prev_ab = np.zeros(2)
@@ -407,8 +423,29 @@ def compare(run: OracleRun, blocks, chordal_tolerance_mm: float = 0.001) -> Comp
     j = skip_zero(j)
     if j < len(ours) and res.ok:
         res.bad(f"tiarapost has {len(ours) - j} more blocks than rs274 has moves, the first "
-                f"from line {ours[j].line} ending at {tuple(round(v, 4) for v in ours[j].end.G)}")
+                f"from line {ours[j].line} ending at {_fmt(ours[j].end.G)}")
     return res
+
+
+def _tip(blk):
+    """``blk`` with its poses moved from the controlled point to the programmed tip."""
+    from types import SimpleNamespace
+
+    from tiarapost.blocks import Pose
+
+    length = getattr(blk, "tool_length_mm", 0.0)
+    if not length:
+        return blk
+
+    def tip(p):
+        return Pose(tuple(g + length * k for g, k in zip(p.G, p.n)), p.n)
+
+    return SimpleNamespace(kind=blk.kind, line=blk.line, start=tip(blk.start), end=tip(blk.end),
+                           feed_mm_s=blk.feed_mm_s, tool_length_mm=length)
+
+
+def _fmt(v, nd: int = 5) -> str:
+    return "(" + ", ".join(f"{float(x):.{nd}f}" for x in v) + ")"
 
 
 def _check_end(mv: Move, blk, res: Comparison) -> list[str]:
@@ -416,14 +453,17 @@ def _check_end(mv: Move, blk, res: Comparison) -> list[str]:
     d = float(np.max(np.abs(np.subtract(blk.end.G, mv.end_mm))))
     res.max_err_mm = max(res.max_err_mm, d)
     if d > mv.tol_mm:
-        errs.append(f"end {tuple(round(v, 5) for v in blk.end.G)} != rs274 "
-                    f"{tuple(round(v, 5) for v in mv.end_mm)} (|d| {d:.2e} mm > {mv.tol_mm:.1e})")
+        errs.append(f"end {_fmt(blk.end.G)} != rs274 "
+                    f"{_fmt(mv.end_mm)} (|d| {d:.2e} mm > {mv.tol_mm:.1e})")
     if abs(mv.c_deg) > ANGLE_TOL_DEG:
         errs.append(f"rs274 moves C to {mv.c_deg} deg, tiarapost accepted it")
     dn = float(np.max(np.abs(np.subtract(blk.end.n, _n_of(mv.ab_deg)))))
     if dn > math.radians(ANGLE_TOL_DEG) * 2:
-        errs.append(f"tool axis {tuple(round(v, 6) for v in blk.end.n)} != n(A, B) of rs274 "
+        errs.append(f"tool axis {_fmt(blk.end.n, 6)} != n(A, B) of rs274 "
                     f"A{mv.ab_deg[0]:.4f} B{mv.ab_deg[1]:.4f}")
+    length = getattr(blk, "tool_length_mm", 0.0)
+    if length and abs(length - mv.tool_offset_mm[2]) > mv.tol_mm:
+        errs.append(f"tool length {length:.5f} mm != rs274's offset {mv.tool_offset_mm[2]:.5f}")
     if mv.feed_mm_s is not None:
         f_tol = max(FEED_REL_TOL * mv.feed_mm_s, PRINT_HALF_UNIT * 25.4 / 60.0)
         if abs(blk.feed_mm_s - mv.feed_mm_s) > f_tol:
@@ -440,29 +480,134 @@ def _match_arc(mv: Move, ours, j: int, chordal_tolerance_mm: float):
     e = np.asarray(mv.end_mm)
     total = abs(arc.sweep_rad)
     radius = max(arc.r_start_mm, arc.r_end_mm, 1e-9)
-    ang_tol = 2 * mv.tol_mm / radius + 1e-9
-    r_tol = 2 * mv.tol_mm + chordal_tolerance_mm * 1e-3 + 1e-9
+    ang_tol = 4 * mv.tol_mm / radius + 1e-9  # end and centre are rounded
+    r_tol = 3 * mv.tol_mm + 1e-9
+    # between the ends the fraction of the sweep is known to ang_tol / total only
+    frac_tol = ang_tol / total if total else 1.0
+    dr_tol = abs(arc.r_end_mm - arc.r_start_mm) * frac_tol
+    dax_tol = abs(float(nrm @ e) - float(nrm @ s)) * frac_tol
     acc, k = 0.0, j
     if ours[k].kind != "arc":
         return j + 1, j, f"a {ours[k].kind} block, rs274 an arc"
-    while k < len(ours) and ours[k].kind == "arc":
-        u = np.subtract(ours[k].start.G, c)
-        w = np.subtract(ours[k].end.G, c)
+    line = ours[k].line
+
+    def chord_angle(blk) -> float:
+        u = np.subtract(blk.start.G, c)
+        w = np.subtract(blk.end.G, c)
         u, w = u - nrm * (nrm @ u), w - nrm * (nrm @ w)
-        acc += math.atan2(float(nrm @ np.cross(u, w)), float(u @ w))
+        return math.atan2(float(nrm @ np.cross(u, w)), float(u @ w))
+
+    while k < len(ours) and ours[k].kind == "arc" and ours[k].line == line:
+        if k > j and abs(abs(acc + chord_angle(ours[k])) - total) >= abs(abs(acc) - total):
+            break  # the next chord takes the sweep further from rs274's: the arc ended
+        acc += chord_angle(ours[k])
         frac = min(abs(acc) / total, 1.0) if total else 1.0
         r_exp = arc.r_start_mm + (arc.r_end_mm - arc.r_start_mm) * frac
-        r = float(np.linalg.norm(w))
+        w = np.subtract(ours[k].end.G, c)
+        r = float(np.linalg.norm(w - nrm * (nrm @ w)))
         ax_exp = float(nrm @ s) + (float(nrm @ e) - float(nrm @ s)) * frac
         ax = float(nrm @ np.asarray(ours[k].end.G))
-        if abs(r - r_exp) > r_tol or abs(ax - ax_exp) > r_tol:
-            return k + 1, k, (f"chord end {tuple(round(v, 5) for v in ours[k].end.G)} is off the "
-                              f"arc (radius {r:.5f} mm, expected {r_exp:.5f}; axial "
-                              f"{ax:.5f}, expected {ax_exp:.5f})")
+        if abs(r - r_exp) > r_tol + dr_tol or abs(ax - ax_exp) > r_tol + dax_tol:
+            return k + 1, k, (f"chord end {_fmt(ours[k].end.G)} is off the arc (radius "
+                              f"{r:.5f} mm, expected {r_exp:.5f}; axial {ax:.5f}, expected "
+                              f"{ax_exp:.5f})")
         k += 1
-        if abs(acc) >= total - ang_tol:
-            break
     if abs(acc - arc.sweep_rad) > ang_tol:
         return k, k - 1, (f"its chords sweep {math.degrees(acc):.4f} deg, rs274's arc "
                           f"{math.degrees(arc.sweep_rad):.4f} deg")
     return k, k - 1, None
+
+
+# --------------------------------------------------------------------------- tiarapost's side
+
+UNSUPPORTED_WORDS = re.compile(r"not supported|unsupported|not programmable|cannot|can't|"
+                               r"hexapod|refused|not available|no probe|lathe|threading|probing",
+                               re.IGNORECASE)
+"""A rejection whose message says one of these names a feature tiarapost does not do (as
+opposed to calling a program rs274 runs malformed)."""
+
+
+@dataclass(frozen=True)
+class Ours:
+    """tiarapost on one file: ``blocks`` (``None`` if rejected), the first error message, and
+    whether that message names an unsupported feature (:data:`UNSUPPORTED_WORDS`)."""
+
+    blocks: tuple | None
+    error: str | None
+    unsupported: bool
+    chordal_tolerance_mm: float
+
+
+def oracle_settings(subroutine_path=()):
+    """tiarapost's settings matching rs274's start: at machine (0, 0, 0), tool axis +Z, no work
+    offsets, the mm tool table of :func:`tool_tables`."""
+    from tiarapost.gcode import GcodeSettings
+
+    return GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={},
+                         tool_table=tool_tables()[1],
+                         subroutine_path=tuple(str(d) for d in subroutine_path))
+
+
+def run_ours(path, subroutine_path=()) -> Ours:
+    """tiarapost's ``parse_program`` on ``path`` with :func:`oracle_settings`."""
+    from tiarapost.errors import TiaraError
+    from tiarapost.gcode import parse_program
+
+    path = os.path.abspath(str(path))
+    settings = oracle_settings((os.path.dirname(path),) + tuple(subroutine_path))
+    try:
+        prog = parse_program(path, settings)
+    except TiaraError as exc:
+        first = (getattr(exc, "errors", None) or [exc])[0]
+        msg = (f"{os.path.basename(path)}:{getattr(first, 'line', 0)}:"
+               f"{getattr(first, 'column', 0)}: {getattr(first, 'message', str(first))}")
+        src = (getattr(first, "source_line", "") or "").strip()
+        if src:
+            msg += f"  [{src[:80]}]"
+        return Ours(None, msg, bool(UNSUPPORTED_WORDS.search(getattr(first, "message", str(first)))),
+                    settings.chordal_tolerance_mm)
+    return Ours(prog.blocks, None, False, settings.chordal_tolerance_mm)
+
+
+# --------------------------------------------------------------------------- the corpus
+
+SHIPPED_ROOTS = ("/usr/share/linuxcnc/ncfiles", "/usr/share/doc/linuxcnc/examples")
+"""Where Debian's linuxcnc-uspace puts LinuxCNC's sample programs."""
+HERE = os.path.dirname(os.path.abspath(__file__))
+OWN_PROGRAMS = os.path.join(HERE, "ngc")
+EXAMPLES = os.path.normpath(os.path.join(HERE, "..", "..", "examples"))
+_LATHE = re.compile(r"^[^(;]*\bG\s*0*(?:7|8|7[0-6](?:\.\d)?)\b(?![.\d])", re.IGNORECASE | re.MULTILINE)
+
+
+def shipped_files() -> list[str]:
+    """Every ``.ngc`` / ``.nc`` file under :data:`SHIPPED_ROOTS`, sorted."""
+    out = []
+    for root in SHIPPED_ROOTS:
+        for d, _dirs, files in os.walk(root):
+            out += [os.path.join(d, f) for f in files if f.lower().endswith((".ngc", ".nc"))]
+    return sorted(out)
+
+
+def own_files() -> list[str]:
+    """tiarapost's examples and the oracle's own programs (``tests/gcode/ngc``)."""
+    out = []
+    for d in (EXAMPLES, OWN_PROGRAMS):
+        if os.path.isdir(d):
+            out += sorted(os.path.join(d, f) for f in os.listdir(d) if f.endswith(".ngc"))
+    return out
+
+
+def excluded(path: str, run: OracleRun) -> str | None:
+    """Why a shipped file is not a mill program rs274 runs to the end (``None``: it is)."""
+    if not run.ran_to_end:
+        return f"rs274 stops: {run.error or f'exit {run.returncode}'}"
+    if "lathe" in path.lower():
+        return "lathe program"
+    if "STRAIGHT_PROBE" in run.calls:
+        return "probing (G38.x)"
+    with open(path, errors="replace") as fh:
+        if _LATHE.search(fh.read()):
+            return "lathe program (G7/G8, G70-G76)"
+    if not run.moves and run.stopped_at is None:
+        return "no motion (a subroutine, macro or setup file)"
+    return None

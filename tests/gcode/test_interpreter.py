@@ -380,3 +380,18 @@ def test_a_failed_fast_move_leaves_the_state_before_the_line(settings):
     assert (only.line, only.column) == (2, 4) and "zero feed rate" in only.message
     (b,) = got
     assert b.line == 4 and b.end.n == settings.start_n and b.end.G[0] == 2.0
+
+
+def test_emit_moves_builds_blocks_in_the_state_in_force(settings):
+    """The interface of the expanding codes (cycles, splines, cutter compensation)."""
+    from tiarapost.gcode.interpreter import Interpreter
+    from tiarapost.gcode.moves import DWELL, FEED, RAPID, Move
+
+    it = Interpreter(settings)
+    it.execute([("G", "43.1"), ("Z", "10"), ("F", "600")], 1, 1)
+    bs = it.emit_moves([Move(RAPID, (0.0, 0.0, 2000.0)), Move(FEED, (0.0, 0.0, 1995.0), spindle="ccw"),
+                        Move(DWELL, (0.0, 0.0, 1995.0), 0.5)], 2, 1)
+    assert [b.kind for b in bs] == ["rapid", "linear", "dwell"]
+    assert bs[0].end.G == (0.0, 0.0, 1990.0) and bs[1].end.G == (0.0, 0.0, 1985.0)
+    assert bs[1].spindle == "ccw" and it.spindle == "off" and bs[1].feed_mm_s == 10.0
+    assert bs[2].dwell_s == 0.5 and bs[2].tool_length_mm == 10.0

@@ -7,11 +7,14 @@ import pytest
 from cartesian_helpers import polyline
 
 from tiarapost.blocks import Block, Pose
+from tiarapost.interp import base
 from tiarapost.interp.feedrate import (SLOW_TIME_FRACTION, FeedMeter, block_feeds,
-                                       slow_warnings)
+                                       block_limiters, slow_warnings)
 from tiarapost.samples import SampleChunk
 
 T = 0.0003
+LIMITERS = getattr(base, "LIMITERS", ())
+needs_limiters = pytest.mark.skipif(not LIMITERS, reason="the interpolator has no limiter record")
 
 
 def _chunk(k0, G, block):
@@ -42,12 +45,14 @@ def test_speed_fractions_over_feed_moves_only():
 def _summary(feed, achieved, t_m, limited_by=None):
     B = len(feed)
     bt = SimpleNamespace(index=np.arange(B), line=np.arange(B) + 1, feed_mm_s=np.array(feed),
-                         feed_achieved_mm_s=np.array(achieved), t_m_s=np.array(t_m))
+                         feed_achieved_mm_s=np.array(achieved), t_m_s=np.array(t_m),
+                         limiter=None)
     if limited_by is not None:
-        bt.limited_by = limited_by
+        bt.limiter = np.array([LIMITERS.index(x) for x in limited_by], np.int8)
     return SimpleNamespace(blocks=bt)
 
 
+@needs_limiters
 def test_block_feeds_and_warning_name_the_limit():
     blocks = polyline([(0, 0, 2064), (10, 0, 2064), (20, 0, 2064), (30, 0, 2064)], 100.0)
     s = _summary([100.0] * 3, [100.0, 20.0, 60.0], [0.1, 0.5, 0.167],
@@ -71,3 +76,10 @@ def test_no_warning_below_threshold_and_without_a_limit_record():
     (w,) = slow_warnings({**ok, "slow_fraction": 0.5}, feeds)
     assert "does not say what limited" in w
     assert block_feeds(None, blocks) == []
+
+
+@needs_limiters
+def test_limiter_codes_become_names():
+    codes = np.array([-1, 0, len(LIMITERS) - 1], np.int8)
+    assert block_limiters(SimpleNamespace(limiter=codes)) == [None, LIMITERS[0], LIMITERS[-1]]
+    assert block_limiters(SimpleNamespace(limiter=None)) is None

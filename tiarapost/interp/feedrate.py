@@ -80,12 +80,15 @@ class FeedMeter:
 
 
 def block_limiters(timings) -> list | None:
-    """The interpolator's per-block "what limited the feed" record, if it keeps one (a
-    ``limited_by`` array of names on :class:`~tiarapost.interp.base.BlockTimings`)."""
-    lim = getattr(timings, "limited_by", None) if timings is not None else None
-    if lim is None:
+    """The interpolator's per-block "what limited the feed" record, as names, if it keeps one:
+    ``BlockTimings.limiter`` codes into ``interp.base.LIMITERS`` (−1: no motion → None)."""
+    from . import base
+
+    codes = getattr(timings, "limiter", None) if timings is not None else None
+    names = getattr(base, "LIMITERS", None)
+    if codes is None or names is None:
         return None
-    return [str(x) if x is not None else None for x in lim]
+    return [names[int(c)] if 0 <= int(c) < len(names) else None for c in codes]
 
 
 def block_feeds(summary, blocks: Iterable[Block]) -> list[dict]:

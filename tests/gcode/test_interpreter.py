@@ -389,9 +389,9 @@ def test_emit_moves_builds_blocks_in_the_state_in_force(settings):
 
     it = Interpreter(settings)
     it.execute([("G", "43.1"), ("Z", "10"), ("F", "600")], 1, 1)
-    bs = it.emit_moves([Move(RAPID, (0.0, 0.0, 2000.0)), Move(FEED, (0.0, 0.0, 1995.0), spindle="ccw"),
+    bs = it.emit_moves([Move(RAPID, (0.0, 0.0, 2010.0)), Move(FEED, (0.0, 0.0, 1995.0), spindle="ccw"),
                         Move(DWELL, (0.0, 0.0, 1995.0), 0.5)], 2, 1)
     assert [b.kind for b in bs] == ["rapid", "linear", "dwell"]
-    assert bs[0].end.G == (0.0, 0.0, 1990.0) and bs[1].end.G == (0.0, 0.0, 1985.0)
+    assert bs[0].end.G == (0.0, 0.0, 2000.0) and bs[1].end.G == (0.0, 0.0, 1985.0)
     assert bs[1].spindle == "ccw" and it.spindle == "off" and bs[1].feed_mm_s == 10.0
     assert bs[2].dwell_s == 0.5 and bs[2].tool_length_mm == 10.0

@@ -220,3 +220,17 @@ M2
 """, tmp_path, 9)
     assert [round(b.tool_length_mm, 6) for b in bs] == [
         2.54, 2.54, 7.62, 12.7, 7.0, 0.0, 12.0, 25.4, 0.0]
+
+
+def test_cli_tool_table_option(tmp_path, capsys, table):
+    import json
+
+    from tiarapost.cli import main
+
+    prog = tmp_path / "t.ngc"
+    prog.write_text("G0 X0 Y0 Z2000\nT1 M6 G43\nG0 Z2050\nM2\n")
+    assert main(["parse", str(prog), "--json", "--tool-table", table]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["blocks"][-1]["end"]["G"] == [0.0, 0.0, pytest.approx(2050 - 25.4)]
+    assert main(["parse", str(prog), "--tool-table", str(tmp_path / "none.tbl")]) == 2
+    assert "none.tbl: cannot read" in capsys.readouterr().err

@@ -47,6 +47,9 @@ def add_program_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--setup", metavar="FILE",
                         help="setup file (TOML [work_offsets] G54 = [x, y, z] ...) overriding "
                              "the machine file's work offsets")
+    parser.add_argument("--tool-table", metavar="FILE",
+                        help="LinuxCNC tool table (T1 P1 Z25.4 D6.35 ;comment, mm) for "
+                             "G43/M6/M61 tool lengths")
 
 
 def add_blocks_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,6 +101,7 @@ def gcode_settings(args, cfg):
         offsets = dict(cfg.program.work_offsets)
         offsets.update(load_setup_file(setup))
         over["work_offsets"] = offsets
+    over["tool_table"] = getattr(args, "tool_table", None)
     try:
         return GcodeSettings.from_machine(cfg, **over)
     except ValueError as exc:

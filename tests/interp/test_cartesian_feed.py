@@ -135,3 +135,31 @@ def test_smooth_pieces_do_not_depend_on_batches():
     np.testing.assert_allclose(c[:-1, 5][joined], c[1:, 0][joined], atol=1e-9)
     np.testing.assert_allclose(d1_end[joined], d1_start[joined], atol=1e-7)
     np.testing.assert_allclose(d2_end[joined], d2_start[joined], atol=1e-5)
+
+
+def test_per_block_limiter_recorded():
+    """BlockTimings.limiter says what limited each block: the feed, a slide's speed limit,
+    block length between stops, curvature, the tolerance of a slow corner blend."""
+    from tiarapost.interp.base import LIMITERS
+
+    def limiters(blocks):
+        ci, _ = run(blocks)
+        return [LIMITERS[c] if c >= 0 else None for c in ci.summary.blocks.limiter]
+
+    assert limiters(polyline([(0, 0, 2064), (100, 0, 2064)], 50.0, blend="exact")) == ["feed"]
+    assert limiters(polyline([(0, 0, 2064), (300, 0, 2064)], 5000.0, blend="exact")) \
+        == ["velocity"]
+    assert limiters(polyline([(0, 0, 2064), (0.2, 0, 2064)], 200.0, blend="exact")) \
+        == ["block length"]
+    # a tight helix of 0.5 mm chords (R10, 3 turns) at a high feed: curvature (alternating
+    # with the jerk filter's erosion of it, and acceleration ramps at both ends)
+    th = np.arange(0.0, 6 * np.pi, 0.05)
+    helix = np.c_[10 * np.cos(th), 10 * np.sin(th), 2064.0 + th / np.pi]
+    got = limiters(polyline(helix, 500.0, tol=0.01))
+    assert got.count("curvature") >= 0.25 * len(got) and "feed" not in got, got
+    # a zigzag of 1 mm blocks turning 0.4 rad, P0.05, at 150 mm/s: the corner blends (sized
+    # by the tolerance) limit
+    x = np.arange(30) * np.cos(0.2)
+    zig = np.c_[x, (np.arange(30) % 2) * np.sin(0.2), np.full(30, 2064.0)]
+    got = limiters(polyline(zig, 150.0, tol=0.05))
+    assert got.count("tolerance") >= 0.5 * len(got), got

@@ -102,23 +102,41 @@ class WindowState:
 
 
 class BlockRecorder:
-    """Per-block bookkeeping, one row of 6 float64 per block (48 bytes): index, line, programmed
-    length and feed, first and last sample attributed to the block."""
+    """Per-block bookkeeping, one row of 8 float64 per block (64 bytes): index, line, programmed
+    length and feed, first and last sample attributed to the block, and the record of the
+    block's fastest planned point: speed / feed and what limited it (:mod:`.limiter`)."""
 
     def __init__(self) -> None:
-        self.rows = np.empty((1024, 6))
+        self.rows = np.empty((1024, 8))
         self.n = 0
 
     def add(self, rows: np.ndarray) -> None:
         """Record blocks: rows (B, 4) of index, line, programmed length (mm), feed (mm/s)."""
         need = self.n + len(rows)
         if need > len(self.rows):
-            grown = np.empty((max(need, 2 * len(self.rows)), 6))
+            grown = np.empty((max(need, 2 * len(self.rows)), 8))
             grown[:self.n] = self.rows[:self.n]
             self.rows = grown
         self.rows[self.n:need, :4] = rows
         self.rows[self.n:need, 4:] = -1.0
         self.n = need
+
+    def note(self, block: np.ndarray, ratio: np.ndarray, code: np.ndarray) -> None:
+        """Planned points ``(block index, speed / feed, limiter code)``: each block keeps its
+        fastest."""
+        if not len(block) or not self.n:
+            return
+        idx = self.rows[:self.n, 0]
+        pos = np.clip(np.searchsorted(idx, block), 0, self.n - 1)
+        ok = idx[pos] == block
+        pos, ratio, code = pos[ok], ratio[ok], code[ok]
+        order = np.lexsort((ratio, pos))
+        pos, ratio, code = pos[order], ratio[order], code[order]
+        last = np.r_[pos[1:] != pos[:-1], True]
+        pos, ratio, code = pos[last], ratio[last], code[last]
+        better = ratio > self.rows[pos, 6]
+        self.rows[pos[better], 6] = ratio[better]
+        self.rows[pos[better], 7] = code[better]
 
     def mark(self, chunk: SampleChunk) -> None:
         b = chunk.block
@@ -144,9 +162,17 @@ class BlockRecorder:
         t_m = np.where(has, (last - first + 1) * T, 0.0)
         ach = np.where(t_m > 0, rows[:, 2] / np.where(t_m > 0, t_m, 1.0), 0.0)
         z = np.zeros(len(idx))
+        # blocks without a planned point of their own (shorter than the node spacing) take the
+        # record of the block before them
+        code = rows[:, 7].astype(np.int64)
+        moves = has & (rows[:, 2] > 0.0)
+        known = np.where((code >= 0) | ~moves, np.arange(len(code)), -1)
+        prev = np.maximum.accumulate(known) if len(code) else known
+        code = np.where(moves & (code < 0) & (prev >= 0), code[np.maximum(prev, 0)], code)
         bt = BlockTimings(index=idx, line=rows[:, 1].astype(np.int64), t_start_s=t_start,
                           t_m_s=t_m, t_s_s=z, t_l_s=z, t_c_s=z, feed_mm_s=rows[:, 3].copy(),
-                          feed_achieved_mm_s=ach, iterations=z.astype(np.int64))
+                          feed_achieved_mm_s=ach, iterations=z.astype(np.int64),
+                          limiter=code.astype(np.int8))
         return InterpSummary(mode="cartesian", samples=int(samples), duration_s=float(duration),
                              peak_jerk_mm_s3=peaks[0].copy(), peak_accel_mm_s2=peaks[1].copy(),
                              peak_vel_mm_s=peaks[2].copy(), end_error_mm=end_err, blocks=bt,

@@ -51,6 +51,13 @@ class InterpLimits:
                    blu_mm=float(cfg.servo.blu_mm))
 
 
+#: what can limit a block's feed (cartesian mode, ``BlockTimings.limiter``): the programmed
+#: feed; a slide's velocity, acceleration (ramps to and from slower points) or jerk (the jerk
+#: filter and slow-down zones) limit; the path's curvature; a corner blend sized by the path
+#: tolerance; the block too short to reach its speed between two stops
+LIMITERS = ("feed", "velocity", "acceleration", "jerk", "curvature", "tolerance", "block length")
+
+
 @dataclass(frozen=True)
 class BlockTimings:
     """Per-block timing actually used, arrays of shape (B,) over every input block.
@@ -58,7 +65,8 @@ class BlockTimings:
     ``t_m_s`` is the move time after any limit stretching (0 for dwells and null blocks),
     ``feed_mm_s`` the programmed and ``feed_achieved_mm_s`` = ``|ΔG| / t_m`` the achieved tool-tip
     feed, ``t_start_s`` the block's start on the program clock, ``iterations`` the passes through
-    the §5.4 loop.
+    the §5.4 loop. ``limiter`` (cartesian mode; ``None`` in joint mode): per block, what limited
+    its peak speed, as an index into :data:`LIMITERS` (−1: no motion).
     """
 
     index: np.ndarray
@@ -71,6 +79,7 @@ class BlockTimings:
     feed_mm_s: np.ndarray
     feed_achieved_mm_s: np.ndarray
     iterations: np.ndarray
+    limiter: np.ndarray | None = None
 
     @property
     def t_a_s(self) -> np.ndarray:

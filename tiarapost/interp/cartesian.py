@@ -157,6 +157,7 @@ class CartesianInterpolator:
             tries = 0
             window = self.window_mm
             inconsistent += int(plan.inconsistent)
+            rec.note(*plan.limits)
             st = st_split
             for chunk in out if resume is None else chain(out, self._replay(pa, plan, resume,
                                                                           budget)):

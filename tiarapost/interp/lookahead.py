@@ -31,6 +31,7 @@ import numpy as np
 
 from ..kinematics import inverse_slides
 from .base import InterpLimits
+from . import limiter
 from .path import PieceArrays
 
 #: fractions of the slide limits given to each term (sum ≤ 1 leaves margin for discretisation)
@@ -43,8 +44,10 @@ BETA_3 = 0.3     # Q3 σ̇³ ≤ β3 J
 #: optimism on the curvature terms (Q2, Q3): the bounds add all six slides' worst cases, measured
 #: peaks stay near 0.4 of the limits; what the sample check still finds is slowed by zones
 CAP_GAIN = 1.3
-#: node spacing of the velocity profile, mm of path parameter
+#: node spacing of the velocity profile, mm of path parameter; grid nodes closer than
+#: NODE_EPS_MM to a stop are dropped
 NODE_MM = 1.0
+NODE_EPS_MM = 1e-6
 #: points per corner blend at which the path derivatives are sampled
 BLEND_POINTS = 7
 #: finite-difference step for q', q'', q''' (mm of σ), and at least this many steps per piece
@@ -118,6 +121,7 @@ class WindowPlan:
     split: int
     sc_cell: np.ndarray = None
     sc: "SCurveSpans" = None
+    limits: tuple = None
 
 
 def _range_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -161,7 +165,8 @@ def _derivatives(machine, pa: PieceArrays, sigma: np.ndarray, lo: np.ndarray, hi
 
 def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
               stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Raw speed cap ``v_cap`` (mm/s of σ) and path acceleration ``a_path`` at points ``sigma``.
+    """Raw speed cap ``v_cap`` (mm/s of σ), path acceleration ``a_path`` and the cap's source
+    (:func:`.limiter.cap_code`) at points ``sigma``.
 
     Derivatives of q by a 5-point stencil kept inside the stop-to-stop segment of each point (a
     stop is where q' may jump). ``stops`` sorted (S,) includes both ends of the window's path.
@@ -181,9 +186,11 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
     k = CAP_GAIN
     v_dyn = np.minimum.reduce([ALPHA_V * V / Q1, k * np.sqrt(ALPHA_C * A / Q2),
                                k * np.cbrt(BETA_3 * J / Q3)])
-    v = np.minimum(np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed), v_dyn)
+    v_feed = np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed)
+    v = np.minimum(v_feed, v_dyn)
     a_path = np.minimum(ALPHA_S * A / Q1, k * k * BETA_2 * J / (3.0 * Q2 * v))
-    return v, a_path
+    code = limiter.cap_code(v_feed, ALPHA_V * V / Q1, v_dyn)
+    return v, a_path, code
 
 
 @dataclass(frozen=True)
@@ -199,6 +206,7 @@ class SCurveSpans:
     seg_t: np.ndarray
     seg_j: np.ndarray
     duration: np.ndarray
+    code: np.ndarray = None
 
 
 def _scurve(L, v, a, j):
@@ -239,7 +247,8 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     cand = np.flatnonzero(prev_stop & pa.stop_after & ~pa.is_blend
                           & (pa.length <= SC_MAX_MM) & (pa.sigma0 >= sigma_start - 1e-9))
     if not len(cand):
-        return SCurveSpans(cand, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0))
+        return SCurveSpans(cand, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0),
+                           np.zeros(0, np.int8))
     s0, L = pa.sigma0[cand], pa.length[cand]
     m = np.clip(np.ceil(L / SC_POINT_MM).astype(np.int64) + 1, SC_POINTS, SC_POINTS_MAX)
     first = np.r_[0, np.cumsum(m)[:-1]]
@@ -254,8 +263,9 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     A, J, V = lim.accel_mm_s2 * SC_FRACTION, lim.jerk_mm_s3 * SC_FRACTION, lim.vel_mm_s
     feed = pa.feed[cand]
     r = zone_scale(s0 + 0.5 * L, list(zones))
-    v = np.minimum.reduce([np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed),
-                           ALPHA_V * V / Q1, np.sqrt(0.5 * A / Q2)]) * r
+    v_feed = np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed)
+    v_vel, v_curv = ALPHA_V * V / Q1, np.sqrt(0.5 * A / Q2)
+    v = np.minimum.reduce([v_feed, v_vel, v_curv]) * r
     a_cap = (A - Q2 * v * v) / Q1 * r * r
     j = J / Q1
     for _ in range(SC_ITERATIONS):                  # give the curvature terms what they use
@@ -270,7 +280,10 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     t_f = np.where(v * v / a_f < L, L / v + v / a_f, 2.0 * np.sqrt(L / a_f)) + budget.filter_s
     keep = ok & (dur < t_f)
     jj = (j * r**3)[keep, None] * np.array([1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0])
-    return SCurveSpans(cand[keep], seg[keep], jj, dur[keep])
+    code = limiter.sc_code(vp >= limiter.AT_CAP * v, v_feed * r, v_vel * r, v_curv * r)
+    if np.any(r < 1.0):
+        code = np.where((r < 1.0) & (code != limiter.BLOCK_LENGTH), limiter.JERK, code)
+    return SCurveSpans(cand[keep], seg[keep], jj, dur[keep], code[keep].astype(np.int8))
 
 
 def _cover_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -324,6 +337,12 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     back_mm = t_f * v_hi + 2.0 * NODE_MM
     grid = np.arange(np.ceil(sigma_start / NODE_MM) * NODE_MM, sigma_end, NODE_MM)
     nodes = np.unique(np.concatenate([[sigma_start], grid, stop_sig, [sigma_end]]))
+    # grid nodes a round-off away from a stop (σ sums of 1 mm pieces) would make empty cells
+    keep_at = np.unique(np.concatenate([[sigma_start], stop_sig, [sigma_end]]))
+    k = np.clip(np.searchsorted(keep_at, nodes), 1, len(keep_at) - 1)
+    gap = np.minimum(np.abs(nodes - keep_at[k - 1]), np.abs(keep_at[k] - nodes)) \
+        if len(keep_at) > 1 else np.zeros(len(nodes))
+    nodes = nodes[(gap == 0.0) | (gap > NODE_EPS_MM)]
     # short exact-stop spans moved by an S-curve: one cell from stop to stop
     sc = scurve_spans(machine, pa, budget, sigma_start, zones)
     sc_hi = ends[sc.piece]
@@ -352,7 +371,7 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     fine = np.unique(np.concatenate([nodes, bl[bl >= sigma_start - back_mm], back]))
     fine = fine[(fine >= lo_path) & (fine <= sigma_end)]
     seg_stops = np.unique(np.concatenate([[lo_path], ends[pa.stop_after], [sigma_end]]))
-    v_raw, a_raw = path_caps(machine, pa, budget, fine, seg_stops)
+    v_raw, a_raw, raw_code = path_caps(machine, pa, budget, fine, seg_stops)
     r = zone_scale(fine, list(zones))
     v_raw = np.minimum(v_raw * r, v_hi)
     a_raw = a_raw * r * r
@@ -367,6 +386,7 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     # a cell takes the minimum over the fine points inside it (both end nodes included)
     node_i = np.searchsorted(fine, nodes)
     v_cell = _range_min(v_fine, node_i[:-1], node_i[1:])
+    raw_cell, src_cell = limiter.cell_codes(_range_min, v_raw, raw_code, node_i[:-1], node_i[1:])
     a_cell = _range_min(a_fine, node_i[:-1], node_i[1:])
     cap = np.minimum(np.r_[v_cell[0], v_cell], np.r_[v_cell, v_cell[-1]])
     cap[is_stop] = 0.0
@@ -418,7 +438,44 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     pid = np.clip(pid, 0, len(ends) - 1)
     rest[where] = node_rest[where] + pa.rest_s[pid]
     rblock[where], rline[where] = pa.dwell_block[pid], pa.dwell_line[pid]
-    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent, split, sc_cell[:c], sc)
+    rec = _limit_records(pa, nodes, v, v_cell[:c], raw_cell[:c], src_cell[:c], zones,
+                         sc_cell[:c], sc, split)
+    return WindowPlan(nodes, v, rest, rblock, rline, final, inconsistent, split, sc_cell[:c], sc,
+                      rec)
+
+
+def _limit_records(pa: PieceArrays, nodes, v, v_cell, raw_cell, src_cell, zones, sc_cell, sc,
+                   split):
+    """``(block, speed / feed, code)`` of the nodes and S-curve spans before ``split``
+    (:mod:`.limiter`)."""
+    M = len(v_cell)
+    if M == 0:
+        z = np.zeros(0)
+        return z.astype(np.int64), z, z.astype(np.int8)
+    mid = 0.5 * (nodes[:-1] + nodes[1:])
+    pid_c = np.clip(np.searchsorted(pa.sigma0, mid, side="right") - 1, 0, len(pa) - 1)
+    blend_cell = pa.is_blend[pid_c] & (pa.block[pid_c] != pa.block2[pid_c])
+    zoned = zone_scale(mid, list(zones)) < 1.0
+    code = limiter.node_codes(v, v_cell, raw_cell, src_cell, zoned, blend_cell)
+    n = M + 1 if split >= M else split          # nodes emitted by this window
+    filt = np.r_[sc_cell < 0, True] & np.r_[True, sc_cell < 0]   # not inside an S-curve span
+    sel = np.flatnonzero(filt[:n])
+    pid = np.clip(np.searchsorted(pa.sigma0, nodes[sel], side="right") - 1, 0, len(pa) - 1)
+    u = (nodes[sel] - pa.sigma0[pid]) / pa.length[pid]
+    blk = np.where(pa.is_blend[pid] & (u >= 0.5), pa.block2[pid], pa.block[pid])
+    ratio = v[sel] / pa.feed[pid]
+    cells = np.flatnonzero(sc_cell[:split] >= 0)
+    span = sc_cell[cells]
+    sc_pid = sc.piece[span]
+    vpk = _scurve_peak(sc.seg_t[span], sc.seg_j[span])
+    return (np.r_[blk, pa.block[sc_pid]].astype(np.int64), np.r_[ratio, vpk / pa.feed[sc_pid]],
+            np.r_[code[sel], sc.code[span]].astype(np.int8))
+
+
+def _scurve_peak(seg_t: np.ndarray, seg_j: np.ndarray) -> np.ndarray:
+    """Peak speed of rest-to-rest S-curves from their phase durations and jerks (S, 7)."""
+    j, tj, ta = seg_j[:, 0], seg_t[:, 0], seg_t[:, 1]
+    return j * tj * tj + j * tj * ta
 
 
 def _sc_cells(nodes: np.ndarray, sc_lo: np.ndarray, sc_hi: np.ndarray) -> np.ndarray:

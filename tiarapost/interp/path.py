@@ -260,11 +260,7 @@ class PathBuilder:
         safe = np.where(two_sin > 0.0, two_sin, 1.0)
         d = np.where(two_sin > 0.0,
                      np.minimum(d, BLEND_TOL_FRACTION * tol / (BLEND_REACH * 0.5 * safe)), d)
-        # a sharp corner where stopping is faster than its blend becomes an exact stop
         theta = 2.0 * np.arcsin(np.clip(0.5 * two_sin, 0.0, 1.0))
-        blended &= ~(blended & ~tangent & corner_stops(
-            theta, d, np.minimum(s["feed"][a], s["feed"][b]),
-            np.minimum(s["length"][a], s["length"][b]), self.limits))
         X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
         X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
         smooth, d1, d2 = self._smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
@@ -282,6 +278,10 @@ class PathBuilder:
                 tol_in[full], tol[full])
             smooth[full[bad]] = False
             sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
+        # a sharp corner where stopping is faster than its blend becomes an exact stop
+        blended &= ~(blended & ~tangent & ~smooth & corner_stops(
+            theta, d, np.minimum(s["feed"][a], s["feed"][b]),
+            np.minimum(s["length"][a], s["length"][b]), self.limits))
         corner = blended & ~tangent & ~smooth
         d = np.where(corner, d, 0.0)
         d_in = np.r_[s["d_in"][0], d]     # (K,)

@@ -234,3 +234,12 @@ def test_cli_tool_table_option(tmp_path, capsys, table):
     assert doc["blocks"][-1]["end"]["G"] == [0.0, 0.0, pytest.approx(2050 - 25.4)]
     assert main(["parse", str(prog), "--tool-table", str(tmp_path / "none.tbl")]) == 2
     assert "none.tbl: cannot read" in capsys.readouterr().err
+
+
+def test_m6_stops_the_spindle_and_g10_l1_without_a_table():
+    it = interp("S1000 M3\nT2 M6")
+    assert it.spindle == "off" and it.tool == 2
+    bs = run("S1000 M3 T1 M6\nG1 X1 F60")           # M6 runs before M3 on one line
+    assert bs[0].spindle == "cw"
+    it = interp("G10 L1 P2 Z5\nT1 M6 G43\nT2 M6")     # no table: other tools still length 0
+    assert it.tool_length == 5.0 and it.tools[2].length_mm == 5.0

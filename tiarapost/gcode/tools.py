@@ -94,14 +94,14 @@ def lookup(it, number: int, letter: str) -> Tool:
     tool has length 0 (a note says so once)."""
     if number == 0:
         return Tool(0)
-    if it.tools is None:
+    tool = it.tools.get(number) if it.tools else None
+    if tool is None:
+        if it.settings.tool_table is not None:
+            raise LineError(f"requested tool {number} not found in the tool table", letter)
         if not it.warned_no_table:
             it.note(f"tool {number}: no tool table given (--tool-table), tool lengths are 0")
             it.warned_no_table = True
         return Tool(number)
-    tool = it.tools.get(number)
-    if tool is None:
-        raise LineError(f"requested tool {number} not found in the tool table", letter)
     return tool
 
 
@@ -120,9 +120,9 @@ def select_tool(it, vals) -> None:
 
 
 def change_tool(it, code: str, vals) -> None:
-    """M6 (the selected tool into the spindle) / M61 Q (set the tool number, no change).
-    With G43 in force (not G43.1/G43.2), the length follows the new tool (issue 11;
-    LinuxCNC keeps the old offset until the next G43)."""
+    """M6 (the selected tool into the spindle; the spindle stops, as LinuxCNC's M6) / M61 Q
+    (set the tool number, no change). With G43 in force (not G43.1/G43.2), the length
+    follows the new tool (issue 11; LinuxCNC keeps the old offset until the next G43)."""
     if code == "M61":
         if "Q" not in vals:
             raise LineError("Q word missing with M61", "M")
@@ -130,6 +130,7 @@ def change_tool(it, code: str, vals) -> None:
         lookup(it, n, "Q")
     else:
         n = it.selected_tool
+        it.spindle = "off"
     it.tool = n
     if it.tlo_mode == "G43":
         it.set_tool_length(_usable(lookup(it, n, "M"), "M"))

@@ -13,8 +13,9 @@ EMULATED_BASE = 0x300
 
 def add_motion_arguments(parser) -> None:
     add_machine_argument(parser)
-    parser.add_argument("--backend", choices=("sim", "stg"), default="sim",
-                        help="sim (default): the simulator; stg: the STG-II card (root)")
+    parser.add_argument("--backend", choices=("sim", "stg", "linuxcnc"), default="sim",
+                        help="sim (default): the simulator; stg: the STG-II card (root); "
+                             "linuxcnc: LinuxCNC's HAL (play only, docs/linuxcnc.md)")
     parser.add_argument("--log", metavar="L.mcap", help="write the run log (MCAP) here")
     parser.add_argument("--realtime", action="store_true",
                         help="wall-clock deadlines (+ SCHED_FIFO/mlockall when permitted); "
@@ -44,7 +45,7 @@ def setup(args):
     _check_numbers(args)
     machine = load_machine(args.machine)
     faults = tuple(parse_fault(f) for f in args.fault)
-    if faults and args.backend != "sim":
+    if faults and args.backend not in ("sim", "linuxcnc"):
         raise UsageError("--fault is for the simulator backend only")
     rc = RuntimeConfig(realtime=bool(args.realtime),
                        stroke_mm=tuple(float(s) for s in machine.stroke))
@@ -79,6 +80,10 @@ def make(args, machine, start_mm, faults, homed=True):
     from ..runtime.backends import make_backend
 
     port = None
+    if args.backend == "linuxcnc":
+        from ..errors import UsageError
+
+        raise UsageError("--backend linuxcnc is for play only (docs/linuxcnc.md)")
     if args.backend == "stg" and args.stg_port == EMULATE:
         from ..runtime.backends.card_emulator import CardEmulator
         from ..runtime.backends.sim import SimBackend

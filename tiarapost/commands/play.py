@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from ._runtime import add_motion_arguments, drive, make, run_motion
 
-HELP = "play a compiled setpoint stream on the simulator or the STG-II card"
+HELP = "play a compiled setpoint stream on the simulator, the STG-II card or LinuxCNC's HAL"
 #: play --backend stg homes first, so jogging beforehand cannot help: --approach can
 STG_FAR_HINT = ("the stream does not start at home: add --approach to move there after "
                 "homing (play homes first, so a jog beforehand does not help)")
@@ -22,6 +22,9 @@ def add_arguments(parser) -> None:
                              "start at home")
     parser.add_argument("--approach-speed", type=float, default=10.0, metavar="MM_S",
                         help="peak slide speed of --approach (default 10)")
+    from ._linuxcnc import add_hal_arguments
+
+    add_hal_arguments(parser)
 
 
 def run(args) -> int:
@@ -53,6 +56,11 @@ def _play(args, machine, rc, faults, logger):
             yield first
             yield from chunks
 
+        if args.backend == "linuxcnc":
+            from ._linuxcnc import play as play_linuxcnc
+
+            return play_linuxcnc(args, machine, rc, faults, logger, first, all_chunks(),
+                                 reader.sample_count)
         if args.backend == "stg":
             start = args.start or (5.0,) * 6   # emulator only: inside the pre-home zone
         else:

@@ -1,0 +1,414 @@
+"""``play --backend linuxcnc``: the verified stream played by LinuxCNC's HAL (docs/linuxcnc.md).
+
+The servo loop, the safety chain and the stop run in HAL's servo thread (the graph of
+:mod:`.hal.config`); this process only feeds ``halstreamer``, reads ``halsampler`` and turns
+what HAL did into the usual :class:`~.play.RunResult` and run log:
+
+1. start a HAL instance with the generated (or the user's) configuration, or attach to one;
+2. simulation: put the six simulated slides at the start; check the first setpoint against
+   the feedback (``start_tolerance_mm``) and that no fault is latched — else refuse, nothing
+   moved;
+3. fill the FIFO, clear the stop request, pulse ``tiara-reset``: from the next period HAL
+   plays hold (brakes on) → release → stream → hold (brakes on) → amplifiers off;
+4. watch the sampled rows: following error, the status word; a latch drop ends the run with
+   the reason found in the row of the drop; a signal, a stream error, a stalled HAL or an
+   exception set ``tiara-stop-request`` (the :class:`HalBackend` stop path).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import time
+
+import numpy as np
+
+from ..errors import RuntimeFault, UsageError
+from . import iomap
+from .config import RuntimeConfig
+from .hal import config as hc
+from .hal.feed import Feeder, SampleReader, hold_count
+from .hal.session import HalSession
+from .play import RunResult, refused
+
+B = hc.BIT
+WATCH_S = 0.01            # the watch loop's poll interval
+FILL_TIMEOUT_S = 10.0     # halstreamer must fill the FIFO within this
+ENABLE_TIMEOUT_S = 5.0    # after the reset, the latch must be ok within this
+STALL_S = 2.0             # no sampled row for this long: HAL stalled
+STOP_WAIT_S = 2.0         # after a stop request, the latch must drop within this
+#: reasons in the order they are reported when several bits are up in the row of the stop
+_REASONS = ((B["tiara-stop-request"], "estop"), (B["tiara-fault-amp"], "amp_fault"),
+            (B["tiara-fault-limit"], "limit"), (B["tiara-fault-soft-limit"], "soft_limit"),
+            (B["tiara-fault-following-error"], "following_error"),
+            (B["tiara-fault-underrun"], "stream"))
+#: ``--fault`` kinds on the simulation variant: the HAL command that injects each
+FAULT_KINDS = ("amp_fault", "limit", "following_error", "estop")
+
+
+def _fault_command(f) -> str:
+    if f.kind == "amp_fault":
+        return f"sets tiara-amp-fault-{f.axis} TRUE"
+    if f.kind == "limit":
+        return f"sets tiara-max-lim-{f.axis} TRUE"
+    if f.kind == "estop":
+        return "sets tiara-estop-ok FALSE"
+    return f"setp sim-fb.{f.axis}.offset {{offset{f.axis}}}"   # encoder jump of 6 mm
+
+
+class _Budget:
+    total = 0
+
+
+class HalCore:
+    """What :func:`~tiarapost.commands._runtime.drive` and ``StopOnSignal`` need of a servo
+    core: ``request_stop`` (signal-safe: one ``write`` to a halcmd pipe), ``inhibit``, and the
+    run's counters."""
+
+    def __init__(self, cpm: float, period_s: float):
+        self.cpm, self.T = cpm, period_s
+        self.k = 0
+        self.budget = _Budget()
+        self.max_fe = [0.0] * 6
+        self.events: list[dict] = []
+        self.estop_requested = False
+        self.estop_detail = ""
+        self.stopped_by: str | None = None
+        self.stop_fd: int | None = None
+        self.sample_index = -1
+        self.logger = None
+
+    def _raise_stop(self) -> None:
+        if self.stop_fd is not None:
+            try:
+                os.write(self.stop_fd, b"sets tiara-stop-request TRUE\n")
+            except OSError:
+                pass
+
+    def request_stop(self, why: str) -> None:
+        if not self.estop_requested:
+            self.estop_detail = why
+        self.estop_requested = True
+        self._raise_stop()
+
+    def event(self, kind: str, **detail) -> None:
+        ev = {"kind": kind, "cycle": self.k, "t_s": round(self.k * self.T, 6),
+              "sample": self.sample_index, **detail}
+        self.events.append(ev)
+        if self.logger is not None:
+            self.logger.event(ev)
+
+    def inhibit(self, reason: str, axis=None, detail: str = "") -> str:
+        """Stop now: HAL drops the latch in the period the request reaches it."""
+        self._raise_stop()
+        if self.stopped_by is None:
+            self.stopped_by = reason
+            self.event("stop", reason=reason, axis=axis, detail=detail)
+        return reason
+
+    def loop_cost_us(self) -> dict:
+        return {"p50": None, "p99": None}   # the loop runs in HAL, not here
+
+
+class HalBackend:
+    """The :class:`~.backends.Backend` face of a HAL run, for the common stop path: every
+    output call means "stop" (the latch drops the enables, releases nothing, zeroes the DACs);
+    :meth:`close` ends the helper programs and, if we started it, the HAL instance."""
+
+    name = "linuxcnc"
+
+    def __init__(self, session: HalSession):
+        self.session = session
+        self.procs: list[subprocess.Popen] = []
+        self.stop_proc: subprocess.Popen | None = None
+
+    def open_stop_channel(self) -> int:
+        self.stop_proc = self.session.popen(["halcmd", "-k", "-s", "-f"], stdin=subprocess.PIPE,
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return self.stop_proc.stdin.fileno()
+
+    def _stop(self, *_):
+        if self.stop_proc is not None and self.stop_proc.poll() is None:
+            try:
+                os.write(self.stop_proc.stdin.fileno(), b"sets tiara-stop-request TRUE\n")
+                return
+            except OSError:
+                pass
+        try:
+            self.session.cmd("sets tiara-stop-request TRUE", check=False)
+        except (OSError, subprocess.SubprocessError):
+            pass
+
+    set_brakes = write_dacs = set_amplifiers = _stop
+
+    def close(self) -> None:
+        self._stop()
+        time.sleep(0.01)   # a few periods: the latch drops before the thread stops
+        for p in self.procs + ([self.stop_proc] if self.stop_proc else []):
+            if p.poll() is None:
+                p.kill()
+            p.wait()
+            for s in (p.stdin, p.stdout):
+                if s is not None:
+                    try:
+                        s.close()
+                    except OSError:
+                        pass
+        self.session.close()
+
+
+class _LogRow:
+    """The fields :meth:`~.log.RunLog.row` reads, filled from one sampled row."""
+
+    def __init__(self, cpm, lsb_V):
+        self.cpm, self.lsb_V = cpm, lsb_V
+        self.t = 0.0
+
+    def fill(self, t_s, row, status):
+        self.t = t_s
+        self.act = (row[6:12] * self.cpm).tolist()
+        self.codes = [int(round(v / self.lsb_V)) for v in row[12:18]]
+        self.word = iomap.encode([bool(status & B[f"tiara-max-lim-{i}"]) for i in range(6)],
+                                 [bool(status & B[f"tiara-min-lim-{i}"]) for i in range(6)],
+                                 [bool(status & B[f"tiara-amp-fault-{i}"]) for i in range(6)])
+        self.amps_on = bool(status & B["tiara-amp-enable"])
+        self.brakes_hold = not status & B["tiara-brake-release"]
+
+    def t_s(self):
+        return self.t
+
+
+def check_faults(faults, simulated: bool):
+    for f in faults:
+        if not simulated:
+            raise UsageError("--fault on --backend linuxcnc needs the simulation configuration "
+                             "(no --hal-config, no --hal-attach)")
+        if f.kind not in FAULT_KINDS:
+            raise UsageError(f"--fault {f.kind} is not available on --backend linuxcnc "
+                             f"({', '.join(FAULT_KINDS)})")
+
+
+def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, chunks, *,
+                expected: int | None, start_mm=None, faults=(), logger=None,
+                raw_out=None) -> RunResult:
+    """Play on the started/attached HAL ``backend.session`` (see the module docstring)."""
+    session = backend.session
+    servo = machine.servo
+    T, cpm = float(servo.sample_period_s), float(servo.counts_per_mm)
+    session.start()   # a failure here moved nothing: the CLI reports it (a signal is held)
+    core = HalCore(cpm, T)
+    core.logger = logger
+    core.stop_fd = backend.open_stop_channel()
+    stop.attach(core)
+    sim = session.hal is not None and session.hal.endswith(hc.SIM_HAL_FILE)
+    first_mm = first.position[0].tolist()
+    if sim:
+        at = list(start_mm) if start_mm is not None else first_mm
+        session.cmd(*(f"setp sim-fb.{i}.offset {at[i]!r}" for i in range(6)))
+    sampler = session.popen(["halsampler"], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL)
+    backend.procs.append(sampler)
+    reader = SampleReader(sampler, raw_out)
+    reader.start()
+    streamer = session.popen(["halstreamer"], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE)
+    backend.procs.append(streamer)
+    hold_n = hold_count(T, rc.brake_release_delay_s)
+    feeder = Feeder(streamer, chunks, first_mm, hold_n, expected)
+    feeder.start()
+    why = _wait_ready(session, feeder, machine, rc, first_mm)
+    if why is not None:
+        return refused(why)
+    session.cmd("sets tiara-stop-request FALSE")
+    if core.estop_requested:
+        core._raise_stop()
+        return refused(f"interrupted by {core.estop_detail} before anything moved")
+    # the latch resets on the rising edge: held TRUE until HAL enabled (a stalled non-RT
+    # thread could miss a short pulse), then back to FALSE
+    session.cmd("setp sampler.0.overruns 0", "setp period-meter.reset TRUE",
+                "sets tiara-reset TRUE")
+    return _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm)
+
+
+def _wait_ready(session, feeder, machine, rc, first_mm) -> str | None:
+    """Refusal reason, or None when the FIFO is full (or the whole run is in it), no fault
+    is latched that a reset would not clear, and the slides are at the first setpoint."""
+    deadline = time.monotonic() + FILL_TIMEOUT_S
+    want = hc.STREAM_DEPTH - 1
+    while True:
+        depth = int(session.values("streamer.0.curr-depth", kind="getp")[0])
+        if depth >= want or feeder.done or feeder.error:
+            break
+        if not feeder.is_alive() or time.monotonic() > deadline:
+            return f"halstreamer did not fill the FIFO ({depth} of {want} rows)"
+        time.sleep(0.02)
+    if feeder.error:
+        return f"stream not played: {feeder.error}"
+    vals = session.values(*(f"tiara-fb-{i}" for i in range(6)), "tiara-estop-ok",
+                          "tiara-fault-soft-limit", "tiara-fault-limit", "tiara-fault-amp")
+    fb = [float(v) for v in vals[:6]]
+    flags = dict(zip(("estop", "soft", "limit", "amp"), (v == "TRUE" for v in vals[6:])))
+    if not flags["estop"]:
+        return "the E-stop chain is open (tiara-estop-ok is FALSE): nothing moved"
+    for key, what in (("amp", "an amplifier fault"), ("limit", "a limit switch"),
+                      ("soft", "a slide outside its soft limits")):
+        if flags[key]:
+            return f"{what} is active before the run: nothing moved"
+    dist = max(abs(a - s) for a, s in zip(fb, first_mm))
+    if dist > rc.start_tolerance_mm:
+        return (f"first setpoint is {dist:.3f} mm from the actual position (limit "
+                f"{rc.start_tolerance_mm} mm); move the slides there first")
+    return None
+
+
+def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> RunResult:
+    """Follow the sampled rows until the run completes or the latch drops."""
+    lsb = 2.0 * float(servo.dac_volts) / (1 << int(servo.dac_bits))
+    lo, hi = rc.soft_limits_mm()
+    st = _WatchState(_LogRow(cpm, lsb), lo, hi)
+    pending = sorted(faults, key=lambda f: f.at_s)
+    reset_t = time.monotonic()
+    last_row_t, stop_asked, feeder_reported, reset_released = reset_t, None, False, False
+    while True:
+        rows = reader.take()
+        now = time.monotonic()
+        if len(rows):
+            last_row_t = now
+            _consume(rows, st, core, logger, cpm, T)
+        if st.finished or st.stopped:
+            break
+        if feeder.error and not feeder_reported:
+            feeder_reported = True
+            core.inhibit("stream", detail=feeder.error)
+        if st.armed and not reset_released:
+            reset_released = True
+            session.cmd("sets tiara-reset FALSE", "setp period-meter.reset FALSE")
+        if pending and st.armed and core.k * T >= pending[0].at_s:
+            _inject(session, pending.pop(0))
+        if not st.armed and now - reset_t > ENABLE_TIMEOUT_S:
+            bits = [n for n in hc.STATUS_BITS[5:11] if st.status & B[n]]
+            return refused("HAL did not enable (tiara-latch stayed in its stop state; "
+                           f"faults: {', '.join(bits) or 'none'}; tiara-estop-ok "
+                           f"{bool(st.status & B['tiara-estop-ok'])})")
+        if stop_asked is None and (core.estop_requested or core.stopped_by is not None):
+            stop_asked = now
+        stalled = now - last_row_t > STALL_S or (reader.eof and not len(rows))
+        if stalled or (stop_asked is not None and now - stop_asked > STOP_WAIT_S):
+            core.inhibit("error", detail="HAL stopped sampling" if stalled else
+                         "the latch did not drop after the stop request")
+            break
+        time.sleep(WATCH_S)
+    completed = st.finished and core.stopped_by is None
+    core.budget.total = st.late
+    return RunResult(completed, None if completed else core.stopped_by, st.cycles, st.late,
+                     list(core.max_fe), core.loop_cost_us(), events=core.events,
+                     realtime={"hal": _hal_stats(session, st)})
+
+
+class _WatchState:
+    def __init__(self, log_row, soft_lo, soft_hi):
+        self.log_row, self.soft_lo, self.soft_hi = log_row, soft_lo, soft_hi
+        self.armed = self.released = self.finished = self.stopped = False
+        self.late = self.rows = self.cycles = self.status = 0
+
+
+def _consume(rows, st: _WatchState, core, logger, cpm, T) -> None:
+    """Account for freshly sampled rows (vectorised), then walk them for the transitions."""
+    st.rows += len(rows)
+    status = rows[:, 19].astype(np.int64)
+    st.status = int(status[-1])
+    enabled = (status & B["tiara-enable"]) != 0
+    if not st.armed:   # from the first row the streamer played (the reset's period has none)
+        on = np.flatnonzero(enabled & ((status & B["tiara-run"]) != 0))
+        if not len(on):
+            return
+        rows, status, enabled = rows[on[0]:], status[on[0]:], enabled[on[0]:]
+        st.armed = True
+        core.event("arm")
+    active = ((status & B["tiara-run"]) != 0) & enabled
+    if active.any():
+        fe = np.abs(rows[active, 0:6] - rows[active, 6:12]).max(axis=0) * cpm
+        core.max_fe = np.maximum(core.max_fe, fe).tolist()
+    st.late += int(np.count_nonzero(status & B["tiara-late"]))
+    samples = rows[:, 18].astype(np.int64)
+    for j in range(len(rows)):
+        s = int(status[j])
+        core.sample_index = int(samples[j])
+        if not s & B["tiara-enable"]:
+            _stopped(rows[j], s, core, cpm, st)
+            st.stopped = True
+            return
+        if not st.released and s & B["tiara-brake-release"]:
+            st.released = True
+            core.event("brakes_released")
+        if samples[j] < 0 and not s & B["tiara-run"]:
+            core.event("finished")
+            st.finished = True
+            return
+        if samples[j] >= 0:
+            st.cycles += 1
+        if logger is not None and core.k % logger.decimation == 0:
+            st.log_row.fill(core.k * T, rows[j], s)
+            logger.row(st.log_row, (rows[j, 0:6] * cpm).tolist())
+        core.k += 1
+
+
+def _reason(row, s: int, core, cpm, st) -> tuple[str, int | None, str]:
+    """Why the latch dropped in this row: (stopped_by, axis, detail)."""
+    reason = next((r for bit, r in _REASONS if s & bit), None)
+    if reason is None:
+        return "estop", None, "E-stop chain (tiara-estop-ok FALSE)"
+    if reason == "estop":
+        return "estop", None, core.estop_detail or "tiara-stop-request"
+    if reason == "amp_fault":
+        return reason, next(i for i in range(6) if s & B[f"tiara-amp-fault-{i}"]), ""
+    if reason == "limit":
+        return reason, next((i for i in range(6) if s & (B[f"tiara-max-lim-{i}"]
+                                                         | B[f"tiara-min-lim-{i}"])), None), ""
+    if reason == "following_error":
+        e = np.abs(row[0:6] - row[6:12]) * cpm
+        axis = int(np.argmax(e))
+        return reason, axis, f"{e[axis]:.0f} counts"
+    if reason == "soft_limit":
+        fb = row[6:12]
+        axis = next((i for i in range(6) if not st.soft_lo[i] <= fb[i] <= st.soft_hi[i]), None)
+        return reason, axis, f"{fb[axis]:.3f} mm" if axis is not None else ""
+    return "stream", None, "FIFO underrun: halstreamer fell behind the servo thread"
+
+
+def _stopped(row, s: int, core, cpm, st) -> None:
+    """The row where the latch dropped: record the stop (unless we asked for it) and what the
+    outputs were in that same period."""
+    outputs = {"amplifiers_on": bool(s & B["tiara-amp-enable"]),
+               "brakes_hold": not s & B["tiara-brake-release"],
+               "stream_enable": bool(s & B["tiara-enable"]),
+               "dac_V": [round(float(v), 6) for v in row[12:18]]}
+    actual = [round(float(v), 4) for v in row[6:12]]
+    if core.stopped_by is None:   # HAL stopped on its own, or on a signal
+        reason, axis, detail = _reason(row, s, core, cpm, st)
+        core.stopped_by = reason
+        core.event("stop", reason=reason, axis=axis, detail=detail, actual_mm=actual,
+                   hal_outputs=outputs)
+    else:                         # we asked (stream error, exception): where it took effect
+        ev = next(e for e in reversed(core.events) if e["kind"] == "stop")
+        ev.update(actual_mm=actual, hal_outputs=outputs, hal_sample=core.sample_index)
+
+
+def _hal_stats(session, st: _WatchState) -> dict:
+    stats = {"mode": session.mode, "config": session.hal or "attached",
+             "rows_sampled": st.rows, "late_periods": st.late}
+    try:
+        v = session.values("period-meter.min", "period-meter.max", "period-meter.jitter",
+                           "sampler.0.overruns", kind="getp")
+        stats.update(period_min_ns=int(v[0]), period_max_ns=int(v[1]), jitter_ns=int(v[2]),
+                     sampler_overruns=int(v[3]))
+    except (RuntimeFault, ValueError, OSError, subprocess.SubprocessError):
+        pass
+    return stats
+
+
+def _inject(session, f) -> None:
+    cmd = _fault_command(f)
+    if "{offset" in cmd:
+        off = float(session.values(f"sim-fb.{f.axis}.offset", kind="getp")[0])
+        cmd = cmd.replace(f"{{offset{f.axis}}}", repr(off + 6.0))
+    session.cmd(cmd)

@@ -150,3 +150,34 @@ def test_f_before_units_matches_rs274(tmp_path):
     from .test_offsets import against_rs274
 
     against_rs274("G21\nG20 G1 X1 F10\nG21 G1 X0 F10\nG20 X1\nG21 F5 X3\nM2\n", tmp_path, 4)
+
+
+# ---- no traceback on any combination of codes and words -----------------------------------
+from hypothesis import given, settings as hsettings, strategies as st  # noqa: E402
+
+_G = st.sampled_from(["0", "1", "2", "3", "4", "10", "17", "18", "19", "20", "21", "28", "28.1",
+                      "30", "30.1", "43", "43.1", "43.2", "49", "52", "53", "54", "59.3", "61",
+                      "64", "80", "90", "91", "90.1", "92", "92.1", "92.2", "92.3", "94", "96",
+                      "97", "1.04", "6.2", "33", "7"])
+_M = st.sampled_from(["0", "3", "5", "6", "7", "8", "9", "48", "49", "50", "52", "53", "61",
+                      "100", "150", "19", "1.5"])
+_V = st.sampled_from(["0", "1", "-1", "2.5", "20", "-0.001", "90", "1e0", "3"])
+_word = st.one_of(st.tuples(st.just("G"), _G), st.tuples(st.just("M"), _M),
+                  st.tuples(st.sampled_from(list("XYZABCFIJKRPQLHDST")), _V.filter(
+                      lambda v: v != "1e0")))
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(_word, max_size=7), min_size=1, max_size=8))
+def test_any_line_of_codes_is_run_or_refused_with_a_line_error(lines):
+    from tiarapost.gcode.codes import LineError
+
+    it = Interpreter(S)
+    for k, words in enumerate(lines, 1):
+        try:
+            blocks, _ = it.execute(list(words), k, 1)
+        except LineError as exc:
+            assert exc.message
+            continue
+        for b in blocks:
+            assert all(map(lambda v: v == v, b.end.G)) and len(b.end.n) == 3

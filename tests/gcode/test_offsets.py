@@ -264,3 +264,29 @@ def test_l20_sets_the_origin_from_the_current_point():
     it = interp(text="G0 X3 Y4 Z5\nG10 L20 P1 X1 Z0")
     assert it.g5x[:3] == (2.0, 0.0, 5.0)
     assert [it.params.get(5420 + j) for j in range(3)] == [1, 4, 0]
+
+
+# ---- properties ----------------------------------------------------------------------------
+from hypothesis import given, settings as hsettings, strategies as st  # noqa: E402
+
+_num = st.floats(-500, 500, allow_nan=False).map(lambda f: f"{f:.4f}")
+
+
+@hsettings(max_examples=100, deadline=None)
+@given(st.lists(_num, min_size=5, max_size=5), st.floats(-180, 180), st.lists(_num, min_size=5,
+       max_size=5), st.lists(_num, min_size=5, max_size=5), st.sampled_from(["G20", "G21"]))
+def test_program_and_machine_coordinates_round_trip(origin, rot, g92, p, units):
+    """G10 L2 (with R) and G92 in any units: the live #5420–#5424 of a move's end are the
+    programmed values (LinuxCNC's program coordinates)."""
+    from tiarapost.gcode import offsets
+
+    it = Interpreter(ORIGIN)
+    words = [("G", "10"), ("L", "2"), ("P", "1"), ("R", f"{rot:.6f}")]
+    it.execute(words + list(zip("XYZAB", origin)), 1, 1)
+    it.execute([("G", units[1:])], 2, 1)
+    it.execute([("G", "92")] + list(zip("XYZAB", g92)), 3, 1)
+    it.execute([("G", "0")] + list(zip("XYZAB", p)), 4, 1)
+    got = [it.params.get(5420 + j) for j in range(5)]
+    assert got == pytest.approx([float(v) for v in p], abs=1e-6)
+    q = offsets.to_program(it)
+    assert offsets.to_machine(it, q)[0] == pytest.approx(it.pos, abs=1e-9)

@@ -60,3 +60,28 @@ def test_damaged_run_log_is_an_error_not_a_traceback(run_log, tmp_path, capsys):
         read_run_log(str(bad))
     rc = main(["info", str(bad)])
     assert rc == 1 and "Traceback" not in capsys.readouterr().err
+
+
+def test_run_log_shows_the_machine_in_3d(run_log):
+    """The log carries Foxglove 3-D scene messages built from the actual slide positions."""
+    import numpy as np
+    from mcap.reader import make_reader
+
+    from tiarapost.machine import load_machine
+
+    log, _ = run_log
+    m = load_machine()
+    counts, legs = {}, []
+    with open(log, "rb") as fh:
+        for schema, channel, msg in make_reader(fh).iter_messages(topics=["/scene", "/tf"]):
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            assert schema.name in ("foxglove.SceneUpdate", "foxglove.FrameTransform")
+            doc = json.loads(msg.data)
+            if channel.topic == "/scene" and doc["entities"][0]["id"] == "struts":
+                p = doc["entities"][0]["lines"][0]["points"]
+                pts = np.array([[q["x"], q["y"], q["z"]] for q in p])
+                legs.append(np.linalg.norm(pts[1::2] - pts[0::2], axis=1))
+    data = read_run_log(log)
+    expected = data.duration_s * 20          # SCENE_RATE_HZ
+    assert counts["/tf"] >= 0.8 * expected and counts["/scene"] >= 0.8 * expected
+    assert np.allclose(legs, m.L, atol=2e-3)

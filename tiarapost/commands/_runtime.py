@@ -58,7 +58,8 @@ def setup(args):
         from ..runtime.log import RunLog
 
         logger = RunLog(args.log, metadata={"command": args.command, "backend": args.backend,
-                                            "machine_hash": machine.hash})
+                                            "machine_hash": machine.hash},
+                        machine=machine, period_s=machine.servo.sample_period_s)
     rt = try_realtime() if args.realtime else {}
     return machine, rc, faults, rt, logger
 

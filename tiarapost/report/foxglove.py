@@ -126,24 +126,34 @@ def static_messages(machine, t_ns: int = 0) -> list[tuple[str, int, bytes]]:
 
 
 def moving_messages(machine, t_ns: np.ndarray, slides_mm: np.ndarray, G: np.ndarray,
-                    n: np.ndarray) -> list[tuple[str, int, bytes]]:
+                    n: np.ndarray, spin_deg: np.ndarray | None = None) -> list[tuple[str, int, bytes]]:
     """The platform frame and the legs at the given samples.
 
     Parameters
     ----------
     t_ns : ndarray (K,)        sample times, ns
     slides_mm : ndarray (K, 6) slide displacements λ
-    G, n : ndarray (K, 3)      commanded tool tip and axis
+    G, n : ndarray (K, 3)      tool tip and axis (commanded, or from FK of actual slides)
+    spin_deg : ndarray (K,)    platform spin about n from FK (``FKResult.spin_deg``); none for
+                               commanded poses, whose rotation is eq 3.20's
     """
-    from ..kinematics import platform_joints, platform_rotation
+    from ..kinematics import platform_rotation
 
     m = machine
     G = np.asarray(G, float).reshape(-1, 3)
     n = np.asarray(n, float).reshape(-1, 3)
     if len(G) == 0:
         return []
-    q = quaternions(platform_rotation(n))
-    P = platform_joints(m, G, n)                                   # (K, 6, 3)
+    R = platform_rotation(n)
+    if spin_deg is not None:       # R = R0(n) · Rz(spin) (kinematics.forward)
+        a = np.radians(np.asarray(spin_deg, float))
+        Rz = np.zeros((len(a), 3, 3))
+        Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
+        Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
+        Rz[:, 2, 2] = 1.0
+        R = R @ Rz
+    q = quaternions(R)
+    P = G[:, None, :] + m.P_G[None] @ np.swapaxes(R, -1, -2)     # eq 3.28, (K, 6, 3)
     S = m.F_l[None] + np.asarray(slides_mm, float)[:, :, None] * m.U[None]
     out = []
     for k in range(len(G)):

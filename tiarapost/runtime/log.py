@@ -8,6 +8,11 @@ Two JSON channels (JSON Schema, so Foxglove plots every field):
   ``inputs`` (the 32-bit Appendix B word), ``amplifiers_on``, ``brakes_hold``.
 * ``/runtime/events`` — every event (arm, brakes_released, stop with reason/axis/sample, finished).
 
+With the machine given, the log also shows the machine in Foxglove's 3-D panel
+(:mod:`tiarapost.report.foxglove`: ``/scene``, ``/tf``): the *actual* slide positions of one
+row in ``SCENE_ROWS_EVERY`` are kept (a few floats, 20 Hz) and turned into the platform pose by
+FK and the scene messages when the log is closed — nothing is added to the servo cycle.
+
 The outcome (the ``--json`` document: completed, stopped_by, events …) is a Metadata record
 ``tiarapost.run.result`` written at close, on every way a run ends. Log time = run time
 (virtual or wall). Written to a temporary name (:mod:`tiarapost.outputs`, checked before the
@@ -39,6 +44,8 @@ EVENT_SCHEMA = {"type": "object", "properties": {"kind": {"type": "string"},
                                                  "reason": {"type": ["string", "null"]},
                                                  "t_s": {"type": "number"}}}
 DEFAULT_DECIMATION = 10
+SCENE_CHUNK_ROWS = 4096
+"""FK of the kept rows is solved this many at a time when the log closes."""
 
 
 def _plain(o):
@@ -48,13 +55,14 @@ def _plain(o):
 class RunLog:
     """MCAP run log writer (``mcap.writer.Writer``)."""
 
-    def __init__(self, path, decimation: int = DEFAULT_DECIMATION, metadata: dict | None = None):
+    def __init__(self, path, decimation: int = DEFAULT_DECIMATION, metadata: dict | None = None,
+                 machine=None, period_s: float = 3e-4):
         from mcap.writer import Writer
 
         self._out = AtomicFile(path, "wb", what="run log")
         self.path = self._out.path
         self.decimation = max(1, int(decimation))
-        self.w = Writer(self._out.file)
+        self.w = Writer(self._out.file, enable_data_crcs=True)
         self.w.start(profile="", library="tiarapost.runtime")
         s1 = self.w.register_schema("tiarapost.ServoState", "jsonschema",
                                     json.dumps(SERVO_SCHEMA).encode())
@@ -65,6 +73,13 @@ class RunLog:
         if metadata:
             self.w.add_metadata("tiarapost.run", {k: str(v) for k, v in metadata.items()})
         self.rows = 0
+        self.machine = machine
+        self._scene_t: list[int] = []
+        self._scene_mm: list[list[float]] = []
+        if machine is not None:
+            from ..report.foxglove import scene_every
+
+            self.scene_rows_every = max(1, scene_every(period_s) // self.decimation)
 
     def row(self, core, sp_counts) -> None:
         cpm = core.cpm
@@ -80,7 +95,36 @@ class RunLog:
                "brakes_hold": core.brakes_hold}
         self.w.add_message(self.ch_servo, log_time=t_ns, publish_time=t_ns,
                            data=json.dumps(doc).encode(), sequence=self.rows)
+        if self.machine is not None and self.rows % self.scene_rows_every == 0:
+            self._scene_t.append(t_ns)
+            self._scene_mm.append(doc["actual_mm"])
         self.rows += 1
+
+    def _write_scene(self) -> None:
+        """The kept rows as Foxglove 3-D scene messages (pose by FK of the actual slides)."""
+        import numpy as np
+
+        from ..kinematics import forward
+        from ..report import foxglove as fx
+
+        ids = {}
+        for topic, name in fx.TOPICS.items():
+            sid = self.w.register_schema(name, "jsonschema", fx.schemas()[name])
+            ids[topic] = self.w.register_channel(topic, "json", sid)
+        t0 = self._scene_t[0] if self._scene_t else 0
+        msgs = fx.static_messages(self.machine, t0)
+        guess = None
+        for lo in range(0, len(self._scene_t), SCENE_CHUNK_ROWS):
+            t = np.asarray(self._scene_t[lo:lo + SCENE_CHUNK_ROWS])
+            lam = np.asarray(self._scene_mm[lo:lo + SCENE_CHUNK_ROWS], dtype=float)
+            fk = forward(self.machine, lam, *(guess or ()))
+            ok = fk.converged
+            msgs += fx.moving_messages(self.machine, t[ok], lam[ok], fk.G[ok], fk.n[ok],
+                                       fk.spin_deg[ok])
+            if ok.any():
+                guess = (fk.G[ok][-1], fk.n[ok][-1])
+        for topic, t_ns, data in msgs:
+            self.w.add_message(ids[topic], log_time=t_ns, publish_time=t_ns, data=data)
 
     def event(self, ev: dict) -> None:
         t_ns = int(round(ev["t_s"] * 1e9))
@@ -94,6 +138,8 @@ class RunLog:
         try:
             doc = {k: v if isinstance(v, str) else json.dumps(v, default=_plain)
                    for k, v in (result or {"completed": False, "stopped_by": "error"}).items()}
+            if self.machine is not None:
+                self._write_scene()
             self.w.add_metadata(RESULT_METADATA, doc)
             self.w.finish()
         except BaseException:

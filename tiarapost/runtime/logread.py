@@ -9,6 +9,8 @@ a damaged file is a :class:`tiarapost.errors.StreamError` naming what is wrong.
 from __future__ import annotations
 
 import json
+import struct
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -101,9 +103,55 @@ def _decoded(value: str):
         return value
 
 
+_FOOTER_BYTES = 1 + 8 + 8 + 8 + 4 + 8   # opcode, length, summary start/offset, crc; magic
+_DATA_END_BYTES = 1 + 8 + 4                  # opcode, length, data section crc
+_DATA_END = 0x0F
+_CRC_BLOCK = 1 << 20
+
+
+def _crc(fh, start: int, stop: int) -> int:
+    fh.seek(start)
+    crc, left = 0, stop - start
+    while left > 0:
+        block = fh.read(min(_CRC_BLOCK, left))
+        if not block:
+            break
+        crc = zlib.crc32(block, crc)
+        left -= len(block)
+    return crc
+
+
+def check_file_crcs(path: str) -> None:
+    """The MCAP whole-file checks the record readers skip: the data section's CRC (DataEnd)
+    and the summary's CRC (Footer) — so a flipped byte anywhere, message indexes included,
+    is found. Raises :class:`StreamError`."""
+    with open(path, "rb") as fh:
+        size = fh.seek(0, 2)
+        if size < 8 + _DATA_END_BYTES + _FOOTER_BYTES:
+            raise StreamError(f"{path}: too short for an MCAP file ({size} bytes)")
+        fh.seek(size - _FOOTER_BYTES)
+        footer = fh.read(_FOOTER_BYTES - 8)
+        summary_start, _offset, summary_crc = struct.unpack_from("<QQI", footer, 9)
+        if summary_start and summary_crc and _crc(fh, summary_start, size - 8 - 4) != summary_crc:
+            raise StreamError(f"{path}: summary CRC mismatch (damaged run log)")
+        end = (summary_start or size - _FOOTER_BYTES) - _DATA_END_BYTES
+        fh.seek(end)
+        rec = fh.read(_DATA_END_BYTES)
+        if len(rec) < _DATA_END_BYTES or rec[0] != _DATA_END:
+            raise StreamError(f"{path}: no DataEnd record where the summary says (damaged run log)")
+        (data_crc,) = struct.unpack_from("<I", rec, 9)
+        if data_crc and _crc(fh, 0, end) != data_crc:
+            raise StreamError(f"{path}: data section CRC mismatch (damaged run log)")
+
+
 def read_run_log(path: str) -> RunLogData:
     """Read and check a whole run log. Raises :class:`StreamError` if it is damaged."""
     from mcap.reader import make_reader
+
+    try:
+        check_file_crcs(path)
+    except OSError as exc:
+        raise StreamError(f"cannot read {path}: {exc.strerror or exc}") from None
 
     t, sp, act, fe, amps, brakes, events = [], [], [], [], [], [], []
     run: dict = {}
@@ -112,8 +160,10 @@ def read_run_log(path: str) -> RunLogData:
     try:
         with open(path, "rb") as fh:
             reader = make_reader(fh, validate_crcs=True)
-            for _schema, channel, message in reader.iter_messages(
-                    topics=[SERVO_TOPIC, EVENT_TOPIC], log_time_order=True):
+            # every message is read, so that every chunk's CRC is checked (the 3-D scene too)
+            for _schema, channel, message in reader.iter_messages(log_time_order=True):
+                if channel.topic not in (SERVO_TOPIC, EVENT_TOPIC):
+                    continue
                 doc = json.loads(message.data)
                 if channel.topic == EVENT_TOPIC:
                     events.append(doc)

@@ -363,9 +363,13 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
         sc_cell = _sc_cells(nodes, sc_lo, sc_hi)
     is_stop = np.isin(nodes, stop_sig)
     # points where the caps are sampled: nodes, blend interiors, and the path behind the start
-    blend = pa.is_blend
+    # (corner blends at BLEND_POINTS; the smooth pieces of a chain, whose curvature varies
+    # slowly, at their midpoint)
+    blend = pa.is_blend & (pa.block != pa.block2)
+    smooth = pa.is_blend & (pa.block == pa.block2)
     u = np.linspace(0.0, 1.0, BLEND_POINTS)[1:-1]
-    bl = (pa.sigma0[blend, None] + u[None, :] * pa.length[blend, None]).ravel()
+    bl = np.r_[(pa.sigma0[blend, None] + u[None, :] * pa.length[blend, None]).ravel(),
+               pa.sigma0[smooth] + 0.5 * pa.length[smooth]]
     lo_path = float(pa.sigma0[0])
     back = np.arange(np.floor((sigma_start - back_mm) / NODE_MM) * NODE_MM, sigma_start, NODE_MM)
     fine = np.unique(np.concatenate([nodes, bl[bl >= sigma_start - back_mm], back]))

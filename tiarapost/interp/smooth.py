@@ -109,10 +109,12 @@ def hermite_ctrl(p0, d10, d20, p1, d11, d21, h) -> np.ndarray:
 def deviation(ctrl: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
     """Largest distance (N,) of the tool tip of pieces ``ctrl`` (N, 6, 6), at CHECK_POINTS, from
     the segments ``A`` → ``B`` (N, 3)."""
-    pts = np.einsum("uj,njd->nud", _BERN, ctrl[:, :, :3])            # (N, U, 3)
+    if not len(ctrl):
+        return np.zeros(0)
     ab = B - A
-    l2 = np.maximum(np.einsum("nd,nd->n", ab, ab), 1e-300)
-    rel = pts - A[:, None, :]
-    t = np.clip(np.einsum("nud,nd->nu", rel, ab) / l2[:, None], 0.0, 1.0)
-    off = rel - t[:, :, None] * ab[:, None, :]
-    return np.sqrt(np.einsum("nud,nud->nu", off, off)).max(axis=1) if len(ctrl) else np.zeros(0)
+    # per coordinate (U, N): trailing axes of 3 make slow numpy reductions
+    rel = [_BERN @ ctrl[:, :, d].T - A[:, d] for d in range(3)]
+    l2 = np.maximum(ab[:, 0] ** 2 + ab[:, 1] ** 2 + ab[:, 2] ** 2, 1e-300)
+    t = np.clip((rel[0] * ab[:, 0] + rel[1] * ab[:, 1] + rel[2] * ab[:, 2]) / l2, 0.0, 1.0)
+    e2 = sum((rel[d] - t * ab[:, d]) ** 2 for d in range(3))
+    return np.sqrt(e2.max(axis=0))

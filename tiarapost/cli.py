@@ -36,7 +36,7 @@ COMMANDS: dict[str, str] = {
     "parse": "parse", "check": "check", "compile": "compile",
     "info": "info", "verify": "verify", "plot": "plot", "batch": "batch",
     # the machine (docs/runtime.md)
-    "play": "play", "home": "home", "jog": "jog",
+    "play": "play", "home": "home", "jog": "jog", "hal-config": "hal_config",
     # accuracy (docs/calibration.md)
     "sensitivity": "sensitivity", "calibrate": "calibrate",
     "calibration-plan": "calibration_plan", "simulate-measurements": "simulate_measurements",

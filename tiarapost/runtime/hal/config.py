@@ -178,7 +178,7 @@ def hal_text(simulate: bool) -> str:
                   f"{_STG_BITS['fault'][i]}"]
         L += ["# the E-stop chain: TRUE = ok (its loss latches the stop like any fault)",
               "#   net tiara-estop-ok <= <E-stop input pin>",
-              "# (not netted, tiara-estop-ok reads FALSE: the latch stays in its stop state)", ""]
+              ""]
     L += ["# --- the stream ---", "addf streamer.0 servo-thread"]
     for i in AXES:
         L += [f"net tiara-cmd-{i} streamer.0.pin.{i} => pid.{i}.command sampler.0.pin.{i}",
@@ -263,6 +263,11 @@ def hal_text(simulate: bool) -> str:
               "#   addf hm2_7i92.0.write servo-thread"]
     if simulate:
         L.append("sets tiara-estop-ok TRUE   # no E-stop chain in the simulation")
+    else:
+        L += ["# FILL IN: delete this line once tiara-estop-ok is netted to the E-stop input "
+              "above (a",
+              "# signal nobody writes takes its pins' default, and ok-in defaults to TRUE)",
+              "sets tiara-estop-ok FALSE"]
     L += ["", "start", ""]
     return "\n".join(L)
 

@@ -100,19 +100,8 @@ class HalSession:
             uid = int(self.env.get("RTAPI_UID") or self.env.get("SUDO_UID") or 0) or NOBODY_UID
             self.env["RTAPI_UID"] = str(uid)
             os.chown(self._dir, uid, -1)
-            self._holder = subprocess.Popen(["unshare", "--ipc", "--", "sleep", "1d"],
-                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                            stderr=subprocess.PIPE, start_new_session=True)
-            ns = f"/proc/{self._holder.pid}/ns/ipc"
-            for _ in range(200):   # until unshare has exec'ed sleep in its namespace
-                if self._holder.poll() is not None:
-                    raise RuntimeFault("cannot make an IPC namespace for HAL: "
-                                       + self._holder.stderr.read().decode(errors="replace"))
-                if os.readlink(ns) != os.readlink("/proc/self/ns/ipc"):
-                    break
-                time.sleep(0.01)
-            self.prefix = ["nsenter", f"--ipc={ns}", "--"]
-        elif _rtapi_pids():
+            self._private_ipc()
+        if not self.prefix and _rtapi_pids():
             raise RuntimeFault("a HAL instance is already running (rtapi_app): use --hal-attach "
                                "to play on it, or stop it (halrun -U)")
         self._started = True
@@ -120,7 +109,8 @@ class HalSession:
         # the output goes to a file: rtapi_app, started by halcmd, keeps inherited pipes open
         with open(os.path.join(self._dir, "load.log"), "w+b") as out:
             r = subprocess.run(self.prefix + argv, env=self.env, stdin=subprocess.DEVNULL,
-                               stdout=out, stderr=subprocess.STDOUT, timeout=LOAD_TIMEOUT_S)
+                               stdout=out, stderr=subprocess.STDOUT, timeout=LOAD_TIMEOUT_S,
+                               start_new_session=True)
             out.seek(0)
             text = out.read().decode(errors="replace")
         if r.returncode != 0:
@@ -128,6 +118,27 @@ class HalSession:
             raise RuntimeFault(f"halcmd could not load {self.hal}:\n{tail}")
         self.mode = ("POSIX realtime" if "Using POSIX realtime" in text else
                      "POSIX non-realtime" if "POSIX non-realtime" in text else "unknown")
+
+    def _private_ipc(self) -> None:
+        """Run this session in its own IPC namespace (needs CAP_SYS_ADMIN; without it — or
+        without util-linux's unshare/nsenter — the session shares the host's HAL)."""
+        if not (shutil.which("unshare") and shutil.which("nsenter")):
+            return
+        self._holder = subprocess.Popen(["unshare", "--ipc", "--", "sleep", "1d"],
+                                        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                        stderr=subprocess.DEVNULL, start_new_session=True)
+        ns = f"/proc/{self._holder.pid}/ns/ipc"
+        for _ in range(500):   # until unshare has exec'ed sleep inside its namespace
+            if self._holder.poll() is not None:   # not permitted here: the host's HAL
+                self._holder = None
+                return
+            try:
+                if os.readlink(ns) != os.readlink("/proc/self/ns/ipc"):
+                    self.prefix = ["nsenter", f"--ipc={ns}", "--"]
+                    return
+            except OSError:
+                pass
+            time.sleep(0.01)
 
     def close(self) -> None:
         """Stop the thread and end everything this session started (idempotent)."""
@@ -151,7 +162,6 @@ class HalSession:
         if self._holder is not None:
             self._holder.kill()
             self._holder.wait()
-            self._holder.stderr.close()
         if self._dir:
             shutil.rmtree(self._dir, ignore_errors=True)
 
@@ -159,13 +169,14 @@ class HalSession:
     def _run(self, argv, timeout):
         return subprocess.run(self.prefix + argv, env=self.env, stdin=subprocess.DEVNULL,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              timeout=timeout)
+                              timeout=timeout, start_new_session=True)
 
     def cmd(self, *commands: str, check: bool = True) -> str:
         """Run halcmd ``commands`` (one per line) in this instance; their output."""
         r = subprocess.run(self.prefix + ["halcmd", "-s", "-f"], env=self.env,
                            input="\n".join(commands).encode() + b"\n", stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, timeout=CMD_TIMEOUT_S)
+                           stderr=subprocess.PIPE, timeout=CMD_TIMEOUT_S,
+                           start_new_session=True)
         if check and r.returncode != 0:
             raise RuntimeFault(f"halcmd {'; '.join(commands)[:200]}: "
                                f"{r.stderr.decode(errors='replace').strip()[-300:]}")
@@ -179,5 +190,10 @@ class HalSession:
         return out
 
     def popen(self, argv, **kw) -> subprocess.Popen:
-        """Start a HAL program (halstreamer, halsampler, a persistent halcmd) in this instance."""
-        return subprocess.Popen(self.prefix + list(argv), env=self.env, **kw)
+        """Start a HAL program (halstreamer, halsampler, a persistent halcmd) in this instance.
+
+        Every HAL program runs in its own session: a Ctrl-C or a ``kill`` of our process group
+        reaches only this process, which then stops the run (the stop request goes through
+        the halcmd these programs are)."""
+        return subprocess.Popen(self.prefix + list(argv), env=self.env, start_new_session=True,
+                                **kw)

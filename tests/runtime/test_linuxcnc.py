@@ -1,0 +1,269 @@
+"""play --backend linuxcnc and hal-config through LinuxCNC's real HAL (POSIX mode, as root via
+RTAPI_UID in a private IPC namespace); skipped where LinuxCNC is not installed.
+
+POSIX non-real-time HAL is not real-time: on a loaded 2-core machine the servo thread starts
+late (periods up to ~10 ms measured here) and catches up. The simulated plant integrates with
+the nominal period, so the run itself is unaffected; what the tests tolerate is wall-clock slack
+only: no test asserts a time, a run may take seconds longer than its stream.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+import pytest
+
+from tiarapost import stream
+from tiarapost.runtime.hal import config as hc
+from tiarapost.runtime.hal.session import HalSession, available
+
+from .conftest import T, _chunks, at_rest_shape, stream_meta
+
+pytestmark = pytest.mark.skipif(available() is not None, reason=available() or "")
+B = hc.BIT
+CPM = 409.6
+#: the HAL simulation has no friction, stiction or encoder quantisation: it follows within a
+#: count where the built-in simulator needs ~20; both must stay far inside the 2048-count limit
+HAL_FE_BOUND_COUNTS = 10.0
+#: halsampler prints floats with 6 decimals: "sample-exact" is equality to that print
+PRINT_TOL_MM = 5e-7 + 1e-9
+AMP = np.array([20.0, -15.0, 10.0, 12.0, -8.0, 25.0])
+
+
+def _hal_processes():
+    """HAL programs still running from a tiarapost session (zombies excluded)."""
+    tag = f"RTAPI_FIFO_PATH={tempfile.gettempdir()}/tiarapost-hal-".encode()
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat", "rb") as f:
+                stat = f.read()
+            name = stat.split(b"(", 1)[1].rsplit(b")", 1)[0]
+            if name not in (b"rtapi_app", b"halcmd", b"halstreamer", b"halsampler") or \
+                    stat.rsplit(b")", 1)[1].split()[0] == b"Z":
+                continue
+            with open(f"/proc/{d}/environ", "rb") as f:
+                if tag in f.read():
+                    found.append((int(d), name.decode()))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.fixture(autouse=True)
+def no_hal_left():
+    yield
+    deadline = time.monotonic() + 5.0
+    while _hal_processes() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _hal_processes() == []
+
+
+def _write(path, machine, duration_s):
+    t = np.arange(int(round(duration_s / T))) * T
+    pos = 100.0 + at_rest_shape(t, 1.0)[:, None] * AMP
+    stream.write_stream(path, _chunks(pos), stream_meta(machine))
+    return pos
+
+
+@pytest.fixture(scope="module")
+def machine():
+    from tiarapost.machine import load_machine
+
+    return load_machine()
+
+
+@pytest.fixture
+def short(tmp_path, machine):
+    path = tmp_path / "s.mcap"
+    return path, _write(path, machine, 1.5)
+
+
+def _play(tmp_path, mcap, *extra):
+    r = subprocess.run([sys.executable, "-m", "tiarapost", "play", str(mcap), "--backend",
+                        "linuxcnc", "--json", "--hal-samples", str(tmp_path / "rows.txt"), *extra],
+                       cwd=tmp_path, capture_output=True, timeout=120)
+    assert r.stdout, r.stderr.decode()
+    return r.returncode, json.loads(r.stdout), np.loadtxt(tmp_path / "rows.txt", comments="#",
+                                                          ndmin=2)
+
+
+def _live(rows):
+    st = rows[:, 19].astype(np.int64)
+    return ((st & B["tiara-enable"]) != 0) & ((st & B["tiara-run"]) != 0)
+
+
+def test_hal_config_files_load(tmp_path):
+    """Both variants written by the CLI load in halcmd; the real one, with no E-stop input
+    netted, keeps the latch in its stop state."""
+    out = tmp_path / "cfg"
+    out.mkdir()
+    for extra in ([], ["--simulate"]):
+        r = subprocess.run([sys.executable, "-m", "tiarapost", "hal-config", "-o", str(out),
+                            *extra], cwd=tmp_path, capture_output=True, timeout=60)
+        assert r.returncode == 0, r.stderr.decode()
+    assert sorted(os.listdir(out)) == ["tiara-sim.hal", "tiara-sim.ini", "tiara.hal", "tiara.ini"]
+    for hal, ini in ((hc.HAL_FILE, hc.INI_FILE), (hc.SIM_HAL_FILE, hc.SIM_INI_FILE)):
+        s = HalSession(str(out / hal), str(out / ini))
+        try:
+            s.start()
+            enable, estop = s.values("tiara-enable", "tiara-estop-ok")
+            gain = float(s.values("pid.1.Pgain", kind="getp")[0])
+        finally:
+            s.close()
+        assert enable == "FALSE"
+        assert estop == ("TRUE" if hal == hc.SIM_HAL_FILE else "FALSE")
+        assert gain == pytest.approx(0.0033 * CPM)   # Table 4.1 Kp, in V/mm
+
+
+def test_play_is_sample_exact_and_follows(tmp_path, short, machine):
+    """Every stream sample reaches the pid commands once, in order, equal to the stream; the
+    simulated HAL axes follow within the bound, as the built-in simulator does."""
+    from tiarapost.runtime import RuntimeConfig
+    from tiarapost.runtime.backends.sim import SimBackend
+    from tiarapost.runtime.play import run_stream
+
+    mcap, pos = short
+    code, doc, rows = _play(tmp_path, mcap, "--log", str(tmp_path / "run.mcap"))
+    assert code == 0 and doc["completed"], doc
+    with stream.open_stream(mcap) as reader:   # the setpoints as the stream holds them
+        sp = np.concatenate([c.position for c in reader.chunks()])
+    live = _live(rows)
+    k = rows[live, 18].astype(int)
+    played = k[k >= 0]
+    assert np.array_equal(played, np.arange(len(pos)))
+    assert np.abs(rows[live][k >= 0, 0:6] - sp).max() <= PRINT_TOL_MM
+    assert doc["cycles"] == len(pos)
+    hal_fe = max(doc["max_following_error_counts"])
+    sim = run_stream(_chunks(pos), SimBackend(servo=machine.servo, initial_mm=pos[0]),
+                     machine.servo, RuntimeConfig(stroke_mm=tuple(machine.stroke)))
+    assert sim.completed
+    assert hal_fe <= HAL_FE_BOUND_COUNTS and max(sim.max_following_error_counts) < 100
+    kinds = [e["kind"] for e in doc["events"]]
+    assert kinds == ["arm", "brakes_released", "finished"]
+    # the end: brakes on while holding, then amplifiers off and DACs 0 in the last row played
+    st = rows[:, 19].astype(np.int64)
+    last = np.flatnonzero((st & B["tiara-enable"]) != 0)[-1]
+    assert not st[last] & B["tiara-amp-enable"] and not st[last] & B["tiara-brake-release"]
+    assert np.all(rows[last, 12:18] == 0)
+    assert (tmp_path / "run.mcap").stat().st_size > 0
+    hal = doc["realtime"]["hal"]
+    assert hal["rows_sampled"] >= len(pos) and hal["sampler_overruns"] == 0
+
+
+def _stop_row(rows):
+    """Index of the row where the latch dropped (the first not-enabled row after the run)."""
+    en = (rows[:, 19].astype(np.int64) & B["tiara-enable"]) != 0
+    first = np.flatnonzero(en)[0]
+    return first + np.flatnonzero(~en[first:])[0]
+
+
+def test_amplifier_fault_on_a_hal_pin_stops_in_the_same_period(tmp_path, short):
+    code, doc, rows = _play(tmp_path, short[0], "--fault", "amp_fault:axis=2:at=0.4")
+    assert code == 1 and doc["stopped_by"] == "amp_fault"
+    stop = next(e for e in doc["events"] if e["kind"] == "stop")
+    assert stop["axis"] == 2
+    j = _stop_row(rows)
+    st = rows[:, 19].astype(np.int64)
+    assert st[j] & B["tiara-amp-fault-2"] and not st[j - 1] & B["tiara-amp-fault-2"]
+    for name in ("tiara-enable", "tiara-amp-enable", "tiara-brake-release"):
+        assert not st[j] & B[name], name
+    assert np.all(rows[j, 12:18] == 0)          # DACs 0 in the period of detection
+    assert stop["hal_outputs"] == {"amplifiers_on": False, "brakes_hold": True,
+                                   "stream_enable": False, "dac_V": [0.0] * 6}
+
+
+def test_following_error_stops(tmp_path, short):
+    """A 6 mm encoder jump on axis 3 (over the 5 mm limit) latches the stop."""
+    code, doc, rows = _play(tmp_path, short[0], "--fault", "following_error:axis=3:at=0.3")
+    assert code == 1 and doc["stopped_by"] == "following_error"
+    stop = next(e for e in doc["events"] if e["kind"] == "stop")
+    assert stop["axis"] == 3
+    j = _stop_row(rows)
+    assert abs(rows[j, 3] - rows[j, 9]) * CPM > 2048
+    assert not rows[j, 19].astype(np.int64) & B["tiara-amp-enable"]
+
+
+def test_sigterm_leaves_the_hal_outputs_safe(tmp_path, machine):
+    mcap = tmp_path / "long.mcap"
+    _write(mcap, machine, 8.0)
+    p = subprocess.Popen([sys.executable, "-m", "tiarapost", "play", str(mcap), "--backend",
+                          "linuxcnc", "--json", "--hal-samples", str(tmp_path / "rows.txt")],
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:   # until the sampled rows show the run going
+            tmp = [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]
+            if tmp and _armed(tmp_path / tmp[0]):
+                break
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.05)
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    doc = json.loads(out)
+    assert p.returncode == 1 and doc["stopped_by"] == "estop", err.decode()
+    stop = next(e for e in doc["events"] if e["kind"] == "stop")
+    assert stop["detail"] == "SIGTERM"
+    assert stop["hal_outputs"]["amplifiers_on"] is False
+    assert stop["hal_outputs"]["brakes_hold"] is True
+    rows = np.loadtxt(tmp_path / "rows.txt", comments="#", ndmin=2)
+    j = _stop_row(rows)
+    assert rows[j, 19].astype(np.int64) & B["tiara-stop-request"]
+    assert not [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]   # committed
+
+
+def _armed(path) -> bool:
+    try:
+        lines = path.read_bytes().splitlines()[1:-1]
+    except OSError:
+        return False
+    return any(int(ln.split()[-1]) & B["tiara-brake-release"] for ln in lines[-50:] if ln.strip())
+
+
+def test_underrun_stops_the_run(machine):
+    """halstreamer cannot keep up (the stream source stalls after the FIFO is full): the
+    servo thread finds the FIFO empty while the run bit is up and latches the stop itself."""
+    from tiarapost.commands._runtime import drive
+    from tiarapost.runtime import RuntimeConfig
+    from tiarapost.runtime.linuxcnc import HalBackend, play_on_hal
+
+    n = hc.STREAM_DEPTH + 3000
+    t = np.arange(n) * T
+    pos = 100.0 + at_rest_shape(t, 1.0)[:, None] * AMP
+    chunks = _chunks(pos)
+
+    def stalling():
+        for ch in chunks:
+            if ch.k0 >= hc.STREAM_DEPTH:
+                time.sleep(8.0)   # far longer than the 2.5 s of rows in the FIFO
+            yield ch
+
+    with tempfile.TemporaryDirectory() as d:
+        hc.write_config(d, machine, simulate=True)
+        backend = HalBackend(HalSession(os.path.join(d, hc.SIM_HAL_FILE),
+                                        os.path.join(d, hc.SIM_INI_FILE)))
+        it = stalling()
+        first = next(it)
+
+        def all_chunks():
+            yield first
+            yield from it
+
+        rc = RuntimeConfig(stroke_mm=tuple(machine.stroke))
+        res = drive(backend, lambda stop: play_on_hal(backend, stop, machine, rc, first,
+                                                      all_chunks(), expected=n))
+    assert res.stopped_by == "stream" and not res.completed
+    stop = next(e for e in res.events if e["kind"] == "stop")
+    assert "underrun" in stop["detail"]
+    assert stop["hal_outputs"]["amplifiers_on"] is False
+    assert 0 < res.cycles < n

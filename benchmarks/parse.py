@@ -1,16 +1,18 @@
-"""Benchmark: parse + interpret a generated 1,000,000-line 5-axis program.
+"""Benchmark: parse + interpret generated 1,000,000-line 5-axis CAM programs.
 
-Prints lines/second of ``tiarapost.gcode.iter_blocks`` (streaming from the file) and of
-``parse_program`` (keeps the block list), the same for ``pygcode`` on the same file in the same
-run (pygcode is slow: it is timed on a prefix of ``--pygcode-lines`` lines, and the rate is per
-line of that prefix), their ratio, and with ``--memory`` the peak RSS of fresh processes that
-stream a 1/10 file and the full file (equal: memory does not grow with the file) and that keep
-the block list. Rates are given in wall and CPU time (the CPU rate is the meaningful one on a
-shared machine).
+Two files, as CAM systems write them: modal lines (``X… Y… Z… A… B…``, G1 once) and the same
+with an explicit ``G1`` on every line. For each: lines/second of ``tiarapost.gcode.iter_blocks``
+(streaming from the file) and of ``parse_program`` (keeps the block list), the same for
+``pygcode`` (``Line`` + ``Machine.process_block``) on the same file in the same run (pygcode is
+slow: it is timed on a prefix of ``--pygcode-lines`` lines, the rate is per line of that prefix),
+their ratio, and with ``--memory`` the peak RSS of fresh processes that stream a 1/10 file and
+the full file (equal: memory does not grow with the file) and that keep the block list. Rates
+are given in wall and CPU time (the CPU rate is the meaningful one on a shared machine).
 
-    python benchmarks/parse.py [--lines 1000000] [--pygcode-lines 50000]
+    python benchmarks/parse.py [--lines 1000000] [--pygcode-lines 50000] [--memory]
 
-Targets (issue 3): >= 100,000 lines/s and >= 5x pygcode; streaming memory flat in file length.
+Targets (issue 11): >= 200,000 lines/s (CPU) on both files and >= 10x pygcode on the same
+file; streaming memory flat in file length.
 """
 from __future__ import annotations
 
@@ -23,8 +25,14 @@ import time
 import numpy as np
 
 
-def generate(path: str, n_lines: int, seed: int = 1) -> None:
-    """A 5-axis CAM-like program: a preamble, then X Y Z A B lines, F changes now and then."""
+TARGET_LINES_S = 200_000
+TARGET_RATIO = 10.0
+
+
+def generate(path: str, n_lines: int, seed: int = 1, explicit_g1: bool = False) -> None:
+    """A 5-axis CAM-like program: a preamble, then X Y Z A B lines, F changes now and then;
+    ``explicit_g1``: every motion line starts with ``G1``."""
+    g1 = "G1 " if explicit_g1 else ""
     rng = np.random.default_rng(seed)
     t = np.arange(n_lines)
     x = 250 * np.sin(t * 2e-3) + rng.normal(0, 0.01, n_lines)
@@ -41,9 +49,10 @@ def generate(path: str, n_lines: int, seed: int = 1) -> None:
                 rows.append(f"G1 X{x[i]:.4f} Y{y[i]:.4f} Z{z[i]:.4f} A{a[i]:.4f} B{b[i]:.4f} "
                             f"F{2000 + (i // 1000) % 7 * 300}\n")
             elif i % 997 == 0:
-                rows.append(f"(pass {i}) X{x[i]:.4f} Y{y[i]:.4f} Z{z[i]:.4f} A{a[i]:.4f} B{b[i]:.4f}\n")
+                rows.append(f"(pass {i}) {g1}X{x[i]:.4f} Y{y[i]:.4f} Z{z[i]:.4f} A{a[i]:.4f} "
+                            f"B{b[i]:.4f}\n")
             else:
-                rows.append(f"X{x[i]:.4f} Y{y[i]:.4f} Z{z[i]:.4f} A{a[i]:.4f} B{b[i]:.4f}\n")
+                rows.append(f"{g1}X{x[i]:.4f} Y{y[i]:.4f} Z{z[i]:.4f} A{a[i]:.4f} B{b[i]:.4f}\n")
             if len(rows) >= 100000:
                 fh.writelines(rows)
                 rows = []
@@ -129,39 +138,42 @@ def main() -> None:
     from tiarapost.machine import load_machine_config
 
     settings = GcodeSettings.from_machine(load_machine_config())
+    met = True
     with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "bench5axis.ngc")
-        generate(path, args.lines)
-        n_lines = count_lines(path)
-        dt, cpu, n_blocks = run_tiarapost(path, settings)
-        ours = n_lines / cpu
-        print(f"file: {n_lines} lines, {os.path.getsize(path) / 1e6:.1f} MB")
-        print(f"tiarapost.gcode iter_blocks (streaming): {n_blocks} blocks; {n_lines / dt:,.0f} "
-              f"lines/s wall ({dt:.2f} s), {ours:,.0f} lines/s CPU ({cpu:.2f} s) "
-              f"(target >= 100,000)")
-        kdt, kcpu, _ = run_parse_program(path, settings)
-        print(f"tiarapost.gcode parse_program (block list kept): {n_lines / kdt:,.0f} lines/s wall "
-              f"({kdt:.2f} s), {n_lines / kcpu:,.0f} lines/s CPU ({kcpu:.2f} s)")
-        pdt, pcpu, pn = run_pygcode(path, args.pygcode_lines)
-        theirs = pn / pcpu
-        print(f"pygcode {pygcode_version()}: {pn} lines (prefix); {pn / pdt:,.0f} lines/s wall, "
-              f"{theirs:,.0f} lines/s CPU")
-        print(f"ratio: {ours / theirs:.1f}x pygcode by CPU time, {(n_lines / dt) / (pn / pdt):.1f}x "
-              f"by wall time (target >= 5x)")
-        rates = {"iter_blocks": n_lines / dt, "parse_program": n_lines / kdt}
-        met = all(r >= 100_000 for r in rates.values()) and ours / theirs >= 5
-        print("targets (>= 100,000 lines/s wall for both, >= 5x pygcode): "
-              + ("met" if met else "NOT met") + "; "
-              + ", ".join(f"{k} {v / 1000:.0f}k" for k, v in rates.items()))
-        if args.memory:
-            small = os.path.join(tmp, "small.ngc")
-            generate(small, max(args.lines // 10, 1000))
-            for label, p in ((f"{count_lines(small)} lines", small), (f"{n_lines} lines", path)):
-                print(f"peak RSS, streaming, {label}: {peak_rss_mb(p, 'stream'):.0f} MB")
-            print(f"peak RSS, parse_program with the block list, {n_lines} lines: "
-                  f"{peak_rss_mb(path, 'keep'):.0f} MB")
-        if not math.isfinite(ours):  # pragma: no cover
-            raise SystemExit(1)
+        for explicit in (False, True):
+            label = "G1 on every line" if explicit else "modal lines (G1 once)"
+            path = os.path.join(tmp, f"bench5axis_{int(explicit)}.ngc")
+            generate(path, args.lines, explicit_g1=explicit)
+            n_lines = count_lines(path)
+            print(f"\n== {label}: {n_lines} lines, {os.path.getsize(path) / 1e6:.1f} MB")
+            dt, cpu, n_blocks = run_tiarapost(path, settings)
+            ours = n_lines / cpu
+            print(f"tiarapost.gcode iter_blocks (streaming): {n_blocks} blocks; {n_lines / dt:,.0f} "
+                  f"lines/s wall ({dt:.2f} s), {ours:,.0f} lines/s CPU ({cpu:.2f} s)")
+            kdt, kcpu, _ = run_parse_program(path, settings)
+            kept = n_lines / kcpu
+            print(f"tiarapost.gcode parse_program (block list kept): {n_lines / kdt:,.0f} lines/s "
+                  f"wall ({kdt:.2f} s), {kept:,.0f} lines/s CPU ({kcpu:.2f} s)")
+            pdt, pcpu, pn = run_pygcode(path, args.pygcode_lines)
+            theirs = pn / pcpu
+            ratio = ours / theirs
+            print(f"pygcode {pygcode_version()}: {pn} lines (prefix); {pn / pdt:,.0f} lines/s wall, "
+                  f"{theirs:,.0f} lines/s CPU")
+            ok = min(ours, kept) >= TARGET_LINES_S and ratio >= TARGET_RATIO
+            met = met and ok
+            print(f"ratio: {ratio:.1f}x pygcode by CPU time, {(n_lines / dt) / (pn / pdt):.1f}x by "
+                  f"wall time; targets (>= {TARGET_LINES_S:,} lines/s CPU streaming and kept, "
+                  f">= {TARGET_RATIO:.0f}x pygcode): {'met' if ok else 'NOT met'}")
+            if args.memory:
+                small = os.path.join(tmp, "small.ngc")
+                generate(small, max(args.lines // 10, 1000), explicit_g1=explicit)
+                for what, p in ((f"{count_lines(small)} lines", small), (f"{n_lines} lines", path)):
+                    print(f"peak RSS, streaming, {what}: {peak_rss_mb(p, 'stream'):.0f} MB")
+                print(f"peak RSS, parse_program with the block list, {n_lines} lines: "
+                      f"{peak_rss_mb(path, 'keep'):.0f} MB")
+            if not math.isfinite(ours):  # pragma: no cover
+                raise SystemExit(1)
+    print(f"\nall targets: {'met' if met else 'NOT met'}")
 
 
 def pygcode_version() -> str:

@@ -32,8 +32,8 @@ import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
-from .smooth import (CHECK_FRACTION, SMOOTH_MAX_MM, SMOOTH_MAX_RATIO, SMOOTH_MAX_TURN_RAD,
-                     corner_stops, deviation, hermite_ctrl, node_derivatives)
+from .smooth import (CHECK_FRACTION, chain_pieces, corner_stops, deviation, hermite_ctrl,
+                     smooth_junctions)
 
 #: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
 ZERO_LENGTH_MM = 1e-9
@@ -263,7 +263,7 @@ class PathBuilder:
         theta = 2.0 * np.arcsin(np.clip(0.5 * two_sin, 0.0, 1.0))
         X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
         X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
-        smooth, d1, d2 = self._smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
+        smooth, d1, d2 = smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
         sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
         d1_in = np.concatenate([s["d1_in"][:1], d1[:-1]])
         d2_in = np.concatenate([s["d2_in"][:1], d2[:-1]])
@@ -307,12 +307,12 @@ class PathBuilder:
         # smooth pieces: from the block's start vertex (whole block, or to its midpoint), and
         # from its midpoint to the end vertex
         i_in = np.flatnonzero(sm_in)
-        ci_in = self._curved(s, X0, X1, i_in, d1_in[i_in], d2_in[i_in], d1[i_in], d2[i_in],
+        ci_in = chain_pieces(s, X0, X1, i_in, d1_in[i_in], d2_in[i_in], d1[i_in], d2[i_in],
                              smooth[i_in], np.where(smooth[i_in],
                                                     np.minimum(tol_in[i_in], tol[i_in]),
                                                     tol_in[i_in]))
         i_out = np.flatnonzero(smooth & ~sm_in)
-        ci_out = self._curved(s, X0, X1, i_out, None, None, d1[i_out], d2[i_out],
+        ci_out = chain_pieces(s, X0, X1, i_out, None, None, d1[i_out], d2[i_out],
                               np.zeros(len(i_out), bool), tol[i_out], out=True)
         # corner blends
         cj = np.flatnonzero(corner)
@@ -341,54 +341,6 @@ class PathBuilder:
         carry = {"d_in": d_in[-1:], "sm_in": smooth[-1:], "d1_in": d1[-1:], "d2_in": d2[-1:],
                  "tol_in": tol[-1:]}
         return self._emit(cols), carry
-
-    def _smooth_junctions(self, s, X0, X1, candidate, theta, tol):
-        """Smooth junctions (J,) and the pose derivatives there (J, 6) × 2 (:mod:`.smooth`)."""
-        J = len(theta)
-        La, Lb = s["length"][:J], s["length"][1:J + 1]
-        cand = candidate & (theta <= SMOOTH_MAX_TURN_RAD) & (La <= SMOOTH_MAX_MM) \
-            & (Lb <= SMOOTH_MAX_MM) & (La <= SMOOTH_MAX_RATIO * Lb) \
-            & (Lb <= SMOOTH_MAX_RATIO * La)
-        d1, d2 = np.zeros((J, 6)), np.zeros((J, 6))
-        ci = np.flatnonzero(cand)
-        if len(ci):
-            d1[ci], d2[ci] = node_derivatives(X0[ci], X1[ci], X1[ci + 1], La[ci], Lb[ci])
-            z = np.zeros((len(ci), 6))
-            ta = (X1[ci] - X0[ci]) / La[ci, None]
-            tb = (X1[ci + 1] - X0[ci + 1]) / Lb[ci, None]
-            ca = hermite_ctrl(0.5 * (X0[ci] + X1[ci]), ta, z, X1[ci], d1[ci], d2[ci], 0.5 * La[ci])
-            cb = hermite_ctrl(X0[ci + 1], d1[ci], d2[ci], 0.5 * (X0[ci + 1] + X1[ci + 1]), tb, z,
-                              0.5 * Lb[ci])
-            lim = CHECK_FRACTION * tol[ci]
-            ok = (deviation(ca, s["G0"][ci], s["G1"][ci]) <= lim) \
-                & (deviation(cb, s["G0"][ci + 1], s["G1"][ci + 1]) <= lim)
-            cand[ci[~ok]] = False
-        return cand, d1, d2
-
-    def _curved(self, s, X0, X1, k, d1_in, d2_in, d1_out, d2_out, whole, tol, out=False):
-        """Smooth pieces of blocks ``k``: from the start vertex (derivatives ``d1_in``,
-        ``d2_in``) to the end vertex (``whole``: ``d1_out``, ``d2_out``) or to the midpoint;
-        with ``out``, from the midpoint to the end vertex."""
-        L = s["length"][k]
-        t6 = (X1[k] - X0[k]) / np.where(L > 0.0, L, 1.0)[:, None]
-        z = np.zeros((len(k), 6))
-        mid = 0.5 * (X0[k] + X1[k])
-        if out:
-            h = 0.5 * L
-            ctrl = hermite_ctrl(mid, t6, z, X1[k], d1_out, d2_out, h)
-        else:
-            w = whole[:, None]
-            h = np.where(whole, L, 0.5 * L)
-            d1o = t6 if d1_out is None else np.where(w, d1_out, t6)
-            d2o = z if d2_out is None else np.where(w, d2_out, z)
-            ctrl = hermite_ctrl(X0[k], d1_in, d2_in, np.where(w, X1[k], mid), d1o, d2o, h)
-        n = len(k)
-        zi = np.full(n, -1, np.int64)
-        return dict(length=h, ctrl=ctrl.reshape(n, 6, 6), block=s["index"][k],
-                    block2=s["index"][k], line=s["line"][k], line2=s["line"][k],
-                    feed=s["feed"][k], tolerance=tol, stop_after=np.zeros(n, bool),
-                    rest_s=np.zeros(n), dwell_block=zi, dwell_line=zi,
-                    is_blend=np.ones(n, bool))
 
     def _straight(self, s, sel, a_off, b_off, stop, rest, rb, rl) -> dict:
         """Straight parts of blocks ``sel``, from ``a_off`` to ``b_off`` mm along each."""
@@ -431,7 +383,7 @@ class PathBuilder:
         k = np.flatnonzero(s["sm_in"])
         X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
         X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
-        c = self._curved(s, X0, X1, k, s["d1_in"][k], s["d2_in"][k], None, None,
+        c = chain_pieces(s, X0, X1, k, s["d1_in"][k], s["d2_in"][k], None, None,
                          np.zeros(len(k), bool), s["tol_in"][k])
         return self._emit({f: np.concatenate([c[f], v[valid]]) for f, v in p.items()})
 

@@ -118,3 +118,54 @@ def deviation(ctrl: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
     t = np.clip((rel[0] * ab[:, 0] + rel[1] * ab[:, 1] + rel[2] * ab[:, 2]) / l2, 0.0, 1.0)
     e2 = sum((rel[d] - t * ab[:, d]) ** 2 for d in range(3))
     return np.sqrt(e2.max(axis=0))
+
+
+def smooth_junctions(s: dict, X0, X1, candidate, theta, tol):
+    """Smooth junctions (J,) of the blocks ``s`` (the dict of :class:`.path.PathBuilder`, poses
+    ``X0``/``X1`` (K, 6)) among ``candidate`` (J,), and the pose derivatives there (J, 6) × 2."""
+    J = len(theta)
+    La, Lb = s["length"][:J], s["length"][1:J + 1]
+    cand = candidate & (theta <= SMOOTH_MAX_TURN_RAD) & (La <= SMOOTH_MAX_MM) \
+        & (Lb <= SMOOTH_MAX_MM) & (La <= SMOOTH_MAX_RATIO * Lb) \
+        & (Lb <= SMOOTH_MAX_RATIO * La)
+    d1, d2 = np.zeros((J, 6)), np.zeros((J, 6))
+    ci = np.flatnonzero(cand)
+    if len(ci):
+        d1[ci], d2[ci] = node_derivatives(X0[ci], X1[ci], X1[ci + 1], La[ci], Lb[ci])
+        z = np.zeros((len(ci), 6))
+        ta = (X1[ci] - X0[ci]) / La[ci, None]
+        tb = (X1[ci + 1] - X0[ci + 1]) / Lb[ci, None]
+        ca = hermite_ctrl(0.5 * (X0[ci] + X1[ci]), ta, z, X1[ci], d1[ci], d2[ci], 0.5 * La[ci])
+        cb = hermite_ctrl(X0[ci + 1], d1[ci], d2[ci], 0.5 * (X0[ci + 1] + X1[ci + 1]), tb, z,
+                          0.5 * Lb[ci])
+        lim = CHECK_FRACTION * tol[ci]
+        ok = (deviation(ca, s["G0"][ci], s["G1"][ci]) <= lim) \
+            & (deviation(cb, s["G0"][ci + 1], s["G1"][ci + 1]) <= lim)
+        cand[ci[~ok]] = False
+    return cand, d1, d2
+
+
+def chain_pieces(s: dict, X0, X1, k, d1_in, d2_in, d1_out, d2_out, whole, tol, out=False):
+    """Smooth pieces (columns of :class:`.path.PieceArrays`) of blocks ``k``: from the start
+    vertex (derivatives ``d1_in``, ``d2_in``) to the end vertex (``whole``: ``d1_out``,
+    ``d2_out``) or to the midpoint; with ``out``, from the midpoint to the end vertex."""
+    L = s["length"][k]
+    t6 = (X1[k] - X0[k]) / np.where(L > 0.0, L, 1.0)[:, None]
+    z = np.zeros((len(k), 6))
+    mid = 0.5 * (X0[k] + X1[k])
+    if out:
+        h = 0.5 * L
+        ctrl = hermite_ctrl(mid, t6, z, X1[k], d1_out, d2_out, h)
+    else:
+        w = whole[:, None]
+        h = np.where(whole, L, 0.5 * L)
+        d1o = t6 if d1_out is None else np.where(w, d1_out, t6)
+        d2o = z if d2_out is None else np.where(w, d2_out, z)
+        ctrl = hermite_ctrl(X0[k], d1_in, d2_in, np.where(w, X1[k], mid), d1o, d2o, h)
+    n = len(k)
+    zi = np.full(n, -1, np.int64)
+    return dict(length=h, ctrl=ctrl.reshape(n, 6, 6), block=s["index"][k],
+                block2=s["index"][k], line=s["line"][k], line2=s["line"][k],
+                feed=s["feed"][k], tolerance=tol, stop_after=np.zeros(n, bool),
+                rest_s=np.zeros(n), dwell_block=zi, dwell_line=zi,
+                is_blend=np.ones(n, bool))

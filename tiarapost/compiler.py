@@ -26,6 +26,8 @@ if TYPE_CHECKING:
     from .stream import WriteSummary
 
 MODES = ("cartesian", "joint")
+#: chunks the measurement thread may lag behind the writer (bounds the memory it holds)
+MEASURE_QUEUE = 4
 
 
 @dataclass(frozen=True)
@@ -109,12 +111,40 @@ class CompileResult:
         }
 
 
-def _measured(chunks: Iterable[SampleChunk], *meters) -> Iterator[SampleChunk]:
-    """Pass chunks through unchanged, each measured by every meter on the way to the writer."""
-    for c in chunks:
-        for m in meters:
+class _Measured:
+    """Pass chunks through unchanged to the writer while every meter measures each of them on
+    a worker thread (numpy releases the GIL in its loops, so the measurement overlaps the
+    interpolation on a second core). At most ``MEASURE_QUEUE`` chunks wait; :meth:`wait`
+    joins the worker and re-raises its error, :meth:`close` just stops it."""
+
+    def __init__(self, chunks: Iterable[SampleChunk], *meters):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.chunks, self.meters = chunks, meters
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="measure")
+        self.pending: list = []
+
+    def _measure(self, c: SampleChunk) -> None:
+        for m in self.meters:
             m.add_chunk(c)
-        yield c
+
+    def __iter__(self) -> Iterator[SampleChunk]:
+        for c in self.chunks:
+            self.pending.append(self.pool.submit(self._measure, c))
+            while len(self.pending) > MEASURE_QUEUE:
+                self.pending.pop(0).result()
+            yield c
+
+    def wait(self) -> None:
+        try:
+            while self.pending:
+                self.pending.pop(0).result()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        """Stop the worker (after an error elsewhere: queued chunks are dropped)."""
+        self.pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _stored_positions():
@@ -191,16 +221,22 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         position_range_mm=tuple((0.0, float(s)) for s in machine.stroke),
     )
 
+    measured = _Measured(interp.generate(blocks), deviation, feed)
+
     def finish() -> dict:
         """Called by the writer after the last sample: path deviation, feeds, warnings."""
+        measured.wait()
         extra["deviation"] = deviation.report().to_dict(sample_period_s=servo.sample_period_s)
         extra["feed"] = feed.stats()
         extra["blocks"] = block_feeds(interp.summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
         return extra
 
-    summary = write_stream(output, _measured(interp.generate(blocks), deviation, feed), meta,
-                           program_text, progress=progress, finish=finish)
+    try:
+        summary = write_stream(output, iter(measured), meta, program_text, progress=progress,
+                               finish=finish)
+    finally:
+        measured.close()
     return CompileResult(
         program_name=program_name, interpolation=options.interpolation, stream=summary,
         feasible=bool(report.feasible), deviation=extra["deviation"], blocks=extra["blocks"],

@@ -134,3 +134,15 @@ def test_program_at_full_feed_does_not_warn(tmp_path):
     _, _, res = _compile(tmp_path, text, "cartesian")
     assert res.warnings == () and res.to_dict()["warnings"] == []
     assert res.feed["full_feed_fraction"] > 0.9 and res.feed["slow_fraction"] < 0.1
+
+
+def test_a_failing_measurement_fails_the_compile_and_leaves_nothing(tmp_path, monkeypatch):
+    from tiarapost.interp import deviation
+
+    def boom(self, chunk, stride=1):
+        raise RuntimeError("meter failed")
+
+    monkeypatch.setattr(deviation.DeviationMeter, "add_chunk", boom)
+    with pytest.raises(RuntimeError, match="meter failed"):
+        _compile(tmp_path, SINGLE, "cartesian")
+    assert not list(tmp_path.iterdir())

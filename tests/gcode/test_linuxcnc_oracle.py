@@ -52,7 +52,14 @@ def _check(path: str, shipped: bool) -> None:
             pytest.skip(f"not a mill program rs274 runs to the end: {why}")
     else:
         assert run.ran_to_end, f"rs274 does not run our program: {run.error}"
-    ours = oracle.run_ours(path)
+    try:
+        ours = oracle.run_ours(path)
+    except Exception as exc:  # noqa: BLE001 - no input may produce a traceback: a failure
+        import traceback
+
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        pytest.fail(f"tiarapost raised {type(exc).__name__}: {exc} "
+                    f"({os.path.basename(where.filename)}:{where.lineno})", pytrace=False)
     gap = KNOWN_GAPS.get(os.path.basename(path)) if not shipped else None
     if ours.blocks is None:
         if ours.unsupported:

@@ -71,34 +71,27 @@ def test_mutated_examples(which, edits):
 
 
 def _reference_blocks(text: str):
-    """Blocks from the per-line scanner (scan_line, which the grammar test checks against the
-    LALR parser) and Interpreter.execute: what iter_blocks' inlined routes must reproduce."""
-    from tiarapost.gcode.interpreter import Interpreter, LineError
-    from tiarapost.gcode.syntax import WRAPPER, LineSyntaxError, scan_line
+    """Blocks from the per-line reader (read_line, which the grammar test checks against the
+    LALR parser) run line by line by the NGC executor: what iter_blocks' batched routes (row
+    regex, fast rows) must reproduce."""
+    from tiarapost.gcode.interpreter import Interpreter
+    from tiarapost.gcode.ngc import Executor, ProgramEnd
+    from tiarapost.gcode.syntax import WRAPPER
 
-    interp, out, bad, wrappers = Interpreter(SETTINGS), [], [], 0
-    for lineno, line in enumerate(text.split("\n"), 1):
-        line = line.rstrip("\r\n")
-        if not line:
-            continue
-        try:
-            words = scan_line(line)
-            if words is WRAPPER:
+    interp, out, errors, wrappers = Interpreter(SETTINGS), [], [], 0
+    ngc = Executor(interp, SETTINGS, "<program>", errors, sink=lambda *a: None)
+    try:
+        for lineno, line in enumerate(text.split("\n"), 1):
+            line = line.rstrip("\r\n")
+            if not line:
+                continue
+            if ngc.top_line(line, lineno, out) is WRAPPER:
                 wrappers += 1
                 if wrappers == 2:
                     break
-                continue
-            if not words:
-                continue
-            col = len(line) - len(line.lstrip()) + 1
-            blocks, stop = interp.execute(words, lineno, col)
-        except (LineSyntaxError, LineError):
-            bad.append(lineno)
-            continue
-        out.extend(blocks)
-        if stop in ("M2", "M30"):
-            break
-    return out, bad
+    except ProgramEnd:
+        pass
+    return out, sorted({e.line for e in errors})
 
 
 @hsettings(max_examples=200, deadline=None)
@@ -110,7 +103,7 @@ def test_streaming_routes_match_the_reference(lines):
         got = parse_program(text, SETTINGS).blocks
         lines_bad = []
     except ProgramErrors as exc:
-        lines_bad = [e.line for e in exc.errors]
+        lines_bad = sorted({e.line for e in exc.errors})
         got = None
     assert lines_bad == bad
     if got is not None:

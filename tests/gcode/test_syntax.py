@@ -6,7 +6,7 @@ from tiarapost import grammar_text
 from tiarapost.errors import ProgramErrors
 from tiarapost.gcode import parse_program
 from tiarapost.gcode.syntax import (WRAPPER, LineSyntaxError, fast_regexes, parse_line_full,
-                                    parser, scan_line, split_regexes)
+                                    parser, read_line, split_regexes)
 
 
 def test_grammar_is_lalr_and_shipped():
@@ -25,22 +25,23 @@ def test_fast_path_regexes_come_from_the_grammar():
 
 
 @pytest.mark.parametrize("text, words", [
-    ("G1 X-1.5 Y.5 Z+2 F1200", [("G", "1"), ("X", "-1.5"), ("Y", ".5"), ("Z", "+2"), ("F", "1200")]),
-    ("g1x 2.y3", [("G", "1"), ("X", "2."), ("Y", "3")]),
-    ("N10 G0 (move X9) X1 ; X5 rest", [("N", "10"), ("G", "0"), ("X", "1")]),
+    ("G1 X-1.5 Y.5 Z+2 F1200", [("G", 1.0), ("X", -1.5), ("Y", .5), ("Z", 2.0), ("F", 1200.0)]),
+    ("g1x 2.y3", [("G", 1.0), ("X", 2.0), ("Y", 3.0)]),
+    ("N10 G0 (move X9) X1 ; X5 rest", [("N", 10.0), ("G", 0.0), ("X", 1.0)]),
+    ("G1 X1 (msg is only a message after the parenthesis)", [("G", 1.0), ("X", 1.0)]),
     ("   ", []),
     ("(only a comment)", []),
     ("; semicolon comment", []),
 ])
-def test_scan_line(text, words):
-    got = scan_line(text)
+def test_read_line(text, words):
+    got = read_line(text)
     assert got == words
 
 
 def test_block_delete_and_wrapper():
-    assert scan_line("/G0 X1") is None
-    assert scan_line("  / G0 X1") is None
-    assert scan_line("%") == WRAPPER
+    assert read_line("/G0 X1") is None
+    assert read_line("  / G0 X1") is None
+    assert read_line("%") == WRAPPER
 
 
 @pytest.mark.parametrize("text, column, fragment", [
@@ -49,26 +50,32 @@ def test_block_delete_and_wrapper():
     ("G1 X Y2", 6, "bad number format"),
     ("G1 (open", 4, "unclosed comment"),
     ("G1 (a (b) c)", 4, "nested comment"),
-    ("G1 #1", 4, "parameters are not supported"),
-    ("G1 X[1+2]", 5, "expressions are not supported"),
-    ("G1 X1 / Y2", 7, "block delete"),
+    ("G1 #1", 6, "equal sign missing in parameter setting"),
+    ("G1 X[1+2", 9, "unclosed expression"),
+    ("G1 X[1 FOO 2]", 8, "unknown operation: 'FOO'"),
+    ("G1 X[FOO[2]]", 6, "unknown function or word: 'FOO'"),
+    ("G1 X#<a", 6, "unclosed parameter name"),
+    ("G1 X1 O2", 7, "an O-word must begin its line"),
+    ("o1 foo", 4, "unknown control command in o-word: 'foo'"),
+    ("o1 if", 6, "need a [condition]"),
+    ("o1 call [1]+[2]", 12, "after o-word"),
     ("12 X1", 1, "without a word letter"),
     ("G1 X1 @", 7, "bad character used"),
     ("G1 X1 %", 7, "alone on its line"),
 ])
 def test_syntax_errors(text, column, fragment):
     with pytest.raises(LineSyntaxError) as e:
-        scan_line(text)
+        read_line(text)
     assert e.value.column == column
     assert fragment in e.value.message
 
 
 def test_all_syntax_errors_of_a_file_are_reported():
-    text = "G1 X1 F100\nG1 X\nG1 Y2\nG1 Z#3\nG1 X1.2.3\n"
+    text = "G1 X1 F100\nG1 X\nG1 Y2\nG1 Z#\nG1 X1.2.3\n"
     with pytest.raises(ProgramErrors) as e:
         parse_program(text, name="p.ngc")
     errs = e.value.errors
-    assert [(x.line, x.column) for x in errs] == [(2, 5), (4, 5), (5, 5)]
+    assert [(x.line, x.column) for x in errs] == [(2, 5), (4, 6), (5, 5)]
     out = str(e.value)
     assert "p.ngc:2:5: error: bad number format" in out
     assert "    G1 X\n        ^" in out
@@ -89,19 +96,14 @@ def test_fast_path_agrees_with_the_lalr_parser(text):
         full = "error"
     if line_re.fullmatch(text) is not None:
         assert full != "error"
-        fast = scan_line(text)
-        if full is None or full is WRAPPER:
-            assert fast == full
-        else:
-            assert fast == [(w[0], w[1]) for w in full]
+        fast = read_line(text)
+        assert fast == full
     else:
         # scan_line falls back to the parser: same outcome
         try:
-            fast = scan_line(text)
+            fast = read_line(text)
         except LineSyntaxError:
             fast = "error"
-        if full not in ("error", None, WRAPPER):
-            full = [(w[0], w[1]) for w in full]
         assert fast == full
 
 
@@ -120,8 +122,10 @@ def test_fast_rows_agree_with_the_lalr_parser(text):
     if other:
         assert other == text
         return
-    full = parse_line_full(text)
-    assert full is not None and full is not WRAPPER
+    tree = parser().parse(text).children[0]
+    assert tree.data == "block"
+    full = [(str(w.children[0]).upper(), str(w.children[1].children[0]), w.children[0].column)
+            for w in tree.children]
     words = [(w[0], w[1]) for w in full if w[0] != "N"]
     assert words == [(L, v) for L, v in zip(ROW_LETTERS, nums) if v]
     if words:

@@ -8,26 +8,25 @@ import os
 from contextlib import contextmanager
 from itertools import islice
 from operator import methodcaller
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
 
 from ..blocks import Block
 from ..errors import ProgramError, ProgramErrors, UnreadableProgram, UsageError
-from .interpreter import Interpreter, LineError
+from .codes import LineError
+from .interpreter import Interpreter
+from .ngc import MAX_ERRORS, Executor, ProgramEnd
 from .numbers import screen_piece
 from .settings import GcodeSettings
-from .syntax import WRAPPER, LineSyntaxError, row_regex, scan_line, word_columns
+from .syntax import WRAPPER, row_regex
 
-MAX_ERRORS = 100
-"""Stop reading a file after this many errors (they are all reported)."""
 READ_CHUNK_BYTES = 1 << 20
 LINES_PER_PIECE = 64
 """Lines that :func:`iter_blocks` joins into one piece for the row regex: few, because a
 piece's blocks are held until it is done and, while the collector runs (streaming), blocks
 held across young collections are traversed again as they age (measured: 4096 lines a
 piece ≈ 1.5× slower than 64, 32 no faster)."""
-PROGRAM_END = ("M2", "M30")
 
 
 @dataclass(frozen=True)
@@ -44,44 +43,22 @@ class Program:
         return float(sum(b.length_mm for b in self.blocks))
 
 
-def _error(name: str, lineno: int, text: str, exc: Exception) -> ProgramError:
-    if isinstance(exc, LineSyntaxError):
-        return ProgramError(name, lineno, exc.column, exc.message, text)
-    col = len(text) - len(text.lstrip()) + 1
-    letter = getattr(exc, "letter", None)
-    if letter is not None:
-        try:
-            hits = [c for (l, _, c) in word_columns(text) if l == letter]
-        except Exception:  # noqa: BLE001 - the caret is a courtesy; never fail on it
-            hits = []
-        if hits:
-            col = hits[min(getattr(exc, "nth", 0), len(hits) - 1)]
-    return ProgramError(name, lineno, col, exc.message, text)
-
-
-def _slow_line(interp, text: str, lineno: int):
-    """A line that is not a fast row (or is one in a state other than absolute G0/G1): its
-    words by :func:`tiarapost.gcode.syntax.scan_line` (routes 1–3), then the interpreter.
-    Returns ``None`` (nothing to do), ``WRAPPER`` or ``(blocks, stop)``."""
-    words = scan_line(text)
-    if not words or words is WRAPPER:
-        return words or None
-    return interp.execute(words, lineno, len(text) - len(text.lstrip()) + 1)
-
-
-def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None,
-                     name: str) -> Iterator[Block]:
+def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name: str,
+                     path=None, sink=None) -> Iterator[Block]:
     """The blocks of a program given as consecutive pieces of text, each a run of whole lines
     joined by ``"\n"`` (no newline at its end). See :func:`iter_blocks`.
 
     Per piece, ``ROW_RE.findall`` (syntax.row_regex) splits *all* its lines in one C-level
     call; :meth:`Interpreter.fast_rows` runs the fast rows, the others go line by line
-    through :func:`_slow_line`."""
+    through :meth:`tiarapost.gcode.ngc.Executor.top_line` (parameters, expressions, O-words;
+    while an O-word block is being collected, every line goes there)."""
     settings = settings if settings is not None else GcodeSettings()
     interp = Interpreter(settings)
+    errors: list[ProgramError] = []
+    ngc = Executor(interp, settings, name, errors, path, sink)
     findall = row_regex().findall
     fast_rows = interp.fast_rows
-    errors: list[ProgramError] = []
+    top_line = ngc.top_line
     pending = None
     wrappers = 0
     base = 0                      # line number of the line before the piece
@@ -97,58 +74,42 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None,
         out = [pending] if pending is not None else []
         lines = None              # piece.split("\n"), made when needed
         i = 0
-        while i < n_rows:
-            try:
-                i = fast_rows(rows, i, base, out)
-            except LineError as exc:
-                if lines is None:
-                    lines = piece.split("\n")
-                i = exc.row + 1
-                errors.append(_error(name, base + i, lines[i - 1].rstrip("\r\n"), exc))
-                if len(errors) >= MAX_ERRORS:
-                    done = True
-                    break
-                continue
-            if i >= n_rows:
-                break
-            text = rows[i][-1]
-            if not text:          # a fast row in another modal state
-                if lines is None:
-                    lines = piece.split("\n")
-                text = lines[i]
-            text = text.rstrip("\r\n")
-            i += 1
-            if not text:
-                continue
-            try:
-                r = _slow_line(interp, text, base + i)
-            except (LineSyntaxError, LineError) as exc:
-                errors.append(_error(name, base + i, text, exc))
-                if len(errors) >= MAX_ERRORS:
-                    done = True
-                    break
-                continue
-            if r is None:
-                continue
-            if r is WRAPPER:
-                wrappers += 1
-                if wrappers == 2:
-                    done = True
-                    break
-                continue
-            blocks, stop = r
-            out.extend(blocks)
-            if stop is not None:
-                if out:
-                    out[-1] = replace(out[-1], stop=stop)
-                if stop in PROGRAM_END:
-                    done = True
-                    break
+        try:
+            while i < n_rows:
+                if ngc.collector is None:
+                    try:
+                        i = fast_rows(rows, i, base, out)
+                    except LineError as exc:
+                        if lines is None:
+                            lines = piece.split("\n")
+                        i = exc.row + 1
+                        ngc.report(name, base + i, lines[i - 1].rstrip("\r\n"), exc)
+                        continue
+                    if i >= n_rows:
+                        break
+                text = rows[i][-1]
+                if not text:          # a fast row in another modal state, or collected
+                    if lines is None:
+                        lines = piece.split("\n")
+                    text = lines[i]
+                text = text.rstrip("\r\n")
+                i += 1
+                if not text:
+                    continue
+                if top_line(text, base + i, out) is WRAPPER:
+                    wrappers += 1
+                    if wrappers == 2:
+                        done = True
+                        break
+        except ProgramEnd:
+            done = True
         base += n_rows
         pending = out.pop() if out else None
         yield from out
         if done:
             break
+    if not done:
+        ngc.finish()
     if pending is not None:
         yield pending
     if errors:
@@ -172,7 +133,7 @@ def _joined(lines: Iterable[str], batch: int = LINES_PER_PIECE) -> Iterator[str]
 
 
 def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
-                name: str = "<program>") -> Iterator[Block]:
+                name: str = "<program>", *, path=None, sink=None) -> Iterator[Block]:
     """Stream the blocks of a G-code program given as lines (a file object, a list, ...).
 
     Memory does not grow with the program: lines are taken ``LINES_PER_PIECE`` at a time,
@@ -182,8 +143,13 @@ def iter_blocks(lines: Iterable[str], settings: GcodeSettings | None = None,
     interpreted (LinuxCNC). After the last block, raises :class:`ProgramErrors` with every
     error found (syntax errors of every line; the interpreter skips a line it cannot execute
     and goes on). Consumers must not act on the blocks before the iterator is exhausted.
+
+    ``path``: the program's file, if it is one (subroutines defined further on in it, and
+    ``name.ngc`` files beside it, are found for ``o<name> call``). ``sink(file, line, kind,
+    text)`` receives the messages — (DEBUG,…) (PRINT,…) (MSG,…) and the interpreter's notes
+    (kind ``"note"``); default :func:`tiarapost.gcode.ngc.stderr_sink`.
     """
-    return _blocks_of_texts(_joined(lines), settings, name)
+    return _blocks_of_texts(_joined(lines), settings, name, path, sink)
 
 
 def _pieces(text: str, size: int = READ_CHUNK_BYTES) -> Iterator[str]:
@@ -252,11 +218,12 @@ def _is_path(obj) -> bool:
 
 
 def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
-                  name: str | None = None) -> Program:
+                  name: str | None = None, sink=None) -> Program:
     """Parse and interpret a whole G-code program (a path, or the program text itself).
 
     A ``str`` is read as a file name when it has no newline and names an existing file;
-    otherwise it is the program text. Raises :class:`ProgramErrors`.
+    otherwise it is the program text. Raises :class:`ProgramErrors`. ``sink``: see
+    :func:`iter_blocks`.
     """
     digest = hashlib.sha256()
     if _is_path(path_or_text):
@@ -264,7 +231,8 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         shown = name or str(path_or_text)
         try:
             with _gc_paused():
-                blocks = tuple(_blocks_of_texts(_read_pieces(path, digest), settings, shown))
+                blocks = tuple(_blocks_of_texts(_read_pieces(path, digest), settings, shown,
+                                                path, sink))
         except OSError as exc:
             raise ProgramErrors([UnreadableProgram(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
     else:
@@ -273,7 +241,7 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         digest.update(text.encode("utf-8", errors="replace"))
         text = text.removeprefix(BOM)
         with _gc_paused():
-            blocks = tuple(_blocks_of_texts(_pieces(text), settings, shown))
+            blocks = tuple(_blocks_of_texts(_pieces(text), settings, shown, None, sink))
     return Program(blocks, shown, digest.hexdigest())
 
 

@@ -17,7 +17,7 @@ the grammar's ``line`` rule; a line goes by one of three routes:
 Before these, whole pieces of a file go through ``ROW_RE`` (:func:`row_regex`): one
 ``findall`` splits every line of a piece into a *fast row* — ``X Y Z A B F`` words in that
 order, each at most once (an ``N`` word first is allowed) — or the whole line, which then
-takes the three routes above (:func:`scan_line`).
+takes the three routes above (:func:`read_line`).
 
 The fast routes only have to be sound (what they accept, the parser accepts with the same
 words): the property tests in tests/gcode/test_syntax.py and test_fuzz.py check it.
@@ -27,9 +27,10 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
-from lark import Lark, Token, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark import Lark, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from .. import grammar_text
+from .statement import MESSAGE_RE, statement_of
 
 WRAPPER = "%"
 """Returned by :func:`scan_line` for a ``%`` program-wrapper line."""
@@ -37,6 +38,11 @@ WRAPPER = "%"
 _HUMAN = {
     "LETTER": "a word letter", "NUMBER": "a number", "COMMENT": "a ( comment )",
     "EOL_COMMENT": "a ; comment", "PERCENT": "%", "BLOCK_DELETE": "/", "$END": "end of line",
+    "HASH": "#", "LSQB": "[", "RSQB": "]", "EQUAL": "=", "MINUS": "-", "PLUS": "+",
+    "FUNC": "a function", "ATAN": "ATAN", "EXISTS": "EXISTS", "NAME": "<name>",
+    "POW": "**", "MULOP": "* / MOD", "ADDOP": "+ -", "CMP": "a comparison", "LOGIC": "AND OR XOR",
+    "ONAME": "an o-word", "OKEYWORD": "a control command", "OCOND": "a control command",
+    "OVALUE": "return or endsub", "CALL": "call", "SLASH": "/",
 }
 
 
@@ -84,52 +90,133 @@ def _expected(names) -> str:
     return ", ".join(human) if human else "nothing"
 
 
+_VALUE_START = {"NUMBER", "FUNC", "ATAN", "EXISTS", "HASH", "LSQB", "MINUS", "PLUS"}
+_OPERATORS = {"POW", "MULOP", "ADDOP", "CMP", "LOGIC"}
+
+
+def _accepted(exc: UnexpectedInput, fallback) -> set:
+    """The terminals the parser accepts where it stopped (after the reductions an LALR
+    table defers, which ``exc.expected`` does not take: it would list '=' after ``X1``)."""
+    ip = getattr(exc, "interactive_parser", None)
+    if ip is not None:
+        try:
+            return set(ip.accepts())
+        except Exception:  # noqa: BLE001 - the precise set is a courtesy
+            pass
+    return set(fallback or ())
+
+
+def _run(text: str, col: int, chars: str) -> str:
+    """The run of ``chars`` characters of ``text`` from 1-based column ``col``."""
+    end = col - 1
+    while end < len(text) and text[end].lower() in chars:
+        end += 1
+    return text[col - 1:end]
+
+
+_ALPHA = "abcdefghijklmnopqrstuvwxyz"
+
+
+def _explain_chars(exc: UnexpectedCharacters, text: str, col: int) -> LineSyntaxError:
+    ch = text[col - 1] if 0 < col <= len(text) else ""
+    allowed = _accepted(exc, exc.allowed)
+    if ch == "(":
+        rest = text[col:]
+        close = rest.find(")")
+        if close < 0:
+            return LineSyntaxError(col, "unclosed comment found: '(' without ')' on this line")
+        return LineSyntaxError(col, "nested comment found: a ( comment ) may not contain "
+                                    "'(' or span lines")
+    if ch in "oO" and "LETTER" in allowed:
+        return LineSyntaxError(col, "bad character used: 'O' (an O-word must begin its line: "
+                                    "o100 sub, o<name> call, ...)")
+    if allowed & {"OKEYWORD", "OCOND", "CALL"}:
+        what = _run(text, col, _ALPHA) or ch
+        return LineSyntaxError(col, f"unknown control command in o-word: {what!r} (expected "
+                                    f"sub, endsub, call, return, if, elseif, else, endif, "
+                                    f"while, endwhile, do, repeat, endrepeat, break, continue)")
+    if ch.isalpha() and allowed & _OPERATORS:
+        return LineSyntaxError(col, f"unknown operation: {_run(text, col, _ALPHA)!r} (expected "
+                                    f"** * / MOD + - EQ NE GT GE LT LE AND OR XOR or ']')")
+    if len(_run(text, col, _ALPHA)) > 1 and allowed & _VALUE_START:
+        return LineSyntaxError(col, f"unknown function or word: {_run(text, col, _ALPHA)!r} "
+                                    f"(functions: ABS ACOS ASIN ATAN COS EXISTS EXP FIX FUP "
+                                    f"LN ROUND SIN SQRT TAN)")
+    if not ch.isalnum() and ch not in "#[+-.<(" and allowed & _VALUE_START:
+        return LineSyntaxError(col, f"bad character used: {ch!r}; expected {_expected(allowed)}")
+    if ch == "<" and "NAME" in allowed:
+        return LineSyntaxError(col, "unclosed parameter name: '<' without '>'")
+    if allowed & _VALUE_START:
+        prev = text[:col - 1].rstrip()[-1:]
+        return LineSyntaxError(col, f"bad number format: expected a value (a number, "
+                                    f"#parameter, [expression] or function) after {prev.upper()!r}, "
+                                    f"found {ch!r}")
+    return LineSyntaxError(col, f"bad character used: {ch!r}; expected {_expected(allowed)}")
+
+
+def _explain_token(exc: UnexpectedToken, text: str, col: int) -> LineSyntaxError:
+    tok = exc.token
+    expected = _accepted(exc, exc.expected)
+    o_line = text.lstrip().lstrip("/").lstrip()[:1] in ("o", "O")
+    if tok.type == "$END" or isinstance(exc, UnexpectedEOF):
+        col = len(text.rstrip("\r\n")) + 1
+        if o_line and "LSQB" in expected and not expected & _OPERATORS:
+            return LineSyntaxError(col, "expected '[' and an expression here (o-word "
+                                        "if/elseif/while/repeat need a [condition])")
+        if "RSQB" in expected:
+            return LineSyntaxError(col, "unclosed expression: ']' missing")
+        if "EQUAL" in expected and re.search(r"#[^=]*$", text):
+            return LineSyntaxError(col, "equal sign missing in parameter setting")
+        if expected & _VALUE_START:
+            prev = text.rstrip()[-1:]
+            return LineSyntaxError(col, f"bad number format: missing value after {prev.upper()!r}")
+        return LineSyntaxError(col, f"unexpected end of line; expected {_expected(expected)}")
+    found = str(tok)
+    if tok.type == "ONAME":
+        return LineSyntaxError(col, f"bad character used: {found[:1]!r} (an O-word must begin "
+                                    f"its line: o100 sub, o<name> call, ...)")
+    if tok.type == "NUMBER" and col > 1 and text[col - 2] in "0123456789.":
+        start = col - 2
+        while start > 0 and text[start - 1] in "0123456789.+-":
+            start -= 1
+        return LineSyntaxError(start + 1, f"bad number format: "
+                                          f"{text[start:col - 1] + found!r} is not a number")
+    if expected & {"OKEYWORD", "OCOND", "CALL"}:
+        return LineSyntaxError(col, f"unknown control command in o-word: "
+                                    f"{_run(text, col, _ALPHA) or found!r}")
+    word = _run(text, col, _ALPHA)
+    if word and expected & _OPERATORS:
+        return LineSyntaxError(col, f"unknown operation: {word!r} (expected ** * / MOD + - "
+                                    f"EQ NE GT GE LT LE AND OR XOR or ']')")
+    if len(word) > 1 and expected & _VALUE_START and expected <= _VALUE_START | {"NAME"}:
+        return LineSyntaxError(col, f"unknown function or word: {word!r} (functions: ABS ACOS "
+                                    f"ASIN ATAN COS EXISTS EXP FIX FUP LN ROUND SIN SQRT TAN)")
+    if "EQUAL" in expected and re.search(r"#[^=]*$", text[:col - 1]):
+        return LineSyntaxError(col, f"equal sign missing in parameter setting: found {found!r}")
+    if o_line and expected <= {"$END", "COMMENT", "EOL_COMMENT", "LSQB"}:
+        return LineSyntaxError(col, f"unexpected {found!r} after o-word (only [arguments] and "
+                                    f"comments may follow)")
+    if expected & _VALUE_START and expected <= _VALUE_START | {"NAME"}:
+        prev = text[:col - 1].rstrip()[-1:]
+        return LineSyntaxError(col, f"bad number format: expected a value (a number, "
+                                    f"#parameter, [expression] or function) after "
+                                    f"{prev.upper()!r}, found {found!r}")
+    if tok.type == "NUMBER":
+        return LineSyntaxError(col, f"number {found!r} without a word letter; expected "
+                                    f"{_expected(expected)}")
+    if tok.type == "BLOCK_DELETE":
+        return LineSyntaxError(col, "'/' (block delete) is only allowed at the start of a line")
+    if tok.type == "PERCENT":
+        return LineSyntaxError(col, "'%' (program wrapper) must be alone on its line")
+    return LineSyntaxError(col, f"unexpected {found!r}; expected {_expected(expected)}")
+
+
 def _explain(exc: UnexpectedInput, text: str) -> LineSyntaxError:
     col = max(int(getattr(exc, "column", 1) or 1), 1)
     if isinstance(exc, UnexpectedCharacters):
-        ch = text[col - 1] if 0 < col <= len(text) else ""
-        allowed = set(exc.allowed or ())
-        if ch == "#":
-            return LineSyntaxError(col, "bad character used: '#' (parameters are not supported)")
-        if ch == "[":
-            return LineSyntaxError(col, "bad character used: '[' (expressions are not supported)")
-        if allowed == {"NUMBER"}:
-            prev = text[:col - 1].rstrip()[-1:]
-            return LineSyntaxError(col, f"bad number format: expected a number after "
-                                        f"'{prev.upper()}', found {ch!r}")
-        if ch == "(":
-            rest = text[col:]
-            close = rest.find(")")
-            if close < 0:
-                return LineSyntaxError(col, "unclosed comment found: '(' without ')' on this line")
-            return LineSyntaxError(col, "nested comment found: a ( comment ) may not contain "
-                                        "'(' or span lines")
-        return LineSyntaxError(col, f"bad character used: {ch!r}; expected {_expected(allowed)}")
+        return _explain_chars(exc, text, col)
     if isinstance(exc, UnexpectedToken):
-        tok = exc.token
-        expected = set(exc.expected or ())
-        if tok.type == "$END" or isinstance(exc, UnexpectedEOF):
-            col = len(text.rstrip("\r\n")) + 1
-            if expected == {"NUMBER"}:
-                prev = text.rstrip()[-1:]
-                return LineSyntaxError(col, f"bad number format: missing value after '{prev.upper()}'")
-            return LineSyntaxError(col, f"unexpected end of line; expected {_expected(expected)}")
-        if expected == {"NUMBER"}:
-            return LineSyntaxError(col, f"bad number format: expected a number, found {str(tok)!r}")
-        if tok.type == "NUMBER" and col > 1 and text[col - 2] in "0123456789.":
-            start = col - 2
-            while start > 0 and text[start - 1] in "0123456789.+-":
-                start -= 1
-            return LineSyntaxError(start + 1, f"bad number format: "
-                                              f"{text[start:col - 1] + str(tok)!r} is not a number")
-        if tok.type == "NUMBER":
-            return LineSyntaxError(col, f"number {str(tok)!r} without a word letter; expected "
-                                        f"{_expected(expected)}")
-        if tok.type == "BLOCK_DELETE":
-            return LineSyntaxError(col, "'/' (block delete) is only allowed at the start of a line")
-        if tok.type == "PERCENT":
-            return LineSyntaxError(col, "'%' (program wrapper) must be alone on its line")
-        return LineSyntaxError(col, f"unexpected {str(tok)!r}; expected {_expected(expected)}")
+        return _explain_token(exc, text, col)
     if isinstance(exc, UnexpectedEOF):
         col = len(text.rstrip("\r\n")) + 1
         return LineSyntaxError(col, f"unexpected end of line; expected {_expected(exc.expected)}")
@@ -139,8 +226,9 @@ def _explain(exc: UnexpectedInput, text: str) -> LineSyntaxError:
 def parse_line_full(text: str):
     """Parse one line with the LALR parser.
 
-    Returns ``WRAPPER`` for a ``%`` line, ``None`` for a block-deleted line, else the list of
-    ``(LETTER, number_text, column)`` words (letters upper-case, columns 1-based).
+    Returns ``WRAPPER`` for a ``%`` line, ``None`` for a block-deleted line, a plain word list
+    ``[(LETTER, value)]`` (letters upper-case, values floats) when the line is only numeric
+    words (and comments that are not messages), else a :class:`~.statement.Stmt`.
     Raises :class:`LineSyntaxError`.
     """
     try:
@@ -150,50 +238,41 @@ def parse_line_full(text: str):
     line = tree.children[0]
     if line.data == "wrapper":
         return WRAPPER
-    words = []
-    for child in line.children:
-        if isinstance(child, Token):
-            if child.type == "BLOCK_DELETE":
-                return None
-            continue  # a comment
-        letter, number = child.children
-        words.append((str(letter).upper(), str(number), letter.column))
-    return words
+    return statement_of(line)
 
 
 def word_columns(text: str) -> list[tuple[str, str, int]]:
-    """``(LETTER, number_text, column)`` of every word of a well-formed line (error path)."""
+    """``(LETTER, number_text, column)`` of every numeric word of a line (error path)."""
     _, wc = fast_regexes()
     return [(m.group(1).upper(), m.group(2), m.start() + 1)
             for m in wc.finditer(text) if m.group(1)]
 
 
 def other_words(text: str, up: str):
-    """Routes 2 and 3 of :func:`scan_line` for a line that is not only words and blanks."""
+    """Routes 2 and 3 of :func:`read_line` for a line that is not only words and blanks."""
     line_re, wc_re = fast_regexes()
-    if line_re.fullmatch(text) is not None:
+    if line_re.fullmatch(text) is not None and ("(" not in text or MESSAGE_RE.search(text) is None):
         if text.lstrip()[:1] == "/":
             return None
-        return [w for w in wc_re.findall(up) if w[0]]
-    words = parse_line_full(text)
-    if words is None or words is WRAPPER:
-        return words
-    return [(w[0], w[1]) for w in words]
+        return [(w[0], float(w[1])) for w in wc_re.findall(up) if w[0]]
+    return parse_line_full(text)
 
 
-def scan_line(text: str):
-    """Words of one line: ``[(LETTER, number_text), ...]``, ``None`` for a block-deleted
-    line, ``WRAPPER`` for ``%``. Raises :class:`LineSyntaxError`.
+def read_line(text: str):
+    """One line: a plain word list ``[(LETTER, value)]`` (values floats), a
+    :class:`~.statement.Stmt` (parameters, expressions, assignments, messages, O-words),
+    ``None`` for a block-deleted line, ``WRAPPER`` for ``%``. Raises :class:`LineSyntaxError`.
 
     Three routes, as in :func:`tiarapost.gcode.program.iter_blocks`: (1) a line of only words
-    and blanks is split by ``WORD_SPLIT_RE``; (2) other lines ``LINE_RE`` accepts are scanned
-    with comments skipped; (3) the rest go to the LALR parser.
+    and blanks is split by ``WORD_SPLIT_RE``; (2) other lines ``LINE_RE`` accepts (comments,
+    block delete; no message) are scanned with comments skipped; (3) the rest go to the LALR
+    parser.
     """
     split_re, ws_re = split_regexes()
     up = text.upper()
     parts = split_re.split(up)
     if ws_re.fullmatch("".join(parts[::3])) is not None:
-        return list(zip(parts[1::3], parts[2::3]))
+        return [(letter, float(num)) for letter, num in zip(parts[1::3], parts[2::3])]
     return other_words(text, up)
 
 

@@ -1,0 +1,478 @@
+"""The NGC executor: parameters, expressions, O-word control flow and messages around the
+modal interpreter (LinuxCNC 2.9 semantics, checked against ``rs274``; docs/gcode.md).
+
+Per line: word values and assignment values are evaluated first, then the assignments take
+effect (in order), then the messages are emitted, then the words are executed by
+``Interpreter.execute(words, line, column)`` with ``words = [(LETTER, float)]``. O-word blocks
+are collected (:mod:`tiarapost.gcode.control`) and run from their kept lines; subroutines are
+kept for their calls, found in the program, in the program file further on, or in a file
+``name.ngc`` of the program's directory or of ``GcodeSettings.subroutine_path``.
+"""
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import replace
+
+from ..errors import ProgramError
+from .codes import LineError
+from .control import Body, Collector, StructureError, oword_of, top_level_error
+from .expr import EvalError, evaluate, parameter_number
+from .params import check_number, check_writable
+from .statement import Stmt
+from .syntax import WRAPPER, LineSyntaxError, read_line, word_columns
+
+MAX_ERRORS = 100
+"""Stop reading a file after this many errors (they are all reported)."""
+MAX_LOOP_ITERATIONS = 1_000_000
+"""A while/do/repeat loop that runs this many times in one entry is an error (LinuxCNC has
+no bound; a loop without motion would otherwise hang the compile)."""
+MAX_CALL_LEVEL = 9
+"""Deepest subroutine call level (LinuxCNC 2.9: "too many subroutine levels" beyond 9)."""
+MAX_WORD_VALUE = 1e9
+"""A word's value must be below this in magnitude (as a written number: numbers.py)."""
+PROGRAM_END = ("M2", "M30")
+
+
+class ProgramEnd(Exception):
+    """M2/M30 was executed (or the error limit reached): nothing more is read."""
+
+
+class _Break(Exception):
+    def __init__(self, name, kw, where):
+        self.name, self.kw, self.where = name, kw, where
+
+
+class _Return(Exception):
+    def __init__(self, value, where):
+        self.value, self.where = value, where
+
+
+def stderr_sink(file: str, line: int, kind: str, text: str) -> None:
+    """The default message sink: ``file:line: KIND: text`` on stderr."""
+    print(f"{file}:{line}: {kind}: {text}", file=sys.stderr)
+
+
+def line_error(name: str, lineno: int, text: str, exc: Exception, cols=None) -> ProgramError:
+    """The :class:`ProgramError` of an exception raised for one line; ``cols`` are the
+    ``(LETTER, column)`` of its words (for a :class:`LineError`'s caret)."""
+    if isinstance(exc, (LineSyntaxError, EvalError, StructureError)):
+        return ProgramError(name, lineno, exc.column, exc.message, text)
+    col = len(text) - len(text.lstrip()) + 1
+    letter = getattr(exc, "letter", None)
+    if letter is not None:
+        if cols is None:
+            try:
+                cols = [(w[0], w[2]) for w in word_columns(text)]
+            except Exception:  # noqa: BLE001 - the caret is a courtesy; never fail on it
+                cols = []
+        hits = [c for (w, c) in cols if w == letter]
+        if hits:
+            col = hits[min(getattr(exc, "nth", 0), len(hits) - 1)]
+    return ProgramError(name, lineno, col, exc.message, text)
+
+
+class Executor:
+    """Runs the lines of one program (and its subroutines) on an interpreter."""
+
+    def __init__(self, interp, settings, name: str, errors: list, path=None, sink=None):
+        self.interp = interp
+        self.params = interp.params
+        self.name = name
+        self.errors = errors
+        self._seen = set()
+        self.path = os.fspath(path) if path is not None else None
+        self.sink = sink if sink is not None else stderr_sink
+        self.subs: dict[str, tuple[Body, int, int]] = {}
+        self.collector: Collector | None = None
+        self.out: list = []
+        dirs = [os.path.dirname(os.path.abspath(self.path))] if self.path else []
+        self.dirs = dirs + list(settings.subroutine_path)
+        self._scanned: set[str] = set()
+
+    # -- errors and messages ----------------------------------------------------------------
+    def report(self, file, lineno, text, exc, cols=None) -> None:
+        err = line_error(file, lineno, text, exc, cols)
+        key = (err.file, err.line, err.column, err.message)
+        if key in self._seen:
+            return
+        self._seen.add(key)
+        self.errors.append(err)
+        if len(self.errors) >= MAX_ERRORS:
+            raise ProgramEnd
+
+    def _drain(self, file) -> None:
+        msgs = self.interp.messages
+        if msgs:
+            for line, text in msgs:
+                self.sink(file, line, "note", text)
+            msgs.clear()
+
+    # -- the main program, streamed ----------------------------------------------------------
+    @property
+    def collecting(self) -> bool:
+        """True while the lines of a top-level O-word block are being collected."""
+        return self.collector is not None
+
+    def top_line(self, text: str, lineno: int, out: list):
+        """One line of the main program (not a fast row run by ``fast_rows``): its blocks go
+        to ``out``. Returns ``WRAPPER`` for ``%``, else ``None``; raises :class:`ProgramEnd`."""
+        self.out = out
+        name = self.name
+        if self.collector is not None:
+            try:
+                body = self.collector.feed(lineno, text)
+            except (LineSyntaxError, StructureError) as exc:
+                self.report(name, lineno, text, exc)
+                return None
+            if body is not None:
+                self.collector = None
+                self._run_top(body)
+            return None
+        try:
+            stmt = read_line(text)
+        except LineSyntaxError as exc:
+            self.report(name, lineno, text, exc)
+            return None
+        if stmt is WRAPPER:
+            return WRAPPER
+        if stmt is None:
+            return None
+        if stmt.__class__ is Stmt and stmt.oword is not None:
+            ow = stmt.oword
+            if ow.keyword in ("sub", "if", "while", "do", "repeat"):
+                self.collector = Collector(name)
+                self.collector.feed(lineno, text, ow)
+                return None
+            why = top_level_error(ow)
+            if why is not None:
+                self.report(name, lineno, text, StructureError(ow.column, why))
+                return None
+        self.run_line(name, lineno, text, stmt)
+        return None
+
+    def _run_top(self, body: Body) -> None:
+        """Run a block of the main program; a break/continue/return that escapes it is an
+        error at its line."""
+        try:
+            self.run_block(body, 0)
+        except _Break as b:
+            self._escaped(b.where, f"o{b.name} {b.kw} outside a loop o{b.name} while/do/repeat")
+        except _Return as r:
+            self._escaped(r.where, "return outside a subroutine (not in a subroutine definition)")
+
+    def _escaped(self, where, why: str) -> None:
+        file, lineno, text, col = where
+        self.report(file, lineno, text, StructureError(col, why))
+
+    def finish(self) -> None:
+        """End of the main program: a block still open is an error."""
+        if self.collector is not None:
+            label, kw, lineno = self.collector.opened
+            close = {"sub": "endsub", "if": "endif", "while": "endwhile", "do": "while",
+                     "repeat": "endrepeat"}[kw]
+            self.errors.append(ProgramError(
+                self.name, lineno, 1, f"{label} {kw} without {label} {close} (the file ended "
+                f"inside it)", ""))
+            self.collector = None
+
+    # -- one line -----------------------------------------------------------------------------
+    def run_line(self, file, lineno, text, stmt) -> None:
+        """Execute one parsed line (plain words, a :class:`Stmt`, or an O-word call)."""
+        cols = None
+        try:
+            if stmt.__class__ is list:
+                words = stmt
+            elif stmt.oword is not None:
+                self._oword_line(file, lineno, text, stmt.oword)
+                return
+            else:
+                words, cols = self._evaluate(stmt, file, lineno)
+                if not words:
+                    return
+            interp = self.interp
+            blocks, stop = interp.execute(words, lineno, len(text) - len(text.lstrip()) + 1)
+        except (LineError, EvalError, StructureError) as exc:
+            self.report(file, lineno, text, exc, cols)
+            self._drain(file)
+            return
+        if self.interp.messages:
+            self._drain(file)
+        out = self.out
+        if blocks:
+            out.extend(blocks)
+        if stop is not None:
+            if out:
+                out[-1] = replace(out[-1], stop=stop)
+            if stop in PROGRAM_END:
+                raise ProgramEnd
+
+    def _evaluate(self, stmt: Stmt, file: str, lineno: int):
+        """Words ``[(LETTER, float)]`` and their ``(LETTER, column)``; assignments and messages
+        done (LinuxCNC: every value is read before any assignment takes effect)."""
+        words, cols = [], []
+        for letter, node, col in stmt.words:
+            v = node if node.__class__ is float else evaluate(node, self)
+            if not abs(v) < MAX_WORD_VALUE:
+                raise EvalError(col, f"number out of range: {letter} word = {v:g} "
+                                     f"(|value| must be below 1e9)")
+            words.append((letter, v))
+            cols.append((letter, col))
+        if stmt.assigns:
+            done = []
+            for target, node, col in stmt.assigns:
+                v = node if node.__class__ is float else evaluate(node, self)
+                if target[0] == "#":
+                    n = parameter_number(evaluate(target[1], self), col)
+                    why = check_writable(n)
+                    if why is not None:
+                        raise EvalError(col, why)
+                    done.append((n, v))
+                else:
+                    if not target[1]:
+                        raise EvalError(col, "empty parameter name: #<>")
+                    done.append((target[1], v))
+            for key, v in done:
+                if key.__class__ is int:
+                    self.params.set(key, v)
+                else:
+                    self.params.set_named(key, v)
+        for kind, text, col in stmt.messages:
+            self.sink(file, lineno, kind, text if kind == "MSG" else self.substitute(text))
+        return words, cols
+
+    def substitute(self, text: str) -> str:
+        """A DEBUG/PRINT text with ``#n`` and ``#<name>`` replaced by their values (``%f``;
+        ``######`` for a parameter that has none), as LinuxCNC does."""
+        out, i, n = [], 0, len(text)
+        while i < n:
+            c = text[i]
+            if c == "#" and i + 1 < n and text[i + 1] == "<":
+                j = text.find(">", i)
+                if j > 0:
+                    name = "".join(text[i + 2:j].split()).lower()
+                    v = self.params.get_named(name)
+                    out.append("######" if v is None else f"{v:f}")
+                    i = j + 1
+                    continue
+            if c == "#" and i + 1 < n and text[i + 1].isdigit():
+                j = i + 1
+                while j < n and text[j].isdigit():
+                    j += 1
+                k = int(text[i + 1:j])
+                out.append(f"{self.params.get(k):f}" if check_number(k) is None else "######")
+                i = j
+                continue
+            out.append(c)
+            i += 1
+        return "".join(out)
+
+    # -- the Scope of expressions -----------------------------------------------------------
+    def numbered(self, n: int, col: int) -> float:
+        why = check_number(n)
+        if why is not None:
+            raise EvalError(col, why)
+        return self.params.get(n)
+
+    def named(self, name: str, col: int) -> float:
+        v = self.params.get_named(name)
+        if v is None:
+            raise EvalError(col, f"named parameter #<{name}> not defined")
+        return v
+
+    def exists(self, name: str) -> bool:
+        return self.params.get_named(name) is not None
+
+    # -- blocks ------------------------------------------------------------------------------
+    def _stmt(self, body: Body, k: int):
+        e = body.entries[k]
+        if e[2] is None:
+            try:
+                e[2] = read_line(e[1])
+            except LineSyntaxError as exc:
+                self.report(body.file, e[0], e[1], exc)
+                e[2] = False
+        return e[2]
+
+    def _cond(self, body: Body, k: int):
+        """The value of the condition/count of O-word line ``k`` (``None``: reported)."""
+        e = body.entries[k]
+        ow = e[2].oword
+        try:
+            return evaluate(ow.args[0], self) if ow.args else None
+        except EvalError as exc:
+            self.report(body.file, e[0], e[1], exc)
+            return None
+
+    def run_range(self, body: Body, start: int, stop: int) -> None:
+        """Execute ``body.entries[start:stop]``."""
+        k = start
+        while k < stop:
+            stmt = self._stmt(body, k)
+            if stmt.__class__ is Stmt and stmt.oword is not None and stmt.oword.keyword in \
+                    ("sub", "if", "while", "do", "repeat"):
+                k = self.run_block(body, k)
+                continue
+            if stmt:
+                if stmt is WRAPPER:
+                    raise ProgramEnd
+                e = body.entries[k]
+                self.run_line(body.file, e[0], e[1], stmt)
+            k += 1
+
+    def run_block(self, body: Body, k: int) -> int:
+        """Run the block opened at entry ``k``; returns the index after its closer."""
+        ow = body.entries[k][2].oword
+        end = body.ends[k]
+        kw = ow.keyword
+        if kw == "sub":
+            self.subs[ow.name] = (body, k, end)
+        elif kw == "if":
+            heads = [k] + body.branches.get(k, [])
+            for j, h in enumerate(heads):
+                if body.entries[h][2].oword.keyword != "else":
+                    c = self._cond(body, h)
+                    if c is None:
+                        break
+                    if c == 0.0:
+                        continue
+                nxt = heads[j + 1] if j + 1 < len(heads) else end
+                self.run_range(body, h + 1, nxt)
+                break
+        else:
+            self._loop(body, k, end, ow)
+        return end + 1
+
+    def _loop(self, body: Body, k: int, end: int, ow) -> None:
+        kw = ow.keyword
+        count = self._cond(body, k) if kw == "repeat" else None
+        if kw == "repeat" and count is None:
+            return
+        n = 0
+        while True:
+            if kw == "while":
+                c = self._cond(body, k)
+                if not c:
+                    return
+            elif kw == "repeat":
+                if not count > 0:
+                    return
+                count -= 1
+            n += 1
+            if n > MAX_LOOP_ITERATIONS:
+                e = body.entries[k]
+                self.report(body.file, e[0], e[1], StructureError(
+                    ow.column, f"{ow.label} {kw} ran {MAX_LOOP_ITERATIONS} iterations without "
+                    f"ending (the iteration limit of a loop)"))
+                return
+            try:
+                self.run_range(body, k + 1, end)
+            except _Break as b:
+                if b.name != ow.name:
+                    raise
+                if b.kw == "break":
+                    return
+            if kw == "do":
+                c = self._cond(body, end)
+                if not c:
+                    return
+
+    # -- O-word lines ------------------------------------------------------------------------
+    def _oword_line(self, file, lineno, text, ow) -> None:
+        kw = ow.keyword
+        if kw == "call":
+            self.call(file, lineno, text, ow)
+        elif kw in ("break", "continue"):
+            raise _Break(ow.name, kw, (file, lineno, text, ow.column))
+        elif kw == "return":
+            v = evaluate(ow.args[0], self) if ow.args else None
+            raise _Return(v, (file, lineno, text, ow.column))
+        elif kw == "endsub":
+            raise StructureError(ow.column, f"{ow.label} endsub outside its definition")
+        elif kw:
+            why = top_level_error(ow) or f"{ow.label} {kw} out of place"
+            raise StructureError(ow.column, why)
+
+    def call(self, file, lineno, text, ow) -> None:
+        args = [evaluate(a, self) for a in ow.args]
+        if len(args) > 30:
+            raise StructureError(ow.column, f"too many subroutine parameters: {len(args)} "
+                                            f"(at most 30, #1-#30)")
+        sub = self.subs.get(ow.name) or self._find(ow)
+        if sub is None:
+            where = ", ".join(self.dirs) or "no directory (the program is not a file)"
+            raise StructureError(ow.column, f"unknown subroutine {ow.label}: not defined in the "
+                                            f"program and no file {ow.name.strip('<>')}.ngc "
+                                            f"in {where}")
+        if self.params.level >= MAX_CALL_LEVEL:
+            raise StructureError(ow.column, f"too many subroutine levels: {ow.label} call at "
+                                            f"level {self.params.level} (at most "
+                                            f"{MAX_CALL_LEVEL} nested calls)")
+        body, start, end = sub
+        self.params.enter(args)
+        value = None
+        try:
+            try:
+                self.run_range(body, start + 1, end)
+                closer = body.entries[end][2].oword
+                if closer.args:
+                    value = self._cond(body, end)
+            except _Return as r:
+                value = r.value
+            except _Break as b:
+                self._escaped(b.where, f"o{b.name} {b.kw} outside a loop o{b.name} "
+                                       f"while/do/repeat (in subroutine {ow.label})")
+        finally:
+            self.params.leave(value)
+
+    def _find(self, ow):
+        """A subroutine not yet defined: later in the program file, or ``name.ngc``."""
+        if self.path and self.path not in self._scanned:
+            self._scanned.add(self.path)
+            self._load(self.path, self.name)
+            if ow.name in self.subs:
+                return self.subs[ow.name]
+        base = ow.name.strip("<>")
+        for d in self.dirs:
+            for fname in dict.fromkeys((base + ".ngc", base.lower() + ".ngc")):
+                path = os.path.join(d, fname)
+                if path not in self._scanned and os.path.isfile(path):
+                    self._scanned.add(path)
+                    self._load(path, path)
+                    if ow.name in self.subs:
+                        return self.subs[ow.name]
+        return None
+
+    def _load(self, path, shown) -> None:
+        """Keep the subroutine definitions of a file (its other lines are not run)."""
+        try:
+            with open(path, encoding="utf-8-sig", errors="replace") as fh:
+                col = None
+                for lineno, raw in enumerate(fh, 1):
+                    text = raw.rstrip("\r\n")
+                    try:
+                        if col is None:
+                            ow = oword_of(text)
+                            if ow is None or ow.keyword not in ("sub", "if", "while", "do",
+                                                                "repeat"):
+                                continue
+                            col = Collector(shown)
+                            body = col.feed(lineno, text, ow)
+                        else:
+                            body = col.feed(lineno, text)
+                    except (LineSyntaxError, StructureError) as exc:
+                        self.report(shown, lineno, text, exc)
+                        continue
+                    if body is not None:
+                        col = None
+                        head = body.entries[0][2].oword
+                        if head.keyword == "sub" and head.name not in self.subs:
+                            self.subs[head.name] = (body, 0, body.ends[0])
+        except OSError as exc:
+            self.errors.append(ProgramError(shown, 0, 0, f"cannot read subroutine file: "
+                                                         f"{exc.strerror or exc}", ""))
+
+
+__all__ = ["Executor", "MAX_CALL_LEVEL", "MAX_LOOP_ITERATIONS", "ProgramEnd", "line_error",
+           "stderr_sink", "math"]

@@ -8,6 +8,7 @@ only: no test asserts a time, a run may take seconds longer than its stream.
 """
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -34,9 +35,9 @@ PRINT_TOL_MM = 5e-7 + 1e-9
 AMP = np.array([20.0, -15.0, 10.0, 12.0, -8.0, 25.0])
 
 
-def _hal_processes():
-    """HAL programs still running from a tiarapost session (zombies excluded)."""
-    tag = f"RTAPI_FIFO_PATH={tempfile.gettempdir()}/tiarapost-hal-".encode()
+def _hal_processes(tmpdir):
+    """HAL programs still running from a tiarapost session under ``tmpdir`` (not zombies)."""
+    tag = f"RTAPI_FIFO_PATH={tmpdir}/tiarapost-hal-".encode()
     found = []
     for d in os.listdir("/proc"):
         if not d.isdigit():
@@ -57,12 +58,20 @@ def _hal_processes():
 
 
 @pytest.fixture(autouse=True)
-def no_hal_left():
+def no_hal_left(tmp_path, monkeypatch):   # tmp_path first: its base is not under d
+    """Each test's HAL sessions live under their own TMPDIR (traversable by RTAPI_UID's
+    user); none of their programs may be left running afterwards."""
+    d = tempfile.mkdtemp(prefix="tiarapost-test-hal-")
+    os.chmod(d, 0o755)
+    monkeypatch.setenv("TMPDIR", d)
+    monkeypatch.setattr(tempfile, "tempdir", d)
     yield
     deadline = time.monotonic() + 5.0
-    while _hal_processes() and time.monotonic() < deadline:
+    while _hal_processes(d) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert _hal_processes() == []
+    left = _hal_processes(d)
+    shutil.rmtree(d, ignore_errors=True)
+    assert left == []
 
 
 def _write(path, machine, duration_s):
@@ -164,14 +173,18 @@ def _stop_row(rows):
     return first + np.flatnonzero(~en[first:])[0]
 
 
-def test_amplifier_fault_on_a_hal_pin_stops_in_the_same_period(tmp_path, short):
+def test_amplifier_fault_on_a_hal_pin_stops_within_one_period(tmp_path, short):
+    """The fault is set by ``halcmd sets`` from another process, so it can land in the middle
+    of a period, after the safety chain has run: the latch then drops the next period (a
+    driver writes its inputs at the top of the thread: on hardware, the same period)."""
     code, doc, rows = _play(tmp_path, short[0], "--fault", "amp_fault:axis=2:at=0.4")
     assert code == 1 and doc["stopped_by"] == "amp_fault"
     stop = next(e for e in doc["events"] if e["kind"] == "stop")
     assert stop["axis"] == 2
     j = _stop_row(rows)
     st = rows[:, 19].astype(np.int64)
-    assert st[j] & B["tiara-amp-fault-2"] and not st[j - 1] & B["tiara-amp-fault-2"]
+    seen = np.flatnonzero(st & B["tiara-amp-fault-2"])[0]
+    assert j - seen in (0, 1)
     for name in ("tiara-enable", "tiara-amp-enable", "tiara-brake-release"):
         assert not st[j] & B[name], name
     assert np.all(rows[j, 12:18] == 0)          # DACs 0 in the period of detection

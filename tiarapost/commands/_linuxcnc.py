@@ -47,7 +47,10 @@ def play(args, machine, rc, faults, logger, first, all_chunks, expected):
 
     if args.hal_attach and args.hal_config:
         raise UsageError("--hal-attach plays on the loaded configuration: no --hal-config")
-    check_faults(faults, simulated=not (args.hal_attach or args.hal_config))
+    simulated = not (args.hal_attach or args.hal_config)
+    check_faults(faults, simulated=simulated)
+    if args.start and not simulated:
+        raise UsageError("--start places the simulated slides: not with --hal-config/--hal-attach")
     raw = AtomicFile(args.hal_samples, "wb", what="HAL samples") if args.hal_samples else None
     tmp = None
     try:

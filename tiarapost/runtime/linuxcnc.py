@@ -16,7 +16,6 @@ what HAL did into the usual :class:`~.play.RunResult` and run log:
 """
 from __future__ import annotations
 
-import os
 import subprocess
 import time
 
@@ -26,8 +25,8 @@ from ..errors import RuntimeFault, UsageError
 from . import iomap
 from .config import RuntimeConfig
 from .hal import config as hc
+from .hal.backend import HalBackend, HalCore
 from .hal.feed import Feeder, SampleReader, hold_count
-from .hal.session import HalSession
 from .play import RunResult, refused
 
 B = hc.BIT
@@ -43,117 +42,6 @@ _REASONS = ((B["tiara-stop-request"], "estop"), (B["tiara-fault-amp"], "amp_faul
             (B["tiara-fault-underrun"], "stream"))
 #: ``--fault`` kinds on the simulation variant: the HAL command that injects each
 FAULT_KINDS = ("amp_fault", "limit", "following_error", "estop")
-
-
-def _fault_command(f) -> str:
-    if f.kind == "amp_fault":
-        return f"sets tiara-amp-fault-{f.axis} TRUE"
-    if f.kind == "limit":
-        return f"sets tiara-max-lim-{f.axis} TRUE"
-    if f.kind == "estop":
-        return "sets tiara-estop-ok FALSE"
-    return f"setp sim-fb.{f.axis}.offset {{offset{f.axis}}}"   # encoder jump of 6 mm
-
-
-class _Budget:
-    total = 0
-
-
-class HalCore:
-    """What :func:`~tiarapost.commands._runtime.drive` and ``StopOnSignal`` need of a servo
-    core: ``request_stop`` (signal-safe: one ``write`` to a halcmd pipe), ``inhibit``, and the
-    run's counters."""
-
-    def __init__(self, cpm: float, period_s: float):
-        self.cpm, self.T = cpm, period_s
-        self.k = 0
-        self.budget = _Budget()
-        self.max_fe = [0.0] * 6
-        self.events: list[dict] = []
-        self.estop_requested = False
-        self.estop_detail = ""
-        self.stopped_by: str | None = None
-        self.stop_fd: int | None = None
-        self.sample_index = -1
-        self.logger = None
-
-    def _raise_stop(self) -> None:
-        if self.stop_fd is not None:
-            try:
-                os.write(self.stop_fd, b"sets tiara-stop-request TRUE\n")
-            except OSError:
-                pass
-
-    def request_stop(self, why: str) -> None:
-        if not self.estop_requested:
-            self.estop_detail = why
-        self.estop_requested = True
-        self._raise_stop()
-
-    def event(self, kind: str, **detail) -> None:
-        ev = {"kind": kind, "cycle": self.k, "t_s": round(self.k * self.T, 6),
-              "sample": self.sample_index, **detail}
-        self.events.append(ev)
-        if self.logger is not None:
-            self.logger.event(ev)
-
-    def inhibit(self, reason: str, axis=None, detail: str = "") -> str:
-        """Stop now: HAL drops the latch in the period the request reaches it."""
-        self._raise_stop()
-        if self.stopped_by is None:
-            self.stopped_by = reason
-            self.event("stop", reason=reason, axis=axis, detail=detail)
-        return reason
-
-    def loop_cost_us(self) -> dict:
-        return {"p50": None, "p99": None}   # the loop runs in HAL, not here
-
-
-class HalBackend:
-    """The :class:`~.backends.Backend` face of a HAL run, for the common stop path: every
-    output call means "stop" (the latch drops the enables, releases nothing, zeroes the DACs);
-    :meth:`close` ends the helper programs and, if we started it, the HAL instance."""
-
-    name = "linuxcnc"
-
-    def __init__(self, session: HalSession):
-        self.session = session
-        self.procs: list[subprocess.Popen] = []
-        self.stop_proc: subprocess.Popen | None = None
-
-    def open_stop_channel(self) -> int:
-        self.stop_proc = self.session.popen(["halcmd", "-k", "-s", "-f"], stdin=subprocess.PIPE,
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        return self.stop_proc.stdin.fileno()
-
-    def _stop(self, *_):
-        if self.stop_proc is not None and self.stop_proc.poll() is None:
-            try:
-                os.write(self.stop_proc.stdin.fileno(), b"sets tiara-stop-request TRUE\n")
-                return
-            except OSError:
-                pass
-        try:
-            self.session.cmd("sets tiara-stop-request TRUE", check=False)
-        except (OSError, subprocess.SubprocessError):
-            pass
-
-    set_brakes = write_dacs = set_amplifiers = _stop
-
-    def close(self) -> None:
-        self._stop()
-        time.sleep(0.01)   # a few periods: the latch drops before the thread stops
-        for p in self.procs + ([self.stop_proc] if self.stop_proc else []):
-            if p.poll() is None:
-                p.kill()
-            p.wait()
-            for s in (p.stdin, p.stdout):
-                if s is not None:
-                    try:
-                        s.close()
-                    except OSError:
-                        pass
-        self.session.close()
 
 
 class _LogRow:
@@ -406,9 +294,18 @@ def _hal_stats(session, st: _WatchState) -> dict:
     return stats
 
 
+#: a following-error fault: axis N's feedback jumps by this (over the 5 mm limit)
+FE_JUMP_MM = 6.0
+
+
 def _inject(session, f) -> None:
-    cmd = _fault_command(f)
-    if "{offset" in cmd:
+    """Set fault ``f`` on its HAL pin (the simulation variant's undriven inputs)."""
+    if f.kind == "amp_fault":
+        session.cmd(f"sets tiara-amp-fault-{f.axis} TRUE")
+    elif f.kind == "limit":
+        session.cmd(f"sets tiara-max-lim-{f.axis} TRUE")
+    elif f.kind == "estop":
+        session.cmd("sets tiara-estop-ok FALSE")
+    else:   # following_error: an encoder jump
         off = float(session.values(f"sim-fb.{f.axis}.offset", kind="getp")[0])
-        cmd = cmd.replace(f"{{offset{f.axis}}}", repr(off + 6.0))
-    session.cmd(cmd)
+        session.cmd(f"setp sim-fb.{f.axis}.offset {off + FE_JUMP_MM!r}")

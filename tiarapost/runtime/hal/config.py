@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+from .. import iomap
 from ..config import RuntimeConfig
 from ..plant import default_axes
 
@@ -49,9 +50,8 @@ SAMPLER_DEPTH = 16384    # 4.9 s of rows between the servo thread and halsampler
 HAL_FILE, SIM_HAL_FILE, INI_FILE, SIM_INI_FILE = ("tiara.hal", "tiara-sim.hal", "tiara.ini",
                                                   "tiara-sim.ini")
 
-# Appendix B (Tables B.2/B.3): where each signal was on the STG-II, for the driver comments
-_STG_BITS = {"max": ("C0", "C3", "C6", "B7", "B4", "D4"), "min": ("D7", "C4", "C7", "B2", "B5", "D5"),
-             "fault": ("C2", "C5", "B0", "B3", "B6", "D6")}
+#: Appendix B (Table B.3): the STG-II port bit of each input keyword, for the driver comments
+_STG_BIT = {kw: bit for bit, kw in iomap.INPUT_BITS.items()}
 
 
 def gains(servo, rc: RuntimeConfig) -> list[dict]:
@@ -171,11 +171,11 @@ def hal_text(simulate: bool) -> str:
               "amplifier faults (TRUE = fault; a broken wire must read as a fault)"]
         for i in AXES:
             L += [f"#   net tiara-max-lim-{i} <= <input-not pin>   # MAX_LIM_{i}, STG-II "
-                  f"{_STG_BITS['max'][i]}",
+                  f"{_STG_BIT[f'MAX_LIM_{i}']}",
                   f"#   net tiara-min-lim-{i} <= <input-not pin>   # MIN_LIM_{i}, STG-II "
-                  f"{_STG_BITS['min'][i]}",
+                  f"{_STG_BIT[f'MIN_LIM_{i}']}",
                   f"#   net tiara-amp-fault-{i} <= <input pin>     # FAULT_{i}, STG-II "
-                  f"{_STG_BITS['fault'][i]}"]
+                  f"{_STG_BIT[f'FAULT_{i}']}"]
         L += ["# the E-stop chain: TRUE = ok (its loss latches the stop like any fault)",
               "#   net tiara-estop-ok <= <E-stop input pin>",
               ""]
@@ -204,7 +204,8 @@ def hal_text(simulate: bool) -> str:
         L += [f"addf ferror-ok.{i} servo-thread", f"addf soft-ok.{i} servo-thread",
               f"setp ferror-ok.{i}.max [AXIS_{i}]FERROR",
               f"setp ferror-ok.{i}.min [AXIS_{i}]FERROR_MIN",
-              f"setp soft-ok.{i}.min [AXIS_{i}]SOFT_MIN", f"setp soft-ok.{i}.max [AXIS_{i}]SOFT_MAX",
+              f"setp soft-ok.{i}.min [AXIS_{i}]SOFT_MIN",
+              f"setp soft-ok.{i}.max [AXIS_{i}]SOFT_MAX",
               f"net tiara-ferror-ok-{i} ferror-ok.{i}.out => ferror-all.in-0{i}",
               f"net tiara-soft-ok-{i} soft-ok.{i}.out => soft-all.in-0{i}",
               f"net tiara-amp-fault-{i} => amp-any.in-0{i} wsum.0.bit.{25 + i}.in",

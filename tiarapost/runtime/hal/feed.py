@@ -2,7 +2,8 @@
 
 :func:`stream_rows` turns the verified chunks into the streamer's text rows (one per servo
 period, :data:`.config.STREAM_COLUMNS`), framed by the arming hold and the final hold so that
-HAL itself sequences arm → brake release → stream → brakes on → amplifiers off, period-exact.
+HAL itself sequences arm → brake release → stream → brakes on → amplifiers off, exactly
+to the period.
 :class:`Feeder` writes them from a thread (``halstreamer`` blocks while the FIFO is full);
 :class:`SampleReader` parses ``halsampler``'s lines from another, vectorised per read.
 """
@@ -122,6 +123,19 @@ class SampleReader(threading.Thread):
         text = buf[:cut]
         if self.raw_out is not None:
             self.raw_out.write(text)
-        vals = np.array(text.split(), float)
+        try:
+            vals = np.array(text.split(), float)
+        except ValueError:   # not a number somewhere: keep the well-formed rows
+            lines = [ln.split() for ln in text.splitlines()]
+            vals = np.array([w for w in lines if len(w) == N_SAMPLE and _numeric(w)],
+                            float).ravel()
         n = len(vals) // N_SAMPLE
         return vals[:n * N_SAMPLE].reshape(n, N_SAMPLE)
+
+
+def _numeric(words) -> bool:
+    try:
+        [float(w) for w in words]
+    except ValueError:
+        return False
+    return True

@@ -105,7 +105,7 @@ class HalSession:
             raise RuntimeFault("a HAL instance is already running (rtapi_app): use --hal-attach "
                                "to play on it, or stop it (halrun -U)")
         self._started = True
-        argv = ["halcmd", "-i", self.ini, "-f", self.hal] if self.ini else ["halcmd", "-f", self.hal]
+        argv = ["halcmd"] + (["-i", self.ini] if self.ini else []) + ["-f", self.hal]
         # the output goes to a file: rtapi_app, started by halcmd, keeps inherited pipes open
         with open(os.path.join(self._dir, "load.log"), "w+b") as out:
             r = subprocess.run(self.prefix + argv, env=self.env, stdin=subprocess.DEVNULL,

@@ -54,8 +54,8 @@ def surface(x, y):
 
 
 def freeform_raster() -> str:
-    xs = np.arange(-60.0, 60.0 + 1e-9, 0.5)
-    ys = np.arange(-30.0, 30.0 + 1e-9, 5.0)
+    xs = np.arange(-40.0, 40.0 + 1e-9, 0.5)
+    ys = np.arange(-20.0, 20.0 + 1e-9, 5.0)
     out = _head("freeform raster: 0.5 mm steps along X, 5 mm step-over, F3000")
     out += [f"G0 X{xs[0]:.4f} Y{ys[0]:.4f} Z{surface(xs[0], ys[0]) + 5:.4f}",
             f"G1 Z{surface(xs[0], ys[0]):.4f} F3000"]

@@ -45,6 +45,9 @@ def play(args, machine, rc, faults, logger, first, all_chunks, expected):
     from ..runtime.linuxcnc import HalBackend, check_faults, play_on_hal
     from ._runtime import drive
 
+    if args.realtime:
+        raise UsageError("--realtime is for the Python loop: on --backend linuxcnc the loop "
+                         "runs in HAL's servo thread")
     if args.hal_attach and args.hal_config:
         raise UsageError("--hal-attach plays on the loaded configuration: no --hal-config")
     simulated = not (args.hal_attach or args.hal_config)

@@ -8,8 +8,10 @@ what HAL did into the usual :class:`~.play.RunResult` and run log:
 2. simulation: put the six simulated slides at the start; check the first setpoint against
    the feedback (``start_tolerance_mm``) and that no fault is latched — else refuse, nothing
    moved;
-3. fill the FIFO, clear the stop request, pulse ``tiara-reset``: from the next period HAL
-   plays hold (brakes on) → release → stream → hold (brakes on) → amplifiers off;
+3. fill the FIFO, clear the stop request, raise ``tiara-reset`` (the latch resets on its
+   rising edge; held until HAL enabled, so a stalled non-real-time thread cannot miss it):
+   from the next period HAL plays hold (brakes on) → release → stream → hold (brakes on) →
+   amplifiers off;
 4. watch the sampled rows: following error, the status word; a latch drop ends the run with
    the reason found in the row of the drop; a signal, a stream error, a stalled HAL or an
    exception set ``tiara-stop-request`` (the :class:`HalBackend` stop path).
@@ -106,12 +108,10 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     why = _wait_ready(session, feeder, machine, rc, first_mm)
     if why is not None:
         return refused(why)
-    session.cmd("sets tiara-stop-request FALSE")
+    session.cmd("sets tiara-stop-request FALSE", "sets tiara-reset FALSE")
     if core.estop_requested:
         core._raise_stop()
         return refused(f"interrupted by {core.estop_detail} before anything moved")
-    # the latch resets on the rising edge: held TRUE until HAL enabled (a stalled non-RT
-    # thread could miss a short pulse), then back to FALSE
     session.cmd("setp sampler.0.overruns 0", "setp period-meter.reset TRUE",
                 "sets tiara-reset TRUE")
     return _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm)

@@ -161,6 +161,8 @@ def hal_text(simulate: bool) -> str:
               "#   loadrt hostmot2",
               "#   loadrt hm2_eth board_ip=10.10.10.10 config=\"num_encoders=6 num_pwmgens=0\"",
               "#   addf hm2_7i92.0.read servo-thread",
+              "#   setp hm2_7i92.0.watchdog.timeout_ns 5000000   # the card drops its outputs "
+              "if the thread stalls",
               "# (the write is added at the end of this file)", "",
               "# encoders -> tiara-fb-N in mm from home (position-scale = [TIARA]COUNTS_PER_MM,",
               "# the home offset already applied: tiarapost does not home on LinuxCNC)"]

@@ -15,7 +15,7 @@ from the grammar's ``value`` / ``expr`` rules::
 Semantics follow LinuxCNC's ``interp_read.cc`` / ``interp_execute.cc`` (checked against
 ``rs274``): every level is left-associative (``2**3**2`` = 64); angles are degrees; the
 comparisons EQ NE GT GE LT LE and the logic AND OR XOR give 1.0 or 0.0, with
-:data:`TOLERANCE_EQUAL` for equality; ``a MOD b`` is ``fmod`` made non-negative; ROUND rounds
+:data:`TOLERANCE_EQUAL` for EQ and NE; ``a MOD b`` is ``fmod`` made non-negative; ROUND rounds
 half away from zero; a calculation that is not finite is an error.
 """
 from __future__ import annotations
@@ -23,7 +23,8 @@ from __future__ import annotations
 import math
 
 TOLERANCE_EQUAL = 0.0001
-"""EQ/NE/GE/LE treat numbers closer than this as equal (LinuxCNC's TOLERANCE_EQUAL)."""
+"""EQ and NE treat numbers closer than this as equal (LinuxCNC's TOLERANCE_EQUAL); GT GE LT
+LE compare exactly (as rs274 does)."""
 
 
 class EvalError(Exception):
@@ -124,9 +125,9 @@ OPERATORS = {
     "EQ": lambda a, b, c: 1.0 if abs(a - b) < TOLERANCE_EQUAL else 0.0,
     "NE": lambda a, b, c: 0.0 if abs(a - b) < TOLERANCE_EQUAL else 1.0,
     "GT": lambda a, b, c: 1.0 if a > b else 0.0,
-    "GE": lambda a, b, c: 1.0 if a > b or abs(a - b) < TOLERANCE_EQUAL else 0.0,
+    "GE": lambda a, b, c: 1.0 if a >= b else 0.0,
     "LT": lambda a, b, c: 1.0 if a < b else 0.0,
-    "LE": lambda a, b, c: 1.0 if a < b or abs(a - b) < TOLERANCE_EQUAL else 0.0,
+    "LE": lambda a, b, c: 1.0 if a <= b else 0.0,
     "AND": lambda a, b, c: 0.0 if a == 0.0 or b == 0.0 else 1.0,
     "OR": lambda a, b, c: 0.0 if a == 0.0 and b == 0.0 else 1.0,
     "XOR": lambda a, b, c: 1.0 if (a == 0.0) != (b == 0.0) else 0.0,

@@ -347,8 +347,10 @@ class Executor:
     def _loop(self, body: Body, k: int, end: int, ow) -> None:
         kw = ow.keyword
         count = self._cond(body, k) if kw == "repeat" else None
-        if kw == "repeat" and count is None:
-            return
+        if kw == "repeat":
+            if count is None:
+                return
+            count = round(count)      # rs274: the nearest integer, halves to even (2.5 -> 2)
         n = 0
         while True:
             if kw == "while":

@@ -190,3 +190,27 @@ def test_streamed_file_with_a_loop_heavy_subroutine_keeps_only_the_subroutine():
 
     n = sum(1 for _ in iter_blocks(lines(), ORIGIN, "zig.ngc"))
     assert n > 20000
+
+
+def test_cli_subroutine_path(tmp_path):
+    """``tiarapost parse --subroutine-path A:B --subroutine-path C``; messages on stderr."""
+    import os
+    import subprocess
+    import sys
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    (b / "probe.ngc").write_text("o<probe> sub\n(DEBUG,probe #1)\nG1 X#1 F60\no<probe> endsub\n")
+    prog = tmp_path / "p.ngc"
+    prog.write_text("o<probe> call [4]\nM2\n")
+    cmd = [sys.executable, "-m", "tiarapost", "parse", str(prog), "--summary"]
+    r = subprocess.run(cmd + ["--subroutine-path", f"{a}{os.pathsep}{b}"], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "p.ngc" not in r.stderr and "probe.ngc:2: DEBUG: probe 4.000000" in r.stderr
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert r.returncode == 1 and "unknown subroutine o<probe>" in r.stderr
+    r = subprocess.run(cmd + ["--subroutine-path", str(tmp_path / "none")], capture_output=True,
+                       text=True, cwd=tmp_path, timeout=120)
+    assert r.returncode == 2 and "not a directory" in r.stderr

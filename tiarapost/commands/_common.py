@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -50,6 +51,10 @@ def add_program_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tool-table", metavar="FILE",
                         help="LinuxCNC tool table (T1 P1 Z25.4 D6.35 ;comment, mm) for "
                              "G43/M6/M61 tool lengths")
+    parser.add_argument("--subroutine-path", action="append", metavar="DIR",
+                        help="directory searched for o<name> call files name.ngc after the "
+                             f"program's own (repeatable, or several joined by {os.pathsep!r}; "
+                             "LinuxCNC's SUBROUTINE_PATH)")
 
 
 def add_blocks_arguments(parser: argparse.ArgumentParser) -> None:
@@ -102,6 +107,12 @@ def gcode_settings(args, cfg):
         offsets.update(load_setup_file(setup))
         over["work_offsets"] = offsets
     over["tool_table"] = getattr(args, "tool_table", None)
+    dirs = [d for arg in getattr(args, "subroutine_path", None) or ()
+            for d in arg.split(os.pathsep) if d]
+    for d in dirs:
+        if not os.path.isdir(d):
+            raise UsageError(f"--subroutine-path {d}: not a directory")
+    over["subroutine_path"] = tuple(dirs) or None
     try:
         return GcodeSettings.from_machine(cfg, **over)
     except ValueError as exc:

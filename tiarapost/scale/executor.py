@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import signal
 import threading
+import warnings
 from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator, Protocol
 
@@ -99,10 +100,15 @@ class DaskExecutor:
                 raise ClusterError(f"--scheduler {scheduler!r}: {exc}") from None
         else:
             n = int(workers or os.cpu_count() or 1)
-            self.cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                        dashboard_address=None, host="127.0.0.1",
-                                        silence_logs=40)
+            with warnings.catch_warnings():   # its HTTP health port moves if 8787 is taken
+                warnings.filterwarnings("ignore", message="Port .* is already in use")
+                self.cluster = self._local(LocalCluster, n)
             self.client = Client(self.cluster)
+
+    @staticmethod
+    def _local(LocalCluster, n: int):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=None, host="127.0.0.1", silence_logs=40)
 
     def map(self, fn, items, progress=None):
         from distributed import as_completed

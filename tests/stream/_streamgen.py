@@ -46,10 +46,19 @@ def sample_chunks(n_samples: int, chunk: int = 5000, blocks: int = 7, jerk: floa
         k0 += n
 
 
+def stored(ref: dict) -> dict:
+    """``ref``'s fields as the stream stores them: on the format's grid (schema.QUANTUM)."""
+    from tiarapost.stream.schema import quantize
+
+    return {f: quantize(v, "g" if f == "G" else f)
+            if f in ("position", "velocity", "acceleration", "jerk", "G", "n") else v
+            for f, v in ref.items()}
+
+
 def make_meta(**kw) -> StreamMeta:
     base = dict(sample_period_s=T_S, jerk_mm_s3=J_PEAK, accel_mm_s2=A_PEAK, vel_mm_s=V_PEAK,
                 interpolation="joint", machine_hash="m" * 64, program_hash="p" * 64,
-                program_name="test.ngc", extra={"path_deviation_mm": 0.012, "blocks": 7},
+                program_name="test.ngc", extra={"path_deviation_mm": 0.012, "segments": 7},
                 position_range_mm=POSITION_RANGE_MM)
     base.update(kw)
     return StreamMeta(**base)

@@ -10,7 +10,7 @@ import textwrap
 
 import numpy as np
 import pytest
-from _streamgen import PROGRAM, cut, make_meta, sample_chunks
+from _streamgen import PROGRAM, cut, make_meta, sample_chunks, stored
 
 from tiarapost.errors import StreamError
 from tiarapost.machine import load_machine
@@ -97,7 +97,7 @@ def test_rename_swap_after_open_is_harmless(good_file, tmp_path):
         assert verify_stream(r).ok
         os.replace(other, good_file)              # the path now names another file
         got = _positions(r.chunks())
-    np.testing.assert_array_equal(got, ref)
+    np.testing.assert_array_equal(got, stored({"position": ref})["position"])
 
 
 def test_check_stream_returns_the_verified_open_reader(good_file):

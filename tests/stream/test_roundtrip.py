@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from _streamgen import PROGRAM, make_meta, rechunk, sample_chunks
+from _streamgen import PROGRAM, make_meta, rechunk, sample_chunks, stored
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader as McapStreamReader
 
-from tiarapost.errors import NumericalError, UsageError
+from tiarapost.errors import NumericalError, StreamError, UsageError
 from tiarapost.samples import SampleChunk
 from tiarapost.stream import open_stream, verify_stream, write_stream
 from tiarapost.stream import schema as S
@@ -29,7 +29,7 @@ def test_roundtrip_samples_and_meta(tmp_path):
     path = tmp_path / "a.mcap"
     src = list(sample_chunks(N, chunk=3333))
     summary = write_stream(path, iter(src), make_meta(), PROGRAM)
-    ref = _all(src)
+    ref = stored(_all(src))
     assert summary.samples == N and summary.bytes == os.path.getsize(path)
     assert summary.duration_s == pytest.approx((N - 1) * 0.0003)   # (samples − 1) T
     np.testing.assert_array_equal(summary.peak_jerk_mm_s3, np.abs(ref["jerk"]).max(axis=0))
@@ -89,7 +89,7 @@ def test_library_readers_read_every_message(good_file):
 def test_setpoint_cdr_layout(good_file):
     with open(good_file, "rb") as f:
         _, _, msg = next(make_reader(f).iter_messages(topics=["/setpoints"], starting_at=300000))
-    ref = _all(list(sample_chunks(N)))
+    ref = stored(_all(list(sample_chunks(N))))
     vals = struct.unpack_from("<24dIi", msg.data, 4)
     np.testing.assert_array_equal(vals[:6], ref["position"][1])
     np.testing.assert_array_equal(vals[18:24], ref["jerk"][1])
@@ -209,7 +209,8 @@ def test_any_input_chunking_round_trips(tmp_path_factory, sizes):
     write_stream(path, iter(chunks), make_meta())
     with open_stream(path) as r:
         got = list(r.chunks())
-    np.testing.assert_array_equal(np.concatenate([c.position for c in got]), whole.position)
+    np.testing.assert_array_equal(np.concatenate([c.position for c in got]),
+                                  stored({"position": whole.position})["position"])
     np.testing.assert_array_equal(np.concatenate([c.block for c in got]), whole.block)
 
 
@@ -225,3 +226,54 @@ def test_compression_pipeline_depth_does_not_change_the_file(tmp_path, monkeypat
     out = tmp_path / f"q{queue}.mcap"
     write_stream(out, iter(chunks), make_meta())
     assert out.read_bytes() == ref.read_bytes()
+
+
+def test_values_are_stored_on_the_format_grid(good_file):
+    from tiarapost.stream.schema import QUANTUM
+
+    with open_stream(good_file) as r:
+        for c in r.chunks():
+            for f in ("position", "velocity", "acceleration", "jerk"):
+                x = getattr(c, f) / QUANTUM[f]
+                np.testing.assert_array_equal(x, np.round(x), err_msg=f)
+            np.testing.assert_array_equal(c.G / QUANTUM["g"], np.round(c.G / QUANTUM["g"]))
+
+
+def test_per_block_lists_in_their_own_record(tmp_path):
+    path = tmp_path / "b.mcap"
+    rows = [{"index": i, "feed_mm_s": 10.0} for i in range(7)]
+    extra = {"deviation": {"max_mm": 0.1, "per_block_max_mm": [0.1] * 7}, "blocks": rows}
+    write_stream(path, sample_chunks(3000), make_meta(extra=extra))
+    with open_stream(path) as r:
+        assert r.meta.extra == {"deviation": {"max_mm": 0.1}}     # the small summary only
+        assert r.block_summary() == {"blocks": rows, "deviation.per_block_max_mm": [0.1] * 7}
+    assert verify_stream(path).ok
+    with open(path, "rb") as f:
+        assert sum(1 for _ in McapStreamReader(f, validate_crcs=True).records) > 3000
+    with open(path, "rb") as f:
+        names = {m.name for m in make_reader(f).get_summary().metadata_indexes}
+    assert names == {"tiarapost", "tiarapost.blocks"}
+
+
+def test_format_version_1_is_refused_with_advice(tmp_path, monkeypatch):
+    from tiarapost.stream import schema as S
+
+    path = tmp_path / "v1.mcap"
+    monkeypatch.setattr(S, "FORMAT_VERSION", 1)
+    write_stream(path, sample_chunks(3000), make_meta())
+    monkeypatch.undo()
+    with pytest.raises(StreamError, match="format version 1 .* compile the program again"):
+        open_stream(path)
+    res = verify_stream(path)
+    assert not res.ok and "format version 1" in res.problem
+
+
+def test_values_off_the_grid_are_refused(tmp_path, monkeypatch):
+    from tiarapost.stream import schema as S
+
+    path = tmp_path / "off.mcap"
+    monkeypatch.setattr(S, "quantize", lambda x, f: np.asarray(x, dtype=float))
+    write_stream(path, sample_chunks(3000), make_meta())
+    monkeypatch.undo()
+    res = verify_stream(path)
+    assert not res.ok and "not on the format's grid" in res.problem

@@ -13,6 +13,7 @@ from tiarapost.errors import StreamError
 from tiarapost.samples import SampleChunk
 from tiarapost.stream import open_stream, verify_stream, write_stream
 from tiarapost.stream import writer as W
+from tiarapost.stream.schema import QUANTUM
 from tiarapost.stream._layout import parse_layout
 
 
@@ -21,7 +22,8 @@ def test_accepts_a_good_file(good_file):
     assert res.ok, res.problem
     assert res.problem is None and res.samples == 12000 and res.chunks == 3
     assert res.duration_s == pytest.approx(3.6 - 0.0003)   # (samples − 1) T
-    assert 0 < res.max_continuity_error_mm < 1e-6
+    # the exact motion's error (< 1e-6 mm) plus the rounding of positions to their grid
+    assert 0 < res.max_continuity_error_mm < 1e-6 + QUANTUM["position"]
 
 
 @pytest.mark.parametrize("cut", [1, 8, 37, 5000, -1])
@@ -121,7 +123,7 @@ def test_cli_verify_and_info(good_file, tmp_path, capsys):
     assert main(["info", str(good_file), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
     assert info["samples"] == 12000 and info["channels"]["/setpoints"] == 12000
-    assert info["summary"] == {"path_deviation_mm": 0.012, "blocks": 7}
+    assert info["summary"] == {"path_deviation_mm": 0.012, "segments": 7}
     assert info["limits"]["jerk_mm_s3"] == 4e5 and info["program_attached"]
     assert main(["info", str(good_file)]) == 0
     assert "/tool_pose" in capsys.readouterr().out

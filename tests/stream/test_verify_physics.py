@@ -7,13 +7,14 @@ import math
 
 import numpy as np
 import pytest
-from _streamgen import T_S, cut, make_meta, sample_chunks
+from _streamgen import T_S, cut, make_meta, sample_chunks, stored
 from _streamgen import run_command as main
 
 from tiarapost.machine import bundled_machine_path, load_machine
 from tiarapost.samples import SampleChunk
 from tiarapost.stream import verify_stream, write_stream
 from tiarapost.stream import verify as V
+from tiarapost.stream.schema import QUANTUM
 
 
 def _write(tmp_path, chunks, **meta):
@@ -25,7 +26,7 @@ def _write(tmp_path, chunks, **meta):
 def test_a_stream_cut_mid_motion_is_refused(tmp_path):
     """CRCs all valid, every sample within limits, but it ends at full speed."""
     c = cut(sample_chunks(6000), 0, 4500)          # 7.5 jerk cycles: peak velocity
-    v_end = c.velocity[-1]
+    v_end = stored({"velocity": c.velocity})["velocity"][-1]   # as stored
     ax = int(np.flatnonzero(np.abs(v_end) > 1)[0])
     res = verify_stream(_write(tmp_path, [c]))
     assert not res.ok
@@ -113,8 +114,9 @@ def test_acceleration_step_beyond_the_jerk_limit_is_refused(tmp_path):
 def test_good_streams_report_their_consistency_errors(good_file):
     res = verify_stream(good_file)
     assert res.ok and res.chunks == 3 and len(res.chunk_digests) == 3
-    assert 0 < res.max_continuity_error_mm < 1e-6
-    assert res.max_velocity_error_mm_s < 1e-9             # exact integration
+    # exact integration, plus the rounding of the stored values to their grid
+    assert 0 < res.max_continuity_error_mm < 1e-6 + QUANTUM["position"] + T_S * QUANTUM["velocity"]
+    assert res.max_velocity_error_mm_s <= QUANTUM["velocity"] + T_S * QUANTUM["acceleration"]
     assert res.max_accel_step_mm_s2 == pytest.approx(2e5 * T_S)   # the generator's jerk
 
 

@@ -122,6 +122,24 @@ class StreamReader:
             return rec.data
         return None
 
+    def block_summary(self) -> dict:
+        """The compiler's per-block lists (:data:`~.schema.BLOCKS_NAME` record), parsed on
+        request only: ``{"blocks": [...], "deviation.per_block_max_mm": [...]}`` or ``{}``."""
+        import json
+
+        for m in self.layout.metadata_indexes:
+            if m.name != S.BLOCKS_NAME:
+                continue
+            try:
+                rec = _record_at(self._src, m.offset, m.length, Opcode.METADATA, Metadata,
+                                 self.layout)
+                return {k: json.loads(v) for k, v in rec.metadata.items()}
+            except StreamError as exc:
+                raise StreamError(f"{self.path}: per-block metadata: {exc}") from None
+            except (MALFORMED, ValueError) as exc:
+                raise StreamError(f"{self.path}: malformed per-block metadata ({exc})") from None
+        return {}
+
     def decoded(self, digests=None, want_digests: bool = False) -> Iterator[DecodedChunk]:
         """Every chunk decoded, in file order; with ``digests`` (one per chunk), each chunk
         read must have that digest; ``want_digests``: each DecodedChunk carries its digest.

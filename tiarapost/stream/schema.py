@@ -14,7 +14,25 @@ import numpy as np
 
 from ..errors import StreamError
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Version 2 (compact): every stored value lies on a power-of-two grid (QUANTUM), so its low
+#: mantissa bits are zero and zstd stores ≈ 40 B a sample instead of 108–163 B (version 1,
+#: full float64 noise); per-block summaries live in their own Metadata record (BLOCKS_NAME).
+QUANTUM = {"position": 2.0 ** -13,      # mm: 0.12 µm = BLU/20 (BLU 20/8192 mm), error ≤ 0.06 µm
+           "velocity": 2.0 ** -8,       # mm/s
+           "acceleration": 2.0 ** -2,   # mm/s²
+           "jerk": 1.0,                 # mm/s³
+           "g": 2.0 ** -13,             # mm (tool tip)
+           "n": 2.0 ** -30}             # tool axis (unit vector, ≈ 1e-9)
+"""The grid of each stored field (``docs/stream-format.md``, "Compact values"): a value is
+stored as ``round(x / q) · q``, exactly representable in float64. ``verify`` adds the stated
+quantisation error to every bound it checks."""
+BLOCKS_NAME = "tiarapost.blocks"
+"""Metadata record with the compiler's per-block lists (one JSON value per key), read only on
+request (``StreamReader.block_summary()``), so opening a 1M-block stream stays small."""
+#: keys of ``StreamMeta.extra`` (and of its ``deviation``) that hold one entry per block
+PER_BLOCK_KEYS = ("blocks",)
+PER_BLOCK_DEVIATION_KEYS = ("per_block_max_mm",)
 PROFILE = "ros2"  # mcap well-known profile for ros2msg/cdr
 METADATA_NAME = "tiarapost"
 ATTACHMENT_MEDIA_TYPE = "text/plain"
@@ -127,17 +145,40 @@ _FLOAT_KEYS = ("sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s")
 _STR_KEYS = ("interpolation", "machine_hash", "program_hash", "program_name", "tiarapost_version")
 
 
+def quantize(x: np.ndarray, field: str) -> np.ndarray:
+    """``x`` on the grid :data:`QUANTUM` of ``field`` (round half to even)."""
+    q = QUANTUM[field]
+    return np.round(np.asarray(x, dtype=float) / q) * q
+
+
+def split_per_block(extra: dict) -> tuple[dict, dict[str, str]]:
+    """(``extra`` without its per-block lists, those lists as the :data:`BLOCKS_NAME` record's
+    string map: key → JSON, ``deviation.`` prefixed for the deviation's)."""
+    extra = dict(extra)
+    out = {k: json.dumps(extra.pop(k), default=_json_default)
+           for k in PER_BLOCK_KEYS if k in extra}
+    dev = extra.get("deviation")
+    if isinstance(dev, dict):
+        dev = dict(dev)
+        for k in PER_BLOCK_DEVIATION_KEYS:
+            if k in dev:
+                out[f"deviation.{k}"] = json.dumps(dev.pop(k), default=_json_default)
+        extra["deviation"] = dev
+    return extra, out
+
+
 def meta_to_record(meta: StreamMeta, samples: int) -> dict[str, str]:
     """The Metadata record's string map: numbers as ``repr``, strings as they are, the travel
-    range and the compiler's ``summary`` as JSON, plus format version, period (ns), samples."""
+    range, the quantisation grid and the compiler's ``summary`` (without its per-block lists,
+    :func:`split_per_block`) as JSON, plus format version, period (ns), samples."""
     out = {"format_version": str(FORMAT_VERSION), "sample_period_ns": str(meta.period_ns),
-           "samples": str(int(samples))}
+           "samples": str(int(samples)), "quantization": json.dumps(QUANTUM)}
     out.update({k: repr(float(getattr(meta, k))) for k in _FLOAT_KEYS})
     out.update({k: str(getattr(meta, k)) for k in _STR_KEYS})
     rng = None if meta.position_range_mm is None else [
         [float(lo), float(hi)] for lo, hi in meta.position_range_mm]
     out["position_range_mm"] = json.dumps(rng)
-    out["summary"] = json.dumps(meta.extra, default=_json_default)
+    out["summary"] = json.dumps(split_per_block(meta.extra)[0], default=_json_default)
     return out
 
 
@@ -145,9 +186,16 @@ def meta_from_record(data: dict[str, str]) -> tuple[StreamMeta, int]:
     """Inverse of :func:`meta_to_record`; returns ``(meta, samples)``. Raises StreamError."""
     try:
         version = int(data["format_version"])
+        if version == 1:
+            raise StreamError("stream format version 1 (full-precision values, before the "
+                              f"compact format {FORMAT_VERSION}) is no longer read: compile "
+                              "the program again with this tiarapost")
         if version != FORMAT_VERSION:
             raise StreamError(f"unsupported stream format version {version} "
                               f"(this tiarapost reads {FORMAT_VERSION})")
+        if json.loads(data["quantization"]) != QUANTUM:
+            raise StreamError("metadata quantization is not this format's grid "
+                              f"({json.dumps(QUANTUM)})")
         kw = {k: float(data[k]) for k in _FLOAT_KEYS}
         kw.update({k: data[k] for k in _STR_KEYS})
         kw["extra"] = json.loads(data["summary"])

@@ -215,20 +215,26 @@ def _check(r: StreamReader, machine) -> dict:
     J = meta.jerk_mm_s3
     limits = {"jerk": J, "acceleration": meta.accel_mm_s2, "velocity": meta.vel_mm_s}
     slack = 1.0 + LIMIT_REL_TOL
-    lim_vec = np.repeat([limits["velocity"], limits["acceleration"], limits["jerk"]], 6) * slack
-    cont_tol = CONTINUITY_TOL_MM + J * T ** 3 / 12.0
-    vel_tol = VELOCITY_CONSISTENCY_TOL_MM_S + J * T ** 2 / 4.0 * slack
-    step_tol = ACCEL_STEP_TOL_MM_S2 + J * T * slack
+    # every stored value is the exact one rounded to its grid q (schema.QUANTUM, checked per
+    # chunk): each bound below grows by what the rounding can add, |error| ≤ q/2 a value
+    qp, qv, qa, qj = (S.QUANTUM[f] for f in _VALUE_FIELDS)
+    grid = np.repeat([1.0 / qp, 1.0 / qv, 1.0 / qa, 1.0 / qj], 6)
+    lim_vec = (np.repeat([limits["velocity"], limits["acceleration"], limits["jerk"]], 6) * slack
+               + np.repeat([qv, qa, qj], 6) / 2)
+    cont_tol = CONTINUITY_TOL_MM + J * T ** 3 / 12.0 + qp + T * qv / 2
+    vel_tol = VELOCITY_CONSISTENCY_TOL_MM_S + J * T ** 2 / 4.0 * slack + qv + T * qa / 2
+    step_tol = ACCEL_STEP_TOL_MM_S2 + J * T * slack + qa
     tol12 = np.repeat([cont_tol, vel_tol], 6)
     t_rest = REST_PERIODS * T
-    rest = (J * t_rest ** 2 / 2.0 * slack, J * t_rest * slack)
+    rest = (J * t_rest ** 2 / 2.0 * slack + qv / 2, J * t_rest * slack + qa / 2)
     next_k = 0
     prev = None
     counts = {c: 0 for c in S.CHANNELS}
     peaks = {f: np.zeros(6) for f in limits}
     worst = np.zeros(3)
     digests = []
-    lo, hi = rng[:, 0] - POSITION_RANGE_TOL_MM, rng[:, 1] + POSITION_RANGE_TOL_MM
+    lo = rng[:, 0] - POSITION_RANGE_TOL_MM - qp / 2
+    hi = rng[:, 1] + POSITION_RANGE_TOL_MM + qp / 2
     for d in r.decoded(want_digests=True):
         digests.append(d.digest)
         rows = d.setpoints
@@ -251,6 +257,12 @@ def _check(r: StreamReader, machine) -> dict:
         if not np.isfinite(X).all():
             i, c = np.argwhere(~np.isfinite(X))[0]
             raise _Fail(f"sample {next_k + int(i)}: non-finite {_VALUE_FIELDS[c // 6]}")
+        scaled = X * grid
+        off = scaled != np.round(scaled)
+        if off.any():
+            i, c = np.argwhere(off)[0]
+            raise _Fail(f"sample {next_k + int(i)}: {_VALUE_FIELDS[c // 6]} {X[i, c]!r} is not "
+                        f"on the format's grid ({S.QUANTUM[_VALUE_FIELDS[c // 6]]!r})")
         a = np.abs(X[:, 6:])
         peak = a.max(axis=0)
         for q, f in enumerate(("velocity", "acceleration", "jerk")):

@@ -34,7 +34,7 @@ from . import schema as S
 from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
-ZSTD_LEVEL = 1        # docs/stream-format.md has the level/speed/size measurements
+ZSTD_LEVEL = 3        # docs/stream-format.md has the level/speed/size measurements
 COMPRESS_QUEUE = 2    # chunks built ahead of the one being compressed (bounds memory)
 _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize
@@ -135,6 +135,9 @@ class _StreamWriter:
         n = a["block"].shape[0]
         k = np.arange(k0, k0 + n, dtype=np.uint64)
         t = k * np.uint64(self.period_ns)
+        a = dict(a)
+        for f in (*_FIELDS6, "G", "n"):      # stored on the format's grid (schema.QUANTUM)
+            a[f] = S.quantize(a[f], "g" if f == "G" else f)
         for f in self.peaks:
             p = np.max(np.abs(a[f]), axis=0)
             if not np.all(np.isfinite(p)):
@@ -333,6 +336,12 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
     rec = _record(Metadata(name=S.METADATA_NAME, metadata=S.meta_to_record(meta, samples)))
     out.write(rec)
     metadata.append(MetadataIndex(offset=offset, length=len(rec), name=S.METADATA_NAME))
+    per_block = S.split_per_block(meta.extra)[1]
+    if per_block:
+        offset = out.pos
+        rec = _record(Metadata(name=S.BLOCKS_NAME, metadata=per_block))
+        out.write(rec)
+        metadata.append(MetadataIndex(offset=offset, length=len(rec), name=S.BLOCKS_NAME))
     if program_text is not None:
         att = Attachment(create_time=0, log_time=0, name=meta.program_name or "program",
                          media_type=S.ATTACHMENT_MEDIA_TYPE, data=bytes(program_text))

@@ -124,3 +124,44 @@ def test_size_warning_before_the_work(capsys, tmp_path, monkeypatch):
     code, _, err = run(capsys, "compile", EXAMPLES / "rectangle_blended.ngc", "-o",
                        tmp_path / "o.mcap", "--quiet")
     assert code == 0 and "warning: the stream will be at least" in err
+
+
+_CAPPED = r"""
+import resource, sys
+from tiarapost.cli import main
+import tiarapost.check, tiarapost.compiler, tiarapost.stream, tiarapost.interp   # noqa: F401
+with open("/proc/self/status") as fh:
+    vm = next(int(line.split()[1]) * 1024 for line in fh if line.startswith("VmSize:"))
+cap = vm + int(sys.argv[2]) * 2**20            # address space now + the allowance
+resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
+prog = sys.argv[1]
+for argv in (["check", prog, "--json"],
+             ["compile", prog, "-o", "o.mcap", "--interpolation", "cartesian", "--json",
+              "--quiet"],
+             ["verify", "o.mcap", "--json"]):
+    code = main(argv)
+    print("EXIT", argv[0], code, file=sys.stderr)
+    if code:
+        sys.exit(code)
+"""
+
+
+def test_long_program_streams_through_check_compile_verify_under_a_memory_cap(tmp_path):
+    """40,000 short G1 blocks (1.3 M samples) through check → compile → verify with the
+    address space capped at 350 MB above the interpreter's after its imports: before the
+    check kept per-block objects and every pose (≈ 10 KB a block at its peak: 400 MB here)."""
+    import subprocess
+    import sys
+
+    n = 40_000
+    lines = ["G21 G90 G94 G64", "G0 X-100 Y-100 Z2150", "G1 F6000"]
+    x = -100.0
+    for i in range(n):
+        x += 0.5 if (i // 400) % 2 == 0 else -0.5
+        lines.append(f"X{x:.1f} Y{-100 + (i // 400) * 0.5:.1f}")
+    prog = tmp_path / "long.ngc"
+    prog.write_text("\n".join(lines + ["M30", ""]))
+    p = subprocess.run([sys.executable, "-c", _CAPPED, str(prog), "350"], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    assert "EXIT verify 0" in p.stderr and (tmp_path / "o.mcap").stat().st_size > 0

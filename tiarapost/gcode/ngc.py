@@ -135,6 +135,23 @@ class Executor:
         except LineSyntaxError as exc:
             self.report(name, lineno, text, exc)
             return None
+        if stmt.__class__ is list:        # plain words: the bulk of the slow lines, inlined
+            if not stmt:
+                return None
+            interp = self.interp
+            try:
+                blocks, stop = interp.execute(stmt, lineno, len(text) - len(text.lstrip()) + 1)
+            except LineError as exc:
+                self.report(name, lineno, text, exc)
+                self._drain(name)
+                return None
+            if interp.messages:
+                self._drain(name)
+            if blocks:
+                out.extend(blocks)
+            if stop is not None:
+                self._stop(stop)
+            return None
         if stmt is WRAPPER:
             return WRAPPER
         if stmt is None:
@@ -199,14 +216,18 @@ class Executor:
             return
         if self.interp.messages:
             self._drain(file)
-        out = self.out
         if blocks:
-            out.extend(blocks)
+            self.out.extend(blocks)
         if stop is not None:
-            if out:
-                out[-1] = replace(out[-1], stop=stop)
-            if stop in PROGRAM_END:
-                raise ProgramEnd
+            self._stop(stop)
+
+    def _stop(self, stop: str) -> None:
+        """A stop code: it marks the last block emitted before it; M2/M30 end the program."""
+        out = self.out
+        if out:
+            out[-1] = replace(out[-1], stop=stop)
+        if stop in PROGRAM_END:
+            raise ProgramEnd
 
     def _evaluate(self, stmt: Stmt, file: str, lineno: int):
         """Words ``[(LETTER, float)]`` and their ``(LETTER, column)``; assignments and messages

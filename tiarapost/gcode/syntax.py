@@ -272,7 +272,7 @@ def read_line(text: str):
     up = text.upper()
     parts = split_re.split(up)
     if ws_re.fullmatch("".join(parts[::3])) is not None:
-        return [(letter, float(num)) for letter, num in zip(parts[1::3], parts[2::3])]
+        return list(zip(parts[1::3], map(float, parts[2::3])))
     return other_words(text, up)
 
 

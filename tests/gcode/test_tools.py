@@ -149,9 +149,9 @@ def test_tool_parameters_are_live(table):
 
 
 def test_without_a_table_lengths_are_zero_with_a_note():
-    it = interp("T4 M6\nG43 H4\nG0 Z1")
+    it = interp("T4 M6\nG0 Z2\nG43 H4\nG0 Z1")
     assert it.tool == 4 and it.tool_length == 0.0
-    assert it.messages == [(1, "tool 4: no tool table given (--tool-table), tool lengths are 0")]
+    assert it.messages == [(3, "tool 4: no tool table given (--tool-table), tool lengths are 0")]
 
 
 def test_g10_l1_l10_l11(table):

@@ -89,16 +89,16 @@ def _tool_number(v, letter: str) -> int:
     return int(f)
 
 
-def lookup(it, number: int, letter: str) -> Tool:
+def lookup(it, number: int, letter: str, length_wanted: bool = True) -> Tool:
     """The table entry of tool ``number`` (tool 0 = no tool: length 0). Without a table any
-    tool has length 0 (a note says so once)."""
+    tool has length 0 (a note says so once, when a length is wanted: G43, M6 under G43)."""
     if number == 0:
         return Tool(0)
     tool = it.tools.get(number) if it.tools else None
     if tool is None:
         if it.settings.tool_table is not None:
             raise LineError(f"requested tool {number} not found in the tool table", letter)
-        if not it.warned_no_table:
+        if length_wanted and not it.warned_no_table:
             it.note(f"tool {number}: no tool table given (--tool-table), tool lengths are 0")
             it.warned_no_table = True
         return Tool(number)
@@ -115,7 +115,7 @@ def _usable(tool: Tool, letter: str) -> float:
 def select_tool(it, vals) -> None:
     """T: prepare a tool (it must be in the table when there is one)."""
     n = _tool_number(vals.pop("T"), "T")
-    lookup(it, n, "T")
+    lookup(it, n, "T", False)
     it.selected_tool = n
 
 
@@ -127,7 +127,7 @@ def change_tool(it, code: str, vals) -> None:
         if "Q" not in vals:
             raise LineError("Q word missing with M61", "M")
         n = _tool_number(vals.pop("Q"), "Q")
-        lookup(it, n, "Q")
+        lookup(it, n, "Q", False)
     else:
         n = it.selected_tool
         it.spindle = "off"

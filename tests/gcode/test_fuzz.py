@@ -180,3 +180,73 @@ def test_pieces_and_lines_give_the_same_program(lines, eol, per_piece, piece_cha
         finally:
             P.READ_CHUNK_BYTES = old
     assert got_file == want
+
+
+# -- the NGC language: parameters, expressions, O-words ---------------------------------------
+_value = st.recursive(
+    st.one_of(st.sampled_from(["1", "-2.5", "0", ".5", "#1", "#2", "#<a>", "#<_g>", "#<nope>",
+                               "##1", "#0", "#5602", "#<>", "1e3", "400"]),
+              st.integers(-10**12, 10**12).map(str)),
+    lambda inner: st.one_of(
+        st.tuples(inner, st.sampled_from(["+", "-", "*", "/", "**", "MOD", "EQ", "NE", "GT", "GE",
+                                          "LT", "LE", "AND", "OR", "XOR", "FOO", ""]), inner)
+        .map(lambda t: f"[{t[0]} {t[1]} {t[2]}]"),
+        st.tuples(st.sampled_from(["SIN", "COS", "TAN", "ASIN", "ACOS", "SQRT", "LN", "EXP", "ABS",
+                                   "FIX", "FUP", "ROUND", "-", "+", "NOPE"]), inner)
+        .map(lambda t: f"{t[0]}[{t[1]}]" if t[0].isalpha() else f"{t[0]}{t[1]}"),
+        st.tuples(inner, inner).map(lambda t: f"ATAN[{t[0]}]/[{t[1]}]"),
+        st.just("EXISTS[#<a>]")),
+    max_leaves=6)
+_ngc_line = st.one_of(
+    st.tuples(st.sampled_from(["#1", "#2", "#<a>", "#<_g>", "#[1+1]", "#5420", "#0"]), _value)
+    .map(lambda t: f"{t[0]} = {t[1]}"),
+    st.tuples(st.sampled_from(list("XYZABFGMIJ")), _value).map(lambda t: f"G1 {t[0]}{t[1]}"),
+    st.tuples(st.sampled_from(["o1", "o2", "o<s>", "o<t>"]),
+              st.sampled_from(["sub", "endsub", "call", "return", "if", "elseif", "else", "endif",
+                               "while", "endwhile", "do", "repeat", "endrepeat", "break",
+                               "continue", "bogus", ""]),
+              st.one_of(st.just(""), _value.map(lambda v: f"[{v}]")))
+    .map(lambda t: f"{t[0]} {t[1]} {t[2]}"),
+    st.sampled_from(["(DEBUG,#1 #<a> #<_g> #9999)", "(PRINT,x)", "(MSG,#1)", "M2", "%", "G1 F100",
+                     "o<s> call [1] [2]", "o1 while [#1 LT 3]", "#1 = [#1 + 1]", "o1 endwhile"]))
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(st.lists(_ngc_line, max_size=14))
+def test_ngc_soup(lines):
+    """Random programs of parameters, expressions and O-words: blocks or program errors with a
+    line and column, never another exception, never a hang (the loop limit, lowered here)."""
+    import pytest
+
+    from tiarapost.gcode import ngc
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ngc, "MAX_LOOP_ITERATIONS", 200)
+        mp.setattr(ngc, "stderr_sink", lambda *a: None)
+        text = "\n".join(lines)
+        try:
+            parse_program(text, SETTINGS, name="fuzz.ngc", sink=lambda *a: None)
+        except ProgramErrors as exc:
+            for e in exc.errors:
+                assert isinstance(e, ProgramError) and e.message
+                assert e.line >= 1 and e.column >= 1 and e.file == "fuzz.ngc"
+            str(exc)
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(st.text(alphabet=st.sampled_from(list("#[]<>=oO0123456789.+-*/ ()xgGSINatmodeqAND,\t")),
+               max_size=40))
+def test_ngc_characters(text):
+    """Any line made of the language's characters: parsed or a syntax error, never a traceback;
+    the fast routes agree with the LALR parser on it."""
+    from tiarapost.gcode.syntax import LineSyntaxError, parse_line_full, read_line
+
+    def outcome(f):
+        try:
+            return f(text)
+        except LineSyntaxError as e:
+            assert 1 <= e.column <= len(text) + 1 and e.message
+            return "error"
+
+    assert outcome(read_line).__repr__() == outcome(parse_line_full).__repr__()
+    _parse_ok_or_program_error(text)

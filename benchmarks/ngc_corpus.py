@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
+import io
 import os
 import re
 import subprocess
@@ -56,7 +58,8 @@ def evaluate(path: str) -> dict:
     if row["excluded"]:
         return row
     try:
-        ours = oracle.run_ours(path)
+        with contextlib.redirect_stderr(io.StringIO()):  # (DEBUG,…) (MSG,…) notes
+            ours = oracle.run_ours(path)
     except Exception as exc:  # noqa: BLE001 - a traceback is a finding, not the end of the run
         row["status"], row["detail"] = "crash", (f"{type(exc).__name__}: {exc} at "
                                                  f"{traceback.extract_tb(exc.__traceback__)[-1].filename.split('/')[-1]}:"

@@ -202,23 +202,75 @@ def run_file(path, subroutine_path=()) -> OracleRun:
     return _run_cached(path, st.st_size, st.st_mtime_ns, tuple(str(d) for d in subroutine_path))
 
 
-@functools.lru_cache(maxsize=None)
-def _run_cached(path: str, _size: int, _mtime: int, subroutine_path: tuple) -> OracleRun:
+CACHE_DIR = os.environ.get("TIARAPOST_RS274_CACHE") or os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "..", "..", ".pytest_cache", "rs274-oracle")
+"""rs274's raw output is kept here between runs (``.pytest_cache``, ignored by git), keyed by
+the program's bytes, the rs274 binary, the tool table and the search path (a called subroutine
+file is not in the key: the shipped ones do not change, test programs are new files)."""
+CACHE_VERSION = "1"
+
+
+def _cache_key(path: str, dirs: tuple, table: str) -> str | None:
+    import hashlib
+
+    try:
+        with open(path, "rb") as fh:
+            body = fh.read()
+        st = os.stat(RS274)
+    except OSError:
+        return None
+    h = hashlib.sha256(body)
+    h.update(repr((CACHE_VERSION, RS274, st.st_size, st.st_mtime_ns, dirs, table)).encode())
+    return h.hexdigest()
+
+
+def _raw_run(path: str, dirs: tuple) -> tuple[int, str, str]:
+    """(returncode, stdout, stderr) of rs274 on ``path``, from the cache when there."""
+    import gzip
+    import json
+
+    rs_tbl, _ = tool_tables()
+    with open(rs_tbl) as fh:
+        key = _cache_key(path, dirs, fh.read())
+    cached = os.path.join(CACHE_DIR, f"{key}.json.gz") if key else None
+    if cached and os.path.exists(cached):
+        try:
+            with gzip.open(cached, "rt") as fh:
+                d = json.load(fh)
+            return d["rc"], d["stdout"], d["stderr"]
+        except (OSError, ValueError, KeyError):
+            pass
     work = tempfile.mkdtemp(dir=_workdir())
-    dirs = (os.path.dirname(path),) + subroutine_path
     ini = os.path.join(work, "oracle.ini")
     with open(ini, "w") as fh:
         fh.write("[RS274NGC]\nPARAMETER_FILE = oracle.var\n"
                  f"SUBROUTINE_PATH = {':'.join(dirs)}\n")
-    rs_tbl, _ = tool_tables()
     try:
         out = subprocess.run([RS274, "-i", ini, "-t", rs_tbl, "-g", path], capture_output=True,
                              text=True, timeout=RS274_TIMEOUT_S, cwd=work,
                              stdin=subprocess.DEVNULL, errors="replace",
                              env=dict(os.environ, HOME=work))  # its tool data: $HOME/.tool.mmap
-        rc, stdout, err = out.returncode, out.stdout, _error(out.stderr)
+        rc, stdout, stderr = out.returncode, out.stdout, out.stderr
     except subprocess.TimeoutExpired:
-        rc, stdout, err = -1, "", f"rs274 did not finish in {RS274_TIMEOUT_S} s"
+        return -1, "", f"rs274 did not finish in {RS274_TIMEOUT_S} s"
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    if cached and rc >= 0:
+        try:
+            os.makedirs(CACHE_DIR, exist_ok=True)
+            tmp = f"{cached}.{os.getpid()}.tmp"
+            with gzip.open(tmp, "wt") as fh:
+                json.dump({"rc": rc, "stdout": stdout, "stderr": stderr}, fh)
+            os.replace(tmp, cached)
+        except OSError:
+            pass
+    return rc, stdout, stderr
+
+
+@functools.lru_cache(maxsize=None)
+def _run_cached(path: str, _size: int, _mtime: int, subroutine_path: tuple) -> OracleRun:
+    rc, stdout, stderr = _raw_run(path, (os.path.dirname(path),) + subroutine_path)
+    err = _error(stderr)
     if rc < 0 and err is None:
         err = f"rs274 crashed (signal {-rc})"
     elif rc > 128 and err is None:
@@ -576,7 +628,8 @@ SHIPPED_ROOTS = ("/usr/share/linuxcnc/ncfiles", "/usr/share/doc/linuxcnc/example
 HERE = os.path.dirname(os.path.abspath(__file__))
 OWN_PROGRAMS = os.path.join(HERE, "ngc")
 EXAMPLES = os.path.normpath(os.path.join(HERE, "..", "..", "examples"))
-_LATHE = re.compile(r"^[^(;]*\bG\s*0*(?:7|8|7[0-6](?:\.\d)?)\b(?![.\d])", re.IGNORECASE | re.MULTILINE)
+_LATHE = re.compile(r"\bG\s*0*(?:7|8|7[0-6])\b(?![.\d])", re.IGNORECASE)
+_COMMENT = re.compile(r"\([^)]*\)|;.*")
 
 
 def shipped_files() -> list[str]:
@@ -606,7 +659,7 @@ def excluded(path: str, run: OracleRun) -> str | None:
     if "STRAIGHT_PROBE" in run.calls:
         return "probing (G38.x)"
     with open(path, errors="replace") as fh:
-        if _LATHE.search(fh.read()):
+        if any(_LATHE.search(_COMMENT.sub("", line)) for line in fh):
             return "lathe program (G7/G8, G70-G76)"
     if not run.moves and run.stopped_at is None:
         return "no motion (a subroutine, macro or setup file)"

@@ -135,6 +135,7 @@ ERRORS = [
     ("G74 X1 Z-1 R1", "spindle turning clockwise in G74"),
     ("G81 X1 Z-1 R1 Q1", "Q word with no canned cycle that uses it"),
     ("G85 X1 Z-1 R1 P1", "P word with no canned cycle that uses it"),
+    ("G81 X1 Z-1 R1 I5", "I word with no G2, G3 or G87 to use it"),
 ]
 
 

@@ -1,4 +1,4 @@
-"""Feed modes G93/G94/G95 (tiarapost.gcode.feedmode) against LinuxCNC's rs274."""
+"""Feed modes G93/G94 (tiarapost.gcode.feedmode) against LinuxCNC's rs274."""
 from __future__ import annotations
 
 import math

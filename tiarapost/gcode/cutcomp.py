@@ -94,6 +94,11 @@ class CutterComp:
         self._endpoint: tuple | None = None
 
     @property
+    def queued(self) -> bool:
+        """Moves wait in the queue (their end may still change)."""
+        return bool(self._queue)
+
+    @property
     def active(self) -> bool:
         """Compensation on with a radius > 0 (moves go through :meth:`straight` / :meth:`arc`)."""
         return self.side is not None and self.radius > 0.0

@@ -135,6 +135,10 @@ def run_cycle(code: str, words: dict, ctx: CycleContext, state: CycleState):
         raise LineError("cannot use inverse time feed (G93) with canned cycles", "G")
     if ctx.cutter_comp:
         raise LineError("cannot use canned cycles with cutter compensation on", "G")
+    if code != "G87":
+        for letter in "IJK":
+            if letter in words:
+                raise LineError(f"{letter} word with no G2, G3 or G87 to use it", letter)
     for letter in "AB":
         if letter in words:
             raise LineError(f"cannot put an {letter} in a canned cycle (the rotary axes may not "

@@ -165,6 +165,10 @@ def test_refusals():
         run_cycle("G81", {"Z": -1, "R": 1}, _with(ctx, feed_mm_s=0.0), CycleState())
     with pytest.raises(LineError, match="rotary"):
         run_cycle("G81", {"Z": -1, "R": 1, "A": 5}, ctx, CycleState())
+    with pytest.raises(LineError, match="moves"):          # resource bound
+        run_cycle("G81", {"Z": -1, "R": 1, "L": 999999999}, ctx, CycleState())
+    with pytest.raises(LineError, match="moves"):
+        run_cycle("G83", {"Z": -1000, "R": 1, "Q": 1e-6}, ctx, CycleState())
 
 
 def test_offsets_and_units_map_to_frame_b():

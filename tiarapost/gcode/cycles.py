@@ -41,6 +41,9 @@ CYCLES = ("G73", "G74", "G81", "G82", "G83", "G84", "G85", "G86", "G87", "G89")
 """The canned cycles expanded here (G88 is refused, see :data:`REFUSED`)."""
 REFUSED = {"G88": "G88 (boring, the operator retracts the spindle by hand at a program stop) "
                   "cannot be run by an offline program"}
+MAX_CYCLE_MOVES = 1_000_000
+"""A cycle block that would expand into more moves than this (L repeats × pecks) is refused
+(resource bound: a million moves is a long program already)."""
 G83_RAPID_DELTA_INCH = 0.010
 """LinuxCNC's peck clearance of G73/G83 (``G83_RAPID_DELTA``), inches (0.254 mm)."""
 
@@ -193,6 +196,15 @@ def run_cycle(code: str, words: dict, ctx: CycleContext, state: CycleState):
 
     new = dict(motion=code, initial_mm=initial_mm, r=R, z=Z)
     body = _bodies(code, words, ctx, state, new, u, r, cc, lmid, (la, lb))
+    per_repeat = 8
+    words_used = f"L{repeats}"
+    if code in ("G73", "G83"):
+        per_repeat += 3 * max(0.0, (r - cc) / new["q"])
+        words_used += f" Q{new['q']:g}"
+    if repeats * per_repeat > MAX_CYCLE_MOVES:
+        raise LineError(f"{code} would make about {repeats * per_repeat:.3g} moves "
+                        f"({words_used}; at most {MAX_CYCLE_MOVES} per block)",
+                        "L" if repeats > 1 else "Q")
     moves: list[Move] = []
     here = list(pos)
 

@@ -331,6 +331,16 @@ def stop(it):
     return out
 
 
+def end_of_program(it):
+    """The file ended without M2/M30/%: the compensated moves still waiting are issued
+    (LinuxCNC stops with "file ended with no percent sign or program end" and drops them)."""
+    if not it.comp.queued:
+        return []
+    out = _issue(it, it.comp.flush())
+    _restore_programmed(it)
+    return out
+
+
 def _restore_programmed(it, a=None, b=None) -> None:
     """Back to the programmed point after issuing: targets and increments use it
     (LinuxCNC's ``program_x``; after G40 ``current_x`` becomes it as well)."""

@@ -34,8 +34,9 @@ from .codes import LineError
 
 MAX_REFINEMENTS = 40
 """Halvings of a chord's parameter interval before giving up (never reached in practice)."""
-MAX_CHORDS = 1_000_000
-"""A curve needing more chords than this at the chordal tolerance is refused."""
+MAX_CHORDS = 200_000
+"""A curve needing more chords than this at the chordal tolerance is refused (resource
+bound; a 1 m curve of 1 mm curvature radius needs ≈ 11,000 chords at 1 µm)."""
 
 
 @dataclass(frozen=True)

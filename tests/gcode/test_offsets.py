@@ -240,6 +240,9 @@ def test_g28_keeps_the_motion_mode():
 def test_g53_is_machine_coordinates_for_one_line():
     s = GcodeSettings(start_G=(0, 0, 0), work_offsets={"G54": (100.0, 0.0, 0.0)})
     assert ends("G0 X0\nG53 G0 X5\nX1", s) == [(100, 0, 0), (5, 0, 0), (101, 0, 0)]
+    # a G53 move that moves nothing makes no block (the stop goes on the block before)
+    bs = parse_program("G0 X1\nG53 G0 X1 Z0\nM0\nG0 X2", ORIGIN).blocks
+    assert [b.end.G[0] for b in bs] == [1.0, 2.0] and bs[0].stop == "M0"
 
 
 @pytest.mark.parametrize("text, fragment", [

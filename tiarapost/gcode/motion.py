@@ -94,7 +94,9 @@ class Motion:
             if not self.absolute:
                 raise LineError("cannot use G53 incremental (G91)", "G")
             if axes:
-                blocks.append(self._machine_move(motion, vals, line, column, letter))
+                b = self._machine_move(motion, vals, line, column, letter)
+                if b is not None:
+                    blocks.append(b)
         elif motion in ("G2", "G3"):
             if arcwords and not axes:
                 raise LineError(f"all axes missing with {motion}: an arc needs its end point "

@@ -60,7 +60,8 @@ def test_block_delete_and_wrapper():
     ("o1 if", 6, "need a [condition]"),
     ("o1 call [1]+[2]", 12, "after o-word"),
     ("12 X1", 1, "without a word letter"),
-    ("G1 X1 @", 7, "bad character used"),
+    ("G1 X1 &", 7, "bad character used"),
+    ("G1 X1 @", 8, "missing value after"),
     ("G1 X1 %", 7, "alone on its line"),
 ])
 def test_syntax_errors(text, column, fragment):

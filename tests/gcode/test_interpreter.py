@@ -255,8 +255,10 @@ def test_arc_errors(settings):
     assert "zero-radius arc" in e.message
     e = err("G0 X10 Y0\nG2 X0 Y10 F600", settings)
     assert "I J K or R" in e.message
-    e = err("G0 X10 Y0\nG2 I5 F600", settings)
-    assert "all axes missing" in e.message
+    e = err("G0 X10 Y0\nG2 R5 F600", settings)
+    assert "all axes missing with G2 in R format" in e.message
+    bs = run("G0 X10 Y0 Z2000\nG2 I5 F600", settings)   # I J K alone: a full circle (LinuxCNC)
+    assert bs[-1].end.G == (10.0, 0.0, 2000.0) and len(bs) > 10
     e = err("G0 X10 Y0\nG2 X0 Y10 I-10 K3 F600", settings)
     assert "K word given for an arc in the G17 plane" in e.message and e.column == 16
     e = err("G0 X10 Y0\nG2 X0 Y10 I-10 R3 F600", settings)
@@ -279,7 +281,7 @@ def test_arc_errors(settings):
     ("G1 X1 F-3", 1, 7, "negative F word used"),
     ("G4", 1, 1, "dwell time P word missing with G4"),
     ("G4 P-1", 1, 4, "negative P"),
-    ("G1 X1 P3 F60", 1, 7, "P word with no G4, G10, G64"),
+    ("G1 X1 P3 F60", 1, 7, "P word with no G2, G3, G4, G10, G64"),
     ("G7", 1, 1, "G7 refused: lathe diameter mode"),
     ("G93 G1 X1 F1", 1, 1, "G93 not supported (inverse time feed)"),
     ("G1 G95 X1 F1", 1, 4, "G95 refused: feed per revolution"),

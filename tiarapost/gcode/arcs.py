@@ -91,8 +91,10 @@ def arc_centre(plane: str, ccw: bool, start, end, offsets, radius, inches: bool)
     return c1, c2, r1, r2
 
 
-def linearise(plane: str, ccw: bool, start, end, centre_radii, tol_mm: float) -> np.ndarray:
-    """Chord end points of an arc (helical if the normal coordinate changes).
+def linearise(plane: str, ccw: bool, start, end, centre_radii, tol_mm: float,
+              turns: int = 1) -> np.ndarray:
+    """Chord end points of an arc (helical if the normal coordinate changes); ``turns`` > 1
+    (G2/G3 P, LinuxCNC) adds ``turns − 1`` full turns to the sweep.
 
     Returns
     -------
@@ -110,6 +112,8 @@ def linearise(plane: str, ccw: bool, start, end, centre_radii, tol_mm: float) ->
     elif a1 >= a0:
         a1 -= 2 * math.pi
     sweep = a1 - a0
+    if turns > 1:
+        sweep += math.copysign(2 * math.pi * (turns - 1), sweep)
     r = max(r1, r2)
     phi = 2 * math.acos(1 - tol_mm / r) if tol_mm < r else MAX_CHORD_ANGLE_RAD
     n = max(1, math.ceil(abs(sweep) / min(phi, MAX_CHORD_ANGLE_RAD) - 1e-9))

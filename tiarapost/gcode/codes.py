@@ -100,7 +100,8 @@ OTHER_DIALECTS = {
 }
 """Codes of other controllers that users meet, with a message saying what they are."""
 
-SUPPORTED_LETTERS = frozenset("ABCDFGHIJKLMNPQRSTXYZ")
+SUPPORTED_LETTERS = frozenset("ABCDFGHIJKLMNPQRSTXYZ@^")
+"""Word letters the interpreter takes (``@`` ``^``: LinuxCNC's polar distance and angle)."""
 SPINDLE = {"M3": "cw", "M4": "ccw", "M5": "off"}
 G_TOLERANCE = 0.001
 """A G number times 10 within this of an integer is that code (LinuxCNC ``read_g``): G1.0001

@@ -180,6 +180,8 @@ class Interpreter(Motion):
             offsets.store_home(self, nonmodal)
         elif nonmodal in ("G92.1", "G92.2", "G92.3"):
             offsets.g92(self, vals, nonmodal)
+        if "@" in vals or "^" in vals:
+            self._polar(vals, nonmodal == "G53")
         self._unused(vals, motion)
         self._motion(motion, "motion" in codes, nonmodal == "G53", vals, blocks, line, column)
         return blocks, (mc.get("stopping") if mc else None)
@@ -188,7 +190,7 @@ class Interpreter(Motion):
         """Words no code of the line used (LinuxCNC's "X word with no … to use it")."""
         for w, users in _WORD_USERS.items():
             if w in vals:
-                if w == "R" and motion in ("G2", "G3"):
+                if w in "RP" and motion in ("G2", "G3"):
                     continue
                 raise LineError(f"{w} word with no {users} to use it", w)
 
@@ -385,6 +387,6 @@ _FAST_G = {"0": "G0", "1": "G1", "00": "G0", "01": "G1", 0.0: "G0", 1.0: "G1"}
 """G numbers of a line that :meth:`Interpreter.execute` runs by :meth:`Interpreter.fast`."""
 _ARC_WORDS = frozenset("IJKR")
 _AXIS_NONMODAL = ("G10", "G28", "G30", "G52", "G92")
-_WORD_USERS = {"P": "G4, G10, G64, M50–M53 or M100–M199", "L": "G10",
+_WORD_USERS = {"P": "G2, G3, G4, G10, G64, M50–M53 or M100–M199", "L": "G10",
                "H": "G43 or G43.2", "D": "G96", "Q": "G64, M61 or M100–M199",
                "R": "G2, G3 or G10 L2"}

@@ -98,11 +98,14 @@ class Motion:
                 if b is not None:
                     blocks.append(b)
         elif motion in ("G2", "G3"):
-            if arcwords and not axes:
-                raise LineError(f"all axes missing with {motion}: an arc needs its end point "
-                                f"(for a full circle give the start point)", min(arcwords))
-            if axes:
-                blocks.extend(self._arc(motion, vals, arcwords, line, column, letter))
+            if "R" in arcwords and not axes:
+                raise LineError(f"all axes missing with {motion} in R format: an arc needs "
+                                f"its end point (a full circle needs I J K)", "R")
+            if axes or arcwords:     # I J K alone: a full circle (LinuxCNC)
+                blocks.extend(self._arc(motion, vals, arcwords, line, column,
+                                        letter or min(arcwords)))
+            elif "P" in vals:
+                raise LineError(f"P word with {motion} but no arc", "P")
         else:
             if arcwords:
                 w = sorted(arcwords)[0]
@@ -115,7 +118,36 @@ class Motion:
                 if b is not None:
                     blocks.append(b)
 
-    def emit_moves(self, moves, line, column, kind_of_feed="linear"):
+    def _polar(self, vals, g53):
+        """@ (distance) and ^ (angle, deg) → X Y words: polar coordinates of the XY plane
+        about the program origin; in G91 both are increments of the current point's polar
+        coordinates (LinuxCNC, interp_find.cc)."""
+        if g53:
+            raise LineError("cannot use polar coordinates with G53", "@" if "@" in vals else "^")
+        for w in ("X", "Y"):
+            if w in vals:
+                raise LineError(f"cannot specify both polar coordinate and {w} word", w)
+        u = self.unit
+        p = offsets.to_program(self)
+        x, y = p[0] / u, p[1] / u
+        r, th = math.hypot(x, y), math.degrees(math.atan2(y, x))
+        dr = float(vals.pop("@")) if "@" in vals else None
+        dth = float(vals.pop("^")) if "^" in vals else None
+        if self.absolute:
+            if dth is None and r == 0.0:
+                raise LineError("must specify angle in polar coordinate if at the origin", "@")
+            r = r if dr is None else dr
+            th = th if dth is None else dth
+        else:
+            r += dr or 0.0
+            th += dth or 0.0
+        nx, ny = r * math.cos(math.radians(th)), r * math.sin(math.radians(th))
+        if self.absolute:
+            vals["X"], vals["Y"] = nx, ny
+        else:
+            vals["X"], vals["Y"] = nx - x, ny - y
+
+    def emit_moves(self, moves, line, column):
         """Blocks of :class:`~.moves.Move` steps (tip, mm, frame B; tool axis unchanged) in
         the state in force — the interface of the expanding codes (canned cycles …)."""
         blocks = []
@@ -282,12 +314,19 @@ class Motion:
                 c3 = (self.pos[0] + dx, self.pos[1] + dy, self.pos[2] + o[2])
             centre = (c3[i1], c3[i2])
             radius = None
+        turns = 1
+        if "P" in vals:
+            p = float(vals.pop("P"))
+            if p != int(p) or p < 1:
+                raise LineError(f"P value not an integer ≥ 1 with {motion} (the number of "
+                                f"turns)", "P")
+            turns = int(p)
         try:
             cr = arc_centre(self.plane, ccw, self.pos, end, centre, radius, self.unit != 1.0)
         except ArcError as exc:
             letter = exc.letter if exc.letter != "IJK" else (l1 if l1 in vals else l2)
             raise LineError(str(exc), letter) from None
-        fr, pts = linearise(self.plane, ccw, self.pos, end, cr, self.chordal)
+        fr, pts = linearise(self.plane, ccw, self.pos, end, cr, self.chordal, turns)
         a0, b0 = self.a, self.b
         rot = a != a0 or b != b0
         blocks = []

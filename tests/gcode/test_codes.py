@@ -181,3 +181,20 @@ def test_any_line_of_codes_is_run_or_refused_with_a_line_error(lines):
             continue
         for b in blocks:
             assert all(map(lambda v: v == v, b.end.G)) and len(b.end.n) == 3
+
+
+@needs_rs274
+def test_m70_m71_m72_match_rs274(tmp_path):
+    from .test_offsets import against_rs274
+
+    against_rs274("G21 F200 G90\nG0 X0 Y0 Z0\nM70\nF50 G91 G20\nM72\nG1 X1\nF20\nM71\nG1 X2\n"
+                  "M70\nG10 L2 P2 X5\nG55 G91 G17\nM72\nG1 X3\nM2\n", tmp_path, 3)
+
+
+def test_modal_state_save_restore():
+    it = interp("G21 F600 G90 S100 M3 M8\nM70\nG20 G91 F10 G55 G64 S5 M5 M9 G18\nM72")
+    assert (it.unit, it.absolute, it.feed, it.cs, it.blend, it.rpm, it.spindle, it.coolant,
+            it.plane) == (1.0, True, 10.0, 1, "exact", 100.0, "cw", "flood", "G17")
+    it.execute([("M", "71")], 5, 1)
+    with pytest.raises(Exception, match="missing M70"):
+        it.execute([("M", "72")], 6, 1)

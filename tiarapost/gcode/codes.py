@@ -88,7 +88,7 @@ NOT_YET = {c: "canned cycles" for c in ("G73", "G74", "G81", "G82", "G83", "G84"
 NOT_YET.update({c: "splines" for c in ("G5", "G5.1", "G5.2", "G5.3")})
 NOT_YET.update({c: "cutter radius compensation" for c in ("G41", "G42", "G41.1", "G42.1")})
 NOT_YET["G93"] = "inverse time feed"
-NOT_YET.update({c: "modal state save/restore" for c in ("M70", "M71", "M72", "M73")})
+NOT_YET["M73"] = "modal state saved for the subroutine's return"
 NOT_YET.update({c: "Fanuc-style subprograms" for c in ("M98", "M99")})
 """LinuxCNC codes that are not (yet) run here: "<code> not supported (<what>)". The modules
 that add them (cycles, splines, cutter compensation, the language layer) remove their entry."""

@@ -33,7 +33,7 @@ class Interpreter(Motion):
                  "ijk_absolute", "offset", "blend", "tolerance", "feed", "spindle", "rpm", "tool",
                  "selected_tool", "index", "rapid", "chordal", "params", "messages", "cs", "g5x",
                  "rot", "g92", "simple", "tools", "tool_length", "tlo_mode", "warned_no_table",
-                 "coolant", "css", "css_mode", "overrides", "line")
+                 "coolant", "css", "css_mode", "overrides", "line", "saved_state")
 
     def __init__(self, settings):
         self.settings = settings
@@ -66,6 +66,7 @@ class Interpreter(Motion):
         self.coolant = "off"
         self.css = 0.0
         self.css_mode = False
+        self.saved_state = None
         self.overrides = "feed spindle feed_hold"
         self.params = Parameters()
         self.params.live = self._live

@@ -5,8 +5,8 @@ state (``Block.spindle``, ``spindle_rpm``, ``css_m_min``, ``coolant``, ``overrid
 """
 from __future__ import annotations
 
+from . import offsets, tools
 from .codes import SPINDLE, LineError
-from . import tools
 
 M_PER_FOOT = 0.3048
 OVERRIDES = ("feed", "spindle", "feed_hold", "adaptive")
@@ -58,6 +58,9 @@ def m_codes(it, mc, vals) -> None:
     c = mc.get("spindle")
     if c:
         it.spindle = SPINDLE[c]
+    c = mc.get("modal state")
+    if c:
+        modal_state(it, c)
     c = mc.get("coolant")
     if c:
         on = set() if c == "M9" or it.coolant == "off" else set(it.coolant.split("+"))
@@ -77,3 +80,28 @@ def m_codes(it, mc, vals) -> None:
     if c:
         args = " ".join(f"{w}{float(vals.pop(w)):g}" for w in ("P", "Q") if w in vals)
         it.note(f"{c}{' ' + args if args else ''}: user M-code reported, not run")
+
+
+SAVED = ("unit", "plane", "absolute", "ijk_absolute", "cs", "blend", "tolerance", "feed",
+         "rpm", "css", "css_mode", "spindle", "coolant", "overrides")
+"""The modal state M70 saves and M72 restores (LinuxCNC: units, plane, distance modes, feed
+mode, coordinate system, path control, spindle speed mode, spindle, coolant, F and S; not
+the motion mode, not the position)."""
+
+
+def modal_state(it, code: str) -> None:
+    """M70 save, M71 invalidate, M72 restore (M73, saved for a subroutine's return, belongs to
+    the call stack of the language layer)."""
+    if code == "M70":
+        it.saved_state = {k: getattr(it, k) for k in SAVED}
+    elif code == "M71":
+        it.saved_state = None
+    else:
+        if it.saved_state is None:
+            raise LineError("cannot restore context from invalid stack frame - missing M70?",
+                            "M")
+        for k, v in it.saved_state.items():
+            if k == "cs":
+                offsets.select(it, v)
+            else:
+                setattr(it, k, v)

@@ -109,14 +109,16 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
     dyn = m.dynamics
     print(f"{'CAM program':24s} {'blocks':>6s} {'cart s':>8s} {'joint s':>8s} {'c/j':>5s} "
           f"{'bound s':>8s} {'c/bnd':>5s} {'dev mm':>9s} {'P mm':>6s} {'|j|/J':>5s} "
-          f"{'|a|/A':>5s} {'|v|/V':>5s} {'>=95%F':>6s} {'cmp xRT':>7s}  warning")
+          f"{'|a|/A':>5s} {'|v|/V':>5s} {'>=95%F':>6s} {'cmp xRT':>7s} {'cpu xRT':>7s}  warning")
     with tempfile.TemporaryDirectory() as tmp:
         for f in cam_programs(tmp):
             blocks = tuple(load_program(f, st).blocks)
-            best = None
+            best, cpu = None, np.inf
             for _ in range(max(1, repeat)):
+                c0 = time.process_time()
                 r = compile_program(m, blocks, os.path.join(tmp, "c.mcap"),
                                     program_name=os.path.basename(f), program_text=None)
+                cpu = min(cpu, time.process_time() - c0)
                 best = r if best is None or r.elapsed_s < best.elapsed_s else best
             ji = JointInterpolator(lambda G, n: inverse(m, G, n).slides, lim)
             _drain(ji, list(blocks))
@@ -130,10 +132,11 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
                   f"{tc / tj:5.2f} {tb:8.2f} {tc / tb:5.2f} {best.deviation['max_mm']:9.2e} "
                   f"{tol:6.3g} {pk[0]:5.2f} {pk[1]:5.2f} {pk[2]:5.2f} "
                   f"{best.feed.get('full_feed_fraction', np.nan):6.1%} "
-                  f"{tc / best.elapsed_s:7.0f}  {'slow' if best.warnings else ''}")
+                  f"{tc / best.elapsed_s:7.0f} {tc / cpu:7.0f}  {'slow' if best.warnings else ''}")
     print("targets: c/j <= 1.10, c/bnd <= 1.30, dev <= P (every sample), peaks <= 1, "
-          ">=95%F = fraction of feed-move time at >= 95 % of F, cmp xRT >= 100 (best of "
-          "--repeat); bound = toppra without jerk on the cartesian path")
+          ">=95%F = fraction of feed-move time at >= 95 % of F, cmp xRT >= 100 (wall, best of "
+          "--repeat; cpu xRT: per CPU second of the process, both threads, which a shared "
+          "machine's load does not change); bound = toppra without jerk on the cartesian path")
 
 
 def generated_blocks() -> list[Block]:

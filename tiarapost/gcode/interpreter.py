@@ -21,8 +21,10 @@ from ..blocks import Block, Pose
 from . import modal, offsets, tools
 from .arcs import MM_PER_INCH
 from .codes import SUPPORTED_LETTERS, LineError, gcodes, mcodes
-from .motion import Motion, make_block, make_pose, tilts_of, tool_axis  # noqa: F401 (API)
+from .motion import Motion, make_block, make_pose, tilts_of, tool_axis
 from .params import Parameters
+
+__all__ = ["Interpreter", "LineError", "make_block", "make_pose", "tilts_of", "tool_axis"]
 
 _new = object.__new__
 

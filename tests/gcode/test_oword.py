@@ -214,3 +214,15 @@ def test_cli_subroutine_path(tmp_path):
     r = subprocess.run(cmd + ["--subroutine-path", str(tmp_path / "none")], capture_output=True,
                        text=True, cwd=tmp_path, timeout=120)
     assert r.returncode == 2 and "not a directory" in r.stderr
+
+
+def test_else_if_with_a_blank_is_elseif():
+    """LinuxCNC drops the blanks of a line: ``o1 else if`` is ``o1 elseif`` (shipped macros)."""
+    assert messages("o1 if [0]\no1 else if [1]\n(DEBUG,e)\no1 endif\n") == ["e"]
+
+
+def test_a_loop_is_left_after_an_iteration_with_an_error():
+    """A refused line in a loop that waits for it (probing) must not spin to the limit."""
+    blocks, msgs, errors = run("#1 = 1\no1 while [#1 NE 0]\nG38.2 Z-1 F10\no1 endwhile\n"
+                               "(DEBUG,after)\n")
+    assert len(errors) == 1 and errors[0].line == 3 and msgs == [("DEBUG", "after")]

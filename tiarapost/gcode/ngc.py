@@ -90,9 +90,13 @@ class Executor:
         dirs = [os.path.dirname(os.path.abspath(self.path))] if self.path else []
         self.dirs = dirs + list(settings.subroutine_path)
         self._scanned: set[str] = set()
+        self.failures = 0
+        """Errors met so far (repeats included): a loop is left after an iteration with one."""
 
     # -- errors and messages ----------------------------------------------------------------
     def report(self, file, lineno, text, exc, cols=None) -> None:
+        """Record the error of a line (once: a loop may meet it again); at MAX_ERRORS, stop."""
+        self.failures += 1
         err = line_error(file, lineno, text, exc, cols)
         key = (err.file, err.line, err.column, err.message)
         if key in self._seen:
@@ -389,6 +393,7 @@ class Executor:
                     ow.column, f"{ow.label} {kw} ran {MAX_LOOP_ITERATIONS} iterations without "
                     f"ending (the iteration limit of a loop)"))
                 return
+            failures = self.failures
             try:
                 self.run_range(body, k + 1, end)
             except _Break as b:
@@ -396,6 +401,8 @@ class Executor:
                     raise
                 if b.kw == "break":
                     return
+            if self.failures != failures:
+                return            # an error in the body: the loop is left (reported once)
             if kw == "do":
                 c = self._cond(body, end)
                 if not c:

@@ -121,7 +121,8 @@ def statement_of(line: Tree):
             return Stmt(oword=OWord(_o_name(o.children[0]), "", [], o.children[0].column))
         name, kw = o.children[0], o.children[1]
         args = [value_of(c) for c in o.children[2:]]
-        return Stmt(oword=OWord(_o_name(name), str(kw).lower(), args, name.column))
+        kw = "".join(str(kw).split()).lower()       # "else if" = "elseif", as LinuxCNC reads it
+        return Stmt(oword=OWord(_o_name(name), kw, args, name.column))
     words, assigns, messages = [], [], []
     for child in line.children:
         if isinstance(child, Token):

@@ -114,7 +114,8 @@ def _error(stderr: str) -> str | None:
 class Arc:
     """Geometry of an ARC_FEED, machine coordinates, mm: start and end point, centre (in the
     start's plane), unit normal of the plane, signed sweep (rad, positive = CCW about the
-    normal, turns included), start and end radius."""
+    normal, turns included), start and end radius, and the print precision of the start (the
+    previous move's, which may have been printed in other units)."""
 
     start_mm: tuple
     center_mm: tuple
@@ -122,6 +123,7 @@ class Arc:
     sweep_rad: float
     r_start_mm: float
     r_end_mm: float
+    start_tol_mm: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -295,6 +297,7 @@ def parse_canon(stdout: str):
     feed = 0.0
     plane = PLANE_AXES["CANON_PLANE_XY"]
     pos = np.zeros(3)          # machine mm
+    pos_tol = 0.0
     ab = np.zeros(2)
     moves, calls, stopped = [], set(), None
 
@@ -368,17 +371,18 @@ def parse_canon(stdout: str):
                     sweep = math.copysign(2 * math.pi, turns)
                 sweep += math.copysign(2 * math.pi * (abs(turns) - 1), turns)
                 arc = Arc(tuple(pos), tuple(cen), tuple(normal), sweep,
-                          float(np.linalg.norm(u)), float(np.linalg.norm(w)))
+                          float(np.linalg.norm(u)), float(np.linalg.norm(w)), pos_tol)
                 kind = "arc"
             else:
                 end = to_machine(np.array(v[:3]))
                 a, b, c = v[3:6]
                 kind = "rapid" if call == "STRAIGHT_TRAVERSE" else "linear"
             new_ab = np.array([a + g92[3] + g5x[3], b + g92[4] + g5x[4]])
+            tol = tol_of(end)
             moves.append(Move(kind, lineno, tuple(end), tuple(new_ab), c + g92[5] + g5x[5],
-                              None if kind == "rapid" else feed, tol_of(end), tuple(tool), arc,
+                              None if kind == "rapid" else feed, tol, tuple(tool), arc,
                               raw.strip()))
-            pos, ab = end, new_ab
+            pos, ab, pos_tol = end, new_ab, tol
         elif call in ("NURBS_FEED", "STRAIGHT_PROBE", "RIGID_TAP", "SPLINE_FEED"):
             stopped = call
     return moves, calls, stopped
@@ -532,8 +536,9 @@ def _match_arc(mv: Move, ours, j: int, chordal_tolerance_mm: float):
     e = np.asarray(mv.end_mm)
     total = abs(arc.sweep_rad)
     radius = max(arc.r_start_mm, arc.r_end_mm, 1e-9)
-    ang_tol = 4 * mv.tol_mm / radius + 1e-9  # end and centre are rounded
-    r_tol = 3 * mv.tol_mm + 1e-9
+    t = max(mv.tol_mm, arc.start_tol_mm)
+    ang_tol = 4 * t / radius + 1e-9  # start, end and centre are rounded
+    r_tol = 5 * t + 1e-9  # a chord end vs the printed start, end and centre
     # between the ends the fraction of the sweep is known to ang_tol / total only
     frac_tol = ang_tol / total if total else 1.0
     dr_tol = abs(arc.r_end_mm - arc.r_start_mm) * frac_tol

@@ -8,6 +8,7 @@ unsupported feature; a file it accepts and that differs fails. Skipped where rs2
 """
 from __future__ import annotations
 
+import math
 import os
 import sys
 
@@ -141,3 +142,88 @@ def test_compare_reports_a_wrong_end_point(tmp_path):
     c.write_text("G21 G1 X1 Y1 F60\nG3 X3 Y1 I1 J0\nM2\n")     # the other way round
     res = oracle.compare(run, oracle.run_ours(c).blocks)
     assert not res.ok and "sweep" in res.mismatches[0]
+
+
+# --- random programs ------------------------------------------------------------------------
+
+_PLANES = {"G17": ("XY", "IJ", "Z"), "G18": ("ZX", "KI", "Y"), "G19": ("YZ", "JK", "X")}
+
+
+def random_program(seed: int, n: int = 150) -> str:
+    """A random mill program: G0/G1 with tilts, IJK and R arcs in the three planes (helical
+    now and then), G90/G91, G20/G21 switches with F on the same line, feed changes."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    lines = ["G21 G90 G17 G94 F600", "G0 X0 Y0 Z0"]
+    pos = {"X": 0.0, "Y": 0.0, "Z": 0.0}
+    unit, inc = 1.0, False
+
+    def num(v_mm: float) -> str:
+        return f"{v_mm / unit:.4f}"
+
+    for _ in range(n):
+        r = rng.random()
+        if r < 0.05:
+            unit = 25.4 if unit == 1.0 else 1.0
+            f = rng.uniform(5, 40) if unit == 25.4 else rng.uniform(100, 1500)
+            lines.append(f"{'G20' if unit == 25.4 else 'G21'} F{f:.3f}")   # F before the unit
+            continue
+        if r < 0.10:
+            inc = not inc
+            lines.append("G91" if inc else "G90")
+            continue
+        if r < 0.15:
+            lines.append(f"F{rng.uniform(50, 2000) / unit:.3f}")
+            continue
+        if r < 0.55:
+            target = {k: pos[k] + rng.uniform(-30, 30) for k in "XYZ" if rng.random() < 0.7}
+            words = " ".join(f"{k}{num(v - pos[k] if inc else v)}" for k, v in target.items())
+            tilt = ""
+            if rng.random() < 0.3:
+                tilt = f" A{rng.uniform(-10, 10):.3f} B{rng.uniform(-10, 10):.3f}"
+                if inc:   # incremental tilts: keep them small
+                    tilt = f" A{rng.uniform(-1, 1):.3f} B{rng.uniform(-1, 1):.3f}"
+            lines.append(f"{'G0' if rng.random() < 0.3 else 'G1'} {words}{tilt}".rstrip())
+            # the rounded value is what both read
+            for k, v in target.items():
+                written = float(num(v - pos[k] if inc else v)) * unit
+                pos[k] = pos[k] + written if inc else written
+            continue
+        plane = rng.choice(list(_PLANES))
+        (a1, a2), (o1, o2), ax = _PLANES[plane][0], _PLANES[plane][1], _PLANES[plane][2]
+        radius = rng.uniform(1, 25)
+        phi0 = rng.uniform(0, 2 * np.pi)
+        c1 = pos[a1] - radius * np.cos(phi0)
+        c2 = pos[a2] - radius * np.sin(phi0)
+        phi1 = phi0 + rng.uniform(-2 * np.pi, 2 * np.pi)
+        e = {a1: c1 + radius * np.cos(phi1), a2: c2 + radius * np.sin(phi1)}
+        if rng.random() < 0.3:
+            e[ax] = pos[ax] + rng.uniform(-5, 5)
+        code = "G2" if rng.random() < 0.5 else "G3"
+        words = " ".join(f"{k}{num(v - pos[k] if inc else v)}" for k, v in e.items())
+        written = {k: float(num(v - pos[k] if inc else v)) * unit for k, v in e.items()}
+        new = {k: (pos[k] + w if inc else w) for k, w in written.items()}
+        if rng.random() < 0.3:
+            chord = math.dist((pos[a1], pos[a2]), (new[a1], new[a2]))
+            rr = max(radius, chord / 2 + 0.01)
+            lines.append(f"{plane} {code} {words} R{num(rr if rng.random() < 0.6 else -rr)}")
+        else:
+            lines.append(f"{plane} {code} {words} {o1}{num(c1 - pos[a1])} {o2}{num(c2 - pos[a2])}")
+        pos.update(new)
+    lines += ["G90 G21 G17 G0 Z10", "M2"]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_random_program_matches_rs274(seed, tmp_path):
+    path = tmp_path / f"random{seed}.ngc"
+    path.write_text(random_program(seed))
+    run = oracle.run_file(path)
+    assert run.ran_to_end, f"rs274: {run.error}"
+    ours = oracle.run_ours(path)
+    assert ours.blocks is not None, ours.error
+    res = oracle.compare(run, ours.blocks, ours.chordal_tolerance_mm, controlled=True)
+    assert res.ok, (f"seed {seed}: {res.n_mismatched} of {len(run.moves)} moves differ:\n"
+                    + "\n".join(res.mismatches))
+    assert res.matched > 100

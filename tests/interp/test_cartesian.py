@@ -125,9 +125,9 @@ def test_g61_tiny_blocks_close_to_joint_mode_time():
 
 
 def test_corner_g64_p_bounded_and_no_stop():
-    """A 90° corner with a tolerance large enough to be worth blending (P0.5: crossed at ≈ 40
-    mm/s); with P0.05 stopping is faster (1.60 vs 1.71 s) and it stops (test_cartesian_feed)."""
-    P = 0.5
+    """A 90° corner with a tolerance large enough to be worth blending (P2); with P0.05 or P0.5
+    stopping is faster (1.598 vs 1.71 / 1.613 s) and it stops (test_cartesian_feed)."""
+    P = 2.0
     corner = np.array([50.0, 0.0, 2100.0])
     blocks = polyline([(0, 0, 2100), corner, (50, 50, 2100)], 64.0, tol=P)
     ci, s = run(blocks)

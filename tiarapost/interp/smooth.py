@@ -45,8 +45,9 @@ CORNER_ACCEL_FRACTION = 0.7 * 1.3**2
 CORNER_JERK_FRACTION = 0.3 * 1.3**3
 #: ... and the filtered profile's path acceleration (lookahead.ALPHA_S)
 CORNER_PATH_ACCEL_FRACTION = 0.2
-#: a blend slower than this fraction of the S-curve speed on its shorter block is a stop
-CORNER_KEEP_FRACTION = 0.7
+#: a blend slower than this fraction of the S-curve speed on its shorter block is a stop (1.0:
+#: 3–6 % faster than 0.7 on random sharp moves, equal elsewhere; 0.5 and 0.3 were slower)
+CORNER_KEEP_FRACTION = 1.0
 
 _U = np.linspace(0.0, 1.0, CHECK_POINTS)
 _BERN = np.stack([np.array([1, 5, 10, 10, 5, 1])[i] * _U**i * (1 - _U)**(5 - i)

@@ -76,6 +76,10 @@ def evaluate(path: str) -> dict:
         row["status"] = "matched"
         if run.stopped_at:
             row["detail"] = f"compared up to rs274's first {run.stopped_at}"
+    elif oracle.by_design(path):
+        row["status"] = "differs by design"
+        row["detail"] = (f"{oracle.by_design(path)}; {res.n_mismatched} moves differ, first: "
+                         f"{res.mismatches[0]}")
     else:
         row["status"] = "mismatched"
         row["detail"] = f"{res.n_mismatched} moves differ; first: {res.mismatches[0]}"
@@ -99,7 +103,7 @@ def report(rows: list[dict], title: str, listing: bool) -> float | None:
     n = len(rows)
     corpus = [r for r in rows if not r["excluded"]]
     by = collections.Counter(r["status"] for r in corpus)
-    accepted = by["matched"] + by["mismatched"]
+    accepted = by["matched"] + by["mismatched"] + by["differs by design"]
     share = accepted / len(corpus) if corpus else None
     print(f"\n## {title}\n")
     print("| | files |\n|---|---|")
@@ -110,6 +114,7 @@ def report(rows: list[dict], title: str, listing: bool) -> float | None:
     print(f"| … and matches rs274 on every move | {by['matched']} "
           f"({sum(r.get('matched_moves', 0) for r in corpus if r['status'] == 'matched')} moves) |")
     print(f"| … and differs | {by['mismatched']} |")
+    print(f"| … and differs by design | {by['differs by design']} |")
     print(f"| rejected, naming an unsupported feature | {by['rejected (unsupported)']} |")
     print(f"| rejected, other message | {by['rejected (other)']} |")
     print(f"| traceback (a bug) | {by['crash']} |")
@@ -117,7 +122,7 @@ def report(rows: list[dict], title: str, listing: bool) -> float | None:
     for r in corpus:
         if r["status"] not in ("matched",):
             key = r["detail"] if r["status"] == "crash" else _reason_key(r["detail"])
-            if r["status"] == "mismatched":
+            if r["status"] in ("mismatched", "differs by design"):
                 key = "differs from rs274"
             groups[(r["status"], key)].append(r)
     if groups:

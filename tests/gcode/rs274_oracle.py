@@ -637,6 +637,25 @@ _LATHE = re.compile(r"\bG\s*0*(?:7|8|7[0-6])\b(?![.\d])", re.IGNORECASE)
 _COMMENT = re.compile(r"\([^)]*\)|;.*")
 
 
+BY_DESIGN = {
+    "ncfiles/skeleton.ngc": "a tool length change (T1 M6 G43 H1, G49) followed by moves that do "
+                            "not name Z: tiarapost's tool points along +n, LinuxCNC's along -Z, so "
+                            "the programmed tip moves the other way (docs/gcode.md, Tools); "
+                            "standalone rs274 also keeps the tip where it was after an M6 on the "
+                            "G43 line",
+}
+"""Shipped files whose difference from rs274 is by design (key: path under /usr/share/linuxcnc
+or /usr/share/doc/linuxcnc/examples), with the reason."""
+
+
+def by_design(path: str) -> str | None:
+    """Why ``path`` differs from rs274 by design, or ``None``."""
+    for key, why in BY_DESIGN.items():
+        if path.endswith("/" + key):
+            return why
+    return None
+
+
 def shipped_files() -> list[str]:
     """Every ``.ngc`` / ``.nc`` file under :data:`SHIPPED_ROOTS`, sorted."""
     out = []

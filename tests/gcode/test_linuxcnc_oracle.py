@@ -75,6 +75,9 @@ def _check(path: str, shipped: bool) -> None:
     res = oracle.compare(run, ours.blocks, ours.chordal_tolerance_mm, controlled=True)
     if not res.ok and gap:
         pytest.xfail(f"{gap}: {res.mismatches[0]}")
+    design = oracle.by_design(path) if shipped else None
+    if not res.ok and design:
+        pytest.xfail(f"differs by design: {design}: {res.mismatches[0]}")
     assert res.ok, (f"{res.n_mismatched} of {len(run.moves)} moves differ from rs274:\n"
                     + "\n".join(res.mismatches))
     assert res.matched > 0 or not run.moves

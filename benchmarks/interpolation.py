@@ -22,7 +22,7 @@ measures, in one run:
   rate is limited to 1), but *no jerk limit*, from rest to rest between exact stops, plus dwells.
   Any jerk-limited profile on this path within the same v/a limits takes at least this long (up to
   toppra's grid discretisation);
-* the FK path deviation of both modes (every ``--stride``-th sample);
+* the FK path deviation of both modes (every sample; ``--stride k``: every k-th);
 * the end-to-end real-time factor of ``compile_program`` in cartesian mode (best of
   ``--repeat``), the number the ≥ 100× target is about.
 """
@@ -152,7 +152,8 @@ def main() -> None:
     ap.add_argument("--examples", default=os.path.join(os.path.dirname(__file__), "..",
                                                        "examples"))
     ap.add_argument("--no-bound", action="store_true", help="skip the toppra lower bound")
-    ap.add_argument("--stride", type=int, default=10, help="FK deviation every k-th sample")
+    ap.add_argument("--stride", type=int, default=1,
+                    help="examples table: FK deviation every k-th sample (default: every one)")
     ap.add_argument("--repeat", type=int, default=3,
                     help="compile runs per program (best is reported); 0 skips compile")
     ap.add_argument("--cam-only", action="store_true", help="only the CAM acceptance table")

@@ -14,6 +14,8 @@ from .path import PieceArrays, build_pieces, evaluate
 #: σ spacing of the toppra path on straight parts (mm) and points per blend
 BOUND_STEP_MM = 2.0
 BOUND_BLEND_POINTS = 7
+#: σ points closer than this (mm) are one point
+BOUND_MERGE_MM = 1e-7
 #: toppra grid points per span (upper bound)
 BOUND_GRID = 1500
 
@@ -42,12 +44,13 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
         first = last + 1
         s0, ln, ctrl = pa.sigma0[sel], pa.length[sel], pa.ctrl[sel]
         blend, feed = pa.is_blend[sel], pa.feed[sel]
-        # every piece gets at least BOUND_BLEND_POINTS (a straight part of 2 points next to a
-        # short blend made the spline through q wiggle: 631 s for a 2 mm span)
         pts = [np.linspace(a, a + L, BOUND_BLEND_POINTS if b else
-                           max(BOUND_BLEND_POINTS, int(np.ceil(L / BOUND_STEP_MM)) + 1))
+                           max(2, int(np.ceil(L / BOUND_STEP_MM)) + 1))
                for a, L, b in zip(s0, ln, blend)]
         ss = np.unique(np.concatenate(pts))
+        # a piece's end and the next one's σ0 differ by round-off: near-duplicate spline knots
+        # made toppra's path wiggle (1.98 s instead of 1.63 s for an 81 mm raster row)
+        ss = ss[np.r_[True, np.diff(ss) > BOUND_MERGE_MM]]
         G, n, idx = evaluate(s0, ln, ctrl, ss, blend)
         q = inverse_slides(machine, G, n)
         g = np.linalg.norm(np.gradient(G, ss, axis=0), axis=1)

@@ -209,7 +209,7 @@ CACHE_DIR = os.environ.get("TIARAPOST_RS274_CACHE") or os.path.join(
 """rs274's raw output is kept here between runs (``.pytest_cache``, ignored by git), keyed by
 the program's bytes, the rs274 binary, the tool table and the search path (a called subroutine
 file is not in the key: the shipped ones do not change, test programs are new files)."""
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"
 
 
 def _cache_key(path: str, dirs: tuple, table: str) -> str | None:
@@ -248,7 +248,9 @@ def _raw_run(path: str, dirs: tuple) -> tuple[int, str, str]:
         fh.write("[RS274NGC]\nPARAMETER_FILE = oracle.var\n"
                  f"SUBROUTINE_PATH = {':'.join(dirs)}\n")
     try:
-        out = subprocess.run([RS274, "-i", ini, "-t", rs_tbl, "-g", path], capture_output=True,
+        # -b: block delete on, LinuxCNC's default (standalone rs274's is off)
+        out = subprocess.run([RS274, "-i", ini, "-t", rs_tbl, "-b", "-g", path],
+                             capture_output=True,
                              text=True, timeout=RS274_TIMEOUT_S, cwd=work,
                              stdin=subprocess.DEVNULL, errors="replace",
                              env=dict(os.environ, HOME=work))  # its tool data: $HOME/.tool.mmap

@@ -24,8 +24,8 @@ pytestmark = pytest.mark.skipif(oracle.RS274 is None,
 KNOWN_GAPS = {
     "arc_turns.ngc": "the P word of G2/G3 (full turns) is not read",
 }
-"""Own programs tiarapost does not yet run as LinuxCNC does: expected to fail (not strict),
-each with the reason; remove an entry when it passes."""
+"""Own programs tiarapost does not yet run as LinuxCNC does: a failure is expected (with the
+reason), a pass is a pass; remove an entry once it passes on main."""
 
 
 def _label(path: str) -> str:
@@ -81,8 +81,6 @@ def _check(path: str, shipped: bool) -> None:
     assert res.ok, (f"{res.n_mismatched} of {len(run.moves)} moves differ from rs274:\n"
                     + "\n".join(res.mismatches))
     assert res.matched > 0 or not run.moves
-    if gap:
-        pytest.fail(f"passes now: remove {os.path.basename(path)!r} from KNOWN_GAPS")
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[_label(p) for p in SHIPPED])

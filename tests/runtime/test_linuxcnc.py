@@ -140,7 +140,7 @@ def test_play_is_sample_exact_and_follows(tmp_path, short, machine):
 
     mcap, pos = short
     code, doc, rows = _play(tmp_path, mcap, "--log", str(tmp_path / "run.mcap"))
-    assert code == 0 and doc["completed"], doc
+    assert code == 0 and doc["completed"], (doc["refused"], doc["stopped_by"], doc["events"])
     with stream.open_stream(mcap) as reader:   # the setpoints as the stream holds them
         sp = np.concatenate([c.position for c in reader.chunks()])
     live = _live(rows)
@@ -161,7 +161,13 @@ def test_play_is_sample_exact_and_follows(tmp_path, short, machine):
     last = np.flatnonzero((st & B["tiara-enable"]) != 0)[-1]
     assert not st[last] & B["tiara-amp-enable"] and not st[last] & B["tiara-brake-release"]
     assert np.all(rows[last, 12:18] == 0)
-    assert (tmp_path / "run.mcap").stat().st_size > 0
+    from tiarapost.runtime.logread import check_run_log, read_run_log
+
+    log = read_run_log(str(tmp_path / "run.mcap"))   # what halsampler saw, every 10th period
+    assert check_run_log(log) is None and log.result["completed"] is True
+    assert log.rows == pytest.approx((len(pos) + 3 * 167) / 10, abs=2)
+    assert max(log.max_following_error_counts()) <= hal_fe + 0.1
+    assert log.amplifiers_on.all() and log.brakes_hold[0] and not log.brakes_hold.all()
     hal = doc["realtime"]["hal"]
     assert hal["rows_sampled"] >= len(pos) and hal["sampler_overruns"] == 0
 

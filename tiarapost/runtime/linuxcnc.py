@@ -33,8 +33,9 @@ from .play import RunResult, refused
 
 B = hc.BIT
 WATCH_S = 0.01            # the watch loop's poll interval
-FILL_TIMEOUT_S = 10.0     # halstreamer must fill the FIFO within this
-ENABLE_TIMEOUT_S = 5.0    # after the reset, the latch must be ok within this
+FILL_TIMEOUT_S = 20.0     # halstreamer must fill the FIFO within this
+SETTLE_S = 2.0            # the feedback must reach the first setpoint within this
+ENABLE_TIMEOUT_S = 10.0   # after the reset, the latch must be ok within this
 STALL_S = 2.0             # no sampled row for this long: HAL stalled
 STOP_WAIT_S = 2.0         # after a stop request, the latch must drop within this
 #: reasons in the order they are reported when several bits are up in the row of the stop
@@ -131,9 +132,15 @@ def _wait_ready(session, feeder, machine, rc, first_mm) -> str | None:
         time.sleep(0.02)
     if feeder.error:
         return f"stream not played: {feeder.error}"
-    vals = session.values(*(f"tiara-fb-{i}" for i in range(6)), "tiara-estop-ok",
-                          "tiara-fault-soft-limit", "tiara-fault-limit", "tiara-fault-amp")
-    fb = [float(v) for v in vals[:6]]
+    settle = time.monotonic() + SETTLE_S
+    while True:   # a stalled non-real-time thread may not have run since the offsets were set
+        vals = session.values(*(f"tiara-fb-{i}" for i in range(6)), "tiara-estop-ok",
+                              "tiara-fault-soft-limit", "tiara-fault-limit", "tiara-fault-amp")
+        fb = [float(v) for v in vals[:6]]
+        dist = max(abs(a - s) for a, s in zip(fb, first_mm))
+        if dist <= rc.start_tolerance_mm or time.monotonic() > settle:
+            break
+        time.sleep(0.05)
     flags = dict(zip(("estop", "soft", "limit", "amp"), (v == "TRUE" for v in vals[6:])))
     if not flags["estop"]:
         return "the E-stop chain is open (tiara-estop-ok is FALSE): nothing moved"
@@ -141,7 +148,6 @@ def _wait_ready(session, feeder, machine, rc, first_mm) -> str | None:
                       ("soft", "a slide outside its soft limits")):
         if flags[key]:
             return f"{what} is active before the run: nothing moved"
-    dist = max(abs(a - s) for a, s in zip(fb, first_mm))
     if dist > rc.start_tolerance_mm:
         return (f"first setpoint is {dist:.3f} mm from the actual position (limit "
                 f"{rc.start_tolerance_mm} mm); move the slides there first")

@@ -91,14 +91,14 @@ def _reference_blocks(text: str):
                     break
     except ProgramEnd:
         pass
-    return out, sorted({e.line for e in errors})
+    return out, sorted({e.line for e in errors}), errors
 
 
 @hsettings(max_examples=200, deadline=None)
 @given(st.lists(_line, max_size=12))
 def test_streaming_routes_match_the_reference(lines):
     text = "\n".join(["G1 F600"] + lines)
-    ref, bad = _reference_blocks(text)
+    ref, bad, _ = _reference_blocks(text)
     try:
         got = parse_program(text, SETTINGS).blocks
         lines_bad = []
@@ -164,7 +164,7 @@ def test_pieces_and_lines_give_the_same_program(lines, eol, per_piece, piece_cha
         P._joined(text.splitlines(keepends=True), per_piece), SETTINGS, "x"))
     got_pieces = _outcome(lambda: P._blocks_of_texts(P._pieces(text, piece_chars), SETTINGS, "x"))
     assert got_lines == want and got_pieces == want
-    ref, bad = _reference_blocks(text.replace("\r\n", "\n"))
+    ref, bad, _ = _reference_blocks(text.replace("\r\n", "\n"))
     if bad:
         assert [e[0] for e in want] == bad
     else:
@@ -250,3 +250,32 @@ def test_ngc_characters(text):
 
     assert outcome(read_line).__repr__() == outcome(parse_line_full).__repr__()
     _parse_ok_or_program_error(text)
+
+
+_g_row = st.builds(lambda g, x, y, f: f"{g}X{x} Y{y}{f}",
+                   st.sampled_from(["", "G1 ", "G01 ", "g1", "G0 ", "G2 ", "N5 G1 "]),
+                   st.integers(-50, 50), st.integers(-50, 50),
+                   st.sampled_from(["", " F600", " F0"]))
+
+
+@hsettings(max_examples=150, deadline=None)
+@given(st.lists(st.one_of(_g_row, st.sampled_from(["G0", "G1", "G91", "G90", "G2 X0 Y0 I1",
+                                                    "G1 X1 F0", "F0"])), max_size=40))
+def test_g1_rows_match_the_reference(lines):
+    """Lines with an explicit G1 (fast rows while the motion mode is G1) give the blocks and
+    the erroneous lines of the per-line reference, whatever the modal changes between them."""
+    from tiarapost.gcode import iter_blocks
+
+    text = "\n".join(["G1 F600"] + lines)
+    ref, _, ref_errors = _reference_blocks(text)
+    try:
+        got = list(iter_blocks(text.split("\n"), SETTINGS, sink=lambda *a: None))
+        errors = []
+    except ProgramErrors as exc:
+        errors = exc.errors
+        got = None
+    where = lambda errs: sorted((e.line, e.column, e.message) for e in errs)  # noqa: E731
+    assert where(errors) == where(ref_errors)
+    if got is not None:
+        key = lambda b: (b.kind, b.start, b.end, b.feed_mm_s, b.line, b.column)  # noqa: E731
+        assert [key(b) for b in got] == [key(b) for b in ref]

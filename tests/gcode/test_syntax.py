@@ -159,3 +159,25 @@ def test_possessive_matches_what_the_original_matches(rx, strings):
     assert possessive(rx) != rx
     for s in strings:
         assert (q.fullmatch(s) is not None) == (p.fullmatch(s) is not None), s
+
+
+@hsettings(max_examples=400, deadline=None)
+@given(st.text(alphabet=_row_alphabet, max_size=40))
+def test_g1_rows_agree_with_the_lalr_parser(text):
+    """A fast row of ROW_G1_RE is a line the parser accepts with the same words, a G word
+    of value 1 first when the row has one."""
+    from tiarapost.gcode.syntax import ROW_LETTERS, g1_row_regex
+
+    (row,) = g1_row_regex().findall(text)
+    lead, g, *nums, other = row
+    if other:
+        assert other == text
+        return
+    tree = parser().parse(text).children[0]
+    full = [(str(w.children[0]).upper(), str(w.children[1].children[0]), w.children[0].column)
+            for w in tree.children]
+    words = [(w[0], w[1]) for w in full if w[0] != "N"]
+    want = ([("G", g)] if g else []) + [(L, v) for L, v in zip(ROW_LETTERS, nums) if v]
+    assert words == want and (not g or float(g) == 1.0)
+    if words:
+        assert len(lead) + 1 == full[0][2] or full[0][0] == "N"

@@ -14,12 +14,13 @@ from typing import Iterable, Iterator
 
 from ..blocks import Block
 from ..errors import ProgramError, ProgramErrors, UnreadableProgram, UsageError
+from . import expand
 from .codes import LineError
 from .interpreter import Interpreter
 from .ngc import MAX_ERRORS, Executor, ProgramEnd
 from .numbers import screen_piece
 from .settings import GcodeSettings
-from .syntax import WRAPPER, row_regex
+from .syntax import WRAPPER, g1_row_regex, row_regex
 
 READ_CHUNK_BYTES = 1 << 20
 LINES_PER_PIECE = 64
@@ -43,13 +44,23 @@ class Program:
         return float(sum(b.length_mm for b in self.blocks))
 
 
+G1_ROWS_SHARE = 20
+"""A piece goes through ``ROW_G1_RE`` when it has "G1" more than once in this many lines (a
+cheap count: either regex is sound, this only picks the faster)."""
+_NOT_FAST_TEXT = "\n"
+"""``other`` of a row that is a fast row only in the G1 motion mode (no line contains it)."""
+_NOT_FAST = ("",) * 7 + (_NOT_FAST_TEXT,)
+
+
 def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name: str,
                      path=None, sink=None) -> Iterator[Block]:
     """The blocks of a program given as consecutive pieces of text, each a run of whole lines
     joined by ``"\n"`` (no newline at its end). See :func:`iter_blocks`.
 
     Per piece, ``ROW_RE.findall`` (syntax.row_regex) splits *all* its lines in one C-level
-    call; :meth:`Interpreter.fast_rows` runs the fast rows, the others go line by line
+    call (``ROW_G1_RE``, syntax.g1_row_regex, when the piece has lines that start with G1:
+    two row lists, in one of which those lines are fast rows, used while the motion mode is
+    G1); :meth:`Interpreter.fast_rows` runs the fast rows, the others go line by line
     through :meth:`tiarapost.gcode.ngc.Executor.top_line` (parameters, expressions, O-words;
     while an O-word block is being collected, every line goes there)."""
     settings = settings if settings is not None else GcodeSettings()
@@ -57,6 +68,7 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name:
     errors: list[ProgramError] = []
     ngc = Executor(interp, settings, name, errors, path, sink)
     findall = row_regex().findall
+    g1_findall = g1_row_regex().findall
     fast_rows = interp.fast_rows
     top_line = ngc.top_line
     pending = None
@@ -69,26 +81,38 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name:
             errors.extend(bad)
             if len(errors) >= MAX_ERRORS:
                 break
-        rows = findall(piece)
+        g1_rows = None            # rows with "G1" rows fast, for the G1 motion mode
+        if (piece.count("G1") + piece.count("g1")) * G1_ROWS_SHARE <= piece.count("\n"):
+            rows = findall(piece)
+        else:
+            rows9 = g1_findall(piece)
+            g1_rows = [r[:1] + r[2:] for r in rows9]
+            rows = [r if not g else _NOT_FAST for r, (_, g, *_) in zip(g1_rows, rows9)]
         n_rows = len(rows)
         out = [pending] if pending is not None else []
         lines = None              # piece.split("\n"), made when needed
         i = 0
         try:
             while i < n_rows:
+                cur = rows
                 if ngc.collector is None:
+                    if g1_rows is not None and interp.motion == "G1":
+                        cur = g1_rows
                     try:
-                        i = fast_rows(rows, i, base, out)
+                        i = fast_rows(cur, i, base, out)
                     except LineError as exc:
                         if lines is None:
                             lines = piece.split("\n")
                         i = exc.row + 1
-                        ngc.report(name, base + i, lines[i - 1].rstrip("\r\n"), exc)
+                        if cur is g1_rows and rows[i - 1] is _NOT_FAST:
+                            top_line(lines[i - 1].rstrip("\r\n"), base + i, out)  # G's caret
+                        else:
+                            ngc.report(name, base + i, lines[i - 1].rstrip("\r\n"), exc)
                         continue
                     if i >= n_rows:
                         break
-                text = rows[i][-1]
-                if not text:          # a fast row in another modal state, or collected
+                text = cur[i][-1]
+                if not text or text is _NOT_FAST_TEXT:   # a fast row in another state, ...
                     if lines is None:
                         lines = piece.split("\n")
                     text = lines[i]
@@ -110,6 +134,10 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name:
             break
     if not done:
         ngc.finish()
+        for blk in expand.end_of_program(interp):   # waiting cutter-compensated moves
+            if pending is not None:
+                yield pending
+            pending = blk
     if pending is not None:
         yield pending
     if errors:

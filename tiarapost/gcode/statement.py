@@ -36,6 +36,10 @@ class OWord:
     def __repr__(self):
         return f"OWord({self.label} {self.keyword} {self.args!r})"
 
+    def __eq__(self, other):
+        return isinstance(other, OWord) and all(getattr(self, k) == getattr(other, k)
+                                                for k in self.__slots__)
+
 
 class Stmt:
     """A line of words, assignments and messages (``oword`` None), or an O-word line.
@@ -51,6 +55,10 @@ class Stmt:
 
     def __repr__(self):
         return f"Stmt({self.words!r}, {self.assigns!r}, {self.messages!r}, {self.oword!r})"
+
+    def __eq__(self, other):
+        return isinstance(other, Stmt) and all(getattr(self, k) == getattr(other, k)
+                                               for k in self.__slots__)
 
 
 def normal_name(text: str) -> str:

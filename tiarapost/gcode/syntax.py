@@ -309,7 +309,22 @@ def possessive(rx: str) -> str:
     return "".join(out)
 
 
-@lru_cache(maxsize=1)
+@lru_cache(maxsize=2)
+def _row_regex(with_g1: bool) -> re.Pattern:
+    t = {d.name: possessive(d.pattern.to_regexp()) for d in parser().terminals}
+    ws = f"(?:{t['WS']})?+"
+    letter = re.compile(t["LETTER"])
+
+    def cls(ch: str) -> str:
+        assert letter.fullmatch(ch) and letter.fullmatch(ch.lower())
+        return f"[{ch}{ch.lower()}]"
+
+    words = "".join(f"(?:{cls(ch)}{ws}({t['NUMBER']}){ws})?+" for ch in ROW_LETTERS)
+    number = f"(?:{cls('N')}{ws}(?:{t['NUMBER']}){ws})?+"
+    g1 = f"(?:{cls('G')}{ws}(0*+1){ws})?+" if with_g1 else ""
+    return re.compile(f"^({ws}){number}{g1}{words}$|^(.*)$", re.MULTILINE)
+
+
 def row_regex() -> re.Pattern:
     """ROW_RE: one match per line of a chunk of text (``findall``, ``re.MULTILINE``).
 
@@ -321,14 +336,14 @@ def row_regex() -> re.Pattern:
     Every part comes from the compiled grammar's terminals, made :func:`possessive` (a fast
     row is a line the LALR parser accepts with exactly these words: tests/gcode/test_syntax.py).
     """
-    t = {d.name: possessive(d.pattern.to_regexp()) for d in parser().terminals}
-    ws = f"(?:{t['WS']})?+"
-    letter = re.compile(t["LETTER"])
+    return _row_regex(False)
 
-    def cls(ch: str) -> str:
-        assert letter.fullmatch(ch) and letter.fullmatch(ch.lower())
-        return f"[{ch}{ch.lower()}]"
 
-    words = "".join(f"(?:{cls(ch)}{ws}({t['NUMBER']}){ws})?+" for ch in ROW_LETTERS)
-    number = f"(?:{cls('N')}{ws}(?:{t['NUMBER']}){ws})?+"
-    return re.compile(f"^({ws}){number}{words}$|^(.*)$", re.MULTILINE)
+def g1_row_regex() -> re.Pattern:
+    """ROW_G1_RE: :func:`row_regex` with an optional ``G1`` word after the N word (``G WS?
+    0*1 WS?``, a NUMBER the grammar reads as 1), captured: ``(lead, G, X, Y, Z, A, B, F,
+    other)`` with ``G == "1"``-like text when the line has it (CAM files that write ``G1`` on
+    every line; :func:`tiarapost.gcode.program` runs such rows as fast rows while the motion
+    mode is G1, where the word changes nothing)."""
+    return _row_regex(True)
+

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
 import pytest
 
 from tiarapost.gcode.arcs import arc_centre
@@ -13,7 +14,7 @@ from tiarapost.gcode.cutcomp import CompMove, CutterComp, find_turn
 from .rs274_canon import canon, needs_rs274
 
 _WORD = re.compile(r"([A-Z])\s*([-+]?[0-9.]+)")
-TOOLS_INCH = {1: 0.25, 2: 0.5, 3: 0.0625}
+TOOLS_INCH = {1: 0.25, 2: 0.5, 3: 0.0625, 4: 0.125}
 """Tool table diameters (rs274 reads the table in inches)."""
 
 
@@ -180,3 +181,92 @@ def test_find_turn():
 def test_moves_are_compmoves():
     out = drive(PROGRAMS["square_left"])
     assert all(isinstance(m, CompMove) for m in out)
+
+
+# -- through the interpreter (parse_program) ---------------------------------------------------
+
+def _blocks(text, tmp_path):
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    tbl = tmp_path / "tool-mm.tbl"
+    tbl.write_text("".join(f"T{n} P{n} D{d * 25.4} ;\n" for n, d in TOOLS_INCH.items()))
+    s = GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={},
+                      tool_table=str(tbl))
+    return parse_program(text + "\nM2\n", s).blocks
+
+
+def _match(blocks, ref, tol_in=2e-4):
+    """rs274's moves (inches) against the blocks: a line = the next block, an arc = the run of
+    chords on its circle up to its end."""
+    ours = [(b.kind, np.asarray(b.end.G) / 25.4) for b in blocks if b.kind != "dwell"]
+    j = 0
+    for kind, v in ref:
+        if kind == "arc":
+            end = np.array([v[0], v[1], v[5]])
+            centre = np.array(v[2:4])
+            radius = np.hypot(*(end[:2] - centre))
+            while True:
+                k, p = ours[j]
+                assert k == "arc", (j, k, v)
+                assert abs(np.hypot(*(p[:2] - centre)) - radius) < tol_in + 0.001 / 25.4
+                j += 1
+                if np.max(np.abs(p - end)) < tol_in:
+                    break
+        else:
+            k, p = ours[j]
+            assert k == ("rapid" if kind == "rapid" else "linear"), (j, k, kind)
+            assert np.max(np.abs(p - np.asarray(v))) < tol_in, (j, p, v)
+            j += 1
+    assert j == len(ours)
+
+
+@needs_rs274
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+def test_interpreter_matches_rs274(name, tmp_path):
+    ref, error = _rs274(PROGRAMS[name], tmp_path)
+    assert error is None
+    _match(_blocks(PROGRAMS[name], tmp_path), ref)
+
+
+@needs_rs274
+@pytest.mark.parametrize("name", ["comp.ngc", "comp-g1.ngc"])
+def test_linuxcnc_sample_programs(name, tmp_path):
+    """LinuxCNC's own cutter-compensation samples (G17 part: up to the G18 half)."""
+    import pathlib
+
+    path = pathlib.Path("/usr/share/linuxcnc/ncfiles") / name
+    if not path.exists():
+        pytest.skip(f"{path} not installed")
+    text = path.read_text()
+    text = text.split("g20 g64 g18")[0].replace("%", "")
+    text = "\n".join(line for line in text.splitlines() if not line.lower().startswith("m2"))
+    ref, error = _rs274(text, tmp_path)
+    assert error is None
+    _match(_blocks(text, tmp_path), ref)
+
+
+def test_interpreter_errors(tmp_path):
+    from tiarapost.errors import ProgramErrors
+
+    cases = [("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nG18", "cannot change planes"),
+             ("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nG81 X1 Z-1 R1", "canned cycles"),
+             ("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nT1 M6", "cannot change tools"),
+             ("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nG28", "G28 or G30"),
+             ("G20 F30\nG18 G41.1 D0.25", "only in the XY plane"),
+             ("G20 F30\nG0 X-1 Y0\nG41 D7\nG1 X0 Y0", "tool 7 not found")]
+    for text, message in cases:
+        with pytest.raises(ProgramErrors) as exc:
+            _blocks(text, tmp_path)
+        assert message.lower() in exc.value.errors[0].message.lower(), (text, exc.value)
+
+
+def test_waiting_moves_are_issued_at_the_end_of_a_file_without_m2(tmp_path):
+    from tiarapost.gcode import GcodeSettings, iter_blocks, parse_program
+
+    text = "G20 F30\nG0 X-1 Y0 Z0\nG41.1 D0.25\nG1 X0 Y0\nG1 X1\nG1 Y1\n"
+    s = GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={})
+    with_m2 = parse_program(text + "M2\n", s).blocks
+    without = parse_program(text, s).blocks
+    streamed = list(iter_blocks(text.splitlines(), s))
+    assert [b.end for b in without] == [b.end for b in with_m2] == [b.end for b in streamed]
+    assert without[-1].end.G[1] == pytest.approx(25.4)      # the last move (Y1) is there

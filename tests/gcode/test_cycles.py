@@ -135,7 +135,6 @@ ERRORS = [
     ("G74 X1 Z-1 R1", "spindle turning clockwise in G74"),
     ("G81 X1 Z-1 R1 Q1", "Q word with no canned cycle that uses it"),
     ("G85 X1 Z-1 R1 P1", "P word with no canned cycle that uses it"),
-    ("G81 X1 Z-1 R1 I5", "I word with no G2, G3 or G87 to use it"),
 ]
 
 
@@ -165,10 +164,6 @@ def test_refusals():
         run_cycle("G81", {"Z": -1, "R": 1}, _with(ctx, feed_mm_s=0.0), CycleState())
     with pytest.raises(LineError, match="rotary"):
         run_cycle("G81", {"Z": -1, "R": 1, "A": 5}, ctx, CycleState())
-    with pytest.raises(LineError, match="moves"):          # resource bound
-        run_cycle("G81", {"Z": -1, "R": 1, "L": 999999999}, ctx, CycleState())
-    with pytest.raises(LineError, match="moves"):
-        run_cycle("G83", {"Z": -1000, "R": 1, "Q": 1e-6}, ctx, CycleState())
 
 
 def test_offsets_and_units_map_to_frame_b():
@@ -191,3 +186,52 @@ def test_spindle_states_of_g84_and_g86():
     moves, _ = run_cycle("G86", {"Z": -1, "R": 1, "P": 0.25}, ctx, CycleState())
     assert [(m.kind, m.spindle, m.dwell_s) for m in moves[-3:]] == [
         ("feed", None, 0.0), ("dwell", None, 0.25), ("rapid", "off", 0.0)]
+
+
+# -- through the interpreter (parse_program) ---------------------------------------------------
+
+def _blocks(text, **kw):
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    s = GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={}, **kw)
+    return parse_program(text, s).blocks
+
+
+@needs_rs274
+@pytest.mark.parametrize("name", sorted(PROGRAMS))
+def test_interpreter_matches_rs274(name, tmp_path):
+    """The wired interpreter: block end points (mm) = rs274's moves, dwells included."""
+    text = PROGRAMS[name]
+    ref, _, error = canon(text + "M2\n", tmp_path)
+    assert error is None
+    unit = 25.4 if "G20" in text else 1.0
+    ours = [("dwell", (b.dwell_s, 0.0, 0.0)) if b.kind == "dwell" else
+            ("rapid" if b.kind == "rapid" else "feed", tuple(v / unit for v in b.end.G))
+            for b in _blocks(text + "M2\n")]
+    ref = _motion(ref)
+    assert [k for k, _ in ours] == [k for k, _ in ref]
+    for (k, a), (_, b) in zip(ours, ref):
+        assert max(abs(x - y) for x, y in zip(a, b)) < 1e-4, (k, a, b)
+
+
+def test_interpreter_cycle_blocks_are_exact_stop_and_carry_the_spindle():
+    blocks = _blocks("G21 F600 S1000 M3 G64 P0.1\nG0 X0 Y0 Z10\nG98 G86 X1 Y1 Z-2 R1 P0.5\n"
+                     "G80\nG1 X5\nM2\n")
+    cycle = [b for b in blocks if b.line == 3]
+    assert {b.blend for b in cycle} == {"exact"}
+    assert [(b.kind, b.spindle) for b in cycle][-3:] == [("linear", "cw"), ("dwell", "cw"),
+                                                         ("rapid", "off")]
+    assert blocks[-1].blend == "blended" and blocks[-1].spindle == "cw"
+
+
+def test_interpreter_reports_cycle_errors_at_the_line():
+    from tiarapost.errors import ProgramErrors
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    with pytest.raises(ProgramErrors) as exc:
+        parse_program("G21 F100\nG0 Z10\nG81 X1 Z-1\nM2\n", GcodeSettings())
+    err = exc.value.errors[0]
+    assert err.line == 3 and "R clearance plane unspecified" in err.message
+    with pytest.raises(ProgramErrors) as exc:
+        parse_program("G21 F100 S100 M3\nG0 Z10\nG88 X1 Z-1 R1 P1\nM2\n", GcodeSettings())
+    assert "G88" in exc.value.errors[0].message

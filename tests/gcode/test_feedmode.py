@@ -62,3 +62,42 @@ def test_units_per_minute():
         move_feed_mm_s("G94", 0.0, False, 0, 1.0, "G1")
     with pytest.raises(LineError, match="negative F"):
         f_value("G94", -1, 1.0)
+
+
+# -- through the interpreter (parse_program) ---------------------------------------------------
+
+def _blocks(text):
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    s = GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={})
+    return parse_program(text, s).blocks
+
+
+@needs_rs274
+def test_interpreter_inverse_time_feeds_match_rs274(tmp_path):
+    text = ("G21 G93\nG0 X0 Y0 Z0\nG1 X10 F2\nG1 Y5 F4\nG2 X15 Y10 R5 F1\nG1 A10 F2\n"
+            "G2 X25 Y10 Z5 I5 J0 F1\nG94 G1 X0 F50\nM2\n")
+    _, feeds, error = canon(text, tmp_path)
+    assert error is None
+    ref = [f / 60.0 for f in feeds if f > 0]
+    ours = []
+    for b in _blocks(text):
+        if b.kind in ("linear", "arc") and (not ours or ours[-1][0] != b.line):
+            ours.append((b.line, b.feed_mm_s))
+    assert len(ours) == len(ref)
+    for (_, f), r in zip(ours, ref):
+        assert f == pytest.approx(r, rel=1e-4)
+
+
+def test_interpreter_inverse_time_errors():
+    from tiarapost.errors import ProgramErrors
+
+    for text, message in [("G21 G93\nG1 X1 F2\nG1 X2\nM2\n", "F word missing with inverse time G1"),
+                          ("G21 G93 F2\nG2 X2 I1 J0\nM2\n", "F word missing with inverse time arc"),
+                          ("G21 F100\nG1 X1\nG94 G1 X2\nM2\n", "zero feed rate"),
+                          ("G21 G93\nG81 X1 Z-1 R1 F2\nM2\n", "inverse time")]:
+        with pytest.raises(ProgramErrors) as exc:
+            _blocks(text)
+        assert message.lower() in exc.value.errors[0].message.lower(), (text, exc.value)
+    blocks = _blocks("G21 G93\nG1 X1 F2\nG94 F600\nG1 X2\nM2\n")
+    assert [b.feed_mm_s for b in blocks] == [pytest.approx(2 / 60), 10.0]

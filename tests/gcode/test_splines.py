@@ -183,3 +183,41 @@ def test_end_points_match_rs274(tmp_path):
     s = g5_2({"X": 6, "Y": 0, "P": 1}, c, s)
     p, s = g5_3(c, s)
     assert p[-1].tolist() == [6.0, 0.0, 0.0]
+
+
+# -- through the interpreter (parse_program) ---------------------------------------------------
+
+def _blocks(text):
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    s = GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={})
+    return parse_program(text, s).blocks
+
+
+def test_interpreter_spline_blocks():
+    blocks = _blocks("G21 F600\nG0 X0 Y0 Z5\nG5 I0 J3 P0 Q-3 X1 Y1\nG5 P0 Q-3 X2 Y2\n"
+                     "G5.1 X3 Y1 I1 J0\nG5.2 X4 Y3 P1 L3\nX6 Y3 P2\nX6 Y0 P1\nG5.3\nG1 X10\nM2\n")
+    by_line = {}
+    for b in blocks:
+        by_line.setdefault(b.line, []).append(b)
+    for ln, end in ((3, (1, 1)), (4, (2, 2)), (5, (3, 1)), (9, (6, 0))):
+        bl = by_line[ln]
+        assert {b.kind for b in bl} == {"arc"} and bl[-1].end.G == (*map(float, end), 5.0)
+        assert all(b.feed_mm_s == 10.0 for b in bl)
+        for p, q in zip(bl, bl[1:]):
+            assert p.end is q.start                     # one chain of chords
+    assert 6 not in by_line and 7 not in by_line and 8 not in by_line   # collected, no moves
+    assert by_line[10][0].start.G == (6.0, 0.0, 5.0) and by_line[10][0].kind == "linear"
+
+
+def test_interpreter_spline_errors():
+    from tiarapost.errors import ProgramErrors
+
+    for text, message in [("G21 F100\nG5.2 X1 Y1 P1\nG1 X3\nM2\n", "close it with G5.3"),
+                          ("G21 F100\nG5.2 X1 Y1 P1\nM2\n", "G5.2 NURBS block open"),
+                          ("G21 F100\nG5 I1 J0 P0 Q1 X1 Y1 Z1\nM2\n", "may not have motion"),
+                          ("G21\nG5 I1 J0 P0 Q1 X1 Y1\nM2\n", "zero feed rate"),
+                          ("G21 F100\nG5.3\nM2\n", "without G5.2 first")]:
+        with pytest.raises(ProgramErrors) as exc:
+            _blocks(text)
+        assert message.lower() in exc.value.errors[0].message.lower(), (text, exc.value)

@@ -83,11 +83,7 @@ REFUSED = {
 }
 """Codes a hexapod (offline, 5 DOF) cannot run: the reason, after "<code> refused: "."""
 
-NOT_YET = {c: "canned cycles" for c in ("G73", "G74", "G81", "G82", "G83", "G84", "G85", "G86",
-                                          "G87", "G88", "G89", "G98", "G99")}
-NOT_YET.update({c: "splines" for c in ("G5", "G5.1", "G5.2", "G5.3")})
-NOT_YET.update({c: "cutter radius compensation" for c in ("G41", "G42", "G41.1", "G42.1")})
-NOT_YET["G93"] = "inverse time feed"
+NOT_YET = {"M73": "modal state saved for the subroutine's return"}
 NOT_YET["M73"] = "modal state saved for the subroutine's return"
 NOT_YET.update({c: "Fanuc-style subprograms" for c in ("M98", "M99")})
 """LinuxCNC codes that are not (yet) run here: "<code> not supported (<what>)". The modules

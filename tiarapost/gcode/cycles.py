@@ -24,6 +24,9 @@ The semantics are LinuxCNC 2.9's (``interp_cycles.cc``, ``CYCLE_MACRO`` of
   clear; G84 (G74) feed to the bottom, spindle reversed, dwell P (sticky), feed to clear,
   spindle restored — the spindle must turn cw (ccw); G87 back boring with I J (offsets in
   the plane, always incremental) and K (the top of the counterbore).
+* Polar words (G17): ``@`` radius and ``^`` angle (deg) of the hole about the program
+  origin; under G91 they step the hole's polar coordinates on every repeat (a bolt circle:
+  ``G91 G81 R.1 Z-.5 ^60 L6``), as LinuxCNC's ``CYCLE_MACRO``.
 * The cycle moves are exact-stop moves (LinuxCNC switches to exact path for the cycle).
 
 Refused: G88 (the operator retracts the spindle by hand at a program stop; an offline
@@ -32,6 +35,7 @@ in a cycle block (the rotary axes may not move in a cycle), as LinuxCNC.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from .codes import LineError
@@ -179,14 +183,31 @@ def run_cycle(code: str, words: dict, ctx: CycleContext, state: CycleState):
         initial_mm = pos[ic]
     old_cc = (initial_mm - offn) / u
     wa, wb = _num(words, _AXES[ia]), _num(words, _AXES[ib])
+    w_r, w_th = _num(words, "@"), _num(words, "^")
+    polar = w_r is not None or w_th is not None
+    if polar:
+        if ctx.plane != "G17":
+            raise LineError("polar coordinates (@ ^) in a canned cycle: only in the XY plane",
+                            "@" if w_r is not None else "^")
+        if wa is not None or wb is not None:
+            raise LineError("cannot specify both polar coordinate and X or Y word",
+                            "X" if wa is not None else "Y")
+    d_r = d_th = 0.0
     if ctx.absolute:
         inc_a = inc_b = 0.0
         r, cc = R, Z
         aa = wa * u + off[ia] if wa is not None else pos[ia]
         bb = wb * u + off[ib] if wb is not None else pos[ib]
+        if polar:                 # about the program origin, program units (LinuxCNC)
+            px, py = (pos[0] - off[0]) / u, (pos[1] - off[1]) / u
+            rad = w_r if w_r is not None else math.hypot(py, px)
+            th = math.radians(w_th) if w_th is not None else math.atan2(py, px)
+            aa, bb = rad * math.cos(th) * u + off[0], rad * math.sin(th) * u + off[1]
     else:
         inc_a = wa * u if wa is not None else 0.0
         inc_b = wb * u if wb is not None else 0.0
+        d_r = w_r or 0.0
+        d_th = math.radians(w_th) if w_th else 0.0
         r = R + old_cc
         cc = r + Z
         aa, bb = pos[ia], pos[ib]
@@ -225,6 +246,15 @@ def run_cycle(code: str, words: dict, ctx: CycleContext, state: CycleState):
     for rep in range(repeats):
         aa += inc_a
         bb += inc_b
+        if d_r or d_th:           # G91 @ ^: the polar coordinates of the hole step each repeat
+            px, py = (aa - off[0]) / u, (bb - off[1]) / u
+            if px == 0.0 and py == 0.0:
+                raise LineError("incremental motion with polar coordinates is indeterminate "
+                                "when at the origin", "@" if d_r else "^")
+            rad, th = math.hypot(py, px) + d_r, math.atan2(py, px)
+            if d_th:
+                th += d_th
+            aa, bb = rad * math.cos(th) * u + off[0], rad * math.sin(th) * u + off[1]
         if rep == 0 and current_cc > r:
             to(RAPID, aa, bb, current_cc)
             to(RAPID, aa, bb, r)

@@ -25,9 +25,12 @@ SPLINE_CODES = frozenset(("G5", "G5.1", "G5.2", "G5.3"))
 MOTIONS = CYCLE_CODES | SPLINE_CODES
 """Motion codes dispatched here (the others: the interpreter, through the compensation when
 it is on)."""
-_CYCLE_WORDS = frozenset("XYZABRLPQIJK")
+_CYCLE_WORDS = frozenset("XYZABRLPQIJK@^")
 _SPLINE_WORDS = frozenset("XYZABCIJPQL")
 _ARCS = ("G2", "G3")
+_AXES = frozenset("XYZAB")
+_ARC_AXES = frozenset("XYZABIJK")
+_CYCLE_AXES = frozenset("XYZ@^")
 _COMP_REFUSED = {
     "plane": "cannot change planes with cutter radius compensation on",
     "coordinate system": "cannot change coordinate systems with cutter radius compensation on",
@@ -139,13 +142,16 @@ def motion(it, codes, motion_code, vals, line, column):
     """A motion of this module (cycles, splines) or any motion under cutter compensation.
     Pops the words it uses from ``vals``. Returns the blocks."""
     explicit = "motion" in codes
-    if motion_code in CYCLE_CODES:
-        if not (vals.keys() & frozenset("XYZ")) and not explicit:
+    if motion_code in CYCLE_CODES:           # (before the interpreter's polar conversion:
+        if not (vals.keys() & _CYCLE_AXES) and not explicit:    # @ ^ step each repeat)
             return []
         return _cycle(it, motion_code, vals, line, column)
+    if "@" in vals or "^" in vals:
+        it._polar(vals, False)
     if motion_code in SPLINE_CODES:
         return _spline(it, motion_code, vals, explicit, line, column)
-    if motion_code in ("G0", "G1", "G2", "G3") and (vals.keys() & frozenset("XYZAB")):
+    if motion_code in ("G0", "G1") and (vals.keys() & _AXES) or \
+            motion_code in _ARCS and (vals.keys() & _ARC_AXES):   # I J K alone: full circle
         return _compensated(it, motion_code, vals, line, column)
     return []
 
@@ -233,8 +239,9 @@ def line_feed(it, motion_code, end, a, b, letter) -> float:
                                    motion_code, letter or "G")
 
 
-def arc_feed(it, motion_code, ccw, end, centre_radii, letter) -> float:
-    """The feed (mm/s) of a G2/G3 under G93 (LinuxCNC's helical length)."""
+def arc_feed(it, motion_code, ccw, end, centre_radii, letter, turns: int = 1) -> float:
+    """The feed (mm/s) of a G2/G3 under G93 (LinuxCNC's helical length, ``turns`` − 1 full
+    turns added as G2/G3 P does)."""
     from .arcs import PLANES
 
     (i1, i2, i3), _ = PLANES[it.plane]
@@ -247,7 +254,8 @@ def arc_feed(it, motion_code, ccw, end, centre_radii, letter) -> float:
             a1 += 2 * math.pi
     elif a1 >= a0:
         a1 -= 2 * math.pi
-    length = feedmode.arc_length(abs(a1 - a0), r1, end[i3] - s[i3], it.unit)
+    sweep = abs(a1 - a0) + 2 * math.pi * (turns - 1)
+    length = feedmode.arc_length(sweep, r1, end[i3] - s[i3], it.unit)
     return feedmode.move_feed_mm_s("G93", it.feed, it.f_line == it.line, length, it.unit,
                                    motion_code, letter or "G")
 
@@ -274,6 +282,9 @@ def _compensated(it, motion_code, vals, line, column):
         from .arcs import PLANES, ArcError, arc_centre
 
         (i1, i2, _), (l1, l2) = PLANES[it.plane]
+        if "P" in vals:
+            raise LineError(f"{motion_code} P (several turns) with cutter radius compensation is "
+                            f"not supported", "P")
         start = comp.programmed if comp.active else it.pos
         ccw = motion_code == "G3"
         try:

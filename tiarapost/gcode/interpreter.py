@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from ..blocks import Block, Pose
-from . import modal, offsets, tools
+from . import expand, modal, offsets, tools
 from .arcs import MM_PER_INCH
 from .codes import SUPPORTED_LETTERS, LineError, gcodes, mcodes
 from .motion import Motion, make_block, make_pose, tilts_of, tool_axis
@@ -35,7 +35,8 @@ class Interpreter(Motion):
                  "ijk_absolute", "offset", "blend", "tolerance", "feed", "spindle", "rpm", "tool",
                  "selected_tool", "index", "rapid", "chordal", "params", "messages", "cs", "g5x",
                  "rot", "g92", "simple", "tools", "tool_length", "tlo_mode", "warned_no_table",
-                 "coolant", "css", "css_mode", "overrides", "line", "saved_state")
+                 "coolant", "css", "css_mode", "overrides", "line", "cycle", "spline", "comp",
+                 "comp_emitted", "feed_mode", "f_line", "retract_r", "ext", "saved_state")
 
     def __init__(self, settings):
         self.settings = settings
@@ -76,6 +77,7 @@ class Interpreter(Motion):
         self.rot = 0.0
         offsets.init_params(self)
         offsets.select(self, 1)
+        expand.init(self)
 
     # -- services for the code modules ----------------------------------------------------
     def note(self, text: str) -> None:
@@ -135,7 +137,7 @@ class Interpreter(Motion):
                                 f"only once in a block)", letter, 1)
             else:
                 vals[letter] = v
-        if ms is None and vals.keys() <= FAST_LETTERS:
+        if ms is None and not self.ext and vals.keys() <= FAST_LETTERS:
             if gs is None:
                 if self.motion == "G1" or self.motion == "G0":
                     blk = self.fast(vals, line, column)
@@ -157,11 +159,12 @@ class Interpreter(Motion):
         if "C" in vals and abs(float(vals.pop("C"))) > _ANGLE_ZERO_DEG:
             raise LineError("non-zero C word refused: a hexapod has 5 DOF here, the spin of "
                             "the tool about its axis n is not programmable (C must be 0)", "C")
+        expand.before_feed(self, codes, mc)  # G93/G94 (before F), cutter-comp refusals
         if "F" in vals:                      # before G20/G21 of the line (LinuxCNC)
             f = float(vals.pop("F"))
             if f < 0:
                 raise LineError("negative F word used", "F")
-            self.feed = f * self.unit / 60.0
+            expand.f_word(self, f)
         modal.spindle_speed(self, codes.get("spindle speed mode"), vals)
         if "T" in vals:
             tools.select_tool(self, vals)
@@ -170,9 +173,10 @@ class Interpreter(Motion):
         blocks = []
         nonmodal = codes.get("non-modal")
         if nonmodal == "G4":
-            blocks.append(self._dwell(vals, line, column))
+            blocks.extend(expand.dwell(self, vals, line, column))
         if codes:
             self._modal(codes, vals)
+            blocks.extend(expand.modal(self, codes, vals, line, column))
         motion = codes.get("motion", self.motion)
         if nonmodal in _AXIS_NONMODAL:
             if "motion" in codes and vals.keys() & _AXES:
@@ -183,11 +187,16 @@ class Interpreter(Motion):
             offsets.store_home(self, nonmodal)
         elif nonmodal in ("G92.1", "G92.2", "G92.3"):
             offsets.g92(self, vals, nonmodal)
+        if self.ext or motion in expand.MOTIONS:       # cycles, splines, cutter compensation
+            blocks.extend(expand.motion(self, codes, motion, vals, line, column))
         if "@" in vals or "^" in vals:
             self._polar(vals, nonmodal == "G53")
         self._unused(vals, motion)
         self._motion(motion, "motion" in codes, nonmodal == "G53", vals, blocks, line, column)
-        return blocks, (mc.get("stopping") if mc else None)
+        stop = mc.get("stopping") if mc else None
+        if stop:
+            blocks.extend(expand.stop(self))
+        return blocks, stop
 
     def _unused(self, vals, motion):
         """Words no code of the line used (LinuxCNC's "X word with no … to use it")."""
@@ -221,7 +230,8 @@ class Interpreter(Motion):
         runs here, the state in local variables. A bad row raises :class:`LineError` with
         ``.row`` = its index, the state being that before the row."""
         motion = self.motion
-        if not self.absolute or not self.simple or (motion != "G1" and motion != "G0") or \
+        if not self.absolute or not self.simple or self.ext or \
+                (motion != "G1" and motion != "G0") or \
                 (start < len(rows) and rows[start][7]):
             return start
         rapid = motion == "G0"

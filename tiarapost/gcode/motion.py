@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from ..blocks import Block, Pose
-from . import offsets
+from . import expand, offsets
 from .arcs import PLANES, ArcError, arc_centre, linearise
 from .codes import LineError
 from .moves import DWELL, RAPID
@@ -254,7 +254,9 @@ class Motion:
             kind, feed = "rapid", self.rapid
         else:
             kind, feed = "linear", self.feed
-            if feed <= 0.0:
+            if self.feed_mode == "G93":
+                feed = expand.line_feed(self, motion, end, a, b, letter)
+            elif feed <= 0.0:
                 self._feed_for(motion, letter or min(vals))   # raises
         self.a, self.b = a, b
         tl = self.tool_length
@@ -326,6 +328,8 @@ class Motion:
         except ArcError as exc:
             letter = exc.letter if exc.letter != "IJK" else (l1 if l1 in vals else l2)
             raise LineError(str(exc), letter) from None
+        if self.feed_mode == "G93":
+            feed = expand.arc_feed(self, motion, ccw, end, cr, letter, turns)
         fr, pts = linearise(self.plane, ccw, self.pos, end, cr, self.chordal, turns)
         a0, b0 = self.a, self.b
         rot = a != a0 or b != b0

@@ -124,6 +124,7 @@ class Arc:
     r_start_mm: float
     r_end_mm: float
     start_tol_mm: float = 0.0
+    turns: int = 1
 
 
 @dataclass(frozen=True)
@@ -149,8 +150,10 @@ class Move:
 class OracleRun:
     """rs274 on one file: ``returncode`` (0 = ran to the end), ``error`` (its message or
     ``None``), the moves, the names of every canonical call made, and ``stopped_at`` = the
-    first call the oracle cannot follow (``NURBS_FEED``: rs274 prints no spline geometry;
-    ``STRAIGHT_PROBE``), after which no move is recorded."""
+    first call the oracle cannot follow (``STRAIGHT_PROBE``, ``RIGID_TAP``), after which no
+    move is recorded. A spline (``NURBS_FEED``: rs274 prints neither its points nor its end)
+    is a move of kind ``"spline"`` with an unknown end: :func:`compare` takes tiarapost's
+    blocks of its source line and checks from the next move on."""
 
     path: str
     returncode: int
@@ -283,6 +286,23 @@ def _run_cached(path: str, _size: int, _mtime: int, subroutine_path: tuple) -> O
     return OracleRun(path, rc, err, tuple(moves), frozenset(calls), stopped)
 
 
+def arc_geometry(start, center, end, normal, turns: int, start_tol_mm: float = 0.0) -> Arc:
+    """An :class:`Arc` from its start, centre (any point on the axis), end (machine mm), plane
+    normal and rs274's rotation count (sign = direction about the normal)."""
+    start, end, normal = np.asarray(start, float), np.asarray(end, float), np.asarray(normal)
+    cen = np.asarray(center, float)
+    cen = cen + normal * float(normal @ (start - cen))
+    u, w = start - cen, end - cen
+    u, w = u - normal * (normal @ u), w - normal * (normal @ w)
+    ang = math.atan2(float(normal @ np.cross(u, w)), float(u @ w))
+    sweep = ang % (2 * math.pi) if turns > 0 else -((-ang) % (2 * math.pi))
+    if abs(sweep) < 1e-12 or float(np.linalg.norm(u - w)) < 1e-12:   # a full circle
+        sweep = math.copysign(2 * math.pi, turns)
+    sweep += math.copysign(2 * math.pi * (abs(turns) - 1), turns)
+    return Arc(tuple(start), tuple(cen), tuple(normal), sweep, float(np.linalg.norm(u)),
+               float(np.linalg.norm(w)), start_tol_mm, turns)
+
+
 def _rot(theta_deg: float) -> np.ndarray:
     c, s = math.cos(math.radians(theta_deg)), math.sin(math.radians(theta_deg))
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -357,23 +377,12 @@ def parse_canon(stdout: str):
                 normal = _rot(rot_deg) @ normal
                 # the centre, in the start point's plane
                 cen_p[[i1, i2]] = c1, c2
-                cen = to_machine(cen_p)
-                cen = cen + normal * float(normal @ (pos - cen))
-                u, w = pos - cen, end - cen
-                u, w = u - normal * (normal @ u), w - normal * (normal @ w)
-                ang = math.atan2(float(normal @ np.cross(u, w)), float(u @ w))
-                turns = int(round(turns))
-                if turns > 0:
-                    sweep = ang % (2 * math.pi)
-                else:
-                    sweep = -((-ang) % (2 * math.pi))
-                full = abs(sweep) < 1e-12 or np.allclose(pos[[i1, i2]], end[[i1, i2]], rtol=0,
-                                                         atol=1e-12)
-                if full:
-                    sweep = math.copysign(2 * math.pi, turns)
-                sweep += math.copysign(2 * math.pi * (abs(turns) - 1), turns)
-                arc = Arc(tuple(pos), tuple(cen), tuple(normal), sweep,
-                          float(np.linalg.norm(u)), float(np.linalg.norm(w)), pos_tol)
+                if np.all(np.isfinite(pos)):
+                    arc = arc_geometry(pos, to_machine(cen_p), end, normal, int(round(turns)),
+                                       pos_tol)
+                else:   # after a spline: the start is tiarapost's (``compare``)
+                    arc = Arc(tuple(pos), tuple(to_machine(cen_p)), tuple(normal), math.nan,
+                              math.nan, math.nan, pos_tol, int(round(turns)))
                 kind = "arc"
             else:
                 end = to_machine(np.array(v[:3]))
@@ -385,7 +394,13 @@ def parse_canon(stdout: str):
                               None if kind == "rapid" else feed, tol, tuple(tool), arc,
                               raw.strip()))
             pos, ab, pos_tol = end, new_ab, tol
-        elif call in ("NURBS_FEED", "STRAIGHT_PROBE", "RIGID_TAP", "SPLINE_FEED"):
+        elif call == "NURBS_FEED":
+            # a spline: rs274 prints neither its points nor its end; the next move's start is
+            # unknown (``compare`` takes tiarapost's)
+            moves.append(Move("spline", lineno, (math.nan,) * 3, tuple(ab), 0.0, feed, 0.0,
+                              tuple(tool), None, raw.strip()))
+            pos = np.full(3, math.nan)
+        elif call in ("STRAIGHT_PROBE", "RIGID_TAP", "SPLINE_FEED"):
             stopped = call
     return moves, calls, stopped
 
@@ -398,6 +413,7 @@ class Comparison:
     ``mismatches``, as text, ``n_mismatched`` in all)."""
 
     matched: int = 0
+    splines: int = 0
     n_mismatched: int = 0
     mismatches: list = field(default_factory=list)
     max_err_mm: float = 0.0
@@ -459,7 +475,21 @@ def compare(run: OracleRun, blocks, chordal_tolerance_mm: float = 0.001, *,
         if j >= len(ours):
             res.bad(f"rs274 output line {mv.out_line} `{mv.text}`: tiarapost has no more blocks")
             break
+        if mv.kind == "spline":
+            # rs274 prints no spline geometry: take tiarapost's blocks of that source line
+            line = ours[j].line
+            while j < len(ours) and ours[j].line == line and ours[j].kind != "rapid":
+                j += 1
+            res.splines += 1
+            prev, prev_ab = np.asarray(ours[j - 1].end.G), np.asarray(mv.ab_deg)
+            continue
         if mv.kind == "arc":
+            if not np.all(np.isfinite(mv.arc.start_mm)):
+                from dataclasses import replace as _replace
+
+                mv = _replace(mv, arc=arc_geometry(ours[j].start.G, mv.arc.center_mm, mv.end_mm,
+                                                   mv.arc.normal, mv.arc.turns,
+                                                   mv.arc.start_tol_mm))
             j, last, err = _match_arc(mv, ours, j, chordal_tolerance_mm)
             if err:
                 res.bad(tip % ("arc", mv.out_line, mv.text, ours[last].line, err))
@@ -479,7 +509,7 @@ def compare(run: OracleRun, blocks, chordal_tolerance_mm: float = 0.001, *,
             res.matched += 1
         prev, prev_ab = np.asarray(mv.end_mm), np.asarray(mv.ab_deg)
     j = skip_zero(j)
-    if j < len(ours) and res.ok:
+    if j < len(ours) and res.ok and run.stopped_at is None:
         res.bad(f"tiarapost has {len(ours) - j} more blocks than rs274 has moves, the first "
                 f"from line {ours[j].line} ending at {_fmt(ours[j].end.G)}")
     return res
@@ -580,8 +610,8 @@ def _match_arc(mv: Move, ours, j: int, chordal_tolerance_mm: float):
 # --------------------------------------------------------------------------- tiarapost's side
 
 UNSUPPORTED_WORDS = re.compile(r"not supported|unsupported|not programmable|cannot|can't|"
-                               r"hexapod|refused|not available|no probe|lathe|threading|probing",
-                               re.IGNORECASE)
+                               r"hexapod|refused|not available|no probe|lathe|threading|"
+                               r"probing|on this machine", re.IGNORECASE)
 """A rejection whose message says one of these names a feature tiarapost does not do (as
 opposed to calling a program rs274 runs malformed)."""
 
@@ -639,12 +669,14 @@ _LATHE = re.compile(r"\bG\s*0*(?:7|8|7[0-6])\b(?![.\d])", re.IGNORECASE)
 _COMMENT = re.compile(r"\([^)]*\)|;.*")
 
 
+_TOOL_DIRECTION = ("a tool length change followed by moves that do not name Z: tiarapost's tool "
+                   "points along +n, LinuxCNC's along -Z, so the programmed tip moves the other "
+                   "way (docs/gcode.md, Tools)")
 BY_DESIGN = {
-    "ncfiles/skeleton.ngc": "a tool length change (T1 M6 G43 H1, G49) followed by moves that do "
-                            "not name Z: tiarapost's tool points along +n, LinuxCNC's along -Z, so "
-                            "the programmed tip moves the other way (docs/gcode.md, Tools); "
-                            "standalone rs274 also keeps the tip where it was after an M6 on the "
-                            "G43 line",
+    "ncfiles/skeleton.ngc": _TOOL_DIRECTION + " (T1 M06 G43 H1, then G0 X1 Y1; standalone rs274 "
+                            "also keeps the tip after an M6 on the G43 line)",
+    "ncfiles/gmoccapy_2_tools_with_cutter_radius_compensation.ngc":
+        _TOOL_DIRECTION + " (T3 M6, G43, then G0 X50 Y50)",
 }
 """Shipped files whose difference from rs274 is by design (key: path under /usr/share/linuxcnc
 or /usr/share/doc/linuxcnc/examples), with the reason."""

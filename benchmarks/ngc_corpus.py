@@ -41,7 +41,7 @@ def _reason_key(error: str) -> str:
     msg = error.split(": ", 1)[1] if ": " in error else error
     msg = re.sub(r"\s+\[.*\]$", "", msg)
     msg = re.sub(r"'[^']*'|\"[^\"]*\"", "'…'", msg)
-    msg = re.sub(r"[-+]?\d+(\.\d+)?", "N", msg)
+    msg = re.sub(r"(?<![A-Za-z\d.])[-+]?\d+(\.\d+)?", "N", msg)   # keep G41, M70, L20
     return msg[:110]
 
 

@@ -34,8 +34,10 @@ from .play import RunResult, refused
 B = hc.BIT
 WATCH_S = 0.01            # the watch loop's poll interval
 FILL_TIMEOUT_S = 20.0     # halstreamer must fill the FIFO within this
+FILL_FRACTION = 0.9       # of the FIFO's depth before the run starts (its ring keeps slack)
 SETTLE_S = 2.0            # the feedback must reach the first setpoint within this
 ENABLE_TIMEOUT_S = 10.0   # after the reset, the latch must be ok within this
+RESET_RETRY_S = 1.0       # not enabled yet after this: the reset edge is raised again
 STALL_S = 2.0             # no sampled row for this long: HAL stalled
 STOP_WAIT_S = 2.0         # after a stop request, the latch must drop within this
 #: reasons in the order they are reported when several bits are up in the row of the stop
@@ -95,6 +97,9 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     if sim:
         at = list(start_mm) if start_mm is not None else first_mm
         session.cmd(*(f"setp sim-fb.{i}.offset {at[i]!r}" for i in range(6)))
+    why = _check_start(session, rc, first_mm)   # before any row enters the FIFO
+    if why is not None:
+        return refused(why)
     sampler = session.popen(["halsampler"], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL)
     backend.procs.append(sampler)
@@ -106,7 +111,7 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     hold_n = hold_count(T, rc.brake_release_delay_s)
     feeder = Feeder(streamer, chunks, first_mm, hold_n, expected)
     feeder.start()
-    why = _wait_ready(session, feeder, machine, rc, first_mm)
+    why = _wait_filled(session, feeder)
     if why is not None:
         return refused(why)
     session.cmd("sets tiara-stop-request FALSE", "sets tiara-reset FALSE")
@@ -118,20 +123,13 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     return _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm)
 
 
-def _wait_ready(session, feeder, machine, rc, first_mm) -> str | None:
-    """Refusal reason, or None when the FIFO is full (or the whole run is in it), no fault
-    is latched that a reset would not clear, and the slides are at the first setpoint."""
-    deadline = time.monotonic() + FILL_TIMEOUT_S
-    want = hc.STREAM_DEPTH - 1
-    while True:
-        depth = int(session.values("streamer.0.curr-depth", kind="getp")[0])
-        if depth >= want or feeder.done or feeder.error:
-            break
-        if not feeder.is_alive() or time.monotonic() > deadline:
-            return f"halstreamer did not fill the FIFO ({depth} of {want} rows)"
-        time.sleep(0.02)
-    if feeder.error:
-        return f"stream not played: {feeder.error}"
+def _check_start(session, rc, first_mm) -> str | None:
+    """Refusal reason, or None: the FIFO is empty, no fault is active that a reset would not
+    clear, and the slides are at the first setpoint."""
+    stale = int(session.values("streamer.0.curr-depth", kind="getp")[0])
+    if stale:   # an attached instance after a stopped run: those rows would play first
+        return (f"the stream FIFO still holds {stale} rows of an earlier run: reload the HAL "
+                "configuration (halrun -U, then load it again)")
     settle = time.monotonic() + SETTLE_S
     while True:   # a stalled non-real-time thread may not have run since the offsets were set
         vals = session.values(*(f"tiara-fb-{i}" for i in range(6)), "tiara-estop-ok",
@@ -154,6 +152,22 @@ def _wait_ready(session, feeder, machine, rc, first_mm) -> str | None:
     return None
 
 
+def _wait_filled(session, feeder) -> str | None:
+    """None once the FIFO is (nearly) full or holds the whole run; else the refusal."""
+    deadline = time.monotonic() + FILL_TIMEOUT_S
+    want = FILL_FRACTION * hc.STREAM_DEPTH
+    while True:
+        depth = int(session.values("streamer.0.curr-depth", kind="getp")[0])
+        if depth >= want or feeder.done or feeder.error:
+            break
+        if not feeder.is_alive() or time.monotonic() > deadline:
+            return f"halstreamer did not fill the FIFO ({depth} of {want:.0f} rows)"
+        time.sleep(0.02)
+    if feeder.error:
+        return f"stream not played: {feeder.error}"
+    return None
+
+
 def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> RunResult:
     """Follow the sampled rows until the run completes or the latch drops."""
     lsb = 2.0 * float(servo.dac_volts) / (1 << int(servo.dac_bits))
@@ -162,6 +176,7 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> 
     pending = sorted(faults, key=lambda f: f.at_s)
     reset_t = time.monotonic()
     last_row_t, stop_asked, feeder_reported, reset_released = reset_t, None, False, False
+    last_pulse = reset_t
     while True:
         rows = reader.take()
         now = time.monotonic()
@@ -178,6 +193,14 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> 
             session.cmd("sets tiara-reset FALSE", "setp period-meter.reset FALSE")
         if pending and st.armed and core.k * T >= pending[0].at_s:
             _inject(session, pending.pop(0))
+        if not st.armed and now - last_pulse > RESET_RETRY_S and not core.estop_requested \
+                and core.stopped_by is None:
+            last_pulse = now   # a stalled thread may have missed the edge: raise it again
+            session.cmd("sets tiara-stop-request FALSE", "sets tiara-reset FALSE")
+            time.sleep(0.05)
+            session.cmd("sets tiara-reset TRUE")
+            if core.estop_requested:   # a signal during the pulse: its request stands
+                core._raise_stop()
         if not st.armed and now - reset_t > ENABLE_TIMEOUT_S:
             bits = [n for n in hc.STATUS_BITS[5:11] if st.status & B[n]]
             return refused("HAL did not enable (tiara-latch stayed in its stop state; "

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from hypothesis import given, settings as hsettings, strategies as st
 import pytest
 
 from tiarapost.errors import MachineFileError, ProgramErrors
@@ -243,3 +244,23 @@ def test_m6_stops_the_spindle_and_g10_l1_without_a_table():
     assert bs[0].spindle == "cw"
     it = interp("G10 L1 P2 Z5\nT1 M6 G43\nT2 M6")     # no table: other tools still length 0
     assert it.tool_length == 5.0 and it.tools[2].length_mm == 5.0
+
+
+_c = st.floats(-200, 200, allow_nan=False).map(lambda f: f"{f:.3f}")
+
+
+@hsettings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(_c, _c, _c, st.floats(-20, 20).map(lambda f: f"{f:.2f}")),
+                min_size=1, max_size=6), st.sampled_from(["0", "12.5", "-3"]))
+def test_fast_rows_and_the_general_move_agree_under_a_tool_length(moves, length):
+    """Rows of X Y Z A (the batched fast path) and the same moves with G1 on each line (the
+    general move) give equal blocks with a tool length offset in force."""
+    head = f"G21 G43.1 Z{length} F600\n"
+    plain = head + "\n".join(f"G1 X{x} Y{y} Z{z} A{a}" if k == 0 else f"X{x} Y{y} Z{z} A{a}"
+                             for k, (x, y, z, a) in enumerate(moves))
+    with_g1 = head + "\n".join(f"G1 X{x} Y{y} Z{z} A{a}" for x, y, z, a in moves)
+    s = settings()
+    a = parse_program(plain, s).blocks
+    b = parse_program(with_g1, s).blocks
+    assert [(x.start, x.end, x.tool_length_mm) for x in a] == \
+        [(y.start, y.end, y.tool_length_mm) for y in b]

@@ -38,8 +38,9 @@ FILL_FRACTION = 0.9       # of the FIFO's depth before the run starts (its ring 
 SETTLE_S = 2.0            # the feedback must reach the first setpoint within this
 ENABLE_TIMEOUT_S = 10.0   # after the reset, the latch must be ok within this
 RESET_RETRY_S = 1.0       # not enabled yet after this: the reset edge is raised again
-STALL_S = 2.0             # no sampled row for this long: HAL stalled
-STOP_WAIT_S = 2.0         # after a stop request, the latch must drop within this
+STALL_S = 10.0            # no sampled row for this long: HAL or halsampler stalled (2 s
+#                           tripped once here, at load ~25, with the thread stalling ~1 s)
+STOP_WAIT_S = 10.0        # after a stop request, the latch must be seen dropping within this
 #: reasons in the order they are reported when several bits are up in the row of the stop
 _REASONS = ((B["tiara-stop-request"], "estop"), (B["tiara-fault-amp"], "amp_fault"),
             (B["tiara-fault-limit"], "limit"), (B["tiara-fault-soft-limit"], "soft_limit"),
@@ -210,7 +211,8 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> 
             stop_asked = now
         stalled = now - last_row_t > STALL_S or (reader.eof and not len(rows))
         if stalled or (stop_asked is not None and now - stop_asked > STOP_WAIT_S):
-            core.inhibit("error", detail="HAL stopped sampling" if stalled else
+            core.inhibit("error", detail=f"no sampled rows for {STALL_S:.0f} s (the HAL "
+                         "thread or halsampler stalled)" if stalled else
                          "the latch did not drop after the stop request")
             break
         time.sleep(WATCH_S)

@@ -93,3 +93,25 @@ def test_table_contract():
     assert p.get_named("_value_returned") == 0.0
     assert check_number(1) is None and check_number(MAX_NUMBERED) is None
     assert check_writable(5420) and check_writable(5221) is None
+
+
+PREDEFINED = """G21 G1 X5 Y2 F600
+(DEBUG,#<_x> #<_y> #<_z> #<_metric> #<_imperial> #<_line> #<_absolute> #<_incremental>)
+G20 G91
+(DEBUG,#<_x> #<_imperial> #<_incremental> #<_call_level>)
+M2
+"""
+
+
+def test_predefined_globals_of_the_modal_state():
+    assert messages(PREDEFINED) == [
+        "5.000000 2.000000 0.000000 1.000000 0.000000 2.000000 1.000000 0.000000",
+        "0.196850 1.000000 1.000000 0.000000"]
+    err = error_of("#1 = #<_hal[spindle.0.at-speed]>\n")
+    assert "not supported" in err.message and "HAL" in err.message
+
+
+@needs_rs274
+def test_predefined_globals_match_rs274(tmp_path):
+    theirs, _, out = rs274(tmp_path, PREDEFINED)
+    assert theirs == messages(PREDEFINED), out

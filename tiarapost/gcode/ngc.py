@@ -33,6 +33,7 @@ MAX_CALL_LEVEL = 9
 MAX_WORD_VALUE = 1e9
 """A word's value must be below this in magnitude (as a written number: numbers.py)."""
 PROGRAM_END = ("M2", "M30")
+_AXIS_PARAMS = {"_x": 5420, "_y": 5421, "_z": 5422, "_a": 5423, "_b": 5424, "_c": 5425}
 
 
 class ProgramEnd(Exception):
@@ -92,6 +93,9 @@ class Executor:
         self._scanned: set[str] = set()
         self.failures = 0
         """Errors met so far (repeats included): a loop is left after an iteration with one."""
+        self.lineno = 0
+        if self.params.live_named is None:
+            self.params.live_named = self._live_named
 
     # -- errors and messages ----------------------------------------------------------------
     def report(self, file, lineno, text, exc, cols=None) -> None:
@@ -237,6 +241,7 @@ class Executor:
         """Words ``[(LETTER, float)]`` and their ``(LETTER, column)``; assignments and messages
         done (LinuxCNC: every value is read before any assignment takes effect)."""
         words, cols = [], []
+        self.lineno = lineno
         for letter, node, col in stmt.words:
             v = node if node.__class__ is float else evaluate(node, self)
             if not abs(v) < MAX_WORD_VALUE:
@@ -293,6 +298,30 @@ class Executor:
             i += 1
         return "".join(out)
 
+    # -- predefined globals of the modal state (LinuxCNC's #<_x>, #<_metric>, ...) ------------
+    def _live_named(self, name: str):
+        """The modal state's predefined globals, unless the interpreter provides its own."""
+        it = self.interp
+        k = _AXIS_PARAMS.get(name)
+        if k is not None:
+            return self.params.get(k)           # #5420–#5425: the interpreter's live ones
+        unit = getattr(it, "unit", 1.0)
+        if name == "_metric":
+            return 1.0 if unit == 1.0 else 0.0
+        if name == "_imperial":
+            return 0.0 if unit == 1.0 else 1.0
+        if name in ("_absolute", "_incremental"):
+            return 1.0 if getattr(it, "absolute", True) == (name == "_absolute") else 0.0
+        if name == "_rpm":
+            return float(getattr(it, "rpm", 0.0))
+        if name == "_current_tool":
+            return float(getattr(it, "tool", 0))
+        if name == "_selected_tool":
+            return float(getattr(it, "selected_tool", 0))
+        if name == "_line":
+            return float(self.lineno)
+        return None
+
     # -- the Scope of expressions -----------------------------------------------------------
     def numbered(self, n: int, col: int) -> float:
         why = check_number(n)
@@ -303,6 +332,9 @@ class Executor:
     def named(self, name: str, col: int) -> float:
         v = self.params.get_named(name)
         if v is None:
+            if name.startswith(("_hal[", "_ini[")):
+                raise EvalError(col, f"named parameter #<{name}> not supported: LinuxCNC's "
+                                     f"{name[1:4].upper()} values do not exist offline")
             raise EvalError(col, f"named parameter #<{name}> not defined")
         return v
 

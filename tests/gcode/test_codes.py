@@ -198,3 +198,19 @@ def test_modal_state_save_restore():
     it.execute([("M", "71")], 5, 1)
     with pytest.raises(Exception, match="missing M70"):
         it.execute([("M", "72")], 6, 1)
+
+
+def test_predefined_named_globals_of_the_modal_state():
+    it = interp("G20 G91 G55 G18 G1 F10 S500 M4 M7 G43.1 Z1")   # F10 read before G20
+    got = {k: it.named_state(k) for k in ("_metric", "_imperial", "_incremental",
+                                          "_coord_system", "_plane", "_motion_mode", "_feed",
+                                          "_rpm", "_spindle_on", "_spindle_cw", "_mist",
+                                          "_flood", "_tool_offset", "_ccomp")}
+    assert got == {"_metric": 0.0, "_imperial": 1.0, "_incremental": 1.0,
+                   "_coord_system": 550.0, "_plane": 180.0, "_motion_mode": 10.0,
+                   "_feed": pytest.approx(10 / 25.4), "_rpm": 500.0, "_spindle_on": 1.0,
+                   "_spindle_cw": 0.0, "_mist": 1.0, "_flood": 0.0, "_tool_offset": 1.0,
+                   "_ccomp": 400.0}
+    assert it.named_state("_z") == pytest.approx(1.0) and it.named_state("_nope") is None
+    it.execute([("G", "59.3")], 2, 1)
+    assert it.named_state("_coord_system") == 593.0

@@ -96,6 +96,10 @@ class Interpreter(Motion):
         self.pos = (G[0] + length_mm * n[0], G[1] + length_mm * n[1], G[2] + length_mm * n[2])
         self.tool_length = length_mm
 
+    def named_state(self, name: str):
+        """LinuxCNC's predefined globals of the modal state (``#<_metric>`` …; modal.py)."""
+        return modal.named_state(self, name)
+
     def _live(self, k: int):
         """Read-only parameters: #5400 tool, #5401–#5409 its offsets, #5410 its diameter,
         #5420–#5428 the current point (program units and coordinates)."""

@@ -105,3 +105,72 @@ def modal_state(it, code: str) -> None:
                 offsets.select(it, v)
             else:
                 setattr(it, k, v)
+
+
+def _tenths(code: str) -> float:
+    """``"G59.3"`` → 593.0, ``"G1"`` → 10.0 (LinuxCNC's encoding of a code in #<_…>)."""
+    v = float(code[1:])
+    return float(round(v * 10))
+
+
+_BOOL = {
+    "_metric": lambda it: it.unit == 1.0,
+    "_imperial": lambda it: it.unit != 1.0,
+    "_absolute": lambda it: it.absolute,
+    "_incremental": lambda it: not it.absolute,
+    "_ijk_absolute_mode": lambda it: it.ijk_absolute,
+    "_inverse_time": lambda it: getattr(it, "feed_mode", "G94") == "G93",
+    "_units_per_minute": lambda it: getattr(it, "feed_mode", "G94") == "G94",
+    "_units_per_rev": lambda it: False,
+    "_tool_offset": lambda it: it.tlo_mode != "G49",
+    "_retract_r_plane": lambda it: not getattr(it, "retract_r", True),
+    "_retract_old_z": lambda it: getattr(it, "retract_r", True),
+    "_spindle_rpm_mode": lambda it: not it.css_mode,
+    "_spindle_css_mode": lambda it: it.css_mode,
+    "_lathe_diameter_mode": lambda it: False,
+    "_lathe_radius_mode": lambda it: True,
+    "_spindle_on": lambda it: it.spindle != "off",
+    "_spindle_cw": lambda it: it.spindle == "cw",
+    "_mist": lambda it: "mist" in it.coolant,
+    "_flood": lambda it: "flood" in it.coolant,
+    "_feed_override": lambda it: "feed" in it.overrides.split(),
+    "_speed_override": lambda it: "spindle" in it.overrides.split(),
+    "_adaptive_feed": lambda it: "adaptive" in it.overrides.split(),
+    "_feed_hold": lambda it: "feed_hold" in it.overrides.split(),
+}
+
+
+def named_state(it, name: str) -> float | None:
+    """LinuxCNC's predefined read-only globals of the modal state (``#<_metric>``,
+    ``#<_coord_system>`` = 540 … 593, ``#<_motion_mode>`` = 10 for G1, ``#<_plane>``,
+    ``#<_ccomp>``, ``#<_feed>``, ``#<_rpm>``, ``#<_current_tool>``, ``#<_x>`` … in program
+    units), or ``None`` for a name that is not one of them (for the language layer, whose
+    ``Parameters.live_named`` may ask here first)."""
+    f = _BOOL.get(name)
+    if f is not None:
+        return 1.0 if f(it) else 0.0
+    if name in ("_x", "_y", "_z", "_a", "_b", "_c", "_u", "_v", "_w"):
+        return it.params.get(5420 + "xyzabcuvw".index(name[1]))
+    if name == "_motion_mode":
+        return _tenths(it.motion)
+    if name == "_plane":
+        return _tenths(it.plane)
+    if name == "_coord_system":
+        return _tenths(offsets.CS_CODES[it.cs - 1])
+    if name == "_ccomp":
+        comp = getattr(it, "comp", None)
+        side = getattr(comp, "side", None)
+        return {"left": 410.0, "right": 420.0}.get(side, 400.0)
+    if name == "_feed":
+        return it.feed * 60.0 / it.unit
+    if name == "_rpm":
+        return it.css if it.css_mode else it.rpm
+    if name in ("_current_tool", "_current_pocket"):
+        return float(it.tool)
+    if name in ("_selected_tool", "_selected_pocket"):
+        return float(it.selected_tool)
+    if name == "_vmajor":
+        return 2.0
+    if name == "_vminor":
+        return 9.0
+    return None

@@ -218,10 +218,10 @@ def test_ngc_soup(lines):
     line and column, never another exception, never a hang (the loop limit, lowered here)."""
     import pytest
 
-    from tiarapost.gcode import ngc
+    from tiarapost.gcode import flow, ngc
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ngc, "MAX_LOOP_ITERATIONS", 200)
+        mp.setattr(flow, "MAX_LOOP_ITERATIONS", 200)
         mp.setattr(ngc, "stderr_sink", lambda *a: None)
         text = "\n".join(lines)
         try:

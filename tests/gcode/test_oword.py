@@ -2,7 +2,7 @@
 continue, subroutine files, structure errors, the loop limit (checked with rs274)."""
 import pytest
 
-from tiarapost.gcode import GcodeSettings, iter_blocks, ngc
+from tiarapost.gcode import GcodeSettings, flow, iter_blocks
 
 from .ngc_helpers import ORIGIN, error_of, messages, needs_rs274, rs274, run
 
@@ -173,7 +173,7 @@ def test_o100_sub_is_no_longer_a_number_format_error():
 
 
 def test_loop_limit(monkeypatch):
-    monkeypatch.setattr(ngc, "MAX_LOOP_ITERATIONS", 50)
+    monkeypatch.setattr(flow, "MAX_LOOP_ITERATIONS", 50)
     err = error_of("o1 while [1]\n#1 = [#1 + 1]\no1 endwhile\n")
     assert err.line == 1 and "iteration limit" in err.message
 

@@ -10,44 +10,25 @@ kept for their calls, found in the program, in the program file further on, or i
 """
 from __future__ import annotations
 
-import math
 import os
 import sys
 from dataclasses import replace
 
 from ..errors import ProgramError
 from .codes import LineError
-from .control import Body, Collector, StructureError, oword_of, top_level_error
+from .control import Body, Collector, StructureError, top_level_error
 from .expr import EvalError, evaluate, parameter_number
+from .flow import BlockRunner, ProgramEnd, _Break, _Return
 from .params import check_number, check_writable
 from .statement import Stmt
 from .syntax import WRAPPER, LineSyntaxError, read_line, word_columns
 
 MAX_ERRORS = 100
 """Stop reading a file after this many errors (they are all reported)."""
-MAX_LOOP_ITERATIONS = 1_000_000
-"""A while/do/repeat loop that runs this many times in one entry is an error (LinuxCNC has
-no bound; a loop without motion would otherwise hang the compile)."""
-MAX_CALL_LEVEL = 9
-"""Deepest subroutine call level (LinuxCNC 2.9: "too many subroutine levels" beyond 9)."""
 MAX_WORD_VALUE = 1e9
 """A word's value must be below this in magnitude (as a written number: numbers.py)."""
 PROGRAM_END = ("M2", "M30")
 _AXIS_PARAMS = {"_x": 5420, "_y": 5421, "_z": 5422, "_a": 5423, "_b": 5424, "_c": 5425}
-
-
-class ProgramEnd(Exception):
-    """M2/M30 was executed (or the error limit reached): nothing more is read."""
-
-
-class _Break(Exception):
-    def __init__(self, name, kw, where):
-        self.name, self.kw, self.where = name, kw, where
-
-
-class _Return(Exception):
-    def __init__(self, value, where):
-        self.value, self.where = value, where
 
 
 def stderr_sink(file: str, line: int, kind: str, text: str) -> None:
@@ -74,7 +55,7 @@ def line_error(name: str, lineno: int, text: str, exc: Exception, cols=None) -> 
     return ProgramError(name, lineno, col, exc.message, text)
 
 
-class Executor:
+class Executor(BlockRunner):
     """Runs the lines of one program (and its subroutines) on an interpreter."""
 
     def __init__(self, interp, settings, name: str, errors: list, path=None, sink=None):
@@ -341,200 +322,5 @@ class Executor:
     def exists(self, name: str) -> bool:
         return self.params.get_named(name) is not None
 
-    # -- blocks ------------------------------------------------------------------------------
-    def _stmt(self, body: Body, k: int):
-        e = body.entries[k]
-        if e[2] is None:
-            try:
-                e[2] = read_line(e[1])
-            except LineSyntaxError as exc:
-                self.report(body.file, e[0], e[1], exc)
-                e[2] = False
-        return e[2]
 
-    def _cond(self, body: Body, k: int):
-        """The value of the condition/count of O-word line ``k`` (``None``: reported)."""
-        e = body.entries[k]
-        ow = e[2].oword
-        try:
-            return evaluate(ow.args[0], self) if ow.args else None
-        except EvalError as exc:
-            self.report(body.file, e[0], e[1], exc)
-            return None
-
-    def run_range(self, body: Body, start: int, stop: int) -> None:
-        """Execute ``body.entries[start:stop]``."""
-        k = start
-        while k < stop:
-            stmt = self._stmt(body, k)
-            if stmt.__class__ is Stmt and stmt.oword is not None and stmt.oword.keyword in \
-                    ("sub", "if", "while", "do", "repeat"):
-                k = self.run_block(body, k)
-                continue
-            if stmt:
-                if stmt is WRAPPER:
-                    raise ProgramEnd
-                e = body.entries[k]
-                self.run_line(body.file, e[0], e[1], stmt)
-            k += 1
-
-    def run_block(self, body: Body, k: int) -> int:
-        """Run the block opened at entry ``k``; returns the index after its closer."""
-        ow = body.entries[k][2].oword
-        end = body.ends[k]
-        kw = ow.keyword
-        if kw == "sub":
-            self.subs[ow.name] = (body, k, end)
-        elif kw == "if":
-            heads = [k] + body.branches.get(k, [])
-            for j, h in enumerate(heads):
-                if body.entries[h][2].oword.keyword != "else":
-                    c = self._cond(body, h)
-                    if c is None:
-                        break
-                    if c == 0.0:
-                        continue
-                nxt = heads[j + 1] if j + 1 < len(heads) else end
-                self.run_range(body, h + 1, nxt)
-                break
-        else:
-            self._loop(body, k, end, ow)
-        return end + 1
-
-    def _loop(self, body: Body, k: int, end: int, ow) -> None:
-        kw = ow.keyword
-        count = self._cond(body, k) if kw == "repeat" else None
-        if kw == "repeat":
-            if count is None:
-                return
-            count = round(count)      # rs274: the nearest integer, halves to even (2.5 -> 2)
-        n = 0
-        while True:
-            if kw == "while":
-                c = self._cond(body, k)
-                if not c:
-                    return
-            elif kw == "repeat":
-                if not count > 0:
-                    return
-                count -= 1
-            n += 1
-            if n > MAX_LOOP_ITERATIONS:
-                e = body.entries[k]
-                self.report(body.file, e[0], e[1], StructureError(
-                    ow.column, f"{ow.label} {kw} ran {MAX_LOOP_ITERATIONS} iterations without "
-                    f"ending (the iteration limit of a loop)"))
-                return
-            failures = self.failures
-            try:
-                self.run_range(body, k + 1, end)
-            except _Break as b:
-                if b.name != ow.name:
-                    raise
-                if b.kw == "break":
-                    return
-            if self.failures != failures:
-                return            # an error in the body: the loop is left (reported once)
-            if kw == "do":
-                c = self._cond(body, end)
-                if not c:
-                    return
-
-    # -- O-word lines ------------------------------------------------------------------------
-    def _oword_line(self, file, lineno, text, ow) -> None:
-        kw = ow.keyword
-        if kw == "call":
-            self.call(file, lineno, text, ow)
-        elif kw in ("break", "continue"):
-            raise _Break(ow.name, kw, (file, lineno, text, ow.column))
-        elif kw == "return":
-            v = evaluate(ow.args[0], self) if ow.args else None
-            raise _Return(v, (file, lineno, text, ow.column))
-        elif kw == "endsub":
-            raise StructureError(ow.column, f"{ow.label} endsub outside its definition")
-        elif kw:
-            why = top_level_error(ow) or f"{ow.label} {kw} out of place"
-            raise StructureError(ow.column, why)
-
-    def call(self, file, lineno, text, ow) -> None:
-        args = [evaluate(a, self) for a in ow.args]
-        if len(args) > 30:
-            raise StructureError(ow.column, f"too many subroutine parameters: {len(args)} "
-                                            f"(at most 30, #1-#30)")
-        sub = self.subs.get(ow.name) or self._find(ow)
-        if sub is None:
-            where = ", ".join(self.dirs) or "no directory (the program is not a file)"
-            raise StructureError(ow.column, f"unknown subroutine {ow.label}: not defined in the "
-                                            f"program and no file {ow.name.strip('<>')}.ngc "
-                                            f"in {where}")
-        if self.params.level >= MAX_CALL_LEVEL:
-            raise StructureError(ow.column, f"too many subroutine levels: {ow.label} call at "
-                                            f"level {self.params.level} (at most "
-                                            f"{MAX_CALL_LEVEL} nested calls)")
-        body, start, end = sub
-        self.params.enter(args)
-        value = None
-        try:
-            try:
-                self.run_range(body, start + 1, end)
-                closer = body.entries[end][2].oword
-                if closer.args:
-                    value = self._cond(body, end)
-            except _Return as r:
-                value = r.value
-            except _Break as b:
-                self._escaped(b.where, f"o{b.name} {b.kw} outside a loop o{b.name} "
-                                       f"while/do/repeat (in subroutine {ow.label})")
-        finally:
-            self.params.leave(value)
-
-    def _find(self, ow):
-        """A subroutine not yet defined: later in the program file, or ``name.ngc``."""
-        if self.path and self.path not in self._scanned:
-            self._scanned.add(self.path)
-            self._load(self.path, self.name)
-            if ow.name in self.subs:
-                return self.subs[ow.name]
-        base = ow.name.strip("<>")
-        for d in self.dirs:
-            for fname in dict.fromkeys((base + ".ngc", base.lower() + ".ngc")):
-                path = os.path.join(d, fname)
-                if path not in self._scanned and os.path.isfile(path):
-                    self._scanned.add(path)
-                    self._load(path, path)
-                    if ow.name in self.subs:
-                        return self.subs[ow.name]
-        return None
-
-    def _load(self, path, shown) -> None:
-        """Keep the subroutine definitions of a file (its other lines are not run)."""
-        try:
-            with open(path, encoding="utf-8-sig", errors="replace") as fh:
-                col = None
-                for lineno, raw in enumerate(fh, 1):
-                    text = raw.rstrip("\r\n")
-                    try:
-                        if col is None:
-                            ow = oword_of(text)
-                            if ow is None or ow.keyword not in ("sub", "if", "while", "do",
-                                                                "repeat"):
-                                continue
-                            col = Collector(shown)
-                            body = col.feed(lineno, text, ow)
-                        else:
-                            body = col.feed(lineno, text)
-                    except (LineSyntaxError, StructureError) as exc:
-                        self.report(shown, lineno, text, exc)
-                        continue
-                    if body is not None:
-                        col = None
-                        head = body.entries[0][2].oword
-                        if head.keyword == "sub" and head.name not in self.subs:
-                            self.subs[head.name] = (body, 0, body.ends[0])
-        except OSError as exc:
-            self.errors.append(ProgramError(shown, 0, 0, f"cannot read subroutine file: "
-                                                         f"{exc.strerror or exc}", ""))
-
-
-__all__ = ["Executor", "MAX_CALL_LEVEL", "MAX_LOOP_ITERATIONS", "ProgramEnd", "line_error",
-           "stderr_sink", "math"]
+__all__ = ["Executor", "ProgramEnd", "line_error", "stderr_sink"]

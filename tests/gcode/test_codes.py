@@ -212,5 +212,6 @@ def test_predefined_named_globals_of_the_modal_state():
                    "_spindle_cw": 0.0, "_mist": 1.0, "_flood": 0.0, "_tool_offset": 1.0,
                    "_ccomp": 400.0}
     assert it.named_state("_z") == pytest.approx(1.0) and it.named_state("_nope") is None
+    assert (it.named_state("_retract_r_plane"), it.named_state("_retract_old_z")) == (1.0, 0.0)
     it.execute([("G", "59.3")], 2, 1)
     assert it.named_state("_coord_system") == 593.0

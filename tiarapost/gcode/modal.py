@@ -123,8 +123,8 @@ _BOOL = {
     "_units_per_minute": lambda it: getattr(it, "feed_mode", "G94") == "G94",
     "_units_per_rev": lambda it: False,
     "_tool_offset": lambda it: it.tlo_mode != "G49",
-    "_retract_r_plane": lambda it: not getattr(it, "retract_r", True),
-    "_retract_old_z": lambda it: getattr(it, "retract_r", True),
+    "_retract_r_plane": lambda it: getattr(it, "retract_r", True),       # G99
+    "_retract_old_z": lambda it: not getattr(it, "retract_r", True),     # G98
     "_spindle_rpm_mode": lambda it: not it.css_mode,
     "_spindle_css_mode": lambda it: it.css_mode,
     "_lathe_diameter_mode": lambda it: False,
@@ -161,7 +161,7 @@ def named_state(it, name: str) -> float | None:
         comp = getattr(it, "comp", None)
         side = getattr(comp, "side", None)
         return {"left": 410.0, "right": 420.0}.get(side, 400.0)
-    if name == "_feed":
+    if name == "_feed":          # (LinuxCNC: the F number as written, also after G20/G21)
         return it.feed * 60.0 / it.unit
     if name == "_rpm":
         return it.css if it.css_mode else it.rpm

@@ -158,3 +158,21 @@ def test_random_expressions_match_rs274(tmp_path):
     assert len(theirs) == len(cases), out
     for (e, ours), t in zip(cases, theirs):
         assert float(t) == pytest.approx(ours, rel=1e-6, abs=1e-6), e
+
+
+@pytest.mark.parametrize("text, column", [
+    ("#1 = " + "9" * 400, 6),
+    ("#1 = [2 * " + "9" * 400 + "]", 11),
+    ("G1 X[" + "9" * 400 + "]", 6),
+    ("G1 X" + "9" * 400, 4),
+])
+def test_overflowing_numbers_are_errors_at_their_column(text, column):
+    err = error_of(text + "\n")
+    assert (err.line, err.column) == (1, column) and "number out of range" in err.message
+
+
+def test_overflowing_number_in_a_subroutine_file(tmp_path):
+    (tmp_path / "s.ngc").write_text("o<s> sub\nG1 X" + "9" * 400 + " F1\no<s> endsub\n")
+    (tmp_path / "m.ngc").write_text("o<s> call\n")
+    err = run("", path=tmp_path / "m.ngc")[2][0]
+    assert err.file.endswith("s.ngc") and (err.line, err.column) == (2, 4)

@@ -9,6 +9,7 @@ import os
 from ..errors import ProgramError
 from .control import Body, Collector, StructureError, oword_of, top_level_error
 from .expr import EvalError, evaluate
+from .numbers import screen_piece
 from .statement import Stmt
 from .syntax import WRAPPER, LineSyntaxError, read_line
 
@@ -209,7 +210,9 @@ class BlockRunner:
             with open(path, encoding="utf-8-sig", errors="replace") as fh:
                 col = None
                 for lineno, raw in enumerate(fh, 1):
-                    text = raw.rstrip("\r\n")
+                    text, bad = screen_piece(raw.rstrip("\r\n"), lineno - 1, shown)
+                    for err in bad:        # a word of 10+ integer digits (numbers.py)
+                        self.report(shown, lineno, text, EvalError(err.column, err.message))
                     try:
                         if col is None:
                             ow = oword_of(text)

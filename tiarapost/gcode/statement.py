@@ -17,6 +17,14 @@ MESSAGE_RE = re.compile(r"\((debug|print|msg),", re.IGNORECASE)
 keyword right after the parenthesis, any case)."""
 
 
+class BadNumber(Exception):
+    """A written number that is not a finite float (hundreds of digits): ``column``, ``message``."""
+
+    def __init__(self, column: int, message: str):
+        super().__init__(message)
+        self.column, self.message = column, message
+
+
 class OWord:
     """An O-word line: ``name`` (``"100"`` or ``"<name>"``: lower case, blanks removed),
     ``keyword`` (lower case: sub endsub call return if elseif else endif while endwhile do
@@ -89,7 +97,11 @@ def value_of(node):
     kind = node.data
     ch = node.children
     if kind == "number":
-        return float(ch[0])
+        v = float(ch[0])
+        if v - v != 0.0:
+            raise BadNumber(ch[0].column, f"number out of range: {len(str(ch[0]))} characters "
+                                          f"overflow a double")
+        return v
     if kind == "binop":
         op = ch[1]
         return ("op", str(op).upper(), value_of(ch[0]), value_of(ch[2]), op.column)

@@ -30,7 +30,7 @@ from functools import lru_cache
 from lark import Lark, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from .. import grammar_text
-from .statement import MESSAGE_RE, statement_of
+from .statement import MESSAGE_RE, BadNumber, statement_of
 
 WRAPPER = "%"
 """Returned by :func:`scan_line` for a ``%`` program-wrapper line."""
@@ -238,7 +238,10 @@ def parse_line_full(text: str):
     line = tree.children[0]
     if line.data == "wrapper":
         return WRAPPER
-    return statement_of(line)
+    try:
+        return statement_of(line)
+    except BadNumber as exc:
+        raise LineSyntaxError(exc.column, exc.message) from None
 
 
 def word_columns(text: str) -> list[tuple[str, str, int]]:

@@ -163,3 +163,18 @@ def test_per_block_limiter_recorded():
     zig = np.c_[x, (np.arange(30) % 2) * np.sin(0.2), np.full(30, 2064.0)]
     got = limiters(polyline(zig, 150.0, tol=0.05))
     assert got.count("tolerance") >= 0.5 * len(got), got
+
+
+def test_collinear_blocks_between_stops_are_one_s_curve():
+    """Collinear blocks joined without a blend form one S-curve span (full a_peak, J_peak):
+    ten 10 mm blocks take the time of one 100 mm block, whatever the look-ahead window (the
+    span is committed only once complete)."""
+    one = polyline([(-50, 0, 2064), (50, 0, 2064)], 200.0, blend="exact")
+    x = np.linspace(-50, 50, 11)
+    ten = polyline(np.c_[x, np.zeros(11), np.full(11, 2064.0)], 200.0)
+    ci1, _ = run(one)
+    ci10, s10 = run(ten)
+    check_limits(s10, limits())
+    assert abs(ci10.summary.duration_s - ci1.summary.duration_s) < 1e-3
+    ci_w, s_w = run(ten, window_mm=25.0)
+    np.testing.assert_allclose(s_w["position"], s10["position"], rtol=0, atol=1e-9)

@@ -36,8 +36,8 @@ from .path import PieceArrays
 
 #: fractions of the slide limits given to each term (sum ≤ 1 leaves margin for discretisation)
 ALPHA_V = 0.97   # Q1 σ̇ ≤ α_v V
-ALPHA_S = 0.2    # Q1 |σ̈| ≤ α_s A   (small: a short filter costs less at every stop)
-ALPHA_C = 0.7    # Q2 σ̇² ≤ α_c A
+ALPHA_S = 0.1    # Q1 |σ̈| ≤ α_s A   (small: a short filter erodes less and costs less at
+ALPHA_C = 0.8    # Q2 σ̇² ≤ α_c A      every stop; 0.1 was 5 % faster than 0.2 on 3D_Chips)
 BETA_1 = 0.55    # Q1 |σ⃛| ≤ β1 J   (sets the filter length T_f = 2 α_s A / (β1 J))
 BETA_2 = 0.1     # 3 Q2 σ̇ |σ̈| ≤ β2 J
 BETA_3 = 0.3     # Q3 σ̇³ ≤ β3 J
@@ -197,12 +197,14 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
 class SCurveSpans:
     """Short exact-stop spans moved by a jerk-limited rest-to-rest S-curve in σ, unfiltered.
 
-    ``piece`` (S,) the piece of each span (a straight part between two exact stops);
+    ``first``, ``last`` (S,) the pieces of each span (straight parts from one exact stop to the
+    next);
     ``seg_t``, ``seg_j`` (S, 7) the durations (s) and σ-jerks (mm/s³) of its seven phases
     ``+j, 0, −j, 0, −j, 0, +j``; ``duration`` (S,) their sum.
     """
 
-    piece: np.ndarray
+    first: np.ndarray
+    last: np.ndarray
     seg_t: np.ndarray
     seg_j: np.ndarray
     duration: np.ndarray
@@ -243,16 +245,29 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     """
     lim = budget.limits
     P = len(pa.length)
+    # a span: the straight pieces from one exact stop to the next (collinear blocks joined
+    # without a blend are one span), complete within ``pa``
     prev_stop = np.r_[pa.sigma0[0] == 0.0, pa.stop_after[:-1]] if P else np.zeros(0, bool)
-    cand = np.flatnonzero(prev_stop & pa.stop_after & ~pa.is_blend
-                          & (pa.length <= SC_MAX_MM) & (pa.sigma0 >= sigma_start - 1e-9))
-    if not len(cand):
-        return SCurveSpans(cand, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0),
+    p_first = np.flatnonzero(prev_stop)
+    stops = np.flatnonzero(pa.stop_after)
+    k = np.searchsorted(stops, p_first)
+    complete = k < len(stops)
+    p_first, p_last = p_first[complete], stops[k[complete]]
+    blends = np.r_[0, np.cumsum(pa.is_blend)]
+    ends = pa.sigma0 + pa.length
+    ok = ((blends[p_last + 1] - blends[p_first]) == 0) \
+        & (ends[p_last] - pa.sigma0[p_first] <= SC_MAX_MM) \
+        & (pa.sigma0[p_first] >= sigma_start - 1e-9)
+    p_first, p_last = p_first[ok], p_last[ok]
+    if not len(p_first):
+        z = np.zeros(0, np.int64)
+        return SCurveSpans(z, z, np.zeros((0, 7)), np.zeros((0, 7)), np.zeros(0),
                            np.zeros(0, np.int8))
-    s0, L = pa.sigma0[cand], pa.length[cand]
+    s0, L = pa.sigma0[p_first], ends[p_last] - pa.sigma0[p_first]
+    feed = _range_min(pa.feed, p_first, p_last)
     m = np.clip(np.ceil(L / SC_POINT_MM).astype(np.int64) + 1, SC_POINTS, SC_POINTS_MAX)
     first = np.r_[0, np.cumsum(m)[:-1]]
-    span = np.repeat(np.arange(len(cand)), m)
+    span = np.repeat(np.arange(len(p_first)), m)
     u = (np.arange(int(m.sum())) - first[span]) / (m[span] - 1.0)
     pts = s0[span] + u * L[span]
     lo, hi = s0[span], (s0 + L)[span]
@@ -261,7 +276,6 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
                      for x in _derivatives(machine, pa, pts, lo, hi, d)[:4])
     Q1, Q2, Q3 = Q1 * SC_Q_MARGIN, Q2 * SC_Q_MARGIN, Q3 * SC_Q_MARGIN
     A, J, V = lim.accel_mm_s2 * SC_FRACTION, lim.jerk_mm_s3 * SC_FRACTION, lim.vel_mm_s
-    feed = pa.feed[cand]
     r = zone_scale(s0 + 0.5 * L, list(zones))
     v_feed = np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed)
     v_vel, v_curv = ALPHA_V * V / Q1, np.sqrt(0.5 * A / Q2)
@@ -283,7 +297,8 @@ def scurve_spans(machine, pa: PieceArrays, budget: Budget, sigma_start: float,
     code = limiter.sc_code(vp >= limiter.AT_CAP * v, v_feed * r, v_vel * r, v_curv * r)
     if np.any(r < 1.0):
         code = np.where((r < 1.0) & (code != limiter.BLOCK_LENGTH), limiter.JERK, code)
-    return SCurveSpans(cand[keep], seg[keep], jj, dur[keep], code[keep].astype(np.int8))
+    return SCurveSpans(p_first[keep], p_last[keep], seg[keep], jj, dur[keep],
+                       code[keep].astype(np.int8))
 
 
 def _cover_min(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -345,9 +360,9 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     nodes = nodes[(gap == 0.0) | (gap > NODE_EPS_MM)]
     # short exact-stop spans moved by an S-curve: one cell from stop to stop
     sc = scurve_spans(machine, pa, budget, sigma_start, zones)
-    sc_hi = ends[sc.piece]
-    sc_lo = np.where(sc.piece > 0, ends[np.maximum(sc.piece - 1, 0)], pa.sigma0[sc.piece])
-    if len(sc.piece):
+    sc_hi = ends[sc.last]
+    sc_lo = np.where(sc.first > 0, ends[np.maximum(sc.first - 1, 0)], pa.sigma0[sc.first])
+    if len(sc.first):
         k = np.searchsorted(sc_lo, nodes, side="right") - 1
         kk = np.maximum(k, 0)
         inside = (k >= 0) & (nodes > sc_lo[kk] + SC_EPS_MM) & (nodes < sc_hi[kk] - SC_EPS_MM)
@@ -420,6 +435,13 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
         first = int(differs[0]) if len(differs) else len(nodes) - 1
         margin = t_f * v_hi + 2.0 * NODE_MM
         c = int(np.searchsorted(nodes, nodes[first] - margin, side="right")) - 1
+        # straight pieces after the last stop may join the pieces still to come into one
+        # S-curve span: commit nothing of them before their span is complete
+        tail = np.flatnonzero(pa.stop_after)
+        t0 = int(tail[-1]) + 1 if len(tail) else 0
+        if t0 < len(pa) and not pa.is_blend[t0:].any() and (t0 > 0 or pa.sigma0[0] == 0.0):
+            at = ends[t0 - 1] if t0 > 0 else pa.sigma0[0]
+            c = min(c, int(np.searchsorted(nodes, at + SC_EPS_MM, side="right")) - 1)
         stop_d = v[:c + 1] ** 2 / (2.0 * a_cell[:c + 1].clip(1e-300)) if c >= 0 else v[:0]
         E = (float(np.max(stop_d)) if len(stop_d) else 0.0) + margin
         split = int(np.searchsorted(nodes, nodes[max(c, 0)] - E, side="right")) - 1
@@ -470,7 +492,7 @@ def _limit_records(pa: PieceArrays, nodes, v, v_cell, raw_cell, src_cell, zones,
     ratio = v[sel] / pa.feed[pid]
     cells = np.flatnonzero(sc_cell[:split] >= 0)
     span = sc_cell[cells]
-    sc_pid = sc.piece[span]
+    sc_pid = sc.first[span]
     vpk = _scurve_peak(sc.seg_t[span], sc.seg_j[span])
     return (np.r_[blk, pa.block[sc_pid]].astype(np.int64), np.r_[ratio, vpk / pa.feed[sc_pid]],
             np.r_[code[sel], sc.code[span]].astype(np.int8))

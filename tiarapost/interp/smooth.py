@@ -40,10 +40,11 @@ CHECK_POINTS = 17
 _TURN = np.array([0.0, 0.5, 1.0, 1.57, 2.5, np.pi])
 _KAPPA = np.array([0.75, 0.79, 0.93, 1.35, 5.7, 50.0])
 _DKAPPA = np.array([1.5, 1.44, 1.26, 2.66, 65.0, 1000.0])
-#: the corner-speed estimate uses these fractions of A and J (as the planner's curvature terms)
+#: the corner-speed estimate uses these fractions of A and J (about the planner's curvature
+#: terms), and this path acceleration for slowing down to it — estimates for a decision, tuned
+#: on the zigzag, random-move and rectangle programs (docs/interpolation.md)
 CORNER_ACCEL_FRACTION = 0.7 * 1.3**2
 CORNER_JERK_FRACTION = 0.3 * 1.3**3
-#: ... and the filtered profile's path acceleration (lookahead.ALPHA_S)
 CORNER_PATH_ACCEL_FRACTION = 0.2
 #: a blend slower than this fraction of the S-curve speed on its shorter block is a stop (1.0:
 #: 3–6 % faster than 0.7 on random sharp moves, equal elsewhere; 0.5 and 0.3 were slower)

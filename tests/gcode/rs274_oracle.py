@@ -43,6 +43,8 @@ RS274_TIMEOUT_S = 60
 PRINT_HALF_UNIT = 0.5e-4
 """rs274 prints 4 decimals: a printed value is within this of the true one (program units)."""
 FEED_REL_TOL = 1e-6
+ZERO_MOVE_MM = 1e-9
+"""A block shorter than this (float noise of offset arithmetic) moves nothing."""
 ANGLE_TOL_DEG = 2 * PRINT_HALF_UNIT
 UNIT_MM = {"CANON_UNITS_MM": 1.0, "CANON_UNITS_INCHES": 25.4, "CANON_UNITS_CM": 10.0}
 PLANE_AXES = {"CANON_PLANE_XY": (0, 1, 2), "CANON_PLANE_XZ": (2, 0, 1),
@@ -457,20 +459,24 @@ def compare(run: OracleRun, blocks, chordal_tolerance_mm: float = 0.001, *,
     ours = [_tip(b) if controlled else b for b in blocks if b.kind != "dwell"]
     j = 0
     prev = np.zeros(3)
+    prev_tol = 0.0
     prev_ab = np.zeros(2)
     tip = "%s: rs274 output line %d `%s`; tiarapost line %s: %s"
 
     def skip_zero(j):
         while (j < len(ours) and ours[j].kind != "arc"
-               and np.array_equal(ours[j].start.G, ours[j].end.G)
+               and np.allclose(ours[j].start.G, ours[j].end.G, rtol=0, atol=ZERO_MOVE_MM)
                and np.allclose(ours[j].start.n, ours[j].end.n, rtol=0, atol=1e-12)):
             j += 1
         return j
 
     for mv in run.moves:
-        if mv.kind != "arc" and _same_pose(mv.end_mm, prev, mv.ab_deg, prev_ab, mv.tol_mm):
+        # both ends are rounded (and offsets set in between may be): either's precision counts
+        if mv.kind != "arc" and _same_pose(mv.end_mm, prev, mv.ab_deg, prev_ab,
+                                           mv.tol_mm + prev_tol):
             prev, prev_ab = np.asarray(mv.end_mm), np.asarray(mv.ab_deg)
             continue
+        prev_tol = mv.tol_mm
         j = skip_zero(j)
         if j >= len(ours):
             res.bad(f"rs274 output line {mv.out_line} `{mv.text}`: tiarapost has no more blocks")

@@ -150,15 +150,18 @@ def test_compare_reports_a_wrong_end_point(tmp_path):
 _PLANES = {"G17": ("XY", "IJ", "Z"), "G18": ("ZX", "KI", "Y"), "G19": ("YZ", "JK", "X")}
 
 
-def random_program(seed: int, n: int = 150) -> str:
+def random_program(seed: int, n: int = 150, offsets: bool = True) -> str:
     """A random mill program: G0/G1 with tilts, IJK and R arcs in the three planes (helical
-    now and then), G90/G91, G20/G21 switches with F on the same line, feed changes."""
+    now and then), G90/G91, G20/G21 switches with F on the same line, feed changes, and with
+    ``offsets`` G10 L2 work offsets (G54 rotated; arcs then in G17 only: tiarapost refuses
+    G18/G19 arcs in a rotated system), G54-G56, G92 and G92.1."""
     import numpy as np
 
     rng = np.random.default_rng(seed)
     lines = ["G21 G90 G17 G94 F600", "G0 X0 Y0 Z0"]
     pos = {"X": 0.0, "Y": 0.0, "Z": 0.0}
     unit, inc = 1.0, False
+    rotated = False   # G54 may be rotated (G10 L2 P1 R); arcs then stay in G17
 
     def num(v_mm: float) -> str:
         return f"{v_mm / unit:.4f}"
@@ -177,6 +180,24 @@ def random_program(seed: int, n: int = 150) -> str:
         if r < 0.15:
             lines.append(f"F{rng.uniform(50, 2000) / unit:.3f}")
             continue
+        if r < 0.18 and offsets:
+            # a new work offset (maybe rotated) or G92, then an absolute point: the program's
+            # current point is known again
+            inc = False
+            new = {k: float(num(rng.uniform(-40, 40))) * unit for k in "XYZ"}
+            if rng.random() < 0.5:
+                o = " ".join(f"{k}{rng.uniform(-50, 50) / unit:.4f}" for k in "XYZ")
+                p = int(rng.integers(1, 4))
+                rot = f" R{rng.uniform(-45, 45):.3f}" if p == 1 else ""
+                lines += ["G90", f"G10 L2 P{p} {o}{rot}",
+                          f"G{53 + p} G0 X{num(new['X'])} Y{num(new['Y'])} Z{num(new['Z'])}"]
+                rotated = p == 1
+            else:
+                lines += ["G90", "G92 " + " ".join(f"{k}{num(v)}" for k, v in new.items())
+                          if rng.random() < 0.7 else "G92.1",
+                          f"G0 X{num(new['X'])} Y{num(new['Y'])} Z{num(new['Z'])}"]
+            pos.update(new)
+            continue
         if r < 0.55:
             target = {k: pos[k] + rng.uniform(-30, 30) for k in "XYZ" if rng.random() < 0.7}
             words = " ".join(f"{k}{num(v - pos[k] if inc else v)}" for k, v in target.items())
@@ -191,7 +212,7 @@ def random_program(seed: int, n: int = 150) -> str:
                 written = float(num(v - pos[k] if inc else v)) * unit
                 pos[k] = pos[k] + written if inc else written
             continue
-        plane = rng.choice(list(_PLANES))
+        plane = "G17" if rotated else rng.choice(list(_PLANES))
         (a1, a2), (o1, o2), ax = _PLANES[plane][0], _PLANES[plane][1], _PLANES[plane][2]
         radius = rng.uniform(1, 25)
         phi0 = rng.uniform(0, 2 * np.pi)

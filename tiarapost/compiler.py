@@ -234,7 +234,7 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
 
     try:
         summary = write_stream(output, iter(measured), meta, program_text, progress=progress,
-                               finish=finish)
+                               finish=finish, scene_machine=machine)
     finally:
         measured.close()
     return CompileResult(

@@ -41,6 +41,37 @@ def _message_index(span: bytes, offset: int, where: str) -> tuple[int, np.ndarra
     return channel, np.frombuffer(span, S.MESSAGE_INDEX_ENTRY, count=n // 16, offset=offset + 15)
 
 
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+
+
+def _scene_chunk(span: bytes, ci: ChunkIndex, data: bytes, where: str, digest: bytes):
+    """A chunk of the optional 3-D scene (JSON messages of variable length): its CRC was
+    checked; here every record must be a Message of a scene channel at the offset and log time
+    its index says, and together they tile the chunk."""
+    entries = []
+    for cid, off in ci.message_index_offsets.items():
+        ch, e = _message_index(span, off - ci.chunk_start_offset, where)
+        if ch != cid:
+            raise StreamError(f"{where}: message index for unexpected channel {ch}")
+        entries += [(int(o), int(t), cid) for t, o in zip(e["log_time"].tolist(),
+                                                          e["offset"].tolist())]
+    entries.sort()
+    pos = 0
+    counts = {c: 0 for c in ci.message_index_offsets}
+    for o, t, cid in entries:
+        if o != pos or o + _MESSAGE_HEAD.size > len(data):
+            raise StreamError(f"{where}: scene records do not tile the chunk")
+        op, ln, ch, _seq, log_time, _pub = _MESSAGE_HEAD.unpack_from(data, o)
+        if op != Opcode.MESSAGE or ch != cid or log_time != t or ln < 30:
+            raise StreamError(f"{where}: scene record does not match its message index")
+        pos = o + 9 + ln
+        counts[cid] += 1
+    if pos != len(data):
+        raise StreamError(f"{where}: scene records do not tile the chunk")
+    return DecodedChunk(ci, np.empty(0, S.SETPOINT_RECORD), np.empty(0, S.POSE_RECORD), counts,
+                        digest)
+
+
 def _gather(data: bytes, offsets: np.ndarray, dtype: np.dtype) -> np.ndarray:
     """Rows of ``dtype`` at byte ``offsets`` (sorted) of ``data``, one frombuffer per run of
     back-to-back records rather than per record."""
@@ -125,6 +156,8 @@ def decode_chunk(src, ci: ChunkIndex, lay: Layout, expect_digest: bytes | None =
         raise StreamError(f"{where}: chunk CRC mismatch (stored {chunk.uncompressed_crc:#010x}, "
                           f"computed {crc:#010x})")
     del chunk
+    if ci.message_index_offsets and set(ci.message_index_offsets) <= set(S.SCENE_CHANNELS):
+        return _scene_chunk(span, ci, data, where, digest)
     per_channel = {}
     for cid, off in ci.message_index_offsets.items():
         rel = off - ci.chunk_start_offset

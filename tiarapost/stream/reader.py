@@ -103,6 +103,21 @@ class StreamReader:
             sc = lay.schemas.get(sid)
             if sc is None or sc.name != name or sc.encoding != S.SCHEMA_ENCODING:
                 raise StreamError(f"schema {name} missing (not a tiarapost stream)")
+        # the optional 3-D scene: both channels or neither, as this format defines them
+        scene = [lay.channels.get(cid) for cid in S.SCENE_CHANNELS]
+        if any(scene):
+            for ch, (cid, (topic, sid)) in zip(scene, S.SCENE_CHANNELS.items()):
+                sc = lay.schemas.get(sid)
+                if (ch is None or ch.topic != topic or ch.schema_id != sid
+                        or ch.message_encoding != S.SCENE_MESSAGE_ENCODING or sc is None
+                        or sc.name != S.SCENE_SCHEMA_NAMES[sid]
+                        or sc.encoding != S.SCENE_SCHEMA_ENCODING):
+                    raise StreamError(f"channel {topic} not as this format defines it")
+        known = {*S.CHANNELS, *S.SCENE_CHANNELS}
+        extra = sorted(set(lay.channels) - known)
+        if extra:
+            raise StreamError(f"channel {lay.channels[extra[0]].topic} is not part of this "
+                              "format (not a tiarapost stream)")
 
     @property
     def source(self) -> FileSource:

@@ -76,6 +76,24 @@ SCHEMAS = {
     POSE_SCHEMA_ID: (POSE_SCHEMA_NAME, POSE_SCHEMA),
 }
 
+# Optional channels: the machine for Foxglove's 3-D panel (tiarapost.report.foxglove), JSON
+# messages with Foxglove's own JSON schemas, in chunks of their own (docs/foxglove.md).
+SCENE_CHANNEL, TF_CHANNEL = 4, 5
+SCENE_SCHEMA_ID, TF_SCHEMA_ID = 3, 4
+SCENE_CHANNELS = {SCENE_CHANNEL: ("/scene", SCENE_SCHEMA_ID), TF_CHANNEL: ("/tf", TF_SCHEMA_ID)}
+SCENE_SCHEMA_NAMES = {SCENE_SCHEMA_ID: "foxglove.SceneUpdate", TF_SCHEMA_ID: "foxglove.FrameTransform"}
+SCENE_MESSAGE_ENCODING = "json"
+SCENE_SCHEMA_ENCODING = "jsonschema"
+
+
+def scene_schemas() -> dict[int, tuple[str, bytes]]:
+    """Schema id → (name, JSON schema bytes) of the optional 3-D scene channels."""
+    from ..report.foxglove import schemas
+
+    data = schemas()
+    return {sid: (name, data[name]) for sid, name in SCENE_SCHEMA_NAMES.items()}
+
+
 PREVIEW_INTERVAL_NS = 10_000_000  # /preview and /tool_pose: one message per ~10 ms (~100 Hz)
 
 CDR_LE_HEADER = np.array([0, 1, 0, 0], dtype=np.uint8)

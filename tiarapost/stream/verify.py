@@ -229,7 +229,7 @@ def _check(r: StreamReader, machine) -> dict:
     rest = (J * t_rest ** 2 / 2.0 * slack + qv / 2, J * t_rest * slack + qa / 2)
     next_k = 0
     prev = None
-    counts = {c: 0 for c in S.CHANNELS}
+    counts = {c: 0 for c in (*S.CHANNELS, *S.SCENE_CHANNELS)}
     peaks = {f: np.zeros(6) for f in limits}
     worst = np.zeros(3)
     digests = []
@@ -288,7 +288,7 @@ def _check(r: StreamReader, machine) -> dict:
         prev = X[-1].copy()
         next_k += n
     stats = lay.statistics.channel_message_counts
-    for c, (topic, _sid) in S.CHANNELS.items():
+    for c, (topic, _sid) in (*S.CHANNELS.items(), *S.SCENE_CHANNELS.items()):
         if counts[c] != int(stats.get(c, 0)):
             raise _Fail(f"{topic}: {counts[c]} messages found, statistics say "
                         f"{int(stats.get(c, 0))}")

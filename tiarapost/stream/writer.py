@@ -104,13 +104,16 @@ def _message_index(channel: int, log_time: np.ndarray, offset: np.ndarray) -> by
 
 
 class _StreamWriter:
-    def __init__(self, out: _Output, meta: S.StreamMeta, compression: str, level: int):
+    def __init__(self, out: _Output, meta: S.StreamMeta, compression: str, level: int,
+                 scene=None):
         self.out = out
+        self.scene = scene                              # a _scene.SceneTrack, or None
         self.compression, self.compress = _compressor(compression, level)
         self.period_ns = meta.period_ns
         self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
         self.chunk_indexes: list[ChunkIndex] = []
-        self.counts = {cid: 0 for cid in S.CHANNELS}   # messages written (indexed) per channel
+        self.counts = {cid: 0 for cid in (*S.CHANNELS, *(S.SCENE_CHANNELS if scene else ()))}
+        # messages written (indexed) per channel
         self.pose_sequence = 0                          # /tool_pose messages built so far
         self.t_end = 0
         self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
@@ -214,6 +217,13 @@ class _StreamWriter:
                  (S.POSE_CHANNEL, t[pose_sel], e_off[is_pose]))
         self.queue.append((self.pool.submit(self._pack, data), int(t[0]), int(t[-1]),
                            len(data), index))
+        if self.scene is not None:
+            extra = self.scene.chunk(k0, a)
+            if extra is not None:
+                sdata, sindex = extra
+                ts = np.concatenate([tt for _c, tt, _o in sindex])
+                self.queue.append((self.pool.submit(self._pack, sdata), int(ts.min()),
+                                   int(ts.max()), len(sdata), sindex))
         while len(self.queue) > COMPRESS_QUEUE:
             self._write_next()
 
@@ -239,7 +249,7 @@ class _StreamWriter:
             message_index_offsets=offsets, message_index_length=self.out.pos - mi_start,
             compression=chunk.compression, compressed_size=len(compressed),
             uncompressed_size=size))
-        self.t_end = t_last
+        self.t_end = max(self.t_end, t_last)
 
 
 def _compressor(name: str, level: int):
@@ -262,14 +272,13 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
     """DataEnd (with the data-section CRC), the summary section, Footer (with summary CRC), magic."""
     out.write(_record(DataEnd(data_section_crc=out.crc)))
     summary_start = out.pos
+    schemas, channels = _schemas_channels(w.scene is not None)
     groups: list[tuple[int, list]] = [
-        (Opcode.SCHEMA, [Schema(id=i, name=nm, encoding=S.SCHEMA_ENCODING, data=txt)
-                         for i, (nm, txt) in S.SCHEMAS.items()]),
-        (Opcode.CHANNEL, [Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING,
-                                  schema_id=sid, metadata={}) for i, (tp, sid) in S.CHANNELS.items()]),
+        (Opcode.SCHEMA, schemas),
+        (Opcode.CHANNEL, channels),
         (Opcode.STATISTICS, [Statistics(
-            message_count=sum(w.counts.values()), schema_count=len(S.SCHEMAS),
-            channel_count=len(S.CHANNELS), attachment_count=len(attachments),
+            message_count=sum(w.counts.values()), schema_count=len(schemas),
+            channel_count=len(channels), attachment_count=len(attachments),
             metadata_count=len(metadata), chunk_count=len(w.chunk_indexes),
             message_start_time=0, message_end_time=w.t_end,
             channel_message_counts={c: v for c, v in w.counts.items() if v})]),
@@ -296,18 +305,36 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
     out.write(MCAP0_MAGIC)
 
 
+def _schemas_channels(scene: bool) -> tuple[list[Schema], list[Channel]]:
+    """The format's Schema and Channel records (with the optional 3-D scene's)."""
+    schemas = [Schema(id=i, name=nm, encoding=S.SCHEMA_ENCODING, data=txt)
+               for i, (nm, txt) in S.SCHEMAS.items()]
+    channels = [Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING, schema_id=sid,
+                        metadata={}) for i, (tp, sid) in S.CHANNELS.items()]
+    if scene:
+        schemas += [Schema(id=i, name=nm, encoding=S.SCENE_SCHEMA_ENCODING, data=txt)
+                    for i, (nm, txt) in S.scene_schemas().items()]
+        channels += [Channel(id=i, topic=tp, message_encoding=S.SCENE_MESSAGE_ENCODING,
+                             schema_id=sid, metadata={})
+                     for i, (tp, sid) in S.SCENE_CHANNELS.items()]
+    return schemas, channels
+
+
 def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: bytes | None,
            progress: Callable[[int, int], None] | None, finish: Callable[[], dict] | None,
-           compression: str, level: int) -> _StreamWriter:
+           compression: str, level: int, scene_machine=None) -> _StreamWriter:
     out = _Output(f)
     out.write(MCAP0_MAGIC)
     out.write(_record(Header(profile=S.PROFILE, library=f"tiarapost/{__version__}")))
-    for i, (nm, txt) in S.SCHEMAS.items():
-        out.write(_record(Schema(id=i, name=nm, encoding=S.SCHEMA_ENCODING, data=txt)))
-    for i, (tp, sid) in S.CHANNELS.items():
-        out.write(_record(Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING,
-                                  schema_id=sid, metadata={})))
-    w = _StreamWriter(out, meta, compression, level)
+    schemas, channels = _schemas_channels(scene_machine is not None)
+    for rec in (*schemas, *channels):
+        out.write(_record(rec))
+    scene = None
+    if scene_machine is not None:
+        from ._scene import SceneTrack
+
+        scene = SceneTrack(scene_machine, meta.period_ns)
+    w = _StreamWriter(out, meta, compression, level, scene)
     batch = Batcher()
     try:
         for c in chunks:
@@ -359,7 +386,8 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
                  program_text: bytes | None = None,
                  progress: Callable[[int, int], None] | None = None,
                  finish: Callable[[], dict] | None = None,
-                 *, compression: str = "zstd", zstd_level: int = ZSTD_LEVEL) -> WriteSummary:
+                 *, compression: str = "zstd", zstd_level: int = ZSTD_LEVEL,
+                 scene_machine=None) -> WriteSummary:
     """Write a setpoint stream to ``path`` atomically (:func:`tiarapost.outputs.atomic_output`:
     a temp file in the same directory, renamed, with the umask's permissions).
 
@@ -380,6 +408,9 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         ``meta.extra`` (the compiler's summary, e.g. path deviation known only at the end).
     compression : {"zstd", "lz4", "none"}
         Chunk compression (default zstd at ``zstd_level``).
+    scene_machine : Machine, optional
+        Also write the machine for Foxglove's 3-D panel (``/scene``, ``/tf``; docs/foxglove.md)
+        from the commanded samples, in chunks of their own.
 
     Returns
     -------
@@ -403,7 +434,8 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         meta = replace(meta, tiarapost_version=__version__)
     _compressor(compression, zstd_level)  # UsageError before any file is created
     with atomic_output(path, "wb", what="stream", buffering=1 << 20) as f:
-        w = _write(f, chunks, meta, program_text, progress, finish, compression, zstd_level)
+        w = _write(f, chunks, meta, program_text, progress, finish, compression, zstd_level,
+                   scene_machine)
     samples = w.counts[S.SETPOINT_CHANNEL]
     empty = np.zeros(6)
     return WriteSummary(

@@ -85,3 +85,17 @@ def test_run_log_shows_the_machine_in_3d(run_log):
     expected = data.duration_s * 20          # SCENE_RATE_HZ
     assert counts["/tf"] >= 0.8 * expected and counts["/scene"] >= 0.8 * expected
     assert np.allclose(legs, m.L, atol=2e-3)
+
+
+def test_verify_checks_a_run_log(run_log, tmp_path, capsys):
+    log, _ = run_log
+    assert main(["verify", log]) == 0
+    assert "run log" in capsys.readouterr().out
+    assert main(["verify", log, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["ok"] is True
+    raw = bytearray(open(log, "rb").read())
+    raw[len(raw) // 3] ^= 0x01
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(raw))
+    assert main(["verify", str(bad)]) == 1
+    assert "damaged" in capsys.readouterr().err

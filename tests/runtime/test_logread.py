@@ -99,3 +99,38 @@ def test_verify_checks_a_run_log(run_log, tmp_path, capsys):
     bad.write_bytes(bytes(raw))
     assert main(["verify", str(bad)]) == 1
     assert "damaged" in capsys.readouterr().err
+
+
+class _Tty:
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_play_progress_line(make_chunks, monkeypatch):
+    """On a terminal, play shows the share played, stream time, line and following error."""
+    from tiarapost.commands import _runtime
+
+    monkeypatch.setattr(_runtime, "PROGRESS_INTERVAL_S", 0.0)
+
+    class Stop:
+        class core:
+            max_fe = [3.0, 12.0, 1.0, 0.0, 0.0, 0.0]
+
+    tty = _Tty()
+    chunks = make_chunks(1.2, size=1000)
+    shown = _runtime.PlayProgress(sum(len(c) for c in chunks), 3e-4, Stop, stream=tty)
+    assert len(list(shown.wrap(iter(chunks)))) == len(chunks)
+    assert "play [" in tty.text and "line 0" in tty.text and "12 counts" in tty.text
+    assert tty.text.endswith("\n")
+    quiet = _runtime.PlayProgress(4000, 3e-4, None, quiet=True, stream=_Tty())
+    list(quiet.wrap(iter(chunks)))
+    assert quiet.stream.text == ""

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import signal
+import sys
+import time
 
 from ..errors import TiaraError
 from ._common import add_machine_argument, eprint, finite, print_json
@@ -32,6 +34,50 @@ def add_motion_arguments(parser) -> None:
     parser.add_argument("--stg-base", metavar="ADDR", type=lambda v: int(v, 0), default=None,
                         help="stg: card base address (default: scan 0x200–0x3E0 for BRDTST)")
     parser.add_argument("--json", action="store_true", help="one JSON document on stdout")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+
+
+#: seconds between two redraws of a progress line
+PROGRESS_INTERVAL_S = 0.5
+
+
+class PlayProgress:
+    """``play``'s progress line on a terminal (stderr): share of the stream played, stream time,
+    program line, and the largest following error so far — redrawn between chunks (never in
+    the servo cycle), at most every ``PROGRESS_INTERVAL_S``; silent off a terminal or with
+    ``--quiet``."""
+
+    def __init__(self, total_samples: int, period_s: float, stop=None, *, quiet=False,
+                 stream=None):
+        self.stream = stream or sys.stderr
+        self.on = not quiet and self.stream.isatty()
+        self.total = max(1, int(total_samples))
+        self.period_s = period_s
+        self.stop = stop
+        self.last = 0.0
+
+    def wrap(self, chunks):
+        """The chunks, drawing the line as each one is handed to the servo loop."""
+        for c in chunks:
+            if self.on:
+                self._draw(c.k0, int(c.line[0]) if len(c.line) else 0)
+            yield c
+        if self.on:
+            self.stream.write("\n")
+            self.stream.flush()
+
+    def _draw(self, k: int, line: int) -> None:
+        now = time.monotonic()
+        if now - self.last < PROGRESS_INTERVAL_S:
+            return
+        self.last = now
+        frac = min(1.0, k / self.total)
+        core = getattr(self.stop, "core", None)
+        fe = f"  max |following error| {max(core.max_fe):.0f} counts" if core is not None else ""
+        self.stream.write(f"\rplay [{'#' * int(30 * frac):<30}] {100 * frac:5.1f}%  "
+                          f"t {k * self.period_s:,.1f} / {self.total * self.period_s:,.1f} s  "
+                          f"line {line}{fe} ")
+        self.stream.flush()
 
 
 def setup(args):

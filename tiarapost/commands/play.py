@@ -1,7 +1,7 @@
 """tiarapost play: move the machine (or its simulator) along a verified setpoint stream."""
 from __future__ import annotations
 
-from ._runtime import add_motion_arguments, drive, make, run_motion
+from ._runtime import PlayProgress, add_motion_arguments, drive, make, run_motion
 
 HELP = "play a compiled setpoint stream on the simulator, the STG-II card or LinuxCNC's HAL"
 #: play --backend stg homes first, so jogging beforehand cannot help: --approach can
@@ -52,9 +52,13 @@ def _play(args, machine, rc, faults, logger):
         if first is None:
             return refused("the stream has no samples")
 
-        def all_chunks():
-            yield first
-            yield from chunks
+        def all_chunks(stop=None):
+            def it():
+                yield first
+                yield from chunks
+            shown = PlayProgress(reader.sample_count, machine.servo.sample_period_s, stop,
+                                 quiet=args.quiet or args.json)
+            return shown.wrap(it())
 
         if args.backend == "linuxcnc":
             from ._linuxcnc import play as play_linuxcnc
@@ -70,8 +74,8 @@ def _play(args, machine, rc, faults, logger):
         def work(stop):
             if args.backend == "stg":
                 return _home_then_play(args, machine, rc, logger, backend, stop, first,
-                                       all_chunks(), reader.sample_count)
-            return run_stream(all_chunks(), backend, machine.servo, rc, faults=faults,
+                                       all_chunks(stop), reader.sample_count)
+            return run_stream(all_chunks(stop), backend, machine.servo, rc, faults=faults,
                               logger=logger, expected_samples=reader.sample_count,
                               on_core=stop.attach, far_hint=SIM_FAR_HINT)
 

@@ -35,6 +35,7 @@ B = hc.BIT
 WATCH_S = 0.01            # the watch loop's poll interval
 FILL_TIMEOUT_S = 20.0     # halstreamer must fill the FIFO within this
 FILL_FRACTION = 0.9       # of the FIFO's depth before the run starts (its ring keeps slack)
+FULL_STILL_S = 0.5        # the FIFO depth unchanged this long: full (a user INI's depth)
 SETTLE_S = 2.0            # the feedback must reach the first setpoint within this
 ENABLE_TIMEOUT_S = 10.0   # after the reset, the latch must be ok within this
 RESET_RETRY_S = 1.0       # not enabled yet after this: the reset edge is raised again
@@ -119,9 +120,10 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     if core.estop_requested:
         core._raise_stop()
         return refused(f"interrupted by {core.estop_detail} before anything moved")
+    pre_sample = session.values("tiara-sample")[0]
     session.cmd("setp sampler.0.overruns 0", "setp period-meter.reset TRUE",
                 "sets tiara-reset TRUE")
-    return _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm)
+    return _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm, pre_sample)
 
 
 def _check_start(session, rc, first_mm) -> str | None:
@@ -157,9 +159,13 @@ def _wait_filled(session, feeder) -> str | None:
     """None once the FIFO is (nearly) full or holds the whole run; else the refusal."""
     deadline = time.monotonic() + FILL_TIMEOUT_S
     want = FILL_FRACTION * hc.STREAM_DEPTH
+    last, since = -1, time.monotonic()
     while True:
         depth = int(session.values("streamer.0.curr-depth", kind="getp")[0])
-        if depth >= want or feeder.done or feeder.error:
+        if depth != last:
+            last, since = depth, time.monotonic()
+        full = depth > 0 and time.monotonic() - since > FULL_STILL_S   # another STREAM_DEPTH
+        if depth >= want or full or feeder.done or feeder.error:
             break
         if not feeder.is_alive() or time.monotonic() > deadline:
             return f"halstreamer did not fill the FIFO ({depth} of {want:.0f} rows)"
@@ -169,8 +175,10 @@ def _wait_filled(session, feeder) -> str | None:
     return None
 
 
-def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> RunResult:
-    """Follow the sampled rows until the run completes or the latch drops."""
+def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm,
+           pre_sample: str) -> RunResult:
+    """Follow the sampled rows until the run completes or the latch drops. ``pre_sample``:
+    ``tiara-sample`` before the reset (a changed value means rows were played)."""
     lsb = 2.0 * float(servo.dac_volts) / (1 << int(servo.dac_bits))
     lo, hi = rc.soft_limits_mm()
     st = _WatchState(_LogRow(cpm, lsb), lo, hi)
@@ -203,6 +211,11 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm) -> 
             if core.estop_requested:   # a signal during the pulse: its request stands
                 core._raise_stop()
         if not st.armed and now - reset_t > ENABLE_TIMEOUT_S:
+            enabled, sample = session.values("tiara-enable", "tiara-sample")
+            if enabled == "TRUE" or sample != pre_sample:   # rows were played: the sampled
+                core.inhibit("error", detail="halsampler fell behind: HAL played rows no "
+                             "sampled row showed")   # rows lag (the sampler overran)
+                break
             bits = [n for n in hc.STATUS_BITS[5:11] if st.status & B[n]]
             return refused("HAL did not enable (tiara-latch stayed in its stop state; "
                            f"faults: {', '.join(bits) or 'none'}; tiara-estop-ok "

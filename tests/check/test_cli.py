@@ -27,7 +27,9 @@ def test_feasible_program_exit_0(tmp_path, capsys):
     doc = json.loads(out)
     assert doc["feasible"] is True and doc["blocks_total"] == 2 and "blocks" not in doc
     assert doc["flagged_blocks"] == [] and doc["flagged_total"] == 0
-    assert "FEASIBLE" in err
+    assert "FEASIBLE" not in out and err == ""          # --json: the document only
+    assert main(["check", prog]) == 0
+    assert "FEASIBLE" in capsys.readouterr().out         # the table is the result: stdout
     assert main(["check", prog, "--json", "--blocks"]) == 0
     assert len(json.loads(capsys.readouterr().out)["blocks"]) == 2
 

@@ -26,6 +26,7 @@ def test_info_and_plot_take_machine(tmp_path, capsys):
     prog.write_text("G21 G90 G1 X1 F600\nM2\n")
     out = tmp_path / "p.mcap"
     assert main(["compile", str(prog), "-o", str(out)]) == 0
+    assert "samples" in capsys.readouterr().out          # compile's summary: stdout
     path = str(Path(tiarapost.machine.__file__).parent / "data" / "tiara.toml")
     assert main(["info", str(out), "--machine", path, "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["machine_file"]["matches"] is True

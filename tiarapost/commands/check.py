@@ -1,7 +1,7 @@
 """tiarapost check: feasibility of a part program along every block."""
 from __future__ import annotations
 
-from ._common import (add_blocks_arguments, add_program_arguments, eprint, gcode_settings,
+from ._common import (add_blocks_arguments, add_program_arguments, gcode_settings,
                       load_machine, write_blocks_json)
 
 HELP = "feasibility report of a part program: stroke, pivots, singularity, clearance, feed"
@@ -32,16 +32,20 @@ def run(args) -> int:
     m = load_machine(args)
     program = load_program(args.program, gcode_settings(args, m.config))
     report = check_program(m, program.blocks)
-    eprint(f"{args.program}:")
-    eprint(report.table())
+    written = []
     if args.html:
         from ..report.html import write_html
 
         write_html(report, m, args.html, program_name=str(args.program))
-        eprint(f"wrote {args.html}")
+        written.append(args.html)
     if args.blocks_json:
         write_blocks_json(args.blocks_json, (b.to_dict() for b in report.blocks))
-        eprint(f"wrote {args.blocks_json}")
+        written.append(args.blocks_json)
     if args.json:
         sys.stdout.write(report.to_json(all_blocks=args.blocks) + "\n")
+        return report.return_code
+    print(f"{args.program}:")
+    print(report.table())
+    for path in written:
+        print(f"wrote {path}")
     return report.return_code

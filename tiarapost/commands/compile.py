@@ -149,7 +149,7 @@ def run(args) -> int:
         if args.json:
             print_json({"compiled": False, "report": report.to_dict(all_blocks=args.blocks)})
         else:
-            eprint(report.table())
+            print(report.table())
             eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
                    "inspection only)")
         return 1
@@ -169,26 +169,27 @@ def run(args) -> int:
         eprint(f"warning: {w}")
     if args.blocks_json:
         write_blocks_json(args.blocks_json, per_block)
-        eprint(f"wrote {args.blocks_json}")
     if args.json:
         if args.blocks:
             doc["blocks"] = list(per_block)
         print_json({"compiled": True, **doc})
         return 0
+    if args.blocks_json:
+        print(f"wrote {args.blocks_json}")
     dev = doc["deviation"]
-    eprint(f"{out}: {result.samples:,} samples, {result.duration_s:.3f} s of motion, "
-           f"{result.bytes / 1e6:.2f} MB, compiled in {result.elapsed_s:.2f} s "
-           f"({doc['realtime_factor'] or 0:.0f}x real time)")
-    eprint(f"interpolation {result.interpolation}; path deviation max {dev['max_mm']:.4g} mm "
-           f"(block {dev['block']}, line {dev['line']})")
-    eprint("axis    peak |v| mm/s   peak |a| mm/s²   peak |j| mm/s³")
+    print(f"{out}: {result.samples:,} samples, {result.duration_s:.3f} s of motion, "
+          f"{result.bytes / 1e6:.2f} MB, compiled in {result.elapsed_s:.2f} s "
+          f"({doc['realtime_factor'] or 0:.0f}x real time)")
+    print(f"interpolation {result.interpolation}; path deviation max {dev['max_mm']:.4g} mm "
+          f"(block {dev['block']}, line {dev['line']})")
+    print("axis    peak |v| mm/s   peak |a| mm/s²   peak |j| mm/s³")
     for a in range(6):
-        eprint(f"{a:>4} {result.peak_vel_mm_s[a]:>15.2f} {result.peak_accel_mm_s2[a]:>16.1f} "
-               f"{result.peak_jerk_mm_s3[a]:>16.0f}")
+        print(f"{a:>4} {result.peak_vel_mm_s[a]:>15.2f} {result.peak_accel_mm_s2[a]:>16.1f} "
+              f"{result.peak_jerk_mm_s3[a]:>16.0f}")
     if args.time_bound:
         tb = doc["time_bound"]
-        eprint(f"program time {tb['program_time_s']:.3f} s; lower bound (toppra, no jerk limit) "
-               f"{tb['lower_bound_s']:.3f} s; ratio {tb['ratio']:.3f}")
+        print(f"program time {tb['program_time_s']:.3f} s; lower bound (toppra, no jerk limit) "
+              f"{tb['lower_bound_s']:.3f} s; ratio {tb['ratio']:.3f}")
     if not result.feasible:
         eprint(f"WARNING: {result.stream.path}: written because of --force from an infeasible "
                "program: for inspection (info, plot, Foxglove) only; verify and play refuse it")

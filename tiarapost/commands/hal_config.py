@@ -26,7 +26,7 @@ def run(args) -> int:
     from ..errors import UsageError
     from ..runtime import RuntimeConfig
     from ..runtime.hal.config import write_config
-    from ._common import eprint, load_machine
+    from ._common import load_machine
 
     if not os.path.isdir(args.output):
         raise UsageError(f"cannot write into {args.output}: no such directory")
@@ -35,5 +35,5 @@ def run(args) -> int:
     if args.no_feed_forward:
         rc = replace(rc, velocity_ff=(0.0,) * 6)
     for path in write_config(args.output, machine, rc, simulate=args.simulate):
-        eprint(f"wrote {path}")
+        print(f"wrote {path}")
     return 0

@@ -107,7 +107,14 @@ def error_document(exc: BaseException, exit_code: int) -> dict:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = build_parser()
+    try:
+        parser = build_parser()
+    except Terminated as exc:     # a signal while the command modules are imported
+        print(f"tiarapost: terminated by {exc}", file=sys.stderr)
+        return 128 + exc.signum
+    except KeyboardInterrupt:
+        print("tiarapost: interrupted", file=sys.stderr)
+        return 130
     words = sys.argv[1:] if argv is None else list(argv)
     try:
         args = parser.parse_args(argv)

@@ -51,3 +51,17 @@ def test_program_errors_cite_the_n_number(tmp_path, capsys):
     assert err["line"] == 2 and err["n_number"] == 120
     assert main(["parse", str(prog)]) == 1
     assert "p.ngc:2:" in (e := capsys.readouterr().err) and "N120" in e
+
+
+def test_a_signal_while_the_commands_load_is_not_a_traceback(monkeypatch, capsys):
+    import signal
+
+    from tiarapost import cli
+    from tiarapost.errors import Terminated
+
+    def slow():
+        raise Terminated(signal.SIGTERM)
+
+    monkeypatch.setattr(cli, "build_parser", slow)
+    assert cli.main(["machine"]) == 128 + signal.SIGTERM
+    assert "terminated by" in capsys.readouterr().err

@@ -4,7 +4,9 @@ Every shipped LinuxCNC mill program that ``rs274`` runs to the end, tiarapost's 
 the oracle's own programs (``tests/gcode/ngc``) are run through both; move end points (rs274's
 print precision: 1e-4 mm in a mm program), tool axes and feeds (relative 1e-6) must agree
 (``rs274_oracle.compare``). A file tiarapost rejects passes when the message names the
-unsupported feature; a file it accepts and that differs fails. Skipped where rs274 is absent.
+unsupported feature (else it fails); a file it accepts and that differs fails, unless the
+difference is by design (``rs274_oracle.BY_DESIGN``: an expected failure with the reason).
+Skipped where rs274 is absent.
 """
 from __future__ import annotations
 
@@ -20,13 +22,6 @@ import rs274_oracle as oracle  # noqa: E402
 pytestmark = pytest.mark.skipif(oracle.RS274 is None,
                                 reason="LinuxCNC's rs274 is not installed (Debian package "
                                        "linuxcnc-uspace; .ci/run installs it as root)")
-
-KNOWN_GAPS = {
-    "arc_turns.ngc": "the P word of G2/G3 (full turns) is not read",
-}
-"""Own programs tiarapost does not yet run as LinuxCNC does: a failure is expected (with the
-reason), a pass is a pass; remove an entry once it passes on main."""
-
 
 def _label(path: str) -> str:
     for root in oracle.SHIPPED_ROOTS:
@@ -61,20 +56,12 @@ def _check(path: str, shipped: bool) -> None:
         where = traceback.extract_tb(exc.__traceback__)[-1]
         pytest.fail(f"tiarapost raised {type(exc).__name__}: {exc} "
                     f"({os.path.basename(where.filename)}:{where.lineno})", pytrace=False)
-    gap = KNOWN_GAPS.get(os.path.basename(path)) if not shipped else None
     if ours.blocks is None:
         if ours.unsupported:
             pytest.skip(f"tiarapost rejects it, naming the unsupported feature: {ours.error}")
-        if gap:
-            pytest.xfail(f"{gap}: {ours.error}")
-        if shipped:
-            # rs274 runs it, tiarapost calls it malformed: the language is still being
-            # completed (issue 11); reported, not failed, until then
-            pytest.xfail(f"rejected without naming an unsupported feature: {ours.error}")
-        pytest.fail(f"rs274 runs it, tiarapost rejects it: {ours.error}")
+        pytest.fail(f"rs274 runs it, tiarapost rejects it without naming an unsupported "
+                    f"feature: {ours.error}", pytrace=False)
     res = oracle.compare(run, ours.blocks, ours.chordal_tolerance_mm, controlled=True)
-    if not res.ok and gap:
-        pytest.xfail(f"{gap}: {res.mismatches[0]}")
     design = oracle.by_design(path) if shipped else None
     if not res.ok and design:
         pytest.xfail(f"differs by design: {design}: {res.mismatches[0]}")

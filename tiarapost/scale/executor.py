@@ -71,13 +71,16 @@ class SerialExecutor:
 class DaskExecutor:
     """On ``dask.distributed``: a LocalCluster of ``workers`` processes, or ``scheduler``."""
 
-    def __init__(self, workers: int | None = None, scheduler: str | None = None):
+    def __init__(self, workers: int | None = None, scheduler: str | None = None,
+                 timeout_s: float | None = None):
         try:
             from distributed import Client, LocalCluster
         except ImportError:
             raise ClusterError(f"Dask is not installed: {INSTALL_HINT}") from None
         self.cluster = None
         self.client = None
+        self.timeout_s = timeout_s
+        """Give up (TimeoutError) when no result arrives for this long; ``None``: wait."""
         with _signals_deferred() as pending:
             try:
                 self._connect(Client, LocalCluster, workers, scheduler)
@@ -119,7 +122,7 @@ class DaskExecutor:
         done = {}
         nxt = 0
         try:
-            for count, fut in enumerate(as_completed(futures), start=1):
+            for count, fut in enumerate(as_completed(futures, timeout=self.timeout_s), start=1):
                 done[index[fut.key]] = fut.result()
                 fut.release()
                 if progress is not None:

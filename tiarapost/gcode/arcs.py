@@ -91,6 +91,25 @@ def arc_centre(plane: str, ccw: bool, start, end, offsets, radius, inches: bool)
     return c1, c2, r1, r2
 
 
+def start_and_sweep(plane: str, ccw: bool, start, end, centre_radii,
+                    turns: int = 1) -> tuple[float, float]:
+    """(start angle, signed sweep) of an arc in its plane, rad: counter-clockwise ``ccw``
+    (G3) sweeps in (0, 2π], clockwise (G2) in [−2π, 0); ``turns`` − 1 full turns added."""
+    (i1, i2, _i3), _ = PLANES[plane]
+    c1, c2 = centre_radii[0], centre_radii[1]
+    a0 = math.atan2(start[i2] - c2, start[i1] - c1)
+    a1 = math.atan2(end[i2] - c2, end[i1] - c1)
+    if ccw:
+        if a1 <= a0:
+            a1 += 2 * math.pi
+    elif a1 >= a0:
+        a1 -= 2 * math.pi
+    sweep = a1 - a0
+    if turns > 1:
+        sweep += math.copysign(2 * math.pi * (turns - 1), sweep)
+    return a0, sweep
+
+
 def linearise(plane: str, ccw: bool, start, end, centre_radii, tol_mm: float,
               turns: int = 1) -> np.ndarray:
     """Chord end points of an arc (helical if the normal coordinate changes); ``turns`` > 1
@@ -104,16 +123,7 @@ def linearise(plane: str, ccw: bool, start, end, centre_radii, tol_mm: float,
     """
     (i1, i2, i3), _ = PLANES[plane]
     c1, c2, r1, r2 = centre_radii
-    a0 = math.atan2(start[i2] - c2, start[i1] - c1)
-    a1 = math.atan2(end[i2] - c2, end[i1] - c1)
-    if ccw:
-        if a1 <= a0:
-            a1 += 2 * math.pi
-    elif a1 >= a0:
-        a1 -= 2 * math.pi
-    sweep = a1 - a0
-    if turns > 1:
-        sweep += math.copysign(2 * math.pi * (turns - 1), sweep)
+    a0, sweep = start_and_sweep(plane, ccw, start, end, centre_radii, turns)
     r = max(r1, r2)
     phi = 2 * math.acos(1 - tol_mm / r) if tol_mm < r else MAX_CHORD_ANGLE_RAD
     n = max(1, math.ceil(abs(sweep) / min(phi, MAX_CHORD_ANGLE_RAD) - 1e-9))

@@ -242,19 +242,12 @@ def line_feed(it, motion_code, end, a, b, letter) -> float:
 def arc_feed(it, motion_code, ccw, end, centre_radii, letter, turns: int = 1) -> float:
     """The feed (mm/s) of a G2/G3 under G93 (LinuxCNC's helical length, ``turns`` − 1 full
     turns added as G2/G3 P does)."""
-    from .arcs import PLANES
+    from .arcs import PLANES, start_and_sweep
 
-    (i1, i2, i3), _ = PLANES[it.plane]
-    c1, c2, r1, _ = centre_radii
+    (_i1, _i2, i3), _ = PLANES[it.plane]
+    r1 = centre_radii[2]
     s = it.pos
-    a0 = math.atan2(s[i2] - c2, s[i1] - c1)
-    a1 = math.atan2(end[i2] - c2, end[i1] - c1)
-    if ccw:
-        if a1 <= a0:
-            a1 += 2 * math.pi
-    elif a1 >= a0:
-        a1 -= 2 * math.pi
-    sweep = abs(a1 - a0) + 2 * math.pi * (turns - 1)
+    sweep = abs(start_and_sweep(it.plane, ccw, s, end, centre_radii, turns)[1])
     length = feedmode.arc_length(sweep, r1, end[i3] - s[i3], it.unit)
     return feedmode.move_feed_mm_s("G93", it.feed, it.f_line == it.line, length, it.unit,
                                    motion_code, letter or "G")

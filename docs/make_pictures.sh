@@ -12,3 +12,5 @@ tiarapost compile "$ex/circle.ngc" -o circle.mcap > /dev/null
 tiarapost play circle.mcap --log circle-run.mcap > /dev/null
 tiarapost plot circle-run.mcap -o "$here/img/run-log-circle.png"
 tiarapost workspace --step 20 --plot "$here/img/workspace.png" > /dev/null
+tiarapost workspace --orientations 30:10:45 --step 40 --part -150 -150 2150 150 150 2250 \
+    --plot "$here/img/atlas.png" > /dev/null

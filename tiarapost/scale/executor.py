@@ -15,6 +15,7 @@ closes the client and shuts a local cluster down, so no worker process outlives 
 """
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import threading
@@ -26,6 +27,8 @@ from ..errors import UsageError
 
 #: seconds to wait for a scheduler given by --scheduler before saying it cannot be reached
 CONNECT_TIMEOUT_S = 10.0
+#: seconds the client and a local cluster get to close
+CLOSE_TIMEOUT_S = 20.0
 INSTALL_HINT = "pip install 'tiarapost[scale]' (dask.distributed)"
 
 
@@ -85,10 +88,10 @@ class DaskExecutor:
             try:
                 self._connect(Client, LocalCluster, workers, scheduler)
             except BaseException:
-                self.close()
+                self.close(force=True)
                 raise
         if pending:   # Ctrl-C or SIGTERM while the cluster was starting: shut it down, then stop
-            self.close()
+            self.close(force=True)
             _raise_for(pending[0])
         self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
 
@@ -111,7 +114,8 @@ class DaskExecutor:
     @staticmethod
     def _local(LocalCluster, n: int):
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                            dashboard_address=None, host="127.0.0.1", silence_logs=40)
+                            dashboard_address=None, host="127.0.0.1",
+                            silence_logs=logging.CRITICAL)
 
     def map(self, fn, items, progress=None):
         from distributed import as_completed
@@ -131,22 +135,42 @@ class DaskExecutor:
                     yield done.pop(nxt)
                     nxt += 1
         except BaseException:
-            self.client.cancel(futures)
+            try:
+                self.client.cancel(futures)
+            except Exception:  # noqa: BLE001 - the cluster may be going; close() follows
+                pass
             raise
 
-    def close(self) -> None:
+    def close(self, force: bool = False) -> None:
+        """Close the client and shut a local cluster down. ``force`` (after Ctrl-C, a signal or
+        an error): the local workers are killed first — a worker busy in a long task would
+        otherwise hold the cluster's orderly shutdown for as long as the task runs."""
         client, cluster = self.client, self.cluster
         self.client = self.cluster = None
+        if force and cluster is not None:
+            _kill_workers(cluster)
         if client is not None:
-            client.close()
+            client.close(timeout=CLOSE_TIMEOUT_S)
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=CLOSE_TIMEOUT_S)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(force=exc_type is not None)
+
+
+def _kill_workers(cluster) -> None:
+    """SIGKILL every worker process of a LocalCluster (its nannies then see them gone)."""
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        proc = getattr(getattr(nanny, "process", None), "process", None)
+        pid = getattr(proc, "pid", None)
+        if pid:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
 
 
 @contextmanager

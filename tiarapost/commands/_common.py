@@ -158,5 +158,17 @@ def print_json(doc) -> None:
     sys.stdout.write("\n")
 
 
+def tty_progress(label: str):
+    """``progress(done, total)`` drawing ``label: done/total (pct %)`` on stderr, only on a
+    terminal (the workspace grid, the atlas, batch work)."""
+    def progress(done: int, total: int) -> None:
+        if sys.stderr.isatty():
+            sys.stderr.write(f"\r{label}: {done:,}/{total:,} ({100 * done // max(total, 1):3d}%)")
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+    return progress
+
+
 def eprint(*args) -> None:
     print(*args, file=sys.stderr)

@@ -2,9 +2,8 @@
 from __future__ import annotations
 
 import os
-import sys
 
-from ._common import add_machine_argument, print_json
+from ._common import add_machine_argument, print_json, tty_progress
 
 HELP = "compile or check many programs (nightly verification), in this process or on Dask"
 
@@ -43,23 +42,11 @@ def run(args) -> int:
         extra += ["--interpolation", args.interpolation]
     items = batch.items(args.action, args.programs, args.output_dir, tuple(extra))
     with executor_from_args(args) as ex:
-        results = list(ex.map(batch.run_item, items, progress=_progress(f"batch {args.action}")))
+        shown = tty_progress(f"batch {args.action}")
+        results = list(ex.map(batch.run_item, items, progress=shown))
     doc = batch.summarize(results)
     if args.json:
         print_json(doc)
     else:
         print(batch.table(doc))
     return max((r.exit_code for r in results), default=0)
-
-
-def _progress(label: str):
-    """``done/total`` on stderr, only on a terminal."""
-    if not sys.stderr.isatty():
-        return None
-
-    def show(done: int, total: int) -> None:
-        sys.stderr.write(f"\r{label}: {done}/{total}")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-    return show

@@ -2,13 +2,11 @@
 set of orientations (--orientations; serial or on Dask: docs/scale-out.md)."""
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 
 from ..errors import UsageError
 from ..outputs import figure_format
-from ._common import add_machine_argument, load_machine, print_json
+from ._common import add_machine_argument, load_machine, print_json, tty_progress
 
 HELP = ("compute the workspace for a tool axis (extents; XY and 3-D plots), or the atlas over "
         "many orientations (--orientations)")
@@ -49,7 +47,7 @@ def run(args) -> int:
     m = load_machine(args)
     if args.orientations is not None:
         return _atlas(args, m, step)
-    ws = ws_mod.compute(m, n, step, progress=_progress("workspace"))
+    ws = ws_mod.compute(m, n, step, progress=tty_progress("workspace"))
     z0 = ws_mod.lowest_z(m, 0.0, 0.0, n)
     doc = {**ws.extents(), "points": int(len(ws.points)), "step_mm": step,
            "n": ws.n, "z_start_at_xy0": z0}
@@ -64,15 +62,6 @@ def run(args) -> int:
         print(f"{doc['points']} reachable grid points (step {step:g} mm); "
               f"workspace starts at Z = {z0:.1f} mm on the Z_B axis")
     return 0
-
-
-def _progress(label: str):
-    def progress(done, total):
-        if sys.stderr.isatty():
-            sys.stderr.write(f"\r{label}: {100 * done // total:3d}%")
-            if done == total:
-                sys.stderr.write("\n")
-    return progress
 
 
 MM3_PER_M3 = 1e9
@@ -103,7 +92,7 @@ def _atlas(args, m, step) -> int:
         check_output(args.atlas, "atlas")
     with executor_from_args(args) as ex:
         atlas = compute_atlas(m, spec, ex, chunk_dir=args.atlas_chunks,
-                              progress=_progress(f"atlas ({spec.poses:,} poses)"))
+                              progress=tty_progress(f"atlas ({spec.poses:,} poses)"))
     doc = atlas.summary()
     if args.atlas:
         atlas.save(args.atlas)

@@ -2,15 +2,16 @@
 
     python benchmarks/scale_out.py [--step 20] [--orientations 30:10:45] [--scheduler ADDR]
 
-Prints poses/s for each and the ratio 2 workers / 1 worker (target ≥ 1.6 on a 2-core machine;
-cluster start-up is excluded: it is timed apart). The results are checked equal to the serial
-ones. On a multi-machine cluster (docs/scale-out.md): start ``dask scheduler`` on one machine,
+Prints poses/s for each, the workers' CPU time (user / system) and the ratios 2 workers /
+1 worker (target ≥ 1.6 on a 2-core machine) and 2 workers / serial; cluster start-up is
+excluded (timed apart). The results are checked equal to the serial ones. On a multi-machine cluster (docs/scale-out.md): start ``dask scheduler`` on one machine,
 ``dask worker tcp://HOST:8786 --nthreads 1 --nworkers N`` on each, and pass ``--scheduler``.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import time
 
@@ -23,10 +24,27 @@ from tiarapost.scale.atlas import AtlasSpec, compute_atlas  # noqa: E402
 from tiarapost.scale.executor import DaskExecutor, SerialExecutor  # noqa: E402
 
 
+def cpu_s() -> tuple[float, float]:
+    """(user, system) CPU seconds of this process so far."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime, r.ru_stime
+
+
+def workers_cpu_s(ex) -> tuple[float, float]:
+    """(user, system) CPU seconds of all workers so far."""
+    if getattr(ex, "client", None) is None:
+        return cpu_s()
+    per = ex.client.run(cpu_s).values()
+    return sum(u for u, _ in per), sum(s for _, s in per)
+
+
 def timed(machine, spec, ex):
+    c0 = workers_cpu_s(ex)
     t = time.perf_counter()
     atlas = compute_atlas(machine, spec, ex)
-    return atlas, time.perf_counter() - t
+    dt = time.perf_counter() - t
+    c1 = workers_cpu_s(ex)
+    return atlas, dt, f"user {c1[0] - c0[0]:5.1f} s, sys {c1[1] - c0[1]:4.1f} s"
 
 
 def main() -> None:
@@ -41,23 +59,24 @@ def main() -> None:
     m = load_machine()
     print(f"atlas: {len(spec.orientations()[0])} orientations × {np.prod(spec.shape):,} "
           f"positions = {spec.poses:,} poses; {os.cpu_count()} cores")
-    ref, dt = timed(m, spec, SerialExecutor())
-    print(f"serial (this process): {dt:7.2f} s  {spec.poses / dt:12,.0f} poses/s")
-    rates = {}
+    ref, dt, cpu = timed(m, spec, SerialExecutor())
+    rates = {"serial": spec.poses / dt}
+    print(f"serial (this process): {dt:7.2f} s  {rates['serial']:12,.0f} poses/s ({cpu})")
     configs = [("scheduler", None)] if a.scheduler else [("1 worker", 1), ("2 workers", 2)]
     for label, w in configs:
         t0 = time.perf_counter()
         with DaskExecutor(workers=w, scheduler=a.scheduler) as ex:
             start = time.perf_counter() - t0
-            got, dt = timed(m, spec, ex)
+            got, dt, cpu = timed(m, spec, ex)
         same = all(np.array_equal(getattr(ref, f), getattr(got, f))
                    for f in ("count", "min_stroke_margin_mm", "reachable_points"))
         rates[label] = spec.poses / dt
-        print(f"{label:>22}: {dt:7.2f} s  {rates[label]:12,.0f} poses/s "
-              f"(cluster start {start:.1f} s; equal to serial: {same})")
+        print(f"{label:>22}: {dt:7.2f} s  {rates[label]:12,.0f} poses/s ({cpu}; "
+              f"cluster start {start:.1f} s; equal to serial: {same})")
     if "2 workers" in rates:
         print(f"ratio 2 workers / 1 worker: {rates['2 workers'] / rates['1 worker']:.2f} "
-              f"(target ≥ 1.6)")
+              f"(target ≥ 1.6); 2 workers / serial: {rates['2 workers'] / rates['serial']:.2f}; "
+              f"1 worker / serial: {rates['1 worker'] / rates['serial']:.2f}")
 
 
 if __name__ == "__main__":

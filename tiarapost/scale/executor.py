@@ -30,6 +30,12 @@ CONNECT_TIMEOUT_S = 10.0
 #: seconds the client and a local cluster get to close
 CLOSE_TIMEOUT_S = 20.0
 INSTALL_HINT = "pip install 'tiarapost[scale]' (dask.distributed)"
+#: The nanny starts its workers with ``MALLOC_TRIM_THRESHOLD_=65536``; setting it at all turns
+#: off glibc's adaptive mmap threshold, so every large numpy temporary of the IK kernels is a
+#: fresh mmap/munmap and its pages fault in again: a third of a worker's time went to the kernel
+#: (1 worker ran at 0.6× this process). Unset, the worker allocates as this process does.
+#: (``dask worker`` on other machines: docs/scale-out.md.)
+LOCAL_WORKER_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 class ClusterError(UsageError):
@@ -113,9 +119,12 @@ class DaskExecutor:
 
     @staticmethod
     def _local(LocalCluster, n: int):
-        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                            dashboard_address=None, host="127.0.0.1",
-                            silence_logs=logging.CRITICAL)
+        import dask
+
+        with dask.config.set(LOCAL_WORKER_CONFIG):
+            return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                dashboard_address=None, host="127.0.0.1",
+                                silence_logs=logging.CRITICAL)
 
     def map(self, fn, items, progress=None):
         from distributed import as_completed

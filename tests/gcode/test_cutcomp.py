@@ -252,12 +252,34 @@ def test_interpreter_errors(tmp_path):
              ("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nG81 X1 Z-1 R1", "canned cycles"),
              ("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nT1 M6", "cannot change tools"),
              ("G20 F30\nG0 X-1 Y0\nG41.1 D0.25\nG1 X0 Y0\nG28", "G28 or G30"),
-             ("G20 F30\nG18 G41.1 D0.25", "only in the XY plane"),
+             ("G20 F30\nG19 G41.1 D0.25", "allowed only in XY, XZ planes"),
              ("G20 F30\nG0 X-1 Y0\nG41 D7\nG1 X0 Y0", "tool 7 not found")]
     for text, message in cases:
         with pytest.raises(ProgramErrors) as exc:
             _blocks(text, tmp_path)
         assert message.lower() in exc.value.errors[0].message.lower(), (text, exc.value)
+
+
+@needs_rs274
+def test_rs274_refuses_compensation_in_the_yz_plane(tmp_path):
+    """G19: LinuxCNC's "Cutter radius compensation allowed only in XY, XZ planes" (G18 runs:
+    tests/gcode/ngc/cutter_comp_g18.ngc and LinuxCNC's comp.ngc in the file oracle)."""
+    _, error = _rs274("G20 F30\nG19 G0 Y-1 Z0\nG41.1 D0.25\nG1 Y0 Z0", tmp_path)
+    assert error is not None and "only in XY, XZ planes" in error
+
+
+def test_xz_plane_is_the_xy_algorithm_in_z_x(tmp_path):
+    """G18 compensates in (Z, X) with Y as the normal, as LinuxCNC's comp_get_current: the
+    G17 program with X→Z, Y→X, Z→Y gives the same moves, permuted."""
+    xy = "G20 F30\nG17 G0 X-0.5 Y-0.5 Z0\nG41 D1\nG1 X0 Y0\nY1\nG3 X-0.25 Y1.25 R0.25\nG1 X-1\n" \
+         "G40\nG0 X-2"
+    xz = xy.replace("G17", "G18").replace("Z", "y").replace("X", "z").replace("Y", "x") \
+        .upper().replace("G18 G0", "G18\nG0")
+    a, b = _blocks(xy, tmp_path), _blocks(xz, tmp_path)
+    assert len(a) == len(b) > 10
+    for p, q in zip(a, b):
+        assert q.kind == p.kind
+        assert q.end.G == pytest.approx((p.end.G[1], p.end.G[2], p.end.G[0]), abs=1e-9)
 
 
 def test_waiting_moves_are_issued_at_the_end_of_a_file_without_m2(tmp_path):

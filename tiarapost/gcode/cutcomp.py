@@ -1,9 +1,11 @@
-"""Cutter radius compensation G40/G41/G42/G41.1/G42.1 in the XY plane, as LinuxCNC 2.9 does
-it (``convert_straight_comp1/2``, ``convert_arc_comp1/2`` of ``interp_convert.cc``, the
-move queue of ``interp_queue.cc``), checked against ``rs274`` in tests/gcode/test_cutcomp.py.
+"""Cutter radius compensation G40/G41/G42/G41.1/G42.1 in the XY (G17) and XZ (G18) planes,
+as LinuxCNC 2.9 does it (``convert_straight_comp1/2``, ``convert_arc_comp1/2`` of
+``interp_convert.cc``, the move queue of ``interp_queue.cc``), checked against ``rs274`` in
+tests/gcode/test_cutcomp.py.
 
 The tool centre runs one tool radius to the left (G41) or right (G42) of the programmed
-path, seen along the motion:
+path, seen along the motion (in G18 in the Z-X plane seen from +Y: the same algorithm on
+(Z, X, Y), as LinuxCNC; G19 is its error "allowed only in XY, XZ planes"):
 
 * **Entry** (the first move after G41/G42): a line from the current point to the point one
   radius beside the programmed end, perpendicular to the line from the start to that end
@@ -38,6 +40,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from .arcs import PLANES
 from .codes import LineError
 
 TOLERANCE_CONCAVE_CORNER = 0.05
@@ -80,18 +83,49 @@ def _inside(side, turn) -> bool:
 
 
 class CutterComp:
-    """The compensation state: side (``None`` = off), radius, the programmed and the
-    compensated (current) point, LinuxCNC's move queue and its start point."""
+    """The compensation state: side (``None`` = off), radius, plane, the programmed and the
+    compensated (current) point, LinuxCNC's move queue and its start point.
+
+    Points given and returned are (x, y, z) mm, frame B; inside they are the plane's (first,
+    second, normal) coordinates, as LinuxCNC's ``comp_get_current``: (X, Y, Z) under G17,
+    (Z, X, Y) under G18 (G19 is refused, as LinuxCNC). An arc centre is in the plane's
+    (first, second) coordinates either way."""
 
     def __init__(self, pos):
         self.side: str | None = None
         self.radius = 0.0
+        self.plane = "G17"
+        self._axes = PLANES["G17"][0]
         self.first = True
         self.arc_not_allowed = False
-        self.programmed = tuple(pos)
-        self.current = tuple(pos)
+        self._prog = tuple(pos)
+        self._cur = tuple(pos)
         self._queue: list[list] = []
         self._endpoint: tuple | None = None
+
+    def _in(self, p) -> tuple:
+        """(x, y, z) → the plane's (first, second, normal)."""
+        i1, i2, i3 = self._axes
+        return (p[i1], p[i2], p[i3])
+
+    def _out(self, q) -> tuple:
+        """The plane's (first, second, normal) → (x, y, z)."""
+        p = [0.0, 0.0, 0.0]
+        for i, v in zip(self._axes, q):
+            p[i] = v
+        return tuple(p)
+
+    def _outs(self, moves: list) -> list:
+        return [m._replace(end=self._out(m.end)) for m in moves]
+
+    @property
+    def programmed(self) -> tuple:
+        """The programmed point (x, y, z) mm (LinuxCNC's ``program_x``)."""
+        return self._out(self._prog)
+
+    @programmed.setter
+    def programmed(self, pos) -> None:
+        self._prog = self._in(pos)
 
     @property
     def queued(self) -> bool:
@@ -104,12 +138,17 @@ class CutterComp:
         return self.side is not None and self.radius > 0.0
 
     # -- G40 / G41 / G42 ---------------------------------------------------------------------
-    def on(self, code: str, d: float | None, pos, tool_diameter, tool_in_spindle: int):
-        """G41/G42 (``d`` a tool number or ``None``) or G41.1/G42.1 (``d`` the diameter);
-        ``tool_diameter(n)`` → diameter of tool n in mm, or ``None`` if not in the table."""
+    def on(self, code: str, d: float | None, pos, tool_diameter, tool_in_spindle: int,
+           plane: str = "G17"):
+        """G41/G42 (``d`` a tool number or ``None``) or G41.1/G42.1 (``d`` the diameter) in
+        ``plane`` (G17 or G18); ``tool_diameter(n)`` → diameter of tool n in mm, or ``None``
+        if not in the table."""
         if self.side is not None:
             raise LineError("cannot turn cutter radius compensation on when it is already on",
                             "G")
+        if plane not in ("G17", "G18"):
+            raise LineError(f"cutter radius compensation allowed only in XY, XZ planes "
+                            f"({code} under {plane}; LinuxCNC's rule)", "G")
         side = "left" if code.startswith("G41") else "right"
         if code in ("G41", "G42"):
             if d is None:
@@ -132,65 +171,69 @@ class CutterComp:
             radius = -radius
             side = "right" if side == "left" else "left"
         self.side, self.radius, self.first = side, radius, True
-        self.programmed = self.current = tuple(pos)
+        self.plane, self._axes = plane, PLANES[plane][0]
+        self._prog = self._cur = self._in(pos)
 
     def off(self):
         """G40: flush at the compensated point. Returns (moves, position to continue from)."""
         out = []
         if self.active:
-            out = self._move_endpoint_and_flush(self.current[0], self.current[1])
+            out = self._move_endpoint_and_flush(self._cur[0], self._cur[1])
             out += self._dequeue()
             self.arc_not_allowed = True
         elif self._queue:
             out = self._dequeue()
         self.side, self.first = None, True
-        return out
+        return self._outs(out)
 
     def flush(self):
         """Issue what is queued as it is (program end)."""
-        return self._dequeue()
+        return self._outs(self._dequeue())
 
     def other(self, kind: str, tag=None):
         """A non-move (dwell …) in program order: queued behind a pending move, else issued."""
         if self._queue:
-            self._queue.append(["other", kind, list(self.current), None, tag])
+            self._queue.append(["other", kind, list(self._cur), None, tag])
             return []
-        return [CompMove(kind, self.current, None, False, tag)]
+        return self._outs([CompMove(kind, self._cur, None, False, tag)])
 
     # -- moves ---------------------------------------------------------------------------------
     def straight(self, kind: str, end, tag=None):
         """A G0 (``kind`` ``"rapid"``) or G1 (``"feed"``) move to the programmed ``end``
         (x, y, z) mm. Returns the moves that are final now."""
         self.arc_not_allowed = False
+        end = self._in(end)
         px, py, pz = end
         if not self.active:
-            self.programmed = self.current = tuple(end)
-            return [CompMove(kind, tuple(end), None, False, tag)]
+            self._prog = self._cur = end
+            return self._outs([CompMove(kind, end, None, False, tag)])
         if self.first:
-            return self._straight1(kind, px, py, pz, tag)
-        return self._straight2(kind, px, py, pz, tag)
+            return self._outs(self._straight1(kind, px, py, pz, tag))
+        return self._outs(self._straight2(kind, px, py, pz, tag))
 
     def arc(self, ccw: bool, end, centre, tag=None):
         """A G2/G3 move to the programmed ``end`` (x, y, z) about the programmed ``centre``
-        (x, y) (already checked against the arc rules). Returns the final moves."""
+        (first, second) of the plane (already checked against the arc rules). Returns the
+        final moves."""
         if self.arc_not_allowed:
             raise LineError("the move just after exiting cutter compensation mode must be "
                             "straight, not an arc", "G")
+        end = self._in(end)
         if not self.active:
-            self.programmed = self.current = tuple(end)
-            return [CompMove("arc", tuple(end), tuple(centre), ccw, tag)]
+            self._prog = self._cur = end
+            return self._outs([CompMove("arc", end, tuple(centre), ccw, tag)])
         turn = 1 if ccw else -1
         arc_radius = math.hypot(centre[0] - end[0], centre[1] - end[1])
         if _inside(self.side, turn) and arc_radius <= self.radius:
             raise LineError(f"tool radius not less than arc radius with comp (tool radius "
                             f"{self.radius:.4f} mm, arc radius {arc_radius:.4f} mm)", "G")
         if self.first:
-            return self._arc1(turn, end, centre, tag)
-        return self._arc2(turn, end, centre, tag)
+            return self._outs(self._arc1(turn, end, centre, tag))
+        return self._outs(self._arc2(turn, end, centre, tag))
 
     # -- LinuxCNC's convert_straight_comp1/2 ----------------------------------------------------
     def _straight1(self, kind, px, py, pz, tag):
-        cx, cy, _ = self.current
+        cx, cy, _ = self._cur
         r = self.radius
         if math.hypot(px - cx, py - cy) <= r:
             raise LineError(f"length of cutter compensation entry move is not greater than the "
@@ -200,18 +243,18 @@ class CutterComp:
         self._endpoint = (cx, cy)
         self._queue.append(["line", kind, [ex, ey, pz], (math.cos(alpha), math.sin(alpha)), tag])
         self.first = False
-        self.current = (ex, ey, pz)
-        self.programmed = (px, py, pz)
+        self._cur = (ex, ey, pz)
+        self._prog = (px, py, pz)
         return []
 
     def _straight2(self, kind, px, py, pz, tag):
-        cx, cy, cz = self.current
-        opx, opy, opz = self.programmed
+        cx, cy, cz = self._cur
+        opx, opy, opz = self._prog
         out = []
         if px == opx and py == opy:        # no XY motion: queued, its XY follows the corner
             self._queue.append(["line", kind, [cx, cy, pz], (0.0, 0.0), tag])
-            self.current = (cx, cy, pz)
-            self.programmed = (px, py, pz)
+            self._cur = (cx, cy, pz)
+            self._prog = (px, py, pz)
             return out
         side, r, small = self.side, self.radius, TOLERANCE_CONCAVE_CORNER
         theta = math.atan2(cy - opy, cx - opx)
@@ -278,14 +321,14 @@ class CutterComp:
             out += self._dequeue()
             self._endpoint = (cx, cy)
         self._queue.append(["line", kind, [ex, ey, pz], (px - opx, py - opy), tag])
-        self.current = (ex, ey, pz)
-        self.programmed = (px, py, pz)
+        self._cur = (ex, ey, pz)
+        self._prog = (px, py, pz)
         return out
 
     # -- LinuxCNC's convert_arc_comp1/2 ---------------------------------------------------------
     def _arc1(self, turn, end, centre, tag):
         side, r = self.side, self.radius
-        cx, cy, _ = self.current
+        cx, cy, _ = self._cur
         ex, ey, ez = end
         ccx, ccy = centre
         if math.hypot(ex - cx, ey - cy) <= r:
@@ -296,7 +339,7 @@ class CutterComp:
         else:
             gamma = math.atan2(ey - ccy, ex - ccx)
         self.first = False
-        self.programmed = (ex, ey, ez)
+        self._prog = (ex, ey, ez)
         ex, ey = ex + r * math.cos(gamma), ey + r * math.sin(gamma)
         b_len = math.hypot(cy - ey, cx - ex) / 2.0
         ab = math.atan2(ccy - ey, ccx - ex)
@@ -307,13 +350,13 @@ class CutterComp:
         ncx, ncy = ex + c_len * math.cos(ab), ey + c_len * math.sin(ab)
         sweep = find_turn(cx, cy, ncx, ncy, turn, ex, ey)
         self._queue.append(["arc", "arc", [ex, ey, ez], (ncx, ncy, turn, sweep), tag])
-        self.current = (ex, ey, ez)
+        self._cur = (ex, ey, ez)
         return []
 
     def _arc2(self, turn, end, centre, tag):
         side, r, small = self.side, self.radius, TOLERANCE_CONCAVE_CORNER
-        opx, opy, _ = self.programmed
-        cx, cy, cz = self.current
+        opx, opy, _ = self._prog
+        cx, cy, cz = self._cur
         ex, ey, ez = end
         ccx, ccy = centre
         out = []
@@ -387,8 +430,8 @@ class CutterComp:
             self._endpoint = (cx, cy)
         sweep = find_turn(opx, opy, ccx, ccy, turn, ex, ey)
         self._queue.append(["arc", "arc", [nex, ney, ez], (ccx, ccy, turn, sweep), tag])
-        self.programmed = (ex, ey, ez)
-        self.current = (nex, ney, ez)
+        self._prog = (ex, ey, ez)
+        self._cur = (nex, ney, ez)
         return out
 
     # -- LinuxCNC's queue ------------------------------------------------------------------------

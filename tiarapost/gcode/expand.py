@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 
 from . import feedmode
-from .arcs import linearise
+from .arcs import PLANES, linearise
 from .codes import LineError
 from .cutcomp import CutterComp
 from .cycles import CYCLES, REFUSED as CYCLES_REFUSED, CycleContext, CycleState, run_cycle
@@ -119,9 +119,6 @@ def modal(it, codes, vals, line, column):
             _restore_programmed(it)         # move without X Y goes back to it), until M6
         _update(it)
         return out
-    if it.plane != "G17":
-        raise LineError(f"cutter radius compensation only in the XY plane (G17) on this "
-                        f"machine ({c} under {it.plane})", "G")
     d = float(vals.pop("D")) if "D" in vals else None
 
     def diameter(n):
@@ -130,7 +127,7 @@ def modal(it, codes, vals, line, column):
 
     if c in ("G41.1", "G42.1") and d is not None:
         d *= it.unit
-    it.comp.on(c, d, it.pos, diameter, it.tool)
+    it.comp.on(c, d, it.pos, diameter, it.tool, it.plane)
     it.comp_emitted = (it.pos, it.a, it.b)
     _update(it)
     return []
@@ -198,36 +195,10 @@ def _spline(it, code, vals, explicit, line, column):
     feed = feedmode.move_feed_mm_s(it.feed_mode, it.feed, it.f_line == it.line,
                                    length / it.unit, it.unit, code, "G")
     end = tuple(pts[-1])
-    fr = [math.nan] * len(pts)
-    blocks = _chords(it, pts.tolist(), fr, end, it.a, it.b, feed, line, column)
+    blocks = it.chords("arc", pts.tolist(), None, end, it.a, it.b, feed, line, column)
     it.spline = state
     if code == "G5.3":
         it.motion = "G80"                 # LinuxCNC: no motion mode after G5.3
-    return blocks
-
-
-def _chords(it, pts, fr, end, a, b, feed, line, column, kind="arc"):
-    """Blocks of ``kind`` along the chord ends ``pts`` (tip, mm) to ``end``; the tilts go
-    from the current ones to (a, b) linearly in ``fr`` (the sweep fractions)."""
-    from .interpreter import make_pose, tool_axis
-
-    a0, b0 = it.a, it.b
-    rot = a != a0 or b != b0
-    tl = it.tool_length
-    n = it.n
-    blocks = []
-    last = len(pts) - 1
-    for k, p in enumerate(pts):
-        if rot:
-            f = fr[k] if not math.isnan(fr[k]) else (k + 1) / len(pts)
-            n = tool_axis(a0 + (a - a0) * f, b0 + (b - b0) * f)
-        p = end if k == last else tuple(p)
-        if tl:
-            p = (p[0] - tl * n[0], p[1] - tl * n[1], p[2] - tl * n[2])
-        new = make_pose(p, n)
-        blocks.append(it._block(kind, new, feed, 0.0, line, column))
-        it.pose = new
-    it.pos, it.n, it.a, it.b = end, n, a, b
     return blocks
 
 
@@ -242,7 +213,7 @@ def line_feed(it, motion_code, end, a, b, letter) -> float:
 def arc_feed(it, motion_code, ccw, end, centre_radii, letter, turns: int = 1) -> float:
     """The feed (mm/s) of a G2/G3 under G93 (LinuxCNC's helical length, ``turns`` − 1 full
     turns added as G2/G3 P does)."""
-    from .arcs import PLANES, start_and_sweep
+    from .arcs import start_and_sweep
 
     (_i1, _i2, i3), _ = PLANES[it.plane]
     r1 = centre_radii[2]
@@ -272,7 +243,7 @@ def _compensated(it, motion_code, vals, line, column):
     else:
         feed = feedmode.move_feed_mm_s("G94", it.feed, False, 0.0, it.unit, motion_code, "G")
     if motion_code in _ARCS:
-        from .arcs import PLANES, ArcError, arc_centre
+        from .arcs import ArcError, arc_centre
 
         (i1, i2, _), (l1, l2) = PLANES[it.plane]
         if "P" in vals:
@@ -360,6 +331,8 @@ def _issue(it, moves):
     saved = (it.a, it.b, it.blend, it.tolerance, it.spindle, it.rpm, it.feed, it.feed_mode)
     it.pos, it.a, it.b = it.comp_emitted
     it.feed_mode = "G94"                  # the feed of each move is already in its tag
+    plane = it.comp.plane
+    (i1, i2, _), _ = PLANES[plane]
     blocks = []
     try:
         for mv in moves:
@@ -370,11 +343,11 @@ def _issue(it, moves):
             if mv.kind == "dwell":
                 blocks.append(it._block("dwell", it.pose, 0.0, rest[0], line, column))
             elif mv.kind == "arc":
-                s = it.pos
-                r1 = math.hypot(s[0] - mv.centre[0], s[1] - mv.centre[1])
-                r2 = math.hypot(mv.end[0] - mv.centre[0], mv.end[1] - mv.centre[1])
-                fr, pts = linearise("G17", mv.ccw, s, mv.end, (*mv.centre, r1, r2), it.chordal)
-                blocks += _chords(it, pts.tolist(), list(fr), mv.end, a, b, feed, line, column)
+                s, e, (c1, c2) = it.pos, mv.end, mv.centre
+                r1 = math.hypot(s[i1] - c1, s[i2] - c2)
+                r2 = math.hypot(e[i1] - c1, e[i2] - c2)
+                fr, pts = linearise(plane, mv.ccw, s, e, (c1, c2, r1, r2), it.chordal)
+                blocks += it.chords("arc", pts.tolist(), fr, e, a, b, feed, line, column)
             else:
                 it.feed = feed
                 blk = it._move("G0" if mv.kind == "rapid" else "G1", mv.end, a, b, line,

@@ -331,15 +331,24 @@ class Motion:
         if self.feed_mode == "G93":
             feed = expand.arc_feed(self, motion, ccw, end, cr, letter, turns)
         fr, pts = linearise(self.plane, ccw, self.pos, end, cr, self.chordal, turns)
+        return self.chords(kind, pts.tolist(), fr, end, a, b, feed, line, column)
+
+    def chords(self, kind, pts, fr, end, a, b, feed, line, column):
+        """Blocks of ``kind`` along the chord ends ``pts`` (tip, mm, frame B; the last is
+        replaced by ``end`` exactly), the tilts going from the current ones to (a, b)
+        linearly in the fractions ``fr`` (``None``: the chord count's, k/N), each pose the
+        controlled point. Arcs, splines and compensated arcs all end here."""
         a0, b0 = self.a, self.b
         rot = a != a0 or b != b0
         blocks = []
         tl = self.tool_length
         n = self.n
-        for k, p in enumerate(pts.tolist()):
+        last = len(pts) - 1
+        for k, p in enumerate(pts):
             if rot:
-                n = tool_axis(a0 + (a - a0) * fr[k], b0 + (b - b0) * fr[k])
-            p = end if k == len(fr) - 1 else tuple(p)
+                f = (k + 1) / len(pts) if fr is None else fr[k]
+                n = tool_axis(a0 + (a - a0) * f, b0 + (b - b0) * f)
+            p = end if k == last else tuple(p)
             if tl:
                 p = (p[0] - tl * n[0], p[1] - tl * n[1], p[2] - tl * n[2])
             new = make_pose(p, n)

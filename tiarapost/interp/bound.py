@@ -28,6 +28,12 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
     τ(σ) = ∫ |dG/dσ| / F dσ whose rate is limited to 1, rest to rest between exact stops, plus
     dwells. Any jerk-limited profile on this path within the same limits takes at least this long
     (up to toppra's grid discretisation). NaN if toppra fails on a span.
+
+    toppra's default (interpolation) discretisation is tried on three grids; on some spans of
+    LinuxCNC's 3D_Chips its seidel LP returns NaN controllable sets on every grid (the spans are
+    feasible: zero speed is), so a span that fails all three is solved with collocation
+    (constraints at the grid points only, the looser of the two: still a lower bound up to the
+    grid).
     """
     import toppra as ta
     import toppra.algorithm as algo
@@ -57,9 +63,12 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
         rate = np.where(g > 1e-6, g, 1.0) / feed[idx]
         tau = np.r_[0.0, np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(ss))]
         path = ta.SplineInterpolator(ss - ss[0], np.c_[q, tau])
-        cons = [constraint.JointVelocityConstraint(np.c_[-vlim, vlim]),
-                constraint.JointAccelerationConstraint(np.c_[-alim, alim])]
-        for n_grid in (BOUND_GRID, BOUND_GRID // 2 + 1, BOUND_GRID // 4 + 1):
+        vel = constraint.JointVelocityConstraint(np.c_[-vlim, vlim])
+        interp = [vel, constraint.JointAccelerationConstraint(np.c_[-alim, alim])]
+        colloc = [vel, constraint.JointAccelerationConstraint(
+            np.c_[-alim, alim], discretization_scheme=constraint.DiscretizationType.Collocation)]
+        for cons, n_grid in ((interp, BOUND_GRID), (interp, BOUND_GRID // 2 + 1),
+                             (interp, BOUND_GRID // 4 + 1), (colloc, BOUND_GRID)):
             grid = np.linspace(0, ss[-1] - ss[0], min(n_grid, max(50, len(ss))))
             inst = algo.TOPPRA(cons, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
             traj = inst.compute_trajectory(0.0, 0.0)

@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from tiarapost.machine import load_machine  # noqa: E402
-from tiarapost.scale.atlas import AtlasSpec, compute_atlas  # noqa: E402
+from tiarapost.scale.atlas import MARGINS, AtlasSpec, compute_atlas  # noqa: E402
 from tiarapost.scale.executor import DaskExecutor, SerialExecutor  # noqa: E402
 
 
@@ -69,7 +69,7 @@ def main() -> None:
             start = time.perf_counter() - t0
             got, dt, cpu = timed(m, spec, ex)
         same = all(np.array_equal(getattr(ref, f), getattr(got, f))
-                   for f in ("count", "min_stroke_margin_mm", "reachable_points"))
+                   for f in ("count", "reachable_points", *(f for f, _ in MARGINS)))
         rates[label] = spec.poses / dt
         print(f"{label:>22}: {dt:7.2f} s  {rates[label]:12,.0f} poses/s ({cpu}; "
               f"cluster start {start:.1f} s; equal to serial: {same})")

@@ -14,7 +14,7 @@ from tiarapost.workspace import reachable
 SPEC = AtlasSpec(step_mm=60.0, tilt_max_deg=20.0, tilt_step_deg=10.0, azimuth_step_deg=90.0,
                  part=(-120.0, -120.0, 2100.0, 120.0, 120.0, 2220.0))
 FIELDS = ("n", "angles_deg", "reachable_points", "count", "min_stroke_margin_mm",
-          "min_pivot_margin_deg", "part_ok")
+          "min_pivot_margin_deg", "min_rcond_margin", "min_clearance_margin_mm", "part_ok")
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +55,29 @@ def test_atlas_matches_the_one_axis_workspace(machine, serial):
     assert np.all(np.isinf(serial.min_stroke_margin_mm[~reach]))
 
 
+def test_margins_are_the_checkers(machine):
+    """With one orientation, each per-position minimum is the checker's margin at that pose."""
+    from tiarapost.check.core import CheckOptions
+    from tiarapost.check.metrics import evaluate as pose_metrics
+
+    spec = AtlasSpec(step_mm=SPEC.step_mm, tilt_max_deg=0.0)
+    atlas = compute_atlas(machine, spec, SerialExecutor())
+    G = np.stack(np.meshgrid(*spec.grid_axes(), indexing="ij"), axis=-1).reshape(-1, 3)
+    n = np.tile([0.0, 0.0, 1.0], (len(G), 1))
+    met = pose_metrics(machine, G, n, CheckOptions().envelope(machine))
+    reach = atlas.count.ravel() > 0
+    assert np.array_equal(reach, reachable(machine, G, n[0]))
+    want = {"min_stroke_margin_mm": met.stroke_mm.min(axis=1),
+            "min_pivot_margin_deg": met.pivot_deg.min(axis=1),
+            "min_rcond_margin": met.rcond, "min_clearance_margin_mm": met.clearance_mm.min(axis=1)}
+    for f, v in want.items():
+        got = getattr(atlas, f).ravel()
+        assert got.dtype == np.float32 and np.all(np.isinf(got[~reach])), f
+        np.testing.assert_allclose(got[reach], v[reach], rtol=1e-6, atol=1e-5, err_msg=f)
+    assert atlas.summary()["margins"]["min_rcond_margin"]["min"] == float(
+        atlas.min_rcond_margin[atlas.count > 0].min())
+
+
 def test_workspace_orientations_cli(tmp_path, capsys):
     out = tmp_path / "atlas.npz"
     png = tmp_path / "atlas.png"
@@ -65,8 +88,10 @@ def test_workspace_orientations_cli(tmp_path, capsys):
 
     doc = json.loads(capsys.readouterr().out)
     assert doc["orientations"] == 9 and doc["part"]["feasible_orientations"] >= 1
+    assert set(doc["margins"]) == {"min_stroke_margin_mm", "min_pivot_margin_deg",
+                                   "min_rcond_margin", "min_clearance_margin_mm"}
     with np.load(out) as z:
-        assert z["count"].shape == SPEC.shape
+        assert z["count"].shape == z["min_clearance_margin_mm"].shape == SPEC.shape
     assert png.stat().st_size > 0
 
 

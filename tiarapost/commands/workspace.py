@@ -109,6 +109,13 @@ def _atlas(args, m, step) -> int:
     print(f"reachable volume per orientation {v['min'] / MM3_PER_M3:.3f} … "
           f"{v['max'] / MM3_PER_M3:.3f} m³; "
           f"{doc['all_orientations_points']:,} positions reachable with every orientation")
+    from ..scale.atlas import MARGINS
+
+    print("smallest margins over the reachable poses: " + "; ".join(
+        f"{label} {mg['min']:.4g}" + (f" ({mg['negative_points']:,} positions < 0)"
+                                      if mg["negative_points"] else "")
+        for (field, label), mg in ((fl, doc["margins"][fl[0]]) for fl in MARGINS)
+        if mg["min"] is not None))
     if "part" in doc:
         pt = doc["part"]
         print(f"part box {pt['box_mm']}: {pt['feasible_orientations']} of {doc['orientations']} "

@@ -5,16 +5,18 @@ takes a set of orientations — tilt θ from the Z_B axis in [0, ``tilt_max_deg`
 ``tilt_step_deg``, azimuth φ at ``azimuth_step_deg`` (n = (sin θ cos φ, sin θ sin φ, cos θ)) —
 and evaluates every (position, orientation) pose: IK inside the strokes (eq 3.33) and every
 Cardan pivot within its limit (eqs 3.34–3.37), as :func:`tiarapost.workspace.reachable` does.
+At each reachable pose the checker's margins (:func:`tiarapost.check.metrics.evaluate`, default
+spindle envelope of :class:`tiarapost.check.core.CheckOptions`) are taken: stroke, pivot,
+singularity (rcond of the Jacobian − ``singularity_min_rcond``) and strut clearance (the
+smallest of the 15 strut pairs and 6 strut–spindle gaps − ``min_strut_clearance_mm``). The
+last two may be negative: reachable, but the checker would refuse the pose.
 
 Work is cut into chunks of orientations (:func:`tasks`); each chunk is reduced *where it is
 computed* (a worker) to per-position arrays — how many of the chunk's orientations reach it,
-the smallest stroke and pivot margins over them — and per-orientation figures (reachable
-volume, whether a given part box is reachable whole). With ``chunk_dir`` each chunk also writes
-its full 5-D slice (one packed bit per pose) as ``chunk_NNNNN.npz``. The client only sums
-integers and takes minima, so the atlas is bit-for-bit the same on every executor.
-
-Singularity and strut-clearance margins are not part of the atlas yet (the checker computes
-them per program block): docs/scale-out.md.
+the smallest of each margin over them — and per-orientation figures (reachable volume, whether
+a given part box is reachable whole). With ``chunk_dir`` each chunk also writes its full 5-D
+slice (one packed bit per pose) as ``chunk_NNNNN.npz``. The client only sums integers and takes
+minima, so the atlas is bit-for-bit the same on every executor.
 """
 from __future__ import annotations
 
@@ -32,6 +34,10 @@ from ..workspace import BOX_MM, CHUNK_POSES
 CHUNKS_PER_WORKER = 4
 NO_MARGIN = np.float32(np.inf)
 MM3_PER_M3 = 1e9
+#: the per-position minima: Atlas attribute, its label in summaries and plots
+MARGINS = (("min_stroke_margin_mm", "stroke (mm)"), ("min_pivot_margin_deg", "pivot (°)"),
+           ("min_rcond_margin", "singularity (rcond − limit)"),
+           ("min_clearance_margin_mm", "strut clearance (mm)"))
 
 
 @dataclass(frozen=True)
@@ -101,9 +107,10 @@ class Atlas:
         Reachable grid positions per orientation (× step³ = volume).
     count : ndarray (nx, ny, nz) uint16
         How many orientations reach each position.
-    min_stroke_margin_mm, min_pivot_margin_deg : ndarray (nx, ny, nz) float32
-        Smallest slide-stroke and pivot-angle margin over the orientations that reach the
-        position (inf where none does).
+    min_stroke_margin_mm, min_pivot_margin_deg, min_rcond_margin, min_clearance_margin_mm :
+        ndarray (nx, ny, nz) float32
+        Smallest slide-stroke, pivot-angle, singularity and strut-clearance margin over the
+        orientations that reach the position (inf where none does); see :data:`MARGINS`.
     part_ok : ndarray (K,) bool or None
         Whether every grid position inside ``spec.part`` is reachable with that orientation.
     """
@@ -115,6 +122,8 @@ class Atlas:
     count: np.ndarray
     min_stroke_margin_mm: np.ndarray
     min_pivot_margin_deg: np.ndarray
+    min_rcond_margin: np.ndarray
+    min_clearance_margin_mm: np.ndarray
     part_ok: np.ndarray | None
 
     @property
@@ -129,6 +138,7 @@ class Atlas:
                               "max": float(self.volume_mm3.max())},
                "all_orientations_points": int((self.count == K).sum()),
                "any_orientation_points": int((self.count > 0).sum()),
+               "margins": self._margin_summary(),
                "per_orientation": [{"tilt_deg": float(a[0]), "azimuth_deg": float(a[1]),
                                     "volume_mm3": float(v)}
                                    for a, v in zip(self.angles_deg, self.volume_mm3)]}
@@ -140,6 +150,17 @@ class Atlas:
                                if self.part_ok.any() else None)}
         return doc
 
+    def _margin_summary(self) -> dict:
+        """Per margin: its smallest value over the reachable positions, and how many of them
+        have a negative minimum (some orientation that reaches them violates that limit)."""
+        reach = self.count > 0
+        out = {}
+        for field, _ in MARGINS:
+            v = getattr(self, field)[reach]
+            out[field] = {"min": float(v.min()) if v.size else None,
+                          "negative_points": int((v < 0).sum())}
+        return out
+
     def save(self, path) -> None:
         """All arrays in one ``.npz`` (written to a temp name and renamed)."""
         from ..outputs import atomic_output
@@ -147,8 +168,7 @@ class Atlas:
         with atomic_output(path, "wb", what="atlas") as fh:
             np.savez_compressed(
                 fh, n=self.n, angles_deg=self.angles_deg, reachable_points=self.reachable_points,
-                count=self.count, min_stroke_margin_mm=self.min_stroke_margin_mm,
-                min_pivot_margin_deg=self.min_pivot_margin_deg,
+                count=self.count, **{f: getattr(self, f) for f, _ in MARGINS},
                 part_ok=self.part_ok if self.part_ok is not None else np.zeros(0, bool),
                 grid_x=self.spec.grid_axes()[0], grid_y=self.spec.grid_axes()[1],
                 grid_z=self.spec.grid_axes()[2])
@@ -186,34 +206,37 @@ def _part_mask(spec: AtlasSpec) -> np.ndarray | None:
     return (sel[0][:, None, None] & sel[1][None, :, None] & sel[2][None, None, :]).ravel()
 
 
+def _pose_margins(m, envelope, G, n) -> tuple[np.ndarray, np.ndarray]:
+    """(indices of the reachable poses, their margins (k, 4) in :data:`MARGINS` order)."""
+    from ..check.metrics import evaluate as pose_metrics
+
+    idx = np.nonzero(kin.inverse(m, G, n).feasible)[0]
+    met = pose_metrics(m, G[idx], n[idx], envelope)
+    mar = np.stack([met.stroke_mm.min(axis=1), met.pivot_deg.min(axis=1), met.rcond,
+                    met.clearance_mm.min(axis=1)], axis=1)
+    good = mar[:, 1] >= 0
+    return idx[good], mar[good]
+
+
 def evaluate(task: _Task) -> dict:
     """One chunk, reduced (runs on a worker)."""
+    from ..check.core import CheckOptions
+
     m, spec = task.machine, task.spec
+    envelope = CheckOptions().envelope(m)
     total = int(np.prod(spec.shape))
     count = np.zeros(total, np.uint16)
-    smin = np.full(total, NO_MARGIN, np.float32)
-    pmin = np.full(total, NO_MARGIN, np.float32)
+    mins = np.full((total, len(MARGINS)), NO_MARGIN, np.float32)
     part = _part_mask(spec)
     reach_pts, part_ok, masks = [], [], []
     for a in task.n:
         ok = np.zeros(total, bool)
         for lo in range(0, total, CHUNK_POSES):
-            hi = min(lo + CHUNK_POSES, total)
-            G = _positions(spec, lo, hi)
-            nn = np.broadcast_to(a, G.shape)
-            ik = kin.inverse(m, G, nn)
-            feas = ik.feasible
-            idx = np.nonzero(feas)[0]
-            if len(idx):
-                piv = kin.pivot_angles(m, G[idx], nn[idx], ik.slides[idx])
-                pm = m.limits.pivot_max_deg - np.abs(piv).max(axis=(1, 2))
-                good = pm >= 0
-                idx, pm = idx[good], pm[good]
-                sm = ik.margin_mm[idx].min(axis=1)
-                gi = lo + idx
-                ok[gi] = True
-                smin[gi] = np.minimum(smin[gi], sm.astype(np.float32))
-                pmin[gi] = np.minimum(pmin[gi], pm.astype(np.float32))
+            G = _positions(spec, lo, min(lo + CHUNK_POSES, total))
+            idx, mar = _pose_margins(m, envelope, G, np.broadcast_to(a, G.shape))
+            gi = lo + idx
+            ok[gi] = True
+            mins[gi] = np.minimum(mins[gi], mar.astype(np.float32))
         count += ok
         reach_pts.append(int(ok.sum()))
         part_ok.append(bool(ok[part].all()) if part is not None else False)
@@ -221,7 +244,7 @@ def evaluate(task: _Task) -> dict:
             masks.append(np.packbits(ok))
     if task.chunk_dir:
         _write_chunk(task, masks)
-    return {"first": task.first, "count": count, "smin": smin, "pmin": pmin,
+    return {"first": task.first, "count": count, "mins": mins,
             "reachable_points": np.array(reach_pts, np.int64), "part_ok": np.array(part_ok)}
 
 
@@ -242,25 +265,25 @@ def compute_atlas(machine, spec: AtlasSpec, executor, chunk_dir: str | None = No
     n, ang = spec.orientations()
     total = int(np.prod(spec.shape))
     count = np.zeros(total, np.uint16)
-    smin = np.full(total, NO_MARGIN, np.float32)
-    pmin = np.full(total, NO_MARGIN, np.float32)
+    mins = np.full((total, len(MARGINS)), NO_MARGIN, np.float32)
     reach, part_ok = [], []
     for r in executor.map(evaluate, tasks(machine, spec, executor.workers, chunk_dir), progress):
         count += r["count"]
-        np.minimum(smin, r["smin"], out=smin)
-        np.minimum(pmin, r["pmin"], out=pmin)
+        np.minimum(mins, r["mins"], out=mins)
         reach.append(r["reachable_points"])
         part_ok.append(r["part_ok"])
     shape = spec.shape
     return Atlas(spec=spec, n=n, angles_deg=ang, reachable_points=np.concatenate(reach),
-                 count=count.reshape(shape), min_stroke_margin_mm=smin.reshape(shape),
-                 min_pivot_margin_deg=pmin.reshape(shape),
+                 count=count.reshape(shape),
+                 **{f: np.ascontiguousarray(mins[:, k]).reshape(shape)
+                    for k, (f, _) in enumerate(MARGINS)},
                  part_ok=np.concatenate(part_ok) if spec.part is not None else None)
 
 
 def plot_atlas(atlas: Atlas, path: str) -> None:
-    """Reachable volume per orientation (polar: tilt radius, azimuth angle) and the XY map of
-    the share of orientations reachable, at the Z with the most such positions."""
+    """Reachable volume per orientation (polar: tilt radius, azimuth angle), the XY map of the
+    share of orientations reachable and the XY maps of the four smallest margins, at the Z with
+    the most positions that every orientation reaches."""
     from ..outputs import save_figure
 
     import matplotlib
@@ -269,8 +292,8 @@ def plot_atlas(atlas: Atlas, path: str) -> None:
     import matplotlib.pyplot as plt
 
     K = len(atlas.n)
-    fig = plt.figure(figsize=(11, 4.8))
-    ax1 = fig.add_subplot(1, 2, 1, projection="polar")
+    fig = plt.figure(figsize=(15, 9))
+    ax1 = fig.add_subplot(2, 3, 1, projection="polar")
     th, r = np.radians(atlas.angles_deg[:, 1]), atlas.angles_deg[:, 0]
     sc = ax1.scatter(th, r, c=atlas.volume_mm3 / MM3_PER_M3, cmap="viridis", s=60)
     if atlas.part_ok is not None and not atlas.part_ok.all():
@@ -280,18 +303,31 @@ def plot_atlas(atlas: Atlas, path: str) -> None:
                   + ("; ×: the part box is not reachable whole" if atlas.part_ok is not None
                      else ""), fontsize="small")
     fig.colorbar(sc, ax=ax1, shrink=0.8, label="m³")
-    ax2 = fig.add_subplot(1, 2, 2)
-    share = atlas.count / K
     kz = int(np.argmax((atlas.count == K).sum(axis=(0, 1)))) if (atlas.count == K).any() \
         else int(np.argmax(atlas.count.sum(axis=(0, 1))))
     xs, ys, zs = atlas.spec.grid_axes()
-    im = ax2.imshow(share[:, :, kz].T, origin="lower", cmap="magma", vmin=0, vmax=1,
-                    extent=(xs[0], xs[-1], ys[0], ys[-1]), aspect="equal")
-    fig.colorbar(im, ax=ax2, shrink=0.8, label="share of orientations reachable")
-    ax2.set_xlabel("X_B (mm)")
-    ax2.set_ylabel("Y_B (mm)")
-    ax2.set_title(f"Z_B = {zs[kz]:.0f} mm ({K} orientations, step {atlas.spec.step_mm:g} mm)",
-                  fontsize="small")
+    extent = (xs[0], xs[-1], ys[0], ys[-1])
+    reach = atlas.count[:, :, kz] > 0
+    maps = [(atlas.count[:, :, kz] / K, "share of orientations reachable", "magma", 0, 1)]
+    for field, label in MARGINS:
+        v = np.where(reach, getattr(atlas, field)[:, :, kz], np.nan)
+        lo, hi = (np.nanmin(v), np.nanmax(v)) if reach.any() else (0.0, 1.0)
+        if lo < 0 < hi:                 # a violated limit: diverging, centred on zero
+            top = max(-lo, hi)
+            maps.append((v, f"smallest margin: {label}", "RdBu", -top, top))
+        else:
+            maps.append((v, f"smallest margin: {label}", "viridis", lo, hi))
+    for k, (v, label, cmap, lo, hi) in enumerate(maps):
+        ax = fig.add_subplot(2, 3, k + 2)
+        im = ax.imshow(v.T, origin="lower", cmap=cmap, vmin=lo, vmax=hi, extent=extent,
+                       aspect="equal")
+        fig.colorbar(im, ax=ax, shrink=0.8)
+        ax.set_xlabel("X_B (mm)")
+        ax.set_ylabel("Y_B (mm)")
+        ax.set_title(label, fontsize="small")
+    fig.suptitle(f"Z_B = {zs[kz]:.0f} mm, {K} orientations, step {atlas.spec.step_mm:g} mm; "
+                 "margins: the smallest over the orientations that reach the position",
+                 fontsize="medium")
     fig.tight_layout()
     try:
         save_figure(fig, path, "atlas plot", dpi=110)

@@ -140,15 +140,14 @@ _PLANES = {"G17": ("XY", "IJ", "Z"), "G18": ("ZX", "KI", "Y"), "G19": ("YZ", "JK
 def random_program(seed: int, n: int = 150, offsets: bool = True) -> str:
     """A random mill program: G0/G1 with tilts, IJK and R arcs in the three planes (helical
     now and then), G90/G91, G20/G21 switches with F on the same line, feed changes, and with
-    ``offsets`` G10 L2 work offsets (G54 rotated; arcs then in G17 only: tiarapost refuses
-    G18/G19 arcs in a rotated system), G54-G56, G92 and G92.1."""
+    ``offsets`` G10 L2 work offsets (G54 rotated, with arcs in all three planes), G54-G56, G92
+    and G92.1."""
     import numpy as np
 
     rng = np.random.default_rng(seed)
     lines = ["G21 G90 G17 G94 F600", "G0 X0 Y0 Z0"]
     pos = {"X": 0.0, "Y": 0.0, "Z": 0.0}
     unit, inc = 1.0, False
-    rotated = False   # G54 may be rotated (G10 L2 P1 R); arcs then stay in G17
 
     def num(v_mm: float) -> str:
         return f"{v_mm / unit:.4f}"
@@ -178,7 +177,6 @@ def random_program(seed: int, n: int = 150, offsets: bool = True) -> str:
                 rot = f" R{rng.uniform(-45, 45):.3f}" if p == 1 else ""
                 lines += ["G90", f"G10 L2 P{p} {o}{rot}",
                           f"G{53 + p} G0 X{num(new['X'])} Y{num(new['Y'])} Z{num(new['Z'])}"]
-                rotated = p == 1
             else:
                 lines += ["G90", "G92 " + " ".join(f"{k}{num(v)}" for k, v in new.items())
                           if rng.random() < 0.7 else "G92.1",
@@ -199,7 +197,7 @@ def random_program(seed: int, n: int = 150, offsets: bool = True) -> str:
                 written = float(num(v - pos[k] if inc else v)) * unit
                 pos[k] = pos[k] + written if inc else written
             continue
-        plane = "G17" if rotated else rng.choice(list(_PLANES))
+        plane = rng.choice(list(_PLANES))
         (a1, a2), (o1, o2), ax = _PLANES[plane][0], _PLANES[plane][1], _PLANES[plane][2]
         radius = rng.uniform(1, 25)
         phi0 = rng.uniform(0, 2 * np.pi)

@@ -255,8 +255,6 @@ def test_g53_is_machine_coordinates_for_one_line():
     ("G10 L3 P1", "line with G10 does not have L1, L10, L11, L2 or L20"),
     ("G10 P1 X1", "line with G10 does not have"),
     ("G92", "all axes missing with G92"),
-    ("G10 L2 P1 R30\nG10 L20 P1 X1", "rotated coordinate system"),
-    ("G10 L2 P1 R30\nG18 G2 X1 Z1 R1 F10", "rotated coordinate system"),
     ("G1 X1 L2 F10", "L word with no G10 to use it"),
 ])
 def test_offset_errors(text, fragment):

@@ -119,6 +119,9 @@ def modal(it, codes, vals, line, column):
             _restore_programmed(it)         # move without X Y goes back to it), until M6
         _update(it)
         return out
+    if it.rot and it.plane != "G17":
+        raise LineError(f"{c} under {it.plane} in a rotated coordinate system (G10 L2 R) is not "
+                        f"supported (the compensation works in the machine's X-Z plane)", "G")
     d = float(vals.pop("D")) if "D" in vals else None
 
     def diameter(n):
@@ -210,14 +213,15 @@ def line_feed(it, motion_code, end, a, b, letter) -> float:
                                    motion_code, letter or "G")
 
 
-def arc_feed(it, motion_code, ccw, end, centre_radii, letter, turns: int = 1) -> float:
-    """The feed (mm/s) of a G2/G3 under G93 (LinuxCNC's helical length, ``turns`` − 1 full
-    turns added as G2/G3 P does)."""
+def arc_feed(it, motion_code, ccw, end, centre_radii, letter, turns: int = 1,
+             start=None) -> float:
+    """The feed (mm/s) of a G2/G3 from ``start`` (default the current point) under G93
+    (LinuxCNC's helical length, ``turns`` − 1 full turns added as G2/G3 P does)."""
     from .arcs import start_and_sweep
 
     (_i1, _i2, i3), _ = PLANES[it.plane]
     r1 = centre_radii[2]
-    s = it.pos
+    s = it.pos if start is None else start
     sweep = abs(start_and_sweep(it.plane, ccw, s, end, centre_radii, turns)[1])
     length = feedmode.arc_length(sweep, r1, end[i3] - s[i3], it.unit)
     return feedmode.move_feed_mm_s("G93", it.feed, it.f_line == it.line, length, it.unit,
@@ -255,23 +259,15 @@ def _compensated(it, motion_code, vals, line, column):
             if "R" in vals:
                 radius, centre = float(vals.pop("R")) * it.unit, None
             else:
-                o1 = float(vals.pop(l1, 0.0)) * it.unit
-                o2 = float(vals.pop(l2, 0.0)) * it.unit
-                if it.ijk_absolute:
-                    centre = (o1 + it.offset[i1], o2 + it.offset[i2])
-                else:
-                    centre = (start[i1] + o1, start[i2] + o2)
-                radius = None
+                c3 = it.ijk_centre(vals, start)
+                vals.pop(l1, None)
+                vals.pop(l2, None)
+                centre, radius = (c3[i1], c3[i2]), None
             cr = arc_centre(it.plane, ccw, start, end, centre, radius, it.unit != 1.0)
         except ArcError as exc:
             raise LineError(str(exc), "G") from None
         if feed is None:                                  # G93 arc
-            saved = it.pos
-            it.pos = start
-            try:
-                feed = arc_feed(it, motion_code, ccw, end, cr, "G")
-            finally:
-                it.pos = saved
+            feed = arc_feed(it, motion_code, ccw, end, cr, "G", 1, start)
         moves = comp.arc(ccw, end, (cr[0], cr[1]), _tag(it, motion_code, line, column, a, b,
                                                           feed))
     else:

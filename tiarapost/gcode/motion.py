@@ -285,13 +285,17 @@ class Motion:
         return self._to_controlled(motion, c, a, b, line, column, letter or min(vals.keys() & _AXES))
 
     def _arc(self, motion, vals, arcwords, line, column, letter):
+        """A G2/G3 arc. In a rotated coordinate system (G10 L2 R) it is made in the frame of
+        that system's axes, F = Rz(−R)·machine (where the plane's axes are the program's),
+        and its chord ends are turned back: the arc's plane turns with the system, as
+        LinuxCNC's canon rotates the arc's end, centre and normal."""
         (i1, i2, _), (l1, l2) = PLANES[self.plane]
         kind, feed = self._feed_for(motion, letter)
         end, a, b = self._target(vals)
         ccw = motion == "G3"
-        if self.rot and self.plane != "G17":
-            raise LineError(f"{motion} in {self.plane} with a rotated coordinate system "
-                            f"(G10 L2 R) is not supported", "G")
+        start, end_f, turn = self.pos, end, _unrotate(self.rot)
+        if turn:
+            start, end_f = turn(start), turn(end)
         if "R" in arcwords:
             if arcwords - {"R"}:
                 raise LineError("cannot mix R with I, J or K in one arc", "R")
@@ -304,16 +308,9 @@ class Motion:
                                 f"(expected {l1} and {l2})", w)
             if not arcwords:
                 raise LineError(f"{motion} arc needs I J K or R words", "G")
-            o = [0.0, 0.0, 0.0]
-            o[i1] = float(vals.get(l1, 0.0)) * self.unit
-            o[i2] = float(vals.get(l2, 0.0)) * self.unit
-            if self.ijk_absolute:
-                p = list(offsets.to_program(self))
-                p[i1], p[i2] = o[i1], o[i2]
-                c3, _, _ = offsets.to_machine(self, p)
-            else:
-                dx, dy = offsets.rotate_delta(self, o[0], o[1])
-                c3 = (self.pos[0] + dx, self.pos[1] + dy, self.pos[2] + o[2])
+            c3 = self.ijk_centre(vals, self.pos)
+            if turn:
+                c3 = turn(c3)
             centre = (c3[i1], c3[i2])
             radius = None
         turns = 1
@@ -324,14 +321,34 @@ class Motion:
                                 f"turns)", "P")
             turns = int(p)
         try:
-            cr = arc_centre(self.plane, ccw, self.pos, end, centre, radius, self.unit != 1.0)
+            cr = arc_centre(self.plane, ccw, start, end_f, centre, radius, self.unit != 1.0)
         except ArcError as exc:
             letter = exc.letter if exc.letter != "IJK" else (l1 if l1 in vals else l2)
             raise LineError(str(exc), letter) from None
         if self.feed_mode == "G93":
-            feed = expand.arc_feed(self, motion, ccw, end, cr, letter, turns)
-        fr, pts = linearise(self.plane, ccw, self.pos, end, cr, self.chordal, turns)
+            feed = expand.arc_feed(self, motion, ccw, end_f, cr, letter, turns, start)
+        fr, pts = linearise(self.plane, ccw, start, end_f, cr, self.chordal, turns)
+        if turn:
+            c, s = math.cos(math.radians(self.rot)), math.sin(math.radians(self.rot))
+            x = pts[:, 0].copy()
+            pts[:, 0] = c * x - s * pts[:, 1]
+            pts[:, 1] = s * x + c * pts[:, 1]
         return self.chords(kind, pts.tolist(), fr, end, a, b, feed, line, column)
+
+    def ijk_centre(self, vals, start):
+        """The arc centre (x, y, z) mm, frame B, of the plane's two IJK words (0 when not
+        given): offsets from ``start`` (G91.1; program axes, so rotated with the system) or
+        program coordinates (G90.1); the normal coordinate is ``start``'s (G91.1)."""
+        (i1, i2, _), (l1, l2) = PLANES[self.plane]
+        o = [0.0, 0.0, 0.0]
+        o[i1] = float(vals.get(l1, 0.0)) * self.unit
+        o[i2] = float(vals.get(l2, 0.0)) * self.unit
+        if self.ijk_absolute:
+            p = list(offsets.to_program(self))
+            p[i1], p[i2] = o[i1], o[i2]
+            return offsets.to_machine(self, p)[0]
+        dx, dy = offsets.rotate_delta(self, o[0], o[1])
+        return (start[0] + dx, start[1] + dy, start[2] + o[2])
 
     def chords(self, kind, pts, fr, end, a, b, feed, line, column):
         """Blocks of ``kind`` along the chord ends ``pts`` (tip, mm, frame B; the last is
@@ -356,6 +373,14 @@ class Motion:
             self.pose = new
         self.pos, self.n, self.a, self.b = end, n, a, b
         return blocks
+
+
+def _unrotate(rot_deg: float):
+    """The map machine → F = Rz(−rot)·machine of a rotated coordinate system, or ``None``."""
+    if not rot_deg:
+        return None
+    c, s = math.cos(math.radians(rot_deg)), math.sin(math.radians(rot_deg))
+    return lambda p: (c * p[0] + s * p[1], -s * p[0] + c * p[1], p[2])
 
 
 _RAD = math.pi / 180.0

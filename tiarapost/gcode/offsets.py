@@ -135,10 +135,17 @@ def g10_cs(it, vals, l_word: int) -> None:
     else:
         if "R" in vals:
             raise LineError("R word with G10 L20 (rotation is set with G10 L2)", "R")
-        if g(base + 9) and ({0, 1} & given.keys()):
-            raise LineError("G10 L20 with X or Y in a rotated coordinate system is not "
-                            "supported (set the origin with G10 L2)", "G")
         mach = (*it.pos, it.a, it.b)
+        rot, q = g(base + 9), it.g92
+        if rot and ({0, 1} & given.keys()):
+            # LinuxCNC: the current point's X Y in system k (its rotation), the given ones
+            # replacing them, then the origin that puts the point there: both X and Y change
+            c, sn = math.cos(math.radians(rot)), math.sin(math.radians(rot))
+            dx, dy = mach[0] - g(base), mach[1] - g(base + 1)
+            ux = given.pop(0, c * dx + sn * dy - q[0]) + q[0]
+            uy = given.pop(1, -sn * dx + c * dy - q[1]) + q[1]
+            s(base, mach[0] - (c * ux - sn * uy))
+            s(base + 1, mach[1] - (sn * ux + c * uy))
         for j, v in given.items():
             s(base + j, mach[j] - it.g92[j] - v)
     if k == it.cs:

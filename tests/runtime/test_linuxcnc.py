@@ -20,7 +20,7 @@ import pytest
 
 from tiarapost import stream
 from tiarapost.runtime.hal import config as hc
-from tiarapost.runtime.hal.session import HalSession, available
+from tiarapost.runtime.hal.session import HAL_PROCESS_NAMES, HalSession, available, hal_processes
 
 from .conftest import T, _chunks, at_rest_shape, stream_meta
 
@@ -35,28 +35,6 @@ PRINT_TOL_MM = 5e-7 + 1e-9
 AMP = np.array([20.0, -15.0, 10.0, 12.0, -8.0, 25.0])
 
 
-def _hal_processes(tmpdir):
-    """HAL programs still running from a tiarapost session under ``tmpdir`` (not zombies)."""
-    tag = f"RTAPI_FIFO_PATH={tmpdir}/tiarapost-hal-".encode()
-    found = []
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            with open(f"/proc/{d}/stat", "rb") as f:
-                stat = f.read()
-            name = stat.split(b"(", 1)[1].rsplit(b")", 1)[0]
-            if name not in (b"rtapi_app", b"halcmd", b"halstreamer", b"halsampler") or \
-                    stat.rsplit(b")", 1)[1].split()[0] == b"Z":
-                continue
-            with open(f"/proc/{d}/environ", "rb") as f:
-                if tag in f.read():
-                    found.append((int(d), name.decode()))
-        except OSError:
-            continue
-    return found
-
-
 @pytest.fixture(autouse=True)
 def no_hal_left(tmp_path, monkeypatch):   # tmp_path first: its base is not under d
     """Each test's HAL sessions live under their own TMPDIR (traversable by RTAPI_UID's
@@ -67,11 +45,16 @@ def no_hal_left(tmp_path, monkeypatch):   # tmp_path first: its base is not unde
     monkeypatch.setattr(tempfile, "tempdir", d)
     yield
     deadline = time.monotonic() + 5.0
-    while _hal_processes(d) and time.monotonic() < deadline:
+    while _left(d) and time.monotonic() < deadline:
         time.sleep(0.05)
-    left = _hal_processes(d)
+    left = _left(d)
     shutil.rmtree(d, ignore_errors=True)
     assert left == []
+
+
+def _left(d):
+    """HAL programs still running from a tiarapost session under ``d``."""
+    return hal_processes(f"{d}/tiarapost-hal-", names=HAL_PROCESS_NAMES, prefix=True)
 
 
 def _write(path, machine, duration_s):
@@ -249,40 +232,101 @@ def _armed(path) -> bool:
     return any(int(ln.split()[-1]) & B["tiara-brake-release"] for ln in lines[-50:] if ln.strip())
 
 
+#: the FIFO depth of the underrun test: 0.6 s of rows, so the starved feed runs dry quickly
+UNDERRUN_DEPTH = 2048
+
+
 def test_underrun_stops_the_run(machine):
-    """halstreamer cannot keep up (the stream source stalls after the FIFO is full): the
-    servo thread finds the FIFO empty while the run bit is up and latches the stop itself."""
+    """halstreamer starved (SIGSTOP once it has filled the FIFO): the servo thread finds the
+    FIFO empty while the run bit is up and latches the stop itself — no jump, no hold with
+    the brakes released."""
     from tiarapost.commands._runtime import drive
     from tiarapost.runtime import RuntimeConfig
     from tiarapost.runtime.linuxcnc import HalBackend, play_on_hal
 
-    n = hc.STREAM_DEPTH + 3000
-    t = np.arange(n) * T
-    pos = 100.0 + at_rest_shape(t, 1.0)[:, None] * AMP
-    chunks = _chunks(pos)
-
-    def stalling():
-        for ch in chunks:
-            if ch.k0 >= hc.STREAM_DEPTH:
-                time.sleep(8.0)   # far longer than the 2.5 s of rows in the FIFO
-            yield ch
-
+    n = 3 * UNDERRUN_DEPTH
+    pos = 100.0 + at_rest_shape(np.arange(n) * T, 1.0)[:, None] * AMP
     with tempfile.TemporaryDirectory() as d:
         hc.write_config(d, machine, simulate=True)
-        backend = HalBackend(HalSession(os.path.join(d, hc.SIM_HAL_FILE),
-                                        os.path.join(d, hc.SIM_INI_FILE)))
-        it = stalling()
-        first = next(it)
+        ini = os.path.join(d, hc.SIM_INI_FILE)
+        with open(ini) as f:
+            text = f.read().replace(f"STREAM_DEPTH = {hc.STREAM_DEPTH}",
+                                    f"STREAM_DEPTH = {UNDERRUN_DEPTH}")
+        with open(ini, "w") as f:
+            f.write(text)
+        backend = HalBackend(HalSession(os.path.join(d, hc.SIM_HAL_FILE), ini))
+        starved = []
 
-        def all_chunks():
-            yield first
-            yield from it
+        def starve():   # SIGSTOP halstreamer once the FIFO is (nearly) full
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not starved:
+                p = next((p for p in backend.procs if "halstreamer" in p.args), None)
+                if p is not None and p.poll() is None and int(backend.session.values(
+                        "streamer.0.curr-depth", kind="getp")[0]) >= 0.9 * UNDERRUN_DEPTH:
+                    os.kill(p.pid, signal.SIGSTOP)
+                    starved.append(p.pid)
+                time.sleep(0.02)
 
+        import threading
+
+        th = threading.Thread(target=starve, daemon=True)
+        th.start()
         rc = RuntimeConfig(stroke_mm=tuple(machine.stroke))
-        res = drive(backend, lambda stop: play_on_hal(backend, stop, machine, rc, first,
-                                                      all_chunks(), expected=n))
-    assert res.stopped_by == "stream" and not res.completed
+        chunks = _chunks(pos)
+        res = drive(backend, lambda stop: play_on_hal(backend, stop, machine, rc, chunks[0],
+                                                      iter(chunks), expected=n))
+        th.join()
+    assert starved
+    assert res.stopped_by == "stream" and not res.completed, (res.refused, res.events)
     stop = next(e for e in res.events if e["kind"] == "stop")
     assert "underrun" in stop["detail"]
     assert stop["hal_outputs"]["amplifiers_on"] is False
-    assert 0 < res.cycles < n
+    assert stop["hal_outputs"]["brakes_hold"] is True
+    assert stop["hal_outputs"]["dac_V"] == [0.0] * 6
+    assert 0 < res.cycles < UNDERRUN_DEPTH
+
+
+def test_hal_attach_plays_and_leaves_the_users_hal_safe(tmp_path, short, machine):
+    """``--hal-attach`` on a HAL instance the user started: the run completes sample-exact;
+    afterwards only the user's own HAL process runs (nothing play started is left, no
+    halstreamer/halsampler component stays registered), the FIFO is empty and the outputs are
+    in the safe state, the latch in its stop state."""
+    mcap, pos = short
+    cfg = tmp_path / "cfg"
+    cfg.mkdir()
+    hc.write_config(cfg, machine, simulate=True)
+    user = HalSession(str(cfg / hc.SIM_HAL_FILE), str(cfg / hc.SIM_INI_FILE))
+    user.start()
+    try:
+        fifo = user.env["RTAPI_FIFO_PATH"]
+        user.cmd(*(f"setp sim-fb.{i}.offset {float(pos[0, i])!r}" for i in range(6)))
+        before = hal_processes(fifo, names=HAL_PROCESS_NAMES)
+        assert [name for _, name in before] == ["rtapi_app"]
+        r = subprocess.run(user.prefix + [sys.executable, "-m", "tiarapost", "play", str(mcap),
+                                          "--backend", "linuxcnc", "--hal-attach", "--json",
+                                          "--hal-samples", str(tmp_path / "rows.txt")],
+                           cwd=tmp_path, env=user.env, capture_output=True, timeout=120)
+        doc = json.loads(r.stdout)
+        assert r.returncode == 0 and doc["completed"], (doc["refused"], r.stderr.decode())
+        rows = np.loadtxt(tmp_path / "rows.txt", comments="#", ndmin=2)
+        live = _live(rows)
+        k = rows[live, 18].astype(int)
+        assert np.array_equal(k[k >= 0], np.arange(len(pos)))
+        with stream.open_stream(mcap) as reader:
+            sp = np.concatenate([c.position for c in reader.chunks()])
+        assert np.abs(rows[live][k >= 0, 0:6] - sp).max() <= PRINT_TOL_MM
+        deadline = time.monotonic() + 5.0
+        while hal_processes(fifo, names=HAL_PROCESS_NAMES) != before and \
+                time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert hal_processes(fifo, names=HAL_PROCESS_NAMES) == before
+        comps = user.cmd("show comp")
+        assert "halstreamer" not in comps and "halsampler" not in comps
+        assert int(user.values("streamer.0.curr-depth", kind="getp")[0]) == 0
+        names = ("tiara-enable", "tiara-amp-enable", "tiara-brake-release", "tiara-brake-hold",
+                 "tiara-stop-request")
+        assert user.values(*names) == ["FALSE", "FALSE", "FALSE", "TRUE", "TRUE"]
+        assert [float(v) for v in user.values(*(f"tiara-dac-{i}" for i in range(6)))] == \
+            [0.0] * 6
+    finally:
+        user.close()

@@ -52,18 +52,19 @@ def _play(args, machine, rc, faults, logger):
         if first is None:
             return refused("the stream has no samples")
 
+        def every_chunk():
+            yield first
+            yield from chunks
+
         def all_chunks(stop=None):
-            def it():
-                yield first
-                yield from chunks
             shown = PlayProgress(reader.sample_count, machine.servo.sample_period_s, stop,
                                  quiet=args.quiet or args.json)
-            return shown.wrap(it())
+            return shown.wrap(every_chunk())
 
-        if args.backend == "linuxcnc":
+        if args.backend == "linuxcnc":   # written whole to HAL's rows file before any motion
             from ._linuxcnc import play as play_linuxcnc
 
-            return play_linuxcnc(args, machine, rc, faults, logger, first, all_chunks(),
+            return play_linuxcnc(args, machine, rc, faults, logger, first, every_chunk(),
                                  reader.sample_count)
         if args.backend == "stg":
             start = args.start or (5.0,) * 6   # emulator only: inside the pre-home zone

@@ -1,24 +1,30 @@
 """``play --backend linuxcnc``: the verified stream played by LinuxCNC's HAL (docs/linuxcnc.md).
 
 The servo loop, the safety chain and the stop run in HAL's servo thread (the graph of
-:mod:`.hal.config`); this process only feeds ``halstreamer``, reads ``halsampler`` and turns
-what HAL did into the usual :class:`~.play.RunResult` and run log:
+:mod:`.hal.config`); the feed is file to FIFO and FIFO to file, both ends C programs; this
+process prepares, then only watches, and turns what HAL did into the usual
+:class:`~.play.RunResult` and run log:
 
-1. start a HAL instance with the generated (or the user's) configuration, or attach to one;
-2. simulation: put the six simulated slides at the start; check the first setpoint against
+1. write the whole run (holds and every verified sample) to a rows file, its SHA-256 taken as
+   it is written — a stream error or a signal here is a refusal, nothing started;
+2. start a HAL instance with the generated (or the user's) configuration, or attach to one;
+3. simulation: put the six simulated slides at the start; check the first setpoint against
    the feedback (``start_tolerance_mm``) and that no fault is latched — else refuse, nothing
    moved;
-3. fill the FIFO, clear the stop request, raise ``tiara-reset`` (the latch resets on its
-   rising edge; held until HAL enabled, so a stalled non-real-time thread cannot miss it):
-   from the next period HAL plays hold (brakes on) → release → stream → hold (brakes on) →
-   amplifiers off;
-4. watch the sampled rows: following error, the status word; a latch drop ends the run with
-   the reason found in the row of the drop; a signal, a stream error, a stalled HAL or an
-   exception set ``tiara-stop-request`` (the :class:`HalBackend` stop path).
+4. ``halsampler`` into a file; the rows file read back through the descriptor that becomes
+   ``halstreamer``'s stdin, its digest checked; the FIFO filled (or the whole run in it);
+   clear the stop request, raise ``tiara-reset`` (the latch resets on its rising edge; held
+   until HAL enabled, so a stalled non-real-time thread cannot miss it): from the next period
+   HAL plays hold (brakes on) → release → stream → hold (brakes on) → amplifiers off;
+5. follow the sampled rows: following error, the status word; a latch drop ends the run with
+   the reason found in the row of the drop; a signal, a stalled HAL or an exception set
+   ``tiara-stop-request`` (the :class:`HalBackend` stop path).
 """
 from __future__ import annotations
 
+import os
 import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -28,11 +34,12 @@ from . import iomap
 from .config import RuntimeConfig
 from .hal import config as hc
 from .hal.backend import HalBackend, HalCore
-from .hal.feed import Feeder, SampleReader, hold_count
+from .hal.feed import SampleReader, hold_count, open_rows, write_rows
 from .play import RunResult, refused
 
 B = hc.BIT
 WATCH_S = 0.01            # the watch loop's poll interval
+ROWS_FILE, SAMPLES_FILE = "rows.txt", "samples.txt"   # in the run's private directory
 FILL_TIMEOUT_S = 20.0     # halstreamer must fill the FIFO within this
 FILL_FRACTION = 0.9       # of the FIFO's depth before the run starts (its ring keeps slack)
 FULL_STILL_S = 0.5        # the FIFO depth unchanged this long: full (a user INI's depth)
@@ -89,31 +96,44 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     session = backend.session
     servo = machine.servo
     T, cpm = float(servo.sample_period_s), float(servo.counts_per_mm)
+    first_mm = first.position[0].tolist()
+    work = backend.workdir = tempfile.mkdtemp(prefix="tiarapost-hal-run-")
+    t0 = time.monotonic()
+    try:   # the whole run, written and digested before HAL is started: nothing moves yet
+        rows = write_rows(os.path.join(work, ROWS_FILE), chunks, first_mm,
+                          hold_count(T, rc.brake_release_delay_s), expected,
+                          interrupted=lambda: stop.signal)
+    except RuntimeFault as exc:
+        return refused(str(exc))
+    feed = {"rows": rows.rows, "rows_file_bytes": os.path.getsize(rows.path),
+            "rows_sha256": rows.sha256, "prepare_s": round(time.monotonic() - t0, 3)}
     session.start()   # a failure here moved nothing: the CLI reports it (a signal is held)
     core = HalCore(cpm, T)
     core.logger = logger
     core.stop_fd = backend.open_stop_channel()
     stop.attach(core)
     sim = session.hal is not None and session.hal.endswith(hc.SIM_HAL_FILE)
-    first_mm = first.position[0].tolist()
     if sim:
         at = list(start_mm) if start_mm is not None else first_mm
         session.cmd(*(f"setp sim-fb.{i}.offset {at[i]!r}" for i in range(6)))
     why = _check_start(session, rc, first_mm)   # before any row enters the FIFO
     if why is not None:
         return refused(why)
-    sampler = session.popen(["halsampler"], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL)
+    samples = os.path.join(work, SAMPLES_FILE)
+    with open(samples, "wb") as out:   # halsampler writes a file: no row lost if we lag
+        sampler = session.popen(["halsampler"], stdin=subprocess.DEVNULL, stdout=out,
+                                stderr=subprocess.DEVNULL, die_with_parent=True)
     backend.procs.append(sampler)
-    reader = SampleReader(sampler, raw_out)
-    reader.start()
-    streamer = session.popen(["halstreamer"], stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.PIPE)
-    backend.procs.append(streamer)
-    hold_n = hold_count(T, rc.brake_release_delay_s)
-    feeder = Feeder(streamer, chunks, first_mm, hold_n, expected)
-    feeder.start()
-    why = _wait_filled(session, feeder)
+    reader = backend.reader = SampleReader(samples, raw_out)
+    try:
+        src = open_rows(rows)
+    except RuntimeFault as exc:
+        return refused(str(exc))
+    with src, open(os.path.join(work, "halstreamer.err"), "w+b") as err:
+        streamer = session.popen(["halstreamer"], stdin=src, stdout=subprocess.DEVNULL,
+                                 stderr=err, die_with_parent=True)
+        backend.procs.append(streamer)
+        why = _wait_filled(session, streamer, err, rows.rows)
     if why is not None:
         return refused(why)
     session.cmd("sets tiara-stop-request FALSE", "sets tiara-reset FALSE")
@@ -123,7 +143,8 @@ def play_on_hal(backend: HalBackend, stop, machine, rc: RuntimeConfig, first, ch
     pre_sample = session.values("tiara-sample")[0]
     session.cmd("setp sampler.0.overruns 0", "setp period-meter.reset TRUE",
                 "sets tiara-reset TRUE")
-    return _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm, pre_sample)
+    return _watch(session, core, reader, sampler, faults, logger, servo, rc, T, cpm,
+                  pre_sample, feed)
 
 
 def _check_start(session, rc, first_mm) -> str | None:
@@ -155,36 +176,40 @@ def _check_start(session, rc, first_mm) -> str | None:
     return None
 
 
-def _wait_filled(session, feeder) -> str | None:
+def _wait_filled(session, streamer, err, n_rows: int) -> str | None:
     """None once the FIFO is (nearly) full or holds the whole run; else the refusal."""
     deadline = time.monotonic() + FILL_TIMEOUT_S
-    want = FILL_FRACTION * hc.STREAM_DEPTH
+    want = min(FILL_FRACTION * hc.STREAM_DEPTH, n_rows)
     last, since = -1, time.monotonic()
     while True:
+        code = streamer.poll()   # before the depth: an exit after it would look short
         depth = int(session.values("streamer.0.curr-depth", kind="getp")[0])
         if depth != last:
             last, since = depth, time.monotonic()
-        full = depth > 0 and time.monotonic() - since > FULL_STILL_S   # another STREAM_DEPTH
-        if depth >= want or full or feeder.done or feeder.error:
-            break
-        if not feeder.is_alive() or time.monotonic() > deadline:
+        if code is not None and (code != 0 or depth < n_rows):
+            err.seek(0)
+            text = err.read().decode(errors="replace").strip()[-300:]
+            return (f"halstreamer ended (exit {code}) with {depth} of {n_rows} rows in the "
+                    f"FIFO: {text or 'no message'}")
+        full = depth > 0 and time.monotonic() - since > FULL_STILL_S   # a user's smaller depth
+        if depth >= want or full or code == 0:
+            return None
+        if time.monotonic() > deadline:
             return f"halstreamer did not fill the FIFO ({depth} of {want:.0f} rows)"
         time.sleep(0.02)
-    if feeder.error:
-        return f"stream not played: {feeder.error}"
-    return None
 
 
-def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm,
-           pre_sample: str) -> RunResult:
+def _watch(session, core, reader, sampler, faults, logger, servo, rc, T, cpm,
+           pre_sample: str, feed: dict) -> RunResult:
     """Follow the sampled rows until the run completes or the latch drops. ``pre_sample``:
-    ``tiara-sample`` before the reset (a changed value means rows were played)."""
+    ``tiara-sample`` before the reset (a changed value means rows were played); ``feed``:
+    what was prepared (reported in ``realtime.hal``)."""
     lsb = 2.0 * float(servo.dac_volts) / (1 << int(servo.dac_bits))
     lo, hi = rc.soft_limits_mm()
     st = _WatchState(_LogRow(cpm, lsb), lo, hi)
     pending = sorted(faults, key=lambda f: f.at_s)
     reset_t = time.monotonic()
-    last_row_t, stop_asked, feeder_reported, reset_released = reset_t, None, False, False
+    last_row_t, stop_asked, reset_released = reset_t, None, False
     last_pulse = reset_t
     while True:
         rows = reader.take()
@@ -194,9 +219,6 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm,
             _consume(rows, st, core, logger, cpm, T)
         if st.finished or st.stopped:
             break
-        if feeder.error and not feeder_reported:
-            feeder_reported = True
-            core.inhibit("stream", detail=feeder.error)
         if st.armed and not reset_released:
             reset_released = True
             session.cmd("sets tiara-reset FALSE", "setp period-meter.reset FALSE")
@@ -222,7 +244,7 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm,
                            f"{bool(st.status & B['tiara-estop-ok'])})")
         if stop_asked is None and (core.estop_requested or core.stopped_by is not None):
             stop_asked = now
-        stalled = now - last_row_t > STALL_S or (reader.eof and not len(rows))
+        stalled = now - last_row_t > STALL_S or (sampler.poll() is not None and not len(rows))
         if stalled or (stop_asked is not None and now - stop_asked > STOP_WAIT_S):
             core.inhibit("error", detail=f"no sampled rows for {STALL_S:.0f} s (the HAL "
                          "thread or halsampler stalled)" if stalled else
@@ -233,7 +255,7 @@ def _watch(session, core, reader, feeder, faults, logger, servo, rc, T, cpm,
     core.budget.total = st.late
     return RunResult(completed, None if completed else core.stopped_by, st.cycles, st.late,
                      list(core.max_fe), core.loop_cost_us(), events=core.events,
-                     realtime={"hal": _hal_stats(session, st)})
+                     realtime={"hal": {**_hal_stats(session, st), **feed}})
 
 
 class _WatchState:
@@ -244,7 +266,8 @@ class _WatchState:
 
 
 def _consume(rows, st: _WatchState, core, logger, cpm, T) -> None:
-    """Account for freshly sampled rows (vectorised), then walk them for the transitions."""
+    """Account for freshly sampled rows, vectorised: the transitions found by index, the
+    run log's rows (every ``decimation``-th) the only per-row work."""
     st.rows += len(rows)
     status = rows[:, 19].astype(np.int64)
     st.status = int(status[-1])
@@ -262,26 +285,37 @@ def _consume(rows, st: _WatchState, core, logger, cpm, T) -> None:
         core.max_fe = np.maximum(core.max_fe, fe).tolist()
     st.late += int(np.count_nonzero(status & B["tiara-late"]))
     samples = rows[:, 18].astype(np.int64)
-    for j in range(len(rows)):
-        s = int(status[j])
-        core.sample_index = int(samples[j])
-        if not s & B["tiara-enable"]:
-            _stopped(rows[j], s, core, cpm, st)
-            st.stopped = True
-            return
-        if not st.released and s & B["tiara-brake-release"]:
-            st.released = True
+    # the first row where the latch is down, or where the final hold has ended
+    ends = np.flatnonzero(~enabled | ((samples < 0) & ((status & B["tiara-run"]) == 0)))
+    end = int(ends[0]) if len(ends) else len(rows)
+    k0, rel_j = core.k, None
+    if not st.released:
+        rel = np.flatnonzero((status[:end + 1] & B["tiara-brake-release"]) != 0)
+        if len(rel) and (rel[0] < end or (end < len(rows) and enabled[end])):
+            rel_j = int(rel[0])
+    st.cycles += int(np.count_nonzero(samples[:end] >= 0))
+    logged = (np.flatnonzero((k0 + np.arange(end)) % logger.decimation == 0).tolist()
+              if logger is not None else [])
+    for j in logged + [None]:   # the release event in its place among the logged rows
+        if rel_j is not None and (j is None or j >= rel_j):
+            core.k, core.sample_index = k0 + rel_j, int(samples[rel_j])
             core.event("brakes_released")
-        if samples[j] < 0 and not s & B["tiara-run"]:
-            core.event("finished")
-            st.finished = True
-            return
-        if samples[j] >= 0:
-            st.cycles += 1
-        if logger is not None and core.k % logger.decimation == 0:
-            st.log_row.fill(core.k * T, rows[j], s)
+            st.released, rel_j = True, None
+        if j is not None:
+            core.sample_index = int(samples[j])
+            st.log_row.fill((k0 + j) * T, rows[j], int(status[j]))
             logger.row(st.log_row, (rows[j, 0:6] * cpm).tolist())
-        core.k += 1
+    core.k = k0 + end
+    if end == len(rows):
+        core.sample_index = int(samples[-1])
+        return
+    core.sample_index = int(samples[end])
+    if not enabled[end]:
+        _stopped(rows[end], int(status[end]), core, cpm, st)
+        st.stopped = True
+    else:
+        core.event("finished")
+        st.finished = True
 
 
 def _reason(row, s: int, core, cpm, st) -> tuple[str, int | None, str]:

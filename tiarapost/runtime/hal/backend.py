@@ -3,6 +3,8 @@ commands (``commands/_runtime.py``: ``drive()``, ``StopOnSignal``)."""
 from __future__ import annotations
 
 import os
+import shutil
+import signal
 import subprocess
 import time
 
@@ -74,10 +76,16 @@ class HalBackend:
         self.session = session
         self.procs: list[subprocess.Popen] = []
         self.stop_proc: subprocess.Popen | None = None
+        self.workdir: str | None = None   # the run's rows and samples files
+        self.reader = None
 
     def open_stop_channel(self) -> int:
-        self.stop_proc = self.session.popen(["halcmd", "-k", "-s", "-f"], stdin=subprocess.PIPE,
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        """A persistent halcmd reading stop requests from a pipe; when the pipe closes — at
+        the end, or because play died (SIGKILL included) — a last halcmd raises
+        ``tiara-stop-request``: HAL latches the stop without waiting for the FIFO to drain."""
+        self.stop_proc = self.session.popen(
+            ["sh", "-c", "halcmd -k -s -f; exec halcmd -s sets tiara-stop-request TRUE"],
+            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         return self.stop_proc.stdin.fileno()
 
     def _stop(self, *_):
@@ -97,14 +105,41 @@ class HalBackend:
     def close(self) -> None:
         self._stop()
         time.sleep(0.01)   # a few periods: the latch drops before the thread stops
-        for p in self.procs + ([self.stop_proc] if self.stop_proc else []):
-            if p.poll() is None:
-                p.kill()
-            p.wait()
-            for s in (p.stdin, p.stdout):
-                if s is not None:
-                    try:
-                        s.close()
-                    except OSError:
-                        pass
+        for p in self.procs:   # SIGTERM: they leave HAL cleanly (an attached HAL keeps working)
+            _end(p, signal.SIGTERM)
+        if self.stop_proc is not None:
+            try:
+                self.stop_proc.stdin.close()   # EOF: its last halcmd raises the stop request
+            except OSError:
+                pass
+            _end(self.stop_proc, None)
+        if self.reader is not None:
+            self.reader.close()
         self.session.close()
+        if self.workdir:
+            shutil.rmtree(self.workdir, ignore_errors=True)
+
+
+#: a HAL program asked to end gets this long before SIGKILL
+END_WAIT_S = 3.0
+
+
+def _end(p: subprocess.Popen, sig) -> None:
+    """End ``p``: ``sig`` (None: it ends on its own), wait, then SIGKILL."""
+    if p.poll() is None and sig is not None:
+        try:
+            p.send_signal(signal.SIGCONT)   # a stopped program must run to see SIGTERM
+            p.send_signal(sig)
+        except OSError:
+            pass
+    try:
+        p.wait(timeout=END_WAIT_S)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        p.wait()
+    for s in (p.stdin, p.stdout, p.stderr):
+        if s is not None:
+            try:
+                s.close()
+            except OSError:
+                pass

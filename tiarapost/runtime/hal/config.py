@@ -45,7 +45,7 @@ STATUS_BITS = (["tiara-enable", "tiara-run", "tiara-release-cmd", "tiara-amp-ena
 BIT = {name: 1 << k for k, name in enumerate(STATUS_BITS)}
 #: sample index of the rows around the stream: the arming hold and the final hold
 HOLD_BEFORE, HOLD_AFTER = -1, -2
-STREAM_DEPTH = 8192      # 2.5 s of rows between halstreamer and the servo thread
+STREAM_DEPTH = 16384     # 4.9 s of rows between halstreamer and the servo thread
 SAMPLER_DEPTH = 16384    # 4.9 s of rows between the servo thread and halsampler
 HAL_FILE, SIM_HAL_FILE, INI_FILE, SIM_INI_FILE = ("tiara.hal", "tiara-sim.hal", "tiara.ini",
                                                   "tiara-sim.ini")

@@ -45,26 +45,44 @@ def available() -> str | None:
         "install linuxcnc-uspace)" if missing else None
 
 
-def _rtapi_pids(fifo_path: str | None = None) -> list[int]:
-    """Running (non-zombie) ``rtapi_app`` processes; with ``fifo_path``, only that session's."""
-    pids = []
+#: the programs of a HAL session (``halcmd`` starts ``rtapi_app``; play starts the others)
+HAL_PROCESS_NAMES = ("rtapi_app", "halcmd", "halstreamer", "halsampler")
+PR_SET_PDEATHSIG = 1
+
+
+def hal_processes(fifo_path: str | None = None, names=("rtapi_app",),
+                  prefix: bool = False) -> list[tuple[int, str]]:
+    """Running (non-zombie) processes named one of ``names``, as (pid, name); with
+    ``fifo_path``, only those whose ``RTAPI_FIFO_PATH`` is it (``prefix``: starts with it)."""
+    tag = f"RTAPI_FIFO_PATH={fifo_path}".encode() if fifo_path is not None else None
+    wanted = {n.encode() for n in names}
+    found = []
     for d in os.listdir("/proc"):
         if not d.isdigit():
             continue
         try:
             with open(f"/proc/{d}/stat", "rb") as f:
                 stat = f.read()
-            if b"(rtapi_app)" not in stat or stat.rsplit(b")", 1)[1].split()[0] == b"Z":
+            name = stat.split(b"(", 1)[1].rsplit(b")", 1)[0]
+            if name not in wanted or stat.rsplit(b")", 1)[1].split()[0] == b"Z":
                 continue
-            if fifo_path is not None:
+            if tag is not None:
                 with open(f"/proc/{d}/environ", "rb") as f:
                     env = f.read().split(b"\0")
-                if f"RTAPI_FIFO_PATH={fifo_path}".encode() not in env:
+                if not any(e.startswith(tag) if prefix else e == tag for e in env):
                     continue
-        except OSError:
+        except (OSError, IndexError):
             continue
-        pids.append(int(d))
-    return pids
+        found.append((int(d), name.decode()))
+    return found
+
+
+def _die_with_parent() -> None:
+    """In the child before exec: SIGTERM when play dies (even by SIGKILL), so no HAL program
+    it started outlives it (halstreamer/halsampler end cleanly on SIGTERM)."""
+    import ctypes
+
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 class HalSession:
@@ -101,7 +119,7 @@ class HalSession:
             self.env["RTAPI_UID"] = str(uid)
             os.chown(self._dir, uid, -1)
             self._private_ipc()
-        if not self.prefix and _rtapi_pids():
+        if not self.prefix and hal_processes():
             raise RuntimeFault("a HAL instance is already running (rtapi_app): use --hal-attach "
                                "to play on it, or stop it (halrun -U)")
         self._started = True
@@ -152,9 +170,9 @@ class HalSession:
                 pass
         fifo = self.env.get("RTAPI_FIFO_PATH")
         deadline = time.monotonic() + EXIT_WAIT_S
-        while _rtapi_pids(fifo) and time.monotonic() < deadline:
+        while hal_processes(fifo) and time.monotonic() < deadline:
             time.sleep(0.05)
-        for pid in _rtapi_pids(fifo):
+        for pid, _ in hal_processes(fifo):
             try:
                 os.kill(pid, signal.SIGKILL)
             except OSError:
@@ -189,11 +207,14 @@ class HalSession:
             raise RuntimeFault(f"halcmd {kind} {' '.join(names)}: unexpected output {out!r}")
         return out
 
-    def popen(self, argv, **kw) -> subprocess.Popen:
+    def popen(self, argv, die_with_parent: bool = False, **kw) -> subprocess.Popen:
         """Start a HAL program (halstreamer, halsampler, a persistent halcmd) in this instance.
 
         Every HAL program runs in its own session: a Ctrl-C or a ``kill`` of our process group
         reaches only this process, which then stops the run (the stop request goes through
-        the halcmd these programs are)."""
+        the halcmd these programs are). ``die_with_parent``: it gets SIGTERM when this
+        process dies (``nsenter`` execs the program: the setting reaches it)."""
+        if die_with_parent:
+            kw["preexec_fn"] = _die_with_parent
         return subprocess.Popen(self.prefix + list(argv), env=self.env, start_new_session=True,
                                 **kw)

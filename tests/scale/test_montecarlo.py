@@ -1,5 +1,5 @@
-"""The sensitivity Monte Carlo: the same trials on 2 Dask workers as serially; zero σ gives
-zero error; the command prints the distribution."""
+"""The sensitivity and calibration Monte Carlo: the same trials on 2 Dask workers as serially;
+zero σ (zero noise) gives zero error; the commands print the distribution."""
 import json
 
 import numpy as np
@@ -32,3 +32,33 @@ def test_sensitivity_monte_carlo_cli(capsys):
     assert doc["trials"] == 10 and doc["all_converged"]
     assert 0 < doc["max_position_error_mm"]["mean"] < 2
     assert main(["sensitivity", "--monte-carlo", "0"]) == 2
+
+
+def test_calibration_monte_carlo_dask_equals_serial(dask2):
+    """Simulated calibrations: the same trials on 2 workers as serially; the calibrated model
+    leaves errors of the order of the measurement noise where the nominal one is millimetres."""
+    from tiarapost.scale.calibration_mc import CalibrationMCSpec, calibration_monte_carlo
+
+    m = load_machine()
+    spec = CalibrationMCSpec(6, poses=30, noise_mm=0.01, seed=3)
+    a = calibration_monte_carlo(m, spec, SerialExecutor())
+    b = calibration_monte_carlo(m, spec, dask2)
+    assert a == b and a["failed"] == 0 and len(a["per_trial_tool_tip_max_mm"]) == 6
+    assert a["nominal_tool_tip_error_mm"]["mean"] > 1.0
+    assert a["tool_tip_error_mm"]["max"]["max"] < 5 * spec.noise_mm
+    assert 0.7 * spec.noise_mm < a["sigma0_mm"]["mean"] < 1.3 * spec.noise_mm
+    exact = calibration_monte_carlo(m, CalibrationMCSpec(2, poses=30, noise_mm=0.0),
+                                    SerialExecutor())
+    assert exact["tool_tip_error_mm"]["max"]["max"] < 1e-6
+
+
+def test_calibrate_monte_carlo_cli(capsys, tmp_path):
+    assert main(["calibrate", "--monte-carlo", "3", "--poses", "20", "--dofs", "3", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["trials"] == 3 and doc["dofs"] == 3 and set(doc["parameter_error_rms"]) == {
+        "slide_joint", "slide_axis", "platform_joint", "leg_length"}
+    assert main(["calibrate", "--monte-carlo", "2", "--poses", "20"]) == 0
+    assert "tool-tip error after" in capsys.readouterr().out
+    assert main(["calibrate", "--monte-carlo", "0"]) == 2
+    assert main(["calibrate", "--monte-carlo", "2", "-o", str(tmp_path / "m.toml")]) == 2
+    assert main(["calibrate"]) == 2

@@ -226,3 +226,71 @@ def test_a_loop_is_left_after_an_iteration_with_an_error():
     blocks, msgs, errors = run("#1 = 1\no1 while [#1 NE 0]\nG38.2 Z-1 F10\no1 endwhile\n"
                                "(DEBUG,after)\n")
     assert len(errors) == 1 and errors[0].line == 3 and msgs == [("DEBUG", "after")]
+
+
+# -- forward calls, redefinitions (rs274's rules) ------------------------------------------------
+
+def _forward_program(gap: int = 150) -> str:
+    """A call before the definition, ``gap`` lines of moves between them (more than a piece
+    of iter_blocks), the subroutine after M2 (where rs274 wants it), and a call inside an
+    ``if`` of a second subroutine defined further still."""
+    moves = "".join(f"G1 X{k % 7} Y{k % 5}\n" for k in range(gap))
+    return ("G21 F100\no<later> call [3]\nG1 Y#<_value>\no1 if [1]\n  o200 call [2]\no1 endif\n"
+            + moves + "M2\no<later> sub\n  G1 X#1\n  o<later> return [7]\no<later> endsub\n"
+            + moves.replace("G1", "(pad)") + "o200 sub\nG1 Z#1\no200 endsub\n")
+
+
+def _ends(blocks):
+    return [tuple(round(v, 6) for v in b.end.G) for b in blocks]
+
+
+def test_forward_call_with_and_without_a_file(tmp_path):
+    """rs274 searches further on in the program for a subroutine called before its
+    definition; so does tiarapost, for a file, a text and a stream (the lines read ahead are
+    then run in their turn)."""
+    text = _forward_program()
+    path = tmp_path / "fwd.ngc"
+    path.write_text(text)
+    from_file, _, errors = run(text, path=path)
+    assert not errors, errors
+    from_text, _, errors = run(text)
+    assert not errors, errors
+    streamed = list(iter_blocks(text.splitlines(), ORIGIN))
+    assert _ends(from_file) == _ends(from_text) == _ends(streamed)
+    assert _ends(from_text)[:3] == [(3, 0, 0), (3, 7, 0), (3, 7, 2)]
+    assert len(streamed) == 3 + 150
+
+
+@needs_rs274
+def test_forward_call_matches_rs274(tmp_path):
+    text = _forward_program(20)
+    _, moves, err = rs274(tmp_path, text)
+    assert "rror" not in err and "illegal" not in err
+    blocks, _, errors = run(text)
+    assert not errors, errors
+    assert [tuple(round(v, 4) for v in b.end.G) for b in blocks] == moves
+
+
+RS274_SUB_ERRORS = [
+    # the definition of a subroutine found ahead by an earlier call is reached
+    ("G21 F100\no<s> call [3]\no<s> sub\nG1 X#1\no<s> endsub\nM2\n", 3,
+     "found in illegal location"),
+    # a second definition
+    ("G21 F100\no<s> sub\nG1 X#1\no<s> endsub\no<s> sub\nG1 Y#1\no<s> endsub\nM2\n", 5,
+     "redefining sub: o<s> already defined"),
+]
+
+
+@pytest.mark.parametrize("text,line,fragment", RS274_SUB_ERRORS)
+def test_subroutine_definition_errors(text, line, fragment, tmp_path):
+    path = tmp_path / "p.ngc"
+    path.write_text(text)
+    for errors in (run(text)[2], run(text, path=path)[2]):
+        assert errors and errors[0].line == line and fragment in errors[0].message, errors
+
+
+@needs_rs274
+@pytest.mark.parametrize("text,line,fragment", RS274_SUB_ERRORS)
+def test_rs274_rejects_the_same_definitions(text, line, fragment, tmp_path):
+    _, _, err = rs274(tmp_path, text)
+    assert f"line:{line} " in err and fragment.split(":")[0] in err, err

@@ -37,7 +37,8 @@ class _Return(Exception):
 
 class BlockRunner:
     """Block execution for the executor (uses its ``report``, ``run_line``, ``params``,
-    ``subs``, ``errors``, ``dirs``, ``path``, ``name``, ``failures``, ``_escaped``)."""
+    ``subs``, ``errors``, ``dirs``, ``path``, ``name``, ``failures``, ``_escaped``,
+    ``lines_ahead``, ``_found``, ``_scanned``)."""
 
     # -- blocks ------------------------------------------------------------------------------
     def _stmt(self, body: Body, k: int):
@@ -82,7 +83,7 @@ class BlockRunner:
         end = body.ends[k]
         kw = ow.keyword
         if kw == "sub":
-            self.subs[ow.name] = (body, k, end)
+            self._define(body, k, end)
         elif kw == "if":
             heads = [k] + body.branches.get(k, [])
             for j, h in enumerate(heads):
@@ -187,49 +188,98 @@ class BlockRunner:
             self.params.leave(value)
 
     def _find(self, ow):
-        """A subroutine not yet defined: later in the program file, or ``name.ngc``."""
-        if self.path and self.path not in self._scanned:
-            self._scanned.add(self.path)
-            self._load(self.path, self.name)
-            if ow.name in self.subs:
-                return self.subs[ow.name]
-        base = ow.name.strip("<>")
+        """A subroutine not yet defined, searched as rs274 does: further on in the program
+        (its file; for a program without one, the lines after the one running, read ahead
+        and then run in their turn), then ``name.ngc`` on the path. Only the subroutine
+        called is kept (rs274 skips to it)."""
+        name = ow.name
+        if self.path:
+            self._load(self.path, self.name, name)
+        elif self.lines_ahead is not None:
+            self._scan(self.lines_ahead(), _Scan(self.name), name, False)
+        if name in self.subs:
+            return self.subs[name]
+        base = name.strip("<>")
         for d in self.dirs:
             for fname in dict.fromkeys((base + ".ngc", base.lower() + ".ngc")):
                 path = os.path.join(d, fname)
                 if path not in self._scanned and os.path.isfile(path):
                     self._scanned.add(path)
-                    self._load(path, path)
-                    if ow.name in self.subs:
-                        return self.subs[ow.name]
+                    self._load(path, path, name)
+                    if name in self.subs:
+                        return self.subs[name]
         return None
 
-    def _load(self, path, shown) -> None:
-        """Keep the subroutine definitions of a file (its other lines are not run)."""
+    def _define(self, body: Body, k: int, end: int) -> None:
+        """A ``sub`` block reached by the program: kept for its calls. A second definition of
+        a name is LinuxCNC's error, and so is reaching a definition that an earlier call found
+        further on ("found in illegal location": such a subroutine must lie where the
+        program does not run, after M2)."""
+        ow = body.entries[k][2].oword
+        old = self.subs.get(ow.name)
+        if old is None:
+            self.subs[ow.name] = (body, k, end)
+            return
+        obody, ok, _ = old
+        if ow.name in self._found and obody.file == body.file and \
+                obody.entries[ok][0] == body.entries[k][0]:
+            why = (f"{ow.label} sub found in illegal location: an earlier call found it "
+                   f"further on, so the program must not reach it (put it after M2)")
+        else:
+            why = (f"redefining sub: {ow.label} already defined in {obody.file}:"
+                   f"{obody.entries[ok][0]}")
+        e = body.entries[k]
+        self.report(body.file, e[0], e[1], StructureError(ow.column, why))
+
+    def _load(self, path, shown, name: str) -> None:
+        """Keep the definition of subroutine ``name`` in a file (nothing else is run)."""
+        def lines(fh):
+            for lineno, raw in enumerate(fh, 1):
+                text, bad = screen_piece(raw.rstrip("\r\n"), lineno - 1, shown)
+                for err in bad:        # a word of 10+ integer digits (numbers.py)
+                    self.report(shown, lineno, text, EvalError(err.column, err.message))
+                yield lineno, text
+
         try:
             with open(path, encoding="utf-8-sig", errors="replace") as fh:
-                col = None
-                for lineno, raw in enumerate(fh, 1):
-                    text, bad = screen_piece(raw.rstrip("\r\n"), lineno - 1, shown)
-                    for err in bad:        # a word of 10+ integer digits (numbers.py)
-                        self.report(shown, lineno, text, EvalError(err.column, err.message))
-                    try:
-                        if col is None:
-                            ow = oword_of(text)
-                            if ow is None or ow.keyword not in _OPENERS:
-                                continue
-                            col = Collector(shown)
-                            body = col.feed(lineno, text, ow)
-                        else:
-                            body = col.feed(lineno, text)
-                    except (LineSyntaxError, StructureError) as exc:
-                        self.report(shown, lineno, text, exc)
-                        continue
-                    if body is not None:
-                        col = None
-                        head = body.entries[0][2].oword
-                        if head.keyword == "sub" and head.name not in self.subs:
-                            self.subs[head.name] = (body, 0, body.ends[0])
+                self._scan(lines(fh), _Scan(shown), name, True)
         except OSError as exc:
             self.errors.append(ProgramError(shown, 0, 0, f"cannot read subroutine file: "
                                                          f"{exc.strerror or exc}", ""))
+
+    def _scan(self, lines, scan: "_Scan", name: str, report: bool) -> None:
+        """Read ``(number, text)`` lines until subroutine ``name`` is defined in them (kept
+        in ``subs``); ``report``: their O-word errors are reported (else they are left to the
+        run that reads those lines in their turn)."""
+        for lineno, text in lines:
+            try:
+                if scan.col is None:
+                    ow = oword_of(text)
+                    if ow is None or ow.keyword not in _OPENERS:
+                        continue
+                    scan.col = Collector(scan.file)
+                    body = scan.col.feed(lineno, text, ow)
+                else:
+                    body = scan.col.feed(lineno, text)
+            except (LineSyntaxError, StructureError) as exc:
+                if report:
+                    self.report(scan.file, lineno, text, exc)
+                continue
+            if body is not None:
+                scan.col = None
+                head = body.entries[0][2].oword
+                if head.keyword == "sub" and head.name == name:
+                    self.subs[name] = (body, 0, body.ends[0])
+                    self._found.add(name)
+                    return
+
+
+class _Scan:
+    """The state of reading lines for a subroutine definition: the file and the block
+    being collected."""
+
+    __slots__ = ("file", "col")
+
+    def __init__(self, file: str):
+        self.file = file
+        self.col: Collector | None = None

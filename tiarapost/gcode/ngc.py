@@ -72,9 +72,16 @@ class Executor(BlockRunner):
         dirs = [os.path.dirname(os.path.abspath(self.path))] if self.path else []
         self.dirs = dirs + list(settings.subroutine_path)
         self._scanned: set[str] = set()
+        self._found: set[str] = set()
+        """Subroutines found ahead of the program or in files (not defined where they stand)."""
+        self.lines_ahead = None
+        """For a program without a file: () → iterator of the (number, text) lines after the
+        one running, which the caller keeps and runs in their turn (flow.py, forward calls)."""
         self.failures = 0
         """Errors met so far (repeats included): a loop is left after an iteration with one."""
         self.lineno = 0
+        self.top_lineno = 0
+        """The main program's line being run (by :meth:`top_line`)."""
         if self.params.live_named is None:
             self.params.live_named = self._live_named
 
@@ -108,6 +115,7 @@ class Executor(BlockRunner):
         """One line of the main program (not a fast row run by ``fast_rows``): its blocks go
         to ``out``. Returns ``WRAPPER`` for ``%``, else ``None``; raises :class:`ProgramEnd`."""
         self.out = out
+        self.top_lineno = lineno
         name = self.name
         if self.collector is not None:
             try:

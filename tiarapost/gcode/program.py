@@ -5,6 +5,7 @@ import codecs
 import gc
 import hashlib
 import os
+from collections import deque
 from contextlib import contextmanager
 from itertools import islice
 from operator import methodcaller
@@ -75,7 +76,37 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name:
     wrappers = 0
     base = 0                      # line number of the line before the piece
     done = False
-    for piece in texts:
+    source = iter(texts)
+    ahead: deque[str] = deque()   # pieces read ahead for a forward call (flow.py)
+    running = ["", 0]             # the piece being run and the line number before it
+    if path is None:
+        def lines_ahead():
+            """The program's (number, text) lines after the one running: the rest of its
+            piece, then the pieces read ahead, then more of ``source`` (kept in ``ahead``,
+            to be run in their turn) — for a forward call's search."""
+            first = ngc.top_lineno + 1
+            yield from enumerate(running[0].split("\n")[first - running[1] - 1:], first)
+            first = running[1] + running[0].count("\n") + 2
+            k = 0
+            while True:
+                if k == len(ahead):
+                    more = next(source, None)
+                    if more is None:
+                        return
+                    ahead.append(more)
+                lines = ahead[k].split("\n")
+                yield from enumerate(lines, first)
+                first += len(lines)
+                k += 1
+
+        ngc.lines_ahead = lines_ahead
+    while True:
+        if ahead:
+            piece = ahead.popleft()
+        else:
+            piece = next(source, None)
+            if piece is None:
+                break
         piece, bad = screen_piece(piece, base, name)
         if bad:
             errors.extend(bad)
@@ -89,6 +120,7 @@ def _blocks_of_texts(texts: Iterable[str], settings: GcodeSettings | None, name:
             g1_rows = [r[:1] + r[2:] for r in rows9]
             rows = [r if not g else _NOT_FAST for r, (_, g, *_) in zip(g1_rows, rows9)]
         n_rows = len(rows)
+        running[0], running[1] = piece, base
         out = [pending] if pending is not None else []
         lines = None              # piece.split("\n"), made when needed
         i = 0

@@ -16,6 +16,7 @@ from tiarapost.errors import StreamError
 from tiarapost.machine import load_machine
 from tiarapost.runtime.play import check_stream
 from tiarapost.stream import open_stream, verify_stream, write_stream
+from tiarapost.stream import schema as S
 from tiarapost.stream._layout import parse_layout
 
 
@@ -60,7 +61,9 @@ def test_truncated_while_playing_stops_with_stream_error(good_file):
 
 def test_in_place_rewrite_after_verification_is_detected(good_file):
     lay = parse_layout(good_file.read_bytes())
-    ci = lay.chunk_indexes[1]
+    # the second setpoint chunk (each follows its side chunk of /preview and /tool_pose)
+    ci = [c for c in lay.chunk_indexes if S.SETPOINT_CHANNEL in c.message_index_offsets][1]
+    number = lay.chunk_indexes.index(ci)
     with open_stream(good_file) as r:
         assert verify_stream(r).ok
         with open(good_file, "r+b") as f:            # one flipped bit inside chunk 1
@@ -69,8 +72,8 @@ def test_in_place_rewrite_after_verification_is_detected(good_file):
             f.seek(-1, os.SEEK_CUR)
             f.write(bytes([b[0] ^ 0x04]))
         it = r.chunks()
-        next(it)                                     # chunk 0 is still the verified one
-        with pytest.raises(StreamError, match="chunk 1 .*changed since verification"):
+        next(it)                               # the first setpoint chunk is still verified
+        with pytest.raises(StreamError, match=f"chunk {number} .*changed since verification"):
             next(it)
 
 

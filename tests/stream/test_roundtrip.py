@@ -44,8 +44,8 @@ def test_roundtrip_samples_and_meta(tmp_path):
     assert [c.k0 for c in got] == list(np.cumsum([0] + [len(c) for c in got])[:-1])
     for f in ("position", "velocity", "acceleration", "jerk", "block", "line"):
         np.testing.assert_array_equal(out[f], ref[f], err_msg=f)
-    # G, n are sample-and-hold of /tool_pose: exact on the 10 ms grid (every 33rd sample)
-    np.testing.assert_array_equal(out["G"][::33], ref["G"][::33])
+    # G, n are sample-and-hold of /tool_pose: exact on the 20 ms grid (every 67th sample)
+    np.testing.assert_array_equal(out["G"][::67], ref["G"][::67])
     np.testing.assert_array_equal(out["n"], ref["n"])
 
 

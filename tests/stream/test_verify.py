@@ -20,7 +20,7 @@ from tiarapost.stream._layout import parse_layout
 def test_accepts_a_good_file(good_file):
     res = verify_stream(good_file)
     assert res.ok, res.problem
-    assert res.problem is None and res.samples == 12000 and res.chunks == 3
+    assert res.problem is None and res.samples == 12000 and res.chunks == 6  # 3 + 3 side
     assert res.duration_s == pytest.approx(3.6 - 0.0003)   # (samples − 1) T
     # the exact motion's error (< 1e-6 mm) plus the rounding of positions to their grid
     assert 0 < res.max_continuity_error_mm < 1e-6 + QUANTUM["position"]

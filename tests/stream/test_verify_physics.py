@@ -113,7 +113,7 @@ def test_acceleration_step_beyond_the_jerk_limit_is_refused(tmp_path):
 
 def test_good_streams_report_their_consistency_errors(good_file):
     res = verify_stream(good_file)
-    assert res.ok and res.chunks == 3 and len(res.chunk_digests) == 3
+    assert res.ok and res.chunks == 6 and len(res.chunk_digests) == 6  # 3 + 3 side
     # exact integration, plus the rounding of the stored values to their grid
     assert 0 < res.max_continuity_error_mm < 1e-6 + QUANTUM["position"] + T_S * QUANTUM["velocity"]
     assert res.max_velocity_error_mm_s <= QUANTUM["velocity"] + T_S * QUANTUM["acceleration"]

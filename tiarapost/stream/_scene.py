@@ -26,7 +26,6 @@ class SceneTrack:
         self.machine = machine
         self.every = fx.scene_every(period_ns * 1e-9)
         self.period_ns = int(period_ns)
-        self.sequence = {cid: 0 for cid in S.SCENE_CHANNELS}
         self.started = False
 
     def chunk(self, k0: int, a: dict) -> tuple[bytes, list] | None:
@@ -50,8 +49,7 @@ class SceneTrack:
         for topic, t_ns, data in msgs:
             cid = _TOPIC_CHANNEL[topic]
             head = _HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + len(data), cid,
-                              self.sequence[cid] & 0xFFFFFFFF, t_ns, t_ns)
-            self.sequence[cid] += 1
+                              0, t_ns, t_ns)   # sequence 0, as every channel (format 3)
             times[cid].append(t_ns)
             offsets[cid].append(pos)
             parts += (head, data)

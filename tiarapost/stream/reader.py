@@ -193,7 +193,10 @@ class StreamReader:
         period = np.uint64(self.meta.period_ns)
         g_last = np.full(3, np.nan)
         n_last = np.full(3, np.nan)
+        poses = np.empty(0, S.POSE_RECORD)
         for d in self.decoded(digests):
+            if d.poses.shape[0]:        # a side chunk: the poses of the setpoint chunk after it
+                poses = d.poses
             rows = d.setpoints
             if rows.shape[0] == 0:
                 continue
@@ -203,15 +206,16 @@ class StreamReader:
             k = t // period
             G = np.empty((rows.shape[0], 3))
             N = np.empty((rows.shape[0], 3))
-            kp = d.poses["log_time"] // period
+            kp = poses["log_time"] // period
             idx = np.searchsorted(kp, k, side="right") - 1
             have = idx >= 0
-            G[have] = d.poses["g"][idx[have]]
-            N[have] = d.poses["n"][idx[have]]
+            G[have] = poses["g"][idx[have]]
+            N[have] = poses["n"][idx[have]]
             G[~have] = g_last
             N[~have] = n_last
-            if d.poses.shape[0]:
-                g_last, n_last = d.poses["g"][-1], d.poses["n"][-1]
+            if poses.shape[0]:
+                g_last, n_last = poses["g"][-1], poses["n"][-1]
+                poses = np.empty(0, S.POSE_RECORD)
             yield SampleChunk(
                 k0=int(k[0]),
                 position=np.ascontiguousarray(rows["position"]),

@@ -14,11 +14,14 @@ import numpy as np
 
 from ..errors import StreamError
 
-FORMAT_VERSION = 2
-#: Version 2 (compact): every stored value lies on a power-of-two grid (QUANTUM), so its low
-#: mantissa bits are zero and zstd stores ≈ 40 B a sample instead of 108–163 B (version 1,
-#: full float64 noise); per-block summaries live in their own Metadata record (BLOCKS_NAME).
-QUANTUM = {"position": 2.0 ** -13,      # mm: 0.12 µm = BLU/20 (BLU 20/8192 mm), error ≤ 0.06 µm
+FORMAT_VERSION = 3
+#: Version 3: every stored value lies on a power-of-two grid (QUANTUM, as version 2), every
+#: Message has sequence 0 (the log time numbers the samples), and the setpoint chunks hold
+#: /setpoints alone, /preview and /tool_pose (50 Hz) in a side chunk before each, so zstd sees
+#: records repeating at a fixed stride; positions on 2⁻¹² mm, zstd level 1: ≤ 40 B a sample
+#: with the message indexes (version 2: 45–46, version 1, full float64 noise: 108–163).
+#: Per-block summaries live in their own Metadata record (BLOCKS_NAME).
+QUANTUM = {"position": 2.0 ** -12,      # mm: 0.24 µm = BLU/10 (BLU 20/8192 mm), error ≤ 0.12 µm
            "velocity": 2.0 ** -8,       # mm/s
            "acceleration": 2.0 ** -2,   # mm/s²
            "jerk": 1.0,                 # mm/s³
@@ -94,7 +97,7 @@ def scene_schemas() -> dict[int, tuple[str, bytes]]:
     return {sid: (name, data[name]) for sid, name in SCENE_SCHEMA_NAMES.items()}
 
 
-PREVIEW_INTERVAL_NS = 10_000_000  # /preview and /tool_pose: one message per ~10 ms (~100 Hz)
+PREVIEW_INTERVAL_NS = 20_000_000  # /preview and /tool_pose: one message per ~20 ms (~50 Hz)
 
 CDR_LE_HEADER = np.array([0, 1, 0, 0], dtype=np.uint8)
 
@@ -159,6 +162,8 @@ def _json_default(obj):
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+_OLD_FORMATS = {1: "full-precision values", 2: "interleaved /preview and /tool_pose"}
+"""Formats this tiarapost refuses by name (compile again)."""
 _FLOAT_KEYS = ("sample_period_s", "jerk_mm_s3", "accel_mm_s2", "vel_mm_s")
 _STR_KEYS = ("interpolation", "machine_hash", "program_hash", "program_name", "tiarapost_version")
 
@@ -204,10 +209,10 @@ def meta_from_record(data: dict[str, str]) -> tuple[StreamMeta, int]:
     """Inverse of :func:`meta_to_record`; returns ``(meta, samples)``. Raises StreamError."""
     try:
         version = int(data["format_version"])
-        if version == 1:
-            raise StreamError("stream format version 1 (full-precision values, before the "
-                              f"compact format {FORMAT_VERSION}) is no longer read: compile "
-                              "the program again with this tiarapost")
+        if version in _OLD_FORMATS:
+            raise StreamError(f"stream format version {version} ({_OLD_FORMATS[version]}) is "
+                              f"no longer read (this tiarapost reads {FORMAT_VERSION}): "
+                              "compile the program again with this tiarapost")
         if version != FORMAT_VERSION:
             raise StreamError(f"unsupported stream format version {version} "
                               f"(this tiarapost reads {FORMAT_VERSION})")

@@ -34,8 +34,8 @@ from . import schema as S
 from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
-ZSTD_LEVEL = 3        # docs/stream-format.md has the level/speed/size measurements
-COMPRESS_QUEUE = 2    # chunks built ahead of the one being compressed (bounds memory)
+ZSTD_LEVEL = 1        # docs/stream-format.md has the level/speed/size measurements
+COMPRESS_QUEUE = 3    # chunks built ahead of the one being compressed (bounds memory)
 _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize
 _FIELDS6 = ("position", "velocity", "acceleration", "jerk")
@@ -114,7 +114,6 @@ class _StreamWriter:
         self.chunk_indexes: list[ChunkIndex] = []
         self.counts = {cid: 0 for cid in (*S.CHANNELS, *(S.SCENE_CHANNELS if scene else ()))}
         # messages written (indexed) per channel
-        self.pose_sequence = 0                          # /tool_pose messages built so far
         self.t_end = 0
         self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
         self.first = self.last = None
@@ -154,7 +153,7 @@ class _StreamWriter:
         sp["opcode"] = Opcode.MESSAGE
         sp["length"] = _SP_SIZE - S.RECORD_HEAD_BYTES
         sp["channel"] = S.SETPOINT_CHANNEL
-        sp["sequence"] = k.astype(np.uint32)
+        sp["sequence"] = 0                   # format 3: the log time numbers the samples
         sp["log_time"] = t
         sp["publish_time"] = t
         sp["cdr"] = S.CDR_LE_HEADER
@@ -163,22 +162,17 @@ class _StreamWriter:
         sp["block"] = a["block"]
         sp["line"] = a["line"]
 
-        on_grid = (k % np.uint64(self.stride)) == 0
-        pv = sp[on_grid]
-        pv["channel"] = S.PREVIEW_CHANNEL
-        pv["sequence"] = (k[on_grid] // np.uint64(self.stride)).astype(np.uint32)
+        on_grid = np.flatnonzero((k % np.uint64(self.stride)) == 0)
         blk = np.asarray(a["block"])
         block_end = np.empty(n, bool)
         block_end[:-1] = blk[:-1] != blk[1:]
         block_end[-1] = next_block is None or blk[-1] != next_block
-        pose_sel = np.flatnonzero(on_grid | block_end)
+        pose_sel = np.flatnonzero((k % np.uint64(self.stride) == 0) | block_end)
         pose = np.empty(pose_sel.size, S.POSE_RECORD)
         pose["opcode"] = Opcode.MESSAGE
         pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
         pose["channel"] = S.POSE_CHANNEL
-        pose["sequence"] = np.arange(self.pose_sequence,
-                                     self.pose_sequence + pose_sel.size) & 0xFFFFFFFF
-        self.pose_sequence += pose_sel.size
+        pose["sequence"] = 0
         pose["log_time"] = t[pose_sel]
         pose["publish_time"] = t[pose_sel]
         pose["cdr"] = S.CDR_LE_HEADER
@@ -186,44 +180,36 @@ class _StreamWriter:
         pose["n"] = a["n"][pose_sel]
         pose["block"] = blk[pose_sel]
 
-        # Extras (preview, pose) go right after the setpoint of the same sample, preview first.
-        pv_local = np.flatnonzero(on_grid)
-        ek = np.concatenate([pv_local, pose_sel])
-        order = np.argsort(ek * 2 + np.repeat([0, 1], [pv_local.size, pose_sel.size]),
-                           kind="stable")
-        ek = ek[order]
-        is_pose = order >= pv_local.size
-        esize = np.where(is_pose, _POSE_SIZE, _SP_SIZE)
-        cum = np.concatenate([[0], np.cumsum(esize)])
-        sp_off = np.arange(n) * _SP_SIZE + cum[np.searchsorted(ek, np.arange(n), "left")]
-        e_off = (ek + 1) * _SP_SIZE + cum[:-1]
-
-        sp_mv = memoryview(sp.view(np.uint8))
-        pv_mv = memoryview(pv.view(np.uint8))
-        pose_mv = memoryview(pose.view(np.uint8))
-        row = np.where(is_pose, order - pv_local.size, order)
-        pieces = []
-        prev = 0
-        for end, p, r in zip(((ek + 1) * _SP_SIZE).tolist(), is_pose.tolist(), row.tolist()):
-            if end > prev:
-                pieces.append(sp_mv[prev:end])
-                prev = end
-            pieces.append(pose_mv[r * _POSE_SIZE:(r + 1) * _POSE_SIZE] if p
-                          else pv_mv[r * _SP_SIZE:(r + 1) * _SP_SIZE])
-        pieces.append(sp_mv[prev:])
-        data = b"".join(pieces)
-        index = ((S.SETPOINT_CHANNEL, t, sp_off),
-                 (S.PREVIEW_CHANNEL, t[pv_local], e_off[~is_pose]),
-                 (S.POSE_CHANNEL, t[pose_sel], e_off[is_pose]))
-        self.queue.append((self.pool.submit(self._pack, data), int(t[0]), int(t[-1]),
-                           len(data), index))
+        # The side chunk (written before the setpoint chunk): /preview and /tool_pose in time
+        # order, a sample's preview before its pose; the setpoint chunk holds /setpoints alone,
+        # so its records repeat at a fixed stride (docs/stream-format.md, "Sizes").
+        pv = sp[on_grid]
+        pv["channel"] = S.PREVIEW_CHANNEL
+        key = np.concatenate([on_grid * 2, pose_sel * 2 + 1])
+        order = np.argsort(key, kind="stable")
+        is_pose = order >= on_grid.size
+        size = np.where(is_pose, _POSE_SIZE, _SP_SIZE)
+        off = np.concatenate([[0], np.cumsum(size)[:-1]])
+        side = np.empty(int(size.sum()), np.uint8)
+        side[(off[~is_pose][:, None] + np.arange(_SP_SIZE)).ravel()] = pv.view(np.uint8)
+        side[(off[is_pose][:, None] + np.arange(_POSE_SIZE)).ravel()] = pose.view(np.uint8)
+        off = off.astype(np.uint64)
+        side_index = ((S.PREVIEW_CHANNEL, t[on_grid], off[~is_pose]),
+                      (S.POSE_CHANNEL, t[pose_sel], off[is_pose]))
+        self._queue(side.tobytes(), side_index)
+        self._queue(sp.tobytes(), ((S.SETPOINT_CHANNEL, t,
+                                    np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)),))
         if self.scene is not None:
             extra = self.scene.chunk(k0, a)
             if extra is not None:
-                sdata, sindex = extra
-                ts = np.concatenate([tt for _c, tt, _o in sindex])
-                self.queue.append((self.pool.submit(self._pack, sdata), int(ts.min()),
-                                   int(ts.max()), len(sdata), sindex))
+                self._queue(*extra)
+
+    def _queue(self, data: bytes, index) -> None:
+        """Compress ``data`` (a chunk's records) on the worker; ``index``: its
+        ``(channel, log times, offsets)``."""
+        ts = np.concatenate([tt for _c, tt, _o in index])
+        self.queue.append((self.pool.submit(self._pack, data), int(ts.min()), int(ts.max()),
+                           len(data), index))
         while len(self.queue) > COMPRESS_QUEUE:
             self._write_next()
 

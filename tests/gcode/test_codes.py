@@ -191,6 +191,54 @@ def test_m70_m71_m72_match_rs274(tmp_path):
                   "M70\nG10 L2 P2 X5\nG55 G91 G17\nM72\nG1 X3\nM2\n", tmp_path, 3)
 
 
+M73_PROGRAM = """G21 G90 G17 F100
+o<s> sub
+  M73
+  G20 G91 G18 F5 G55
+  G1 X1
+  (DEBUG,in metric=#<_metric> abs=#<_absolute> plane=#<_plane>)
+o<s> endsub
+o<t> sub
+  M73
+  G91 F7
+  o<t> if [1]
+    o<t> return
+  o<t> endif
+  G90
+o<t> endsub
+o<u> sub
+  G91
+o<u> endsub
+G10 L2 P2 X5
+o<s> call
+(DEBUG,after metric=#<_metric> abs=#<_absolute> plane=#<_plane>)
+G1 X1
+o<t> call
+G1 X2
+M73
+o<u> call
+G1 X1
+M2
+"""
+
+
+@needs_rs274
+def test_m73_restores_on_return_like_rs274(tmp_path):
+    """M73 in a subroutine: its modal state comes back at endsub and at return (from inside
+    an if); M73 in the main program restores nothing (o<u>'s G91 stays)."""
+    from .test_offsets import against_rs274
+
+    blocks = against_rs274(M73_PROGRAM, tmp_path, 4)
+    assert [round(b.end.G[0], 6) for b in blocks] == [25.4, 1.0, 2.0, 3.0]
+
+
+def test_m73_state_per_call_level():
+    from .ngc_helpers import messages
+
+    assert messages(M73_PROGRAM) == ["in metric=0.000000 abs=0.000000 plane=180.000000",
+                                     "after metric=1.000000 abs=1.000000 plane=170.000000"]
+
+
 def test_modal_state_save_restore():
     it = interp("G21 F600 G90 S100 M3 M8\nM70\nG20 G91 F10 G55 G64 S5 M5 M9 G18\nM72")
     assert (it.unit, it.absolute, it.feed, it.cs, it.blend, it.rpm, it.spindle, it.coolant,

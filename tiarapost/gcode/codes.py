@@ -83,9 +83,7 @@ REFUSED = {
 }
 """Codes a hexapod (offline, 5 DOF) cannot run: the reason, after "<code> refused: "."""
 
-NOT_YET = {"M73": "modal state saved for the subroutine's return"}
-NOT_YET["M73"] = "modal state saved for the subroutine's return"
-NOT_YET.update({c: "Fanuc-style subprograms" for c in ("M98", "M99")})
+NOT_YET = {c: "Fanuc-style subprograms" for c in ("M98", "M99")}
 """LinuxCNC codes that are not (yet) run here: "<code> not supported (<what>)". The modules
 that add them (cycles, splines, cutter compensation, the language layer) remove their entry."""
 

@@ -9,6 +9,7 @@ import os
 from ..errors import ProgramError
 from .control import Body, Collector, StructureError, oword_of, top_level_error
 from .expr import EvalError, evaluate
+from .modal import autorestore
 from .numbers import screen_piece
 from .statement import Stmt
 from .syntax import WRAPPER, LineSyntaxError, read_line
@@ -185,6 +186,7 @@ class BlockRunner:
                 self._escaped(b.where, f"o{b.name} {b.kw} outside a loop o{b.name} "
                                        f"while/do/repeat (in subroutine {ow.label})")
         finally:
+            autorestore(self.interp, self.params.level)      # M73
             self.params.leave(value)
 
     def _find(self, ow):

@@ -36,7 +36,8 @@ class Interpreter(Motion):
                  "selected_tool", "index", "rapid", "chordal", "params", "messages", "cs", "g5x",
                  "rot", "g92", "simple", "tools", "tool_length", "tlo_mode", "warned_no_table",
                  "coolant", "css", "css_mode", "overrides", "line", "cycle", "spline", "comp",
-                 "comp_emitted", "feed_mode", "f_line", "retract_r", "ext", "saved_state")
+                 "comp_emitted", "feed_mode", "f_line", "retract_r", "ext", "saved_state",
+                 "autorestore")
 
     def __init__(self, settings):
         self.settings = settings
@@ -70,6 +71,8 @@ class Interpreter(Motion):
         self.css = 0.0
         self.css_mode = False
         self.saved_state = None
+        self.autorestore: dict[int, dict] = {}
+        """Call level → the modal state its M73 saved (modal.py)."""
         self.overrides = "feed spindle feed_hold"
         self.params = Parameters()
         self.params.live = self._live

@@ -84,27 +84,41 @@ def m_codes(it, mc, vals) -> None:
 
 SAVED = ("unit", "plane", "absolute", "ijk_absolute", "cs", "blend", "tolerance", "feed",
          "rpm", "css", "css_mode", "spindle", "coolant", "overrides")
-"""The modal state M70 saves and M72 restores (LinuxCNC: units, plane, distance modes, feed
-mode, coordinate system, path control, spindle speed mode, spindle, coolant, F and S; not
-the motion mode, not the position)."""
+"""The modal state M70 (M73) saves and M72 (the subroutine's return) restores (LinuxCNC:
+units, plane, distance modes, feed mode, coordinate system, path control, spindle speed mode,
+spindle, coolant, F and S; not the motion mode, not the position)."""
 
 
 def modal_state(it, code: str) -> None:
-    """M70 save, M71 invalidate, M72 restore (M73, saved for a subroutine's return, belongs to
-    the call stack of the language layer)."""
+    """M70 save, M71 invalidate, M72 restore; M73 save for the return of the subroutine
+    running (:func:`autorestore`; in the main program it has nothing to restore on)."""
     if code == "M70":
         it.saved_state = {k: getattr(it, k) for k in SAVED}
     elif code == "M71":
         it.saved_state = None
+    elif code == "M73":
+        it.autorestore[it.params.level] = {k: getattr(it, k) for k in SAVED}
     else:
         if it.saved_state is None:
             raise LineError("cannot restore context from invalid stack frame - missing M70?",
                             "M")
-        for k, v in it.saved_state.items():
-            if k == "cs":
-                offsets.select(it, v)
-            else:
-                setattr(it, k, v)
+        _restore(it, it.saved_state)
+
+
+def autorestore(it, level: int) -> None:
+    """A subroutine of call level ``level`` returns (endsub, return, or left by an error):
+    the state its M73 saved comes back (LinuxCNC)."""
+    state = it.autorestore.pop(level, None)
+    if state is not None:
+        _restore(it, state)
+
+
+def _restore(it, state: dict) -> None:
+    for k, v in state.items():
+        if k == "cs":
+            offsets.select(it, v)
+        else:
+            setattr(it, k, v)
 
 
 def _tenths(code: str) -> float:

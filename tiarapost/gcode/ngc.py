@@ -28,7 +28,6 @@ MAX_ERRORS = 100
 MAX_WORD_VALUE = 1e9
 """A word's value must be below this in magnitude (as a written number: numbers.py)."""
 PROGRAM_END = ("M2", "M30")
-_AXIS_PARAMS = {"_x": 5420, "_y": 5421, "_z": 5422, "_a": 5423, "_b": 5424, "_c": 5425}
 
 
 def stderr_sink(file: str, line: int, kind: str, text: str) -> None:
@@ -289,27 +288,12 @@ class Executor(BlockRunner):
 
     # -- predefined globals of the modal state (LinuxCNC's #<_x>, #<_metric>, ...) ------------
     def _live_named(self, name: str):
-        """The modal state's predefined globals, unless the interpreter provides its own."""
-        it = self.interp
-        k = _AXIS_PARAMS.get(name)
-        if k is not None:
-            return self.params.get(k)           # #5420–#5425: the interpreter's live ones
-        unit = getattr(it, "unit", 1.0)
-        if name == "_metric":
-            return 1.0 if unit == 1.0 else 0.0
-        if name == "_imperial":
-            return 0.0 if unit == 1.0 else 1.0
-        if name in ("_absolute", "_incremental"):
-            return 1.0 if getattr(it, "absolute", True) == (name == "_absolute") else 0.0
-        if name == "_rpm":
-            return float(getattr(it, "rpm", 0.0))
-        if name == "_current_tool":
-            return float(getattr(it, "tool", 0))
-        if name == "_selected_tool":
-            return float(getattr(it, "selected_tool", 0))
+        """The modal state's predefined globals (``Interpreter.named_state``, modal.py) and
+        ``#<_line>``, unless the interpreter provides its own ``live_named``."""
         if name == "_line":
             return float(self.lineno)
-        return None
+        named = getattr(self.interp, "named_state", None)
+        return named(name) if named is not None else None
 
     # -- the Scope of expressions -----------------------------------------------------------
     def numbered(self, n: int, col: int) -> float:

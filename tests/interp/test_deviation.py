@@ -97,8 +97,42 @@ def test_newton_from_a_pose_far_from_the_fk_solution():
     assert np.all(leg_residual_mm(machine(), q, G_cmd, n_cmd) > 1e-3)
     meter = DeviationMeter(machine(), polyline([(0, 0, 2064), (1, 0, 2064)], 10.0))
     tip, ok = meter._fk_tip(q, G_cmd, n_cmd)
-    assert ok.all() and meter.newton == N
+    assert ok.all()
     np.testing.assert_allclose(tip, G, atol=1e-8)
+
+
+@pytest.mark.parametrize("off_mm", [1e-4, 0.05, 2.0])
+def test_chord_estimate_bound_holds_and_maxima_are_exact(off_mm):
+    """The chord-Newton estimate of every sample is within its bound of the FK solution
+    (quantisation-like, joint-mode-like offsets), and the meter's per-block maxima and overall
+    maximum equal brute-force FK of every sample although only a few samples are solved
+    exactly."""
+    from tiarapost.interp.deviation import _chord_estimate
+
+    rng = np.random.default_rng(7)
+    N = 3000
+    s = np.linspace(0.0, 1.0, N)
+    G = np.c_[-100 + 200 * s, 30 * np.sin(6 * s), 2064 + 40 * s]
+    a = np.radians(8 * np.sin(3 * s))
+    n = np.c_[np.sin(a), np.zeros(N), np.cos(a)]
+    q = kin.inverse(machine(), G, n).slides
+    G_cmd = G + off_mm * np.c_[np.sin(40 * s), np.cos(29 * s), np.sin(17 * s)]
+    q = q + rng.uniform(-0.5, 0.5, q.shape) * min(off_mm, 1e-4)
+    tip = kin.forward(machine(), q, G_cmd, n).G
+    est, bound, _ = _chord_estimate(machine(), q, G_cmd, n)
+    err = np.linalg.norm(est - tip, axis=1)
+    assert np.all(np.isfinite(bound)) and np.all(err <= bound)
+    pts = np.c_[np.linspace(-100, 100, 41), np.zeros(41), np.full(41, 2064.0)]
+    blocks = polyline(pts, 100.0)
+    block = np.minimum((G_cmd[:, 0] + 100) // 5, 39).astype(int)
+    rep = path_deviation(machine(), q, blocks, sample_block=block, commanded_G=G_cmd,
+                         commanded_n=n)
+    ref = _brute(blocks, [SampleChunk(0, q, q, q, q, block, block + 1, G_cmd, n)])
+    # the reference measures against the whole polyline, the meter against the block's own
+    # segment and its neighbours': equal here (the samples stay near their own block)
+    per = np.array([ref[block == b].max() for b in range(40)])
+    np.testing.assert_allclose(rep.per_block_max, per, rtol=0, atol=1e-9)
+    assert rep.max_mm == pytest.approx(ref.max(), abs=1e-9) and rep.at_sample == np.argmax(ref)
 
 
 def test_commanded_pose_residual_is_round_off_for_ik_slides():

@@ -7,15 +7,16 @@ blocks (cartesian corner blends and joint-mode blends cross block boundaries); t
 the nearest of these is ≥ the distance to the whole polyline, so the reported maximum is an
 upper bound of the true one, never below it.
 
-Forward kinematics (eq 6.2) starts from the sample's commanded pose. First the six leg-length
-residuals of the commanded pose are evaluated for the whole chunk, axis-major like the IK hot
-path (≈ 0.2 µs a sample). Where every residual is ≤ :data:`FK_EXACT_MM` the commanded pose *is*
-the forward-kinematics solution of the slides to that residual (cartesian mode, whose slides are
-the IK of the commanded pose: residuals ≈ 1e-12 mm); a Newton step from it would move the tool
-tip by ≈ ‖J⁻¹‖·1e-9 mm, far below any tolerance. Every other sample (joint mode, whose slides
-bow away from the commanded straight line) is solved by a vectorised Newton from there until its
-residual is ≤ ``FK_EXACT_MM`` too (3 steps from mm away), and any that does not get there by
-the damped Newton of :func:`tiarapost.kinematics.forward`. See docs/interpolation_cartesian.md §3.
+Forward kinematics (eq 6.2) starts from the sample's commanded pose. Every sample gets one
+chord-Newton step (the leg Jacobian inverted once per ``CHORD_GROUP`` samples) and a bound on
+the distance from that estimate to the FK solution that needs no second leg evaluation
+(:func:`_chord_estimate`). Only the samples whose estimate plus bound can reach their run's
+maximum (a run: consecutive samples of one block) — a few per block — are solved exactly, by
+Newton until the leg residual is ≤ :data:`FK_EXACT_MM` (the damped Newton of
+:func:`tiarapost.kinematics.forward` for any that do not get there); every other sample is
+provably below that maximum. So each block's maximum, and the program's, is the exact
+deviation of a sample, at 0.6–0.8 µs a sample instead of ≈ 1.1 µs for a Newton step on every
+one. See docs/interpolation_cartesian.md §3b.
 """
 from __future__ import annotations
 
@@ -33,6 +34,13 @@ FK_BATCH = 65536
 FK_EXACT_MM = 1e-9
 #: undamped Newton steps tried from the commanded pose before the damped solver
 FK_NEWTON_ITER = 4
+#: the chord-Newton estimate of every sample inverts the leg Jacobian once per this many samples
+CHORD_GROUP = 32
+#: factor on the anchor's ‖J⁻¹‖ for the Jacobians between an estimate and its FK solution
+#: (the group moves ≤ 32 × 0.3 ms × 600 mm/s ≈ 6 mm; ‖J⁻¹‖ changes by far less than 2×)
+CHORD_JINV_SAFETY = 2.0
+#: relative round-off of the chord step's J_a Δ = −f (taken into the bound)
+CHORD_ROUND_OFF = 1e-12
 #: a tip this close (mm) to its own block's segment is not compared with the neighbours' (its
 #: distance to the polyline is at most this much smaller than reported)
 ON_SEGMENT_MM = 1e-9
@@ -60,8 +68,10 @@ class DeviationReport:
     samples : int
         Samples measured.
     newton_samples : int
-        Samples whose commanded pose was not an FK solution (residual > ``FK_EXACT_MM``) and
-        were solved by Newton.
+        Samples whose commanded pose was not an FK solution (residual > ``FK_EXACT_MM``).
+    exact_samples : int
+        Samples solved exactly by Newton (those whose chord estimate and its bound could reach
+        their block's maximum); every other sample is provably below it.
     """
 
     max_mm: float
@@ -72,6 +82,7 @@ class DeviationReport:
     fk_unconverged: int
     samples: int
     newton_samples: int = 0
+    exact_samples: int = 0
 
     def to_dict(self, sample_period_s: float | None = None) -> dict:
         """JSON-ready summary (``time_s`` of the sample if ``sample_period_s`` is given)."""
@@ -80,6 +91,7 @@ class DeviationReport:
                "line": int(self.at_line), "sample": int(k),
                "fk_unconverged": int(self.fk_unconverged), "samples_measured": int(self.samples),
                "fk_newton_samples": int(self.newton_samples),
+               "fk_exact_samples": int(self.exact_samples),
                "per_block_max_mm": [None if not np.isfinite(x) else float(x)
                                     for x in self.per_block_max]}
         if sample_period_s is not None and k >= 0:
@@ -98,99 +110,155 @@ def _commanded_rotation(n: np.ndarray) -> list:
             [-zx, -zy, zz]]
 
 
-def _legs(machine, R, g, S):
-    """Platform joints relative to the platform centre r = R·P_G and the leg vectors
-    d = G + r − S, each three (6, N) coordinate arrays."""
-    P = machine.P_G.T[:, :, None]
-    r = [R[a][0] * P[0] + R[a][1] * P[1] + R[a][2] * P[2] for a in range(3)]
-    return r, [g[a] + r[a] - S[a] for a in range(3)]
+def _pose_matrix(G: np.ndarray, n: np.ndarray, slides: np.ndarray, width: int) -> np.ndarray:
+    """X (19, width ≥ N): per sample G (3), eq 3.20's R(n) row-major (9), the slides λ (6) and 1;
+    columns past N copy the last sample."""
+    N = len(G)
+    X = np.empty((19, width))
+    X[:3, :N] = G.T
+    _set_rotation(X, _commanded_rotation(n), N)
+    X[12:18, :N] = slides.T
+    X[18] = 1.0
+    X[:18, N:] = X[:18, N - 1:N]
+    return X
 
 
-def _slide_joints(machine, slides: np.ndarray) -> list:
-    """S_i = F_l,i + λ_i U_i (eq 3.30) as three (6, N) coordinate arrays."""
-    lam = slides.T
-    return [machine.F_l.T[a][:, None] + lam * machine.U.T[a][:, None] for a in range(3)]
+def _set_rotation(X: np.ndarray, R: list, N: int) -> None:
+    for a in range(3):
+        for b in range(3):
+            X[3 + 3 * a + b, :N] = R[a][b]
+
+
+def _rotation(X: np.ndarray) -> list:
+    return [[X[3 + 3 * a + b] for b in range(3)] for a in range(3)]
+
+
+def _leg_lengths(machine, X):
+    """Leg vectors d = G + R·P_G,i − F_l,i − λ_i U_i (3, 6, N) and lengths (6, N) of the poses
+    and slides stacked in X (19, N): G (3), R row-major (9), λ (6), 1. In place, no BLAS (its
+    threads stall on a loaded machine: mean 17× the best time measured)."""
+    P, U, F = machine.P_G, machine.U, machine.F_l
+    d = np.empty((3, 6, X.shape[1]))
+    lam = X[12:18]
+    for a in range(3):
+        o = d[a]
+        np.multiply(X[3 + 3 * a][None], P[:, 0:1], out=o)
+        o += X[4 + 3 * a][None] * P[:, 1:2]
+        o += X[5 + 3 * a][None] * P[:, 2:3]
+        o += X[a][None] - F[:, a:a + 1]
+        o -= lam * U[:, a:a + 1]
+    return d, np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+
+
+def _jacobian(machine, X, d, ln) -> np.ndarray:
+    """Leg-residual Jacobian (N, leg, unknown) of the poses X with leg vectors d and lengths
+    ln: rows [u_i, r_i × u_i], u_i = d_i / |d_i|, r_i = R·P_G,i; unknowns δG and δω
+    (R ← exp([δω]) R)."""
+    u = d / ln
+    r = np.einsum("abn,ib->ain", X[3:12].reshape(3, 3, -1), machine.P_G)
+    return np.concatenate([u, np.cross(r, u, axis=0)]).transpose(2, 1, 0)
 
 
 def leg_residual_mm(machine, slides: np.ndarray, G: np.ndarray, n: np.ndarray) -> np.ndarray:
     """max_i | |P_i(G, n) − S_i(λ)| − L_i | (N,): how far the pose (G, n) with eq 3.20's
     orientation is from being the forward kinematics of ``slides``. ``n`` must be unit vectors
-    (a non-unit n only makes the residual larger). Axis-major like the IK hot path."""
-    from ..kinematics import _fp
-
-    x, y, z = _fp(machine, G, n)                                # FP = P − F_l, (6, N) each
-    lam = slides.T
-    U = machine.U.T[:, :, None]
-    x = x - lam * U[0]
-    y = y - lam * U[1]
-    z = z - lam * U[2]
-    f = np.sqrt(x * x + y * y + z * z) - machine.L[:, None]
-    return np.max(np.abs(f), axis=0)
+    (a non-unit n only makes the residual larger)."""
+    ln = _leg_lengths(machine, _pose_matrix(G, n, slides, len(G)))[1]
+    return np.max(np.abs(ln - machine.L[:, None]), axis=0)
 
 
-def _spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x of A x = b for symmetric positive definite A (m, m, N) and b (m, N), vectorised over
-    N (Cholesky; A is overwritten)."""
-    m = A.shape[0]
-    for k in range(m):
-        A[k, k] = np.sqrt(A[k, k])
-        A[k + 1:, k] /= A[k, k]
-        A[k + 1:, k + 1:] -= A[k + 1:, k][:, None] * A[k + 1:, k][None, :]
-    y = b.copy()
-    for k in range(m):
-        if k:
-            y[k] -= np.einsum("jn,jn->n", A[k, :k], y[:k])
-        y[k] /= A[k, k]
-    for k in range(m - 1, -1, -1):
-        if k < m - 1:
-            y[k] -= np.einsum("jn,jn->n", A[k + 1:, k], y[k + 1:])
-        y[k] /= A[k, k]
-    return y
+def _rotate(R: list, w: np.ndarray) -> list:
+    """exp([w]) · R for rotation vectors w (3, N) and R a 3 × 3 nested list of (N,) arrays."""
+    wx, wy, wz = w[0], w[1], w[2]
+    th2 = wx * wx + wy * wy + wz * wz
+    th = np.sqrt(th2)
+    small = th < 1e-4
+    s = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / np.where(small, 1.0, th))
+    c = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / np.where(small, 1.0, th2))
+    E = [[1 - c * (wy * wy + wz * wz), -s * wz + c * wx * wy, s * wy + c * wx * wz],
+         [s * wz + c * wx * wy, 1 - c * (wx * wx + wz * wz), -s * wx + c * wy * wz],
+         [-s * wy + c * wx * wz, s * wx + c * wy * wz, 1 - c * (wx * wx + wy * wy)]]
+    return [[E[a][0] * R[0][b] + E[a][1] * R[1][b] + E[a][2] * R[2][b] for b in range(3)]
+            for a in range(3)]
 
 
 def _newton_tip(machine, slides, G, n):
-    """Undamped Newton on eq 6.2 from the commanded pose, axis-major, up to
-    ``FK_NEWTON_ITER`` steps (fewer once every residual is ≤ ``FK_EXACT_MM``): the tool tip
-    (N, 3) and the final leg residual (N,). Unknowns G and R (R ← exp([δω]) R); the 6 × 6 step
-    is solved through the normal equations by a vectorised Cholesky (no per-sample LAPACK
-    call). Samples left above ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`."""
-    R = _commanded_rotation(n)
-    g = [G[:, 0], G[:, 1], G[:, 2]]
-    S = _slide_joints(machine, slides)
+    """Undamped Newton on eq 6.2 from the commanded pose, up to ``FK_NEWTON_ITER`` steps
+    (fewer once every residual is ≤ ``FK_EXACT_MM``): the tool tip (N, 3) and the final leg
+    residual (N,). Unknowns G and R (R ← exp([δω]) R), each step one batched 6 × 6 solve (the
+    meter solves only the few samples that can hold a maximum, :meth:`DeviationMeter._add`).
+    Samples left above ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`."""
+    N = len(G)
+    X = _pose_matrix(G, n, slides, N)
     L = machine.L[:, None]
     for it in range(FK_NEWTON_ITER + 1):
-        r, d = _legs(machine, R, g, S)
-        ln = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        d, ln = _leg_lengths(machine, X)
         f = ln - L
         res = np.max(np.abs(f), axis=0)
         if it == FK_NEWTON_ITER or not np.any(res > FK_EXACT_MM):
             break
-        # the step in float32: it only needs a few digits (the next residual, in float64,
-        # is the certificate), and the 6 × 6 algebra is memory-bound
-        inv = (1.0 / ln).astype(np.float32)
-        u = [d[a].astype(np.float32) * inv for a in range(3)]
-        r = [x.astype(np.float32) for x in r]
-        Jt = np.stack([u[0], u[1], u[2], r[1] * u[2] - r[2] * u[1], r[2] * u[0] - r[0] * u[2],
-                       r[0] * u[1] - r[1] * u[0]])               # (unknown, leg, N): Jᵀ
-        JtJ = np.empty((6, 6, Jt.shape[2]), dtype=np.float32)
-        for a in range(6):                              # symmetric: 21 of the 36 products
-            for b in range(a, 6):
-                JtJ[a, b] = JtJ[b, a] = np.einsum("in,in->n", Jt[a], Jt[b])
-        step = _spd_solve(JtJ, -np.einsum("ain,in->an", Jt, f.astype(np.float32)))
-        step = step.astype(float)
-        g = [g[a] + step[a] for a in range(3)]
-        wx, wy, wz = step[3], step[4], step[5]
-        th2 = wx * wx + wy * wy + wz * wz
-        th = np.sqrt(th2)
-        small = th < 1e-4
-        s = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / np.where(small, 1.0, th))
-        c = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / np.where(small, 1.0, th2))
-        E = [[1 - c * (wy * wy + wz * wz), -s * wz + c * wx * wy, s * wy + c * wx * wz],
-             [s * wz + c * wx * wy, 1 - c * (wx * wx + wz * wz), -s * wx + c * wy * wz],
-             [-s * wy + c * wx * wz, s * wx + c * wy * wz, 1 - c * (wx * wx + wy * wy)]]
-        R = [[E[a][0] * R[0][b] + E[a][1] * R[1][b] + E[a][2] * R[2][b] for b in range(3)]
-             for a in range(3)]
-    return np.stack(g, axis=1), res
+        J = _jacobian(machine, X, d, ln)
+        J[~np.isfinite(J).all(axis=(1, 2))] = np.eye(6)        # NaN samples stay unconverged
+        try:
+            step = -np.linalg.solve(J, f.T[:, :, None])[:, :, 0].T          # (unknown, N)
+        except np.linalg.LinAlgError:
+            break
+        X[:3] += step[:3]
+        _set_rotation(X, _rotate(_rotation(X), step[3:]), N)
+    return X[:3].T.copy(), res
+
+
+def _chord_estimate(machine, slides, G, n):
+    """One chord-Newton step for every sample, its error bound and the commanded pose's
+    residual: tip estimate (N, 3), bound (N,) on |FK tip − estimate| (mm; NaN where none is
+    known), max leg residual of the commanded pose (N,).
+
+    The leg Jacobian J = [u_i, r_i × u_i] (u_i the unit leg vector, r_i = R·P_G,i) of the
+    commanded pose x is inverted only at every ``CHORD_GROUP``-th sample (the anchor a) and used
+    for the samples from it: x̂ = x − J_a⁻¹ f(x), step Δ = (ΔG, Δω). Then, per leg,
+
+        f_i(x̂) = (J_x − J_a)_i Δ + q_i,   |q_i| ≤ (|ΔG| + |Δω| p)² / (2 |d_i|) + |Δω|² p / 2
+
+    (p = max |P_G,i|; the first term is the norm's curvature, ``0 ≤ |d+e| − |d| − u·e ≤
+    |e|²/2|d|``, the second the rotation's), and with e = |δG| + ‖δR‖_F p + |δλ|_∞ the change
+    of any leg vector from the anchor to the sample, |δu_i| ≤ 2e / (|d_i| − e),
+    |δ(r × u)_i| ≤ ‖δR‖_F p + p |δu_i|. So |f(x̂)|₂ ≤ √6 (|δu| |ΔG| + |δ(r×u)| |Δω| + |q|)
+    without evaluating the legs again, and since f(x*) = 0 at the FK solution x*,
+    |tip error| ≤ ‖(J̄⁻¹)_tip‖₂ |f(x̂)|₂ ≤ ``CHORD_JINV_SAFETY`` · ‖(J_a⁻¹)_tip‖_F · |f(x̂)|₂."""
+    N = len(G)
+    K = CHORD_GROUP
+    nA = -(-N // K)
+    X = _pose_matrix(G, n, slides, nA * K)
+    d, ln = _leg_lengths(machine, X)
+    f = ln - machine.L[:, None]                                 # (leg, N padded)
+    res0 = np.max(np.abs(f[:, :N]), axis=0)
+    Ja = _jacobian(machine, X[:, ::K], d[:, :, ::K], ln[:, ::K])     # (anchor, leg, unknown)
+    bad = ~np.isfinite(Ja).all(axis=(1, 2))
+    Ja[bad] = np.eye(6)
+    try:
+        Minv = np.linalg.inv(Ja)                                # (anchor, unknown, leg)
+    except np.linalg.LinAlgError:                               # a singular anchor: no bound
+        return G, np.full(N, np.nan), res0
+    kappa = CHORD_JINV_SAFETY * np.sqrt(np.einsum("gij,gij->g", Minv[:, :3], Minv[:, :3]))
+    kappa[bad] = np.nan
+    step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
+    # the bound of the docstring, per sample (scalars: the worst leg)
+    p = float(np.max(np.linalg.norm(machine.P_G, axis=1)))
+    Xg = X[:18].reshape(18, nA, K)
+    dX = (Xg - Xg[:, :, :1]).reshape(18, -1)
+    dG = np.sqrt(dX[0] ** 2 + dX[1] ** 2 + dX[2] ** 2)
+    dR = p * np.sqrt(np.einsum("in,in->n", dX[3:12], dX[3:12]))       # ≥ ‖δR‖_F p
+    e = dG + dR + np.max(np.abs(dX[12:18]), axis=0)
+    dmin = np.min(ln, axis=0)
+    du = 2.0 * e / (dmin - e)
+    sG = np.sqrt(step[0] ** 2 + step[1] ** 2 + step[2] ** 2)
+    sw = np.sqrt(step[3] ** 2 + step[4] ** 2 + step[5] ** 2)
+    q = (sG + sw * p) ** 2 / (2.0 * dmin) + 0.5 * sw * sw * p
+    f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q
+                            + CHORD_ROUND_OFF * np.max(np.abs(f), axis=0))
+    bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
+    step = step[:, :N]
+    return (G + step[:3].T), bound, res0
 
 
 def _segment_distance(P: np.ndarray, A: np.ndarray, AB: np.ndarray,
@@ -236,7 +304,7 @@ class DeviationMeter:
         self.lines = np.array([b.line for b in blocks], dtype=np.int64)
         self.per = np.full(B, np.nan)
         self.best, self.at = -1.0, (-1, -1, -1)
-        self.bad = self.count = self.newton = 0
+        self.bad = self.count = self.newton = self.exact = 0
 
     def add(self, position: np.ndarray, G: np.ndarray, n: np.ndarray, block: np.ndarray,
             k0: int = 0, step: int = 1) -> None:
@@ -253,40 +321,25 @@ class DeviationMeter:
         self.add(chunk.position[s], chunk.G[s], chunk.n[s], chunk.block[s], chunk.k0, s.step)
 
     def _fk_tip(self, P, G, n):
-        """FK tool tip (N, 3) and converged flags: the commanded pose where it is an FK solution
-        to ``FK_EXACT_MM``, else the vectorised Newton from it, else the damped one."""
+        """FK tool tip (N, 3) and converged flags: the vectorised Newton from the commanded
+        pose (no step where it is an FK solution to ``FK_EXACT_MM``), else the damped one."""
         from ..kinematics import forward
 
-        P = np.asarray(P, dtype=float)
-        if self.stored is not None:
-            P = self.stored(P)
         G = G0 = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
-        if self.stored is None:
-            with np.errstate(invalid="ignore", over="ignore"):
-                res = leg_residual_mm(self.machine, P, G, n)
-            far = np.flatnonzero(~(res <= FK_EXACT_MM))     # NaN too
-        else:       # stored (quantised) slides are never exactly the IK of the commanded pose
-            far = np.arange(len(P))
         ok = np.ones(len(P), dtype=bool)
-        if far.size:
-            self.newton += int(far.size)
-            G = G.copy()
-            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-                G[far], res_far = _newton_tip(self.machine, P[far], G[far], n[far])
-            hard = far[~(res_far <= FK_EXACT_MM)]
-            if hard.size:                       # damped Newton from the commanded pose
-                fk = forward(self.machine, P[hard], G0[hard], n[hard])
-                G[hard] = fk.G
-                ok[hard] = fk.converged
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            G, res = _newton_tip(self.machine, P, G, n)
+        hard = np.flatnonzero(~(res <= FK_EXACT_MM))
+        if hard.size:                           # damped Newton from the commanded pose
+            fk = forward(self.machine, P[hard], G0[hard], n[hard])
+            G[hard] = fk.G
+            ok[hard] = fk.converged
         return G, ok
 
-    def _add(self, P, G, n, blk, k0, step) -> None:
-        tip, ok = self._fk_tip(P, G, n)
-        self.bad += int(np.sum(~ok))
-        self.count += len(P)
-        j = np.clip(np.searchsorted(self.sorted_index, blk), 0, self.B - 1)
-        bi = self.order[j]
+    def _distance(self, tip, bi):
+        """Distance of tips (N, 3) to the segment of their blocks ``bi`` and, where that is
+        > ``ON_SEGMENT_MM``, to the neighbouring motion blocks' (the nearest)."""
         d = _segment_distance(tip, self.A0[bi], self.AB[bi], self.inv_L2[bi])
         near = np.flatnonzero(d > ON_SEGMENT_MM)        # blends, bowing: try the neighbours
         if near.size:
@@ -294,9 +347,44 @@ class DeviationMeter:
             for c in (self.prev_m[b], self.nxt_m[b]):
                 d[near] = np.minimum(d[near], _segment_distance(t, self.A0[c], self.AB[c],
                                                                 self.inv_L2[c]))
-        d = np.where(ok, d, 0.0)
-        # per-block maxima over runs of equal block (samples arrive in block order)
+        return d
+
+    def _add(self, P, G, n, blk, k0, step) -> None:
+        """Every sample's deviation is estimated from one chord-Newton step with an error
+        bound; the samples whose bound lets them reach their run's maximum (a run: consecutive
+        samples of one block) are solved exactly, so every run's — each block's, the
+        program's — maximum is the exact deviation of its sample."""
+        P = np.asarray(P, dtype=float)
+        if self.stored is not None:
+            P = self.stored(P)
+        G = np.asarray(G, dtype=float)
+        n = np.asarray(n, dtype=float)
+        j = np.clip(np.searchsorted(self.sorted_index, blk), 0, self.B - 1)
+        bi = self.order[j]
+        with np.errstate(all="ignore"):
+            est, bound, res0 = _chord_estimate(self.machine, P, G, n)
+            d_est = self._distance(est, bi)
+        m = bound + ON_SEGMENT_MM           # the threshold's jump in _distance included
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
+        runs = np.diff(np.r_[start, len(bi)])
+        lo = np.fmax.reduceat(np.where(np.isfinite(m), d_est - m, np.nan), start)
+        cand = ~(d_est + m < np.repeat(lo, runs))                      # NaN: a candidate
+        # a sample identical to the one before it (at rest) has its deviation: solved once
+        same = np.r_[False, (bi[1:] == bi[:-1]) & (P[1:] == P[:-1]).all(axis=1)
+                     & (G[1:] == G[:-1]).all(axis=1) & (n[1:] == n[:-1]).all(axis=1)]
+        solve = np.flatnonzero(cand & ~same)
+        self.newton += int(np.sum(~(res0 <= FK_EXACT_MM)))
+        self.exact += int(solve.size)
+        tip, ok_s = self._fk_tip(P[solve], G[solve], n[solve])
+        d = np.maximum(d_est - m, 0.0)       # below their run's maximum: never reported
+        d[solve] = np.where(ok_s, self._distance(tip, bi[solve]), 0.0)
+        ok = np.ones(len(P), dtype=bool)
+        ok[solve] = ok_s
+        first = np.maximum.accumulate(np.where(same, 0, np.arange(len(P))))
+        d, ok = np.where(same, d[first], d), ok[first]
+        self.bad += int(np.sum(~ok))
+        self.count += len(P)
+        # per-block maxima over runs of equal block (samples arrive in block order)
         np.fmax.at(self.per, bi[start], np.maximum.reduceat(d, start))
         i = int(np.argmax(d))
         if d[i] > self.best:
@@ -305,7 +393,8 @@ class DeviationMeter:
 
     def report(self) -> DeviationReport:
         return DeviationReport(max(self.best, 0.0), self.at[0], self.at[1], self.at[2],
-                               self.per.copy(), self.bad, self.count, self.newton)
+                               self.per.copy(), self.bad, self.count, self.newton,
+                               self.exact)
 
 
 def path_deviation(machine, source: Iterable[SampleChunk] | np.ndarray, blocks: list[Block],

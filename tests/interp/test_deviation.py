@@ -120,7 +120,7 @@ def test_chord_estimate_bound_holds_and_maxima_are_exact(off_mm):
     q = q + rng.uniform(-0.5, 0.5, q.shape) * min(off_mm, 1e-4)
     tip = kin.forward(machine(), q, G_cmd, n).G
     est, bound, _ = _chord_estimate(machine(), q, G_cmd, n)
-    err = np.linalg.norm(est - tip, axis=1)
+    err = np.linalg.norm(est.T - tip, axis=1)
     assert np.all(np.isfinite(bound)) and np.all(err <= bound)
     pts = np.c_[np.linspace(-100, 100, 41), np.zeros(41), np.full(41, 2064.0)]
     blocks = polyline(pts, 100.0)

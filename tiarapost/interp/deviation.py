@@ -210,7 +210,7 @@ def _newton_tip(machine, slides, G, n):
 
 def _chord_estimate(machine, slides, G, n):
     """One chord-Newton step for every sample, its error bound and the commanded pose's
-    residual: tip estimate (N, 3), bound (N,) on |FK tip − estimate| (mm; NaN where none is
+    residual: tip estimate (3, N), bound (N,) on |FK tip − estimate| (mm; NaN where none is
     known), max leg residual of the commanded pose (N,).
 
     The leg Jacobian J = [u_i, r_i × u_i] (u_i the unit leg vector, r_i = R·P_G,i) of the
@@ -238,7 +238,7 @@ def _chord_estimate(machine, slides, G, n):
     try:
         Minv = np.linalg.inv(Ja)                                # (anchor, unknown, leg)
     except np.linalg.LinAlgError:                               # a singular anchor: no bound
-        return G, np.full(N, np.nan), res0
+        return G.T, np.full(N, np.nan), res0
     kappa = CHORD_JINV_SAFETY * np.sqrt(np.einsum("gij,gij->g", Minv[:, :3], Minv[:, :3]))
     kappa[bad] = np.nan
     step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
@@ -258,17 +258,17 @@ def _chord_estimate(machine, slides, G, n):
                             + CHORD_ROUND_OFF * np.max(np.abs(f), axis=0))
     bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
     step = step[:, :N]
-    return (G + step[:3].T), bound, res0
+    return G.T + step[:3], bound, res0
 
 
 def _segment_distance(P: np.ndarray, A: np.ndarray, AB: np.ndarray,
                       inv_L2: np.ndarray) -> np.ndarray:
-    """Distance of points P (N, 3) to segments A + t·AB, t ∈ [0, 1] (inv_L2 = 1/|AB|², 0 for a
-    point)."""
+    """Distance of points P (3, N) to segments A + t·AB (3, N), t ∈ [0, 1] (inv_L2 = 1/|AB|²,
+    0 for a point); axis-major."""
     AP = P - A
-    t = np.clip(np.einsum("ni,ni->n", AP, AB) * inv_L2, 0.0, 1.0)
-    R = AP - t[:, None] * AB
-    return np.sqrt(np.einsum("ni,ni->n", R, R))
+    t = np.clip((AP[0] * AB[0] + AP[1] * AB[1] + AP[2] * AB[2]) * inv_L2, 0.0, 1.0)
+    R = AP - t * AB
+    return np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
 
 
 class DeviationMeter:
@@ -286,8 +286,8 @@ class DeviationMeter:
         B = self.B = len(blocks)
         A0 = np.array([b.start.G for b in blocks], dtype=float).reshape(B, 3)
         A1 = np.array([b.end.G for b in blocks], dtype=float).reshape(B, 3)
-        self.A0, self.AB = A0, A1 - A0
-        L2 = np.einsum("ni,ni->n", self.AB, self.AB)
+        self.A0, self.AB = A0.T.copy(), (A1 - A0).T.copy()           # (3, B)
+        L2 = np.einsum("in,in->n", self.AB, self.AB)
         self.inv_L2 = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
         motion = np.array([b.kind != "dwell" for b in blocks], dtype=bool)
         pos = np.arange(B)
@@ -338,15 +338,16 @@ class DeviationMeter:
         return G, ok
 
     def _distance(self, tip, bi):
-        """Distance of tips (N, 3) to the segment of their blocks ``bi`` and, where that is
+        """Distance of tips (3, N) to the segment of their blocks ``bi`` and, where that is
         > ``ON_SEGMENT_MM``, to the neighbouring motion blocks' (the nearest)."""
-        d = _segment_distance(tip, self.A0[bi], self.AB[bi], self.inv_L2[bi])
+        d = _segment_distance(tip, self.A0[:, bi], self.AB[:, bi], self.inv_L2[bi])
         near = np.flatnonzero(d > ON_SEGMENT_MM)        # blends, bowing: try the neighbours
         if near.size:
-            b, t = bi[near], tip[near]
+            b = bi[near]
+            t = tip if near.size == len(bi) else tip[:, near]
             for c in (self.prev_m[b], self.nxt_m[b]):
-                d[near] = np.minimum(d[near], _segment_distance(t, self.A0[c], self.AB[c],
-                                                                self.inv_L2[c]))
+                d[near] = np.minimum(d[near], _segment_distance(t, self.A0[:, c],
+                                                                self.AB[:, c], self.inv_L2[c]))
         return d
 
     def _add(self, P, G, n, blk, k0, step) -> None:
@@ -377,7 +378,7 @@ class DeviationMeter:
         self.exact += int(solve.size)
         tip, ok_s = self._fk_tip(P[solve], G[solve], n[solve])
         d = np.maximum(d_est - m, 0.0)       # below their run's maximum: never reported
-        d[solve] = np.where(ok_s, self._distance(tip, bi[solve]), 0.0)
+        d[solve] = np.where(ok_s, self._distance(tip.T, bi[solve]), 0.0)
         ok = np.ones(len(P), dtype=bool)
         ok[solve] = ok_s
         first = np.maximum.accumulate(np.where(same, 0, np.arange(len(P))))

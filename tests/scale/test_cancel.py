@@ -1,10 +1,12 @@
 """Ctrl-C (or SIGTERM) during a run on a local Dask cluster: the command ends, and no worker
-process, nanny or scheduler outlives it."""
+process, nanny or scheduler outlives it — not even one started after the signal (a nanny used
+to replace the worker the cancellation had killed)."""
 import os
 import signal
 import subprocess
 import sys
 import time
+import uuid
 
 import pytest
 
@@ -13,6 +15,8 @@ psutil = pytest.importorskip("psutil")
 SLOW = ["workspace", "--orientations", "60:1:2", "--step", "15", "--workers", "2"]
 START_TIMEOUT_S = 120     # the cluster's start on a loaded 2-core machine
 EXIT_TIMEOUT_S = 60
+GONE_TIMEOUT_S = 30
+TAG = "TIARAPOST_CANCEL_TEST"    # in the command's environment, so in every process it starts
 
 
 def _default_sigint():
@@ -26,11 +30,24 @@ def _workers(me):
             if k.is_running() and "spawn_main" in " ".join(k.cmdline())]
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT])  # SIGTERM: see issue 17 note (timed out in CI)
+def _tagged(token):
+    """Every live process that carries ``TAG=token`` (whoever its parent is now)."""
+    found = []
+    for p in psutil.process_iter():
+        try:
+            if p.environ().get(TAG) == token and p.status() != psutil.STATUS_ZOMBIE:
+                found.append(p)
+        except psutil.Error:
+            pass
+    return found
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_cancel_leaves_no_process_behind(sig, tmp_path):
+    token = uuid.uuid4().hex
     proc = subprocess.Popen([sys.executable, "-m", "tiarapost", *SLOW], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_default_sigint)
+                            preexec_fn=_default_sigint, env={**os.environ, TAG: token})
     me = psutil.Process(proc.pid)
     kids = []
     try:
@@ -49,10 +66,14 @@ def test_cancel_leaves_no_process_behind(sig, tmp_path):
         _, err = proc.communicate(timeout=EXIT_TIMEOUT_S)
         assert proc.returncode in (130, 128 + sig), err
         assert "Traceback" not in err
-        gone, alive = psutil.wait_procs(kids, timeout=30)
+        gone, alive = psutil.wait_procs(kids, timeout=GONE_TIMEOUT_S)
         assert not alive, [p.cmdline() for p in alive]
+        deadline = time.monotonic() + GONE_TIMEOUT_S   # e.g. multiprocessing's resource tracker
+        while (left := _tagged(token)) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert not left, [p.cmdline() for p in left]
     finally:                                   # never leave the job running, whatever failed
-        for p in [*kids, me]:
+        for p in [*kids, *_tagged(token), me]:
             try:
                 p.kill()
             except psutil.Error:

@@ -11,7 +11,8 @@ arrive. Two implementations:
   shut down after it, or a running scheduler at ``scheduler`` (``tcp://host:8786``).
 
 Ctrl-C (or SIGTERM, which the CLI turns into the same exception) cancels every pending task,
-closes the client and shuts a local cluster down, so no worker process outlives the command.
+kills the local workers (:func:`_kill_workers`), closes the client and shuts a local cluster
+down, so no worker process outlives the command.
 """
 from __future__ import annotations
 
@@ -88,6 +89,12 @@ class DaskExecutor:
             raise ClusterError(f"Dask is not installed: {INSTALL_HINT}") from None
         self.cluster = None
         self.client = None
+        # distributed's loggers in this process stay quiet while the executor lives: a nanny
+        # silences them only until it closes, and the scheduler may still log (a traceback
+        # at INFO) as it closes after the nannies
+        log = logging.getLogger("distributed")
+        self._log_level = log.level
+        log.setLevel(logging.CRITICAL)
         self.timeout_s = timeout_s
         """Give up (TimeoutError) when no result arrives for this long; ``None``: wait."""
         with _signals_deferred() as pending:
@@ -157,11 +164,17 @@ class DaskExecutor:
         client, cluster = self.client, self.cluster
         self.client = self.cluster = None
         if force and cluster is not None:
-            _kill_workers(cluster)
-        if client is not None:
-            client.close(timeout=CLOSE_TIMEOUT_S)
-        if cluster is not None:
-            cluster.close(timeout=CLOSE_TIMEOUT_S)
+            with _signals_deferred():       # a second Ctrl-C must not cut this short
+                _kill_workers(cluster)
+        try:
+            if client is not None:
+                client.close(timeout=CLOSE_TIMEOUT_S)
+            if cluster is not None:
+                cluster.close(timeout=CLOSE_TIMEOUT_S)
+        finally:
+            if hasattr(self, "_log_level"):
+                logging.getLogger("distributed").setLevel(self._log_level)
+                del self._log_level
 
     def __enter__(self):
         return self
@@ -171,8 +184,17 @@ class DaskExecutor:
 
 
 def _kill_workers(cluster) -> None:
-    """SIGKILL every worker process of a LocalCluster (its nannies then see them gone)."""
-    for nanny in list(getattr(cluster, "workers", {}).values()):
+    """SIGKILL every worker process of a LocalCluster. Each nanny is told first that its worker
+    is going for good: a nanny whose worker dies otherwise starts a new one, and closing the
+    cluster then waits until that worker has started (imported numpy, tiarapost, joined the
+    scheduler) before stopping it — seconds, or a minute on a loaded machine, and a worker born
+    after the command's last look at its children."""
+    nannies = list(getattr(cluster, "workers", {}).values())
+    for nanny in nannies:
+        close_gracefully = getattr(nanny, "close_gracefully", None)
+        if close_gracefully is not None:
+            close_gracefully(reason="tiarapost-cancel")
+    for nanny in nannies:
         proc = getattr(getattr(nanny, "process", None), "process", None)
         pid = getattr(proc, "pid", None)
         if pid:

@@ -112,8 +112,10 @@ def row(name, mode, hal, sim):
     if "error" in hal:
         return f"| `{name}` | {mode} | | error: {hal['error'][-120:]!r} | | | | | | | | |"
     doc = hal["doc"]
+    if doc.get("refused"):
+        return f"| `{name}` | {mode} | | refused: {doc['refused'][:120]} | | | | | | | | |"
     h = (doc.get("realtime") or {}).get("hal", {})
-    samples, exact, detail = hal.get("check", (None, False, "no rows"))
+    samples, exact, detail = hal.get("check", (0, False, "no rows"))
     done = "✓" if doc.get("completed") else f"✗ {doc.get('stopped_by') or doc.get('refused')}"
     fe = max(doc.get("max_following_error_counts") or [float("nan")])
     sfe = max(sim.get("max_following_error_counts") or [float("nan")]) if sim else float("nan")
@@ -132,6 +134,7 @@ def main():
     ap.add_argument("--examples", nargs="+", help="names in examples/ (default: all)")
     ap.add_argument("--jobs", type=int, default=2, help="HAL plays at once (default 2)")
     ap.add_argument("--no-sim", action="store_true", help="skip the built-in simulator runs")
+    ap.add_argument("--json", metavar="F", help="also write every result (JSON) here")
     a = ap.parse_args()
     from tiarapost.runtime.hal.session import available
 
@@ -151,6 +154,10 @@ def main():
         sim = {} if a.no_sim else {j: sim_pool.submit(play_sim, j[2], d) for j in jobs}
         results = {j: (hal[j].result(), sim[j].result() if sim else None) for j in jobs}
     print(f"load average at end: {os.getloadavg()}")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump([{"example": j[0], "mode": j[1], "hal": r[0], "sim": r[1]}
+                       for j, r in results.items()], f, indent=1)
     print("| example | mode | samples | completed | sample-exact | max FE HAL (counts) | "
           "max FE simulator | late periods | longest period | sampler overruns | rows file "
           "MB | prepare s | wall s |")

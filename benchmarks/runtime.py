@@ -12,6 +12,10 @@ Prints, for the 0.3 ms servo period:
   alone), the simulator (its read/write hand over values the world synthesised in advance(),
   as reading latched card registers does), and the STG-II driver over the card emulator
   (pure-Python port I/O: an upper bound; real ISA I/O is ~1 µs per access);
+* the STG-II driver over a null port (every access a no-op, counted): the driver's own Python
+  work, the port accesses per cycle, and from them the estimate of the real port I/O
+  (``ISA_ACCESS_US`` per access on the bus; through ``/dev/port`` one system call each, its
+  cost measured here as a 2-byte ``pread`` of ``/dev/zero``);
 * the simulator's physics per cycle (``advance``: six plants + sensor synthesis), separately;
 * the PID update alone: plain Python floats vs small numpy arrays (the baseline), ratio;
 * virtual-time simulation speed as × real time (the whole run: plant + loop).
@@ -35,6 +39,56 @@ from tiarapost.runtime.servo import ServoCore
 from tiarapost.runtime import iomap
 
 TARGET_P99_US = 30.0
+#: one ISA bus cycle of an 8/16-bit I/O access, the usual figure (the card has no faster path)
+ISA_ACCESS_US = 1.0
+
+
+class NullPort:
+    """Port I/O that does nothing: reads 0 (counters) but the input ports (healthy wiring);
+    counts the accesses and the bytes moved (``/dev/port`` moves one byte per bus cycle)."""
+
+    def __init__(self, base=0x300):
+        self.base = base
+        self.accesses = self.bytes = 0
+        self.word = iomap.encode()
+
+    def inb(self, addr):
+        self.accesses += 1
+        self.bytes += 1
+        off = addr - self.base
+        for k, port in enumerate((0x400, 0x402, 0x404, 0x405)):
+            if off == port:
+                return (self.word >> (8 * k)) & 0xFF
+        return 0
+
+    def inw(self, addr):
+        self.accesses += 1
+        self.bytes += 2
+        return 0
+
+    def outb(self, value, addr):
+        self.accesses += 1
+        self.bytes += 1
+
+    def outw(self, value, addr):
+        self.accesses += 1
+        self.bytes += 2
+
+
+def syscall_us(n=20000):
+    """p50 of a 2-byte pread on /dev/zero: the system call under each /dev/port access."""
+    import os
+
+    fd = os.open("/dev/zero", os.O_RDONLY)
+    ts = []
+    try:
+        for _ in range(n):
+            t = time.perf_counter_ns()
+            os.pread(fd, 2, 0x300)
+            ts.append(time.perf_counter_ns() - t)
+    finally:
+        os.close(fd)
+    return float(np.percentile(ts, 50)) * 1e-3
 
 
 class NullBackend:
@@ -150,6 +204,22 @@ def main():
         if name == "sim backend":
             print(f"  (not in the body) sim physics, advance() per cycle: p50 {a50:6.1f} µs  "
                   f"p99 {a99:6.1f} µs")
+    port = NullPort()
+    drv = StgBackend(port=port, base=port.base)
+    drv._cycle_io()
+    p50, p99, _, _ = body_cost(drv, servo, a.cycles)
+    before, before_bytes = port.accesses, port.bytes
+    drv.read()
+    drv.write_dacs([0] * 6)
+    n_io, n_bytes = port.accesses - before, port.bytes - before_bytes
+    sc = syscall_us()
+    print(f"loop body, {'stg driver over a null port':36s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  "
+          f"(the driver's own Python work)")
+    print(f"  port I/O per cycle: {n_io} accesses, {n_bytes} bytes. On the card: in/out "
+          f"instructions (ioperm) {n_io} × {ISA_ACCESS_US:.0f} µs = {n_io * ISA_ACCESS_US:.0f} µs; "
+          f"through /dev/port (byte cycles + a system call per access, {sc:.2f} µs) "
+          f"{n_bytes * ISA_ACCESS_US + n_io * sc:.0f} µs → loop body p50 ≈ "
+          f"{p50 + n_io * ISA_ACCESS_US:.0f} µs / {p50 + n_bytes * ISA_ACCESS_US + n_io * sc:.0f} µs")
     py, npy = pid_compare(servo, a.cycles)
     print(f"PID update, 6 axes: plain Python {py:.2f} µs, numpy (baseline) {npy:.2f} µs "
           f"→ plain Python is {npy / py:.1f}× faster")

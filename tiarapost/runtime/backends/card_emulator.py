@@ -22,8 +22,9 @@ Modelled (thesis wording in brackets):
   and fault input pins (Appendix B wiring) and the index pulses. So the driver — init,
   homing on switch + index, play — runs end to end against the emulator.
 
-``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove
-the init sequence never releases the brakes.
+``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove the init sequence never releases the brakes. A word
+access is the two byte accesses at ``addr`` and ``addr + 1``, low byte first (the counter pairs
+and the DACs are read and written by word).
 """
 from __future__ import annotations
 
@@ -36,6 +37,9 @@ GARBAGE = 0x5A3C71
 _PORTS = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
 _CNT_D_CH = {a: ch for ch, a in enumerate(CNT_D)}
 _CNT_C_CH = {a: ch for ch, a in enumerate(CNT_C)}
+#: a word access at an even counter address reaches counter ch (low byte) and ch + 1 (high)
+_CNT_D_PAIR = {a: ch for ch, a in enumerate(CNT_D) if ch % 2 == 0}
+_CNT_C_PAIR = {a: ch for ch, a in enumerate(CNT_C) if ch % 2 == 0}
 
 
 class CardEmulator:
@@ -60,6 +64,7 @@ class CardEmulator:
         self.index_latch = 0
         self.writes: list[tuple[int, int, bool]] = []
         self.machine = machine
+        self._hold = True   # brakes_hold(), kept current by every write that can change it
         if machine is not None:
             self._sense()
 
@@ -93,6 +98,9 @@ class CardEmulator:
     def brakes_hold(self) -> bool:
         return bool(self.pin("D") & 1)
 
+    def _d_changed(self) -> None:
+        self._hold = self.brakes_hold()
+
     def amp_enabled(self) -> list[bool]:
         a = self.pin("A")
         return [bool(a & (1 << b)) for b in (2, 3, 4, 5, 6, 7)]
@@ -104,6 +112,7 @@ class CardEmulator:
         """Drive the input pins from an Appendix-B word (A | B<<8 | C<<16 | D<<24)."""
         for i, p in enumerate("ABCD"):
             self.pins_in[p] = (word >> (8 * i)) & 0xFF
+        self._d_changed()
 
     # --- port I/O -------------------------------------------------------------------------
     def inb(self, addr: int) -> int:
@@ -132,6 +141,7 @@ class CardEmulator:
             self._counter_cmd(_CNT_C_CH[a], value)
         elif a in _PORTS:
             self.latch[_PORTS[a]] = value
+            self._d_changed()
         elif a == ABC_DIR and value & 0x80:
             self.is_input["A"] = 0xFF if value & 0x10 else 0
             self.is_input["B"] = 0xFF if value & 0x02 else 0
@@ -140,36 +150,44 @@ class CardEmulator:
             self.is_input["D"] = (0xF0 if value & 0x08 else 0) | (0x0F if value & 0x01 else 0)
             self.cntrl0 = 0                    # §4.6.2
             self.d_dir_written = True
+            self._d_changed()
         elif a == CNTRL0:
             if self.d_dir_written:
                 self.cntrl0 = value
         elif a == IDLEN:
             self.index_enable = value
             self.index_latch &= value          # disarming clears the latch
-        self.writes.append((a, value, self.brakes_hold()))
+        self.writes.append((a, value, self._hold))
 
     def inw(self, addr: int) -> int:
-        return self.inb(addr) | (self.inb(addr + 1) << 8)
+        a = addr - self.base
+        ch = _CNT_D_PAIR.get(a)
+        if ch is None:
+            return self.inb(addr) | (self.inb(addr + 1) << 8)
+        ptr, latched = self._ptr, self._latched   # both counters' byte pointers advance
+        p0, p1 = ptr[ch], ptr[ch + 1]
+        ptr[ch], ptr[ch + 1] = (p0 + 1) % 3, (p1 + 1) % 3
+        return ((latched[ch] >> (8 * p0)) & 0xFF) | (((latched[ch + 1] >> (8 * p1)) & 0xFF) << 8)
 
     def outw(self, value: int, addr: int) -> None:
         a = addr - self.base
         if DAC_0 <= a < DAC_0 + 16 and (a - DAC_0) % 2 == 0:
             self.dac[(a - DAC_0) // 2] = value & 0x1FFF
-            self.writes.append((a, value & 0xFFFF, self.brakes_hold()))
-        else:
+            self.writes.append((a, value & 0xFFFF, self._hold))
+            return
+        ch = _CNT_C_PAIR.get(a)
+        if ch is None:
             self.outb(value & 0xFF, addr)
             self.outb((value >> 8) & 0xFF, addr + 1)
+            return
+        lo, hi = value & 0xFF, (value >> 8) & 0xFF   # two counter commands: D0 unchanged
+        self._counter_cmd(ch, lo)
+        self._counter_cmd(ch + 1, hi)
+        self.writes.append((a, lo, self._hold))
+        self.writes.append((a + 1, hi, self._hold))
 
     def _counter_cmd(self, ch: int, cmd: int) -> None:
-        if cmd == CMD_MASTER_RESET:
-            self._mode_x4[ch] = False
-            self._ready[ch] = False
-        elif cmd == CMD_QUAD_X4:
-            self._mode_x4[ch] = True
-        elif cmd == CMD_RESET_CNT:
-            self._zero[ch] = self.position[ch]
-            self._ready[ch] = self._mode_x4[ch]
-        elif cmd == CMD_LATCH:
+        if cmd == CMD_LATCH:   # the two commands of every cycle first
             if self._ready[ch]:
                 v = self.position[ch] - self._zero[ch]
             else:   # power-on state: ×1 counting from a garbage value (§4.6.1)
@@ -177,3 +195,11 @@ class CardEmulator:
             self._latched[ch] = v & 0xFFFFFF
         elif cmd == CMD_RESET_ADDR:
             self._ptr[ch] = 0
+        elif cmd == CMD_MASTER_RESET:
+            self._mode_x4[ch] = False
+            self._ready[ch] = False
+        elif cmd == CMD_QUAD_X4:
+            self._mode_x4[ch] = True
+        elif cmd == CMD_RESET_CNT:
+            self._zero[ch] = self.position[ch]
+            self._ready[ch] = self._mode_x4[ch]

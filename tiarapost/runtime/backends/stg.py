@@ -52,6 +52,12 @@ CNTRL0_IRQ5 = 0x88 | 0x04
 CMD_MASTER_RESET, CMD_INPUT_CTRL, CMD_OUTPUT_CTRL, CMD_QUAD_X4 = 0x20, 0x68, 0x80, 0xC3
 CMD_RESET_CNT, CMD_LATCH, CMD_RESET_ADDR = 0x04, 0x03, 0x01
 BRDTST_SIGNATURE = 0x74
+#: the per-cycle counter read by word access, two counters per access (as the STG sample code
+#: does): CNTn_D/CNTn+1_D and CNTn_C/CNTn+1_C sit at adjacent addresses, so one ``outw`` commands
+#: both counters of a pair and one ``inw`` reads one byte of each
+PAIRS = ((0, 1), (2, 3), (4, 5))
+LATCH_PAIR = CMD_LATCH | CMD_LATCH << 8
+RESET_ADDR_PAIR = CMD_RESET_ADDR | CMD_RESET_ADDR << 8
 BASES = tuple(0x200 + 0x20 * i for i in range(15, -1, -1))
 DAC_ZERO = 0x1000
 N_AXES = 6
@@ -85,7 +91,11 @@ class DevPort:
         os.pwrite(self._open(), bytes([value & 0xFF]), addr)
 
     def inw(self, addr: int) -> int:
-        return self.inb(addr) | (self.inb(addr + 1) << 8)
+        b = os.pread(self._open(), 2, addr)   # /dev/port: two byte reads, one system call
+        if len(b) != 2:
+            raise RuntimeFault(f"stg backend: {self.path} is not a port-I/O device (short read "
+                               f"at {addr:#x})")
+        return b[0] | (b[1] << 8)
 
     def outw(self, value: int, addr: int) -> None:
         os.pwrite(self._open(), bytes([value & 0xFF, (value >> 8) & 0xFF]), addr)
@@ -121,6 +131,8 @@ class StgBackend:
         self._index_armed = 0
         # the card emulator lets its simulated axes move; on hardware time passes by itself
         self._port_advance = getattr(self.port, "advance", None)
+        if base is not None:
+            self._cycle_io()
 
     # --- init ---------------------------------------------------------------------------
     def find_base(self) -> int:
@@ -155,30 +167,42 @@ class StgBackend:
                 p.outb(cmd, b + c)
         self._prev = [0] * 8
         self._ext = [0] * 8
+        self._cycle_io()
         self.is_open = True
+
+    def _cycle_io(self) -> None:
+        """The per-cycle register addresses, computed once (the base is known now)."""
+        b = self.base
+        self._pair_io = tuple((b + CNT_C[i], b + CNT_D[i], i, j) for i, j in PAIRS)
+        self._in_ports = (b + PORT_A, b + PORT_B, b + PORT_C, b + PORT_D)
+        self._dac_addr = tuple(b + DAC_0 + 2 * axis for axis in range(N_AXES))
+        self._counts = [0] * N_AXES
 
     # --- Backend protocol -----------------------------------------------------------------
     def read(self):
-        p, b = self.port, self.base
-        counts = []
-        for axis in range(N_AXES):
-            p.outb(CMD_LATCH, b + CNT_C[axis])
-            p.outb(CMD_RESET_ADDR, b + CNT_C[axis])
-            d = b + CNT_D[axis]
-            raw = p.inb(d) | (p.inb(d) << 8) | (p.inb(d) << 16)
-            delta = ((raw - self._prev[axis] + 0x800000) & 0xFFFFFF) - 0x800000
-            self._prev[axis] = raw
-            self._ext[axis] += delta
-            counts.append(self._ext[axis])
-        word = (p.inb(b + PORT_A) | (p.inb(b + PORT_B) << 8) | (p.inb(b + PORT_C) << 16)
-                | (p.inb(b + PORT_D) << 24))
-        return counts, word
+        """Latch and read the six counters (pairwise: 15 port accesses), then ports A–D."""
+        p = self.port
+        outw, inw, inb = p.outw, p.inw, p.inb
+        prev, ext, counts = self._prev, self._ext, self._counts
+        for c, d, i, j in self._pair_io:
+            outw(LATCH_PAIR, c)
+            outw(RESET_ADDR_PAIR, c)
+            w0, w1, w2 = inw(d), inw(d), inw(d)
+            raw = (w0 & 0xFF) | ((w1 & 0xFF) << 8) | ((w2 & 0xFF) << 16)
+            counts[i] = ext[i] = ext[i] + ((raw - prev[i] + 0x800000) & 0xFFFFFF) - 0x800000
+            prev[i] = raw
+            raw = (w0 >> 8) | (w1 & 0xFF00) | ((w2 & 0xFF00) << 8)
+            counts[j] = ext[j] = ext[j] + ((raw - prev[j] + 0x800000) & 0xFFFFFF) - 0x800000
+            prev[j] = raw
+        a, b_, c_, d_ = self._in_ports
+        word = inb(a) | (inb(b_) << 8) | (inb(c_) << 16) | (inb(d_) << 24)
+        return list(counts), word
 
     def write_dacs(self, codes) -> None:
-        p, b = self.port, self.base
-        for axis, c in enumerate(codes):
+        outw = self.port.outw
+        for addr, c in zip(self._dac_addr, codes):
             r = DAC_ZERO - int(c)
-            p.outw(0 if r < 0 else (0x1FFF if r > 0x1FFF else r), b + DAC_0 + 2 * axis)
+            outw(0 if r < 0 else (0x1FFF if r > 0x1FFF else r), addr)
 
     def set_amplifiers(self, enabled) -> None:
         self.port.outb(iomap.amp_port_a(enabled), self.base + PORT_A)

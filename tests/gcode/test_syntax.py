@@ -5,8 +5,9 @@ from hypothesis import given, settings as hsettings, strategies as st
 from tiarapost import grammar_text
 from tiarapost.errors import ProgramErrors
 from tiarapost.gcode import parse_program
-from tiarapost.gcode.syntax import (WRAPPER, LineSyntaxError, fast_regexes, parse_line_full,
-                                    parser, read_line, split_regexes)
+from tiarapost.gcode.syntax import (WRAPPER, LineSyntaxError, delete_blanks, fast_regexes,
+                                    line_tree, parse_line_full, parser, read_line,
+                                    split_regexes)
 
 
 def test_grammar_is_lalr_and_shipped():
@@ -114,8 +115,8 @@ _row_alphabet = st.sampled_from(list("XYZABFNxyzabfnG01234.56789-+ \t\r()/;%#Q")
 @hsettings(max_examples=400, deadline=None)
 @given(st.text(alphabet=_row_alphabet, max_size=40))
 def test_fast_rows_agree_with_the_lalr_parser(text):
-    """A line the row regex takes as a fast row is one the parser accepts with the same words
-    (the N word aside, which the interpreter ignores)."""
+    """A line the row regex takes as a fast row is one the parser accepts (after the deletion
+    of blanks) with the same words (the N word aside, which the interpreter ignores)."""
     from tiarapost.gcode.syntax import ROW_LETTERS, row_regex
 
     (row,) = row_regex().findall(text)
@@ -123,7 +124,7 @@ def test_fast_rows_agree_with_the_lalr_parser(text):
     if other:
         assert other == text
         return
-    tree = parser().parse(text).children[0]
+    tree = line_tree(text).children[0]
     assert tree.data == "block"
     full = [(str(w.children[0]).upper(), str(w.children[1].children[0]), w.children[0].column)
             for w in tree.children]
@@ -173,7 +174,7 @@ def test_g1_rows_agree_with_the_lalr_parser(text):
     if other:
         assert other == text
         return
-    tree = parser().parse(text).children[0]
+    tree = line_tree(text).children[0]
     full = [(str(w.children[0]).upper(), str(w.children[1].children[0]), w.children[0].column)
             for w in tree.children]
     words = [(w[0], w[1]) for w in full if w[0] != "N"]
@@ -181,3 +182,58 @@ def test_g1_rows_agree_with_the_lalr_parser(text):
     assert words == want and (not g or float(g) == 1.0)
     if words:
         assert len(lead) + 1 == full[0][2] or full[0][0] == "N"
+
+
+# -- LinuxCNC's deletion of blanks -----------------------------------------------------------
+
+@pytest.mark.parametrize("text, words", [
+    ("G1 X1 .5", [("G", 1.0), ("X", 1.5)]),
+    ("G 0 1 X 1 2 . 5", [("G", 1.0), ("X", 12.5)]),
+    ("g1 x -\t3", [("G", 1.0), ("X", -3.0)]),
+    ("N 1 0 G1 X1", [("N", 10.0), ("G", 1.0), ("X", 1.0)]),
+    ("G1 X1 (a  b) Y 2 ; c  d", [("G", 1.0), ("X", 1.0), ("Y", 2.0)]),
+])
+def test_blanks_outside_comments_are_deleted(text, words):
+    """rs274 reads a line with its blanks deleted (tests/gcode/ngc/blanks.ngc compares the
+    motion with it): every route gives the words of the blank-free line."""
+    assert read_line(text) == words
+
+
+def test_a_comment_still_separates_and_keeps_its_blanks():
+    with pytest.raises(LineSyntaxError) as e:
+        read_line("G1 X1 (c) .25")            # rs274: "Bad character '.' used"
+    assert e.value.column == 11 and "'.25' without a word letter" in e.value.message
+    stmt = read_line("G1 X 1 (DEBUG, a  b = #1)")
+    assert stmt.messages == [("DEBUG", " a  b = #1", 8)] and stmt.words[1][2] == 4
+
+
+def test_delete_blanks_keeps_columns():
+    bare, cols = delete_blanks(" G 1\tX1 (a b) ; x y")
+    assert bare == "G1X1(a b); x y"
+    assert [cols[k] for k in range(4)] == [1, 3, 5, 6] and cols[-1] == 19
+    assert delete_blanks("G1X1") == ("G1X1", None)
+
+
+_blank_alphabet = st.sampled_from(list("GXYZFN0123456789.-+#[]=<>abs()"))
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(_blank_alphabet, st.sampled_from(["", "", " ", "\t", "  "])),
+                max_size=16))
+def test_blanks_anywhere_outside_comments_change_nothing(chars):
+    """A line with blanks put anywhere (no comment) reads as the line without them: the fast
+    routes and the parser (the fast path stays sound under the deletion)."""
+    text = "".join(c + b for c, b in chars)
+    bare = "".join(c for c, _ in chars)
+
+    def outcome(line):
+        try:
+            return read_line(line)
+        except LineSyntaxError as exc:
+            return ("error", exc.message)
+
+    got, want = outcome(text), outcome(bare)
+    if isinstance(want, tuple) and want[0] == "error":
+        assert isinstance(got, tuple) and got[0] == "error"
+    else:
+        assert got == want

@@ -8,19 +8,21 @@ division by zero for R or I, an overflow for a G4 P dwell). Such a word is a
 
 :func:`screen_piece` runs before a piece of program text is split into rows: one C-level
 regex search per piece finds no run of digits long enough in a normal program; only the lines
-with such a run are looked at word by word (the grammar's word terminal, so digits in a
-comment do not count), and a line with an out-of-range word is blanked (reported, not run).
+with such a run are looked at word by word (the grammar's word terminal after LinuxCNC's
+deletion of blanks, so digits in a comment do not count and ``X1 234 567 890`` does), and a
+line with an out-of-range word is blanked (reported, not run).
 """
 from __future__ import annotations
 
 import re
 
 from ..errors import ProgramError
-from .syntax import word_columns
+from .syntax import delete_blanks, word_columns
 
 #: a word's value must be below 10**9 (mm, mm/min, s, degrees alike: 1000 km, 31 years)
 MAX_INTEGER_DIGITS = 9
-_LONG_RUN = re.compile(r"[0-9]{%d,}" % (MAX_INTEGER_DIGITS + 1))
+_LONG_RUN = re.compile(r"[0-9](?:[ \t]*+[0-9]){%d,}" % MAX_INTEGER_DIGITS)
+"""A run of that many digits, blanks between them allowed (LinuxCNC deletes blanks)."""
 
 
 def integer_digits(number_text: str) -> int:
@@ -39,7 +41,9 @@ def screen_piece(piece: str, base: int, name: str) -> tuple[str, list[ProgramErr
     for k, text in enumerate(lines):
         if _LONG_RUN.search(text) is None:
             continue
-        bad = [(letter, num, col) for letter, num, col in word_columns(text)
+        bare, cols = delete_blanks(text)
+        bad = [(letter, num, col if cols is None else cols[col - 1] + 1)
+               for letter, num, col in word_columns(bare)
                if integer_digits(num) > MAX_INTEGER_DIGITS]
         if bad:
             letter, num, col = bad[0]

@@ -27,7 +27,7 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
-from lark import Lark, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+from lark import Lark, Token, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from .. import grammar_text
 from .statement import MESSAGE_RE, BadNumber, statement_of
@@ -223,19 +223,56 @@ def _explain(exc: UnexpectedInput, text: str) -> LineSyntaxError:
     return LineSyntaxError(col, "syntax error")  # pragma: no cover - lark has no other kind
 
 
+@lru_cache(maxsize=1)
+def _blanks_regex() -> re.Pattern:
+    t = {d.name: d.pattern.to_regexp() for d in parser().terminals}
+    return re.compile(f"({t['COMMENT']}|{t['EOL_COMMENT']})|{t['WS']}")
+
+
+def delete_blanks(text: str) -> tuple[str, list[int] | None]:
+    """``text`` with every blank (the grammar's ``WS``) outside its comments (``COMMENT``,
+    ``EOL_COMMENT``) deleted, as LinuxCNC reads a line, and the 0-based column in ``text``
+    of each character kept (one more entry: the end); ``(text, None)`` if nothing is."""
+    kept, cols, pos = [], [], 0
+    for m in _blanks_regex().finditer(text):
+        if m.group(1) is None:
+            kept.append(text[pos:m.start()])
+            cols.extend(range(pos, m.start()))
+            pos = m.end()
+    if not kept:
+        return text, None
+    kept.append(text[pos:])
+    cols.extend(range(pos, len(text) + 1))
+    return "".join(kept), cols
+
+
+def line_tree(text: str):
+    """The LALR parse tree of one line after LinuxCNC's deletion of its blanks
+    (:func:`delete_blanks`), its tokens' columns those of ``text``. Raises
+    :class:`LineSyntaxError` (at a column of ``text``)."""
+    bare, cols = delete_blanks(text)
+    try:
+        tree = parser().parse(bare)
+    except UnexpectedInput as exc:
+        err = _explain(exc, bare)
+        if cols is not None:
+            err.column = cols[min(err.column, len(cols)) - 1] + 1
+        raise err from None
+    if cols is not None:
+        for tok in tree.scan_values(lambda v: isinstance(v, Token)):
+            tok.column = cols[tok.column - 1] + 1
+    return tree
+
+
 def parse_line_full(text: str):
-    """Parse one line with the LALR parser.
+    """Parse one line with the LALR parser (:func:`line_tree`).
 
     Returns ``WRAPPER`` for a ``%`` line, ``None`` for a block-deleted line, a plain word list
     ``[(LETTER, value)]`` (letters upper-case, values floats) when the line is only numeric
     words (and comments that are not messages), else a :class:`~.statement.Stmt`.
     Raises :class:`LineSyntaxError`.
     """
-    try:
-        tree = parser().parse(text)
-    except UnexpectedInput as exc:
-        raise _explain(exc, text) from None
-    line = tree.children[0]
+    line = line_tree(text).children[0]
     if line.data == "wrapper":
         return WRAPPER
     try:

@@ -3,7 +3,8 @@ program (Debian ``linuxcnc-uspace``: /usr/share/linuxcnc/ncfiles, /usr/share/doc
 and on tiarapost's own programs (examples/, tests/gcode/ngc).
 
 Prints: files; mill programs rs274 runs to the end (the rest excluded, with the reason, grouped);
-of those, how many tiarapost accepts (target >= 90 %), how many of the accepted match rs274
+of those, how many tiarapost accepts, of all and of those that use no feature the issue itself
+requires refused (the >= 90 % target, ``ISSUE_REFUSED``), how many of the accepted match rs274
 move for move (end points at rs274's print precision, tool axis, feed; see
 tests/gcode/rs274_oracle.py) and how many differ, and the rejected ones grouped by message.
 
@@ -27,6 +28,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import rs274_oracle as oracle  # noqa: E402
 
 ACCEPT_TARGET = 0.90
+ISSUE_REFUSED = re.compile(r"non-zero C word refused|\bG33(?:\.1)? refused|\bG76 refused|"
+                           r"\bG[78] refused|\bG38\.[2-5] refused")
+"""The refusals issue 11 itself requires (a C word ≠ 0, lathe mode G7/G8, G33/G33.1/G76
+threading, probing G38.x). The >= 90 % target counts the mill programs that use none of them
+(docs/gcode.md, "Figures"); a file rejected with one of them uses such a feature."""
 
 
 def _short(path: str) -> str:
@@ -104,13 +110,21 @@ def report(rows: list[dict], title: str, listing: bool) -> float | None:
     corpus = [r for r in rows if not r["excluded"]]
     by = collections.Counter(r["status"] for r in corpus)
     accepted = by["matched"] + by["mismatched"] + by["differs by design"]
-    share = accepted / len(corpus) if corpus else None
+    refused = [r for r in corpus if r["status"] == "rejected (unsupported)"
+               and ISSUE_REFUSED.search(r["detail"])]
+    eligible = len(corpus) - len(refused)
+    share = accepted / eligible if eligible else None
     print(f"\n## {title}\n")
     print("| | files |\n|---|---|")
     print(f"| files | {n} |")
     print(f"| rs274 runs to the end (mill programs) | {len(corpus)} |")
-    pct = f" ({100 * share:.0f} %)" if share is not None else ""
-    print(f"| tiarapost accepts | {accepted}{pct} |")
+    print(f"| … using a feature the issue requires refused (C ≠ 0, G7/G8, G33/G33.1/G76, "
+          f"G38.x), rejected naming it | {len(refused)} |")
+    pct_all = f" ({100 * accepted / len(corpus):.0f} % of all)" if corpus else ""
+    print(f"| tiarapost accepts | {accepted}{pct_all} |")
+    if share is not None:
+        print(f"| … of the {eligible} that use no refused feature (the target) | {accepted} "
+              f"({100 * share:.0f} %) |")
     print(f"| … and matches rs274 on every move | {by['matched']} "
           f"({sum(r.get('matched_moves', 0) for r in corpus if r['status'] == 'matched')} moves) |")
     print(f"| … and differs | {by['mismatched']} |")
@@ -162,9 +176,9 @@ def main() -> None:
     report(rows_o, "tiarapost's examples and tests/gcode/ngc", True)
     met = share is not None and share >= ACCEPT_TARGET and not any(
         r["status"] in ("mismatched", "crash") for r in rows_s + rows_o)
-    print(f"\ntarget (>= {ACCEPT_TARGET:.0%} of the shipped mill programs accepted, every accepted "
-          f"one matching, no traceback): {'met' if met else 'NOT met'}  "
-          f"[{time.perf_counter() - t0:.0f} s]")
+    print(f"\ntarget (>= {ACCEPT_TARGET:.0%} of the shipped mill programs that use no refused "
+          f"feature accepted, every accepted one matching, no traceback): "
+          f"{'met' if met else 'NOT met'}  [{time.perf_counter() - t0:.0f} s]")
 
 
 if __name__ == "__main__":

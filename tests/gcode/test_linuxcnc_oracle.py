@@ -1,7 +1,8 @@
 """Differential test against LinuxCNC's own interpreter (issue 11, item 3).
 
-Every shipped LinuxCNC mill program that ``rs274`` runs to the end, tiarapost's examples and
-the oracle's own programs (``tests/gcode/ngc``) are run through both; move end points (rs274's
+Every shipped LinuxCNC mill program that ``rs274`` runs to the end (a sample of them by default,
+all with ``-m slow``), tiarapost's examples, the oracle's own programs (``tests/gcode/ngc``) and
+random programs (2 seeds by default, 20 with ``-m slow``) are run through both; move end points (rs274's
 print precision: 1e-4 mm in a mm program), tool axes and feeds (relative 1e-6) must agree
 (``rs274_oracle.compare``). A file tiarapost rejects passes when the message names the
 unsupported feature (else it fails); a file it accepts and that differs fails, unless the
@@ -32,12 +33,25 @@ def _label(path: str) -> str:
 
 SHIPPED = oracle.shipped_files()
 OWN = oracle.own_files()
+SAMPLE = ("ncfiles/comp.ngc", "ncfiles/tort.ngc", "ncfiles/polar.ngc",
+          "ncfiles/useful-subroutines.ngc", "ncfiles/b-index.ngc", "ncfiles/threading.ngc",
+          "ncfiles/skeleton.ngc")
+"""The shipped files of the default run (the whole corpus is ``-m slow``): cutter compensation
+in G17 and G18, arcs and offsets, polar coordinates, subroutines, a tilt axis, a refused
+feature (G33), a difference by design (tool direction)."""
+SHIPPED_SAMPLE = [p for p in SHIPPED if p.endswith(tuple("/" + k for k in SAMPLE))]
 
 
 @pytest.fixture(scope="module", autouse=True)
 def _rs274_ahead():
-    """rs274 on every file, two at a time, before the first test needs one."""
-    oracle.prefetch(SHIPPED + OWN)
+    """rs274 on the default run's files, two at a time, before the first test needs one."""
+    oracle.prefetch(SHIPPED_SAMPLE + OWN)
+
+
+@pytest.fixture(scope="module")
+def _rs274_on_the_corpus():
+    """rs274 on every shipped file ahead (the slow whole-corpus test)."""
+    oracle.prefetch(SHIPPED)
 
 
 def _check(path: str, shipped: bool) -> None:
@@ -70,8 +84,15 @@ def _check(path: str, shipped: bool) -> None:
     assert res.matched > 0 or not run.moves
 
 
+@pytest.mark.parametrize("path", SHIPPED_SAMPLE, ids=[_label(p) for p in SHIPPED_SAMPLE])
+def test_shipped_sample_matches_rs274(path):
+    _check(path, shipped=True)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("path", SHIPPED, ids=[_label(p) for p in SHIPPED])
-def test_shipped_program_matches_rs274(path):
+def test_shipped_program_matches_rs274(path, _rs274_on_the_corpus):
+    """Every shipped file (benchmarks/ngc_corpus.py prints the table)."""
     _check(path, shipped=True)
 
 
@@ -83,6 +104,8 @@ def test_own_program_matches_rs274(path):
 def test_corpus_present():
     """The package ships its sample programs: the differential test has something to run."""
     assert len(SHIPPED) > 100, f"only {len(SHIPPED)} programs under {oracle.SHIPPED_ROOTS}"
+    assert len(SHIPPED_SAMPLE) == len(SAMPLE), sorted(set(SAMPLE) - {
+        _label(p).split("/", 1)[-1] for p in SHIPPED_SAMPLE})
 
 
 # --- the oracle itself ----------------------------------------------------------------------
@@ -222,7 +245,8 @@ def random_program(seed: int, n: int = 150, offsets: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+@pytest.mark.parametrize("seed", [1, 2] + [pytest.param(k, marks=pytest.mark.slow)
+                                          for k in range(3, 21)])
 def test_random_program_matches_rs274(seed, tmp_path):
     path = tmp_path / f"random{seed}.ngc"
     path.write_text(random_program(seed))

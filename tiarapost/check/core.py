@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import kinematics as kin
 from ..blocks import Block
+from ..blocktable import BlockTable
 from ..errors import UsageError
 from ..machine.model import Machine
 from .assemble import Collector
@@ -173,7 +174,8 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
     Parameters
     ----------
     machine : Machine
-    blocks : sequence of :class:`tiarapost.blocks.Block`
+    blocks : sequence of :class:`tiarapost.blocks.Block` (a tuple, or a
+        :class:`~tiarapost.blocktable.BlockTable` for long programs)
     options : CheckOptions, optional
 
     Returns
@@ -182,8 +184,9 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
         ``report.feasible`` / ``report.return_code``; per-block violations and margins.
     """
     opt = options or CheckOptions()
-    blocks = blocks if isinstance(blocks, (list, tuple)) else list(blocks)
-    if not all(isinstance(x, Block) for x in blocks):
+    if not isinstance(blocks, BlockTable):      # a BlockTable holds Blocks only
+        blocks = blocks if isinstance(blocks, (list, tuple)) else list(blocks)
+    if not isinstance(blocks, BlockTable) and not all(isinstance(x, Block) for x in blocks):
         raise UsageError("check_program: expected a sequence of tiarapost.blocks.Block")
     env = opt.envelope(machine)
     col = Collector(blocks, TRACE_MAX_POSES)

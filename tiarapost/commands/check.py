@@ -21,8 +21,8 @@ def add_arguments(p):
 def run(args) -> int:
     import sys
 
+    from ..blocktable import load_program_compact
     from ..check import check_program
-    from ..gcode import load_program
     from ..outputs import check_output
 
     if args.html:
@@ -30,7 +30,7 @@ def run(args) -> int:
     if args.blocks_json:
         check_output(args.blocks_json, "per-block JSON")
     m = load_machine(args)
-    program = load_program(args.program, gcode_settings(args, m.config))
+    program = load_program_compact(args.program, gcode_settings(args, m.config))
     report = check_program(m, program.blocks)
     written = []
     if args.html:

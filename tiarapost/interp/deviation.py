@@ -21,7 +21,7 @@ one. See docs/interpolation_cartesian.md §3b.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -282,7 +282,7 @@ class DeviationMeter:
     def __init__(self, machine, blocks: Iterable[Block], stored=None):
         self.machine = machine
         self.stored = stored
-        blocks = list(blocks)
+        blocks = blocks if isinstance(blocks, Sequence) else list(blocks)  # a BlockTable stays packed
         B = self.B = len(blocks)
         A0 = np.array([b.start.G for b in blocks], dtype=float).reshape(B, 3)
         A1 = np.array([b.end.G for b in blocks], dtype=float).reshape(B, 3)

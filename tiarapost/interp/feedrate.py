@@ -13,7 +13,7 @@ should look (docs/interpolation_cartesian.md §3).
 """
 from __future__ import annotations
 
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -38,7 +38,7 @@ class FeedMeter:
     :meth:`stats`. Memory: a few arrays per block."""
 
     def __init__(self, blocks: Iterable[Block], sample_period_s: float):
-        blocks = list(blocks)
+        blocks = blocks if isinstance(blocks, Sequence) else list(blocks)  # a BlockTable stays packed
         self.T = float(sample_period_s)
         self.B = len(blocks)
         self.index = np.array([b.index for b in blocks], dtype=np.int64)

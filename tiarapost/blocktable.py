@@ -1,0 +1,149 @@
+"""A long program's blocks packed in numpy arrays: a read-only sequence of :class:`Block`.
+
+``check`` and ``compile`` keep the whole program; as a tuple of :class:`Block` objects that is
+≈ 670 B a block (670 MB for 1M blocks, more than the whole stage may take, issue 14). A
+:class:`BlockTable` holds one array per field (poses as (N, 3) arrays, strings as codes into
+a table of their values), ≈ 170 B a block, and makes a :class:`Block` on access — equal,
+field for field, to the one parsed (floats are stored as the same doubles).
+:func:`load_program_compact` parses a G-code file straight into one, a batch of blocks at a
+time, so the parsed objects never exist all at once.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .blocks import Block, Pose
+
+PACK_BLOCKS = 1 << 16
+"""Blocks parsed, then packed into the arrays, at a time (bounds the Block objects alive)."""
+_FIELDS = [f.name for f in dataclasses.fields(Block)]
+_POSES = ("start", "end")
+_NUMERIC = {f.name: (np.int64 if f.type == "int" else np.float64)
+            for f in dataclasses.fields(Block) if f.type in ("int", "float")}
+_CODED = [n for n in _FIELDS if n not in _NUMERIC and n not in _POSES]
+"""Fields of any other type (strings, ``None``): a small table of the values met, and codes."""
+
+
+class BlockTable(Sequence):
+    """The blocks of a program in arrays; ``table[i]`` is a :class:`Block`, ``table[i:j]`` a
+    tuple of them. Build with :meth:`from_blocks`."""
+
+    def __init__(self, cols: dict[str, np.ndarray], values: dict[str, list]):
+        self._cols = cols
+        self._values = values
+        self._n = int(cols["index"].shape[0])
+
+    @classmethod
+    def from_blocks(cls, blocks: Iterable[Block], batch: int = PACK_BLOCKS) -> "BlockTable":
+        """Pack ``blocks`` (any iterable, consumed once), ``batch`` at a time."""
+        parts: dict[str, list] = {k: [] for k in (*_NUMERIC, *_CODED, *(
+            f"{p}.{a}" for p in _POSES for a in ("G", "n")))}
+        values = {k: [] for k in _CODED}
+        lookup: dict[str, dict] = {k: {} for k in _CODED}
+        buf: list[Block] = []
+
+        def flush():
+            for k, dt in _NUMERIC.items():
+                parts[k].append(np.array([getattr(b, k) for b in buf], dt))
+            for p in _POSES:
+                poses = [getattr(b, p) for b in buf]
+                parts[f"{p}.G"].append(np.array([q.G for q in poses], float).reshape(-1, 3))
+                parts[f"{p}.n"].append(np.array([q.n for q in poses], float).reshape(-1, 3))
+            for k in _CODED:
+                seen, vals = lookup[k], values[k]
+                codes = np.empty(len(buf), np.int32)
+                for j, b in enumerate(buf):
+                    v = getattr(b, k)
+                    c = seen.get(v)
+                    if c is None:
+                        c = seen[v] = len(vals)
+                        vals.append(v)
+                    codes[j] = c
+                parts[k].append(codes)
+            buf.clear()
+
+        for b in blocks:
+            buf.append(b)
+            if len(buf) >= batch:
+                flush()
+        if buf:
+            flush()
+        cols = {}
+        for k, p in parts.items():
+            if p:
+                cols[k] = np.concatenate(p)
+            else:
+                cols[k] = np.empty((0, 3) if "." in k else 0,
+                                   _NUMERIC.get(k, np.float64 if "." in k else np.int32))
+            p.clear()
+        return cls(cols, values)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def column(self, name: str) -> np.ndarray:
+        """One field of every block: a numeric field's array, ``"start.G"`` … ``"end.n"``
+        (N, 3), or a coded field's values as an object array."""
+        if name in self._values:
+            return np.asarray(self._values[name], dtype=object)[self._cols[name]]
+        return self._cols[name]
+
+    def length_mm(self) -> np.ndarray:
+        """Every block's tool-tip length (mm), as :attr:`Block.length_mm`."""
+        d = self._cols["end.G"] - self._cols["start.G"]
+        return np.sqrt(np.einsum("ij,ij->i", d, d))
+
+    def _make(self, lo: int, hi: int) -> list[Block]:
+        c = self._cols
+        cols = {k: c[k][lo:hi].tolist() for k in _NUMERIC}
+        for k in _CODED:
+            vals = self._values[k]
+            cols[k] = [vals[i] for i in c[k][lo:hi].tolist()]
+        poses = {p: [Pose(tuple(g), tuple(n)) for g, n in zip(c[f"{p}.G"][lo:hi].tolist(),
+                                                               c[f"{p}.n"][lo:hi].tolist())]
+                 for p in _POSES}
+        cols.update(poses)
+        names = list(cols)
+        return [Block(**dict(zip(names, row))) for row in zip(*(cols[k] for k in names))]
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            lo, hi, step = i.indices(self._n)
+            if step != 1:
+                return tuple(self[j] for j in range(lo, hi, step))
+            return tuple(self._make(lo, hi)) if hi > lo else ()
+        i = int(i)
+        if i < 0:
+            i += self._n
+        if not 0 <= i < self._n:
+            raise IndexError("block index out of range")
+        return self._make(i, i + 1)[0]
+
+    def __iter__(self):
+        for lo in range(0, self._n, 4096):
+            yield from self._make(lo, min(lo + 4096, self._n))
+
+
+def load_program_compact(path, settings=None):
+    """:func:`tiarapost.gcode.load_program` with the blocks as a :class:`BlockTable`, parsed
+    and packed a batch at a time (a thesis CSV is small: parsed whole, then packed)."""
+    from .gcode import Program, load_program
+    from .gcode import program as gp
+
+    if str(path).lower().endswith(".csv") or not Path(path).is_file():
+        prog = load_program(path, settings)      # its errors, as they are
+        return Program(BlockTable.from_blocks(prog.blocks), prog.name, prog.source_sha256)
+    digest = hashlib.sha256()
+    name = str(path)
+    try:
+        with gp._gc_paused():
+            table = BlockTable.from_blocks(gp._blocks_of_texts(
+                gp._read_pieces(Path(path), digest), settings, name, Path(path), None))
+    except OSError:
+        return load_program(path, settings)      # the parser's own error for an unreadable file
+    return Program(table, name, digest.hexdigest())

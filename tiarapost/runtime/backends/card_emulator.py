@@ -22,11 +22,15 @@ Modelled (thesis wording in brackets):
   and fault input pins (Appendix B wiring) and the index pulses. So the driver — init,
   homing on switch + index, play — runs end to end against the emulator.
 
-``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove the init sequence never releases the brakes. A word
+``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove
+the init sequence never releases the brakes (kept as flat integers: a list of tuples that grows
+by 18 a cycle made Python's garbage collector run every ~40 cycles, in the loop). A word
 access is the two byte accesses at ``addr`` and ``addr + 1``, low byte first (the counter pairs
 and the DACs are read and written by word).
 """
 from __future__ import annotations
+
+from array import array
 
 from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_MASTER_RESET, CMD_QUAD_X4, CMD_RESET_ADDR,
                   CMD_RESET_CNT, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0, DAC_ZERO, IDL, IDLEN,
@@ -62,11 +66,16 @@ class CardEmulator:
         self._sig = 0
         self.index_enable = 0
         self.index_latch = 0
-        self.writes: list[tuple[int, int, bool]] = []
+        self._writes = array("q")   # addr, value, hold, addr, value, hold, ...
         self.machine = machine
         self._hold = True   # brakes_hold(), kept current by every write that can change it
         if machine is not None:
             self._sense()
+
+    @property
+    def writes(self) -> list[tuple[int, int, bool]]:
+        w = self._writes
+        return list(zip(w[0::3], w[1::3], map(bool, w[2::3])))
 
     # --- the machine behind the card ------------------------------------------------------
     def advance(self, dt_s: float) -> None:
@@ -157,7 +166,7 @@ class CardEmulator:
         elif a == IDLEN:
             self.index_enable = value
             self.index_latch &= value          # disarming clears the latch
-        self.writes.append((a, value, self._hold))
+        self._writes.extend((a, value, self._hold))
 
     def inw(self, addr: int) -> int:
         a = addr - self.base
@@ -173,7 +182,7 @@ class CardEmulator:
         a = addr - self.base
         if DAC_0 <= a < DAC_0 + 16 and (a - DAC_0) % 2 == 0:
             self.dac[(a - DAC_0) // 2] = value & 0x1FFF
-            self.writes.append((a, value & 0xFFFF, self._hold))
+            self._writes.extend((a, value & 0xFFFF, self._hold))
             return
         ch = _CNT_C_PAIR.get(a)
         if ch is None:
@@ -183,8 +192,7 @@ class CardEmulator:
         lo, hi = value & 0xFF, (value >> 8) & 0xFF   # two counter commands: D0 unchanged
         self._counter_cmd(ch, lo)
         self._counter_cmd(ch + 1, hi)
-        self.writes.append((a, lo, self._hold))
-        self.writes.append((a + 1, hi, self._hold))
+        self._writes.extend((a, lo, self._hold, a + 1, hi, self._hold))
 
     def _counter_cmd(self, ch: int, cmd: int) -> None:
         if cmd == CMD_LATCH:   # the two commands of every cycle first

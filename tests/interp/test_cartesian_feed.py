@@ -178,3 +178,21 @@ def test_collinear_blocks_between_stops_are_one_s_curve():
     assert abs(ci10.summary.duration_s - ci1.summary.duration_s) < 1e-3
     ci_w, s_w = run(ten, window_mm=25.0)
     np.testing.assert_allclose(s_w["position"], s10["position"], rtol=0, atol=1e-9)
+
+
+def test_random_sharp_moves_at_the_stop_and_go_optimum():
+    """Random 0.2–2 mm moves in random 3-D directions, G64 P0.01 (issue 12's random program,
+    shortened): within P on every sample and within the peaks, and within 6 % of joint mode's
+    G61 time — the jerk-limited rest-to-rest optimum on the same moves, the fastest a motion
+    that stops at the sharp corners can be. (Joint mode's G64 is faster only by cutting the
+    corners by up to 25 × P: benchmarks/cam/random_moves.py, docs/interpolation_cartesian.md.)"""
+    rng = np.random.default_rng(11)
+    d = rng.normal(size=(80, 3))
+    steps = d / np.linalg.norm(d, axis=1)[:, None] * rng.uniform(0.2, 2.0, (80, 1))
+    pts = np.array([0.0, 0.0, 2064.0]) + np.r_[np.zeros((1, 3)), np.cumsum(steps, axis=0)]
+    blocks = polyline(pts, 50.0, tol=0.01)
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    assert fk_deviation(s, blocks).max() <= 0.01
+    g61 = joint_duration([replace(b, blend="exact") for b in blocks])
+    assert ci.summary.duration_s <= 1.06 * g61

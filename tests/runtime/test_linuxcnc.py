@@ -330,3 +330,24 @@ def test_hal_attach_plays_and_leaves_the_users_hal_safe(tmp_path, short, machine
             [0.0] * 6
     finally:
         user.close()
+
+
+def test_a_stream_with_a_gap_is_refused_before_hal_starts(machine, monkeypatch):
+    """The rows file is written whole before HAL starts: a missing sample is a refusal with
+    nothing started (no halcmd run, no HAL instance), not a stop in the middle of the run."""
+    from tiarapost.commands._runtime import drive
+    from tiarapost.runtime import RuntimeConfig
+    from tiarapost.runtime.linuxcnc import HalBackend, play_on_hal
+
+    pos = 100.0 + at_rest_shape(np.arange(2000) * T, 1.0)[:, None] * AMP
+    chunks = _chunks(pos)
+    del chunks[2]   # samples 1000-1499
+    session = HalSession("never-loaded.hal")
+    monkeypatch.setattr(session, "start", lambda: pytest.fail("HAL started"))
+    monkeypatch.setattr(session, "cmd", lambda *a, **k: pytest.fail("halcmd run"))
+    backend = HalBackend(session)
+    rc = RuntimeConfig(stroke_mm=tuple(machine.stroke))
+    res = drive(backend, lambda stop: play_on_hal(backend, stop, machine, rc, chunks[0],
+                                                  iter(chunks), expected=len(pos)))
+    assert res.refused and "sample 1000 missing" in res.refused and res.cycles == 0
+    assert not os.path.exists(backend.workdir)

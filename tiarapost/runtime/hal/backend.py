@@ -89,6 +89,8 @@ class HalBackend:
         return self.stop_proc.stdin.fileno()
 
     def _stop(self, *_):
+        if not self.session.live:   # nothing started or attached yet: nothing to stop
+            return
         if self.stop_proc is not None and self.stop_proc.poll() is None:
             try:
                 os.write(self.stop_proc.stdin.fileno(), b"sets tiara-stop-request TRUE\n")

@@ -99,6 +99,7 @@ class HalSession:
         self.mode = "attached" if attach else None
         self._dir = self._holder = None
         self._started = False
+        self.live = False   # started or attached: HAL commands reach this instance
 
     # --- life cycle --------------------------------------------------------------------------
     def start(self) -> None:
@@ -110,6 +111,7 @@ class HalSession:
             if "tiara-enable" not in out:
                 raise RuntimeFault("--hal-attach: no running HAL instance with the tiara-* "
                                    "signals (load the tiarapost hal-config file first)")
+            self.live = True
             return
         self._dir = tempfile.mkdtemp(prefix="tiarapost-hal-")
         fifo = os.path.join(self._dir, "rtapi_fifo")
@@ -122,7 +124,7 @@ class HalSession:
         if not self.prefix and hal_processes():
             raise RuntimeFault("a HAL instance is already running (rtapi_app): use --hal-attach "
                                "to play on it, or stop it (halrun -U)")
-        self._started = True
+        self._started = self.live = True
         argv = ["halcmd"] + (["-i", self.ini] if self.ini else []) + ["-f", self.hal]
         # the output goes to a file: rtapi_app, started by halcmd, keeps inherited pipes open
         with open(os.path.join(self._dir, "load.log"), "w+b") as out:
@@ -160,6 +162,7 @@ class HalSession:
 
     def close(self) -> None:
         """Stop the thread and end everything this session started (idempotent)."""
+        self.live = False
         if not self._started:
             return
         self._started = False

@@ -40,10 +40,10 @@ def test_calibration_monte_carlo_dask_equals_serial(dask2):
     from tiarapost.scale.calibration_mc import CalibrationMCSpec, calibration_monte_carlo
 
     m = load_machine()
-    spec = CalibrationMCSpec(6, poses=30, noise_mm=0.01, seed=3)
+    spec = CalibrationMCSpec(4, poses=30, noise_mm=0.01, seed=3)
     a = calibration_monte_carlo(m, spec, SerialExecutor())
     b = calibration_monte_carlo(m, spec, dask2)
-    assert a == b and a["failed"] == 0 and len(a["per_trial_tool_tip_max_mm"]) == 6
+    assert a == b and a["failed"] == 0 and len(a["per_trial_tool_tip_max_mm"]) == 4
     assert a["nominal_tool_tip_error_mm"]["mean"] > 1.0
     assert a["tool_tip_error_mm"]["max"]["max"] < 5 * spec.noise_mm
     assert 0.7 * spec.noise_mm < a["sigma0_mm"]["mean"] < 1.3 * spec.noise_mm

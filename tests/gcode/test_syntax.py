@@ -214,7 +214,7 @@ def test_delete_blanks_keeps_columns():
     assert delete_blanks("G1X1") == ("G1X1", None)
 
 
-_blank_alphabet = st.sampled_from(list("GXYZFN0123456789.-+#[]=<>abs()"))
+_blank_alphabet = st.sampled_from(list("GXYZFNo0123456789.-+#[]=<>abs()"))
 
 
 @hsettings(max_examples=300, deadline=None)
@@ -223,14 +223,29 @@ _blank_alphabet = st.sampled_from(list("GXYZFN0123456789.-+#[]=<>abs()"))
 def test_blanks_anywhere_outside_comments_change_nothing(chars):
     """A line with blanks put anywhere (no comment) reads as the line without them: the fast
     routes and the parser (the fast path stays sound under the deletion)."""
+    from tiarapost.gcode.statement import Stmt
+
     text = "".join(c + b for c, b in chars)
     bare = "".join(c for c, _ in chars)
 
+    def tree(v):               # a value tree without its columns (they are the line's own)
+        if v.__class__ is not tuple:
+            return v
+        kind = v[0]
+        keep = {"op": 4, "#": 2, "<": 2, "f": 3, "atan": 3}.get(kind, len(v))
+        return tuple(tree(x) for x in v[:keep])
+
     def outcome(line):
         try:
-            return read_line(line)
+            got = read_line(line)
         except LineSyntaxError as exc:
             return ("error", exc.message)
+        if isinstance(got, Stmt):
+            return ([(w[0], tree(w[1])) for w in got.words],
+                    [(tree(a[0]), tree(a[1])) for a in got.assigns],
+                    got.oword and (got.oword.name, got.oword.keyword,
+                                   [tree(a) for a in got.oword.args]))
+        return got
 
     got, want = outcome(text), outcome(bare)
     if isinstance(want, tuple) and want[0] == "error":

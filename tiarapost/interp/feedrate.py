@@ -13,11 +13,13 @@ should look (docs/interpolation_cartesian.md §3).
 """
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from collections.abc import Sequence
+from typing import Iterable
 
 import numpy as np
 
 from ..blocks import Block
+from ..blocktable import BlockTable
 from ..samples import SampleChunk
 
 #: a sample is slow below this fraction of its block's programmed feed
@@ -79,6 +81,19 @@ class FeedMeter:
                 "slow_warning_above": SLOW_TIME_FRACTION}
 
 
+def block_limiters_codes(timings) -> tuple[np.ndarray, list] | None:
+    """``(codes, names)``: :func:`block_limiters` as an index per block into ``names`` (the
+    last name is ``None``, for no motion)."""
+    from . import base
+
+    codes = getattr(timings, "limiter", None) if timings is not None else None
+    names = getattr(base, "LIMITERS", None)
+    if codes is None or names is None:
+        return None
+    c = np.asarray(codes, np.int64)
+    return np.where((c >= 0) & (c < len(names)), c, len(names)), [*names, None]
+
+
 def block_limiters(timings) -> list | None:
     """The interpolator's per-block "what limited the feed" record, as names, if it keeps one:
     ``BlockTimings.limiter`` codes into ``interp.base.LIMITERS`` (−1: no motion → None)."""
@@ -91,26 +106,81 @@ def block_limiters(timings) -> list | None:
     return [names[int(c)] if 0 <= int(c) < len(names) else None for c in codes]
 
 
-def block_feeds(summary, blocks: Iterable[Block]) -> list[dict]:
+class BlockFeeds(Sequence):
+    """Per-block feed rows (see :func:`block_feeds`) kept as arrays; a row (a dict) is made
+    on access, so a 1M-block program holds no million dicts (issue 14)."""
+
+    def __init__(self, columns: dict[str, np.ndarray], limiters: list | None = None):
+        self._c = columns
+        self._lim = limiters
+        self._n = int(columns["index"].shape[0])
+
+    def __len__(self) -> int:
+        return self._n
+
+    def __getitem__(self, r):
+        if isinstance(r, slice):
+            return [self[j] for j in range(*r.indices(self._n))]
+        c = self._c
+        ratio = float(c["feed_ratio"][r])
+        d = {"index": int(c["index"][r]), "line": int(c["line"][r]),
+             "feed_mm_s": float(c["feed_mm_s"][r]),
+             "feed_achieved_mm_s": float(c["feed_achieved_mm_s"][r]),
+             "t_m_s": float(c["t_m_s"][r]), "feed_ratio": None if np.isnan(ratio) else ratio}
+        if self._lim is not None:
+            d["limited_by"] = self._lim[int(c["limiter"][r])]
+        return d
+
+    def __eq__(self, other):
+        return isinstance(other, Sequence) and list(self) == list(other)
+
+    def columns(self):
+        """The rows as columns, one at a time: ``(name, JSON-ready list)`` pairs (``None`` for
+        a missing ratio or limit)."""
+        for k in ("index", "line", "feed_mm_s", "feed_achieved_mm_s", "t_m_s"):
+            yield k, self._c[k].tolist()
+        yield "feed_ratio", [None if x != x else x for x in self._c["feed_ratio"].tolist()]
+        if self._lim is not None:
+            lim = self._lim
+            yield "limited_by", [lim[i] for i in self._c["limiter"].tolist()]
+
+
+def block_feeds(summary, blocks: Iterable[Block]) -> BlockFeeds:
     """Per block: index, line, programmed and achieved feed (mm/s), their ratio (feed moves
     only, else None), move time (s) and, when the interpolator reports it, what limited the
-    feed."""
+    feed (a :class:`BlockFeeds` sequence of dicts)."""
+    empty = {k: np.zeros(0) for k in ("index", "line", "feed_mm_s", "feed_achieved_mm_s",
+                                      "t_m_s", "feed_ratio")}
     if summary is None:
-        return []
+        return BlockFeeds(empty)
     bt = summary.blocks
-    kinds = {b.index: (b.kind in FEED_KINDS and b.length_mm > MIN_FEED_MOVE_MM)
-             for b in blocks}
-    lim = block_limiters(bt)
-    out = []
-    for r, (i, ln, f, fa, tm) in enumerate(zip(bt.index, bt.line, bt.feed_mm_s,
-                                               bt.feed_achieved_mm_s, bt.t_m_s)):
-        d = {"index": int(i), "line": int(ln), "feed_mm_s": float(f),
-             "feed_achieved_mm_s": float(fa), "t_m_s": float(tm),
-             "feed_ratio": float(fa / f) if kinds.get(int(i)) and f > 0 and tm > 0 else None}
-        if lim is not None:
-            d["limited_by"] = lim[r]
-        out.append(d)
-    return out
+    idx = np.asarray(bt.index, np.int64)
+    if isinstance(blocks, BlockTable):     # its columns, no Block objects
+        b_index = blocks.column("index")
+        b_feed = (np.isin(blocks.column("kind"), list(FEED_KINDS))
+                  & (blocks.length_mm() > MIN_FEED_MOVE_MM))
+    else:
+        blocks = list(blocks)
+        b_index = np.array([b.index for b in blocks], np.int64)
+        b_feed = np.array([b.kind in FEED_KINDS and b.length_mm > MIN_FEED_MOVE_MM
+                           for b in blocks], bool)
+    order = np.argsort(b_index, kind="stable")
+    pos = np.clip(np.searchsorted(b_index[order], idx), 0, max(len(b_index) - 1, 0))
+    is_feed = (np.zeros(idx.shape, bool) if not len(b_index) else
+               (b_index[order][pos] == idx) & b_feed[order][pos])
+    f = np.asarray(bt.feed_mm_s, float)
+    fa = np.asarray(bt.feed_achieved_mm_s, float)
+    tm = np.asarray(bt.t_m_s, float)
+    ok = is_feed & (f > 0) & (tm > 0)
+    ratio = np.full(idx.shape, np.nan)
+    np.divide(fa, f, out=ratio, where=ok)
+    cols = {"index": idx, "line": np.asarray(bt.line, np.int64), "feed_mm_s": f,
+            "feed_achieved_mm_s": fa, "t_m_s": tm, "feed_ratio": ratio}
+    lim = block_limiters_codes(bt)
+    if lim is None:
+        return BlockFeeds(cols)
+    cols["limiter"], names = lim
+    return BlockFeeds(cols, names)
 
 
 def slow_warnings(stats: dict, feeds: list[dict]) -> tuple[str, ...]:

@@ -148,7 +148,11 @@ class StreamReader:
             try:
                 rec = _record_at(self._src, m.offset, m.length, Opcode.METADATA, Metadata,
                                  self.layout)
-                return {k: json.loads(v) for k, v in rec.metadata.items()}
+                out = {k: json.loads(v) for k, v in rec.metadata.items()}
+                for k in S.PER_BLOCK_KEYS:      # stored as columns (schema._columns_json)
+                    if isinstance(out.get(k), dict):
+                        out[k] = S.rows_from_columns(out[k])
+                return out
             except StreamError as exc:
                 raise StreamError(f"{self.path}: per-block metadata: {exc}") from None
             except (MALFORMED, ValueError) as exc:

@@ -174,12 +174,31 @@ def quantize(x: np.ndarray, field: str) -> np.ndarray:
     return np.round(np.asarray(x, dtype=float) / q) * q
 
 
+def _columns_json(rows) -> str:
+    """Per-block rows (dicts; or an object whose ``columns()`` yields ``(name, list)`` pairs)
+    as one JSON object of columns, ``{"index": [...], "line": [...], ...}``, built a column at
+    a time (≈ 80 MB of text for 1M blocks, no million dicts)."""
+    if hasattr(rows, "columns"):
+        cols = rows.columns()
+    else:
+        rows = list(rows)
+        names = list(dict.fromkeys(k for r in rows for k in r))
+        cols = ((k, [r.get(k) for r in rows]) for k in names)
+    return "{" + ", ".join(f"{json.dumps(k)}: {json.dumps(v, default=_json_default)}"
+                           for k, v in cols) + "}"
+
+
+def rows_from_columns(doc: dict) -> list[dict]:
+    """Inverse of :func:`_columns_json` (after ``json.loads``): the list of row dicts."""
+    names = list(doc)
+    return [dict(zip(names, vals)) for vals in zip(*(doc[k] for k in names))]
+
+
 def split_per_block(extra: dict) -> tuple[dict, dict[str, str]]:
     """(``extra`` without its per-block lists, those lists as the :data:`BLOCKS_NAME` record's
     string map: key → JSON, ``deviation.`` prefixed for the deviation's)."""
     extra = dict(extra)
-    out = {k: json.dumps(extra.pop(k), default=_json_default)
-           for k in PER_BLOCK_KEYS if k in extra}
+    out = {k: _columns_json(extra.pop(k)) for k in PER_BLOCK_KEYS if k in extra}
     dev = extra.get("deviation")
     if isinstance(dev, dict):
         dev = dict(dev)

@@ -238,6 +238,24 @@ class _StreamWriter:
         self.t_end = max(self.t_end, t_last)
 
 
+def _write_big_metadata(out: _Output, name: str, values: dict[str, str]) -> int:
+    """A Metadata record (opcode 0x0C: name, then the string map) written value by value:
+    the per-block record of a 1M-block program is ≈ 80 MB of JSON, which ``Metadata.write``
+    would hold twice more (its record buffer and the bytes of it). Returns the record's length
+    (the reader parses it with the library's ``Metadata.read``)."""
+    enc_name = name.encode()
+    sizes = {k: len(k.encode()) + len(v.encode()) + 8 for k, v in values.items()}
+    map_len = sum(sizes.values())
+    body = 4 + len(enc_name) + 4 + map_len
+    out.write(struct.pack("<BQI", Opcode.METADATA, body, len(enc_name)) + enc_name
+              + struct.pack("<I", map_len))
+    for k, v in values.items():
+        kb, vb = k.encode(), v.encode()
+        out.write(struct.pack("<I", len(kb)) + kb + struct.pack("<I", len(vb)))
+        out.write(vb)
+    return 9 + body
+
+
 def _compressor(name: str, level: int):
     """``(mcap compression name, bytes -> bytes)`` for ``"zstd"`` (default), ``"lz4"``, ``"none"``."""
     if name == "zstd":
@@ -352,9 +370,8 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
     per_block = S.split_per_block(meta.extra)[1]
     if per_block:
         offset = out.pos
-        rec = _record(Metadata(name=S.BLOCKS_NAME, metadata=per_block))
-        out.write(rec)
-        metadata.append(MetadataIndex(offset=offset, length=len(rec), name=S.BLOCKS_NAME))
+        length = _write_big_metadata(out, S.BLOCKS_NAME, per_block)
+        metadata.append(MetadataIndex(offset=offset, length=length, name=S.BLOCKS_NAME))
     if program_text is not None:
         att = Attachment(create_time=0, log_time=0, name=meta.program_name or "program",
                          media_type=S.ATTACHMENT_MEDIA_TYPE, data=bytes(program_text))

@@ -350,6 +350,25 @@ class DeviationMeter:
                                                                 self.AB[:, c], self.inv_L2[c]))
         return d
 
+    def _deviation_bounds(self, est, bi, m, start, runs):
+        """Lower and upper bounds (N,) of every sample's deviation from the estimates ``est``
+        (3, N) and their error bounds ``m``. The own segment's distance bounds the nearest
+        (:meth:`_distance`) from above, so the neighbours' segments are measured only where
+        that upper bound reaches the run's lower bound found at the run's farthest sample
+        (``start``/``runs``: runs of consecutive samples of one block); elsewhere the lower
+        bound is 0 (such a sample is below the run's maximum)."""
+        d = _segment_distance(est, self.A0[:, bi], self.AB[:, bi], self.inv_L2[bi])
+        top = np.flatnonzero(d == np.repeat(np.maximum.reduceat(d, start), runs))
+        lower = np.full(len(d), -np.inf)
+        lower[top] = self._distance(est[:, top], bi[top]) - m[top]
+        lo = np.repeat(np.fmax.reduceat(lower, start), runs)
+        lower[:] = 0.0
+        full = np.flatnonzero(~(d + m < lo))
+        if full.size:
+            d[full] = self._distance(est[:, full], bi[full])
+            lower[full] = d[full] - m[full]
+        return lower, d + m
+
     def _add(self, P, G, n, blk, k0, step) -> None:
         """Every sample's deviation is estimated from one chord-Newton step with an error
         bound; the samples whose bound lets them reach their run's maximum (a run: consecutive
@@ -364,25 +383,29 @@ class DeviationMeter:
         bi = self.order[j]
         with np.errstate(all="ignore"):
             est, bound, res0 = _chord_estimate(self.machine, P, G, n)
-            d_est = self._distance(est, bi)
         m = bound + ON_SEGMENT_MM           # the threshold's jump in _distance included
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         runs = np.diff(np.r_[start, len(bi)])
-        lo = np.fmax.reduceat(np.where(np.isfinite(m), d_est - m, np.nan), start)
-        cand = ~(d_est + m < np.repeat(lo, runs))                      # NaN: a candidate
+        with np.errstate(all="ignore"):
+            lower, upper = self._deviation_bounds(est, bi, m, start, runs)
+        lo = np.fmax.reduceat(np.where(np.isfinite(m), lower, np.nan), start)
+        cand = np.flatnonzero(~(upper < np.repeat(lo, runs)))           # NaN: a candidate
         # a sample identical to the one before it (at rest) has its deviation: solved once
-        same = np.r_[False, (bi[1:] == bi[:-1]) & (P[1:] == P[:-1]).all(axis=1)
-                     & (G[1:] == G[:-1]).all(axis=1) & (n[1:] == n[:-1]).all(axis=1)]
-        solve = np.flatnonzero(cand & ~same)
+        # (identical samples of one block are candidates alike)
+        prev = np.maximum(cand - 1, 0)
+        same = (cand > 0) & (bi[cand] == bi[prev]) & (P[cand] == P[prev]).all(axis=1) \
+            & (G[cand] == G[prev]).all(axis=1) & (n[cand] == n[prev]).all(axis=1)
+        solve = cand[~same]
         self.newton += int(np.sum(~(res0 <= FK_EXACT_MM)))
         self.exact += int(solve.size)
         tip, ok_s = self._fk_tip(P[solve], G[solve], n[solve])
-        d = np.maximum(d_est - m, 0.0)       # below their run's maximum: never reported
+        d = np.maximum(lower, 0.0)           # below their run's maximum: never reported
         d[solve] = np.where(ok_s, self._distance(tip.T, bi[solve]), 0.0)
         ok = np.ones(len(P), dtype=bool)
         ok[solve] = ok_s
-        first = np.maximum.accumulate(np.where(same, 0, np.arange(len(P))))
-        d, ok = np.where(same, d[first], d), ok[first]
+        if same.any():
+            src = cand[np.maximum.accumulate(np.where(same, 0, np.arange(len(cand))))]
+            d[cand[same]], ok[cand[same]] = d[src[same]], ok[src[same]]
         self.bad += int(np.sum(~ok))
         self.count += len(P)
         # per-block maxima over runs of equal block (samples arrive in block order)

@@ -5,8 +5,8 @@ import pytest
 from cartesian_helpers import machine, polyline
 
 from tiarapost import kinematics as kin
-from tiarapost.interp.deviation import (FK_EXACT_MM, DeviationMeter, leg_residual_mm,
-                                        path_deviation)
+from tiarapost.interp._fk import FK_EXACT_MM, chord_estimate, leg_residual_mm
+from tiarapost.interp.deviation import DeviationMeter, path_deviation
 from tiarapost.samples import SampleChunk
 from tiarapost.stream import schema as S
 
@@ -107,8 +107,6 @@ def test_chord_estimate_bound_holds_and_maxima_are_exact(off_mm):
     (quantisation-like, joint-mode-like offsets), and the meter's per-block maxima and overall
     maximum equal brute-force FK of every sample although only a few samples are solved
     exactly."""
-    from tiarapost.interp.deviation import _chord_estimate
-
     rng = np.random.default_rng(7)
     N = 3000
     s = np.linspace(0.0, 1.0, N)
@@ -119,7 +117,7 @@ def test_chord_estimate_bound_holds_and_maxima_are_exact(off_mm):
     G_cmd = G + off_mm * np.c_[np.sin(40 * s), np.cos(29 * s), np.sin(17 * s)]
     q = q + rng.uniform(-0.5, 0.5, q.shape) * min(off_mm, 1e-4)
     tip = kin.forward(machine(), q, G_cmd, n).G
-    est, bound, _ = _chord_estimate(machine(), q, G_cmd, n)
+    est, bound, _ = chord_estimate(machine(), q, G_cmd, n)
     err = np.linalg.norm(est.T - tip, axis=1)
     assert np.all(np.isfinite(bound)) and np.all(err <= bound)
     pts = np.c_[np.linspace(-100, 100, 41), np.zeros(41), np.full(41, 2064.0)]

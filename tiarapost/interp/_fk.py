@@ -1,0 +1,181 @@
+"""Batched forward kinematics for the deviation meter (:mod:`.deviation`): leg vectors of
+many poses at once, a chord-Newton estimate of every sample with a bound on its error, and the
+exact Newton for the few samples that need it. Arrays are axis-major (coordinate, sample).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: leg-length residual (mm) of the commanded pose under which it is taken as the FK solution
+FK_EXACT_MM = 1e-9
+#: undamped Newton steps tried from the commanded pose before the damped solver
+FK_NEWTON_ITER = 4
+#: the chord-Newton estimate of every sample inverts the leg Jacobian once per this many samples
+CHORD_GROUP = 32
+#: factor on the anchor's ‖J⁻¹‖ for the Jacobians between an estimate and its FK solution
+#: (the group moves ≤ 32 × 0.3 ms × 600 mm/s ≈ 6 mm; ‖J⁻¹‖ changes by far less than 2×)
+CHORD_JINV_SAFETY = 2.0
+#: relative round-off of the chord step's J_a Δ = −f (taken into the bound)
+CHORD_ROUND_OFF = 1e-12
+
+
+def _commanded_rotation(n: np.ndarray) -> list:
+    """Eq 3.20's rotation of unit tool axes n (N, 3) as a 3 × 3 nested list of (N,) arrays."""
+    from ..machine.chain import Z_ANTIPODE_MIN
+
+    zx, zy = n[:, 0], n[:, 1]
+    zz = np.maximum(n[:, 2], -1.0 + Z_ANTIPODE_MIN)
+    k = 1.0 / (1.0 + zz)
+    return [[zy * zy * k + zz, -zx * zy * k, zx], [-zx * zy * k, zx * zx * k + zz, zy],
+            [-zx, -zy, zz]]
+
+
+def _pose_matrix(G: np.ndarray, n: np.ndarray, slides: np.ndarray, width: int) -> np.ndarray:
+    """X (19, width ≥ N): per sample G (3), eq 3.20's R(n) row-major (9), the slides λ (6) and 1;
+    columns past N copy the last sample."""
+    N = len(G)
+    X = np.empty((19, width))
+    X[:3, :N] = G.T
+    _set_rotation(X, _commanded_rotation(n), N)
+    X[12:18, :N] = slides.T
+    X[18] = 1.0
+    X[:18, N:] = X[:18, N - 1:N]
+    return X
+
+
+def _set_rotation(X: np.ndarray, R: list, N: int) -> None:
+    for a in range(3):
+        for b in range(3):
+            X[3 + 3 * a + b, :N] = R[a][b]
+
+
+def _rotation(X: np.ndarray) -> list:
+    return [[X[3 + 3 * a + b] for b in range(3)] for a in range(3)]
+
+
+def _leg_lengths(machine, X):
+    """Leg vectors d = G + R·P_G,i − F_l,i − λ_i U_i (3, 6, N) and lengths (6, N) of the poses
+    and slides stacked in X (19, N): G (3), R row-major (9), λ (6), 1. In place, no BLAS (its
+    threads stall on a loaded machine: mean 17× the best time measured)."""
+    P, U, F = machine.P_G, machine.U, machine.F_l
+    d = np.empty((3, 6, X.shape[1]))
+    lam = X[12:18]
+    for a in range(3):
+        o = d[a]
+        np.multiply(X[3 + 3 * a][None], P[:, 0:1], out=o)
+        o += X[4 + 3 * a][None] * P[:, 1:2]
+        o += X[5 + 3 * a][None] * P[:, 2:3]
+        o += X[a][None] - F[:, a:a + 1]
+        o -= lam * U[:, a:a + 1]
+    return d, np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+
+
+def _jacobian(machine, X, d, ln) -> np.ndarray:
+    """Leg-residual Jacobian (N, leg, unknown) of the poses X with leg vectors d and lengths
+    ln: rows [u_i, r_i × u_i], u_i = d_i / |d_i|, r_i = R·P_G,i; unknowns δG and δω
+    (R ← exp([δω]) R)."""
+    u = d / ln
+    r = np.einsum("abn,ib->ain", X[3:12].reshape(3, 3, -1), machine.P_G)
+    return np.concatenate([u, np.cross(r, u, axis=0)]).transpose(2, 1, 0)
+
+
+def leg_residual_mm(machine, slides: np.ndarray, G: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """max_i | |P_i(G, n) − S_i(λ)| − L_i | (N,): how far the pose (G, n) with eq 3.20's
+    orientation is from being the forward kinematics of ``slides``. ``n`` must be unit vectors
+    (a non-unit n only makes the residual larger)."""
+    ln = _leg_lengths(machine, _pose_matrix(G, n, slides, len(G)))[1]
+    return np.max(np.abs(ln - machine.L[:, None]), axis=0)
+
+
+def _rotate(R: list, w: np.ndarray) -> list:
+    """exp([w]) · R for rotation vectors w (3, N) and R a 3 × 3 nested list of (N,) arrays."""
+    wx, wy, wz = w[0], w[1], w[2]
+    th2 = wx * wx + wy * wy + wz * wz
+    th = np.sqrt(th2)
+    small = th < 1e-4
+    s = np.where(small, 1.0 - th2 / 6.0, np.sin(th) / np.where(small, 1.0, th))
+    c = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(th)) / np.where(small, 1.0, th2))
+    E = [[1 - c * (wy * wy + wz * wz), -s * wz + c * wx * wy, s * wy + c * wx * wz],
+         [s * wz + c * wx * wy, 1 - c * (wx * wx + wz * wz), -s * wx + c * wy * wz],
+         [-s * wy + c * wx * wz, s * wx + c * wy * wz, 1 - c * (wx * wx + wy * wy)]]
+    return [[E[a][0] * R[0][b] + E[a][1] * R[1][b] + E[a][2] * R[2][b] for b in range(3)]
+            for a in range(3)]
+
+
+def newton_tip(machine, slides, G, n):
+    """Undamped Newton on eq 6.2 from the commanded pose, up to ``FK_NEWTON_ITER`` steps
+    (fewer once every residual is ≤ ``FK_EXACT_MM``): the tool tip (N, 3) and the final leg
+    residual (N,). Unknowns G and R (R ← exp([δω]) R), each step one batched 6 × 6 solve (the
+    meter solves only the few samples that can hold a maximum, :meth:`DeviationMeter._add`).
+    Samples left above ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`."""
+    N = len(G)
+    X = _pose_matrix(G, n, slides, N)
+    L = machine.L[:, None]
+    for it in range(FK_NEWTON_ITER + 1):
+        d, ln = _leg_lengths(machine, X)
+        f = ln - L
+        res = np.max(np.abs(f), axis=0)
+        if it == FK_NEWTON_ITER or not np.any(res > FK_EXACT_MM):
+            break
+        J = _jacobian(machine, X, d, ln)
+        J[~np.isfinite(J).all(axis=(1, 2))] = np.eye(6)        # NaN samples stay unconverged
+        try:
+            step = -np.linalg.solve(J, f.T[:, :, None])[:, :, 0].T          # (unknown, N)
+        except np.linalg.LinAlgError:
+            break
+        X[:3] += step[:3]
+        _set_rotation(X, _rotate(_rotation(X), step[3:]), N)
+    return X[:3].T.copy(), res
+
+
+def chord_estimate(machine, slides, G, n):
+    """One chord-Newton step for every sample, its error bound and the commanded pose's
+    residual: tip estimate (3, N), bound (N,) on |FK tip − estimate| (mm; NaN where none is
+    known), max leg residual of the commanded pose (N,).
+
+    The leg Jacobian J = [u_i, r_i × u_i] (u_i the unit leg vector, r_i = R·P_G,i) of the
+    commanded pose x is inverted only at every ``CHORD_GROUP``-th sample (the anchor a) and used
+    for the samples from it: x̂ = x − J_a⁻¹ f(x), step Δ = (ΔG, Δω). Then, per leg,
+
+        f_i(x̂) = (J_x − J_a)_i Δ + q_i,   |q_i| ≤ (|ΔG| + |Δω| p)² / (2 |d_i|) + |Δω|² p / 2
+
+    (p = max |P_G,i|; the first term is the norm's curvature, ``0 ≤ |d+e| − |d| − u·e ≤
+    |e|²/2|d|``, the second the rotation's), and with e = |δG| + ‖δR‖_F p + |δλ|_∞ the change
+    of any leg vector from the anchor to the sample, |δu_i| ≤ 2e / (|d_i| − e),
+    |δ(r × u)_i| ≤ ‖δR‖_F p + p |δu_i|. So |f(x̂)|₂ ≤ √6 (|δu| |ΔG| + |δ(r×u)| |Δω| + |q|)
+    without evaluating the legs again, and since f(x*) = 0 at the FK solution x*,
+    |tip error| ≤ ‖(J̄⁻¹)_tip‖₂ |f(x̂)|₂ ≤ ``CHORD_JINV_SAFETY`` · ‖(J_a⁻¹)_tip‖_F · |f(x̂)|₂."""
+    N = len(G)
+    K = CHORD_GROUP
+    nA = -(-N // K)
+    X = _pose_matrix(G, n, slides, nA * K)
+    d, ln = _leg_lengths(machine, X)
+    f = ln - machine.L[:, None]                                 # (leg, N padded)
+    res0 = np.max(np.abs(f[:, :N]), axis=0)
+    Ja = _jacobian(machine, X[:, ::K], d[:, :, ::K], ln[:, ::K])     # (anchor, leg, unknown)
+    bad = ~np.isfinite(Ja).all(axis=(1, 2))
+    Ja[bad] = np.eye(6)
+    try:
+        Minv = np.linalg.inv(Ja)                                # (anchor, unknown, leg)
+    except np.linalg.LinAlgError:                               # a singular anchor: no bound
+        return G.T, np.full(N, np.nan), res0
+    kappa = CHORD_JINV_SAFETY * np.sqrt(np.einsum("gij,gij->g", Minv[:, :3], Minv[:, :3]))
+    kappa[bad] = np.nan
+    step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
+    # the bound of the docstring, per sample (scalars: the worst leg)
+    p = float(np.max(np.linalg.norm(machine.P_G, axis=1)))
+    Xg = X[:18].reshape(18, nA, K)
+    dX = (Xg - Xg[:, :, :1]).reshape(18, -1)
+    dG = np.sqrt(dX[0] ** 2 + dX[1] ** 2 + dX[2] ** 2)
+    dR = p * np.sqrt(np.einsum("in,in->n", dX[3:12], dX[3:12]))       # ≥ ‖δR‖_F p
+    e = dG + dR + np.max(np.abs(dX[12:18]), axis=0)
+    dmin = np.min(ln, axis=0)
+    du = 2.0 * e / (dmin - e)
+    sG = np.sqrt(step[0] ** 2 + step[1] ** 2 + step[2] ** 2)
+    sw = np.sqrt(step[3] ** 2 + step[4] ** 2 + step[5] ** 2)
+    q = (sG + sw * p) ** 2 / (2.0 * dmin) + 0.5 * sw * sw * p
+    f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q
+                            + CHORD_ROUND_OFF * np.max(np.abs(f), axis=0))
+    bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
+    step = step[:, :N]
+    return G.T + step[:3], bound, res0

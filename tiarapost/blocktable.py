@@ -11,6 +11,7 @@ time, so the parsed objects never exist all at once.
 from __future__ import annotations
 
 import dataclasses
+import gc
 import hashlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -27,6 +28,16 @@ _NUMERIC = {f.name: (np.int64 if f.type == "int" else np.float64)
             for f in dataclasses.fields(Block) if f.type in ("int", "float")}
 _CODED = [n for n in _FIELDS if n not in _NUMERIC and n not in _POSES]
 """Fields of any other type (strings, ``None``): a small table of the values met, and codes."""
+
+
+def _new(cls, fields: dict):
+    """An instance of the frozen dataclass ``cls`` (no ``__post_init__``) with every field
+    given: its ``__dict__`` filled at once (≈ 4× faster than ``cls(**fields)``, whose frozen
+    ``__init__`` sets each field through ``object.__setattr__``; a table is made into Blocks
+    once per pass of check and compile)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
 
 
 class BlockTable(Sequence):
@@ -99,17 +110,27 @@ class BlockTable(Sequence):
         return np.sqrt(np.einsum("ij,ij->i", d, d))
 
     def _make(self, lo: int, hi: int) -> list[Block]:
+        """Blocks ``lo … hi − 1``, with the cyclic GC paused (they hold no cycles; its
+        collections, triggered by the allocations, took 60 % of the time)."""
+        was = gc.isenabled()
+        gc.disable()
+        try:
+            return self._build(lo, hi)
+        finally:
+            if was:
+                gc.enable()
+
+    def _build(self, lo: int, hi: int) -> list[Block]:
         c = self._cols
         cols = {k: c[k][lo:hi].tolist() for k in _NUMERIC}
         for k in _CODED:
             vals = self._values[k]
             cols[k] = [vals[i] for i in c[k][lo:hi].tolist()]
-        poses = {p: [Pose(tuple(g), tuple(n)) for g, n in zip(c[f"{p}.G"][lo:hi].tolist(),
-                                                               c[f"{p}.n"][lo:hi].tolist())]
-                 for p in _POSES}
-        cols.update(poses)
+        for p in _POSES:
+            cols[p] = [_new(Pose, {"G": tuple(g), "n": tuple(n)})
+                       for g, n in zip(c[f"{p}.G"][lo:hi].tolist(), c[f"{p}.n"][lo:hi].tolist())]
         names = list(cols)
-        return [Block(**dict(zip(names, row))) for row in zip(*(cols[k] for k in names))]
+        return [_new(Block, dict(zip(names, row))) for row in zip(*(cols[k] for k in names))]
 
     def __getitem__(self, i):
         if isinstance(i, slice):
@@ -127,6 +148,25 @@ class BlockTable(Sequence):
     def __iter__(self):
         for lo in range(0, self._n, 4096):
             yield from self._make(lo, min(lo + 4096, self._n))
+
+
+def columns(blocks, *names: str) -> list[np.ndarray]:
+    """Fields of every block of ``blocks`` (a :class:`BlockTable`: its arrays, no Block
+    made; any other sequence of Blocks: read from them), each an array: a numeric field,
+    ``"start.G"`` … ``"end.n"`` (N, 3), ``"length_mm"``, or a string field (object array)."""
+    if isinstance(blocks, BlockTable):
+        return [blocks.length_mm() if k == "length_mm" else blocks.column(k) for k in names]
+    out = []
+    for k in names:
+        if "." in k:
+            p, a = k.split(".")
+            out.append(np.array([getattr(getattr(b, p), a) for b in blocks],
+                                float).reshape(-1, 3))
+        elif k in _NUMERIC or k == "length_mm":
+            out.append(np.array([getattr(b, k) for b in blocks], _NUMERIC.get(k, float)))
+        else:
+            out.append(np.array([getattr(b, k) for b in blocks], dtype=object))
+    return out
 
 
 def load_program_compact(path, settings=None):

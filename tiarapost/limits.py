@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .blocktable import columns
 from .errors import InfeasibleError, UsageError
 
 #: default limit on program time (s) a compile accepts: 24 h of motion and dwell (a lower
@@ -38,6 +39,14 @@ class Projection:
         return {"duration_s": self.duration_s, "samples": self.samples, "bytes": self.bytes}
 
 
+def block_times_s(blocks) -> np.ndarray:
+    """Each block's time (s) by the projection's rule: length / feed (0 without a feed), or
+    the dwell (from the blocks' arrays: no Block is made of a BlockTable)."""
+    kind, dwell, length, feed = columns(blocks, "kind", "dwell_s", "length_mm", "feed_mm_s")
+    return np.where(kind == "dwell", dwell,
+                    np.where(feed > 0, length / np.where(feed > 0, feed, 1.0), 0.0))
+
+
 def project(blocks, sample_period_s: float,
             max_duration_s: float = DEFAULT_MAX_DURATION_S) -> Projection:
     """The :class:`Projection` of ``blocks``, checked against the limits before any work.
@@ -47,11 +56,10 @@ def project(blocks, sample_period_s: float,
     ``max_duration_s`` (the message names the block and line where it does)."""
     if not blocks:
         raise InfeasibleError("the program has no blocks: nothing to compile, nothing written")
-    t = np.fromiter((b.dwell_s if b.kind == "dwell" else
-                     b.length_mm / b.feed_mm_s if b.feed_mm_s > 0 else 0.0 for b in blocks),
-                    float, len(blocks))
-    moves = any(b.kind != "dwell" and (b.length_mm > _MOTION_EPS or np.any(
-        np.abs(np.subtract(b.end.n, b.start.n)) > _MOTION_EPS)) for b in blocks)
+    t = block_times_s(blocks)
+    kind, length, n0, n1 = columns(blocks, "kind", "length_mm", "start.n", "end.n")
+    moves = bool(np.any((kind != "dwell") & ((length > _MOTION_EPS)
+                                             | np.any(np.abs(n1 - n0) > _MOTION_EPS, axis=1))))
     if not moves:
         raise InfeasibleError(f"the program has no motion ({len(blocks)} block(s), none moves):"
                               " nothing to compile, nothing written")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import kinematics as kin
+from ..blocktable import columns
 from .blocks import DETAILS, VIOLATION, BlockReports
 from .metrics import PAIRS
 from .report import KINDS, Report, Trace, Worst
@@ -88,10 +89,10 @@ class Collector:
     def __init__(self, blocks, trace_max: int):
         B = len(blocks)
         self.blocks = blocks
-        self.line = np.fromiter((x.line for x in blocks), np.int64, B)
+        line, kind = columns(blocks, "line", "kind")
+        self.line = line.astype(np.int64)
         names: dict[str, int] = {}
-        self.kind = np.fromiter((names.setdefault(x.kind, len(names)) for x in blocks),
-                                np.uint8, B)
+        self.kind = np.fromiter((names.setdefault(k, len(names)) for k in kind), np.uint8, B)
         self.kind_names = tuple(names)
         self.margins = np.full((5, B), np.nan)
         self.samples_per = np.zeros(B, np.int64)

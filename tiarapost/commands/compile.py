@@ -6,7 +6,7 @@ from typing import Iterator
 import sys
 import time
 
-from ..limits import DEFAULT_MAX_DURATION_S
+from ..limits import DEFAULT_MAX_DURATION_S, block_times_s
 from ..outputs import check_output
 from ._common import (add_blocks_arguments, add_program_arguments, eprint, finite,
                       gcode_settings, load_machine, print_json, write_blocks_json)
@@ -47,15 +47,6 @@ def add_arguments(p):
                         "feasibility, warnings); per-block detail with --blocks")
     add_blocks_arguments(p)
     p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
-
-
-def block_times_s(blocks):
-    """Each block's time from the projection's own rule (length / feed, or the dwell), s."""
-    import numpy as np
-
-    return np.fromiter((b.dwell_s if b.kind == "dwell" else
-                        b.length_mm / b.feed_mm_s if b.feed_mm_s > 0 else 0.0 for b in blocks),
-                       float, len(blocks))
 
 
 class Progress:

@@ -19,7 +19,7 @@ from typing import Iterable
 import numpy as np
 
 from ..blocks import Block
-from ..blocktable import BlockTable
+from ..blocktable import columns
 from ..samples import SampleChunk
 
 #: a sample is slow below this fraction of its block's programmed feed
@@ -43,12 +43,13 @@ class FeedMeter:
         blocks = blocks if isinstance(blocks, Sequence) else list(blocks)  # a BlockTable stays packed
         self.T = float(sample_period_s)
         self.B = len(blocks)
-        self.index = np.array([b.index for b in blocks], dtype=np.int64)
+        index, self.feed, kind, length = columns(blocks, "index", "feed_mm_s", "kind",
+                                                 "length_mm")
+        self.index = index.astype(np.int64)
         self.order = np.argsort(self.index, kind="stable")
         self.sorted_index = self.index[self.order]
-        self.feed = np.array([b.feed_mm_s for b in blocks], dtype=float)
-        self.is_feed = np.array([b.kind in FEED_KINDS and b.length_mm > MIN_FEED_MOVE_MM
-                                 and b.feed_mm_s > 0 for b in blocks], dtype=bool)
+        self.is_feed = (np.isin(kind, list(FEED_KINDS)) & (length > MIN_FEED_MOVE_MM)
+                        & (self.feed > 0))
         self.prev_G: np.ndarray | None = None
         self.n_feed = self.n_slow = self.n_full = 0
 
@@ -155,15 +156,10 @@ def block_feeds(summary, blocks: Iterable[Block]) -> BlockFeeds:
         return BlockFeeds(empty)
     bt = summary.blocks
     idx = np.asarray(bt.index, np.int64)
-    if isinstance(blocks, BlockTable):     # its columns, no Block objects
-        b_index = blocks.column("index")
-        b_feed = (np.isin(blocks.column("kind"), list(FEED_KINDS))
-                  & (blocks.length_mm() > MIN_FEED_MOVE_MM))
-    else:
-        blocks = list(blocks)
-        b_index = np.array([b.index for b in blocks], np.int64)
-        b_feed = np.array([b.kind in FEED_KINDS and b.length_mm > MIN_FEED_MOVE_MM
-                           for b in blocks], bool)
+    blocks = blocks if isinstance(blocks, Sequence) else list(blocks)
+    b_index, kind, length = columns(blocks, "index", "kind", "length_mm")
+    b_index = b_index.astype(np.int64)
+    b_feed = np.isin(kind, list(FEED_KINDS)) & (length > MIN_FEED_MOVE_MM)
     order = np.argsort(b_index, kind="stable")
     pos = np.clip(np.searchsorted(b_index[order], idx), 0, max(len(b_index) - 1, 0))
     is_feed = (np.zeros(idx.shape, bool) if not len(b_index) else

@@ -196,3 +196,19 @@ def test_random_sharp_moves_at_the_stop_and_go_optimum():
     assert fk_deviation(s, blocks).max() <= 0.01
     g61 = joint_duration([replace(b, blend="exact") for b in blocks])
     assert ci.summary.duration_s <= 1.06 * g61
+
+
+def test_uneven_cam_chords_are_one_smooth_curve():
+    """CAM chords of very different lengths along one smooth curve (0.1–1.2 mm, up to 12× apart,
+    as in LinuxCNC's 3D_Chips) are smoothed, not cut into corner blends, and stay within P."""
+    from tiarapost.interp.path import PieceArrays, build_pieces
+
+    rng = np.random.default_rng(4)
+    x = -60.0 + np.cumsum(np.r_[0.0, rng.choice([0.1, 0.4, 1.2], 120)])
+    pts = np.c_[x, np.zeros_like(x), 2064.0 + 5.0 * np.sin(2 * np.pi * x / 80.0)]
+    blocks = polyline(pts, 40.0, tol=0.05)
+    pa = PieceArrays.concat(list(build_pieces(blocks, 0.001, limits=limits())))
+    assert not np.any(pa.is_blend & (pa.block != pa.block2))       # no corner blend
+    ci, s = run(blocks)
+    check_limits(s, limits())
+    assert fk_deviation(s, blocks).max() <= 0.05

@@ -30,7 +30,9 @@ SMOOTH_MAX_TURN_RAD = 0.35
 #: blocks longer than this (mm) are not part of a smooth chain (a long line stays a line)
 SMOOTH_MAX_MM = 20.0
 #: adjoining blocks whose lengths differ by more than this factor are not smoothed together
-SMOOTH_MAX_RATIO = 4.0
+#: (4 → 16: LinuxCNC 3D_Chips 135.5 → 128.3 s, its 0.004–0.7 mm CAM chords; no change on the
+#: other CAM programs and examples; 25 was no faster)
+SMOOTH_MAX_RATIO = 16.0
 #: a smooth piece keeps its tool tip within this fraction of the tolerance of its block,
 #: checked at this many points per piece
 CHECK_FRACTION = 0.8

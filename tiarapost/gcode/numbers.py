@@ -23,6 +23,10 @@ from .syntax import delete_blanks, word_columns
 MAX_INTEGER_DIGITS = 9
 _LONG_RUN = re.compile(r"[0-9](?:[ \t]*+[0-9]){%d,}" % MAX_INTEGER_DIGITS)
 """A run of that many digits, blanks between them allowed (LinuxCNC deletes blanks)."""
+_MAYBE_LONG_RUN = re.compile(r"[0-9][0-9 \t]{%d,}" % MAX_INTEGER_DIGITS)
+"""A superset of :data:`_LONG_RUN` that a piece is searched for (≈ 3× cheaper: ``re`` runs a
+character class repeat fast, a repeated group slowly); its lines are then searched for the
+real one."""
 
 
 def integer_digits(number_text: str) -> int:
@@ -34,7 +38,7 @@ def integer_digits(number_text: str) -> int:
 def screen_piece(piece: str, base: int, name: str) -> tuple[str, list[ProgramError]]:
     """``piece`` (lines joined by ``"\\n"``; its first line is ``base + 1``) with every line
     holding an out-of-range word blanked, and one error per such line."""
-    if _LONG_RUN.search(piece) is None:
+    if _MAYBE_LONG_RUN.search(piece) is None:
         return piece, []
     lines = piece.split("\n")
     errors = []

@@ -272,7 +272,11 @@ def test_values_off_the_grid_are_refused(tmp_path, monkeypatch):
     from tiarapost.stream import schema as S
 
     path = tmp_path / "off.mcap"
+    from tiarapost.stream import writer as W
+
     monkeypatch.setattr(S, "quantize", lambda x, f: np.asarray(x, dtype=float))
+    monkeypatch.setattr(W, "_Q24", np.full(24, 2.0 ** -40))   # far finer than the format's
+    monkeypatch.setattr(W, "_INV_Q24", np.full(24, 2.0 ** 40))
     write_stream(path, sample_chunks(3000), make_meta())
     monkeypatch.undo()
     res = verify_stream(path)

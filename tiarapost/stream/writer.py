@@ -73,6 +73,20 @@ class WriteSummary:
     chunks: int
 
 
+_Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
+_INV_Q24 = 1.0 / _Q24
+
+
+def _setpoint_template(n: int) -> np.ndarray:
+    """``n`` /setpoints records with their constant bytes filled in (format 3: sequence 0)."""
+    sp = np.zeros(n, S.SETPOINT_RECORD)
+    sp["opcode"] = Opcode.MESSAGE
+    sp["length"] = _SP_SIZE - S.RECORD_HEAD_BYTES
+    sp["channel"] = S.SETPOINT_CHANNEL
+    sp["cdr"] = S.CDR_LE_HEADER
+    return sp
+
+
 def _record(rec) -> bytes:
     """Serialise one mcap record with the library's own writer code."""
     b = RecordBuilder()
@@ -116,6 +130,7 @@ class _StreamWriter:
         # messages written (indexed) per channel
         self.t_end = 0
         self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
+        self._template = _setpoint_template(CHUNK_SAMPLES)
         self.first = self.last = None
         # compression and CRC run on a worker thread (both release the GIL) while the next
         # chunk is built; chunks are written in order by the calling thread
@@ -137,28 +152,29 @@ class _StreamWriter:
         n = a["block"].shape[0]
         k = np.arange(k0, k0 + n, dtype=np.uint64)
         t = k * np.uint64(self.period_ns)
-        a = dict(a)
-        for f in (*_FIELDS6, "G", "n"):      # stored on the format's grid (schema.QUANTUM)
-            a[f] = S.quantize(a[f], "g" if f == "G" else f)
-        for f in self.peaks:
-            p = np.max(np.abs(a[f]), axis=0)
-            if not np.all(np.isfinite(p)):
-                raise NumericalError(f"write_stream: non-finite {f} in samples {k0}..{k0 + n - 1}")
-            np.maximum(self.peaks[f], p, out=self.peaks[f])
+        # the 24 values of every sample, on the format's grid (schema.QUANTUM) in one pass;
+        # the grids are powers of two, so x·(1/q) is x/q exactly
+        X = np.concatenate([a[f] for f in _FIELDS6], axis=1, dtype=float)
+        X *= _INV_Q24
+        np.rint(X, out=X)
+        X *= _Q24
+        peak = np.abs(X[:, 6:]).max(axis=0)
+        if not np.all(np.isfinite(peak)):
+            raise NumericalError(f"write_stream: non-finite velocity, acceleration or jerk in "
+                                 f"samples {k0}..{k0 + n - 1}")
+        for i, f in enumerate(("velocity", "acceleration", "jerk")):
+            np.maximum(self.peaks[f], peak[6 * i:6 * i + 6], out=self.peaks[f])
         if self.first is None:
-            self.first = np.array(a["position"][0], dtype=float)
-        self.last = np.array(a["position"][-1], dtype=float)
+            self.first = X[0, :6].copy()
+        self.last = X[-1, :6].copy()
+        a = dict(a, position=X[:, :6], G=S.quantize(a["G"], "g"), n=S.quantize(a["n"], "n"))
 
-        sp = np.empty(n, S.SETPOINT_RECORD)
-        sp["opcode"] = Opcode.MESSAGE
-        sp["length"] = _SP_SIZE - S.RECORD_HEAD_BYTES
-        sp["channel"] = S.SETPOINT_CHANNEL
-        sp["sequence"] = 0                   # format 3: the log time numbers the samples
+        if self._template.shape[0] < n:
+            self._template = _setpoint_template(n)
+        sp = self._template[:n].copy()       # opcode, length, channel, sequence 0, CDR header
         sp["log_time"] = t
         sp["publish_time"] = t
-        sp["cdr"] = S.CDR_LE_HEADER
-        for f in _FIELDS6:
-            sp[f] = a[f]
+        sp.view(S.SETPOINT_VALUES)["values"] = X
         sp["block"] = a["block"]
         sp["line"] = a["line"]
 

@@ -1,6 +1,7 @@
 """Joint-mode (thesis) interpolator throughput, and its per-sample speed against Ruckig.
 
-Run: ``/work/venv/bin/python benchmarks/interp_joint.py [--seconds 150]``
+Run: ``.venv/bin/python benchmarks/interp_joint.py [--seconds 150] [--raster 10000 200000]
+[--cli 200000] [--only]``
 
 Measures in one run:
 
@@ -17,7 +18,17 @@ Measures in one run:
    ``--repeats`` each (the machine is shared);
 2. a program of many blended and exact blocks (the §5.6.2 rectangle repeated) with the machine's
    inverse kinematics: samples/s and program-seconds per wall-second;
-3. the bundled arc examples (many short blocks: per-block planning dominates).
+3. the bundled arc examples (many short blocks: per-block planning dominates);
+4. (``--raster N``) a raster of N short G1 blocks (0.5–2 mm, seeded, G64 at 50 mm/s, the
+   issue-14 case), in process: ours (the whole ``generate()``) against Ruckig on the same
+   endpoints and limits — per block, ``Ruckig.calculate`` from our slide state (p, v, a) at the
+   block's first sample to our state at the next block's first sample, with the same J/a/v
+   limits and ``minimum_duration`` = that span, then ``at_time`` in a Python loop at exactly our
+   sample times (results dropped) — per-sample cost and ratio (target ≥ 3×), measured
+   alternately, best of ``--repeats-raster``; and the real-time factor;
+5. (``--cli N``) ``tiarapost compile PROG -o X.mcap --interpolation joint --json`` of the same
+   raster as G-code, end to end in its own process: wall, real-time factor (target ≥ 150× at
+   200k blocks).
 """
 from __future__ import annotations
 
@@ -152,11 +163,123 @@ def bench_examples(ik, limits, names=("circle.ngc", "helix.ngc", "five_axis.ngc"
               f"{wall / len(blocks) * 1e6:5.0f} us/block")
 
 
+RASTER_FEED_MM_MIN = 3000.0       # 50 mm/s
+RASTER_Z_MM = 2150.0
+
+
+def write_raster(path: str, n_blocks: int, seed: int = 14) -> None:
+    """G-code raster of ``n_blocks`` G1 moves of 0.5–2 mm (seeded) along X over ±150 mm, rows
+    1 mm apart in Y (a 300-row band repeated), G64, at RASTER_FEED_MM_MIN."""
+    rng = np.random.default_rng(seed)
+    step = rng.uniform(0.5, 2.0, n_blocks)
+    lines = [f"G21 G90 G94 G17 G64\nG0 X-150 Y-150 Z{RASTER_Z_MM:g}\nG1 F{RASTER_FEED_MM_MIN:g}\n"]
+    x, y, d = -150.0, -150.0, 1.0
+    for s in step.tolist():
+        if abs(x + d * s) > 150.0:       # row end: one short move in Y, then turn
+            y = y + 1.0 if y < 149.0 else -150.0
+            d = -d
+        else:
+            x += d * s
+        lines.append(f"X{x:.4f} Y{y:.4f}\n")
+    lines.append("M30\n")
+    with open(path, "w") as fh:
+        fh.writelines(lines)
+
+
+def _raster_blocks(n_blocks: int, work: str):
+    from tiarapost.gcode.program import load_program
+
+    path = f"{work}/raster_{n_blocks}.ngc"
+    write_raster(path, n_blocks)
+    return path, load_program(path).blocks
+
+
+def _ruckig_raster(chunks, summary, limits):
+    """Ruckig per block between our block-boundary states; returns (seconds, samples)."""
+    import ruckig
+
+    pos = np.concatenate([c.position for c in chunks])
+    vel = np.concatenate([c.velocity for c in chunks])
+    acc = np.concatenate([c.acceleration for c in chunks])
+    T = limits.sample_period_s
+    t0 = summary.blocks.t_start_s
+    t0 = t0[np.isfinite(t0) & (summary.blocks.t_m_s > 0)]
+    k = np.unique(np.r_[np.ceil(t0 / T - 1e-9).astype(np.int64), summary.samples - 1])
+    starts = [(int(a), int(b)) for a, b in zip(k[:-1], k[1:]) if b > a]
+    inputs = []
+    for a, b in starts:     # built outside the timing
+        inp = ruckig.InputParameter(6)
+        inp.current_position, inp.target_position = pos[a].tolist(), pos[b].tolist()
+        inp.current_velocity, inp.target_velocity = vel[a].tolist(), vel[b].tolist()
+        inp.current_acceleration, inp.target_acceleration = acc[a].tolist(), acc[b].tolist()
+        inp.max_velocity = [limits.vel_mm_s * 1.000001] * 6
+        inp.max_acceleration = [limits.accel_mm_s2 * 1.000001] * 6
+        inp.max_jerk = [limits.jerk_mm_s3 * 1.000001] * 6
+        inp.minimum_duration = (b - a) * T
+        inputs.append((inp, [i * T for i in range(b - a)]))
+    otg, traj = ruckig.Ruckig(6), ruckig.Trajectory(6)
+    t_start = time.perf_counter()
+    for inp, times in inputs:
+        otg.calculate(inp, traj)
+        at = traj.at_time
+        for t in times:
+            at(t)
+    return time.perf_counter() - t_start, sum(len(t) for _, t in inputs)
+
+
+def bench_raster(ik, limits, n_blocks: int, repeats: int, work: str) -> None:
+    """Short blocks in process: ours vs Ruckig per sample (alternating, best of ``repeats``)."""
+    _, blocks = _raster_blocks(n_blocks, work)
+    interp = JointInterpolator(ik, limits)
+    chunks = list(interp.generate(blocks))
+    s = interp.summary
+    ours, theirs, n_r = np.inf, np.inf, 0
+    for _ in range(repeats):
+        ours = min(ours, _drain(interp, blocks)[1])
+        r_t, n_r = _ruckig_raster(chunks, s, limits)
+        theirs = min(theirs, r_t)
+    n = s.samples
+    print(f"raster: {len(blocks)} blocks (0.5-2 mm, G64, 50 mm/s), {n} samples, "
+          f"{s.duration_s:.1f} s of motion, best of {repeats}, alternating")
+    print(f"  ours  : {ours / n * 1e9:7.1f} ns/sample  {ours / len(blocks) * 1e6:6.1f} us/block  "
+          f"{s.duration_s / ours:7.0f} x real time  (whole generate(): IK, plan, p v a j G n)")
+    print(f"  ruckig: {theirs / n_r * 1e9:7.1f} ns/sample  ({n_r} samples, calculate per block + "
+          f"at_time loop)  -> ratio {theirs / n_r / (ours / n):5.2f} x  (target >= 3x)")
+
+
+def bench_cli(n_blocks: int, work: str) -> None:
+    """``tiarapost compile --interpolation joint --json`` of the raster, in its own process."""
+    import json
+    import subprocess
+    import sys
+
+    path = f"{work}/raster_{n_blocks}.ngc"
+    write_raster(path, n_blocks)
+    t0 = time.perf_counter()
+    p = subprocess.run([sys.executable, "-m", "tiarapost", "compile", path, "-o",
+                        f"{work}/raster_{n_blocks}.mcap", "--interpolation", "joint", "--json",
+                        "--max-duration", "inf", "--quiet"], capture_output=True, cwd=work)
+    wall = time.perf_counter() - t0
+    if p.returncode:
+        print(f"cli: exit {p.returncode}: {p.stderr.decode()[-500:]}")
+        return
+    doc = json.loads(p.stdout)
+    print(f"cli compile --interpolation joint: {n_blocks} blocks, {doc['samples']} samples, "
+          f"{doc['duration_s']:.1f} s of motion, wall {wall:.1f} s -> "
+          f"{doc['duration_s'] / wall:.0f} x real time (target >= 150x at 200k blocks)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=150.0, help="program length to generate")
     ap.add_argument("--repeats", type=int, default=15, help="single move: best of this many")
     ap.add_argument("--single-only", action="store_true", help="only the single-move ratio")
+    ap.add_argument("--raster", type=int, nargs="*", default=[], metavar="N",
+                    help="short-block rasters of N blocks against Ruckig (e.g. 10000 200000)")
+    ap.add_argument("--repeats-raster", type=int, default=3, help="raster: best of this many")
+    ap.add_argument("--cli", type=int, nargs="*", default=[], metavar="N",
+                    help="end-to-end compile of an N-block raster (e.g. 200000)")
+    ap.add_argument("--only", action="store_true", help="only --raster and --cli")
     args = ap.parse_args()
     from tiarapost import kinematics
     from tiarapost.machine import load_machine
@@ -164,11 +287,19 @@ def main() -> None:
     m = load_machine()
     ik = lambda G, n: kinematics.inverse_slides(m, G, n)     # noqa: E731  (as the compiler)
     limits = InterpLimits.from_machine(m.config)
-    bench_single_move(ik, limits, args.repeats)
-    if args.single_only:
-        return
-    bench_program(ik, limits, args.seconds)
-    bench_examples(ik, limits)
+    if not args.only:
+        bench_single_move(ik, limits, args.repeats)
+        if args.single_only:
+            return
+        bench_program(ik, limits, args.seconds)
+        bench_examples(ik, limits)
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="interp_joint_") as work:
+        for n in args.raster:
+            bench_raster(ik, limits, n, args.repeats_raster, work)
+        for n in args.cli:
+            bench_cli(n, work)
 
 
 if __name__ == "__main__":

@@ -5,11 +5,13 @@ Per block (§5.2.4): inverse kinematics at the start and end pose only, the comm
 parameters for all six slides from the largest velocity change (eqs 5.17–5.24). Exact-stop blocks
 (G61) are the single moves of §5.3; consecutive blended blocks (G64) follow §5.4 with its
 convergence loop (eqs 5.25–5.28). Rules where the thesis is silent are in docs/interpolation.md.
+
+Blocks are read, converted by IK and planned in batches of :data:`BATCH_BLOCKS`, each step an
+array operation over the batch (:mod:`.joint_plan` plans the chain of blocks in lanes, giving
+exactly the block-by-block result); only the extraction of each block's fields is per block.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
 from itertools import islice
 from typing import Iterable, Iterator
 
@@ -19,39 +21,18 @@ from ..blocks import Block
 from ..errors import NumericalError, ProgramError
 from ..samples import SampleChunk
 from .base import BlockTimings, IKFunction, InterpLimits, InterpSummary
-from .scurve import (LIMIT_REL_TOL, SCurveTimes, acceleration_times, blend_target_velocity,
-                     min_move_time, move_phases)
+from .joint_plan import BlockArrays, plan_blocks
+from .scurve import PHASES_PER_BLOCK, block_phases
 from .timeline import Timeline
 
 #: default samples per emitted chunk (1.2 s at 0.3 ms; its 1 MB buffer stays in cache)
 CHUNK_SAMPLES = 4096
-#: blocks whose inverse kinematics is evaluated in one vectorised call
-IK_BATCH_BLOCKS = 1024
+#: blocks read, converted by inverse kinematics (one vectorised call) and planned together;
+#: the first batch is smaller (the first samples come soon) and the size doubles up to this
+BATCH_BLOCKS = 8192
+FIRST_BATCH_BLOCKS = 1024
 #: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
 ZERO_LENGTH_MM = 1e-9
-#: t_m grows by this factor (≥) each time a blended block breaks t_a ≤ t_m (short move)
-STRETCH_FACTOR = 1.001
-#: t_m grows by this factor when the §5.4 loop diverges (t_m far below t_a)
-DIVERGED_STRETCH = 1.5
-#: give up stretching a block after this many rounds
-MAX_STRETCH_ROUNDS = 200
-
-
-@dataclass(frozen=True)
-class _Item:
-    block: Block
-    lam_start: np.ndarray  # (6,) IK of the start pose, mm from home
-    lam_end: np.ndarray    # (6,) IK of the end pose
-    is_motion: bool = field(init=False)
-    is_null: bool = field(init=False)
-    """A motion block that moves neither the tool tip nor any slide."""
-
-    def __post_init__(self) -> None:
-        motion = self.block.kind != "dwell"
-        object.__setattr__(self, "is_motion", motion)
-        object.__setattr__(self, "is_null", motion and float(
-            abs(self.lam_end - self.lam_start).max()) < ZERO_LENGTH_MM
-            and self.block.length_mm < ZERO_LENGTH_MM)
 
 
 class JointInterpolator:
@@ -89,157 +70,167 @@ class JointInterpolator:
         self.summary = None
         lim = self.limits
         rec = _Recorder()
-        items = self._with_ik(blocks, rec)
-        first = next(items, None) or rec.first_null   # only null blocks: one sample at rest
-        if first is None:
-            self.summary = rec.summary(self.mode, 0, 0.0, np.zeros(6), np.zeros(6), np.zeros(6),
-                                       0.0, lim)
+        tl = None
+        t, p, v = 0.0, None, np.zeros(6)
+        peaks = np.zeros((3, 6))                                # |j|, |a|, |v| per axis
+        last = None                             # (index, line, IK end) of the last block
+        held = None                                             # block whose successor is unread
+        for batch in self._batches(blocks, rec):
+            last = batch.last_block()
+            if held is not None:
+                batch = _Batch.concat(held, batch)
+            if tl is None:
+                tl = Timeline(lim.sample_period_s, self.chunk_samples, batch.G0[0],
+                              batch.n_unit0[0])
+                p = batch.lam_start[0].copy()
+            # a block blends into the next if it may and the next one is a motion block
+            n_plan = len(batch) - 1
+            plan_now, held = batch.take(slice(0, n_plan)), batch.take(slice(n_plan, None))
+            plan_now.blend_out = plan_now.blendable & batch.motion[1:]
+            t, p, v = self._plan(plan_now, t, p, v, tl, rec, peaks)
+            yield from tl.chunks()
+        if held is not None:
+            held.blend_out = np.zeros(1, bool)
+            t, p, v = self._plan(held, t, p, v, tl, rec, peaks)
+        elif rec.first_null is not None:        # only null blocks: one sample at rest
+            G0, n0, p, last = rec.first_null
+            tl = Timeline(lim.sample_period_s, self.chunk_samples, G0, n0)
+        if tl is None:
+            self.summary = rec.summary(self.mode, 0, 0.0, peaks, 0.0, lim)
             return
-        G0, n0 = first.block.start.arrays()
-        tl = Timeline(lim.sample_period_s, self.chunk_samples, G0, n0 / np.linalg.norm(n0))
-        t, p, v = 0.0, first.lam_start.astype(float).copy(), np.zeros(6)
-        peak_v, peak_a, peak_j = np.zeros(6), np.zeros(6), np.zeros(6)
-        last = first
-        for item, nxt in _pairs(first, items):
-            last = item
-            b = item.block
-            if item.is_null:
-                continue
-            if not item.is_motion:
-                rec.add(b, t, 0.0, None, 0)
-                if b.dwell_s > 0.0:
-                    tl.add(t, np.array([b.dwell_s]), np.zeros((1, 6)), p, v, b.index, b.line)
-                    t += b.dwell_s
-                if nxt is not None:     # the last block is compiled with the final hold
-                    yield from tl.chunks()
-                continue
-            blend_out = (b.blend == "blended" and b.stop is None and nxt is not None
-                         and nxt.is_motion)
-            p_move = item.lam_end - item.lam_start                        # eq 5.8
-            p_rem = item.lam_end - p                                      # P_disp − P_ini
-            dG_vec = np.subtract(b.end.G, b.start.G)
-            dG = float(np.sqrt(dG_vec @ dG_vec))
-            t_m = self._move_time(b, dG, p_move, p_rem, v)
-            v_c, times, iters = self._plan(p_rem, v, p_move, t_m, b)
-            durs, jerk = move_phases(v, v_c, times, stop=not blend_out)
-            tl.add(t, durs, jerk, p, v, b.index, b.line, times, dG_vec,
-                   np.subtract(b.end.n, b.start.n), stop=not blend_out)
-            rec.add(b, t, dG, times, iters)
-            # exact peaks of this block (monotone S transitions, eqs 5.10, 5.11)
-            dv = np.abs(v_c - v) if blend_out else np.maximum(np.abs(v_c - v), np.abs(v_c))
-            np.maximum(peak_j, np.abs(jerk).max(axis=0), out=peak_j)
-            if times.t_s + times.t_l > 0.0:
-                np.maximum(peak_a, dv / (times.t_s + times.t_l), out=peak_a)
-            np.maximum(peak_v, np.maximum(np.abs(v), np.abs(v_c)), out=peak_v)
-            # end state in closed form: eqs 5.12, 5.13 (blended) and 5.16 (return to stop)
-            p = p + 0.5 * (v + v_c) * times.t_a + v_c * times.t_c
-            if blend_out:
-                v = v_c                                                   # a = 0 at block ends
-            else:
-                p = p + 0.5 * v_c * times.t_a
-                v = np.zeros(6)
-            t += float(durs.sum())
-            if nxt is not None:
-                yield from tl.chunks()
         # hold the final state from the end of motion on (the last sample may fall after it)
-        tl.add(t, np.array([lim.sample_period_s]), np.zeros((1, 6)), p, v, last.block.index,
-               last.block.line)
+        durs = np.zeros((1, PHASES_PER_BLOCK))
+        durs[0, 0] = lim.sample_period_s
+        tl.add(np.array([t]), durs, np.zeros((1, PHASES_PER_BLOCK, 6)), p[None], v[None],
+               np.array([[last[0]], [last[1]]]), np.zeros((4, 1)), np.zeros((1, 6)),
+               np.ones(1, bool))
         tl.commit(t)
         yield from tl.chunks(final=True)
-        end_err = float(np.max(np.abs(p - last.lam_end)))
-        self.summary = rec.summary(self.mode, tl.samples_emitted, t, peak_j, peak_a, peak_v,
-                                   end_err, lim)
+        end_err = float(np.max(np.abs(p - last[2])))
+        self.summary = rec.summary(self.mode, tl.samples_emitted, t, peaks, end_err, lim)
 
     # ----------------------------------------------------------------- helpers
-    def _with_ik(self, blocks: Iterable[Block], rec: "_Recorder") -> Iterator[_Item]:
-        """Blocks with IK at their start and end pose, one vectorised call per batch.
+    def _plan(self, b: "_Batch", t: float, p, v, tl: Timeline, rec: "_Recorder", peaks):
+        """Plan the blocks of ``b`` from the state ``(t, p, v)``, add them to the timeline and
+        the record; return the state after them."""
+        if not len(b):
+            return t, p, v
+        bad = b.motion & ~(np.isfinite(b.feed) & (b.feed > 0.0))
+        if bad.any():
+            blk = b.blocks[int(np.flatnonzero(bad)[0])]
+            raise ProgramError("<program>", blk.line, blk.column,
+                               f"{blk.kind} block {blk.index} has feed {blk.feed_mm_s!r} mm/s; "
+                               f"it must be positive")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p_move = b.lam_end - b.lam_start
+            t_m0 = np.where(b.dG >= ZERO_LENGTH_MM, b.dG, np.abs(p_move).max(axis=1)) / b.feed
+        t_m0 = np.where(b.motion, t_m0, 0.0)                         # eq 5.7, reorientation
+        arrays = BlockArrays(np.ascontiguousarray(b.lam_start.T),
+                             np.ascontiguousarray(b.lam_end.T), t_m0, b.motion, b.blend_out,
+                             b.index, b.line)
+        pl = plan_blocks(arrays, p, v, self.limits, self.thesis_short_moves)
+        stop = ~b.blend_out
+        durs, jerk = block_phases(pl.v0, pl.v_c, pl.t_s, pl.t_l, pl.t_c, stop)
+        dwell = ~b.motion
+        durs[dwell] = 0.0
+        durs[dwell, 0] = np.maximum(b.dwell_s[dwell], 0.0)
+        # clock: each block starts where the previous one ended (a sequential sum, as block by
+        # block)
+        dur = durs.sum(axis=1)
+        t_all = np.cumsum(np.concatenate([[t], dur]))
+        t0 = t_all[:-1]
+        times = np.stack([pl.t_s, pl.t_l, pl.t_c, pl.t_m])
+        moves = b.motion & (pl.t_m > 0.0)
+        d_pose = np.where(moves[:, None], np.concatenate([b.G1 - b.G0, b.n1 - b.n0], axis=1),
+                          0.0)
+        tl.add(t0, durs, jerk, pl.p0, pl.v0, np.stack([b.index, b.line]), times, d_pose, stop)
+        rec.add(b, t0, times, pl.iterations)
+        # exact peaks (monotone S transitions, eqs 5.10, 5.11) of the motion blocks
+        m = b.motion
+        if m.any():
+            v0, v_c = pl.v0[m], pl.v_c[m]
+            dv = np.where(stop[m, None], np.maximum(np.abs(v_c - v0), np.abs(v_c)),
+                          np.abs(v_c - v0))
+            np.maximum(peaks[0], np.abs(jerk[m]).max(axis=(0, 1)), out=peaks[0])
+            ramp = pl.t_s[m] + pl.t_l[m]
+            if (ramp > 0.0).any():
+                np.maximum(peaks[1], (dv[ramp > 0] / ramp[ramp > 0, None]).max(axis=0),
+                           out=peaks[1])
+            np.maximum(peaks[2], np.maximum(np.abs(v0), np.abs(v_c)).max(axis=0), out=peaks[2])
+        return float(t_all[-1]), pl.p_end, pl.v_end
+
+    def _batches(self, blocks: Iterable[Block], rec: "_Recorder") -> Iterator["_Batch"]:
+        """Batches of blocks with IK at their start and end pose, one vectorised call each.
 
         Null blocks (a motion block that moves neither the tool tip nor any slide) are recorded
-        and dropped here, so the look-ahead sees only blocks that take time.
+        and dropped here, so the planner sees only blocks that take time.
         """
         it = iter(blocks)
-        while batch := list(islice(it, IK_BATCH_BLOCKS)):
+        size = FIRST_BATCH_BLOCKS
+        while batch := list(islice(it, size)):
+            size = min(2 * size, BATCH_BLOCKS)
+            n = len(batch)
             G = np.array([b.start.G for b in batch] + [b.end.G for b in batch], dtype=float)
-            n = np.array([b.start.n for b in batch] + [b.end.n for b in batch], dtype=float)
-            n /= np.linalg.norm(n, axis=1, keepdims=True)
-            lam = np.asarray(self.ik(G, n), dtype=float)
-            if lam.shape != (2 * len(batch), 6):
+            nn = np.array([b.start.n for b in batch] + [b.end.n for b in batch], dtype=float)
+            n_unit = nn / np.linalg.norm(nn, axis=1, keepdims=True)
+            lam = np.asarray(self.ik(G, n_unit), dtype=float)
+            if lam.shape != (2 * n, 6):
                 raise NumericalError(f"inverse kinematics returned shape {lam.shape}, "
-                                     f"expected {(2 * len(batch), 6)}")
+                                     f"expected {(2 * n, 6)}")
             if not np.all(np.isfinite(lam)):
-                bad = batch[int(np.flatnonzero(~np.isfinite(lam).all(axis=1))[0]) % len(batch)]
+                bad = batch[int(np.flatnonzero(~np.isfinite(lam).all(axis=1))[0]) % n]
                 raise NumericalError(f"inverse kinematics is not finite for block {bad.index} "
                                      f"(line {bad.line})")
-            for i, b in enumerate(batch):
-                item = _Item(b, lam[i], lam[len(batch) + i])
-                if item.is_null:
-                    rec.add(b, np.nan, 0.0, None, 0)
-                    if rec.first_null is None:
-                        rec.first_null = item
-                    continue
-                yield item
-
-    def _move_time(self, b: Block, dG: float, p_move: np.ndarray, p_rem: np.ndarray,
-                   v_prev: np.ndarray) -> float:
-        """Eq 5.7, the reorientation rule, and (limit mode) the single-move lower bound."""
-        if not (math.isfinite(b.feed_mm_s) and b.feed_mm_s > 0.0):
-            raise ProgramError("<program>", b.line, b.column,
-                               f"{b.kind} block {b.index} has feed {b.feed_mm_s!r} mm/s; "
-                               f"it must be positive")
-        if dG >= ZERO_LENGTH_MM:
-            t_m = dG / b.feed_mm_s                                        # eq 5.7
-        else:  # pure reorientation: F is the speed of the slide that moves farthest
-            t_m = float(abs(p_move).max()) / b.feed_mm_s
-        if self.thesis_short_moves:
-            return t_m
-        lim = self.limits
-        if not v_prev.any():    # single-move start: the exact lower bound
-            return max(t_m, min_move_time(float(abs(p_rem).max()), lim.jerk_mm_s3,
-                                          lim.accel_mm_s2, lim.vel_mm_s))
-        # blended start: dv_max ≥ max|v_prev|/2 (eq 5.17), so t_a ≥ t_a(max|v_prev|/2) ≤ t_m
-        t_s, t_l = acceleration_times(0.5 * float(abs(v_prev).max()), lim.jerk_mm_s3,
-                                      lim.accel_mm_s2)
-        return max(t_m, 2.0 * t_s + t_l)
-
-    def _plan(self, p_rem: np.ndarray, v_prev: np.ndarray, p_move: np.ndarray, t_m: float,
-              b: Block) -> tuple[np.ndarray, SCurveTimes, int]:
-        """Target velocity and times (§5.4 loop), stretching ``t_m`` until the limits hold."""
-        lim = self.limits
-        total = 0
-        for _ in range(MAX_STRETCH_ROUNDS):
-            try:
-                v_c, times, iters, _ = blend_target_velocity(
-                    p_rem, v_prev, p_move, t_m, lim.jerk_mm_s3, lim.accel_mm_s2, lim.blu_mm,
-                    short_moves=self.thesis_short_moves)
-            except NumericalError:
-                if self.thesis_short_moves:
-                    raise
-                t_m *= DIVERGED_STRETCH                    # loop diverged: t_m ≪ t_a
+            meta = np.array([(b.index, b.line, b.feed_mm_s, b.dwell_s, b.kind != "dwell",
+                              b.blend == "blended" and b.stop is None) for b in batch],
+                            dtype=float).reshape(n, 6)
+            dG_vec = G[n:] - G[:n]
+            dG = np.sqrt(np.einsum("ij,ij->i", dG_vec, dG_vec))
+            motion = meta[:, 4] > 0.0
+            null = motion & (np.abs(lam[n:] - lam[:n]).max(axis=1) < ZERO_LENGTH_MM) \
+                & (dG < ZERO_LENGTH_MM)
+            rec.add_null(meta[null, 0], meta[null, 1], meta[null, 2])
+            if null.any() and rec.first_null is None:
+                i = int(np.flatnonzero(null)[0])
+                rec.first_null = (G[i], n_unit[i], lam[i].copy(),
+                                  (int(meta[i, 0]), int(meta[i, 1]), lam[n + i]))
+            keep = np.flatnonzero(~null)
+            if not len(keep):
                 continue
-            total += iters
-            if self.thesis_short_moves:
-                return v_c, times, total
-            v_max = float(abs(v_c).max())
-            if v_max > lim.vel_mm_s * (1.0 + LIMIT_REL_TOL):
-                t_m *= v_max / lim.vel_mm_s * (1.0 + LIMIT_REL_TOL)
-                continue
-            if times.t_c < -LIMIT_REL_TOL * t_m:                           # short move
-                t_m = max(times.t_a, t_m) * STRETCH_FACTOR
-                continue
-            if times.t_c < 0.0:     # within LIMIT_REL_TOL of t_a = t_m
-                times = SCurveTimes(times.t_s, times.t_l, 0.0, times.t_m)
-            return v_c, times, total
-        raise NumericalError(f"block {b.index} (line {b.line}): no move time found that keeps "
-                             f"the slides within their limits")
+            yield _Batch(blocks=[batch[i] for i in keep.tolist()],
+                         index=meta[keep, 0].astype(np.int64), line=meta[keep, 1].astype(np.int64),
+                         feed=meta[keep, 2], dwell_s=meta[keep, 3], motion=motion[keep],
+                         blendable=meta[keep, 5] > 0.0, G0=G[keep], G1=G[n + keep],
+                         n0=nn[keep], n1=nn[n + keep], n_unit0=n_unit[keep], dG=dG[keep],
+                         lam_start=lam[keep], lam_end=lam[n + keep])
 
 
-def _pairs(first: _Item, rest: Iterator[_Item]) -> Iterator[tuple[_Item, _Item | None]]:
-    """``(item, next item)`` with one block of look-ahead."""
-    cur = first
-    for nxt in rest:
-        yield cur, nxt
-        cur = nxt
-    yield cur, None
+class _Batch:
+    """Blocks of a batch as arrays (null blocks removed); ``blend_out`` set once the next block
+    is known."""
+
+    _ARRAYS = ("index", "line", "feed", "dwell_s", "motion", "blendable", "G0", "G1", "n0",
+               "n1", "n_unit0", "dG", "lam_start", "lam_end")
+
+    def __init__(self, blocks: list, **arrays):
+        self.blocks = blocks
+        for k in self._ARRAYS:
+            setattr(self, k, arrays[k])
+        self.blend_out = arrays.get("blend_out")
+
+    def __len__(self) -> int:
+        return len(self.blocks)
+
+    def last_block(self) -> tuple:
+        return int(self.index[-1]), int(self.line[-1]), self.lam_end[-1]
+
+    def take(self, sel: slice) -> "_Batch":
+        return _Batch(self.blocks[sel], **{k: getattr(self, k)[sel] for k in self._ARRAYS})
+
+    @classmethod
+    def concat(cls, a: "_Batch", b: "_Batch") -> "_Batch":
+        return cls(a.blocks + b.blocks, **{k: np.concatenate([getattr(a, k), getattr(b, k)])
+                                           for k in cls._ARRAYS})
 
 
 class _Recorder:
@@ -251,26 +242,43 @@ class _Recorder:
     def __init__(self) -> None:
         self._rows = np.empty((1024, len(self._FIELDS)))
         self._n = 0
-        self.first_null: _Item | None = None
+        #: the first null block: start G, unit n, IK and (index, line, IK of the end)
+        self.first_null: tuple | None = None
 
-    def add(self, b: Block, t0: float, dG: float, times: SCurveTimes | None, iters: int) -> None:
-        if self._n == len(self._rows):
-            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
-        if times is None:
-            row = (b.index, b.line, t0, 0.0, 0.0, 0.0, 0.0, b.feed_mm_s, 0.0, 0)
-        else:
-            row = (b.index, b.line, t0, times.t_m, times.t_s, times.t_l, times.t_c, b.feed_mm_s,
-                   dG / times.t_m if times.t_m > 0 else 0.0, iters)
-        self._rows[self._n] = row
-        self._n += 1
+    def _append(self, rows: np.ndarray) -> None:
+        need = self._n + len(rows)
+        if need > len(self._rows):
+            grown = np.empty((max(need, 2 * len(self._rows)), len(self._FIELDS)))
+            grown[:self._n] = self._rows[:self._n]
+            self._rows = grown
+        self._rows[self._n:need] = rows
+        self._n = need
 
-    def summary(self, mode, samples, duration, pj, pa, pv, end_err, limits) -> InterpSummary:
+    def add(self, b: _Batch, t0: np.ndarray, times: np.ndarray, iters: np.ndarray) -> None:
+        """Planned blocks: start times, ``t_s, t_l, t_c, t_m`` (4, B) and loop iterations."""
+        rows = np.zeros((len(b), len(self._FIELDS)))
+        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 7] = b.index, b.line, t0, b.feed
+        m = b.motion
+        rows[m, 3], rows[m, 4], rows[m, 5], rows[m, 6] = times[3, m], times[0, m], times[1, m], \
+            times[2, m]
+        t_m = times[3, m]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rows[m, 8] = np.where(t_m > 0, b.dG[m] / t_m, 0.0)
+        rows[m, 9] = iters[m]
+        self._append(rows)
+
+    def add_null(self, index, line, feed) -> None:
+        rows = np.zeros((len(index), len(self._FIELDS)))
+        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 7] = index, line, np.nan, feed
+        self._append(rows)
+
+    def summary(self, mode, samples, duration, peaks, end_err, limits) -> InterpSummary:
         rows = self._rows[:self._n]
         rows = rows[np.argsort(rows[:, 0], kind="stable")]
         arrays = {f: rows[:, i] for i, f in enumerate(self._FIELDS)}
         for f in ("index", "line", "iterations"):
             arrays[f] = arrays[f].astype(np.int64)
         return InterpSummary(mode=mode, samples=int(samples), duration_s=float(duration),
-                             peak_jerk_mm_s3=pj.copy(), peak_accel_mm_s2=pa.copy(),
-                             peak_vel_mm_s=pv.copy(), end_error_mm=end_err,
+                             peak_jerk_mm_s3=peaks[0].copy(), peak_accel_mm_s2=peaks[1].copy(),
+                             peak_vel_mm_s=peaks[2].copy(), end_error_mm=end_err,
                              blocks=BlockTimings(**arrays), limits=limits)

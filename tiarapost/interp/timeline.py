@@ -1,19 +1,20 @@
 """Turn planned constant-jerk phases into fixed-period sample chunks, with bounded memory.
 
-The planner appends each block's phases (durations and per-slide jerk, with the slides' state at
-the block start). Besides the six slides every motion block carries its *pose progress* ``s(t)``:
-the block's own single move of unit length with the same time parameters, which takes the
-commanded pose from the block's start to its end. The commanded pose is the superposition
-``G(t) = G_0 + Σ_k s_k(t) ΔG_k`` (likewise ``n``, renormalised). Inside block ``k``'s interval that
-is ``G_end,k + (s_k − 1) ΔG_k`` plus the *tails* ``(s_j − 1) ΔG_j`` of earlier blended blocks whose
-pose is still decelerating, so each phase is one cubic in time for all 30 output columns
-``[p | v | a | j | G | n]``.
+The planner appends blocks in batches: per block its seven phases in the fixed layout of
+:func:`~.scurve.block_phases` (durations and per-slide jerk; zero-length phases are dropped),
+the slides' state at the block start and the block's time parameters. Besides the six slides
+every motion block carries its *pose progress* ``s(t)``: the block's own single move of unit
+length with the same time parameters, which takes the commanded pose from the block's start to
+its end. The commanded pose is the superposition ``G(t) = G_0 + Σ_k s_k(t) ΔG_k`` (likewise
+``n``, renormalised). Inside block ``k``'s interval that is ``G_end,k + (s_k − 1) ΔG_k`` plus the
+*tails* ``(s_j − 1) ΔG_j`` of earlier blended blocks whose pose is still decelerating, so each
+phase is one cubic in time for all 30 output columns ``[p | v | a | j | G | n]``.
 
-Pending blocks are integrated together (segmented cumulative sums, eqs 5.3–5.5) when a chunk is
-due; samples are evaluated by :func:`~tiarapost.interp.scurve.eval_phases` (a small matrix product
-per long phase, one gather for the short ones). Every sample earlier than the end of the
-last planned block is final; :meth:`Timeline.chunks` emits them ``chunk_samples`` at a time and
-forgets the phases behind them.
+A batch is integrated when it is added (each block's phases by an exclusive cumulative sum along
+its own row, eqs 5.3–5.5); samples are evaluated by :func:`~tiarapost.interp.phases.eval_phases`
+(one matrix product per long phase, one per group of short ones), a chunk at a time over the
+phases it overlaps. Every sample earlier than the end of the last planned block is final;
+:meth:`Timeline.chunks` emits them ``chunk_samples`` at a time and forgets the phases behind them.
 """
 from __future__ import annotations
 
@@ -23,18 +24,19 @@ from typing import Iterator
 import numpy as np
 
 from ..samples import SampleChunk
-from .scurve import (SCurveTimes, eval_phases, first_sample_at_or_after, integrate_segments,
-                     seg_excl_cumsum)
+from .phases import eval_phases, excl_cumsum, first_sample_at_or_after, integrate_phases
+from .scurve import PHASES_PER_BLOCK, jerk_scale
 
 #: a sample time within this fraction of a period of the motion end counts as the end
 SAMPLE_TIME_EPS = 1e-9
+#: blocks integrated together (their coefficients: ≈ 5 kB a block)
+COMPILE_BLOCKS = 512
 #: output columns: position, velocity, acceleration, jerk (6 each), G, n (3 each)
 _G, _N, _COLS = 24, 27, 30
 _EMPTY4 = np.zeros((0, 4, _COLS))
-#: ``(16, 4)``: row ``4 r + q`` picks derivative ``q + r`` of ``[p, v, a, j]`` over ``r!``, the
-#: coefficient of ``τ^r`` in derivative ``q`` of a constant-jerk phase
-_TAYLOR = np.array([[1.0 / math.factorial(r) if s == q + r else 0.0 for s in range(4)]
-                    for r in range(4) for q in range(4)])
+#: ``1 / r!``: the coefficient of ``τ^r`` in derivative ``q`` of a constant-jerk phase is
+#: derivative ``q + r`` over ``r!``
+_INV_FACT = np.array([1.0 / math.factorial(r) for r in range(4)])
 
 
 class Timeline:
@@ -43,8 +45,9 @@ class Timeline:
     def __init__(self, period_s: float, chunk_samples: int, G0: np.ndarray, n0: np.ndarray):
         self.period_s = float(period_s)
         self.chunk_samples = int(chunk_samples)
-        self._pending: list[tuple] = []
         self._pose_end = np.concatenate([np.asarray(G0, float), np.asarray(n0, float)])
+        #: added blocks not integrated yet: [next block, arrays of the batch]
+        self._pending: list[list] = []
         # compiled phases: start time, its first sample index, coefficients, labels, renormalise
         self._t0 = np.zeros(0)
         self._k = np.zeros(0, np.int64)
@@ -66,24 +69,40 @@ class Timeline:
     def samples_emitted(self) -> int:
         return self._k_next
 
-    def add(self, t0: float, durations: np.ndarray, jerk: np.ndarray, p: np.ndarray,
-            v: np.ndarray, block: int, line: int, times: SCurveTimes | None = None,
-            dG: np.ndarray | None = None, dn: np.ndarray | None = None,
-            stop: bool = True) -> None:
-        """Append one block: phases (M,) s and jerk (M, 6) from slide state ``p``, ``v`` (a = 0).
+    def add(self, t0: np.ndarray, durations: np.ndarray, jerk: np.ndarray, p: np.ndarray,
+            v: np.ndarray, labels: np.ndarray, times: np.ndarray, d_pose: np.ndarray,
+            stop: np.ndarray) -> None:
+        """Append ``B`` blocks (integrated later, :data:`COMPILE_BLOCKS` at a time, as samples
+        are due).
 
-        A motion block also passes its ``times`` and pose change ``dG``, ``dn`` (3,); ``stop`` is
-        False when it blends into the next block (its pose progress then has a tail).
+        Parameters
+        ----------
+        t0 : (B,) block start times, s (consecutive: each block starts where the last ended)
+        durations, jerk : (B, 7) s and (B, 7, 6) mm/s³, the phases of :func:`~.scurve.block_phases`
+            (a dwell or hold: one phase of zero jerk)
+        p, v : (B, 6) slide state at each block start (acceleration 0)
+        labels : (2, B) block index and program line
+        times : (4, B) ``t_s, t_l, t_c, t_m`` (zeros for dwells and holds)
+        d_pose : (B, 6) pose change ``(ΔG, Δn)`` of each block (zero for dwells and holds)
+        stop : (B,) bool, False where the block blends into the next one (its pose then has a
+            tail)
         """
-        if len(durations) == 0:
+        if not len(t0):
             return
-        d = np.zeros(6) if times is None or times.t_m <= 0.0 else np.concatenate([dG, dn])
-        self._pose_end = self._pose_end + d
-        self._pending.append((t0, durations, jerk, p, v, block, line, times, d, stop,
-                              self._pose_end))
-        self._t_committed = float(t0 + durations.sum())
-        if d.any() and not stop and times.t_s > 0.0:
-            self._t_pose_end = max(self._t_pose_end, self._t_committed + times.t_a)
+        pose_end = np.cumsum(np.concatenate([self._pose_end[None], d_pose]), axis=0)[1:]
+        self._pose_end = pose_end[-1]
+        t_end = t0 + durations.sum(axis=1)
+        self._t_committed = float(t_end[-1])
+        stop = np.asarray(stop, bool)
+        t_s, t_l = times[0], times[1]
+        tail = d_pose.any(axis=1) & ~stop & (t_s > 0.0)
+        if tail.any():
+            self._t_pose_end = max(self._t_pose_end,
+                                   float((t_end[tail] + (2.0 * t_s[tail] + t_l[tail])).max()))
+        # per-block rows (labels and times transposed), sliced by block when compiled
+        self._pending.append([0, (t0, t_end, durations, jerk, p, v,
+                                  np.asarray(labels, np.int32).T, np.asarray(times).T, d_pose,
+                                  stop, pose_end)])
 
     def commit(self, t_end: float) -> None:
         """Declare the end of motion (after an open-ended hold phase)."""
@@ -99,82 +118,95 @@ class Timeline:
             n = min(k_stop - self._k_next, self.chunk_samples)
             if n <= 0 or (not final and n < self.chunk_samples):
                 return
-            self._compile()
+            self._compile_until((self._k_next + n) * self.period_s)
             yield self._emit(n)
             if final and self._k_next >= k_stop:
                 return
 
     # --------------------------------------------------------------------------- internals
-    def _compile(self) -> None:
-        """Integrate the pending blocks together and append their phase coefficients."""
-        if not self._pending:
-            return
-        pend, self._pending = self._pending, []
-        counts = np.array([len(x[1]) for x in pend])
-        offs = np.cumsum(counts) - counts                                 # block's first phase
-        first = np.repeat(offs, counts)
-        dt = np.concatenate([x[1] for x in pend])
-        # 7 integrated columns: six slides and the pose progress s
-        jerk = np.zeros((len(dt), 7))
-        jerk[:, :6] = np.concatenate([x[2] for x in pend])
-        p0 = np.zeros((len(pend), 7))
-        v0 = np.zeros((len(pend), 7))
-        p0[:, :6] = [x[3] for x in pend]
-        v0[:, :6] = [x[4] for x in pend]
-        tails = []
-        for i, x in enumerate(pend):
-            times, d, stop = x[7], x[8], x[9]
-            if d.any():
-                k = times.jerk_scale / times.t_m                           # s: v_c = 1/t_m
-                jerk[offs[i]:offs[i] + counts[i], 6] = _unit_jerk(times, k, stop)
-                if not stop and times.t_s > 0.0:
-                    tails.append((x[0] + float(x[1].sum()), times, k, d))
-        t_start = np.repeat([x[0] for x in pend], counts) + seg_excl_cumsum(dt, first)
-        labels = np.repeat(np.array([[x[5] for x in pend], [x[6] for x in pend]], np.int32),
-                           counts, axis=1)
-        p_s, v_s, a_s = integrate_segments(dt, jerk, first, np.repeat(p0, counts, axis=0),
-                                           np.repeat(v0, counts, axis=0))
-        # coefficients of τ^r for [p | v | a | j] of the slides and for s: one product (eqs 5.2–5.5)
-        y = _TAYLOR @ np.stack([p_s, v_s, a_s, jerk], axis=1)          # (M, 16, 7)
-        c = np.empty((len(dt), 4, _COLS))
-        c[:, :, :_G] = y[:, :, :6].reshape(len(dt), 4, _G)
-        # pose: G_end,k + (s − 1) ΔG_k (ΔG_k = 0 for dwells and holds)
-        d = np.repeat(np.array([x[8] for x in pend]), counts, axis=0)
-        np.multiply(y[:, 0::4, 6:], d[:, None, :], out=c[:, :, _G:])
-        c[:, 0, _G:] += np.repeat(np.array([x[10] for x in pend]), counts, axis=0) - d
-        reo = np.repeat([bool(x[8][3:].any()) for x in pend], counts)
-        self._append(t_start, c, labels, reo)
-        if tails:
-            self._add_tails(tails)
+    def _compile_until(self, t: float) -> None:
+        """Integrate the pending blocks that start before ``t``, :data:`COMPILE_BLOCKS` at a
+        time (samples before ``t`` need no later block: a block's tail starts at its end)."""
+        while self._pending:
+            entry = self._pending[0]
+            i0, arrays = entry
+            t0 = arrays[0]
+            if t0[i0] >= t:
+                return
+            i1 = min(i0 + COMPILE_BLOCKS, len(t0))
+            self._compile(*(x[i0:i1] for x in arrays))
+            entry[0] = i1
+            if i1 == len(t0):
+                self._pending.pop(0)
 
-    def _add_tails(self, tails: list) -> None:
+    def _compile(self, t0, t_end, durations, jerk, p, v, labels, times, d_pose, stop,
+                 pose_end) -> None:
+        """Integrate blocks (each block's phases in order, eqs 5.3–5.5) and append their phase
+        coefficients."""
+        n_blk = len(t0)
+        t_s, t_l, t_c, t_m = times.T
+        # 7 integrated columns: six slides and the pose progress s (v_c = 1/t_m, jerk k/t_m);
+        # phases first: (7, B, 7)
+        has_pose = d_pose.any(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k_s = np.where(has_pose, jerk_scale(t_s, t_l) / t_m, 0.0)
+        jk = np.zeros((PHASES_PER_BLOCK, n_blk, 7))
+        jk[:, :, :6] = jerk.transpose(1, 0, 2)
+        jk[0, :, 6], jk[2, :, 6] = k_s, -k_s
+        jk[4, :, 6] = np.where(stop, -k_s, 0.0)
+        jk[6, :, 6] = -jk[4, :, 6]
+        p0 = np.zeros((n_blk, 7))
+        v0 = np.zeros((n_blk, 7))
+        p0[:, :6], v0[:, :6] = p, v
+        dt = np.ascontiguousarray(durations.T)
+        p_s, v_s, a_s = integrate_phases(dt, jk, p0, v0)
+        keep = durations > 0.0                           # (B, 7): block by block, in order
+        counts = keep.sum(axis=1)
+        t_start = (t0 + excl_cumsum(dt)).T[keep]
+        # derivatives [p, v, a, j] at each kept phase's start, block by block, and three zero
+        # rows: (M, 7, 7)
+        m = len(t_start)
+        x = np.zeros((m, 7, 7))
+        for q, y in enumerate((p_s, v_s, a_s, jk)):
+            x[:, q] = y.transpose(1, 0, 2)[keep]
+        # coefficient of τ^r in derivative q (eqs 5.2–5.5): derivative q + r over r!
+        c = np.empty((m, 4, _COLS))
+        for r in range(4):
+            c[:, r, :_G] = x[:, r:r + 4, :6].reshape(m, _G)
+            if r > 1:
+                c[:, r, :_G] *= _INV_FACT[r]
+        # pose: G_end,k + (s − 1) ΔG_k (ΔG_k = 0 for dwells and holds)
+        s_poly = x[:, :4, 6] * _INV_FACT
+        d = np.repeat(d_pose, counts, axis=0)
+        np.multiply(s_poly[:, :, None], d[:, None, :], out=c[:, :, _G:])
+        c[:, 0, _G:] += np.repeat(pose_end, counts, axis=0) - d
+        reo = np.repeat(d_pose[:, 3:].any(axis=1), counts)
+        self._append(t_start, c, np.repeat(labels.T, counts, axis=1), reo)
+        tail = has_pose & ~stop & (t_s > 0.0)
+        if tail.any():
+            self._add_tails(t_end[tail], t_s[tail], t_l[tail], t_c[tail], t_m[tail],
+                            k_s[tail], d_pose[tail])
+
+    def _add_tails(self, t_tail, ts, tl, tc, tm, k, d) -> None:
         """Decelerating pose of blended blocks after their interval: ``(s − 1) Δ`` pieces.
 
         Each tail is phases 5–7 of the block's unit single move (jerk ``−k, 0, +k``), starting
         from ``s = (t_a/2 + t_c)/t_m`` (eqs 5.12, 5.13) at velocity ``1/t_m``.
         """
-        t_tail = np.array([x[0] for x in tails])
-        ts = np.array([x[1].t_s for x in tails])
-        tl = np.array([x[1].t_l for x in tails])
-        ta, tc, tm = 2 * ts + tl, np.array([x[1].t_c for x in tails]), \
-            np.array([x[1].t_m for x in tails])
-        k = np.array([x[2] for x in tails])
-        d = np.array([x[3] for x in tails])
-        durs = np.stack([ts, tl, ts], axis=1)
-        jk = np.stack([-k, 0 * k, k], axis=1)
-        keep = durs > 0.0
+        ta = 2 * ts + tl
+        dt = np.stack([ts, tl, ts])                                     # (3, n)
+        jk = np.stack([-k, 0 * k, k])[:, :, None]
+        s0 = ((0.5 * ta + tc) / tm)[:, None]
+        p_s, v_s, a_s = integrate_phases(dt, jk, s0, (1.0 / tm)[:, None])
+        keep = dt.T > 0.0
         counts = keep.sum(axis=1)
-        offs = np.cumsum(counts) - counts
-        first = np.repeat(offs, counts)
-        dt, j = durs[keep], jk[keep][:, None]
-        s0 = np.repeat((0.5 * ta + tc) / tm, counts)[:, None]
-        v0 = np.repeat(1.0 / tm, counts)[:, None]
-        p_s, v_s, a_s = integrate_segments(dt, j, first, s0, v0, 0.0)
-        t0 = np.repeat(t_tail, counts) + seg_excl_cumsum(dt, first)
-        poly = np.stack([p_s[:, 0] - 1.0, v_s[:, 0], a_s[:, 0] / 2, j[:, 0] / 6], axis=1)
+        t0 = (t_tail + excl_cumsum(dt)).T[keep]
+        kept = lambda x: x[:, :, 0].T[keep]                                # noqa: E731
+        j = kept(jk)
+        poly = np.stack([kept(p_s) - 1.0, kept(v_s), kept(a_s) / 2, j / 6], axis=1)
         self._tail_t0 = np.concatenate([self._tail_t0, t0])
-        k = first_sample_at_or_after(np.stack([t0, t0 + dt]), self.period_s)
-        self._tail_k = np.concatenate([self._tail_k, k], axis=1)
+        kk = first_sample_at_or_after(np.stack([t0, t0 + dt.T[keep]]), self.period_s)
+        self._tail_k = np.concatenate([self._tail_k, kk], axis=1)
         self._tail_c = np.concatenate([self._tail_c,
                                        poly[:, :, None] * np.repeat(d, counts, axis=0)[:, None]])
         self._tail_reo = np.concatenate([self._tail_reo,
@@ -190,24 +222,38 @@ class Timeline:
     def _emit(self, n: int) -> SampleChunk:
         k0, T = self._k_next, self.period_s
         buf = np.empty((n, _COLS))
-        bounds = np.empty(len(self._k) + 1, np.int64)       # phase i: rows bounds[i]:bounds[i+1]
-        np.subtract(self._k, k0, out=bounds[:-1])
-        np.minimum(bounds, n, out=bounds)           # phases after the chunk: no rows
-        np.maximum(bounds, 0, out=bounds)
-        bounds[0], bounds[-1] = 0, n                # (the first phase holds sample k0)
+        # the phases that hold samples of this chunk: the first holds sample k0
+        e = max(int(np.searchsorted(self._k, k0 + n, side="left")), 1)
+        bounds = np.empty(e + 1, np.int64)                 # phase i: rows bounds[i]:bounds[i+1]
+        np.subtract(self._k[:e], k0, out=bounds[:-1])
+        np.clip(bounds, 0, n, out=bounds)
+        bounds[0], bounds[-1] = 0, n
         starts, ends = bounds[:-1], bounds[1:]
-        eval_phases(starts, ends, self._c, buf, (k0 + starts) * T - self._t0, period=T)
+        eval_phases(starts, ends, self._c[:e], buf, (k0 + starts) * T - self._t0[:e], period=T)
         rows = ends - starts
-        labels = np.repeat(self._labels, rows, axis=1)                  # block, line
-        renorm = np.repeat(self._reo, rows) if self._reo.any() else None
+        labels = np.repeat(self._labels[:, :e], rows, axis=1)          # block, line
+        reo = self._reo[:e]
+        renorm = np.repeat(reo, rows) if reo.any() else None
         if len(self._tail_t0):
             ts, te = np.clip(self._tail_k - k0, 0, n)
-            eval_phases(ts, te, self._tail_c, buf[:, _G:], (k0 + ts) * T - self._tail_t0,
-                        period=T, accumulate=True)
-            for a, b in zip(ts[(te > ts) & self._tail_reo], te[(te > ts) & self._tail_reo]):
-                if renorm is None:
-                    renorm = np.zeros(n, bool)
-                renorm[a:b] = True
+            on = te > ts
+            if on.any():
+                ts, te = ts[on], te[on]
+                # into a buffer of their own, each where no earlier one is, then the overlaps
+                tails = np.zeros((n, 6))
+                over = np.zeros(len(ts), bool)
+                over[1:] = ts[1:] < np.maximum.accumulate(te)[:-1]
+                origin, c = (k0 + ts) * T - self._tail_t0[on], self._tail_c[on]
+                for sel, acc in ((~over, False), (over, True)):
+                    if sel.any():
+                        eval_phases(ts[sel], te[sel], c[sel], tails, origin[sel], period=T,
+                                    accumulate=acc)
+                buf[:, _G:] += tails
+                tr = self._tail_reo[on]
+                for a, b in zip(ts[tr].tolist(), te[tr].tolist()):
+                    if renorm is None:
+                        renorm = np.zeros(n, bool)
+                    renorm[a:b] = True
         if renorm is not None and renorm.any():
             nv = buf[renorm, _N:]
             buf[renorm, _N:] = nv / np.sqrt(np.einsum("ij,ij->i", nv, nv))[:, None]
@@ -216,20 +262,12 @@ class Timeline:
         if keep:
             self._t0, self._k, self._c = self._t0[keep:], self._k[keep:], self._c[keep:]
             self._labels, self._reo = self._labels[:, keep:], self._reo[keep:]
-        if len(self._tail_t0):
+        if len(self._tail_t0):      # forget the tails before the first live one
             live = self._tail_k[1] > self._k_next
-            self._tail_t0, self._tail_k = self._tail_t0[live], self._tail_k[:, live]
-            self._tail_c, self._tail_reo = self._tail_c[live], self._tail_reo[live]
+            i0 = int(np.argmax(live)) if live.any() else len(live)
+            if i0:
+                self._tail_t0, self._tail_k = self._tail_t0[i0:], self._tail_k[:, i0:]
+                self._tail_c, self._tail_reo = self._tail_c[i0:], self._tail_reo[i0:]
         return SampleChunk(k0=k0, position=buf[:, 0:6], velocity=buf[:, 6:12],
                            acceleration=buf[:, 12:18], jerk=buf[:, 18:24], block=labels[0],
                            line=labels[1], G=buf[:, _G:_N], n=buf[:, _N:])
-
-
-def _unit_jerk(times: SCurveTimes, k: float, stop: bool) -> np.ndarray:
-    """Jerk of the pose progress ``s`` over the block's own phases (zero-length ones dropped)."""
-    durs = [times.t_s, times.t_l, times.t_s, times.t_c]
-    jk = [k, 0.0, -k, 0.0]
-    if stop:
-        durs += [times.t_s, times.t_l, times.t_s]
-        jk += [-k, 0.0, k]
-    return np.array(jk)[np.array(durs) > 0.0]

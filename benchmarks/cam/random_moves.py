@@ -18,8 +18,9 @@ the vertex) and its inner one (P / cos(θ/2) inside): Δv^{3/2} / (4 √J_w) ≤
 (generous: the two edges are not both usable). So v_corner ≤ Δv / (2 sin(θ/2)), and the corner
 itself is taken to cost no time. Between corners each move is the 1-D time-optimal
 jerk-limited profile (ruckig) from one corner speed to the next along the move, with the
-slides' v, a, j limits mapped the same way and the feed. Any path-exact motion within P is
-slower than this estimate; the measured numbers are in docs/interpolation_cartesian.md §3d.
+slides' v, a, j limits mapped the same way and the feed. The estimate is optimistic (a real turn
+takes ≈ 12 ms at a 90° corner, here none) and not a proof: the corner speed is that of a
+symmetric reversal. The measured numbers are in docs/interpolation_cartesian.md §3d.
 """
 from __future__ import annotations
 

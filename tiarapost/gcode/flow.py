@@ -39,7 +39,7 @@ class _Return(Exception):
 class BlockRunner:
     """Block execution for the executor (uses its ``report``, ``run_line``, ``params``,
     ``subs``, ``errors``, ``dirs``, ``path``, ``name``, ``failures``, ``_escaped``,
-    ``lines_ahead``, ``_found``, ``_scanned``)."""
+    ``lines_ahead``, ``_found``, ``_file_defs``)."""
 
     # -- blocks ------------------------------------------------------------------------------
     def _stmt(self, body: Body, k: int):
@@ -193,24 +193,24 @@ class BlockRunner:
         """A subroutine not yet defined, searched as rs274 does: further on in the program
         (its file; for a program without one, the lines after the one running, read ahead
         and then run in their turn), then ``name.ngc`` on the path. Only the subroutine
-        called is kept (rs274 skips to it)."""
+        called is kept (rs274 skips to it; a file's definitions are read once)."""
         name = ow.name
         if self.path:
-            self._load(self.path, self.name, name)
+            found = self._defs(self.path, self.name).get(name)
         elif self.lines_ahead is not None:
-            self._scan(self.lines_ahead(), _Scan(self.name), name, False)
-        if name in self.subs:
-            return self.subs[name]
+            found = self._scan(self.lines_ahead(), self.name, name, None)
+        else:
+            found = None
         base = name.strip("<>")
         for d in self.dirs:
             for fname in dict.fromkeys((base + ".ngc", base.lower() + ".ngc")):
                 path = os.path.join(d, fname)
-                if path not in self._scanned and os.path.isfile(path):
-                    self._scanned.add(path)
-                    self._load(path, path, name)
-                    if name in self.subs:
-                        return self.subs[name]
-        return None
+                if found is None and os.path.isfile(path):
+                    found = self._defs(path, path).get(name)
+        if found is not None:
+            self.subs[name] = found
+            self._found.add(name)
+        return found
 
     def _define(self, body: Body, k: int, end: int) -> None:
         """A ``sub`` block reached by the program: kept for its calls. A second definition of
@@ -233,8 +233,12 @@ class BlockRunner:
         e = body.entries[k]
         self.report(body.file, e[0], e[1], StructureError(ow.column, why))
 
-    def _load(self, path, shown, name: str) -> None:
-        """Keep the definition of subroutine ``name`` in a file (nothing else is run)."""
+    def _defs(self, path, shown) -> dict:
+        """The subroutine definitions of a file (read once; its errors reported)."""
+        defs = self._file_defs.get(path)
+        if defs is not None:
+            return defs
+
         def lines(fh):
             for lineno, raw in enumerate(fh, 1):
                 text, bad = screen_piece(raw.rstrip("\r\n"), lineno - 1, shown)
@@ -242,46 +246,42 @@ class BlockRunner:
                     self.report(shown, lineno, text, EvalError(err.column, err.message))
                 yield lineno, text
 
+        defs = self._file_defs[path] = {}
         try:
             with open(path, encoding="utf-8-sig", errors="replace") as fh:
-                self._scan(lines(fh), _Scan(shown), name, True)
+                self._scan(lines(fh), shown, None, defs)
         except OSError as exc:
             self.errors.append(ProgramError(shown, 0, 0, f"cannot read subroutine file: "
                                                          f"{exc.strerror or exc}", ""))
+        return defs
 
-    def _scan(self, lines, scan: "_Scan", name: str, report: bool) -> None:
-        """Read ``(number, text)`` lines until subroutine ``name`` is defined in them (kept
-        in ``subs``); ``report``: their O-word errors are reported (else they are left to the
-        run that reads those lines in their turn)."""
+    def _scan(self, lines, file: str, name: str | None, defs: dict | None):
+        """Read ``(number, text)`` lines for subroutine definitions: the first of ``name``
+        (returned; their errors are left to the run that reads those lines in their turn),
+        or with ``name`` None every one into ``defs`` (the first of each name; errors
+        reported)."""
+        col = None
         for lineno, text in lines:
             try:
-                if scan.col is None:
+                if col is None:
                     ow = oword_of(text)
                     if ow is None or ow.keyword not in _OPENERS:
                         continue
-                    scan.col = Collector(scan.file)
-                    body = scan.col.feed(lineno, text, ow)
+                    col = Collector(file)
+                    body = col.feed(lineno, text, ow)
                 else:
-                    body = scan.col.feed(lineno, text)
+                    body = col.feed(lineno, text)
             except (LineSyntaxError, StructureError) as exc:
-                if report:
-                    self.report(scan.file, lineno, text, exc)
+                if defs is not None:
+                    self.report(file, lineno, text, exc)
                 continue
             if body is not None:
-                scan.col = None
+                col = None
                 head = body.entries[0][2].oword
-                if head.keyword == "sub" and head.name == name:
-                    self.subs[name] = (body, 0, body.ends[0])
-                    self._found.add(name)
-                    return
-
-
-class _Scan:
-    """The state of reading lines for a subroutine definition: the file and the block
-    being collected."""
-
-    __slots__ = ("file", "col")
-
-    def __init__(self, file: str):
-        self.file = file
-        self.col: Collector | None = None
+                if head.keyword != "sub":
+                    continue
+                if head.name == name:
+                    return body, 0, body.ends[0]
+                if defs is not None:
+                    defs.setdefault(head.name, (body, 0, body.ends[0]))
+        return None

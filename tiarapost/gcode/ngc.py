@@ -70,7 +70,8 @@ class Executor(BlockRunner):
         self.out: list = []
         dirs = [os.path.dirname(os.path.abspath(self.path))] if self.path else []
         self.dirs = dirs + list(settings.subroutine_path)
-        self._scanned: set[str] = set()
+        self._file_defs: dict[str, dict] = {}
+        """Path → the subroutine definitions of that file (flow.py, read once)."""
         self._found: set[str] = set()
         """Subroutines found ahead of the program or in files (not defined where they stand)."""
         self.lines_ahead = None

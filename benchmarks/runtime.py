@@ -64,7 +64,7 @@ class NullPort:
     def inw(self, addr):
         self.accesses += 1
         self.bytes += 2
-        return 0
+        return (self.word >> 16) & 0xFFFF if addr - self.base == 0x404 else 0   # C | D << 8
 
     def outb(self, value, addr):
         self.accesses += 1

@@ -190,8 +190,11 @@ class CardEmulator:
             self.outb((value >> 8) & 0xFF, addr + 1)
             return
         lo, hi = value & 0xFF, (value >> 8) & 0xFF   # two counter commands: D0 unchanged
-        self._counter_cmd(ch, lo)
-        self._counter_cmd(ch + 1, hi)
+        if lo == hi == CMD_RESET_ADDR:   # the cycle's second command, inline
+            self._ptr[ch] = self._ptr[ch + 1] = 0
+        else:
+            self._counter_cmd(ch, lo)
+            self._counter_cmd(ch + 1, hi)
         self._writes.extend((a, lo, self._hold, a + 1, hi, self._hold))
 
     def _counter_cmd(self, ch: int, cmd: int) -> None:

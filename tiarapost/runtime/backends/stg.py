@@ -174,13 +174,15 @@ class StgBackend:
         """The per-cycle register addresses, computed once (the base is known now)."""
         b = self.base
         self._pair_io = tuple((b + CNT_C[i], b + CNT_D[i], i, j) for i, j in PAIRS)
-        self._in_ports = (b + PORT_A, b + PORT_B, b + PORT_C, b + PORT_D)
+        # PORT_C (82C55 #1, low byte lane) and PORT_D (#2's port C, high lane) are one word
+        self._in_ports = (b + PORT_A, b + PORT_B, b + PORT_C)
         self._dac_addr = tuple(b + DAC_0 + 2 * axis for axis in range(N_AXES))
         self._counts = [0] * N_AXES
 
     # --- Backend protocol -----------------------------------------------------------------
     def read(self):
-        """Latch and read the six counters (pairwise: 15 port accesses), then ports A–D."""
+        """Latch and read the six counters (pairwise: 15 port accesses), then ports A, B and
+        the word C|D (3 accesses)."""
         p = self.port
         outw, inw, inb = p.outw, p.inw, p.inb
         prev, ext, counts = self._prev, self._ext, self._counts
@@ -194,9 +196,8 @@ class StgBackend:
             raw = (w0 >> 8) | (w1 & 0xFF00) | ((w2 & 0xFF00) << 8)
             counts[j] = ext[j] = ext[j] + ((raw - prev[j] + 0x800000) & 0xFFFFFF) - 0x800000
             prev[j] = raw
-        a, b_, c_, d_ = self._in_ports
-        word = inb(a) | (inb(b_) << 8) | (inb(c_) << 16) | (inb(d_) << 24)
-        return list(counts), word
+        a, b_, cd = self._in_ports
+        return list(counts), inb(a) | (inb(b_) << 8) | (inw(cd) << 16)   # C | D << 8
 
     def write_dacs(self, codes) -> None:
         outw = self.port.outw

@@ -26,6 +26,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..blocks import Block
+from ..blocktable import columns
 from ..samples import SampleChunk
 from ._fk import FK_EXACT_MM, chord_estimate, newton_tip
 
@@ -112,12 +113,12 @@ class DeviationMeter:
         self.stored = stored
         blocks = blocks if isinstance(blocks, Sequence) else list(blocks)  # a BlockTable stays packed
         B = self.B = len(blocks)
-        A0 = np.array([b.start.G for b in blocks], dtype=float).reshape(B, 3)
-        A1 = np.array([b.end.G for b in blocks], dtype=float).reshape(B, 3)
+        A0, A1, kind, index, line = columns(blocks, "start.G", "end.G", "kind", "index", "line")
+        A0, A1 = A0.reshape(B, 3), A1.reshape(B, 3)
         self.A0, self.AB = A0.T.copy(), (A1 - A0).T.copy()           # (3, B)
         L2 = np.einsum("in,in->n", self.AB, self.AB)
         self.inv_L2 = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
-        motion = np.array([b.kind != "dwell" for b in blocks], dtype=bool)
+        motion = kind != "dwell"
         pos = np.arange(B)
         if B:
             prev_m = np.r_[-1, np.maximum.accumulate(np.where(motion, pos, -1))[:-1]]
@@ -126,10 +127,10 @@ class DeviationMeter:
             self.nxt_m = np.where(nxt_m >= B, pos, nxt_m)
         else:
             self.prev_m = self.nxt_m = pos
-        self.index = np.array([b.index for b in blocks], dtype=np.int64)
+        self.index = index.astype(np.int64)
         self.order = np.argsort(self.index, kind="stable")
         self.sorted_index = self.index[self.order]
-        self.lines = np.array([b.line for b in blocks], dtype=np.int64)
+        self.lines = line.astype(np.int64)
         self.per = np.full(B, np.nan)
         self.best, self.at = -1.0, (-1, -1, -1)
         self.bad = self.count = self.newton = self.exact = 0

@@ -224,6 +224,42 @@ def test_sigterm_leaves_the_hal_outputs_safe(tmp_path, machine):
     assert not [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]   # committed
 
 
+#: how long the starvation test stops play: longer than the FIFO's rows last (4.9 s)
+STARVE_S = 1.3 * hc.STREAM_DEPTH * T
+
+
+def test_a_starved_play_does_not_underrun(tmp_path, machine):
+    """``play`` itself gets no CPU (SIGSTOP) for longer than the FIFO holds: only C programs
+    feed HAL, so the run completes sample-exact, no sampler row lost; play catches up."""
+    mcap = tmp_path / "long.mcap"
+    pos = _write(mcap, machine, 9.0)
+    p = subprocess.Popen([sys.executable, "-m", "tiarapost", "play", str(mcap), "--backend",
+                          "linuxcnc", "--json", "--hal-samples", str(tmp_path / "rows.txt")],
+                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:   # until the sampled rows show the run going
+            tmp = [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]
+            if tmp and _armed(tmp_path / tmp[0]):
+                break
+            assert p.poll() is None, p.communicate()
+            time.sleep(0.05)
+        p.send_signal(signal.SIGSTOP)
+        time.sleep(STARVE_S)
+        p.send_signal(signal.SIGCONT)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    doc = json.loads(out)
+    assert p.returncode == 0 and doc["completed"], (doc["stopped_by"], doc["events"])
+    rows = np.loadtxt(tmp_path / "rows.txt", comments="#", ndmin=2)
+    k = rows[_live(rows), 18].astype(int)
+    assert np.array_equal(k[k >= 0], np.arange(len(pos)))
+    assert doc["realtime"]["hal"]["sampler_overruns"] == 0
+
+
 def _armed(path) -> bool:
     try:
         lines = path.read_bytes().splitlines()[1:-1]

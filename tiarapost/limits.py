@@ -20,9 +20,10 @@ from .errors import InfeasibleError, UsageError
 #: default limit on program time (s) a compile accepts: 24 h of motion and dwell (a lower
 #: bound from the blocks, checked before any work; ``compile --max-duration`` raises it)
 DEFAULT_MAX_DURATION_S = 24 * 3600.0
-#: compressed stream bytes per sample for the size projection (measured on the examples and a
-#: long dwell: 26–28 B)
-STREAM_BYTES_PER_SAMPLE = 27.0
+#: stream bytes per sample for the size projection, the whole file (format 3, measured:
+#: 37–43 B on the 1k–100k-block rasters of benchmarks/scale.py, 24–51 B on the examples;
+#: docs/stream-format.md, "Sizes")
+STREAM_BYTES_PER_SAMPLE = 40.0
 #: a block moves when its tool tip travels or its tool axis turns by more than this
 _MOTION_EPS = 1e-12
 

@@ -42,3 +42,17 @@ def test_bound_falls_back_to_collocation(monkeypatch):
     got = lower_bound_s(machine(), blocks, limits(), 0.001)
     assert len(refused) == 3 * 3                  # three spans, three grids each
     assert np.isfinite(got) and abs(got - ref) <= 2e-3 * ref
+
+
+def test_bound_is_below_a_slow_rest_to_rest_move():
+    """A 50 mm move at 10 mm/s: the bound is ≈ L/F and below the achieved time (it was 5.20 s
+    against 5.01 s achieved: the first and last toppra grid cell, 1 mm long, start and end at
+    rest and cost ≈ 0.1 s each; the grid is now refined geometrically towards both ends)."""
+    from tiarapost.interp import CartesianInterpolator
+
+    blocks = polyline([(0, 0, 2064), (50, 0, 2064)], 10.0, blend="exact")
+    ci = CartesianInterpolator(machine(), limits())
+    for _ in ci.generate(blocks):
+        pass
+    b = lower_bound_s(machine(), blocks, limits(), 0.001)
+    assert 5.0 <= b <= ci.summary.duration_s and b <= 5.0 + 0.005

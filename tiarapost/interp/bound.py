@@ -18,6 +18,12 @@ BOUND_BLEND_POINTS = 7
 BOUND_MERGE_MM = 1e-7
 #: toppra grid points per span (upper bound)
 BOUND_GRID = 1500
+#: extra grid points near each end of a span, geometric from this distance (mm) to a quarter of
+#: the span (at most 1 mm): the first and last grid cell start and end at rest, and a cell of
+#: length h costs ≈ h / v more than at speed v (a 1 mm cell at 10 mm/s: 0.1 s each end, which
+#: put the "bound" above the achieved time on five_axis.ngc's 10–30 mm/s moves)
+BOUND_END_MM = 1e-4
+BOUND_END_POINTS = 12
 
 
 def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float:
@@ -69,7 +75,7 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
             np.c_[-alim, alim], discretization_scheme=constraint.DiscretizationType.Collocation)]
         for cons, n_grid in ((interp, BOUND_GRID), (interp, BOUND_GRID // 2 + 1),
                              (interp, BOUND_GRID // 4 + 1), (colloc, BOUND_GRID)):
-            grid = np.linspace(0, ss[-1] - ss[0], min(n_grid, max(50, len(ss))))
+            grid = _grid(ss[-1] - ss[0], min(n_grid, max(50, len(ss))))
             inst = algo.TOPPRA(cons, path, gridpoints=grid, parametrizer="ParametrizeConstAccel")
             traj = inst.compute_trajectory(0.0, 0.0)
             if traj is not None:
@@ -78,3 +84,10 @@ def lower_bound_s(machine, blocks, limits: InterpLimits, tol_mm: float) -> float
             return float("nan")                 # toppra failed on a span: no bound reported
         total += float(traj.duration)
     return total
+
+
+def _grid(length: float, n: int) -> np.ndarray:
+    """toppra grid on [0, length]: ``n`` uniform points plus geometric ones near both ends."""
+    e = np.geomspace(BOUND_END_MM, max(BOUND_END_MM, min(1.0, 0.25 * length)), BOUND_END_POINTS)
+    e = e[e < 0.5 * length]
+    return np.unique(np.r_[np.linspace(0.0, length, n), e, length - e])

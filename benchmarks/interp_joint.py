@@ -194,57 +194,74 @@ def _raster_blocks(n_blocks: int, work: str):
     return path, load_program(path).blocks
 
 
-def _ruckig_raster(chunks, summary, limits):
+def _boundary_states(interp, blocks):
+    """One generate() pass keeping only our slide state (p, v, a) at the first sample of every
+    block (where the block label changes) and at the last sample, with the sample indices."""
+    ks, states = [], []
+    for c in interp.generate(blocks):
+        first = np.flatnonzero(np.r_[True, c.block[1:] != c.block[:-1]])
+        ks.append(c.k0 + first)
+        states.append(np.hstack([c.position[first], c.velocity[first], c.acceleration[first]]))
+        last = (c.k0 + len(c) - 1, np.hstack([c.position[-1], c.velocity[-1],
+                                              c.acceleration[-1]]))
+    k = np.concatenate(ks + [[last[0]]])
+    x = np.vstack(states + [last[1][None]])
+    k, i = np.unique(k, return_index=True)
+    return k, x[i]
+
+
+def _ruckig_raster(k, x, limits):
     """Ruckig per block between our block-boundary states; returns (seconds, samples)."""
     import ruckig
 
-    pos = np.concatenate([c.position for c in chunks])
-    vel = np.concatenate([c.velocity for c in chunks])
-    acc = np.concatenate([c.acceleration for c in chunks])
     T = limits.sample_period_s
-    t0 = summary.blocks.t_start_s
-    t0 = t0[np.isfinite(t0) & (summary.blocks.t_m_s > 0)]
-    k = np.unique(np.r_[np.ceil(t0 / T - 1e-9).astype(np.int64), summary.samples - 1])
-    starts = [(int(a), int(b)) for a, b in zip(k[:-1], k[1:]) if b > a]
     inputs = []
-    for a, b in starts:     # built outside the timing
+    for a in range(len(k) - 1):      # built outside the timing
+        n = int(k[a + 1] - k[a])
         inp = ruckig.InputParameter(6)
-        inp.current_position, inp.target_position = pos[a].tolist(), pos[b].tolist()
-        inp.current_velocity, inp.target_velocity = vel[a].tolist(), vel[b].tolist()
-        inp.current_acceleration, inp.target_acceleration = acc[a].tolist(), acc[b].tolist()
+        inp.current_position, inp.target_position = x[a, :6].tolist(), x[a + 1, :6].tolist()
+        inp.current_velocity, inp.target_velocity = x[a, 6:12].tolist(), x[a + 1, 6:12].tolist()
+        inp.current_acceleration = x[a, 12:].tolist()
+        inp.target_acceleration = x[a + 1, 12:].tolist()
         inp.max_velocity = [limits.vel_mm_s * 1.000001] * 6
         inp.max_acceleration = [limits.accel_mm_s2 * 1.000001] * 6
         inp.max_jerk = [limits.jerk_mm_s3 * 1.000001] * 6
-        inp.minimum_duration = (b - a) * T
-        inputs.append((inp, [i * T for i in range(b - a)]))
+        inp.minimum_duration = n * T
+        inputs.append((inp, [i * T for i in range(n)]))
     otg, traj = ruckig.Ruckig(6), ruckig.Trajectory(6)
-    t_start = time.perf_counter()
+    t_start, c_start = time.perf_counter(), time.process_time()
     for inp, times in inputs:
         otg.calculate(inp, traj)
         at = traj.at_time
         for t in times:
             at(t)
-    return time.perf_counter() - t_start, sum(len(t) for _, t in inputs)
+    return (time.perf_counter() - t_start, time.process_time() - c_start,
+            sum(len(t) for _, t in inputs))
 
 
 def bench_raster(ik, limits, n_blocks: int, repeats: int, work: str) -> None:
     """Short blocks in process: ours vs Ruckig per sample (alternating, best of ``repeats``)."""
     _, blocks = _raster_blocks(n_blocks, work)
     interp = JointInterpolator(ik, limits)
-    chunks = list(interp.generate(blocks))
+    k, x = _boundary_states(interp, blocks)
     s = interp.summary
-    ours, theirs, n_r = np.inf, np.inf, 0
+    ours, theirs, ours_cpu, theirs_cpu, n_r = np.inf, np.inf, np.inf, np.inf, 0
     for _ in range(repeats):
+        c0 = time.process_time()
         ours = min(ours, _drain(interp, blocks)[1])
-        r_t, n_r = _ruckig_raster(chunks, s, limits)
-        theirs = min(theirs, r_t)
+        ours_cpu = min(ours_cpu, time.process_time() - c0)
+        r_t, r_c, n_r = _ruckig_raster(k, x, limits)
+        theirs, theirs_cpu = min(theirs, r_t), min(theirs_cpu, r_c)
     n = s.samples
     print(f"raster: {len(blocks)} blocks (0.5-2 mm, G64, 50 mm/s), {n} samples, "
-          f"{s.duration_s:.1f} s of motion, best of {repeats}, alternating")
-    print(f"  ours  : {ours / n * 1e9:7.1f} ns/sample  {ours / len(blocks) * 1e6:6.1f} us/block  "
-          f"{s.duration_s / ours:7.0f} x real time  (whole generate(): IK, plan, p v a j G n)")
-    print(f"  ruckig: {theirs / n_r * 1e9:7.1f} ns/sample  ({n_r} samples, calculate per block + "
-          f"at_time loop)  -> ratio {theirs / n_r / (ours / n):5.2f} x  (target >= 3x)")
+          f"{s.duration_s:.1f} s of motion, best of {repeats}, alternating (wall | CPU time)")
+    print(f"  ours  : {ours / n * 1e9:7.1f} | {ours_cpu / n * 1e9:6.1f} ns/sample  "
+          f"{ours / len(blocks) * 1e6:6.1f} us/block  {s.duration_s / ours:7.0f} x real time  "
+          f"(whole generate(): IK, plan, p v a j G n)")
+    print(f"  ruckig: {theirs / n_r * 1e9:7.1f} | {theirs_cpu / n_r * 1e9:6.1f} ns/sample  "
+          f"({n_r} samples, calculate per block + at_time loop)  -> ratio "
+          f"{theirs / n_r / (ours / n):5.2f} | {theirs_cpu / n_r / (ours_cpu / n):5.2f} x  "
+          f"(target >= 3x)")
 
 
 def bench_cli(n_blocks: int, work: str) -> None:

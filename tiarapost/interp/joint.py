@@ -29,7 +29,7 @@ from .timeline import Timeline
 CHUNK_SAMPLES = 4096
 #: blocks read, converted by inverse kinematics (one vectorised call) and planned together;
 #: the first batch is smaller (the first samples come soon) and the size doubles up to this
-BATCH_BLOCKS = 8192
+BATCH_BLOCKS = 32768
 FIRST_BATCH_BLOCKS = 1024
 #: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
 ZERO_LENGTH_MM = 1e-9

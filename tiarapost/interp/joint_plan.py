@@ -24,8 +24,10 @@ from ..errors import NumericalError
 from .base import InterpLimits
 from .scurve import LIMIT_REL_TOL, acceleration_times, blend_loop, min_move_time
 
-#: consecutive blocks per lane
+#: consecutive blocks per lane (at least), and lanes planned together (at most): a step costs
+#: about the same for 1 or 256 lanes (numpy's per-call cost dominates)
 LANE_BLOCKS = 32
+LANES = 256
 #: blocks a lane's first pass starts early from a guessed state: long enough for the guess to
 #: have faded (to the last bit, usually) when the lane's own blocks begin
 WARMUP_BLOCKS = 32
@@ -60,6 +62,13 @@ class BlockArrays:
     index: np.ndarray       # (B,) int
     line: np.ndarray        # (B,) int
 
+    @property
+    def p_move(self) -> np.ndarray:
+        """(6, B) each block's own slide displacement (eq 5.8)."""
+        if "_p_move" not in self.__dict__:
+            object.__setattr__(self, "_p_move", self.lam_end - self.lam_start)
+        return self.__dict__["_p_move"]
+
 
 @dataclass(frozen=True)
 class Plan:
@@ -81,9 +90,11 @@ def plan_blocks(blk: BlockArrays, p_start: np.ndarray, v_start: np.ndarray, limi
                 thesis_short_moves: bool) -> Plan:
     """Plan every block of ``blk`` from the slide state ``(p_start, v_start)`` (see module doc)."""
     n_blk = len(blk.t_m0_s)
-    n_lane = -(-n_blk // LANE_BLOCKS)
-    first = np.arange(n_lane) * LANE_BLOCKS                # first block of each lane
-    last = np.minimum(first + LANE_BLOCKS, n_blk) - 1
+    # lanes of at least LANE_BLOCKS blocks, at most LANES of them
+    lane_len = max(LANE_BLOCKS, -(-n_blk // LANES))
+    n_lane = -(-n_blk // lane_len)
+    first = np.arange(n_lane) * lane_len                   # first block of each lane
+    last = np.minimum(first + lane_len, n_blk) - 1
     out = _Out(n_blk)
     lane_p = np.empty((6, n_lane))                         # state after each lane's last block
     lane_v = np.empty((6, n_lane))
@@ -127,13 +138,30 @@ def plan_blocks(blk: BlockArrays, p_start: np.ndarray, v_start: np.ndarray, limi
 
 
 class _Out:
-    """The plan being filled, arrays over the blocks of a batch (slide vectors axes first)."""
+    """The plan being filled, arrays over the blocks of a batch (slide vectors axes first).
+
+    A pass records its blocks' plans as it goes and stores them all at its end (one scatter per
+    array instead of one per step).
+    """
 
     def __init__(self, n: int):
         self.p0, self.v0, self.v_c = np.empty((6, n)), np.empty((6, n)), np.zeros((6, n))
         self.t = np.zeros((4, n))                          # t_s, t_l, t_c, t_m
         self.iters = np.zeros(n, np.int64)
         self.fail = np.zeros(n, np.int8)
+        self._rec: list[tuple] = []
+
+    def record(self, rows, p0, v0, v_c, t, iters, fail) -> None:
+        self._rec.append((rows, p0, v0, v_c, t, iters, fail))
+
+    def flush(self) -> None:
+        if not self._rec:
+            return
+        rows, p0, v0, v_c, t, iters, fail = (np.concatenate(x, axis=-1)
+                                              for x in zip(*self._rec))
+        self._rec = []
+        self.p0[:, rows], self.v0[:, rows], self.v_c[:, rows] = p0, v0, v_c
+        self.t[:, rows], self.iters[rows], self.fail[rows] = t, iters, fail
 
 
 def _run_lanes(blk, out, lanes, begin, first, last, p, v, lane_p, lane_v, resume, limits,
@@ -143,6 +171,15 @@ def _run_lanes(blk, out, lanes, begin, first, last, p, v, lane_p, lane_v, resume
 
     With ``resume``, a lane stops where its state equals the stored state of that block.
     """
+    try:
+        _lockstep(blk, out, lanes, begin, first, last, p, v, lane_p, lane_v, resume, limits,
+                  thesis)
+    finally:
+        out.flush()
+
+
+def _lockstep(blk, out, lanes, begin, first, last, p, v, lane_p, lane_v, resume, limits,
+              thesis):
     p, v = p[:, lanes], v[:, lanes]
     rows = begin[lanes]
     while len(lanes):
@@ -160,10 +197,6 @@ def _run_lanes(blk, out, lanes, begin, first, last, p, v, lane_p, lane_v, resume
                     own[live]
                 if not len(lanes):
                     return
-        if own.all():
-            out.p0[:, rows], out.v0[:, rows] = p, v
-        else:
-            out.p0[:, rows[own]], out.v0[:, rows[own]] = p[:, own], v[:, own]
         p, v = _step(blk, out, rows, own, p, v, limits, thesis)
         end = rows == last[lanes]
         if end.any():
@@ -177,26 +210,24 @@ def _step(blk, out, rows, own, p, v, limits, thesis):
     m = blk.motion[rows]
     if not m.all():                     # dwells hold the state (at rest)
         p1, v1 = p.copy(), v.copy()
-        d = rows[~m & own]
-        out.v_c[:, d], out.t[:, d], out.iters[d], out.fail[d] = 0.0, 0.0, 0, 0
+        d = ~m & own
+        nd = np.count_nonzero(d)
+        out.record(rows[d], p[:, d], v[:, d], np.zeros((6, nd)), np.zeros((4, nd)),
+                   np.zeros(nd, np.int64), np.zeros(nd, np.int8))
         if m.any():
             p1[:, m], v1[:, m] = _step(blk, out, rows[m], own[m], p[:, m], v[:, m], limits,
                                        thesis)
         return p1, v1
-    lam_end = blk.lam_end[:, rows]
-    p_move = lam_end - blk.lam_start[:, rows]                            # eq 5.8
-    p_rem = lam_end - p                                                  # P_disp − P_ini
+    p_move = blk.p_move[:, rows]                                         # eq 5.8
+    p_rem = blk.lam_end[:, rows] - p                                     # P_disp − P_ini
     t_m = _move_time(blk.t_m0_s[rows], p_rem, v, limits, thesis)
     v_c, t_s, t_l, t_c, t_m, iters, fail = _stretch(p_rem, v, p_move, t_m, limits, thesis)
+    t = np.stack([t_s, t_l, t_c, t_m])
     if own.all():
-        out.v_c[:, rows] = v_c
-        out.t[:, rows] = t_s, t_l, t_c, t_m
-        out.iters[rows], out.fail[rows] = iters, fail
+        out.record(rows, p, v, v_c, t, iters, fail)
     else:
-        r = rows[own]
-        out.v_c[:, r] = v_c[:, own]
-        out.t[:, r] = t_s[own], t_l[own], t_c[own], t_m[own]
-        out.iters[r], out.fail[r] = iters[own], fail[own]
+        out.record(rows[own], p[:, own], v[:, own], v_c[:, own], t[:, own], iters[own],
+                   fail[own])
     # end state in closed form: eqs 5.12, 5.13 (blended) and 5.16 (return to stop)
     t_a = 2.0 * t_s + t_l
     p1 = p + 0.5 * (v + v_c) * t_a + v_c * t_c
@@ -239,9 +270,13 @@ def _stretch(p_rem, v_prev, p_move, t_m, limits, thesis):
     total = np.zeros(n, np.int64)
     fail = np.zeros(n, np.int8)
     t_m = t_m.astype(float, copy=True)
-    finite = np.isfinite(p_rem).all(axis=0) & np.isfinite(v_prev).all(axis=0) & np.isfinite(t_m)
-    idx = np.arange(n) if finite.all() else np.flatnonzero(finite)
-    fail[~finite] = FAIL_STATE
+    if np.isfinite(p_rem.sum() + v_prev.sum() + t_m.sum()):
+        idx = np.arange(n)
+    else:
+        finite = np.isfinite(p_rem).all(axis=0) & np.isfinite(v_prev).all(axis=0) \
+            & np.isfinite(t_m)
+        idx = np.flatnonzero(finite)
+        fail[~finite] = FAIL_STATE
     for _ in range(MAX_STRETCH_ROUNDS):
         if not len(idx):
             break

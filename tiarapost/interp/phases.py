@@ -84,7 +84,8 @@ class PiecewiseJerk:
 #: OpenBLAS start threads, slow on shared cores
 ROWS_PER_PRODUCT = 4096
 #: pieces with fewer rows are evaluated together by one per-row gather instead of a product each
-SHORT_PHASE_ROWS = 24
+#: (a product costs ≈ 1 µs, a gathered row ≈ 0.15 µs)
+SHORT_PHASE_ROWS = 8
 #: ``[1, k, k², k³]`` for ``k = 0 … ROWS_PER_PRODUCT − 1``: exact integers in float64 (k³ < 2⁵³)
 _K = np.arange(ROWS_PER_PRODUCT, dtype=float)
 _BASIS = np.stack([np.ones_like(_K), _K, _K * _K, _K * _K * _K], axis=1)

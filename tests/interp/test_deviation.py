@@ -68,11 +68,13 @@ def test_maximum_between_tool_pose_samples_is_found():
     assert per[block[k]] == pytest.approx(rep.max_mm) and per[1 - block[k]] < 1e-9
 
 
-@pytest.mark.parametrize("size", [1, 7, 1000, 6000])
-def test_chunking_does_not_change_the_report(size):
-    blocks, G, n, block, line = _bump_program(k_peak=4321)
+@pytest.mark.parametrize("size, N, k", [(1, 1200, 987), (7, 6000, 4321), (1000, 6000, 4321),
+                                        (6000, 6000, 4321)])
+def test_chunking_does_not_change_the_report(size, N, k):
+    """(Single-sample chunks on a shorter program: ≈ 1 ms of fixed cost a chunk.)"""
+    blocks, G, n, block, line = _bump_program(k_peak=k, N=N)
     rep = path_deviation(machine(), _chunks(G, n, block, line, size), blocks)
-    assert rep.at_sample == 4321 and rep.max_mm == pytest.approx(0.02)
+    assert rep.at_sample == k and rep.max_mm == pytest.approx(0.02)
 
 
 def test_report_to_dict_names_sample_block_line_time():

@@ -2,7 +2,8 @@
 
 Generates zig-zag raster programs of N short G1 blocks (plain XYZ, and with slow A/B tilts with
 ``--tilt``), then runs each stage as its own CLI process and measures, per stage: wall time,
-peak RSS of that process (``os.wait4``), output bytes, bytes per sample and real-time factor,
+CPU time (user + system) and peak RSS of that process (``os.wait4``; on a shared machine the
+CPU time is the comparable one), output bytes, bytes per sample and real-time factor,
 and the ratio of each to the previous size (linear: ≈10 per 10×).
 
     .venv/bin/python benchmarks/scale.py [--blocks 1000 10000 100000] [--tilt]
@@ -61,8 +62,8 @@ def run_stage(argv: list[str], cwd: str) -> dict:
     _, status, ru = os.wait4(p.pid, 0)
     p.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - t0
-    return {"wall_s": wall, "rss_mb": ru.ru_maxrss / 1024.0, "rc": p.returncode,
-            "stdout": out, "stderr": err[-2000:].decode(errors="replace")}
+    return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0,
+            "rc": p.returncode, "stdout": out, "stderr": err[-2000:].decode(errors="replace")}
 
 
 def _cli() -> list[str]:
@@ -91,7 +92,7 @@ def measure(n: int, tilt: bool, stages, work: str) -> dict:
                 continue
             argv = _cli() + ["verify", path, "--json"]
         r = run_stage(argv, work)
-        row = {"wall_s": r["wall_s"], "rss_mb": r["rss_mb"], "rc": r["rc"],
+        row = {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "rss_mb": r["rss_mb"], "rc": r["rc"],
                "stdout_bytes": len(r["stdout"])}
         if r["rc"] != 0:
             row["error"] = r["stderr"]
@@ -101,7 +102,8 @@ def measure(n: int, tilt: bool, stages, work: str) -> dict:
                 row.update(bytes=doc["bytes"], samples=doc["samples"],
                            b_per_sample=doc["bytes"] / max(doc["samples"], 1),
                            duration_s=doc["duration_s"],
-                           realtime=doc["duration_s"] / r["wall_s"])
+                           realtime=doc["duration_s"] / r["wall_s"],
+                           realtime_cpu=doc["duration_s"] / max(r["cpu_s"], 1e-9))
                 dur[st.split("-", 1)[1]] = doc["duration_s"]
             except (ValueError, KeyError) as exc:
                 row["error"] = f"JSON: {exc!r}"
@@ -110,8 +112,10 @@ def measure(n: int, tilt: bool, stages, work: str) -> dict:
             row["bytes"] = os.path.getsize(os.path.join(work, f"{mode}_{n}.mcap"))
             if mode in dur:
                 row["realtime"] = dur[mode] / r["wall_s"]
+                row["realtime_cpu"] = dur[mode] / max(r["cpu_s"], 1e-9)
         rows[st] = row
-        print(f"  {n:>8} {st:<18} {row['wall_s']:8.2f} s {row['rss_mb']:8.1f} MB"
+        print(f"  {n:>8} {st:<18} {row['wall_s']:8.2f} s {row['cpu_s']:8.2f} s CPU "
+              f"{row['rss_mb']:8.1f} MB"
               + (f" {row['bytes'] / 1e6:9.1f} MB" if "bytes" in row else "")
               + (f" {row['b_per_sample']:6.1f} B/sample" if "b_per_sample" in row else "")
               + (f" {row['realtime']:7.1f}x rt" if "realtime" in row else "")
@@ -149,6 +153,7 @@ def main() -> None:
             if not ra or not rb:
                 continue
             parts = [f"wall {rb['wall_s'] / ra['wall_s']:.1f}",
+                     f"CPU {rb['cpu_s'] / max(ra['cpu_s'], 1e-9):.1f}",
                      f"RSS {rb['rss_mb'] / ra['rss_mb']:.1f}"]
             if ra.get("bytes") and rb.get("bytes"):
                 parts.append(f"bytes {rb['bytes'] / ra['bytes']:.1f}")

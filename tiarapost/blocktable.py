@@ -11,7 +11,6 @@ time, so the parsed objects never exist all at once.
 from __future__ import annotations
 
 import dataclasses
-import gc
 import hashlib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -110,17 +109,6 @@ class BlockTable(Sequence):
         return np.sqrt(np.einsum("ij,ij->i", d, d))
 
     def _make(self, lo: int, hi: int) -> list[Block]:
-        """Blocks ``lo … hi − 1``, with the cyclic GC paused (they hold no cycles; its
-        collections, triggered by the allocations, took 60 % of the time)."""
-        was = gc.isenabled()
-        gc.disable()
-        try:
-            return self._build(lo, hi)
-        finally:
-            if was:
-                gc.enable()
-
-    def _build(self, lo: int, hi: int) -> list[Block]:
         c = self._cols
         cols = {k: c[k][lo:hi].tolist() for k in _NUMERIC}
         for k in _CODED:

@@ -3,7 +3,7 @@
 ``check`` and ``compile`` keep the whole program; as a tuple of :class:`Block` objects that is
 ≈ 670 B a block (670 MB for 1M blocks, more than the whole stage may take, issue 14). A
 :class:`BlockTable` holds one array per field (poses as (N, 3) arrays, strings as codes into
-a table of their values), ≈ 170 B a block, and makes a :class:`Block` on access — equal,
+a table of their values), ≈ 172 B a block, and makes a :class:`Block` on access — equal,
 field for field, to the one parsed (floats are stored as the same doubles).
 :func:`load_program_compact` parses a G-code file straight into one, a batch of blocks at a
 time, so the parsed objects never exist all at once.
@@ -59,14 +59,17 @@ class BlockTable(Sequence):
 
         def flush():
             for k, dt in _NUMERIC.items():
-                parts[k].append(np.array([getattr(b, k) for b in buf], dt))
+                col = np.array([getattr(b, k) for b in buf], dt)
+                if dt is np.int64 and col.size and -2**31 <= col.min() and col.max() < 2**31:
+                    col = col.astype(np.int32)       # indices, lines, tools: 4 B is plenty
+                parts[k].append(col)
             for p in _POSES:
                 poses = [getattr(b, p) for b in buf]
                 parts[f"{p}.G"].append(np.array([q.G for q in poses], float).reshape(-1, 3))
                 parts[f"{p}.n"].append(np.array([q.n for q in poses], float).reshape(-1, 3))
             for k in _CODED:
                 seen, vals = lookup[k], values[k]
-                codes = np.empty(len(buf), np.int32)
+                codes = np.empty(len(buf), np.int32)   # stored as uint16 (below)
                 for j, b in enumerate(buf):
                     v = getattr(b, k)
                     c = seen.get(v)
@@ -74,7 +77,7 @@ class BlockTable(Sequence):
                         c = seen[v] = len(vals)
                         vals.append(v)
                     codes[j] = c
-                parts[k].append(codes)
+                parts[k].append(codes.astype(np.uint16) if len(vals) <= 1 << 16 else codes)
             buf.clear()
 
         for b in blocks:

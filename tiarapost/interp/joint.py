@@ -30,7 +30,7 @@ CHUNK_SAMPLES = 4096
 #: blocks read, converted by inverse kinematics (one vectorised call) and planned together;
 #: the first batch is smaller (the first samples come soon) and the size doubles up to this
 BATCH_BLOCKS = 32768
-FIRST_BATCH_BLOCKS = 1024
+FIRST_BATCH_BLOCKS = 4096
 #: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
 ZERO_LENGTH_MM = 1e-9
 

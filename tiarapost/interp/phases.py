@@ -7,6 +7,7 @@ integration serves the joint mode's timeline (:mod:`.timeline`).
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +84,9 @@ class PiecewiseJerk:
 #: rows per matrix product (and length of the cached power basis); larger products make
 #: OpenBLAS start threads, slow on shared cores
 ROWS_PER_PRODUCT = 4096
+#: pieces with fewer rows are multiplied by ``np.dot`` (less per call), longer by ``np.matmul``
+#: (faster per row: 46 vs 65 µs for 4096 rows)
+DOT_MAX_ROWS = 128
 #: pieces with fewer rows are evaluated together by one per-row gather instead of a product each
 #: (a product costs ≈ 1 µs, a gathered row ≈ 0.15 µs)
 SHORT_PHASE_ROWS = 8
@@ -90,6 +94,18 @@ SHORT_PHASE_ROWS = 8
 _K = np.arange(ROWS_PER_PRODUCT, dtype=float)
 _BASIS = np.stack([np.ones_like(_K), _K, _K * _K, _K * _K * _K], axis=1)
 _BASIS.flags.writeable = False
+
+#: Taylor shift of a cubic to ``τ = τ_0 + k T``: ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, as
+#: ``S[j, k] = _SHIFT_BINOM[j, k] τ_0^_SHIFT_EXP[j, k] T^j`` (upper triangular)
+_SHIFT_EXP = np.maximum(np.arange(4)[None, :] - np.arange(4)[:, None], 0)
+_SHIFT_BINOM = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 3.0],
+                         [0.0, 0.0, 0.0, 1.0]])
+
+
+@functools.lru_cache(maxsize=8)
+def _shift_scale(period: float) -> np.ndarray:
+    """``C(k, j) T^j`` (4, 4), the constant factor of the Taylor shift for sample period ``T``."""
+    return _SHIFT_BINOM * period ** np.arange(4)[:, None]
 
 def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
                 origin: np.ndarray, t: np.ndarray | None = None, period: float | None = None,
@@ -101,9 +117,10 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
 
     * uniform sampling (``period``): each phase is cut into pieces of ≤ :data:`ROWS_PER_PRODUCT`
       rows; every piece's cubic is re-expanded about its first sample in the sample index ``k``
-      (Taylor shift: ``d_0 = c(τ_0)``, ``d_1 = c'(τ_0) T``, ``d_2 = c''(τ_0) T²/2``,
-      ``d_3 = c_3 T³``, for all pieces at once), so a piece is one product of the cached integer
-      basis ``[1, k, k², k³]`` with its ``(4, C)`` coefficients, written straight into ``out``;
+      (Taylor shift ``d = S(τ_0, T) c``: ``d_0 = c(τ_0)``, ``d_1 = c'(τ_0) T``,
+      ``d_2 = c''(τ_0) T²/2``, ``d_3 = c_3 T³``; one batched product for all pieces), so a piece
+      is one product of the cached integer basis ``[1, k, k², k³]`` with its ``(4, C)``
+      coefficients, written straight into ``out``;
     * arbitrary sorted times (``t``): the powers of ``τ = t − origin`` for all rows, then the same
       products.
 
@@ -145,23 +162,9 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
     live = rows > 0
     if not live.all():
         starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
-    _products(starts, rows, None, _BASIS, _taylor_shift(coeffs, origin, period), out,
-              accumulate)
-
-
-def _taylor_shift(c: np.ndarray, tau0: np.ndarray, period: float) -> np.ndarray:
-    """Coefficients ``(M, 4, C)`` of each cubic re-expanded about ``τ_0`` in the sample index
-    ``k`` (``τ = τ_0 + k T``): ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, by Horner's rule."""
-    t = tau0[:, None]
-    c0, c1, c2, c3 = c[:, 0], c[:, 1], c[:, 2], c[:, 3]
-    d = np.empty_like(c)
-    c3t = c3 * t
-    np.multiply(((c3t + c2) * t + c1), t, out=d[:, 0])
-    d[:, 0] += c0
-    np.multiply((3.0 * c3t + 2.0 * c2) * t + c1, period, out=d[:, 1])
-    np.multiply(3.0 * c3t + c2, period * period, out=d[:, 2])
-    np.multiply(c3, period ** 3, out=d[:, 3])
-    return d
+    shift = origin[:, None, None] ** _SHIFT_EXP
+    shift *= _shift_scale(period)
+    _products(starts, rows, None, _BASIS, shift @ coeffs, out, accumulate)
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
@@ -172,8 +175,7 @@ def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
     """
     long_q = (rows >= SHORT_PHASE_ROWS).nonzero()[0]
     if len(long_q):
-        direct = not accumulate and out.flags.c_contiguous
-        product = np.dot if direct else np.matmul
+        dot = np.dot if not accumulate and out.flags.c_contiguous else np.matmul
         f_all = [0] * len(long_q) if first is None else first[long_q].tolist()
         for a, r, f, c in zip(starts[long_q].tolist(), rows[long_q].tolist(), f_all,
                               coeffs[long_q]):
@@ -181,8 +183,9 @@ def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
                 i1 = min(i0 + ROWS_PER_PRODUCT, r)
                 if accumulate:
                     out[a + i0:a + i1] += pw[f + i0:f + i1] @ c
-                else:
-                    product(pw[f + i0:f + i1], c, out=out[a + i0:a + i1])
+                else:       # np.dot calls cheapest, np.matmul multiplies long pieces faster
+                    (dot if i1 - i0 < DOT_MAX_ROWS else np.matmul)(
+                        pw[f + i0:f + i1], c, out=out[a + i0:a + i1])
     if np.count_nonzero(rows) > len(long_q):            # some short, non-empty pieces
         short = rows < SHORT_PHASE_ROWS
         s_rows = rows[short]

@@ -100,9 +100,13 @@ class Timeline:
             self._t_pose_end = max(self._t_pose_end,
                                    float((t_end[tail] + (2.0 * t_s[tail] + t_l[tail])).max()))
         # per-block rows (labels and times transposed), sliced by block when compiled
-        self._pending.append([0, (t0, t_end, durations, jerk, p, v,
-                                  np.asarray(labels, np.int32).T, np.asarray(times).T, d_pose,
-                                  stop, pose_end)])
+        arrays = (t0, t_end, durations, jerk, p, v, np.asarray(labels, np.int32).T,
+                  np.asarray(times).T, d_pose, stop, pose_end)
+        if self._pending and self._pending[-1][0] == 0:     # join a batch not integrated yet
+            self._pending[-1][1] = tuple(np.concatenate([x, y])
+                                         for x, y in zip(self._pending[-1][1], arrays))
+        else:
+            self._pending.append([0, arrays])
 
     def commit(self, t_end: float) -> None:
         """Declare the end of motion (after an open-ended hold phase)."""

@@ -95,7 +95,10 @@ def play_hal(mcap, d):
         return {"error": r.stderr.decode()[-400:], "wall_s": wall}
     out = {"doc": doc, "wall_s": wall}
     if os.path.exists(rows):
-        out["check"] = check_rows(mcap, rows)
+        try:
+            out["check"] = check_rows(mcap, rows)
+        except Exception as exc:   # noqa: BLE001 - one failed check must not lose the table
+            out["check"] = (0, False, f"check failed: {type(exc).__name__}: {exc}"[:200])
         os.unlink(rows)
     return out
 

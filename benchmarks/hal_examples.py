@@ -26,6 +26,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -35,6 +36,8 @@ EXAMPLES = os.path.join(ROOT, "examples")
 #: halsampler prints 6 decimals
 PRINT_TOL_MM = 5e-7 + 1e-9
 LINES_PER_READ = 200_000
+#: the stream reader's zstd decompressor is shared by the module: one check at a time
+_CHECK = threading.Lock()
 
 
 def tiarapost(*args, **kw):
@@ -96,7 +99,8 @@ def play_hal(mcap, d):
     out = {"doc": doc, "wall_s": wall}
     if os.path.exists(rows):
         try:
-            out["check"] = check_rows(mcap, rows)
+            with _CHECK:
+                out["check"] = check_rows(mcap, rows)
         except Exception as exc:   # noqa: BLE001 - one failed check must not lose the table
             out["check"] = (0, False, f"check failed: {type(exc).__name__}: {exc}"[:200])
         os.unlink(rows)

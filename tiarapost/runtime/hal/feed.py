@@ -29,6 +29,9 @@ _ROW = " ".join(["%.17g"] * 12 + ["%d"] * 5) + "\n"
 N_SAMPLE = len(SAMPLE_COLUMNS)
 #: bytes read back per step of the digest check
 _READ_BYTES = 1 << 20
+#: samples-file bytes parsed per :meth:`SampleReader.take` (≈ 25 000 rows): a play that lags
+#: far behind catches up in bounded steps, not one parse of the whole backlog
+TAKE_BYTES = 4 << 20
 
 
 def _rows(pos, vel, sample, block, line, run, release) -> bytes:
@@ -123,8 +126,8 @@ def open_rows(rows: Rows):
 
 class SampleReader:
     """Follows the file ``halsampler`` writes; :meth:`take` returns the complete rows added
-    since the last call, as an (N, 20) float array (columns :data:`.config.SAMPLE_COLUMNS`),
-    and copies their text to ``raw_out``."""
+    since the last call (at most :data:`TAKE_BYTES` of them), as an (N, 20) float array
+    (columns :data:`.config.SAMPLE_COLUMNS`), and copies their text to ``raw_out``."""
 
     def __init__(self, path: str, raw_out=None):
         self.f = open(path, "rb")
@@ -132,7 +135,7 @@ class SampleReader:
         self._tail = b""
 
     def take(self) -> np.ndarray:
-        buf = self._tail + self.f.read()
+        buf = self._tail + self.f.read(TAKE_BYTES)
         cut = buf.rfind(b"\n") + 1
         self._tail = buf[cut:]
         if not cut:

@@ -12,7 +12,10 @@ import pytest
 
 psutil = pytest.importorskip("psutil")
 
-SLOW = ["workspace", "--orientations", "60:1:2", "--step", "15", "--workers", "2"]
+#: a job of ~2 CPU-minutes (97 orientations × 746,691 positions): far longer than the second
+#: the test lets it run, short enough that a copy orphaned by a killed or frozen test run ends
+#: by itself in minutes (the old 60:1:2 at 15 mm would have held both cores for hours)
+SLOW = ["workspace", "--orientations", "40:5:30", "--step", "20", "--workers", "2"]
 START_TIMEOUT_S = 120     # the cluster's start on a loaded 2-core machine
 EXIT_TIMEOUT_S = 60
 GONE_TIMEOUT_S = 30

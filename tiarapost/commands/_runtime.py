@@ -246,6 +246,8 @@ def run_motion(args, body) -> int:
     other end of a run; once the backend is open, :func:`drive` handles signals."""
     from ..runtime.play import refused
 
+    from ..runtime.rt import release_realtime
+
     machine, rc, faults, rt, logger = setup(args)
     result = None
     try:
@@ -253,15 +255,13 @@ def run_motion(args, body) -> int:
     except KeyboardInterrupt as exc:   # Terminated too
         result = refused(f"interrupted by {exc or 'SIGINT'} before anything moved")
     finally:
+        release_realtime(rt)           # however the run ended (a refusal raises)
         if logger is not None:
             logger.close(result.to_json() if result is not None else None)
     return report(args, result, rt)
 
 
 def report(args, result, rt) -> int:
-    from ..runtime.rt import release_realtime
-
-    release_realtime(rt)
     doc = result.to_json()
     if rt:
         doc["realtime"] = rt

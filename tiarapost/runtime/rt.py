@@ -22,11 +22,15 @@ MCL_CURRENT, MCL_FUTURE = 1, 2
 def try_realtime() -> dict:
     """Try SCHED_FIFO and mlockall; silently fall back. Returns what was obtained.
 
-    Undo with :func:`release_realtime` when the motion is over.
+    Undo with :func:`release_realtime` when the motion is over, however it ends: a process
+    left at SCHED_FIFO that then runs busy work (a test suite, a Dask worker) holds its core
+    against every ordinary process. Processes it starts begin at SCHED_OTHER
+    (``SCHED_RESET_ON_FORK``).
     """
     got = {"sched_fifo": False, "mlockall": False}
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FIFO_PRIORITY))
+    try:   # children start as SCHED_OTHER: a FIFO child (HAL, Dask, a shell) could starve us
+        os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
+                              os.sched_param(FIFO_PRIORITY))
         got["sched_fifo"] = True
     except (AttributeError, OSError, PermissionError):
         pass

@@ -76,6 +76,7 @@ def bench_single_move(ik, limits, repeats=15):
     times = (np.arange(s.samples) * limits.sample_period_s).tolist()   # built outside the timing
 
     def ruckig_run():
+        c0 = time.process_time()
         t0 = time.perf_counter()
         otg = ruckig.Ruckig(6)
         inp = ruckig.InputParameter(6)
@@ -94,16 +95,21 @@ def bench_single_move(ik, limits, repeats=15):
         for t in times:          # the bare call, result dropped (Ruckig's best case)
             at(t)
         t_bare = time.perf_counter() - t0
+        cpu_bare = time.process_time() - c0
         t0 = time.perf_counter()
         kept = [at(t) for t in times]     # results kept, as Ruckig returns them
         t_kept = time.perf_counter() - t0
         del kept
-        return t_setup + t_bare, t_setup + t_kept, traj.duration
+        return t_setup + t_bare, t_setup + t_kept, traj.duration, cpu_bare
 
     ours_t, ours_kept_t, bare_t, kept_t = np.inf, np.inf, np.inf, np.inf
+    ours_cpu, ruckig_cpu = np.inf, np.inf          # CPU time (the machine is shared)
     for _ in range(repeats):
+        c0 = time.process_time()
         ours_t = min(ours_t, _drain(interp, [_line(0, a, b, feed)])[1])
-        bare, kept, dur = ruckig_run()
+        c1 = time.process_time()
+        bare, kept, dur, cpu = ruckig_run()
+        ours_cpu, ruckig_cpu = min(ours_cpu, c1 - c0), min(ruckig_cpu, cpu)
         ours_kept_t = min(ours_kept_t, _keep(interp, [_line(0, a, b, feed)])[1])
         bare_t, kept_t = min(bare_t, bare), min(kept_t, kept)
     n = s.samples
@@ -117,6 +123,8 @@ def bench_single_move(ik, limits, repeats=15):
           f"{ours_kept_t * 1e3:7.2f} ms")
     print(f"  ruckig, results kept    : {n / kept_t:11.0f} samples/s  {kept_t * 1e3:7.2f} ms  "
           f"(calculate + at_time loop into a list)  -> ratio {kept_t / ours_kept_t:5.1f} x")
+    print(f"  CPU time, best of {repeats}: ours {ours_cpu * 1e3:.2f} ms, ruckig dropped "
+          f"{ruckig_cpu * 1e3:.2f} ms  -> ratio {ruckig_cpu / ours_cpu:5.1f} x  (target >= 10x)")
     return bare_t / ours_t
 
 

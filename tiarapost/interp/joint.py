@@ -121,10 +121,9 @@ class JointInterpolator:
             raise ProgramError("<program>", blk.line, blk.column,
                                f"{blk.kind} block {blk.index} has feed {blk.feed_mm_s!r} mm/s; "
                                f"it must be positive")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            p_move = b.lam_end - b.lam_start
-            t_m0 = np.where(b.dG >= ZERO_LENGTH_MM, b.dG, np.abs(p_move).max(axis=1)) / b.feed
-        t_m0 = np.where(b.motion, t_m0, 0.0)                         # eq 5.7, reorientation
+        length = np.where(b.dG >= ZERO_LENGTH_MM, b.dG,
+                          np.abs(b.lam_end - b.lam_start).max(axis=1))
+        t_m0 = np.divide(length, b.feed, out=np.zeros(len(b)), where=b.motion)  # eq 5.7, reo.
         arrays = BlockArrays(np.ascontiguousarray(b.lam_start.T),
                              np.ascontiguousarray(b.lam_end.T), t_m0, b.motion, b.blend_out,
                              b.index, b.line)
@@ -132,8 +131,9 @@ class JointInterpolator:
         stop = ~b.blend_out
         durs, jerk = block_phases(pl.v0, pl.v_c, pl.t_s, pl.t_l, pl.t_c, stop)
         dwell = ~b.motion
-        durs[dwell] = 0.0
-        durs[dwell, 0] = np.maximum(b.dwell_s[dwell], 0.0)
+        if dwell.any():
+            durs[dwell] = 0.0
+            durs[dwell, 0] = np.maximum(b.dwell_s[dwell], 0.0)
         # clock: each block starts where the previous one ended (a sequential sum, as block by
         # block)
         dur = durs.sum(axis=1)
@@ -147,16 +147,22 @@ class JointInterpolator:
         rec.add(b, t0, times, pl.iterations)
         # exact peaks (monotone S transitions, eqs 5.10, 5.11) of the motion blocks
         m = b.motion
+        if m.all():
+            v0, v_c, jm, ramp, stop_m = pl.v0, pl.v_c, jerk, pl.t_s + pl.t_l, stop
+        elif m.any():
+            v0, v_c, jm, ramp, stop_m = pl.v0[m], pl.v_c[m], jerk[m], pl.t_s[m] + pl.t_l[m], \
+                stop[m]
         if m.any():
-            v0, v_c = pl.v0[m], pl.v_c[m]
-            dv = np.where(stop[m, None], np.maximum(np.abs(v_c - v0), np.abs(v_c)),
-                          np.abs(v_c - v0))
-            np.maximum(peaks[0], np.abs(jerk[m]).max(axis=(0, 1)), out=peaks[0])
-            ramp = pl.t_s[m] + pl.t_l[m]
-            if (ramp > 0.0).any():
-                np.maximum(peaks[1], (dv[ramp > 0] / ramp[ramp > 0, None]).max(axis=0),
-                           out=peaks[1])
-            np.maximum(peaks[2], np.maximum(np.abs(v0), np.abs(v_c)).max(axis=0), out=peaks[2])
+            abs_v_c = np.abs(v_c)
+            dv = np.abs(v_c - v0)
+            dv = np.where(stop_m[:, None], np.maximum(dv, abs_v_c), dv)
+            np.maximum(peaks[0], np.abs(jm).max(axis=(0, 1)), out=peaks[0])
+            up = ramp > 0.0
+            if up.all():
+                np.maximum(peaks[1], (dv / ramp[:, None]).max(axis=0), out=peaks[1])
+            elif up.any():
+                np.maximum(peaks[1], (dv[up] / ramp[up, None]).max(axis=0), out=peaks[1])
+            np.maximum(peaks[2], np.maximum(np.abs(v0), abs_v_c).max(axis=0), out=peaks[2])
         return float(t_all[-1]), pl.p_end, pl.v_end
 
     def _batches(self, blocks: Iterable[Block], rec: "_Recorder") -> Iterator["_Batch"]:
@@ -189,20 +195,25 @@ class JointInterpolator:
             motion = meta[:, 4] > 0.0
             null = motion & (np.abs(lam[n:] - lam[:n]).max(axis=1) < ZERO_LENGTH_MM) \
                 & (dG < ZERO_LENGTH_MM)
-            rec.add_null(meta[null, 0], meta[null, 1], meta[null, 2])
-            if null.any() and rec.first_null is None:
-                i = int(np.flatnonzero(null)[0])
-                rec.first_null = (G[i], n_unit[i], lam[i].copy(),
-                                  (int(meta[i, 0]), int(meta[i, 1]), lam[n + i]))
-            keep = np.flatnonzero(~null)
-            if not len(keep):
-                continue
-            yield _Batch(blocks=[batch[i] for i in keep.tolist()],
+            if null.any():
+                rec.add_null(meta[null, 0], meta[null, 1], meta[null, 2])
+                if rec.first_null is None:
+                    i = int(np.flatnonzero(null)[0])
+                    rec.first_null = (G[i], n_unit[i], lam[i].copy(),
+                                      (int(meta[i, 0]), int(meta[i, 1]), lam[n + i]))
+                keep = np.flatnonzero(~null)
+                if not len(keep):
+                    continue
+                batch = [batch[i] for i in keep.tolist()]
+                end = n + keep
+            else:                                   # no null block: slices, no copies
+                keep, end = slice(0, n), slice(n, 2 * n)
+            yield _Batch(blocks=batch,
                          index=meta[keep, 0].astype(np.int64), line=meta[keep, 1].astype(np.int64),
                          feed=meta[keep, 2], dwell_s=meta[keep, 3], motion=motion[keep],
-                         blendable=meta[keep, 5] > 0.0, G0=G[keep], G1=G[n + keep],
-                         n0=nn[keep], n1=nn[n + keep], n_unit0=n_unit[keep], dG=dG[keep],
-                         lam_start=lam[keep], lam_end=lam[n + keep])
+                         blendable=meta[keep, 5] > 0.0, G0=G[keep], G1=G[end],
+                         n0=nn[keep], n1=nn[end], n_unit0=n_unit[keep], dG=dG[keep],
+                         lam_start=lam[keep], lam_end=lam[end])
 
 
 class _Batch:
@@ -258,12 +269,11 @@ class _Recorder:
         """Planned blocks: start times, ``t_s, t_l, t_c, t_m`` (4, B) and loop iterations."""
         rows = np.zeros((len(b), len(self._FIELDS)))
         rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 7] = b.index, b.line, t0, b.feed
-        m = b.motion
+        m = slice(None) if b.motion.all() else b.motion      # (a slice: no copies)
         rows[m, 3], rows[m, 4], rows[m, 5], rows[m, 6] = times[3, m], times[0, m], times[1, m], \
             times[2, m]
         t_m = times[3, m]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rows[m, 8] = np.where(t_m > 0, b.dG[m] / t_m, 0.0)
+        rows[m, 8] = np.divide(b.dG[m], t_m, out=np.zeros(len(t_m)), where=t_m > 0)
         rows[m, 9] = iters[m]
         self._append(rows)
 

@@ -101,14 +101,18 @@ def plan_blocks(blk: BlockArrays, p_start: np.ndarray, v_start: np.ndarray, limi
     # pass 1: lanes after the first start WARMUP_BLOCKS early (those blocks are the previous
     # lane's, planned again but not kept) from a guess: where the block starts (its target) and
     # the previous block's programmed velocity
-    begin = np.maximum(first - WARMUP_BLOCKS, 0)
-    begin[0] = 0
-    p0 = blk.lam_start[:, begin].copy()
-    prev = np.maximum(begin - 1, 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v_guess = (blk.lam_end[:, prev] - blk.lam_start[:, prev]) / blk.t_m0_s[prev]
-    v0 = np.where(blk.blend_out[prev] & (begin > 0), v_guess, 0.0)
-    p0[:, 0], v0[:, 0] = p_start, v_start
+    if n_lane == 1:                                        # one lane: no guess, one pass
+        begin = first
+        p0, v0 = np.asarray(p_start, float)[:, None], np.asarray(v_start, float)[:, None]
+    else:
+        begin = np.maximum(first - WARMUP_BLOCKS, 0)
+        begin[0] = 0
+        p0 = blk.lam_start[:, begin].copy()
+        prev = np.maximum(begin - 1, 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            v_guess = (blk.lam_end[:, prev] - blk.lam_start[:, prev]) / blk.t_m0_s[prev]
+        v0 = np.where(blk.blend_out[prev] & (begin > 0), v_guess, 0.0)
+        p0[:, 0], v0[:, 0] = p_start, v_start
     lanes = np.arange(n_lane)
     resume = False
     for passes in range(n_lane + 2):
@@ -119,16 +123,20 @@ def plan_blocks(blk: BlockArrays, p_start: np.ndarray, v_start: np.ndarray, limi
         _run_lanes(blk, out, lanes, begin, first, last, p0, v0, lane_p, lane_v, resume,
                    limits, thesis_short_moves)
         # lanes whose start is not where the lane before them ended: plan again from there
-        p_in, v_in = out.p0[:, first[1:]], out.v0[:, first[1:]]
-        bad = ((p_in != lane_p[:, :-1]) | (v_in != lane_v[:, :-1])).any(axis=0)
-        lanes = np.flatnonzero(bad) + 1
+        if n_lane == 1:
+            lanes = lanes[:0]
+        else:
+            p_in, v_in = out.p0[:, first[1:]], out.v0[:, first[1:]]
+            bad = ((p_in != lane_p[:, :-1]) | (v_in != lane_v[:, :-1])).any(axis=0)
+            lanes = np.flatnonzero(bad) + 1
         # the lanes before the first bad one are exact: a block there that failed fails
         exact = first[lanes[0]] if len(lanes) else n_blk
-        failed = np.flatnonzero(out.fail[:exact])
-        if len(failed):
-            b = int(failed[0])
+        if out.fail[:exact].any():
+            b = int(np.flatnonzero(out.fail[:exact])[0])
             raise NumericalError(f"block {blk.index[b]} (line {blk.line[b]}): "
                                  f"{FAILURES[int(out.fail[b])]} ({out.iters[b]} iterations)")
+        if not len(lanes):
+            break
         p0, v0 = np.empty((6, n_lane)), np.empty((6, n_lane))
         p0[:, lanes], v0[:, lanes] = lane_p[:, lanes - 1], lane_v[:, lanes - 1]
         begin = first
@@ -157,8 +165,11 @@ class _Out:
     def flush(self) -> None:
         if not self._rec:
             return
-        rows, p0, v0, v_c, t, iters, fail = (np.concatenate(x, axis=-1)
-                                              for x in zip(*self._rec))
+        if len(self._rec) == 1:
+            rows, p0, v0, v_c, t, iters, fail = self._rec[0]
+        else:
+            rows, p0, v0, v_c, t, iters, fail = (np.concatenate(x, axis=-1)
+                                                  for x in zip(*self._rec))
         self._rec = []
         self.p0[:, rows], self.v0[:, rows], self.v_c[:, rows] = p0, v0, v_c
         self.t[:, rows], self.iters[rows], self.fail[rows] = t, iters, fail
@@ -243,8 +254,11 @@ def _move_time(t_m0, p_rem, v_prev, limits, thesis):
     ``t_a(max|v_prev|/2)`` for a blended start (eq 5.17 makes ``Δv_max ≥ max|v_prev|/2``)."""
     if thesis:
         return t_m0
-    t_m = t_m0.copy()
     rest = ~v_prev.any(axis=0)
+    if rest.all():
+        return np.maximum(t_m0, min_move_time(np.abs(p_rem).max(axis=0), limits.jerk_mm_s3,
+                                              limits.accel_mm_s2, limits.vel_mm_s))
+    t_m = t_m0.copy()
     if rest.any():
         t_m[rest] = np.maximum(t_m0[rest], min_move_time(
             np.abs(p_rem[:, rest]).max(axis=0), limits.jerk_mm_s3, limits.accel_mm_s2,
@@ -286,14 +300,20 @@ def _stretch(p_rem, v_prev, p_move, t_m, limits, thesis):
                        p_move if whole else p_move[:, idx], tm, lim.jerk_mm_s3,
                        lim.accel_mm_s2, lim.blu_mm, short_moves=thesis)
         ok = r.converged
-        total[idx[ok]] += r.iterations[ok]
+        all_ok = bool(ok.all())
+        if all_ok:
+            total[idx] += r.iterations
+        else:
+            total[idx[ok]] += r.iterations[ok]
         fin = ok
         if thesis:
-            fail[idx[~ok]] = FAIL_LOOP
-            total[idx[~ok]] = r.iterations[~ok]
+            if not all_ok:
+                fail[idx[~ok]] = FAIL_LOOP
+                total[idx[~ok]] = r.iterations[~ok]
             fin = np.ones(len(idx), bool)
         else:
-            t_m[idx[~ok]] = tm[~ok] * DIVERGED_STRETCH                  # loop diverged: t_m ≪ t_a
+            if not all_ok:                                               # loop diverged: t_m ≪ t_a
+                t_m[idx[~ok]] = tm[~ok] * DIVERGED_STRETCH
             v_max = np.abs(r.v_c).max(axis=0)
             fast = ok & (v_max > lim.vel_mm_s * (1.0 + LIMIT_REL_TOL))
             short = ok & ~fast & (r.t_c < -LIMIT_REL_TOL * tm)             # short move
@@ -305,7 +325,7 @@ def _stretch(p_rem, v_prev, p_move, t_m, limits, thesis):
         t_c = np.where(r.t_c < 0.0, 0.0, r.t_c)                         # t_a within tol of t_m
         if fin.all():
             v_c[:, idx], times[:, idx] = r.v_c, (r.t_s, r.t_l, t_c)
-            if not ok.all():                                             # thesis mode
+            if not all_ok:                                               # thesis mode
                 v_c[:, idx[~ok]] = np.nan
             break
         k = idx[fin]

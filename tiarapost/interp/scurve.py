@@ -162,8 +162,7 @@ def min_move_time(d_mm, jerk_mm_s3: float, accel_mm_s2: float, vel_mm_s: float):
     j, a = jerk_mm_s3, accel_mm_s2
     # the C library's pow, as Python's float ** (numpy's SIMD power differs in the last bit)
     t = np.array([x ** (1.0 / 3.0) for x in (4.0 * d / j).tolist()]).reshape(d.shape)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        trap = d / t > a * a / j
+    trap = np.divide(d, t, out=np.zeros_like(d), where=t > 0.0) > a * a / j
     if trap.any():
         r = a / j
         t = np.where(trap, 0.5 * (r + np.sqrt(r * r + 4.0 * d / a)), t)

@@ -89,7 +89,10 @@ class Timeline:
         """
         if not len(t0):
             return
-        pose_end = np.cumsum(np.concatenate([self._pose_end[None], d_pose]), axis=0)[1:]
+        if len(t0) == 1:                                    # (the cumulative sum of one)
+            pose_end = self._pose_end + d_pose
+        else:
+            pose_end = np.cumsum(np.concatenate([self._pose_end[None], d_pose]), axis=0)[1:]
         self._pose_end = pose_end[-1]
         t_end = t0 + durations.sum(axis=1)
         self._t_committed = float(t_end[-1])
@@ -227,10 +230,11 @@ class Timeline:
         k0, T = self._k_next, self.period_s
         buf = np.empty((n, _COLS))
         # the phases that hold samples of this chunk: the first holds sample k0
-        e = max(int(np.searchsorted(self._k, k0 + n, side="left")), 1)
-        bounds = np.empty(e + 1, np.int64)                 # phase i: rows bounds[i]:bounds[i+1]
+        e = max(int(self._k.searchsorted(k0 + n, side="left")), 1)
+        # phase i: rows bounds[i]:bounds[i+1] (phase 0 holds sample k0, the others start in the
+        # chunk: _emit keeps _k[0] <= k0 < _k[1])
+        bounds = np.empty(e + 1, np.int64)
         np.subtract(self._k[:e], k0, out=bounds[:-1])
-        np.clip(bounds, 0, n, out=bounds)
         bounds[0], bounds[-1] = 0, n
         starts, ends = bounds[:-1], bounds[1:]
         eval_phases(starts, ends, self._c[:e], buf, (k0 + starts) * T - self._t0[:e], period=T)
@@ -262,7 +266,7 @@ class Timeline:
             nv = buf[renorm, _N:]
             buf[renorm, _N:] = nv / np.sqrt(np.einsum("ij,ij->i", nv, nv))[:, None]
         self._k_next = k0 + n
-        keep = max(int(np.searchsorted(self._k, self._k_next, side="right")) - 1, 0)
+        keep = max(int(self._k.searchsorted(self._k_next, side="right")) - 1, 0)
         if keep:
             self._t0, self._k, self._c = self._t0[keep:], self._k[keep:], self._c[keep:]
             self._labels, self._reo = self._labels[:, keep:], self._reo[keep:]

@@ -26,7 +26,7 @@ from .test_signals import read_log
 RUNS = 200
 SEED = 13
 T = 3e-4
-STREAM_S = 2.6              # 8667 samples: three MCAP chunks of ≤ 4096
+STREAM_S = 2.6              # 8667 samples: three sample chunks of ≤ 4096
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 TAMPER = ("overwrite", "truncate", "swap")
 
@@ -53,9 +53,10 @@ def files(tmp_path_factory, machine_cfg):
     d = tmp_path_factory.mktemp("soak")
     _write(d / "good.mcap", machine_cfg, 100.0, 12.0)
     _write(d / "other.mcap", machine_cfg, 100.0, 14.0)    # valid, same start, other path
-    with StreamReader(d / "good.mcap") as r:
-        n_chunks = len(r.layout.chunk_indexes)
-        digest = _digest(r.chunks())
+    with StreamReader(d / "good.mcap") as r:     # sample chunks, as chunks() yields them
+        sample_chunks = list(r.chunks())         # (format 3 adds a side chunk before each)
+        n_chunks = len(sample_chunks)
+        digest = _digest(sample_chunks)
     return d, (d / "good.mcap").read_bytes(), (d / "other.mcap"), n_chunks, digest
 
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import struct
+import threading
 import zlib
 from dataclasses import dataclass
 
@@ -101,7 +102,16 @@ class DecodedChunk:
     digest: bytes = b""
 
 
-_zstd = zstandard.ZstdDecompressor()
+_local = threading.local()
+
+
+def _decompressor() -> zstandard.ZstdDecompressor:
+    """This thread's decompressor: one is not safe to share between threads (two readers in
+    two threads — a threaded Dask worker's batch verify — corrupted each other's output)."""
+    d = getattr(_local, "zstd", None)
+    if d is None:
+        d = _local.zstd = zstandard.ZstdDecompressor()
+    return d
 
 
 def chunk_span(src, ci: ChunkIndex, lay: Layout) -> bytes:
@@ -137,7 +147,7 @@ def decode_chunk(src, ci: ChunkIndex, lay: Layout, expect_digest: bytes | None =
         raise StreamError(f"{where}: implausible size")
     try:
         if chunk.compression == "zstd":
-            data = _zstd.decompress(chunk.data, max_output_size=chunk.uncompressed_size)
+            data = _decompressor().decompress(chunk.data, max_output_size=chunk.uncompressed_size)
         elif chunk.compression == "lz4":
             import lz4.frame  # optional; only for files written with lz4
             data = lz4.frame.decompress(chunk.data)

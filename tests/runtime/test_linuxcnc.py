@@ -192,20 +192,32 @@ def test_following_error_stops(tmp_path, short):
     assert not rows[j, 19].astype(np.int64) & B["tiara-amp-enable"]
 
 
-def test_sigterm_leaves_the_hal_outputs_safe(tmp_path, machine):
-    mcap = tmp_path / "long.mcap"
-    _write(mcap, machine, 8.0)
+def _play_until_armed(tmp_path, mcap):
+    """``play --backend linuxcnc`` of ``mcap`` in a child, returned once the sampled rows show
+    the run going (killed if it never gets there)."""
     p = subprocess.Popen([sys.executable, "-m", "tiarapost", "play", str(mcap), "--backend",
                           "linuxcnc", "--json", "--hal-samples", str(tmp_path / "rows.txt")],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:   # until the sampled rows show the run going
+        while time.monotonic() < deadline:
             tmp = [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]
             if tmp and _armed(tmp_path / tmp[0]):
-                break
+                return p
             assert p.poll() is None, p.communicate()
             time.sleep(0.05)
+    except BaseException:
+        p.kill()
+        p.wait()
+        raise
+    return p
+
+
+def test_sigterm_leaves_the_hal_outputs_safe(tmp_path, machine):
+    mcap = tmp_path / "long.mcap"
+    _write(mcap, machine, 8.0)
+    p = _play_until_armed(tmp_path, mcap)
+    try:
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=60)
     finally:
@@ -233,17 +245,8 @@ def test_a_starved_play_does_not_underrun(tmp_path, machine):
     feed HAL, so the run completes sample-exact, no sampler row lost; play catches up."""
     mcap = tmp_path / "long.mcap"
     pos = _write(mcap, machine, 9.0)
-    p = subprocess.Popen([sys.executable, "-m", "tiarapost", "play", str(mcap), "--backend",
-                          "linuxcnc", "--json", "--hal-samples", str(tmp_path / "rows.txt")],
-                         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    p = _play_until_armed(tmp_path, mcap)
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:   # until the sampled rows show the run going
-            tmp = [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]
-            if tmp and _armed(tmp_path / tmp[0]):
-                break
-            assert p.poll() is None, p.communicate()
-            time.sleep(0.05)
         p.send_signal(signal.SIGSTOP)
         time.sleep(STARVE_S)
         p.send_signal(signal.SIGCONT)

@@ -102,7 +102,7 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
     """The issue 12 acceptance table (module docstring)."""
     import tempfile
 
-    from tiarapost.compiler import CompileOptions, compile_program
+    from tiarapost.compiler import compile_program
     from tiarapost.gcode import GcodeSettings, load_program
 
     st = GcodeSettings.from_machine(m.config)

@@ -1,6 +1,5 @@
 """Inverse/forward kinematics, pivot angles and Jacobian against the thesis and each other."""
 import numpy as np
-import pytest
 from hypothesis import given, settings, strategies as st
 
 from tiarapost import kinematics as kin

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from interp_helpers import THESIS, collect, dwell, fake_ik, line, nonlinear_ik
 from tiarapost.errors import NumericalError, ProgramError, UsageError
 from tiarapost.interp import InterpLimits, Interpolator, JointInterpolator
-from tiarapost.interp.scurve import dv_max, time_parameters
+from tiarapost.interp.scurve import time_parameters
 
 TS = THESIS.sample_period_s
 #: relative slack on the limits (the timing law meets them to rounding)
@@ -159,7 +159,6 @@ def test_blended_run_does_not_stop_and_g61_does():
     ob, sb = run(blended)
     oe, se = run(exact)
     speed = lambda o: np.max(np.abs(o["velocity"]), axis=1)
-    inner = lambda o, s: (o["block"] > 0) & (np.arange(len(o["block"])) * TS < s.duration_s - 0.1)
     # blended: no sample inside the run has every slide at rest; exact: stops at each block end
     assert np.all(speed(ob)[np.flatnonzero(ob["block"] == 1)] > 0)
     ends = np.searchsorted(np.arange(se.samples) * TS, se.blocks.t_start_s[1:])

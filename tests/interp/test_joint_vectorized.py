@@ -16,9 +16,9 @@ from tiarapost.errors import NumericalError
 from tiarapost.interp import JointInterpolator
 from tiarapost.interp.joint_plan import (DIVERGED_STRETCH, MAX_STRETCH_ROUNDS, STRETCH_FACTOR,
                                          BlockArrays, plan_blocks)
-from tiarapost.interp.scurve import (LIMIT_REL_TOL, PiecewiseJerk, SCurveTimes,
-                                     acceleration_times, blend_target_velocity, min_move_time,
-                                     move_phases)
+from tiarapost.interp.phases import PiecewiseJerk
+from tiarapost.interp.scurve import (LIMIT_REL_TOL, SCurveTimes, acceleration_times,
+                                     blend_target_velocity, min_move_time, move_phases)
 
 TS = THESIS.sample_period_s
 

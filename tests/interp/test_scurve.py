@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tiarapost.interp.scurve import (PiecewiseJerk, SCurveTimes, acceleration_times,
-                                     blend_target_velocity, dv_max, min_move_time, move_phases,
-                                     time_parameters)
+from tiarapost.interp.phases import PiecewiseJerk
+from tiarapost.interp.scurve import (acceleration_times, blend_target_velocity,
+                                     dv_max, min_move_time, move_phases, time_parameters)
 
 J, A, V = 400000.0, 10000.0, 600.0
 BLU = 20.0 / 8192
@@ -157,7 +157,7 @@ def test_piecewise_jerk_is_continuous_and_matches_quadrature():
 def test_uniform_eval_matches_direct_powers():
     """eval_phases with ``period`` (Taylor-shifted pieces on the integer basis, long phases cut,
     short ones gathered) equals ``[1, τ, τ², τ³] @ C`` evaluated directly, also accumulating."""
-    from tiarapost.interp.scurve import ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, eval_phases
+    from tiarapost.interp.phases import ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, eval_phases
 
     rng = np.random.default_rng(3)
     period = 3e-4

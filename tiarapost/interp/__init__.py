@@ -11,4 +11,4 @@ from .joint import JointInterpolator
 from .cartesian import CartesianInterpolator
 
 __all__ = ["BlockTimings", "IKFunction", "Interpolator", "InterpLimits", "InterpSummary",
-           "JointInterpolator"]
+           "JointInterpolator", "CartesianInterpolator"]

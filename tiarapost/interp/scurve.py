@@ -26,8 +26,6 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import NumericalError
-# the evaluator of the phases these laws produce (kept importable from here)
-from .phases import ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, PiecewiseJerk, eval_phases  # noqa: F401
 
 #: relative slack when comparing a computed time or velocity with a limit
 LIMIT_REL_TOL = 1e-9

@@ -6,6 +6,7 @@ late (periods up to ~10 ms measured here) and catches up. The simulated plant in
 the nominal period, so the run itself is unaffected; what the tests tolerate is wall-clock slack
 only: no test asserts a time, a run may take seconds longer than its stream.
 """
+import contextlib
 import json
 import os
 import shutil
@@ -192,9 +193,10 @@ def test_following_error_stops(tmp_path, short):
     assert not rows[j, 19].astype(np.int64) & B["tiara-amp-enable"]
 
 
-def _play_until_armed(tmp_path, mcap):
-    """``play --backend linuxcnc`` of ``mcap`` in a child, returned once the sampled rows show
-    the run going (killed if it never gets there)."""
+@contextlib.contextmanager
+def _playing_armed(tmp_path, mcap):
+    """``play --backend linuxcnc`` of ``mcap`` in a child, given once the sampled rows show
+    the run going; killed at the end of the block if it is still running, whatever failed."""
     p = subprocess.Popen([sys.executable, "-m", "tiarapost", "play", str(mcap), "--backend",
                           "linuxcnc", "--json", "--hal-samples", str(tmp_path / "rows.txt")],
                          cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -203,27 +205,22 @@ def _play_until_armed(tmp_path, mcap):
         while time.monotonic() < deadline:
             tmp = [f for f in os.listdir(tmp_path) if f.startswith(".rows.txt.")]
             if tmp and _armed(tmp_path / tmp[0]):
-                return p
+                break
             assert p.poll() is None, p.communicate()
             time.sleep(0.05)
-    except BaseException:
-        p.kill()
-        p.wait()
-        raise
-    return p
+        yield p
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
 
 
 def test_sigterm_leaves_the_hal_outputs_safe(tmp_path, machine):
     mcap = tmp_path / "long.mcap"
     _write(mcap, machine, 8.0)
-    p = _play_until_armed(tmp_path, mcap)
-    try:
+    with _playing_armed(tmp_path, mcap) as p:
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=60)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
     doc = json.loads(out)
     assert p.returncode == 1 and doc["stopped_by"] == "estop", err.decode()
     stop = next(e for e in doc["events"] if e["kind"] == "stop")
@@ -245,16 +242,11 @@ def test_a_starved_play_does_not_underrun(tmp_path, machine):
     feed HAL, so the run completes sample-exact, no sampler row lost; play catches up."""
     mcap = tmp_path / "long.mcap"
     pos = _write(mcap, machine, 9.0)
-    p = _play_until_armed(tmp_path, mcap)
-    try:
+    with _playing_armed(tmp_path, mcap) as p:
         p.send_signal(signal.SIGSTOP)
         time.sleep(STARVE_S)
         p.send_signal(signal.SIGCONT)
         out, err = p.communicate(timeout=120)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
     doc = json.loads(out)
     assert p.returncode == 0 and doc["completed"], (doc["stopped_by"], doc["events"])
     rows = np.loadtxt(tmp_path / "rows.txt", comments="#", ndmin=2)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import NumericalError, UsageError
+from .montecarlo import check_trials
 
 TRIALS_PER_CHUNK = 4
 VALIDATION_POSES = 200
@@ -45,8 +46,7 @@ class CalibrationMCSpec:
     seed: int = 0
 
     def __post_init__(self):
-        if not (isinstance(self.trials, int) and self.trials >= 1):
-            raise UsageError(f"--monte-carlo needs a number of trials ≥ 1, got {self.trials!r}")
+        check_trials(self.trials)
         if not (isinstance(self.poses, int) and self.poses >= 12):
             raise UsageError(f"--poses must be at least 12, got {self.poses!r}")
         if not (math.isfinite(self.noise_mm) and self.noise_mm >= 0):

@@ -20,6 +20,12 @@ from ..errors import UsageError
 TRIALS_PER_CHUNK = 25
 
 
+def check_trials(trials) -> None:
+    """``--monte-carlo N``: a whole number of trials, at least one (every Monte Carlo spec)."""
+    if not (isinstance(trials, int) and trials >= 1):
+        raise UsageError(f"--monte-carlo needs a number of trials ≥ 1, got {trials!r}")
+
+
 @dataclass(frozen=True)
 class MonteCarloSpec:
     trials: int
@@ -28,8 +34,7 @@ class MonteCarloSpec:
     seed: int = 0
 
     def __post_init__(self):
-        if not (isinstance(self.trials, int) and self.trials >= 1):
-            raise UsageError(f"--monte-carlo needs a number of trials ≥ 1, got {self.trials!r}")
+        check_trials(self.trials)
         for name in ("sigma_mm", "sigma_deg"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):

@@ -120,10 +120,11 @@ def gcode_settings(args, cfg):
 
 
 def load_program_from_args(args, cfg):
-    """(Program, source bytes) of ``args.program`` read with :func:`gcode_settings`."""
-    from ..gcode import load_program
+    """(Program, source bytes) of ``args.program`` read with :func:`gcode_settings`; the blocks
+    packed in arrays (≈ 170 B a block, not ≈ 670 B of Block objects: issue 14)."""
+    from ..blocktable import load_program_compact
 
-    program = load_program(args.program, gcode_settings(args, cfg))
+    program = load_program_compact(args.program, gcode_settings(args, cfg))
     with open(args.program, "rb") as fh:
         text = fh.read()
     return program, text

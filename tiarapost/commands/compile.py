@@ -9,7 +9,7 @@ import time
 from ..limits import DEFAULT_MAX_DURATION_S, block_times_s
 from ..outputs import check_output
 from ._common import (add_blocks_arguments, add_program_arguments, eprint, finite,
-                      gcode_settings, load_machine, print_json, write_blocks_json)
+                      load_machine, load_program_from_args, print_json, write_blocks_json)
 
 HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
 #: warn before the work when the projected stream (a lower bound) is larger than this
@@ -115,7 +115,6 @@ def _hms(s: float) -> str:
 
 
 def run(args) -> int:
-    from ..blocktable import load_program_compact
     from ..check import check_program
     from ..compiler import CompileOptions, compile_program
     from ..limits import project
@@ -126,10 +125,7 @@ def run(args) -> int:
     if args.blocks_json:
         check_output(args.blocks_json, "per-block JSON")
     machine = load_machine(args)
-    # the blocks packed in arrays (≈ 170 B a block, not ≈ 670 B of Block objects: issue 14)
-    program = load_program_compact(args.program, gcode_settings(args, machine.config))
-    with open(args.program, "rb") as fh:
-        text = fh.read()
+    program, text = load_program_from_args(args, machine.config)
     options = CompileOptions(interpolation=args.interpolation, force=args.force,
                              path_tolerance_mm=args.path_tolerance,
                              thesis_short_moves=args.thesis_short_moves,

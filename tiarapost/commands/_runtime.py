@@ -245,7 +245,6 @@ def run_motion(args, body) -> int:
     stream's verification — gives a refused result, its JSON document and its log, like any
     other end of a run; once the backend is open, :func:`drive` handles signals."""
     from ..runtime.play import refused
-
     from ..runtime.rt import release_realtime
 
     machine, rc, faults, rt, logger = setup(args)

@@ -15,6 +15,10 @@ from .path import PieceArrays
 
 #: the stream starts with this many sample periods at rest (sample 0 then has v = a = j = 0)
 START_REST_SAMPLES = 2
+#: a window's σ is taken relative to a multiple of this (mm, a power of two) ...
+SIGMA_REF_STEP_MM = 1024.0
+#: ... chosen anew once the path has moved this far from it (mm)
+SIGMA_REF_SPAN_MM = 4096.0
 
 
 class WindowState:
@@ -22,6 +26,13 @@ class WindowState:
 
     def __init__(self, nf: int):
         self.t = 0.0
+        # the clock as t = t_k · T + t_off (t_off small): sample times are taken relative to
+        # sample t_k, so they keep their precision however long the program runs
+        self.t_k = 0
+        self.t_off = 0.0
+        # σ of the filter history (and of a window's samples) relative to sigma_ref, a multiple
+        # of SIGMA_REF_STEP_MM (exact differences): σ keeps its precision however long the path
+        self.sigma_ref = 0.0
         self.k_next = 0
         self.k_next_emit = 0
         self.sigma = 0.0
@@ -37,9 +48,11 @@ class WindowState:
         """Rest at the first pose: the motion starts at ``t = START_REST_SAMPLES · T``, so
         sample 0 and its two neighbours on each side hold ``q0`` and sample 0 has v = a = j = 0."""
         self.t = START_REST_SAMPLES * T
+        self.t_k, self.t_off = 0, self.t
         G, n, _ = pa.pose(np.array([pa.sigma0[0]]))
         q0 = inverse_slides(machine, G, n)       # the same IK as every later sample
         self.sigma = self.sigma_f_last = float(pa.sigma0[0])
+        self.sigma_ref = 0.0
         self.hist[:] = self.sigma
         self.q_tail = np.repeat(q0, 2, axis=0)
         self.meta_tail = (np.repeat(G, 2, axis=0), np.repeat(n, 2, axis=0),

@@ -20,7 +20,7 @@ Method, budget and measurements: docs/interpolation_cartesian.md.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from itertools import chain, islice
 from typing import Iterable, Iterator
 
@@ -30,7 +30,7 @@ from ..blocks import Block
 from ..errors import NumericalError, UsageError
 from ..kinematics import inverse, inverse_slides
 from ..samples import SampleChunk
-from ._emit import BlockRecorder, WindowState
+from ._emit import SIGMA_REF_SPAN_MM, SIGMA_REF_STEP_MM, BlockRecorder, WindowState
 from .base import InterpLimits, InterpSummary
 from .lookahead import Budget, WindowPlan, plan_window
 from .path import BATCH_BLOCKS, PathBuilder, PieceArrays
@@ -105,6 +105,7 @@ class CartesianInterpolator:
         self.window_mm = float(window_mm)
         self.summary: InterpSummary | None = None
         self.report: CartesianReport | None = None
+        self._rel = None
 
     # ------------------------------------------------------------------ public
     def generate(self, blocks: Iterable[Block]) -> Iterator[SampleChunk]:
@@ -195,8 +196,17 @@ class CartesianInterpolator:
         lim = self.limits
         T = lim.sample_period_s
         st = st0.copy()
-        sig, v = plan.sigma, plan.v
-        h = np.diff(sig)
+        # σ relative to st.sigma_ref, times relative to sample st.t_k (small numbers: the
+        # samples' round-off, and so the derivatives' noise, does not grow along the program)
+        sref = st.sigma_ref
+        if not abs(st.sigma - sref) < SIGMA_REF_SPAN_MM:
+            sref = float(np.floor(st.sigma / SIGMA_REF_STEP_MM) * SIGMA_REF_STEP_MM)
+            st.hist = st.hist + (st.sigma_ref - sref)       # the shift is exact (2^k multiples)
+            st.sigma_ref = sref
+        pa_rel = self._relative(pa, sref)
+        sig_abs, v = plan.sigma, plan.v
+        sig = sig_abs - sref
+        h = np.diff(sig_abs)
         M = len(h)
         sc_cell = plan.sc_cell if plan.sc_cell is not None else np.full(M, -1)
         filt = sc_cell < 0
@@ -242,25 +252,27 @@ class CartesianInterpolator:
         ll = np.concatenate([np.full(n_mf, -1), plan.rest_line[rsel],
                              np.full(7 * len(ms), -1)])[order]
         key_sorted = keys[order]
-        t0 = st.t + np.r_[0.0, np.cumsum(dur)[:-1]]
-        t_end = st.t + float(np.sum(dur))
+        # times from here on are relative to sample tk0 (t = tk0 · T + time)
+        tk0 = st.t_k
+        t0 = st.t_off + np.r_[0.0, np.cumsum(dur)[:-1]]
+        t_end = st.t_off + float(np.sum(dur))
         # the split: the start of motion cell `split` (after the rest at that node)
         t_split = t_end if plan.split >= M else float(t0[np.searchsorted(key_sorted,
                                                                          2 * plan.split + 1)])
-        k_stop = int(np.ceil(t_end / T - 1e-9))
+        k_stop = tk0 + int(np.ceil(t_end / T - 1e-9))
         if plan.final and not (M and sc_cell[-1] >= 0):   # a filtered end: let the filter settle
-            k_stop = max(k_stop, int(np.ceil(t_end / T)) + budget.filter_samples + 1)
-        k_split = k_stop if plan.final else min(int(np.ceil(t_split / T - 1e-9)), k_stop)
+            k_stop = max(k_stop, tk0 + int(np.ceil(t_end / T)) + budget.filter_samples + 1)
+        k_split = k_stop if plan.final else min(tk0 + int(np.ceil(t_split / T - 1e-9)), k_stop)
         nf = budget.filter_samples
         bad: list[tuple[float, float, float]] = []
         st_split = st.copy() if k_split <= st.k_next else None
         for k_a, k_b in _spans(st.k_next, k_split, k_stop, self.chunk_samples):
-            tk = np.arange(k_a, k_b) * T
+            tk = np.arange(k_a - tk0, k_b - tk0) * T
             i = np.clip(np.searchsorted(t0, tk, side="right") - 1, 0, len(t0) - 1)
             tau = np.clip(tk - t0[i], 0.0, dur[i])
             sg = np.minimum(s0[i] + tau * (v0[i] + tau * (0.5 * a0[i] + tau * (j0[i] / 6.0))),
                             sig[-1])
-            sg = np.where(tk >= t_end, sig[-1], sg)
+            sg[tk >= t_end] = sig[-1]
             x = np.concatenate([st.hist, sg])
             ref = x[0]
             sf = np.convolve(x - ref, np.full(nf, 1.0 / nf), mode="valid") + ref
@@ -270,7 +282,7 @@ class CartesianInterpolator:
             if idn.any():
                 sf = np.where(idn, sg, sf)
             st.hist = x[len(x) - (nf - 1):] if nf > 1 else x[:0]
-            G, n, pidx, u = pa.pose(sf, with_u=True)
+            G, n, pidx, u = pa_rel.pose(sf, with_u=True)
             q = inverse_slides(self.machine, G, n)
             second = pa.is_blend[pidx] & (u >= 0.5)
             block = np.where(second, pa.block2[pidx], pa.block[pidx])
@@ -280,6 +292,7 @@ class CartesianInterpolator:
             dwell = lb[i_d] >= 0
             block = np.where(dwell, lb[i_d], block)
             line = np.where(dwell, ll[i_d], line)
+            sf += sref                                  # absolute σ for the zones
             chunk, ratio, sf_e = st.push(q, G, n, block, line, sf, T, lim,
                                          plan.final and k_b == k_stop)
             st.sigma_f_last = float(sf[-1])
@@ -294,10 +307,21 @@ class CartesianInterpolator:
                 yield chunk, st
             if k_b == k_split:
                 st_split = st.copy()
-                st_split.t = t_split if not plan.final else t_end
-                st_split.sigma = float(sig[min(plan.split, M)])
+                t_new = t_split if not plan.final else t_end
+                st_split.t_k = k_split
+                st_split.t_off = t_new - (k_split - tk0) * T
+                st_split.t = k_split * T + st_split.t_off
+                st_split.sigma = float(sig_abs[min(plan.split, M)])
                 st_split.v = float(v[min(plan.split, M)])
         yield None, (st_split, bad)
+
+    def _relative(self, pa: PieceArrays, sref: float) -> PieceArrays:
+        """``pa`` with σ counted from ``sref`` (cached: retries and replays reuse it)."""
+        c = self._rel
+        if c is None or c[0] is not pa or c[1] != sref:
+            rel = pa if sref == 0.0 else replace(pa, sigma0=pa.sigma0 - sref, _tab=None)
+            self._rel = c = (pa, sref, rel)
+        return c[2]
 
     def _samples(self, pa: PieceArrays, plan: WindowPlan, st0: "WindowState", budget: Budget):
         """:meth:`_window` run to its end: ``(chunks, state at the split, slow-down zones,

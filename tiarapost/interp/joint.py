@@ -245,49 +245,78 @@ class _Batch:
 
 
 class _Recorder:
-    """Collects :class:`BlockTimings`: one row of 10 float64 per block (80 bytes)."""
+    """Collects :class:`BlockTimings` in a list of per-batch column arrays: 68 bytes a block
+    (index, line, iterations as int32; seven float64 times and feeds), never copied while the
+    program runs (no growing array to double); the columns are joined, one at a time, into the
+    summary's arrays."""
 
     _FIELDS = ("index", "line", "t_start_s", "t_m_s", "t_s_s", "t_l_s", "t_c_s", "feed_mm_s",
                "feed_achieved_mm_s", "iterations")
+    _INT = ("index", "line", "iterations")
+    _INT32 = np.iinfo(np.int32)
 
     def __init__(self) -> None:
-        self._rows = np.empty((1024, len(self._FIELDS)))
-        self._n = 0
+        self._cols: dict[str, list[np.ndarray]] = {f: [] for f in self._FIELDS}
+        self._sorted = True             # block indices recorded in increasing order
+        self._last_index = -np.inf
         #: the first null block: start G, unit n, IK and (index, line, IK of the end)
         self.first_null: tuple | None = None
 
-    def _append(self, rows: np.ndarray) -> None:
-        need = self._n + len(rows)
-        if need > len(self._rows):
-            grown = np.empty((max(need, 2 * len(self._rows)), len(self._FIELDS)))
-            grown[:self._n] = self._rows[:self._n]
-            self._rows = grown
-        self._rows[self._n:need] = rows
-        self._n = need
+    def _append(self, **cols) -> None:
+        index = cols["index"]
+        if not len(index):
+            return
+        if self._sorted and not (index[0] > self._last_index and np.all(index[1:] > index[:-1])):
+            self._sorted = False
+        self._last_index = max(self._last_index, float(index.max()))
+        for f in self._FIELDS:
+            x = cols[f]
+            if f in self._INT:
+                small = x.min() >= self._INT32.min and x.max() <= self._INT32.max
+                x = np.asarray(x, np.int32 if small else np.int64)
+            else:
+                x = np.asarray(x, float)
+            self._cols[f].append(x.copy() if x.base is not None else x)
 
     def add(self, b: _Batch, t0: np.ndarray, times: np.ndarray, iters: np.ndarray) -> None:
         """Planned blocks: start times, ``t_s, t_l, t_c, t_m`` (4, B) and loop iterations."""
-        rows = np.zeros((len(b), len(self._FIELDS)))
-        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 7] = b.index, b.line, t0, b.feed
-        m = slice(None) if b.motion.all() else b.motion      # (a slice: no copies)
-        rows[m, 3], rows[m, 4], rows[m, 5], rows[m, 6] = times[3, m], times[0, m], times[1, m], \
-            times[2, m]
-        t_m = times[3, m]
-        rows[m, 8] = np.divide(b.dG[m], t_m, out=np.zeros(len(t_m)), where=t_m > 0)
-        rows[m, 9] = iters[m]
-        self._append(rows)
+        n = len(b)
+        if b.motion.all():
+            t_m = times[3]
+            ach = np.divide(b.dG, t_m, out=np.zeros(n), where=t_m > 0)
+            cols = dict(t_m_s=t_m, t_s_s=times[0], t_l_s=times[1], t_c_s=times[2],
+                        feed_achieved_mm_s=ach, iterations=iters)
+        else:
+            m = b.motion
+            cols = {f: np.zeros(n) for f in ("t_m_s", "t_s_s", "t_l_s", "t_c_s",
+                                             "feed_achieved_mm_s")}
+            cols["iterations"] = np.zeros(n, np.int64)
+            for f, x in zip(("t_s_s", "t_l_s", "t_c_s", "t_m_s"), times):
+                cols[f][m] = x[m]
+            t_m = times[3, m]
+            cols["feed_achieved_mm_s"][m] = np.divide(b.dG[m], t_m, out=np.zeros(len(t_m)),
+                                                      where=t_m > 0)
+            cols["iterations"][m] = iters[m]
+        self._append(index=b.index, line=b.line, t_start_s=t0, feed_mm_s=b.feed, **cols)
 
     def add_null(self, index, line, feed) -> None:
-        rows = np.zeros((len(index), len(self._FIELDS)))
-        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 7] = index, line, np.nan, feed
-        self._append(rows)
+        z = np.zeros(len(index))
+        self._append(index=index, line=line, t_start_s=np.full(len(index), np.nan), t_m_s=z,
+                     t_s_s=z, t_l_s=z, t_c_s=z, feed_mm_s=feed, feed_achieved_mm_s=z,
+                     iterations=np.zeros(len(index), np.int64))
 
     def summary(self, mode, samples, duration, peaks, end_err, limits) -> InterpSummary:
-        rows = self._rows[:self._n]
-        rows = rows[np.argsort(rows[:, 0], kind="stable")]
-        arrays = {f: rows[:, i] for i, f in enumerate(self._FIELDS)}
-        for f in ("index", "line", "iterations"):
-            arrays[f] = arrays[f].astype(np.int64)
+        arrays, order = {}, None
+        for f in self._FIELDS:          # one column at a time: its pieces freed as it is joined
+            parts = self._cols[f]
+            x = np.concatenate(parts) if parts else np.zeros(0)
+            parts.clear()
+            x = x.astype(np.int64 if f in self._INT else float, copy=False)
+            if not self._sorted:
+                if order is None:
+                    order = np.argsort(x, kind="stable")         # (the index column: first)
+                x = x[order]
+            arrays[f] = x
         return InterpSummary(mode=mode, samples=int(samples), duration_s=float(duration),
                              peak_jerk_mm_s3=peaks[0].copy(), peak_accel_mm_s2=peaks[1].copy(),
                              peak_vel_mm_s=peaks[2].copy(), end_error_mm=end_err,

@@ -32,8 +32,8 @@ import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
-from .smooth import (CHECK_FRACTION, chain_pieces, corner_stops, deviation, hermite_ctrl,
-                     smooth_junctions)
+from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, chainable, corner_stops,
+                     deviation, hermite_ctrl, relocate_vertices, smooth_junctions)
 
 #: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
 ZERO_LENGTH_MM = 1e-9
@@ -53,8 +53,18 @@ BLEND_TOL_FRACTION = 0.95
 CONTINUITY_MM = 1e-6
 #: ... and further apart than this (mm, or unit-vector difference) are an error (a jump)
 GAP_MM = 1e-3
+#: a G64 block shorter than this fraction of its tolerance, between two G64 tool-tip moves, is
+#: collapsed to a vertex at its midpoint (CAM chords of a few µm next to a corner made corner
+#: blends of a few µm and stops)
+COLLAPSE_FRACTION = 0.5
 
 
+
+#: blocks kept behind and ahead of those passed on: the relocation walks RELOC_CONTEXT blocks
+#: left after collapsing (non-adjacent tiny blocks: at most 2 RELOC_CONTEXT + 1 programmed ones),
+#: and a block's collapse depends on its neighbours' tininess
+_BACK = 2 * RELOC_CONTEXT + 3
+_AHEAD = 2 * RELOC_CONTEXT + 4
 
 #: blocks read from the stream per vectorised batch (bounded memory, few numpy calls per block)
 BATCH_BLOCKS = 512
@@ -170,20 +180,90 @@ class PathBuilder:
         self.last_dwell = (-1, -1, -1)     # stream position, index, line of the last dwell
         #: per-block rows of the last ``add``: index, line, tool-tip length, feed
         self.rows = np.zeros((0, 4))
+        self._hist: list[Block] = []     # the last RELOC_CONTEXT blocks passed on (originals)
+        self._pend: list[Block] = []     # blocks waiting for their look-ahead (vertex relocation)
 
     def add(self, blocks: list[Block]) -> PieceArrays:
+        """Pieces that are final after ``blocks``; :attr:`rows` are those of ``blocks``.
+
+        Blocks are passed on ``_AHEAD`` blocks late: tiny blocks collapse and a smooth chain's
+        vertex moves (:func:`.smooth.relocate_vertices`) by what the blocks around it say."""
+        blocks = list(blocks)
+        rows = _rows(blocks)
+        self._pend.extend(blocks)
+        ready = len(self._pend) - _AHEAD
+        out = self._pass_on(ready, False) if ready > 0 else PieceArrays.empty()
+        self.rows = rows
+        return out
+
+    def _pass_on(self, n: int, final: bool) -> PieceArrays:
+        """Collapse tiny blocks and relocate the vertices of the first ``n`` pending blocks,
+        then build their pieces."""
+        ctx = self._hist + self._pend
+        h = len(self._hist)
+        K = len(ctx)
+        G = np.array([(b.start.G, b.end.G) for b in ctx], dtype=float).reshape(K, 2, 3)
+        nn = np.array([(b.start.n, b.end.n) for b in ctx], dtype=float).reshape(K, 2, 3)
+        kind_ok = np.array([b.kind in ("linear", "arc") for b in ctx], bool)
+        blend_ok = np.array([b.blend == "blended" and b.stop is None for b in ctx], bool)
+        tolp = np.array([b.tolerance_mm for b in ctx], dtype=float)
+        tol_b = np.where(tolp > 0.0, tolp, self.tol)
+        Gn = G.copy()
+        # tiny blocks inside a G64 tool-tip chain become a vertex at their midpoint (the block
+        # has no motion left; its neighbours move by half its length at most)
+        dG = G[:, 1] - G[:, 0]
+        L = np.sqrt(np.einsum("ni,ni->n", dG, dG))
+        dn = nn[:, 1] - nn[:, 0]
+        tiny = kind_ok & (L > ZERO_LENGTH_MM) & (L <= COLLAPSE_FRACTION * tol_b) \
+            & (np.einsum("ni,ni->n", dn, dn) < ZERO_TILT_RAD**2)
+        inner = np.zeros(K, bool)
+        if K > 2:
+            gp = G[1:-1, 0] - G[:-2, 1]
+            gn = G[2:, 0] - G[1:-1, 1]
+            inner[1:-1] = kind_ok[:-2] & kind_ok[2:] & blend_ok[:-2] & blend_ok[1:-1] \
+                & (np.einsum("ni,ni->n", gp, gp) < CONTINUITY_MM**2) \
+                & (np.einsum("ni,ni->n", gn, gn) < CONTINUITY_MM**2)
+        tiny &= inner
+        col = tiny & ~np.r_[False, tiny[:-1]] & ~np.r_[tiny[1:], False]
+        ci = np.flatnonzero(col)
+        if len(ci):
+            mid = 0.5 * (G[ci, 0] + G[ci, 1])
+            Gn[ci, 0] = Gn[ci, 1] = Gn[ci - 1, 1] = Gn[ci + 1, 0] = mid
+        # smooth chains: relocate their vertices (over the blocks left)
+        keep = np.flatnonzero(~col)
+        Gc = Gn[keep]
+        tol = tol_b[keep][:-1]
+        ok, Lc = chainable(kind_ok[keep], blend_ok[keep], Gc[:, 0], Gc[:, 1], tol)
+        # vertices at the start and end of the blocks passed on now (junction j: blocks j, j+1)
+        passed = (keep >= h) & (keep < h + n)
+        sel = np.flatnonzero(ok & (passed[:-1] | passed[1:]))
+        if len(sel):
+            V, _ = relocate_vertices(Gc[:, 0], Gc[:, 1], ok, Lc, tol, sel)
+            Gc[sel, 1] = V
+            Gc[sel + 1, 0] = V
+            Gn[keep] = Gc
+        moved = Gn - G
+        shift = np.sqrt(np.einsum("nei,nei->ne", moved, moved)).max(axis=1)
+        out = self._add(self._pend[:n], Gn[h:h + n], shift[h:h + n])
+        self._hist = ctx[max(0, h + n - _BACK):h + n]
+        self._pend = self._pend[n:]
+        return out
+
+    def _add(self, blocks: list[Block], Gover: np.ndarray, shift: np.ndarray) -> PieceArrays:
+        """Pieces of ``blocks`` whose tool-tip ends are ``Gover`` (B, 2, 3), each within
+        ``shift`` (B,) mm of the programmed ones."""
         B = len(blocks)
         o = self.offset
         self.offset += B
         is_dwell = np.array([b.kind == "dwell" for b in blocks], bool)
         P = np.array([(b.start.G, b.end.G, b.start.n, b.end.n) for b in blocks],
                      dtype=float).reshape(B, 4, 3)
+        P[:, :2] = Gover
         feed = np.array([b.feed_mm_s for b in blocks], dtype=float)
         index = np.array([b.index for b in blocks], np.int64)
         line = np.array([b.line for b in blocks], np.int64)
         dG = P[:, 1] - P[:, 0]
         length = np.sqrt(np.einsum("ni,ni->n", dG, dG))
-        self.rows = np.c_[index, line, length, feed]
         n0, n1 = _unit_rows(P[:, 2]), _unit_rows(P[:, 3])
         rot_only = length < ZERO_LENGTH_MM
         tilt = _tilt(n0, n1)
@@ -216,7 +296,7 @@ class PathBuilder:
             "tolp": np.array([blocks[i].tolerance_mm for i in mi], dtype=float),
             "d_in": np.zeros(len(mi)), "sm_in": np.zeros(len(mi), bool),
             "d1_in": np.zeros((len(mi), 6)), "d2_in": np.zeros((len(mi), 6)),
-            "tol_in": np.zeros(len(mi)),
+            "tol_in": np.zeros(len(mi)), "shift": shift[mi],
         }
         if self.prev is not None:
             seg = {k: np.concatenate([self.prev[k], v]) for k, v in seg.items()}
@@ -255,7 +335,10 @@ class PathBuilder:
         dt, dn = t[b] - t[a], ns[b] - ns[a]
         two_sin = np.sqrt(np.einsum("ni,ni->n", dt, dt))
         tangent = two_sin + np.sqrt(np.einsum("ni,ni->n", dn, dn)) < TANGENT_TOL
-        tol = np.where(s["tolp"][a] > 0.0, s["tolp"][a], self.tol)
+        # relocated vertices: a piece within tol_eff of the moved segments is within its share
+        # of the tolerance of the programmed ones (a moved segment is within `shift` of its own)
+        tol = np.where(s["tolp"][a] > 0.0, s["tolp"][a], self.tol) \
+            - np.maximum(s["shift"][a], s["shift"][b]) / CHECK_FRACTION
         d = BLEND_MAX_FRACTION * np.minimum(s["length"][a], s["length"][b])
         safe = np.where(two_sin > 0.0, two_sin, 1.0)
         d = np.where(two_sin > 0.0,
@@ -369,7 +452,12 @@ class PathBuilder:
         return PieceArrays(sigma0=sig[:-1], **cols)
 
     def finish(self) -> PieceArrays:
-        """The last motion block's piece (stops exactly, with the pending rest)."""
+        """The rest of the pieces: the pending blocks, then the last motion block's piece
+        (stops exactly, with the pending rest)."""
+        out = self._pass_on(len(self._pend), True) if self._pend else PieceArrays.empty()
+        return PieceArrays.concat([out, self._finish()])
+
+    def _finish(self) -> PieceArrays:
         if self.prev is None:
             return PieceArrays.empty()
         s, self.prev = self.prev, None
@@ -386,6 +474,16 @@ class PathBuilder:
         c = chain_pieces(s, X0, X1, k, s["d1_in"][k], s["d2_in"][k], None, None,
                          np.zeros(len(k), bool), s["tol_in"][k])
         return self._emit({f: np.concatenate([c[f], v[valid]]) for f, v in p.items()})
+
+
+def _rows(blocks: list[Block]) -> np.ndarray:
+    """Per block: index, line, programmed tool-tip length (mm), feed (mm/s)."""
+    if not blocks:
+        return np.zeros((0, 4))
+    G = np.array([(b.start.G, b.end.G) for b in blocks], dtype=float).reshape(len(blocks), 2, 3)
+    dG = G[:, 1] - G[:, 0]
+    return np.c_[[b.index for b in blocks], [b.line for b in blocks],
+                 np.sqrt(np.einsum("ni,ni->n", dG, dG)), [b.feed_mm_s for b in blocks]]
 
 
 def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,

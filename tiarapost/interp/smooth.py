@@ -52,6 +52,17 @@ CORNER_PATH_ACCEL_FRACTION = 0.2
 #: 3–6 % faster than 0.7 on random sharp moves, equal elsewhere; 0.5 and 0.3 were slower)
 CORNER_KEEP_FRACTION = 1.0
 
+#: vertex relocation (CAM chord noise): each interior vertex of a smooth chain moves to a local
+#: weighted least-squares polynomial of this degree in arc length through the chain's vertices
+#: within this arc length (mm) and this many blocks on each side, by at most this fraction of the
+#: junction tolerance (3D_Chips, P0.1: 128.1 → 121.8 s; other CAM programs unchanged)
+RELOC_DEGREE = 3
+RELOC_WINDOW_MM = 2.0
+RELOC_CONTEXT = 8
+RELOC_FRACTION = 0.3
+#: weight floor of the first point beyond the window (a chain end or a far vertex)
+RELOC_WEIGHT_FLOOR = 1e-3
+
 _U = np.linspace(0.0, 1.0, CHECK_POINTS)
 _BERN = np.stack([np.array([1, 5, 10, 10, 5, 1])[i] * _U**i * (1 - _U)**(5 - i)
                   for i in range(6)], axis=1)                       # (CHECK_POINTS, 6)
@@ -82,6 +93,72 @@ def corner_stops(theta: np.ndarray, d: np.ndarray, feed: np.ndarray, length: np.
     v2 = 0.5 * A * (-A / J + np.sqrt((A / J) ** 2 + 4.0 * length / A))
     v_reach = np.minimum(feed, np.where(v1 <= A * A / J, v1, v2))
     return (stop_cost < blend_cost) | (v_b < CORNER_KEEP_FRACTION * v_reach)
+
+
+def chainable(kind_ok, blend_ok, G0, G1, tol):
+    """Junctions (K−1,) between blocks k and k+1 (arrays (K,) and (K, 3)) that may be smoothed
+    and their vertex relocated: both G64 tool-tip moves, joined, within the smooth-chain limits
+    (turn, length, length ratio)."""
+    dG = G1 - G0
+    L = np.sqrt(np.einsum("ni,ni->n", dG, dG))
+    La, Lb = L[:-1], L[1:]
+    gap = G1[:-1] - G0[1:]
+    t = dG / np.where(L > 0.0, L, 1.0)[:, None]
+    cos = np.clip(np.einsum("ni,ni->n", t[:-1], t[1:]), -1.0, 1.0)
+    return (kind_ok[:-1] & kind_ok[1:] & blend_ok[:-1]
+            & (np.einsum("ni,ni->n", gap, gap) < 1e-12) & (La > 1e-9) & (Lb > 1e-9)
+            & (La <= SMOOTH_MAX_MM) & (Lb <= SMOOTH_MAX_MM) & (La <= SMOOTH_MAX_RATIO * Lb)
+            & (Lb <= SMOOTH_MAX_RATIO * La) & (np.arccos(cos) <= SMOOTH_MAX_TURN_RAD)
+            & (tol > 0.0)), L
+
+
+def relocate_vertices(G0, G1, ok, L, tol, sel):
+    """New positions (V, 3) of the vertices ``sel`` (junction indices into ``ok`` (K−1,), the
+    vertex between blocks j and j+1 of ``G0``/``G1`` (K, 3), lengths ``L`` (K,)) and how far
+    each moved (V,).
+
+    CAM programs give a smooth surface as chords whose vertices are rounded (3 decimals) and
+    faceted: a curve through every vertex has curvature that jumps from vertex to vertex. Each
+    vertex of a smooth chain moves to the local weighted least-squares polynomial
+    (``RELOC_DEGREE`` in arc length; a cubic keeps curvature and its slope) of the vertices
+    around it, along the chain up to ``RELOC_WINDOW_MM`` and ``RELOC_CONTEXT`` blocks each
+    side, by at most ``RELOC_FRACTION`` of its tolerance. The result depends only on the blocks
+    within ``RELOC_CONTEXT`` of the vertex (sums taken outward from it), not on batches.
+    """
+    m, W = RELOC_CONTEXT, RELOC_WINDOW_MM
+    K = len(L)
+    X = np.concatenate([G0[:1], G1], axis=0)          # polyline points; vertex j is X[j + 1]
+    okp = np.r_[False, ok, False]                      # (K+1,) may the walk pass this point
+    c = sel + 1
+    o = np.arange(1, m + 1)
+    fwd_i, bwd_i = c[:, None] + o, c[:, None] - o      # (V, m) point indices
+    fv, bv = fwd_i <= K, bwd_i >= 0
+    s_f = np.cumsum(np.where(fv, L[np.minimum(fwd_i - 1, K - 1)], 0.0), axis=1)
+    s_b = -np.cumsum(np.where(bv, L[np.maximum(bwd_i, 0)], 0.0), axis=1)
+
+    def included(valid, idx, s):
+        passable = valid & okp[np.clip(idx, 0, K)] & (np.abs(s) <= W)
+        before = np.cumprod(np.c_[np.ones(len(idx), bool), passable[:, :-1]], axis=1) > 0
+        return valid & before
+
+    inc = np.c_[included(bv, bwd_i, s_b)[:, ::-1], np.ones(len(c), bool),
+                included(fv, fwd_i, s_f)]
+    idx = np.clip(np.c_[bwd_i[:, ::-1], c, fwd_i], 0, K)
+    s = np.c_[s_b[:, ::-1], np.zeros(len(c)), s_f] / W
+    w = np.where(inc, np.maximum((1.0 - np.minimum(s * s, 1.0)) ** 2, RELOC_WEIGHT_FLOOR), 0.0)
+    A = s[:, :, None] ** np.arange(RELOC_DEGREE + 1)         # (V, n, D+1)
+    Aw = A * w[:, :, None]
+    M = np.einsum("vnk,vnl->vkl", Aw, A)
+    Xr = X[idx] - X[c][:, None, :]                      # relative to the vertex (precision)
+    rhs = np.einsum("vnk,vnd->vkd", Aw, Xr)
+    enough = inc.sum(axis=1) >= RELOC_DEGREE + 2
+    M[~enough] = np.eye(RELOC_DEGREE + 1)
+    rhs[~enough] = 0.0
+    disp = np.linalg.solve(M, rhs)[:, 0, :]
+    dn = np.sqrt(np.einsum("vi,vi->v", disp, disp))
+    lim = RELOC_FRACTION * tol[sel]
+    disp *= np.where(dn > lim, lim / np.maximum(dn, 1e-300), 1.0)[:, None]
+    return X[c] + disp, np.minimum(dn, lim)
 
 
 def node_derivatives(Pm: np.ndarray, P: np.ndarray, Pp: np.ndarray, La: np.ndarray,

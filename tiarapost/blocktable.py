@@ -11,9 +11,7 @@ time, so the parsed objects never exist all at once.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 from collections.abc import Iterable, Sequence
-from pathlib import Path
 
 import numpy as np
 
@@ -161,20 +159,8 @@ def columns(blocks, *names: str) -> list[np.ndarray]:
 
 
 def load_program_compact(path, settings=None):
-    """:func:`tiarapost.gcode.load_program` with the blocks as a :class:`BlockTable`, parsed
-    and packed a batch at a time (a thesis CSV is small: parsed whole, then packed)."""
-    from .gcode import Program, load_program
-    from .gcode import program as gp
+    """:func:`tiarapost.gcode.load_program` with the blocks packed in a :class:`BlockTable`
+    (``pack=BlockTable.from_blocks``: parsed and packed a batch at a time)."""
+    from .gcode import load_program
 
-    if str(path).lower().endswith(".csv") or not Path(path).is_file():
-        prog = load_program(path, settings)      # its errors, as they are
-        return Program(BlockTable.from_blocks(prog.blocks), prog.name, prog.source_sha256)
-    digest = hashlib.sha256()
-    name = str(path)
-    try:
-        with gp._gc_paused():
-            table = BlockTable.from_blocks(gp._blocks_of_texts(
-                gp._read_pieces(Path(path), digest), settings, name, Path(path), None))
-    except OSError:
-        return load_program(path, settings)      # the parser's own error for an unreadable file
-    return Program(table, name, digest.hexdigest())
+    return load_program(path, settings, pack=BlockTable.from_blocks)

@@ -278,12 +278,15 @@ def _is_path(obj) -> bool:
 
 
 def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
-                  name: str | None = None, sink=None) -> Program:
+                  name: str | None = None, sink=None, pack=tuple) -> Program:
     """Parse and interpret a whole G-code program (a path, or the program text itself).
 
     A ``str`` is read as a file name when it has no newline and names an existing file;
     otherwise it is the program text. Raises :class:`ProgramErrors`. ``sink``: see
-    :func:`iter_blocks`.
+    :func:`iter_blocks`. ``pack`` makes the program's block sequence from the stream of
+    blocks, consumed once as they are parsed (default ``tuple``;
+    :meth:`tiarapost.blocktable.BlockTable.from_blocks` packs them in arrays a batch at a
+    time, so the parsed ``Block`` objects never exist all at once).
     """
     digest = hashlib.sha256()
     if _is_path(path_or_text):
@@ -291,8 +294,8 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         shown = name or str(path_or_text)
         try:
             with _gc_paused():
-                blocks = tuple(_blocks_of_texts(_read_pieces(path, digest), settings, shown,
-                                                path, sink))
+                blocks = pack(_blocks_of_texts(_read_pieces(path, digest), settings, shown,
+                                               path, sink))
         except OSError as exc:
             raise ProgramErrors([UnreadableProgram(shown, 0, 0, f"cannot read: {exc.strerror or exc}")]) from None
     else:
@@ -301,18 +304,23 @@ def parse_program(path_or_text, settings: GcodeSettings | None = None, *,
         digest.update(text.encode("utf-8", errors="replace"))
         text = text.removeprefix(BOM)
         with _gc_paused():
-            blocks = tuple(_blocks_of_texts(_pieces(text), settings, shown, None, sink))
+            blocks = pack(_blocks_of_texts(_pieces(text), settings, shown, None, sink))
     return Program(blocks, shown, digest.hexdigest())
 
 
-def load_program(path, settings: GcodeSettings | None = None) -> Program:
-    """A program file by its extension: ``.csv`` → thesis block CSV, anything else → G-code."""
+def load_program(path, settings: GcodeSettings | None = None, *, pack=tuple) -> Program:
+    """A program file by its extension: ``.csv`` → thesis block CSV, anything else → G-code.
+
+    ``pack``: what the blocks are collected into (see :func:`parse_program`; a thesis CSV is
+    small: read whole, then packed)."""
     if os.path.isdir(path):
         raise UsageError(f"{path}: is a directory, not a part program")
     if str(path).lower().endswith(".csv"):
         from .thesis_csv import read_thesis_csv
 
-        return read_thesis_csv(path, settings)
+        prog = read_thesis_csv(path, settings)
+        return prog if pack is tuple else Program(pack(prog.blocks), prog.name,
+                                                  prog.source_sha256)
     if not os.path.isfile(path):
         raise ProgramErrors([UnreadableProgram(str(path), 0, 0, "cannot read: no such file")])
-    return parse_program(Path(path), settings, name=str(path))
+    return parse_program(Path(path), settings, name=str(path), pack=pack)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import kinematics as kin
 from ..blocks import Block
-from ..blocktable import BlockTable
+from ..blocktable import BlockTable, columns
 from ..errors import UsageError
 from ..machine.model import Machine
 from .assemble import Collector
@@ -90,11 +90,8 @@ class _Path:
         return G, n / np.where(nn > 0, nn, 1.0)
 
 
-def _block_arrays(m: Machine, blocks) -> _Path:
-    G0 = np.array([b.start.G for b in blocks], dtype=float).reshape(-1, 3)
-    G1 = np.array([b.end.G for b in blocks], dtype=float).reshape(-1, 3)
-    n0 = np.array([b.start.n for b in blocks], dtype=float).reshape(-1, 3)
-    n1 = np.array([b.end.n for b in blocks], dtype=float).reshape(-1, 3)
+def _block_arrays(m: Machine, G0, G1, n0, n1) -> _Path:
+    """The paths of blocks with start/end poses ``G0``, ``G1``, ``n0``, ``n1`` (B, 3)."""
     for a in (G0, G1, n0, n1):
         if not np.all(np.isfinite(a)):
             raise UsageError("check_program: block poses must be finite")
@@ -190,18 +187,21 @@ def check_program(machine: Machine, blocks, *, options: CheckOptions | None = No
         raise UsageError("check_program: expected a sequence of tiarapost.blocks.Block")
     env = opt.envelope(machine)
     col = Collector(blocks, TRACE_MAX_POSES)
+    # the poses and feeds as arrays (a BlockTable's own: no Block is made)
+    G0, G1, n0, n1, feeds = columns(blocks, "start.G", "end.G", "start.n", "end.n", "feed_mm_s")
+    feeds = feeds.astype(float, copy=False)
     for lo in range(0, len(blocks), BATCH_BLOCKS):
-        sub = blocks[lo:lo + BATCH_BLOCKS]
-        path = _block_arrays(machine, sub)
+        hi = min(lo + BATCH_BLOCKS, len(blocks))
+        path = _block_arrays(machine, G0[lo:hi], G1[lo:hi], n0[lo:hi], n1[lo:hi])
         k = _intervals(path, opt)
         cum = np.cumsum(k + 1)
         i = 0
-        while i < len(sub):             # sub-batches of about BATCH_POSES first-pass poses
+        while i < hi - lo:              # sub-batches of about BATCH_POSES first-pass poses
             j = max(int(np.searchsorted(cum, cum[i] - (k[i] + 1) + BATCH_POSES, "right")),
                     i + 1)
             part = path.slice(i, j)
-            feed = np.array([x.feed_mm_s for x in sub[i:j]], dtype=float)
-            col.add(lo + i, *_check_batch(machine, part, k[i:j].copy(), feed, env, opt))
+            col.add(lo + i, *_check_batch(machine, part, k[i:j].copy(), feeds[lo + i:lo + j],
+                                          env, opt))
             i = j
     return col.report()
 

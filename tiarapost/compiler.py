@@ -10,11 +10,14 @@ writes nothing (unless ``force``).
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
+import numpy as np
 
 from .blocks import Block
 from .errors import InfeasibleError, UsageError
@@ -28,6 +31,8 @@ if TYPE_CHECKING:
 MODES = ("cartesian", "joint")
 #: chunks the measurement thread may lag behind the writer (bounds the memory it holds)
 MEASURE_QUEUE = 4
+#: flagged blocks of the feasibility summary a compile keeps (all of them: check --json)
+SUMMARY_FLAGGED_BLOCKS = 10
 
 
 @dataclass(frozen=True)
@@ -64,6 +69,63 @@ class CompileOptions:
 
 
 @dataclass(frozen=True)
+class CheckSummary:
+    """What a compile keeps of the feasibility :class:`~tiarapost.check.Report` while it
+    interpolates: the report's per-block columns (margins, bounds, lines, kinds, ≈ 85 B a
+    block, and its trace of up to 200,000 poses) are dropped before the interpolation
+    (issue 14); a full report is ``check --json --blocks``.
+
+    ``feasibility`` is ``Report.to_dict(all_blocks=False)`` with at most ``flagged`` flagged
+    blocks, ``infeasible`` the :func:`infeasible_summary` of an infeasible report."""
+
+    feasible: bool
+    blocks_total: int
+    feasibility: dict
+    infeasible: dict | None = None
+
+    @classmethod
+    def of(cls, report, flagged: int = SUMMARY_FLAGGED_BLOCKS) -> "CheckSummary":
+        if isinstance(report, CheckSummary):
+            return report
+        return cls(bool(report.feasible), len(report.blocks),
+                   report.to_dict(all_blocks=False, max_flagged=flagged),
+                   None if report.feasible else infeasible_summary(report))
+
+
+class PerBlockMax(Sequence):
+    """Per-block maxima (mm) kept as one float array (8 B a block, not a list of Python
+    floats); an item is a float, or ``None`` for a block without samples (NaN in the array).
+    ``tolist()`` is the JSON-ready list, made when the stream's record is written."""
+
+    def __init__(self, values):
+        self.array = np.asarray(values, dtype=float)
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        x = float(self.array[i])
+        return x if np.isfinite(x) else None
+
+    def tolist(self) -> list:
+        out = self.array.astype(object)
+        out[~np.isfinite(self.array)] = None
+        return out.tolist()
+
+    def __eq__(self, other):
+        if isinstance(other, (list, tuple, PerBlockMax)):
+            return len(self) == len(other) and list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"<PerBlockMax: {len(self)} blocks>"
+
+
+@dataclass(frozen=True)
 class CompileResult:
     """What a compile produced (``to_dict`` gives the ``compile --json`` document).
 
@@ -87,6 +149,7 @@ class CompileResult:
     infeasible: dict | None = None
     feed: dict = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    check: CheckSummary | None = field(default=None, repr=False)
 
     output = property(lambda self: self.stream.path)
     samples = property(lambda self: self.stream.samples)
@@ -141,10 +204,12 @@ class _Measured:
                 self.pending.pop(0).result()
         finally:
             self.close()
+            self.meters = ()
 
     def close(self) -> None:
         """Stop the worker (after an error elsewhere: queued chunks are dropped)."""
         self.pool.shutdown(wait=True, cancel_futures=True)
+        self.pending.clear()
 
 
 def _stored_positions():
@@ -186,10 +251,13 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
                     report=None, projection=None) -> CompileResult:
     """Compile ``blocks`` into the MCAP stream ``output``.
 
-    ``report`` is the feasibility :class:`~tiarapost.check.Report` and ``projection`` the
-    :func:`~tiarapost.limits.project` of ``blocks`` (checked against
-    ``options.max_duration_s``) if the caller already has them (computed otherwise). Raises :class:`InfeasibleError` (with the report) before writing
-    anything when the program is infeasible and ``options.force`` is false.
+    ``report`` is the feasibility :class:`~tiarapost.check.Report` (or its
+    :class:`CheckSummary`, which is all the compile keeps of it: a caller that drops its own
+    reference to the report frees its per-block columns before the interpolation) and
+    ``projection`` the :func:`~tiarapost.limits.project` of ``blocks`` (checked against
+    ``options.max_duration_s``) if the caller already has them (computed otherwise). Raises
+    :class:`InfeasibleError` (with the report) before writing anything when the program is
+    infeasible and ``options.force`` is false.
     """
     from .check import check_program
     from .interp.deviation import DeviationMeter
@@ -202,16 +270,25 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     if report is None:
         report = check_program(machine, blocks)
     if not report.feasible and not options.force:
+        if isinstance(report, CheckSummary):
+            inf = report.infeasible
+            raise InfeasibleError(f"program is infeasible: {inf['blocks']} block(s) cannot be "
+                                  f"executed (first at line {inf['first_line']}); nothing "
+                                  "written", report)
         bad = report.infeasible_blocks
         raise InfeasibleError(f"program is infeasible: {len(bad)} block(s) cannot be executed "
                               f"(first at line {bad[0].line}); nothing written", report)
-    interp = make_interpolator(machine, options)
-    deviation = DeviationMeter(machine, blocks, stored=_stored_positions())
-    feed = FeedMeter(blocks, machine.servo.sample_period_s)
+    check = CheckSummary.of(report)
+    del report                  # its per-block columns are not needed from here on
+    # held in a dict, and dropped as soon as done with, so that their per-block arrays are
+    # freed before the per-block record is written (issue 14)
+    held = {"interp": make_interpolator(machine, options),
+            "deviation": DeviationMeter(machine, blocks, stored=_stored_positions()),
+            "feed": FeedMeter(blocks, machine.servo.sample_period_s)}
     dyn, servo = machine.dynamics, machine.servo
-    extra: dict = {"feasible": bool(report.feasible), "forced": bool(options.force)}
-    if not report.feasible:
-        extra["infeasible"] = infeasible_summary(report)
+    extra: dict = {"feasible": check.feasible, "forced": bool(options.force)}
+    if not check.feasible:
+        extra["infeasible"] = check.infeasible
     meta = StreamMeta(
         sample_period_s=servo.sample_period_s, jerk_mm_s3=dyn.jerk_mm_s3,
         accel_mm_s2=dyn.accel_mm_s2, vel_mm_s=dyn.vel_mm_s,
@@ -221,14 +298,18 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         position_range_mm=tuple((0.0, float(s)) for s in machine.stroke),
     )
 
-    measured = _Measured(interp.generate(blocks), deviation, feed)
+    measured = _Measured(held["interp"].generate(blocks), held["deviation"], held["feed"])
 
     def finish() -> dict:
         """Called by the writer after the last sample: path deviation, feeds, warnings."""
         measured.wait()
-        extra["deviation"] = deviation.report().to_dict(sample_period_s=servo.sample_period_s)
-        extra["feed"] = feed.stats()
-        extra["blocks"] = block_feeds(interp.summary, blocks)
+        rep = held.pop("deviation").report()
+        # the per-block maxima stay an array (to_dict would make B Python floats)
+        extra["deviation"] = dataclasses.replace(rep, per_block_max=rep.per_block_max[:0]) \
+            .to_dict(sample_period_s=servo.sample_period_s)
+        extra["deviation"]["per_block_max_mm"] = PerBlockMax(rep.per_block_max)
+        extra["feed"] = held.pop("feed").stats()
+        extra["blocks"] = block_feeds(held.pop("interp").summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
         return extra
 
@@ -239,9 +320,9 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         measured.close()
     return CompileResult(
         program_name=program_name, interpolation=options.interpolation, stream=summary,
-        feasible=bool(report.feasible), deviation=extra["deviation"], blocks=extra["blocks"],
+        feasible=check.feasible, deviation=extra["deviation"], blocks=extra["blocks"],
         elapsed_s=time.perf_counter() - t0, infeasible=extra.get("infeasible"),
-        feed=extra["feed"], warnings=tuple(extra["warnings"]))
+        feed=extra["feed"], warnings=tuple(extra["warnings"]), check=check)
 
 
 def infeasible_summary(report) -> dict:

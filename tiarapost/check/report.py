@@ -202,17 +202,17 @@ class Report:
     def n_warnings(self) -> int:
         return self.blocks.n_warnings()
 
-    def to_dict(self, all_blocks: bool = True) -> dict:
+    def to_dict(self, all_blocks: bool = True, max_flagged: int = MAX_FLAGGED_BLOCKS) -> dict:
         """The JSON document. ``all_blocks=False``: a summary whose ``flagged_blocks`` lists the
-        first ``MAX_FLAGGED_BLOCKS`` blocks with a violation or warning (``flagged_total``: all
-        of them), without the per-block list."""
+        first ``max_flagged`` blocks with a violation or warning (``flagged_total``: all of
+        them), without the per-block list."""
         doc = {"feasible": self.feasible, "return_code": self.return_code}
         if all_blocks:
             doc["blocks"] = [b.to_dict() for b in self.blocks]
         else:
             flagged = self.blocks.flagged()
             doc["flagged_blocks"] = [self.blocks[int(i)].to_dict()
-                                     for i in flagged[:MAX_FLAGGED_BLOCKS]]
+                                     for i in flagged[:max_flagged]]
             doc["flagged_total"] = int(len(flagged))
         doc.update({"blocks_total": len(self.blocks), "infeasible_blocks": self.n_infeasible,
                     "worst": {k: w.to_dict() for k, w in self.worst.items()},

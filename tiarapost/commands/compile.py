@@ -16,8 +16,6 @@ HELP = "compile a part program into a 0.3 ms six-axis setpoint stream (MCAP)"
 SIZE_WARNING_BYTES = 2e9
 #: the progress line is redrawn at most this often (s)
 PROGRESS_INTERVAL_S = 0.2
-#: flagged blocks of the feasibility summary in the compile document (all: check --json)
-SUMMARY_FLAGGED_BLOCKS = 10
 
 
 def add_arguments(p):
@@ -116,7 +114,7 @@ def _hms(s: float) -> str:
 
 def run(args) -> int:
     from ..check import check_program
-    from ..compiler import CompileOptions, compile_program
+    from ..compiler import CheckSummary, CompileOptions, compile_program
     from ..limits import project
 
     finite(args.path_tolerance, "--path-tolerance", positive=True)
@@ -144,16 +142,18 @@ def run(args) -> int:
             eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
                    "inspection only)")
         return 1
+    check = CheckSummary.of(report)
+    del report              # its per-block columns: not needed while interpolating (issue 14)
     progress = Progress(program.blocks, projection.samples, quiet=args.quiet)
     done = None
     try:
         result = compile_program(machine, program.blocks, out, program_name=program.name,
                                  program_text=text, options=options, progress=progress,
-                                 report=report, projection=projection)
+                                 report=check, projection=projection)
         done = result.samples
     finally:
         progress.close(done)
-    doc, per_block = summary(result, report, projection)
+    doc, per_block = summary(result, check, projection)
     if args.time_bound:
         doc["time_bound"] = _time_bound(machine, program.blocks, options, result.duration_s)
     for w in doc["warnings"]:
@@ -187,24 +187,24 @@ def run(args) -> int:
     return 0
 
 
-def summary(result, report, projection) -> tuple[dict, "Iterator[dict]"]:
+def summary(result, check, projection) -> tuple[dict, "Iterator[dict]"]:
     """(The ``compile --json`` summary, an iterator of per-block rows for --blocks).
 
-    The summary has counts, duration, size, peaks, the deviation (without its per-block
-    list), warnings and the feasibility summary; a per-block row is the block's feeds and
-    move time with its largest deviation (``deviation_max_mm``)."""
+    ``check``: the :class:`~tiarapost.compiler.CheckSummary` of the feasibility report. The
+    summary has counts, duration, size, peaks, the deviation (without its per-block list),
+    warnings and the feasibility summary; a per-block row is the block's feeds and move time
+    with its largest deviation (``deviation_max_mm``)."""
     doc = result.to_dict()
     blocks = doc.pop("blocks", None) or []
     dev = dict(doc.get("deviation") or {})
-    per_dev = dev.pop("per_block_max_mm", None) or []
+    per_dev = dev.pop("per_block_max_mm", None)
+    per_dev = () if per_dev is None else per_dev
     doc["deviation"] = dev
     doc["warnings"] = [str(w) for w in getattr(result, "warnings", ()) or ()]
-    doc["blocks_total"] = len(report.blocks)
+    doc["blocks_total"] = check.blocks_total
     doc["bytes_per_sample"] = result.bytes / result.samples if result.samples else None
     doc["projected"] = projection.to_dict()
-    feas = report.to_dict(all_blocks=False)
-    feas["flagged_blocks"] = feas["flagged_blocks"][:SUMMARY_FLAGGED_BLOCKS]
-    doc["feasibility"] = feas
+    doc["feasibility"] = check.feasibility
 
     def rows():
         for row in blocks:

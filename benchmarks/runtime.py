@@ -25,6 +25,8 @@ Target: p99 ≤ 30 µs (a tenth of the period).
 from __future__ import annotations
 
 import argparse
+import gc
+import os
 import time
 
 import numpy as np
@@ -45,34 +47,44 @@ ISA_ACCESS_US = 1.0
 
 class NullPort:
     """Port I/O that does nothing: reads 0 (counters) but the input ports (healthy wiring);
-    counts the accesses and the bytes moved (``/dev/port`` moves one byte per bus cycle)."""
+    counts the accesses (bus cycles of 8 or 16 bits), the bytes moved (``/dev/port`` moves one
+    byte per bus cycle), the calls on the port object and the system calls ``DevPort`` makes
+    for them (``insw``: one per word; ``outw_block``: one for the block)."""
 
     def __init__(self, base=0x300):
         self.base = base
-        self.accesses = self.bytes = 0
+        self.accesses = self.bytes = self.calls = self.syscalls = 0
         self.word = iomap.encode()
+        self._in = {base + 0x400 + 2 * k: (self.word >> (8 * k)) & 0xFF for k in range(3)}
+        self._in[base + 0x405] = self.word >> 24
+        self._cd = (self.word >> 16) & 0xFFFF
+
+    def _count(self, accesses, nbytes, syscalls=1):
+        self.accesses += accesses
+        self.bytes += nbytes
+        self.calls += 1
+        self.syscalls += syscalls
 
     def inb(self, addr):
-        self.accesses += 1
-        self.bytes += 1
-        off = addr - self.base
-        for k, port in enumerate((0x400, 0x402, 0x404, 0x405)):
-            if off == port:
-                return (self.word >> (8 * k)) & 0xFF
-        return 0
+        self._count(1, 1)
+        return self._in.get(addr, 0)
 
     def inw(self, addr):
-        self.accesses += 1
-        self.bytes += 2
-        return (self.word >> 16) & 0xFFFF if addr - self.base == 0x404 else 0   # C | D << 8
+        self._count(1, 2)
+        return self._cd if addr - self.base == 0x404 else 0   # C | D << 8
+
+    def insw(self, addr, n):
+        self._count(n, 2 * n, n)
+        return (0,) * n
 
     def outb(self, value, addr):
-        self.accesses += 1
-        self.bytes += 1
+        self._count(1, 1)
 
     def outw(self, value, addr):
-        self.accesses += 1
-        self.bytes += 2
+        self._count(1, 2)
+
+    def outw_block(self, addr, words):
+        self._count(len(words), 2 * len(words))
 
 
 def syscall_us(n=20000):
@@ -129,9 +141,11 @@ def body_cost(backend, servo, n):
         advance(dt)
         adv_ns.append(time.perf_counter_ns() - t)
     backend.advance = timed_advance
+    collections = sum(g["collections"] for g in gc.get_stats())
     for _ in range(n):
         if core.cycle(sp):
             raise SystemExit(f"stopped: {core.stopped_by}")
+    body_cost.gc_runs = sum(g["collections"] for g in gc.get_stats()) - collections
     c = np.asarray(core.costs_ns[n // 10:], float) * 1e-3
     a = np.asarray(adv_ns[n // 10:], float) * 1e-3
     return (float(np.percentile(c, 50)), float(np.percentile(c, 99)),
@@ -187,7 +201,8 @@ def main():
     ap.add_argument("--sim-seconds", type=float, default=5.0)
     a = ap.parse_args()
     servo = load_machine_config().servo
-    print(f"servo period {servo.sample_period_s * 1e6:.0f} µs; target p99 ≤ {TARGET_P99_US} µs")
+    print(f"servo period {servo.sample_period_s * 1e6:.0f} µs; target p99 ≤ {TARGET_P99_US} µs; "
+          "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg()))
     for name, b in (("null backend (loop body alone)", NullBackend()),
                     ("sim backend", SimBackend(servo=servo, initial_mm=[100.0] * 6)),
                     ("sim, sensing in read() (baseline)",
@@ -200,7 +215,8 @@ def main():
             b.open()
         p50, p99, a50, a99 = body_cost(b, servo, a.cycles)
         ok = "OK" if p99 <= TARGET_P99_US else "over target"
-        print(f"loop body, {name:36s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  ({ok})")
+        print(f"loop body, {name:36s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  ({ok}; "
+              f"{body_cost.gc_runs} gc runs)")
         if name == "sim backend":
             print(f"  (not in the body) sim physics, advance() per cycle: p50 {a50:6.1f} µs  "
                   f"p99 {a99:6.1f} µs")
@@ -208,18 +224,20 @@ def main():
     drv = StgBackend(port=port, base=port.base)
     drv._cycle_io()
     p50, p99, _, _ = body_cost(drv, servo, a.cycles)
-    before, before_bytes = port.accesses, port.bytes
+    before = port.accesses, port.bytes, port.calls, port.syscalls
     drv.read()
     drv.write_dacs([0] * 6)
-    n_io, n_bytes = port.accesses - before, port.bytes - before_bytes
+    n_io, n_bytes, n_calls, n_sys = (x - y for x, y in zip(
+        (port.accesses, port.bytes, port.calls, port.syscalls), before))
     sc = syscall_us()
     print(f"loop body, {'stg driver over a null port':36s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  "
           f"(the driver's own Python work)")
-    print(f"  port I/O per cycle: {n_io} accesses, {n_bytes} bytes. On the card: in/out "
-          f"instructions (ioperm) {n_io} × {ISA_ACCESS_US:.0f} µs = {n_io * ISA_ACCESS_US:.0f} µs; "
-          f"through /dev/port (byte cycles + a system call per access, {sc:.2f} µs) "
-          f"{n_bytes * ISA_ACCESS_US + n_io * sc:.0f} µs → loop body p50 ≈ "
-          f"{p50 + n_io * ISA_ACCESS_US:.0f} µs / {p50 + n_bytes * ISA_ACCESS_US + n_io * sc:.0f} µs")
+    dev_port_us = n_bytes * ISA_ACCESS_US + n_sys * sc
+    print(f"  port I/O per cycle: {n_io} accesses, {n_bytes} bytes, {n_calls} calls on the port "
+          f"object. On the card: in/out instructions (ioperm) {n_io} × {ISA_ACCESS_US:.0f} µs = "
+          f"{n_io * ISA_ACCESS_US:.0f} µs; through /dev/port (a bus cycle per byte + "
+          f"{n_sys} system calls, {sc:.2f} µs each) {dev_port_us:.0f} µs → loop body p50 ≈ "
+          f"{p50 + n_io * ISA_ACCESS_US:.0f} µs / {p50 + dev_port_us:.0f} µs")
     py, npy = pid_compare(servo, a.cycles)
     print(f"PID update, 6 axes: plain Python {py:.2f} µs, numpy (baseline) {npy:.2f} µs "
           f"→ plain Python is {npy / py:.1f}× faster")

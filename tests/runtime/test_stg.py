@@ -72,7 +72,6 @@ def test_counters_are_wrong_until_initialised_4_6_1():
     card = CardEmulator(BASE)
     card.position = [1000] * 8
     drv = StgBackend(port=card, base=BASE)           # reading without open(): garbage
-    drv._prev = [0] * 8
     counts, _ = drv.read()
     assert counts[0] != 1000 and counts[0] % 0x1000000 == (GARBAGE + 250) % 0x1000000
     drv.open()

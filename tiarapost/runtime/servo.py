@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import time
+from array import array
 
 from . import iomap
 from .config import RuntimeConfig
@@ -34,6 +35,7 @@ class ServoCore:
         self.T = float(servo.sample_period_s)
         self.cpm = float(servo.counts_per_mm)
         self.lsb_V = 2.0 * servo.dac_volts / (1 << servo.dac_bits)
+        self._inv_lsb = 1.0 / self.lsb_V
         Ki = [float(k) for k in servo.Ki]
         eI = [lim / k if k > 0 else 0.0 for lim, k in zip(self.rc.integration_limit_V, Ki)]
         self.pid = PID([float(k) for k in servo.Kp], [float(k) for k in servo.Kd], Ki, eI,
@@ -53,7 +55,8 @@ class ServoCore:
         self.logger = logger
         self.k = 0
         self.events: list[dict] = []
-        self.costs_ns: list[int] = []
+        #: loop-body cost per cycle (ns); a typed array: no int object kept per cycle
+        self.costs_ns = array("q")
         self.max_fe = [0.0] * 6
         self.u = [0.0] * 6
         self.codes = [0] * 6
@@ -106,9 +109,9 @@ class ServoCore:
         u = self.u
         self.pid.update(sp_counts, act, vel, acc, u)
         codes = self.codes
-        inv = 1.0 / self.lsb_V
+        inv = self._inv_lsb
         for i in range(6):
-            c = int(round(u[i] * inv))
+            c = round(u[i] * inv)        # an int (half to even)
             codes[i] = -DAC_MAX if c < -DAC_MAX else (DAC_MAX if c > DAC_MAX else c)
         self.b.write_dacs(codes)
         self.costs_ns.append(time.perf_counter_ns() - t0)

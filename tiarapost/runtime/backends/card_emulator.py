@@ -22,28 +22,34 @@ Modelled (thesis wording in brackets):
   and fault input pins (Appendix B wiring) and the index pulses. So the driver — init,
   homing on switch + index, play — runs end to end against the emulator.
 
+* The LS7166 master-control command decoded by bit: bit 0 resets the byte pointer, bit 1
+  latches the count, bit 2 resets the counter, bit 5 is the master reset — so the cycle's one
+  latch command 0x03 also rewinds the byte pointer.
+
 ``writes`` records every write as ``(addr, value, brakes_hold_after)``; tests use it to prove
-the init sequence never releases the brakes (kept as flat integers: a list of tuples that grows
-by 18 a cycle made Python's garbage collector run every ~40 cycles, in the loop). A word
-access is the two byte accesses at ``addr`` and ``addr + 1``, low byte first (the counter pairs
-and the DACs are read and written by word).
+the init sequence never releases the brakes. It is kept packed as one list of integers, one
+per write (address | value << 16 | hold << 32), a block write as a header and its words: a
+list of tuples that grew every cycle made Python's garbage collector run every ~40 cycles, in
+the loop (integers are not tracked by it), and a typed array converts every integer appended
+(extending one by six words cost ≈ 0.7 µs on the benchmark machine, a list ≈ 0.06 µs). A word access is the two byte accesses at ``addr`` and ``addr + 1``, low
+byte first, except a DAC register, which is one word (recorded as one write). The block
+operations the driver uses per cycle — ``insw`` (one register read ``n`` times) and
+``outw_block`` (consecutive word registers) — behave exactly as that many ``inw``/``outw``
+calls (a test checks it), with fast paths for the cycle's accesses: a just-latched counter
+pair read three times, the six DACs. The pins the input registers read are recomputed when a
+write or :meth:`set_input_word` changes them, not on every read.
 """
 from __future__ import annotations
 
-from array import array
-
-from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_MASTER_RESET, CMD_QUAD_X4, CMD_RESET_ADDR,
-                  CMD_RESET_CNT, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0, DAC_ZERO, IDL, IDLEN,
-                  N_AXES, PORT_A, PORT_B, PORT_C, PORT_D)
+from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_QUAD_X4, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0,
+                  DAC_ZERO, IDL, IDLEN, LATCH_PAIR, N_AXES, PORT_A, PORT_B, PORT_C, PORT_D)
 
 _SIGNATURE_READS = (0xA0, 0x10, 0xC0, 0x30, 0xD0, 0x50, 0xE0, 0x70)  # bits 2,4,5,6 → 0x74
 GARBAGE = 0x5A3C71
 _PORTS = {PORT_A: "A", PORT_B: "B", PORT_C: "C", PORT_D: "D"}
-_CNT_D_CH = {a: ch for ch, a in enumerate(CNT_D)}
-_CNT_C_CH = {a: ch for ch, a in enumerate(CNT_C)}
-#: a word access at an even counter address reaches counter ch (low byte) and ch + 1 (high)
-_CNT_D_PAIR = {a: ch for ch, a in enumerate(CNT_D) if ch % 2 == 0}
-_CNT_C_PAIR = {a: ch for ch, a in enumerate(CNT_C) if ch % 2 == 0}
+#: LS7166 master control register (bits 7-6 = 00): the bits act one by one
+MCR_RADR, MCR_LATCH, MCR_RESET_CNT, MCR_MASTER_RESET = 0x01, 0x02, 0x04, 0x20
+_N_DAC = 8
 
 
 class CardEmulator:
@@ -56,7 +62,7 @@ class CardEmulator:
         self.pins_in = {"A": 0xFF, "B": 0xFF, "C": 0xFF, "D": 0xFF}    # external drive (pulled up)
         self.cntrl0 = 0
         self.d_dir_written = False
-        self.dac = [DAC_ZERO] * 8
+        self.dac = [DAC_ZERO] * _N_DAC
         self.position = [0] * 8          # true quadrature counts of the encoders
         self._zero = [0] * 8
         self._ready = [False] * 8
@@ -66,16 +72,45 @@ class CardEmulator:
         self._sig = 0
         self.index_enable = 0
         self.index_latch = 0
-        self._writes = array("q")   # addr, value, hold, addr, value, hold, ...
+        # the write record (see ``writes``): absolute address | value << 16 | hold << 32
+        self._w: list[int] = []
+        # the cycle's latch word of each counter pair, recorded: [hold] → two byte writes
+        self._latch_rec = {base + a: tuple((base + a | CMD_LATCH << 16 | h << 32,
+                                            base + a + 1 | CMD_LATCH << 16 | h << 32)
+                                           for h in (0, 1))
+                           for ch, a in enumerate(CNT_C) if ch % 2 == 0}
+        # absolute address → counter channel (data / control; a word reaches ch and ch + 1)
+        self._cnt_d = {base + a: ch for ch, a in enumerate(CNT_D)}
+        self._cnt_c = {base + a: ch for ch, a in enumerate(CNT_C)}
+        self._cnt_d_pair = {base + a: ch for ch, a in enumerate(CNT_D) if ch % 2 == 0}
+        self._cnt_c_pair = {base + a: ch for ch, a in enumerate(CNT_C) if ch % 2 == 0}
+        self._ports = {base + a: p for a, p in _PORTS.items()}
+        self._dac_base = base + DAC_0
+        self._port_c = base + PORT_C
+        self._read = {}     # absolute address → what an input-register read returns now
         self.machine = machine
-        self._hold = True   # brakes_hold(), kept current by every write that can change it
+        self._pins_changed()
         if machine is not None:
             self._sense()
 
     @property
     def writes(self) -> list[tuple[int, int, bool]]:
-        w = self._writes
-        return list(zip(w[0::3], w[1::3], map(bool, w[2::3])))
+        """Every write: (address offset from the base, value, brakes hold after it)."""
+        out, w, k, base = [], self._w, 0, self.base
+        while k < len(w):
+            e = w[k]
+            addr, value, hold = e & 0xFFFF, (e >> 16) & 0xFFFF, bool(e >> 32 & 1)
+            k += 1
+            if e >> 33:                        # a block: ``value`` words follow
+                out.extend((addr - base + 2 * i, w[k + i] & 0xFFFF, hold)
+                           for i in range(value))
+                k += value
+            else:
+                out.append((addr - base, value, hold))
+        return out
+
+    def _record(self, addr: int, value: int) -> None:
+        self._w.append((addr & 0xFFFF) | value << 16 | self._hold << 32)
 
     # --- the machine behind the card ------------------------------------------------------
     def advance(self, dt_s: float) -> None:
@@ -107,32 +142,41 @@ class CardEmulator:
     def brakes_hold(self) -> bool:
         return bool(self.pin("D") & 1)
 
-    def _d_changed(self) -> None:
-        self._hold = self.brakes_hold()
+    def _pins_changed(self) -> None:
+        """A latch, a direction or an input drive changed: the pin levels the port registers
+        read, and the brake pin (for the write record)."""
+        r = self._read
+        for a, p in self._ports.items():
+            r[a] = self.pin(p)
+        self._cd = r[self._port_c] | (r[self.base + PORT_D] << 8)
+        self._hold = bool(r[self.base + PORT_D] & 1)
 
     def amp_enabled(self) -> list[bool]:
         a = self.pin("A")
         return [bool(a & (1 << b)) for b in (2, 3, 4, 5, 6, 7)]
 
     def dac_volts(self, ch: int) -> float:
-        return (DAC_ZERO - self.dac[ch]) * 20.0 / 8192
+        """The output of DAC ``ch``: its register's low 13 bits (``dac`` holds the words as
+        written)."""
+        return (DAC_ZERO - (self.dac[ch] & 0x1FFF)) * 20.0 / 8192
 
     def set_input_word(self, word: int) -> None:
         """Drive the input pins from an Appendix-B word (A | B<<8 | C<<16 | D<<24)."""
         for i, p in enumerate("ABCD"):
             self.pins_in[p] = (word >> (8 * i)) & 0xFF
-        self._d_changed()
+        self._pins_changed()
 
     # --- port I/O -------------------------------------------------------------------------
     def inb(self, addr: int) -> int:
-        a = addr - self.base
-        if a in _CNT_D_CH:
-            ch = _CNT_D_CH[a]
+        v = self._read.get(addr)
+        if v is not None:                      # port A, B, C, D
+            return v
+        ch = self._cnt_d.get(addr)
+        if ch is not None:
             ptr = self._ptr[ch]
             self._ptr[ch] = (ptr + 1) % 3
             return (self._latched[ch] >> (8 * ptr)) & 0xFF
-        if a in _PORTS:
-            return self.pin(_PORTS[a])
+        a = addr - self.base
         if a == CNTRL0:
             return self.cntrl0
         if a == IDL:
@@ -146,31 +190,34 @@ class CardEmulator:
     def outb(self, value: int, addr: int) -> None:
         a = addr - self.base
         value &= 0xFF
-        if a in _CNT_C_CH:
-            self._counter_cmd(_CNT_C_CH[a], value)
+        ch = self._cnt_c.get(addr)
+        if ch is not None:
+            self._counter_cmd(ch, value)
         elif a in _PORTS:
             self.latch[_PORTS[a]] = value
-            self._d_changed()
+            self._pins_changed()
         elif a == ABC_DIR and value & 0x80:
             self.is_input["A"] = 0xFF if value & 0x10 else 0
             self.is_input["B"] = 0xFF if value & 0x02 else 0
             self.is_input["C"] = (0xF0 if value & 0x08 else 0) | (0x0F if value & 0x01 else 0)
+            self._pins_changed()
         elif a == D_DIR and value & 0x80:
             self.is_input["D"] = (0xF0 if value & 0x08 else 0) | (0x0F if value & 0x01 else 0)
             self.cntrl0 = 0                    # §4.6.2
             self.d_dir_written = True
-            self._d_changed()
+            self._pins_changed()
         elif a == CNTRL0:
             if self.d_dir_written:
                 self.cntrl0 = value
         elif a == IDLEN:
             self.index_enable = value
             self.index_latch &= value          # disarming clears the latch
-        self._writes.extend((a, value, self._hold))
+        self._record(addr, value)
 
     def inw(self, addr: int) -> int:
-        a = addr - self.base
-        ch = _CNT_D_PAIR.get(a)
+        if addr == self._port_c:               # C | D << 8, the cycle's input word
+            return self._cd
+        ch = self._cnt_d_pair.get(addr)
         if ch is None:
             return self.inb(addr) | (self.inb(addr + 1) << 8)
         ptr, latched = self._ptr, self._latched   # both counters' byte pointers advance
@@ -178,39 +225,74 @@ class CardEmulator:
         ptr[ch], ptr[ch + 1] = (p0 + 1) % 3, (p1 + 1) % 3
         return ((latched[ch] >> (8 * p0)) & 0xFF) | (((latched[ch + 1] >> (8 * p1)) & 0xFF) << 8)
 
+    def insw(self, addr: int, n: int) -> tuple[int, ...]:
+        """``n`` word reads of one register, as ``n`` :meth:`inw` calls."""
+        ch = self._cnt_d_pair.get(addr)
+        if n == 3 and ch is not None and not (self._ptr[ch] or self._ptr[ch + 1]):
+            # a just-latched pair read through: three bytes each, the pointers back at 0
+            lo, hi = self._latched[ch], self._latched[ch + 1]
+            return ((lo & 0xFF) | ((hi & 0xFF) << 8), ((lo >> 8) & 0xFF) | (hi & 0xFF00),
+                    (lo >> 16) | ((hi >> 8) & 0xFF00))
+        return tuple([self.inw(addr) for _ in range(n)])
+
     def outw(self, value: int, addr: int) -> None:
-        a = addr - self.base
-        if DAC_0 <= a < DAC_0 + 16 and (a - DAC_0) % 2 == 0:
-            self.dac[(a - DAC_0) // 2] = value & 0x1FFF
-            self._writes.extend((a, value & 0xFFFF, self._hold))
+        ch = self._cnt_c_pair.get(addr)
+        if ch is not None:
+            lo, hi = value & 0xFF, (value >> 8) & 0xFF   # two counter commands: D0 unchanged
+            if value == LATCH_PAIR:        # the cycle's command, inline: latch, pointers to 0
+                pos, zero, ready, lat = self.position, self._zero, self._ready, self._latched
+                k = ch + 1
+                lat[ch] = (pos[ch] - zero[ch] if ready[ch] else GARBAGE + pos[ch] // 4) \
+                    & 0xFFFFFF
+                lat[k] = (pos[k] - zero[k] if ready[k] else GARBAGE + pos[k] // 4) & 0xFFFFFF
+                ptr = self._ptr
+                ptr[ch] = ptr[k] = 0
+                self._w.extend(self._latch_rec[addr][self._hold])
+                return
+            else:
+                self._counter_cmd(ch, lo)
+                self._counter_cmd(ch + 1, hi)
+                self._record(addr, lo)
+                self._record(addr + 1, hi)
             return
-        ch = _CNT_C_PAIR.get(a)
-        if ch is None:
-            self.outb(value & 0xFF, addr)
-            self.outb((value >> 8) & 0xFF, addr + 1)
+        a = addr - self._dac_base
+        if 0 <= a < 2 * _N_DAC and not a & 1:
+            self.dac[a >> 1] = value & 0xFFFF
+            self._record(addr, value & 0xFFFF)
             return
-        lo, hi = value & 0xFF, (value >> 8) & 0xFF   # two counter commands: D0 unchanged
-        if lo == hi == CMD_RESET_ADDR:   # the cycle's second command, inline
-            self._ptr[ch] = self._ptr[ch + 1] = 0
-        else:
-            self._counter_cmd(ch, lo)
-            self._counter_cmd(ch + 1, hi)
-        self._writes.extend((a, lo, self._hold, a + 1, hi, self._hold))
+        self.outb(value & 0xFF, addr)
+        self.outb((value >> 8) & 0xFF, addr + 1)
+
+    def outw_block(self, addr: int, words) -> None:
+        """Words to consecutive word registers from ``addr``, as that many :meth:`outw`."""
+        n = len(words)
+        if addr == self._dac_base and n <= _N_DAC:
+            self.dac[:n] = words                # the converter takes the low 13 bits
+            w = self._w
+            w.append(addr | n << 16 | self._hold << 32 | 1 << 33)
+            w.extend(words)
+            return
+        for k in range(n):
+            self.outw(words[k], addr + 2 * k)
+
+    def _latch(self, ch: int) -> None:
+        if self._ready[ch]:
+            v = self.position[ch] - self._zero[ch]
+        else:   # power-on state: ×1 counting from a garbage value (§4.6.1)
+            v = GARBAGE + self.position[ch] // 4
+        self._latched[ch] = v & 0xFFFFFF
 
     def _counter_cmd(self, ch: int, cmd: int) -> None:
-        if cmd == CMD_LATCH:   # the two commands of every cycle first
-            if self._ready[ch]:
-                v = self.position[ch] - self._zero[ch]
-            else:   # power-on state: ×1 counting from a garbage value (§4.6.1)
-                v = GARBAGE + self.position[ch] // 4
-            self._latched[ch] = v & 0xFFFFFF
-        elif cmd == CMD_RESET_ADDR:
-            self._ptr[ch] = 0
-        elif cmd == CMD_MASTER_RESET:
-            self._mode_x4[ch] = False
-            self._ready[ch] = False
+        if cmd & 0xC0 == 0:                    # master control register
+            if cmd & MCR_MASTER_RESET:
+                self._mode_x4[ch] = False
+                self._ready[ch] = False
+            if cmd & MCR_RESET_CNT:
+                self._zero[ch] = self.position[ch]
+                self._ready[ch] = self._mode_x4[ch]
+            if cmd & MCR_LATCH:
+                self._latch(ch)
+            if cmd & MCR_RADR:
+                self._ptr[ch] = 0
         elif cmd == CMD_QUAD_X4:
             self._mode_x4[ch] = True
-        elif cmd == CMD_RESET_CNT:
-            self._zero[ch] = self.position[ch]
-            self._ready[ch] = self._mode_x4[ch]

@@ -28,6 +28,16 @@ ABC_DIR ← A output, B/C input, DACs ← 0 V, counters: master reset, input/out
 
 The port-I/O object (``inb(addr)``, ``outb(value, addr)``, ``inw``, ``outw``) is injected;
 :class:`DevPort` is the real one over ``/dev/port`` (opened lazily, needs root/CAP_SYS_RAWIO).
+Two block operations are optional (the driver falls back to the four above): ``insw(addr, n)``,
+``n`` word reads of one register (x86 ``rep insw``; a counter pair's three byte lanes), and
+``outw_block(addr, words)``, words to consecutive word registers (the DACs; through
+``/dev/port`` one system call for the same byte cycles).
+
+Per cycle (:meth:`StgBackend.read`, :meth:`StgBackend.write_dacs`): 20 port accesses — per
+counter pair one latch command word and three data words, port B, the word C|D, six DAC
+words — in 9 calls on the port object. Port A (amplifier enables, outputs only; Appendix B
+puts no input there) is not read back: the word's low byte is the driver's latch, which is
+what an 82C55 output port reads back.
 """
 from __future__ import annotations
 
@@ -54,10 +64,15 @@ CMD_RESET_CNT, CMD_LATCH, CMD_RESET_ADDR = 0x04, 0x03, 0x01
 BRDTST_SIGNATURE = 0x74
 #: the per-cycle counter read by word access, two counters per access (as the STG sample code
 #: does): CNTn_D/CNTn+1_D and CNTn_C/CNTn+1_C sit at adjacent addresses, so one ``outw`` commands
-#: both counters of a pair and one ``inw`` reads one byte of each
+#: both counters of a pair and one ``inw`` reads one byte of each. The LS7166 master-control
+#: command 0x03 is two bits: bit 1 latches the counter into the output latch, bit 0 (RADR)
+#: resets the byte pointer — so one command per cycle, as LinuxCNC's ``hal_stg.c``
+#: (``stg_counter_read``: ``outb(0x03, CTRL)``, then three data reads) and the STG sample code's
+#: latch word 0x0303 do; the separate reset-pointer command (0x01) is not needed after it.
 PAIRS = ((0, 1), (2, 3), (4, 5))
 LATCH_PAIR = CMD_LATCH | CMD_LATCH << 8
 RESET_ADDR_PAIR = CMD_RESET_ADDR | CMD_RESET_ADDR << 8
+DAC_MAX_REG = 0x1FFF
 BASES = tuple(0x200 + 0x20 * i for i in range(15, -1, -1))
 DAC_ZERO = 0x1000
 N_AXES = 6
@@ -100,6 +115,20 @@ class DevPort:
     def outw(self, value: int, addr: int) -> None:
         os.pwrite(self._open(), bytes([value & 0xFF, (value >> 8) & 0xFF]), addr)
 
+    def insw(self, addr: int, n: int) -> tuple[int, ...]:
+        """``n`` word reads of one register (``/dev/port`` has no repeat: ``n`` calls)."""
+        return tuple([self.inw(addr) for _ in range(n)])
+
+    def outw_block(self, addr: int, words) -> None:
+        """Words to consecutive word registers from ``addr``: one ``pwrite`` — the kernel
+        writes the bytes one port at a time, low byte first, exactly as :meth:`outw` does
+        word by word."""
+        data = bytearray(2 * len(words))
+        for k, w in enumerate(words):
+            data[2 * k] = w & 0xFF
+            data[2 * k + 1] = (w >> 8) & 0xFF
+        os.pwrite(self._open(), data, addr)
+
     def close(self) -> None:
         if self._fd is not None:
             os.close(self._fd)
@@ -124,9 +153,9 @@ class StgBackend:
     def __init__(self, port=None, base: int | None = None):
         self.port = port if port is not None else DevPort()
         self.base = base
-        self._prev = [0] * 8       # 24-bit raw value last read
-        self._ext = [0] * 8        # extended (unwrapped) count
+        self._ext = [0] * N_AXES   # extended (unwrapped) counts; ≡ the 24-bit raw value
         self.port_d = 0
+        self.port_a = 0            # the amplifier-enable latch last written
         self.is_open = False
         self._index_armed = 0
         # the card emulator lets its simulated axes move; on hardware time passes by itself
@@ -155,6 +184,7 @@ class StgBackend:
         p.outb(saved, b + CNTRL0)                # restore it
         if p.inb(b + CNTRL0) != saved:
             raise RuntimeFault("stg backend: CNTRL0 did not restore after setting D_DIR")
+        self.port_a = 0
         p.outb(0, b + PORT_A)                    # amplifiers disabled in the latch first
         p.outb(ABC_A_OUT_BC_IN, b + ABC_DIR)
         p.outb(0, b + IDLEN)                     # index latches disarmed and cleared
@@ -165,48 +195,61 @@ class StgBackend:
             for cmd in (CMD_MASTER_RESET, CMD_INPUT_CTRL, CMD_OUTPUT_CTRL, CMD_QUAD_X4,
                         CMD_RESET_CNT):
                 p.outb(cmd, b + c)
-        self._prev = [0] * 8
-        self._ext = [0] * 8
+        self._ext = [0] * N_AXES
         self._cycle_io()
         self.is_open = True
 
     def _cycle_io(self) -> None:
-        """The per-cycle register addresses, computed once (the base is known now)."""
-        b = self.base
+        """The per-cycle register plan, computed once (the base is known now): addresses,
+        the port methods (block operations where the port object has them), buffers."""
+        b, p = self.base, self.port
         self._pair_io = tuple((b + CNT_C[i], b + CNT_D[i], i, j) for i, j in PAIRS)
+        self._port_b = b + PORT_B
         # PORT_C (82C55 #1, low byte lane) and PORT_D (#2's port C, high lane) are one word
-        self._in_ports = (b + PORT_A, b + PORT_B, b + PORT_C)
+        self._port_cd = b + PORT_C
         self._dac_addr = tuple(b + DAC_0 + 2 * axis for axis in range(N_AXES))
-        self._counts = [0] * N_AXES
+        self._dac_base = b + DAC_0
+        self._outw, self._inw, self._inb = p.outw, p.inw, p.inb
+        insw = getattr(p, "insw", None)
+        self._insw = insw if insw is not None else self._insw_by_word
+        block = getattr(p, "outw_block", None)
+        self._outw_block = block if block is not None else self._outw_block_by_word
+
+    def _insw_by_word(self, addr: int, n: int) -> tuple[int, ...]:
+        inw = self._inw
+        return tuple([inw(addr) for _ in range(n)])
+
+    def _outw_block_by_word(self, addr: int, words) -> None:
+        outw = self._outw
+        for k, w in enumerate(words):
+            outw(w, addr + 2 * k)
 
     # --- Backend protocol -----------------------------------------------------------------
     def read(self):
-        """Latch and read the six counters (pairwise: 15 port accesses), then ports A, B and
-        the word C|D (3 accesses)."""
-        p = self.port
-        outw, inw, inb = p.outw, p.inw, p.inb
-        prev, ext, counts = self._prev, self._ext, self._counts
+        """Latch and read the six counters (per pair: one latch word, three data words —
+        12 accesses), then port B and the word C|D; port A is the driver's own latch."""
+        outw, insw, ext = self._outw, self._insw, self._ext
         for c, d, i, j in self._pair_io:
-            outw(LATCH_PAIR, c)
-            outw(RESET_ADDR_PAIR, c)
-            w0, w1, w2 = inw(d), inw(d), inw(d)
-            raw = (w0 & 0xFF) | ((w1 & 0xFF) << 8) | ((w2 & 0xFF) << 16)
-            counts[i] = ext[i] = ext[i] + ((raw - prev[i] + 0x800000) & 0xFFFFFF) - 0x800000
-            prev[i] = raw
-            raw = (w0 >> 8) | (w1 & 0xFF00) | ((w2 & 0xFF00) << 8)
-            counts[j] = ext[j] = ext[j] + ((raw - prev[j] + 0x800000) & 0xFFFFFF) - 0x800000
-            prev[j] = raw
-        a, b_, cd = self._in_ports
-        return list(counts), inb(a) | (inb(b_) << 8) | (inw(cd) << 16)   # C | D << 8
+            outw(LATCH_PAIR, c)                  # latch + reset the byte pointer, both
+            w0, w1, w2 = insw(d, 3)              # a byte of each counter per word
+            e = ext[i]                           # unwrap: the count nearest the last one
+            ext[i] = e + ((((w0 & 0xFF) | ((w1 & 0xFF) << 8) | ((w2 & 0xFF) << 16)) - e
+                           + 0x800000) & 0xFFFFFF) - 0x800000
+            e = ext[j]
+            ext[j] = e + ((((w0 >> 8) | (w1 & 0xFF00) | ((w2 & 0xFF00) << 8)) - e
+                           + 0x800000) & 0xFFFFFF) - 0x800000
+        return ext[:], self.port_a | (self._inb(self._port_b) << 8) | \
+            (self._inw(self._port_cd) << 16)
 
     def write_dacs(self, codes) -> None:
-        outw = self.port.outw
-        for addr, c in zip(self._dac_addr, codes):
-            r = DAC_ZERO - int(c)
-            outw(0 if r < 0 else (0x1FFF if r > 0x1FFF else r), addr)
+        """Six DAC words, ``0x1000 − code`` clamped to the register's 13 bits, in one block."""
+        self._outw_block(self._dac_base, [
+            r if 0 <= (r := DAC_ZERO - int(c)) <= DAC_MAX_REG else (0 if r < 0 else DAC_MAX_REG)
+            for c in codes])
 
     def set_amplifiers(self, enabled) -> None:
-        self.port.outb(iomap.amp_port_a(enabled), self.base + PORT_A)
+        self.port_a = iomap.amp_port_a(enabled)
+        self.port.outb(self.port_a, self.base + PORT_A)
 
     def set_brakes(self, hold: bool) -> None:
         bit = 1 << iomap.BRAKE_BIT_D

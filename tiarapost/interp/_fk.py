@@ -148,11 +148,45 @@ def chord_estimate(machine, slides, G, n):
     N = len(G)
     K = CHORD_GROUP
     nA = -(-N // K)
-    X = _pose_matrix(G, n, slides, nA * K)
-    d, ln = _leg_lengths(machine, X)
+    W = nA * K
+    P_G, U, F = machine.P_G, machine.U, machine.F_l
+    # axis-major inputs padded to whole groups (the padding repeats the last sample)
+    Gt = np.empty((3, W))
+    Gt[:, :N] = G.T
+    lam = np.empty((6, W))
+    lam[:, :N] = slides.T
+    Gt[:, N:], lam[:, N:] = Gt[:, N - 1:N], lam[:, N - 1:N]
+    fixed_axis = bool(np.all(n == n[:1]))         # a 3-axis stretch: one rotation, δR = 0
+    if fixed_axis:
+        R1 = np.array(_commanded_rotation(n[:1]))[:, :, 0]         # (3, 3)
+        RP = P_G @ R1.T - F                                        # (leg, 3): R·P_G,i − F_l,i
+        Rn = None
+    else:
+        Rn = np.empty((9, W))
+        _set_rows(Rn, _commanded_rotation(n), N)
+        Rn[:, N:] = Rn[:, N - 1:N]
+    d = np.empty((3, 6, W))
+    tmp = np.empty((6, W))
+    for a in range(3):
+        o = d[a]
+        if fixed_axis:
+            np.add(Gt[a][None], RP[:, a:a + 1], out=o)
+        else:
+            np.multiply(Rn[3 * a][None], P_G[:, 0:1], out=o)
+            for b in (1, 2):
+                np.multiply(Rn[3 * a + b][None], P_G[:, b:b + 1], out=tmp)
+                o += tmp
+            o += Gt[a][None]
+            o -= F[:, a:a + 1]
+        np.multiply(lam, U[:, a:a + 1], out=tmp)
+        o -= tmp
+    ln = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     f = ln - machine.L[:, None]                                 # (leg, N padded)
-    res0 = np.max(np.abs(f[:, :N]), axis=0)
-    Ja = _jacobian(machine, X[:, ::K], d[:, :, ::K], ln[:, ::K])     # (anchor, leg, unknown)
+    af = np.abs(f)
+    f_max = np.max(af, axis=0)
+    res0 = f_max[:N]
+    Ra = (np.broadcast_to(R1.reshape(9, 1), (9, nA)) if fixed_axis else Rn[:, ::K])
+    Ja = _jacobian_rows(P_G, Ra, d[:, :, ::K], ln[:, ::K])          # (anchor, leg, unknown)
     bad = ~np.isfinite(Ja).all(axis=(1, 2))
     Ja[bad] = np.eye(6)
     try:
@@ -163,19 +197,45 @@ def chord_estimate(machine, slides, G, n):
     kappa[bad] = np.nan
     step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
     # the bound of the docstring, per sample (scalars: the worst leg)
-    p = float(np.max(np.linalg.norm(machine.P_G, axis=1)))
-    Xg = X[:18].reshape(18, nA, K)
-    dX = (Xg - Xg[:, :, :1]).reshape(18, -1)
-    dG = np.sqrt(dX[0] ** 2 + dX[1] ** 2 + dX[2] ** 2)
-    dR = p * np.sqrt(np.einsum("in,in->n", dX[3:12], dX[3:12]))       # ≥ ‖δR‖_F p
-    e = dG + dR + np.max(np.abs(dX[12:18]), axis=0)
+    p = float(np.max(np.linalg.norm(P_G, axis=1)))
+    dGv = (Gt.reshape(3, nA, K) - Gt.reshape(3, nA, K)[:, :, :1]).reshape(3, W)
+    e = np.sqrt(dGv[0] * dGv[0] + dGv[1] * dGv[1] + dGv[2] * dGv[2])
+    lg = lam.reshape(6, nA, K)
+    e += np.max(np.abs(lg - lg[:, :, :1]), axis=0).reshape(W)
+    if fixed_axis:
+        dR = 0.0
+    else:
+        dRv = (Rn.reshape(9, nA, K) - Rn.reshape(9, nA, K)[:, :, :1]).reshape(9, W)
+        dR = p * np.sqrt(np.einsum("in,in->n", dRv, dRv))         # ≥ ‖δR‖_F p
+        e += dR
     dmin = np.min(ln, axis=0)
     du = 2.0 * e / (dmin - e)
     sG = np.sqrt(step[0] ** 2 + step[1] ** 2 + step[2] ** 2)
     sw = np.sqrt(step[3] ** 2 + step[4] ** 2 + step[5] ** 2)
     q = (sG + sw * p) ** 2 / (2.0 * dmin) + 0.5 * sw * sw * p
-    f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q
-                            + CHORD_ROUND_OFF * np.max(np.abs(f), axis=0))
+    f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q + CHORD_ROUND_OFF * f_max)
     bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
-    step = step[:, :N]
-    return G.T + step[:3], bound, res0
+    est = Gt[:, :N] + step[:3, :N]
+    return est, bound, res0
+
+
+def _set_rows(X: np.ndarray, R: list, N: int) -> None:
+    """Rows of X (9, ≥ N) ← a 3 × 3 nested list of (N,) arrays, row-major."""
+    for a in range(3):
+        for b in range(3):
+            X[3 * a + b, :N] = R[a][b]
+
+
+def _jacobian_rows(P_G: np.ndarray, R9: np.ndarray, d: np.ndarray, ln: np.ndarray) -> np.ndarray:
+    """:func:`_jacobian` from the rotations' rows R9 (9, M) (row-major), leg vectors d
+    (3, 6, M) and lengths ln (6, M), cross product written out."""
+    u = d / ln
+    r = [R9[3 * a][None] * P_G[:, 0:1] + R9[3 * a + 1][None] * P_G[:, 1:2]
+         + R9[3 * a + 2][None] * P_G[:, 2:3] for a in range(3)]           # (leg, M) each
+    J = np.empty((d.shape[2], 6, 6))
+    Jt = J.transpose(2, 1, 0)                                             # (unknown, leg, M)
+    Jt[:3] = u
+    Jt[3] = r[1] * u[2] - r[2] * u[1]
+    Jt[4] = r[2] * u[0] - r[0] * u[2]
+    Jt[5] = r[0] * u[1] - r[1] * u[0]
+    return J

@@ -32,6 +32,9 @@ from ._fk import FK_EXACT_MM, chord_estimate, newton_tip
 
 #: FK evaluated in batches of this many samples (bounded memory)
 FK_BATCH = 65536
+#: candidates (samples that may hold their block's maximum) solved exactly in batches of this
+#: many (the batched Newton's fixed cost per call is ≈ 1 ms)
+EXACT_BATCH = 8192
 #: a tip this close (mm) to its own block's segment is not compared with the neighbours' (its
 #: distance to the polyline is at most this much smaller than reported)
 ON_SEGMENT_MM = 1e-9
@@ -134,6 +137,8 @@ class DeviationMeter:
         self.per = np.full(B, np.nan)
         self.best, self.at = -1.0, (-1, -1, -1)
         self.bad = self.count = self.newton = self.exact = 0
+        self._pending: list = []
+        self._n_pending = 0
 
     def add(self, position: np.ndarray, G: np.ndarray, n: np.ndarray, block: np.ndarray,
             k0: int = 0, step: int = 1) -> None:
@@ -224,27 +229,42 @@ class DeviationMeter:
         prev = np.maximum(cand - 1, 0)
         same = (cand > 0) & (bi[cand] == bi[prev]) & (P[cand] == P[prev]).all(axis=1) \
             & (G[cand] == G[prev]).all(axis=1) & (n[cand] == n[prev]).all(axis=1)
-        solve = cand[~same]
+        keep = np.flatnonzero(~same)
+        solve = cand[keep]
+        # how many samples each solved one stands for (itself and the identical ones after it)
+        mult = np.diff(np.r_[keep, len(cand)])
         self.newton += int(np.sum(~(res0 <= FK_EXACT_MM)))
         self.exact += int(solve.size)
-        tip, ok_s = self._fk_tip(P[solve], G[solve], n[solve])
-        d = np.maximum(lower, 0.0)           # below their run's maximum: never reported
-        d[solve] = np.where(ok_s, self._distance(tip.T, bi[solve]), 0.0)
-        ok = np.ones(len(P), dtype=bool)
-        ok[solve] = ok_s
-        if same.any():
-            src = cand[np.maximum.accumulate(np.where(same, 0, np.arange(len(cand))))]
-            d[cand[same]], ok[cand[same]] = d[src[same]], ok[src[same]]
-        self.bad += int(np.sum(~ok))
         self.count += len(P)
-        # per-block maxima over runs of equal block (samples arrive in block order)
+        # the other samples are below their run's maximum: their lower bounds go in as they
+        # are (never above the run's solved maximum), the candidates are solved in batches
+        np.fmax.at(self.per, bi[start], np.maximum.reduceat(np.maximum(lower, 0.0), start))
+        if solve.size:
+            self._pending.append((P[solve], G[solve], n[solve], bi[solve], k0 + solve * step,
+                                  mult))
+            self._n_pending += solve.size
+            if self._n_pending >= EXACT_BATCH:
+                self._solve_pending()
+
+    def _solve_pending(self) -> None:
+        """Exact FK of the candidates gathered so far (one batched Newton: its fixed cost,
+        ≈ 1 ms, is paid per batch of ``EXACT_BATCH`` samples instead of per chunk)."""
+        if not self._pending:
+            return
+        P, G, n, bi, k, mult = (np.concatenate(c) for c in zip(*self._pending))
+        self._pending, self._n_pending = [], 0
+        tip, ok = self._fk_tip(P, G, n)
+        d = np.where(ok, self._distance(tip.T, bi), 0.0)
+        self.bad += int(np.sum(mult[~ok]))
+        start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         np.fmax.at(self.per, bi[start], np.maximum.reduceat(d, start))
-        i = int(np.argmax(d))
+        i = int(np.argmax(d))                  # the first of equal maxima: stream order
         if d[i] > self.best:
             self.best = float(d[i])
-            self.at = (int(self.index[bi[i]]), int(self.lines[bi[i]]), int(k0 + i * step))
+            self.at = (int(self.index[bi[i]]), int(self.lines[bi[i]]), int(k[i]))
 
     def report(self) -> DeviationReport:
+        self._solve_pending()
         return DeviationReport(max(self.best, 0.0), self.at[0], self.at[1], self.at[2],
                                self.per.copy(), self.bad, self.count, self.newton,
                                self.exact)

@@ -296,7 +296,7 @@ class PathBuilder:
             "tolp": np.array([blocks[i].tolerance_mm for i in mi], dtype=float),
             "d_in": np.zeros(len(mi)), "sm_in": np.zeros(len(mi), bool),
             "d1_in": np.zeros((len(mi), 6)), "d2_in": np.zeros((len(mi), 6)),
-            "tol_in": np.zeros(len(mi)), "shift": shift[mi],
+            "tol_in": np.zeros(len(mi)), "shift": shift[mi], "h_in": np.zeros(len(mi)),
         }
         if self.prev is not None:
             seg = {k: np.concatenate([self.prev[k], v]) for k, v in seg.items()}
@@ -346,7 +346,8 @@ class PathBuilder:
         theta = 2.0 * np.arcsin(np.clip(0.5 * two_sin, 0.0, 1.0))
         X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
         X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
-        smooth, d1, d2 = smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
+        smooth, d1, d2, hA, hB = smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
+        h_in = np.r_[s["h_in"][:1], hB[:-1]]       # transition length at each block's start
         sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
         d1_in = np.concatenate([s["d1_in"][:1], d1[:-1]])
         d2_in = np.concatenate([s["d2_in"][:1], d2[:-1]])
@@ -384,8 +385,8 @@ class PathBuilder:
             rl[st] = np.where(has, ld_line[pb[st]], -1)
             self.consumed, self.consumed_pos = float(at[-1]), int(s["pos"][st[-1] + 1])
         L = s["length"][:J]
-        a_off = np.where(sm_in, np.where(smooth, L, 0.5 * L), d_in[:J])
-        b_off = np.where(smooth, np.where(sm_in, L, 0.5 * L), L - d)
+        a_off = np.where(sm_in, np.where(smooth, L, h_in[:J]), d_in[:J])
+        b_off = np.where(smooth, np.where(sm_in, L, L - hA), L - d)
         pieces = self._straight(s, slice(0, J), a_off, b_off, stop, rest, rb, rl)
         # smooth pieces: from the block's start vertex (whole block, or to its midpoint), and
         # from its midpoint to the end vertex
@@ -393,10 +394,10 @@ class PathBuilder:
         ci_in = chain_pieces(s, X0, X1, i_in, d1_in[i_in], d2_in[i_in], d1[i_in], d2[i_in],
                              smooth[i_in], np.where(smooth[i_in],
                                                     np.minimum(tol_in[i_in], tol[i_in]),
-                                                    tol_in[i_in]))
+                                                    tol_in[i_in]), h=h_in[i_in])
         i_out = np.flatnonzero(smooth & ~sm_in)
         ci_out = chain_pieces(s, X0, X1, i_out, None, None, d1[i_out], d2[i_out],
-                              np.zeros(len(i_out), bool), tol[i_out], out=True)
+                              np.zeros(len(i_out), bool), tol[i_out], out=True, h=hA[i_out])
         # corner blends
         cj = np.flatnonzero(corner)
         w = _W_BLEND[None, :, None] * d[cj, None, None]
@@ -422,6 +423,7 @@ class PathBuilder:
         cols = {k: np.concatenate([ci_in[k], pieces[k], ci_out[k], blends[k]])[order]
                 for k in blends}
         carry = {"d_in": d_in[-1:], "sm_in": smooth[-1:], "d1_in": d1[-1:], "d2_in": d2[-1:],
+                 "h_in": hB[-1:],
                  "tol_in": tol[-1:]}
         return self._emit(cols), carry
 
@@ -465,14 +467,14 @@ class PathBuilder:
         rb = np.array([self.last_dwell[1] if has else -1], np.int64)
         rl = np.array([self.last_dwell[2] if has else -1], np.int64)
         ln = s["length"]
-        p = self._straight(s, slice(0, 1), np.where(s["sm_in"], 0.5 * ln, s["d_in"]), ln,
+        p = self._straight(s, slice(0, 1), np.where(s["sm_in"], s["h_in"], s["d_in"]), ln,
                            np.ones(1, bool), np.array([self.dwell_total - self.consumed]), rb, rl)
         valid = p.pop("valid")
         k = np.flatnonzero(s["sm_in"])
         X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
         X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
         c = chain_pieces(s, X0, X1, k, s["d1_in"][k], s["d2_in"][k], None, None,
-                         np.zeros(len(k), bool), s["tol_in"][k])
+                         np.zeros(len(k), bool), s["tol_in"][k], h=s["h_in"][k])
         return self._emit({f: np.concatenate([c[f], v[valid]]) for f, v in p.items()})
 
 

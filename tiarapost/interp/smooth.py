@@ -206,40 +206,49 @@ def smooth_junctions(s: dict, X0, X1, candidate, theta, tol):
     ``X0``/``X1`` (K, 6)) among ``candidate`` (J,), and the pose derivatives there (J, 6) × 2."""
     J = len(theta)
     La, Lb = s["length"][:J], s["length"][1:J + 1]
-    cand = candidate & (theta <= SMOOTH_MAX_TURN_RAD) & (La <= SMOOTH_MAX_MM) \
-        & (Lb <= SMOOTH_MAX_MM) & (La <= SMOOTH_MAX_RATIO * Lb) \
-        & (Lb <= SMOOTH_MAX_RATIO * La)
+    # a block much longer than its neighbour counts as SMOOTH_MAX_RATIO times it (the parabola
+    # through a point that far along it, a transition of half that): a CAM line running into
+    # a chord chain gets a transition of a few mm instead of a corner blend of half a chord
+    Ea = np.minimum(La, SMOOTH_MAX_RATIO * Lb)
+    Eb = np.minimum(Lb, SMOOTH_MAX_RATIO * La)
+    cand = candidate & (theta <= SMOOTH_MAX_TURN_RAD) & (Ea <= SMOOTH_MAX_MM) \
+        & (Eb <= SMOOTH_MAX_MM)
     d1, d2 = np.zeros((J, 6)), np.zeros((J, 6))
+    hA, hB = 0.5 * Ea, 0.5 * Eb
     ci = np.flatnonzero(cand)
     if len(ci):
-        d1[ci], d2[ci] = node_derivatives(X0[ci], X1[ci], X1[ci + 1], La[ci], Lb[ci])
-        z = np.zeros((len(ci), 6))
         ta = (X1[ci] - X0[ci]) / La[ci, None]
         tb = (X1[ci + 1] - X0[ci + 1]) / Lb[ci, None]
-        ca = hermite_ctrl(0.5 * (X0[ci] + X1[ci]), ta, z, X1[ci], d1[ci], d2[ci], 0.5 * La[ci])
-        cb = hermite_ctrl(X0[ci + 1], d1[ci], d2[ci], 0.5 * (X0[ci + 1] + X1[ci + 1]), tb, z,
-                          0.5 * Lb[ci])
+        d1[ci], d2[ci] = node_derivatives(X1[ci] - Ea[ci, None] * ta, X1[ci],
+                                          X0[ci + 1] + Eb[ci, None] * tb, Ea[ci], Eb[ci])
+        z = np.zeros((len(ci), 6))
+        ca = hermite_ctrl(X1[ci] - hA[ci, None] * ta, ta, z, X1[ci], d1[ci], d2[ci], hA[ci])
+        cb = hermite_ctrl(X0[ci + 1], d1[ci], d2[ci], X0[ci + 1] + hB[ci, None] * tb, tb, z,
+                          hB[ci])
         lim = CHECK_FRACTION * tol[ci]
         ok = (deviation(ca, s["G0"][ci], s["G1"][ci]) <= lim) \
             & (deviation(cb, s["G0"][ci + 1], s["G1"][ci + 1]) <= lim)
         cand[ci[~ok]] = False
-    return cand, d1, d2
+    return cand, d1, d2, hA, hB
 
 
-def chain_pieces(s: dict, X0, X1, k, d1_in, d2_in, d1_out, d2_out, whole, tol, out=False):
+def chain_pieces(s: dict, X0, X1, k, d1_in, d2_in, d1_out, d2_out, whole, tol, out=False,
+                 h=None):
     """Smooth pieces (columns of :class:`.path.PieceArrays`) of blocks ``k``: from the start
     vertex (derivatives ``d1_in``, ``d2_in``) to the end vertex (``whole``: ``d1_out``,
-    ``d2_out``) or to the midpoint; with ``out``, from the midpoint to the end vertex."""
+    ``d2_out``) or over the transition length ``h`` (N,) (half the block if not given) onto its
+    line; with ``out``, from ``h`` before the end vertex to it."""
     L = s["length"][k]
     t6 = (X1[k] - X0[k]) / np.where(L > 0.0, L, 1.0)[:, None]
     z = np.zeros((len(k), 6))
-    mid = 0.5 * (X0[k] + X1[k])
+    ht = 0.5 * L if h is None else h
     if out:
-        h = 0.5 * L
-        ctrl = hermite_ctrl(mid, t6, z, X1[k], d1_out, d2_out, h)
+        h = ht
+        ctrl = hermite_ctrl(X1[k] - ht[:, None] * t6, t6, z, X1[k], d1_out, d2_out, h)
     else:
         w = whole[:, None]
-        h = np.where(whole, L, 0.5 * L)
+        mid = X0[k] + ht[:, None] * t6
+        h = np.where(whole, L, ht)
         d1o = t6 if d1_out is None else np.where(w, d1_out, t6)
         d2o = z if d2_out is None else np.where(w, d2_out, z)
         ctrl = hermite_ctrl(X0[k], d1_in, d2_in, np.where(w, X1[k], mid), d1o, d2o, h)

@@ -128,8 +128,23 @@ def inverse_slides(m: Machine, G: np.ndarray, n: np.ndarray) -> np.ndarray:
     The fast path of :func:`inverse` without diagnostics (where there is no real root the
     vertex of the parabola is returned, as in ``inverse``).
     """
-    b, c = _eq_3_33(m, G, n)
-    return b - np.sqrt(np.maximum(b * b - c, 0.0))
+    x, y, z = _fp(m, G, n)              # as _eq_3_33, in place (the same arithmetic)
+    U = m.U.T[:, :, None]
+    b = x * U[0]
+    b += y * U[1]
+    b += z * U[2]
+    x *= x
+    y *= y
+    z *= z
+    x += y
+    x += z
+    x -= (m.L ** 2)[:, None]                     # c = |FP|² − L²
+    disc = np.multiply(b, b, out=y)
+    disc -= x
+    np.maximum(disc, 0.0, out=disc)
+    np.sqrt(disc, out=disc)
+    b -= disc
+    return b.T
 
 
 def inverse(m: Machine, G, n=None) -> IKResult:

@@ -92,12 +92,13 @@ class WindowState:
             D[1] *= 1.0 / (T * T)
             D[2] *= 0.5 / T
             jerk, acc, vel = D
-            chunk = SampleChunk(k0=self.k_next_emit, position=Q[e].copy(), velocity=vel,
-                                acceleration=acc, jerk=jerk, block=meta[2][e].copy(),
-                                line=meta[3][e].copy(), G=meta[0][e].copy(), n=meta[1][e].copy())
+            # views of this push's fresh arrays (the tails kept below are copies)
+            chunk = SampleChunk(k0=self.k_next_emit, position=Q[e], velocity=vel,
+                                acceleration=acc, jerk=jerk, block=meta[2][e],
+                                line=meta[3][e], G=meta[0][e], n=meta[1][e])
             self.k_next_emit += m
             lim3 = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])
-            pk = np.abs(D).max(axis=1)
+            pk = np.maximum(D.max(axis=1), -D.min(axis=1))
             np.maximum(self.peaks, pk, out=self.peaks)
             peak = float(np.max(pk / lim3[:, None]))
             self.max_ratio = max(self.max_ratio, peak)
@@ -108,9 +109,9 @@ class WindowState:
             else:
                 ratio = np.zeros(m)
             sf_e = meta[4][e]
-        self.q_tail = Q[L - 4:]             # (after the final push: the settled end position)
+        self.q_tail = Q[L - 4:].copy()      # (after the final push: the settled end position)
         k = len(meta[0]) - 4
-        self.meta_tail = tuple(x[k:] for x in meta)
+        self.meta_tail = tuple(x[k:].copy() for x in meta)
         return chunk, ratio, sf_e
 
 

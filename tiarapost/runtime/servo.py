@@ -98,16 +98,12 @@ class ServoCore:
         """
         t0 = time.perf_counter_ns()
         counts, word = self.b.read()
-        off = self.home_offset
-        act = self.act
-        for i in range(6):
-            act[i] = counts[i] - off[i]
         self.word = word
-        reason = self._check(word, act, sp_counts, homing_axis)
+        reason = self._check(word, counts, sp_counts, homing_axis)   # fills self.act
         if reason is not None:
             return reason
         u = self.u
-        self.pid.update(sp_counts, act, vel, acc, u)
+        self.pid.update(sp_counts, self.act, vel, acc, u)
         codes = self.codes
         inv = self._inv_lsb
         for i in range(6):
@@ -134,7 +130,26 @@ class ServoCore:
             return self.inhibit("deadline", detail=f"{self.budget.total} missed deadlines")
         return None
 
-    def _check(self, word, act, sp, homing_axis) -> str | None:
+    def _check(self, word, counts, sp, homing_axis) -> str | None:
+        """The safety chain on this cycle's inputs, in its order (estop, amp_fault, limit,
+        soft_limit, following_error). One pass over the axes first computes the actual
+        positions (``self.act``, complete before any stop, whose event reports them), the
+        following errors (``max_fe``) and the first axis outside its soft limits."""
+        worst, worst_i, outside = 0.0, -1, -1
+        act, off = self.act, self.home_offset
+        homed, lo, hi, max_fe = self.homed, self.soft_lo, self.soft_hi, self.max_fe
+        for i in range(6):
+            a = counts[i] - off[i]
+            act[i] = a
+            if (a < lo[i] or a > hi[i]) and homed[i] and i != homing_axis and outside < 0:
+                outside = i
+            e = sp[i] - a
+            if e < 0.0:
+                e = -e
+            if e > max_fe[i]:
+                max_fe[i] = e
+            if e > worst:
+                worst, worst_i = e, i
         if self.estop_requested:
             return self.inhibit("estop", detail=self.estop_detail)
         if word & ANY_FAULT:
@@ -143,19 +158,9 @@ class ServoCore:
         trip = self.debounce.update(word, homing_axis)
         if trip is not None:
             return self.inhibit("limit", axis=trip[0], detail=trip[1])
-        worst, worst_i = 0.0, -1
-        homed, lo, hi, max_fe = self.homed, self.soft_lo, self.soft_hi, self.max_fe
-        for i in range(6):
-            a = act[i]
-            if (a < lo[i] or a > hi[i]) and homed[i] and i != homing_axis:
-                return self.inhibit("soft_limit", axis=i, detail=f"{a / self.cpm:.3f} mm")
-            e = sp[i] - a
-            if e < 0.0:
-                e = -e
-            if e > max_fe[i]:
-                max_fe[i] = e
-            if e > worst:
-                worst, worst_i = e, i
+        if outside >= 0:
+            return self.inhibit("soft_limit", axis=outside,
+                                detail=f"{act[outside] / self.cpm:.3f} mm")
         if worst > self.fe_limit:
             return self.inhibit("following_error", axis=worst_i, detail=f"{worst:.0f} counts")
         return None

@@ -42,7 +42,8 @@ write or :meth:`set_input_word` changes them, not on every read.
 from __future__ import annotations
 
 from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_QUAD_X4, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0,
-                  DAC_ZERO, IDL, IDLEN, LATCH_PAIR, N_AXES, PORT_A, PORT_B, PORT_C, PORT_D)
+                  DAC_ZERO, IDL, IDLEN, INB, INSW, INW, LATCH_PAIR, N_AXES, OUTW, PORT_A,
+                  PORT_B, PORT_C, PORT_D, run_plan)
 
 _SIGNATURE_READS = (0xA0, 0x10, 0xC0, 0x30, 0xD0, 0x50, 0xE0, 0x70)  # bits 2,4,5,6 → 0x74
 GARBAGE = 0x5A3C71
@@ -87,6 +88,8 @@ class CardEmulator:
         self._ports = {base + a: p for a, p in _PORTS.items()}
         self._dac_base = base + DAC_0
         self._port_c = base + PORT_C
+        self._port_b = base + PORT_B
+        self._fused_plan, self._fused_pairs = None, ()
         self._read = {}     # absolute address → what an input-register read returns now
         self.machine = machine
         self._pins_changed()
@@ -274,6 +277,48 @@ class CardEmulator:
             return
         for k in range(n):
             self.outw(words[k], addr + 2 * k)
+
+    def transfer(self, plan) -> list[int]:
+        """A register plan (``stg.run_plan``: access by access). The driver's read plan —
+        per counter pair the latch word and three data words, then port B and the word C|D
+        — runs in one pass with the same effects (a test compares it with ``run_plan``)."""
+        if plan is not self._fused_plan:
+            pairs = self._cycle_pairs(plan)
+            if pairs is None:
+                return run_plan(self, plan)
+            self._fused_plan, self._fused_pairs = plan, pairs
+        pos, zero, ready, lat, ptr = (self.position, self._zero, self._ready, self._latched,
+                                      self._ptr)
+        rec, latch_rec, hold = self._w, self._latch_rec, self._hold
+        out = []
+        for ch, c in self._fused_pairs:
+            k = ch + 1
+            lo = (pos[ch] - zero[ch] if ready[ch] else GARBAGE + pos[ch] // 4) & 0xFFFFFF
+            hi = (pos[k] - zero[k] if ready[k] else GARBAGE + pos[k] // 4) & 0xFFFFFF
+            lat[ch], lat[k] = lo, hi
+            ptr[ch] = ptr[k] = 0               # three reads later back at 0
+            rec.extend(latch_rec[c][hold])
+            out += ((lo & 0xFF) | ((hi & 0xFF) << 8), ((lo >> 8) & 0xFF) | (hi & 0xFF00),
+                    (lo >> 16) | ((hi >> 8) & 0xFF00))
+        out.append(self._read[self._port_b])
+        out.append(self._cd)
+        return out
+
+    def _cycle_pairs(self, plan):
+        """``((channel, control address), …)`` if ``plan`` is the driver's read plan."""
+        plan = tuple(plan)
+        if len(plan) < 2 or plan[-2:] != ((INB, self._port_b, 0), (INW, self._port_c, 0)):
+            return None
+        pairs, body = [], plan[:-2]
+        if len(body) % 2:
+            return None
+        for (op1, c, v), (op2, d, n) in zip(body[0::2], body[1::2]):
+            ch = self._cnt_c_pair.get(c)
+            if (op1, v, op2, n) != (OUTW, LATCH_PAIR, INSW, 3) or ch is None \
+                    or self._cnt_d_pair.get(d) != ch:
+                return None
+            pairs.append((ch, c))
+        return tuple(pairs)
 
     def _latch(self, ch: int) -> None:
         if self._ready[ch]:

@@ -28,10 +28,12 @@ ABC_DIR ← A output, B/C input, DACs ← 0 V, counters: master reset, input/out
 
 The port-I/O object (``inb(addr)``, ``outb(value, addr)``, ``inw``, ``outw``) is injected;
 :class:`DevPort` is the real one over ``/dev/port`` (opened lazily, needs root/CAP_SYS_RAWIO).
-Two block operations are optional (the driver falls back to the four above): ``insw(addr, n)``,
-``n`` word reads of one register (x86 ``rep insw``; a counter pair's three byte lanes), and
+Three operations are optional (the driver falls back to the four above): ``insw(addr, n)``,
+``n`` word reads of one register (x86 ``rep insw``; a counter pair's three byte lanes),
 ``outw_block(addr, words)``, words to consecutive word registers (the DACs; through
-``/dev/port`` one system call for the same byte cycles).
+``/dev/port`` one system call for the same byte cycles), and ``transfer(plan)``, a register
+plan — a tuple of ``(op, addr, arg)`` accesses, built once at open — executed in order,
+returning the values read (:func:`run_plan` is the reference, access by access).
 
 Per cycle (:meth:`StgBackend.read`, :meth:`StgBackend.write_dacs`): 20 port accesses — per
 counter pair one latch command word and three data words, port B, the word C|D, six DAC
@@ -73,6 +75,11 @@ PAIRS = ((0, 1), (2, 3), (4, 5))
 LATCH_PAIR = CMD_LATCH | CMD_LATCH << 8
 RESET_ADDR_PAIR = CMD_RESET_ADDR | CMD_RESET_ADDR << 8
 DAC_MAX_REG = 0x1FFF
+#: register-plan operations: ``(OUTW, addr, word)``, ``(INSW, addr, n)``, ``(INB, addr, 0)``,
+#: ``(INW, addr, 0)``
+OUTW, INSW, INB, INW = "outw", "insw", "inb", "inw"
+#: where each pair's three words sit in the read plan's values: (counter i, counter j, index)
+_PAIR_WORDS = tuple((i, j, 3 * k) for k, (i, j) in enumerate(PAIRS))
 BASES = tuple(0x200 + 0x20 * i for i in range(15, -1, -1))
 DAC_ZERO = 0x1000
 N_AXES = 6
@@ -119,6 +126,10 @@ class DevPort:
         """``n`` word reads of one register (``/dev/port`` has no repeat: ``n`` calls)."""
         return tuple([self.inw(addr) for _ in range(n)])
 
+    def transfer(self, plan) -> list[int]:
+        """A register plan, access by access (one system call each)."""
+        return run_plan(self, plan)
+
     def outw_block(self, addr: int, words) -> None:
         """Words to consecutive word registers from ``addr``: one ``pwrite`` — the kernel
         writes the bytes one port at a time, low byte first, exactly as :meth:`outw` does
@@ -133,6 +144,25 @@ class DevPort:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
+
+
+def run_plan(port, plan) -> list[int]:
+    """Execute a register plan on ``port`` access by access; the values read, in order."""
+    out: list[int] = []
+    insw = getattr(port, "insw", None)
+    for op, addr, arg in plan:
+        if op == OUTW:
+            port.outw(arg, addr)
+        elif op == INSW:
+            out.extend(insw(addr, arg) if insw is not None
+                       else [port.inw(addr) for _ in range(arg)])
+        elif op == INB:
+            out.append(port.inb(addr))
+        elif op == INW:
+            out.append(port.inw(addr))
+        else:
+            raise ValueError(f"register plan: unknown operation {op!r}")
+    return out
 
 
 def board_present(port, base: int) -> bool:
@@ -203,24 +233,24 @@ class StgBackend:
         """The per-cycle register plan, computed once (the base is known now): addresses,
         the port methods (block operations where the port object has them), buffers."""
         b, p = self.base, self.port
-        self._pair_io = tuple((b + CNT_C[i], b + CNT_D[i], i, j) for i, j in PAIRS)
-        self._port_b = b + PORT_B
-        # PORT_C (82C55 #1, low byte lane) and PORT_D (#2's port C, high lane) are one word
-        self._port_cd = b + PORT_C
+        # per pair: latch both counters (and rewind their byte pointers), three data words;
+        # then port B and the word PORT_C (82C55 #1, low lane) | PORT_D (#2's port C, high)
+        self._read_plan = tuple(
+            op for i, _j in PAIRS
+            for op in ((OUTW, b + CNT_C[i], LATCH_PAIR), (INSW, b + CNT_D[i], 3))) + (
+            (INB, b + PORT_B, 0), (INW, b + PORT_C, 0))
         self._dac_addr = tuple(b + DAC_0 + 2 * axis for axis in range(N_AXES))
         self._dac_base = b + DAC_0
-        self._outw, self._inw, self._inb = p.outw, p.inw, p.inb
-        insw = getattr(p, "insw", None)
-        self._insw = insw if insw is not None else self._insw_by_word
+        transfer = getattr(p, "transfer", None)
+        self._transfer = transfer if transfer is not None else self._transfer_by_access
         block = getattr(p, "outw_block", None)
         self._outw_block = block if block is not None else self._outw_block_by_word
 
-    def _insw_by_word(self, addr: int, n: int) -> tuple[int, ...]:
-        inw = self._inw
-        return tuple([inw(addr) for _ in range(n)])
+    def _transfer_by_access(self, plan) -> list[int]:
+        return run_plan(self.port, plan)
 
     def _outw_block_by_word(self, addr: int, words) -> None:
-        outw = self._outw
+        outw = self.port.outw
         for k, w in enumerate(words):
             outw(w, addr + 2 * k)
 
@@ -228,18 +258,16 @@ class StgBackend:
     def read(self):
         """Latch and read the six counters (per pair: one latch word, three data words —
         12 accesses), then port B and the word C|D; port A is the driver's own latch."""
-        outw, insw, ext = self._outw, self._insw, self._ext
-        for c, d, i, j in self._pair_io:
-            outw(LATCH_PAIR, c)                  # latch + reset the byte pointer, both
-            w0, w1, w2 = insw(d, 3)              # a byte of each counter per word
+        w, ext = self._transfer(self._read_plan), self._ext
+        for i, j, k in _PAIR_WORDS:
+            w0, w1, w2 = w[k], w[k + 1], w[k + 2]   # a byte of each counter per word
             e = ext[i]                           # unwrap: the count nearest the last one
             ext[i] = e + ((((w0 & 0xFF) | ((w1 & 0xFF) << 8) | ((w2 & 0xFF) << 16)) - e
                            + 0x800000) & 0xFFFFFF) - 0x800000
             e = ext[j]
             ext[j] = e + ((((w0 >> 8) | (w1 & 0xFF00) | ((w2 & 0xFF00) << 8)) - e
                            + 0x800000) & 0xFFFFFF) - 0x800000
-        return ext[:], self.port_a | (self._inb(self._port_b) << 8) | \
-            (self._inw(self._port_cd) << 16)
+        return ext[:], self.port_a | (w[9] << 8) | (w[10] << 16)
 
     def write_dacs(self, codes) -> None:
         """Six DAC words, ``0x1000 − code`` clamped to the register's 13 bits, in one block."""

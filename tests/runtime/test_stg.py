@@ -184,3 +184,113 @@ def test_servo_core_over_the_driver_arms_holds_and_inhibits(servo):
     assert stops[-1] == "limit" and stops[:2] == [None, None]     # 3-cycle debounce
     assert card.brakes_hold() and card.amp_enabled() == [False] * 6
     assert all(card.dac_volts(i) == 0.0 for i in range(6))
+
+
+class ByAccess:
+    """The emulator seen through the four basic port methods only (no block operations, no
+    register plan): what the driver falls back to, access by access."""
+
+    def __init__(self, card):
+        self.card = card
+        self.inb, self.outb, self.inw, self.outw = card.inb, card.outb, card.inw, card.outw
+
+
+def test_fast_paths_match_access_by_access(servo):
+    """The emulator's one-pass read plan and DAC block have exactly the effects of the same
+    accesses one by one: values read, write record, latches, byte pointers, DACs."""
+    from tiarapost.runtime.servo import ServoCore
+
+    cards = [CardEmulator(BASE), CardEmulator(BASE)]
+    drvs = [StgBackend(port=cards[0]), StgBackend(port=ByAccess(cards[1]))]
+    for d in drvs:
+        d.open()
+    for k in range(40):
+        for c in cards:
+            c.position = [1000 * k - 37 * ch * k ** 2 for ch in range(8)]
+            c.set_input_word(iomap.encode(max_active=[k % 7 == ch for ch in range(6)]))
+        got = [d.read() for d in drvs]
+        assert got[0] == got[1]
+        for d in drvs:
+            d.write_dacs([k * 50 - 1000 + ch for ch in range(6)])
+        assert cards[0]._latched == cards[1]._latched and cards[0]._ptr == cards[1]._ptr
+        assert cards[0].dac == cards[1].dac
+    assert cards[0].writes == cards[1].writes
+    assert cards[0]._fused_plan is drvs[0]._read_plan      # the one-pass path ran
+    # and the whole servo cycle through both
+    cores = [ServoCore(d, servo, homed=False) for d in drvs]
+    for c in cards:
+        c.set_input_word(iomap.encode())
+    assert [core.arm() for core in cores] == [None, None]
+    assert cards[0].writes == cards[1].writes
+
+
+def test_latch_command_also_rewinds_the_byte_pointer():
+    """LS7166 master control 0x03 = latch (bit 1) + reset the byte pointer (bit 0): one command
+    per read, as hal_stg.c's stg_counter_read does; a half-read counter reads right after it."""
+    card, _ = opened()
+    card.position[0] = 0x123456
+    card.outb(stg.CMD_LATCH, BASE + stg.CNT_C[0])
+    assert card.inb(BASE + stg.CNT_D[0]) == 0x56          # the pointer is now at byte 1
+    card.position[0] = 0x654321
+    card.outb(stg.CMD_LATCH, BASE + stg.CNT_C[0])
+    got = [card.inb(BASE + stg.CNT_D[0]) for _ in range(3)]
+    assert got == [0x21, 0x43, 0x65]
+
+
+class Counting:
+    def __init__(self, card):
+        self.card, self.log = card, []
+
+    def __getattr__(self, name):
+        fn = getattr(self.card, name)
+        if name not in ("inb", "outb", "inw", "outw"):
+            raise AttributeError(name)
+
+        def call(*a):
+            self.log.append((name, *a))
+            return fn(*a)
+        return call
+
+
+def test_cycle_register_plan():
+    """Per cycle 20 accesses: per counter pair the latch word 0x0303 (no separate
+    reset-pointer command) and three data words; port B; the word C|D; six DAC words. Port A
+    (outputs only) is not read: the word's low byte is the amplifier latch."""
+    card = CardEmulator(BASE)
+    port = Counting(card)
+    drv = StgBackend(port=port)
+    drv.open()
+    drv.set_amplifiers([True, False, True, False, False, True])
+    port.log.clear()
+    _, word = drv.read()
+    drv.write_dacs([0] * 6)
+    expect = []
+    for i in (0, 2, 4):
+        expect += [("outw", stg.LATCH_PAIR, BASE + stg.CNT_C[i])] + \
+            [("inw", BASE + stg.CNT_D[i])] * 3
+    expect += [("inb", BASE + stg.PORT_B), ("inw", BASE + stg.PORT_C)]
+    expect += [("outw", stg.DAC_ZERO, BASE + stg.DAC_0 + 2 * ch) for ch in range(6)]
+    assert port.log == expect
+    assert word & 0xFF == card.pin("A") == iomap.amp_port_a([True, False, True, False, False,
+                                                            True])
+
+
+def test_dev_port_block_operations_are_its_word_operations(tmp_path):
+    """DevPort's block write is the bytes its word writes make (one pwrite instead of six);
+    its repeated read and register plan are its single accesses."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    for f in (a, b):
+        f.write_bytes(bytes(range(256)) * 8)
+    pa, pb = stg.DevPort(str(a)), stg.DevPort(str(b))
+    words = [0x1000, 0x0FFF, 0x1001, 0x1FFF, 0, 0x0ABC]
+    pa.outw_block(0x10, words)
+    for k, w in enumerate(words):
+        pb.outw(w, 0x10 + 2 * k)
+    assert a.read_bytes() == b.read_bytes()
+    assert pa.insw(0x40, 3) == (pa.inw(0x40),) * 3
+    plan = ((stg.OUTW, 0x20, 0x0303), (stg.INSW, 0x40, 2), (stg.INB, 0x41, 0),
+            (stg.INW, 0x42, 0))
+    assert pa.transfer(plan) == [pa.inw(0x40)] * 2 + [pa.inb(0x41), pa.inw(0x42)]
+    assert pa.inw(0x20) == 0x0303
+    pa.close()
+    pb.close()

@@ -300,3 +300,38 @@ def test_path_batches_and_pose_evaluation():
         np.testing.assert_allclose(G, X[:, :3], rtol=0, atol=1e-9)
         np.testing.assert_allclose(n, X[:, 3:] / np.linalg.norm(X[:, 3:], axis=1)[:, None],
                                    rtol=0, atol=1e-12)
+
+
+def _zigzag_blocks():
+    """A short 3-axis zig-zag of 2 mm G64 chords (≈ 1.5 s), as the scale raster."""
+    x = np.r_[np.arange(0.0, 40.0, 2.0), np.arange(40.0, 0.0, -2.0)]
+    pts = np.c_[x - 20.0, np.r_[np.zeros(20), np.full(20, 5.0)], np.full(40, 2100.0)]
+    return polyline(pts, 50.0)
+
+
+#: jerk difference (mm/s³) allowed between the same motion early and late in a program
+JERK_NOISE_MAX = 0.05
+
+
+def test_derivatives_do_not_pick_up_noise_far_into_a_program(monkeypatch):
+    """The same motion 3 h into a program has the same jerk to round-off: sample times are
+    taken relative to the window's first sample, not as absolute program time (whose
+    round-off, ≈ 1e-12 s there, gave every sample jerk noise of ≈ ±1 mm/s³; the stream stores
+    jerk on a 1 mm/s³ grid). (σ is likewise taken relative to a multiple of 1024 mm.)"""
+    from tiarapost.interp import _emit
+
+    blocks = _zigzag_blocks()
+    ref = concat(CartesianInterpolator(machine()).generate(blocks))
+    K = 36_000_000                                      # samples: 3 h at 0.3 ms
+    start = _emit.WindowState.start
+
+    def late_start(self, *a):
+        start(self, *a)
+        self.k_next = self.k_next_emit = self.t_k = K
+        self.t += K * limits().sample_period_s
+
+    monkeypatch.setattr(_emit.WindowState, "start", late_start)
+    late = concat(CartesianInterpolator(machine()).generate(blocks))
+    assert len(late["position"]) == len(ref["position"]) and late["k"][0] == K
+    np.testing.assert_allclose(late["position"], ref["position"], rtol=0, atol=1e-10)
+    assert np.max(np.abs(late["jerk"] - ref["jerk"])) < JERK_NOISE_MAX

@@ -48,6 +48,9 @@ CAP_GAIN = 1.3
 #: NODE_EPS_MM to a stop are dropped
 NODE_MM = 1.0
 NODE_EPS_MM = 1e-6
+#: extra nodes this far (mm of σ) before and after each exact stop: the cells near a stop are
+#: short, so their speed bound (and with it the path acceleration) follows the speed there
+STOP_NODES_MM = np.array([0.02, 0.05, 0.1, 0.2, 0.4])
 #: points per corner blend at which the path derivatives are sampled
 BLEND_POINTS = 7
 #: finite-difference step for q', q'', q''' (mm of σ), and at least this many steps per piece
@@ -165,7 +168,8 @@ def _derivatives(machine, pa: PieceArrays, sigma: np.ndarray, lo: np.ndarray, hi
 
 def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
               stops: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Raw speed cap ``v_cap`` (mm/s of σ), path acceleration ``a_path`` and the cap's source
+    """Raw speed cap ``v_cap`` (mm/s of σ), the path acceleration terms ``a1 = α_s A / Q1`` and
+    ``c2`` (``a_path = min(a1, c2 / σ̇)`` keeps ``3 Q2 σ̇ σ̈ ≤ β2 J``) and the cap's source
     (:func:`.limiter.cap_code`) at points ``sigma``.
 
     Derivatives of q by a 5-point stencil kept inside the stop-to-stop segment of each point (a
@@ -188,9 +192,8 @@ def path_caps(machine, pa: PieceArrays, budget: Budget, sigma: np.ndarray,
                                k * np.cbrt(BETA_3 * J / Q3)])
     v_feed = np.where(g > ROT_ONLY_G, feed / np.maximum(g, ROT_ONLY_G), feed)
     v = np.minimum(v_feed, v_dyn)
-    a_path = np.minimum(ALPHA_S * A / Q1, k * k * BETA_2 * J / (3.0 * Q2 * v))
     code = limiter.cap_code(v_feed, ALPHA_V * V / Q1, v_dyn)
-    return v, a_path, code
+    return v, ALPHA_S * A / Q1, k * k * BETA_2 * J / (3.0 * Q2), code
 
 
 @dataclass(frozen=True)
@@ -351,7 +354,9 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     t_f = budget.filter_s
     back_mm = t_f * v_hi + 2.0 * NODE_MM
     grid = np.arange(np.ceil(sigma_start / NODE_MM) * NODE_MM, sigma_end, NODE_MM)
-    nodes = np.unique(np.concatenate([[sigma_start], grid, stop_sig, [sigma_end]]))
+    near = (stop_sig[:, None] + np.r_[-STOP_NODES_MM, STOP_NODES_MM][None, :]).ravel()
+    near = near[(near > sigma_start) & (near < sigma_end)]
+    nodes = np.unique(np.concatenate([[sigma_start], grid, near, stop_sig, [sigma_end]]))
     # grid nodes a round-off away from a stop (σ sums of 1 mm pieces) would make empty cells
     keep_at = np.unique(np.concatenate([[sigma_start], stop_sig, [sigma_end]]))
     k = np.clip(np.searchsorted(keep_at, nodes), 1, len(keep_at) - 1)
@@ -390,10 +395,12 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     fine = np.unique(np.concatenate([nodes, bl[bl >= sigma_start - back_mm], back]))
     fine = fine[(fine >= lo_path) & (fine <= sigma_end)]
     seg_stops = np.unique(np.concatenate([[lo_path], ends[pa.stop_after], [sigma_end]]))
-    v_raw, a_raw, raw_code = path_caps(machine, pa, budget, fine, seg_stops)
+    v_raw, a1_raw, c2_raw, raw_code = path_caps(machine, pa, budget, fine, seg_stops)
     r = zone_scale(fine, list(zones))
     v_raw = np.minimum(v_raw * r, v_hi)
-    a_raw = a_raw * r * r
+    a1_raw = a1_raw * r * r
+    c2_raw = c2_raw * r**3
+    a_raw = np.minimum(a1_raw, c2_raw / v_raw)
     # erosion for the moving-average filter (module docstring): the filter window at a point
     # σ* spans exactly T_f · (filtered speed) of path around it; so every point within
     # T_f · v_raw(σ*) of σ* gets σ*'s caps (self-consistent: the speed there is ≤ v_raw(σ*))
@@ -413,6 +420,21 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     cap[-1] = 0.0
     cap[0] = cap_open[0] = v_start
     h = np.diff(nodes)
+    # the 3 Q2 σ̇ σ̈ term at the speed the profile can have, not at its cap: near a stop the
+    # speed is far below the cap. Any profile here is below v_ub, the profile with the a1 term
+    # alone (and no stop at the window end); within the filter window of a cell it is below
+    # v_ub + a1 T_f. So a = c2 / that keeps the term (3D_Chips: its stops were approached at
+    # 400 mm/s² where a1 allowed 1000–2500)
+    a1_cell = _range_min(_cover_min(a1_raw, g_lo, g_hi), node_i[:-1], node_i[1:])
+    c2_cell = _range_min(_cover_min(c2_raw, g_lo, g_hi), node_i[:-1], node_i[1:])
+    a1_max = -_range_min(-a1_raw, node_i[:-1], node_i[1:])
+    A1 = np.r_[0.0, np.cumsum(2.0 * a1_cell * h)]
+    B1 = A1[-1] - A1
+    v_ub = np.sqrt(np.maximum(np.minimum(
+        A1 + np.minimum.accumulate(cap_open**2 - A1),
+        B1 + np.minimum.accumulate((cap_open**2 - B1)[::-1])[::-1]), 0.0))
+    v_ref = np.maximum(v_ub[:-1], v_ub[1:]) + a1_max * t_f
+    a_cell = np.maximum(a_cell, np.minimum(a1_cell, c2_cell / np.maximum(v_ref, 1e-300)))
     A = np.r_[0.0, np.cumsum(2.0 * a_cell * h)]
     fwd = A + np.minimum.accumulate(cap**2 - A)
     B = A[-1] - A

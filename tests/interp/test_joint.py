@@ -311,3 +311,24 @@ def test_pose_of_a_blend_into_a_short_block_ends_exact():
     np.testing.assert_allclose(out["G"][-1], blocks[-1].end.G, atol=1e-9)
     np.testing.assert_allclose(out["velocity"][-1], 0.0, atol=1e-9)
     assert s.end_error_mm < THESIS.blu_mm
+
+
+def test_chunk_buffers_are_reused_only_once_released():
+    """A chunk's buffer is written again only after the consumer has let go of it: chunks kept
+    (or one of their arrays kept) stay as they were emitted."""
+    blocks = [line(0, (0, 0, 2000), (-80, 40, 2000), 100.0),
+              line(1, (-80, 40, 2000), (30, -60, 2010), 300.0, "blended"),
+              line(2, (30, -60, 2010), (0, 0, 2000), 200.0)]
+    kept = list(JointInterpolator(fake_ik, THESIS, chunk_samples=256).generate(blocks))
+    ref = [(c.position.copy(), c.G.copy()) for c in kept]
+    held = []
+    for i, c in enumerate(JointInterpolator(fake_ik, THESIS, chunk_samples=256).generate(blocks)):
+        np.testing.assert_array_equal(c.position, ref[i][0])
+        if i % 3 == 0:
+            held.append((i, c.G))              # one view of the buffer keeps it
+        del c
+    for i, G in held:
+        np.testing.assert_array_equal(G, ref[i][1])
+    for c, (p, G) in zip(kept, ref):
+        np.testing.assert_array_equal(c.position, p)
+        np.testing.assert_array_equal(c.G, G)

@@ -122,6 +122,33 @@ def test_batched_plan_is_the_block_by_block_plan_bit_for_bit(n_blk, seed):
     np.testing.assert_array_equal(pl.iterations, [r[4] for r in ref])
 
 
+@pytest.mark.parametrize("n_blk,seed,thesis", [(1, 0, False), (5, 1, False), (40, 2, False),
+                                               (300, 3, False), (150, 4, True), (150, 5, True)])
+def test_lanes_and_floats_plan_the_same_bits(n_blk, seed, thesis, monkeypatch):
+    """Small batches are planned on Python floats (SCALAR_MAX_BLOCKS): the lanes give the same
+    plan bit for bit, and the same error where a block cannot be planned."""
+    import tiarapost.interp.joint_plan as jp
+
+    rng = np.random.default_rng(200 + seed)
+    blk = random_chain(rng, n_blk, thesis=thesis)
+    p_start = blk.lam_start[:, 0] + rng.normal(size=6) * 1e-3
+    v_start = np.zeros(6) if seed % 2 else rng.normal(size=6) * 20.0
+    plans = []
+    for limit in (10 ** 9, 0):                     # floats, then lanes
+        monkeypatch.setattr(jp, "SCALAR_MAX_BLOCKS", limit)
+        try:
+            plans.append(plan_blocks(blk, p_start, v_start, THESIS, thesis))
+        except NumericalError as e:
+            plans.append(str(e))
+    if isinstance(plans[0], str) or isinstance(plans[1], str):
+        assert plans[0] == plans[1]
+        return
+    for f in ("p0", "v0", "v_c", "t_s", "t_l", "t_c", "t_m", "iterations", "p_end", "v_end"):
+        a, b = getattr(plans[0], f), getattr(plans[1], f)
+        assert a.dtype == b.dtype and a.shape == b.shape, f
+        np.testing.assert_array_equal(a, b, err_msg=f)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_batched_plan_thesis_short_moves(seed):
     rng = np.random.default_rng(100 + seed)

@@ -16,13 +16,15 @@ Each pass makes at least one more lane exact, so the passes end; usually after t
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import NumericalError
 from .base import InterpLimits
-from .scurve import LIMIT_REL_TOL, acceleration_times, blend_loop, min_move_time
+from .scurve import (LIMIT_REL_TOL, accel_times_scalar, acceleration_times, blend_loop,
+                     blend_loop_scalar, min_move_time, min_move_time_scalar)
 
 #: consecutive blocks per lane (at least), and lanes planned together (at most): a step costs
 #: about the same for 1 or 256 lanes (numpy's per-call cost dominates)
@@ -37,6 +39,11 @@ STRETCH_FACTOR = 1.001
 DIVERGED_STRETCH = 1.5
 #: give up stretching a block after this many rounds
 MAX_STRETCH_ROUNDS = 200
+#: batches of at most this many blocks are planned block by block on Python floats (the same
+#: operations, the same bits): a lane step costs ≈ 250 numpy calls (≈ 0.3 ms) whatever the
+#: lanes, a block on floats ≈ 30 µs, and a batch of n ≤ 8192 blocks takes ≈ 80 steps (measured:
+#: even at 1024 blocks, floats cost no more than lanes on a raster, 4x less on random chains)
+SCALAR_MAX_BLOCKS = 1024
 #: why a block could not be planned (``Plan`` keeps the code per block; 0: planned)
 FAIL_LOOP, FAIL_STRETCH, FAIL_STATE = 1, 2, 3
 FAILURES = {FAIL_LOOP: "blended-move loop (§5.4) did not converge below 1 BLU",
@@ -90,6 +97,8 @@ def plan_blocks(blk: BlockArrays, p_start: np.ndarray, v_start: np.ndarray, limi
                 thesis_short_moves: bool) -> Plan:
     """Plan every block of ``blk`` from the slide state ``(p_start, v_start)`` (see module doc)."""
     n_blk = len(blk.t_m0_s)
+    if n_blk <= SCALAR_MAX_BLOCKS:
+        return _plan_scalar(blk, p_start, v_start, limits, thesis_short_moves)
     # lanes of at least LANE_BLOCKS blocks, at most LANES of them
     lane_len = max(LANE_BLOCKS, -(-n_blk // LANES))
     n_lane = -(-n_blk // lane_len)
@@ -335,3 +344,65 @@ def _stretch(p_rem, v_prev, p_move, t_m, limits, thesis):
     else:
         fail[idx] = FAIL_STRETCH
     return v_c, times[0], times[1], times[2], t_m, total, fail
+
+
+def _plan_scalar(blk: BlockArrays, p_start, v_start, limits: InterpLimits, thesis: bool) -> Plan:
+    """:func:`plan_blocks` block by block on Python floats: :func:`_step`, :func:`_move_time`
+    and :func:`_stretch` of one block with the same operations in the same order (the same
+    bits; tested against the lanes)."""
+    j, a, vel, blu = limits.jerk_mm_s3, limits.accel_mm_s2, limits.vel_mm_s, limits.blu_mm
+    n = len(blk.t_m0_s)
+    lam_start, lam_end = blk.lam_start.T.tolist(), blk.lam_end.T.tolist()
+    t_m0, motion, blend = blk.t_m0_s.tolist(), blk.motion.tolist(), blk.blend_out.tolist()
+    p, v = np.asarray(p_start, float).tolist(), np.asarray(v_start, float).tolist()
+    p0, v0, v_c = np.empty((n, 6)), np.empty((n, 6)), np.zeros((n, 6))
+    times, iters = np.zeros((4, n)), np.zeros(n, np.int64)
+    for k in range(n):
+        p0[k], v0[k] = p, v
+        if not motion[k]:                       # a dwell holds the state (at rest)
+            continue
+        p_move = [x - y for x, y in zip(lam_end[k], lam_start[k])]              # eq 5.8
+        p_rem = [x - y for x, y in zip(lam_end[k], p)]
+        t_m = t_m0[k]
+        if not thesis and not any(v):
+            t_m = max(t_m, min_move_time_scalar(max(abs(x) for x in p_rem), j, a, vel))
+        elif not thesis:
+            t_s, t_l = accel_times_scalar(0.5 * max(abs(x) for x in v), j, a)
+            t_m = max(t_m, 2.0 * t_s + t_l)
+        total, code = 0, 0
+        if not all(map(math.isfinite, p_rem + v + [t_m])):
+            code = FAIL_STATE
+        for _ in range(MAX_STRETCH_ROUNDS if not code else 0):
+            vc, t_s, t_l, t_c, it, _err, ok = blend_loop_scalar(p_rem, v, p_move, t_m, j, a, blu,
+                                                                thesis)
+            if thesis:
+                total, code = (total + it, 0) if ok else (it, FAIL_LOOP)
+                break
+            if not ok:                                                   # loop diverged
+                t_m = t_m * DIVERGED_STRETCH
+                continue
+            total += it
+            v_max = max(abs(x) for x in vc)
+            if v_max > vel * (1.0 + LIMIT_REL_TOL):
+                t_m = t_m * (v_max / vel * (1.0 + LIMIT_REL_TOL))
+            elif t_c < -LIMIT_REL_TOL * t_m:                             # short move
+                t_m = max(2.0 * t_s + t_l, t_m) * STRETCH_FACTOR
+            else:
+                break
+        else:
+            code = code or FAIL_STRETCH
+        if code:
+            raise NumericalError(f"block {blk.index[k]} (line {blk.line[k]}): "
+                                 f"{FAILURES[code]} ({total} iterations)")
+        t_c = 0.0 if t_c < 0.0 else t_c
+        v_c[k], times[:, k], iters[k] = vc, (t_s, t_l, t_c, t_m), total
+        # end state in closed form: eqs 5.12, 5.13 (blended) and 5.16 (return to stop)
+        t_a = 2.0 * t_s + t_l
+        p = [x + 0.5 * (y + z) * t_a + z * t_c for x, y, z in zip(p, v, vc)]
+        if blend[k]:
+            v = vc
+        else:
+            p = [x + 0.5 * z * t_a for x, z in zip(p, vc)]
+            v = [0.0] * 6
+    return Plan(p0, v0, v_c, times[0], times[1], times[2], times[3], iters, np.array(p),
+                np.array(v))

@@ -162,9 +162,40 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
     live = rows > 0
     if not live.all():
         starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
+    _products(starts, rows, None, _BASIS, _shift(origin, coeffs, period), out, accumulate)
+
+
+def _shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.ndarray:
+    """Coefficients ``(M, 4, C)`` in the sample index ``k`` of cubics in ``τ = origin + k T``."""
     shift = origin[:, None, None] ** _SHIFT_EXP
     shift *= _shift_scale(period)
-    _products(starts, rows, None, _BASIS, shift @ coeffs, out, accumulate)
+    return shift @ coeffs
+
+
+def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
+                     origin: np.ndarray, period: float) -> None:
+    """:func:`eval_phases` with uniform sampling, for few columns and phase ranges that do not
+    overlap: every row's cubic gathered and evaluated by Horner's rule in ``k``, a dozen numpy
+    calls in all instead of a product per phase (which costs more than the arithmetic for a
+    ``(25, 4) @ (4, 6)``; the pose tails)."""
+    rows = np.subtract(ends, starts)
+    live = rows > 0
+    if not live.all():
+        starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
+    if not len(rows):
+        return
+    d = _shift(origin, coeffs, period)
+    ph = np.repeat(np.arange(len(rows)), rows)
+    within = np.arange(len(ph)) - np.repeat(np.cumsum(rows) - rows, rows)
+    dp = d[ph]                                                   # (R, 4, C)
+    k = within.astype(float)[:, None]
+    val = dp[:, 3] * k
+    val += dp[:, 2]
+    val *= k
+    val += dp[:, 1]
+    val *= k
+    val += dp[:, 0]
+    out[starts[ph] + within] = val
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:

@@ -19,12 +19,13 @@ phases it overlaps. Every sample earlier than the end of the last planned block 
 from __future__ import annotations
 
 import math
+import sys
 from typing import Iterator
 
 import numpy as np
 
 from ..samples import SampleChunk
-from .phases import eval_phases, excl_cumsum, first_sample_at_or_after, integrate_phases
+from .phases import eval_phases, eval_phases_rows, excl_cumsum, first_sample_at_or_after, integrate_phases
 from .scurve import PHASES_PER_BLOCK, jerk_scale
 
 #: a sample time within this fraction of a period of the motion end counts as the end
@@ -37,6 +38,12 @@ _EMPTY4 = np.zeros((0, 4, _COLS))
 #: ``1 / r!``: the coefficient of ``τ^r`` in derivative ``q`` of a constant-jerk phase is
 #: derivative ``q + r`` over ``r!``
 _INV_FACT = np.array([1.0 / math.factorial(r) for r in range(4)])
+#: chunk buffers kept for reuse: a chunk's buffer is written again once the consumer has let go
+#: of every view of it (a fresh 1 MB buffer costs ≈ 240 page faults, ≈ 25 % of a long move)
+SPARE_BUFFERS = 2
+#: references to a spare buffer that nobody else holds: the spare list, the loop variable and
+#: ``sys.getrefcount``'s argument
+_FREE_REFS = 3
 
 
 class Timeline:
@@ -60,6 +67,7 @@ class Timeline:
         self._tail_c = np.zeros((0, 4, 6))
         self._tail_reo = np.zeros(0, bool)
         self._k_next = 0
+        self._spare: list[np.ndarray] = []
         self._t_committed = 0.0
         #: when the last pose tail ends: a blended block's pose decelerates over its own
         #: ``t_a`` after its interval, which can outlast a short next block and the motion
@@ -226,9 +234,20 @@ class Timeline:
         self._labels = np.concatenate([self._labels, labels], axis=1)
         self._reo = np.concatenate([self._reo, reo])
 
+    def _buffer(self, n: int) -> np.ndarray:
+        """An ``(n, 30)`` buffer for the next chunk: a spare one that no earlier chunk's views
+        (the consumer's) still reference, else a new one (kept as a spare)."""
+        for b in self._spare:
+            if len(b) == n and sys.getrefcount(b) <= _FREE_REFS:
+                return b
+        buf = np.empty((n, _COLS))
+        if n == self.chunk_samples:
+            self._spare = [buf] + self._spare[:SPARE_BUFFERS - 1]
+        return buf
+
     def _emit(self, n: int) -> SampleChunk:
         k0, T = self._k_next, self.period_s
-        buf = np.empty((n, _COLS))
+        buf = self._buffer(n)
         # the phases that hold samples of this chunk: the first holds sample k0
         e = max(int(self._k.searchsorted(k0 + n, side="left")), 1)
         # phase i: rows bounds[i]:bounds[i+1] (phase 0 holds sample k0, the others start in the
@@ -252,10 +271,13 @@ class Timeline:
                 over = np.zeros(len(ts), bool)
                 over[1:] = ts[1:] < np.maximum.accumulate(te)[:-1]
                 origin, c = (k0 + ts) * T - self._tail_t0[on], self._tail_c[on]
-                for sel, acc in ((~over, False), (over, True)):
-                    if sel.any():
-                        eval_phases(ts[sel], te[sel], c[sel], tails, origin[sel], period=T,
-                                    accumulate=acc)
+                alone = ~over
+                if alone.all():
+                    eval_phases_rows(ts, te, c, tails, origin, T)
+                else:
+                    eval_phases_rows(ts[alone], te[alone], c[alone], tails, origin[alone], T)
+                    eval_phases(ts[over], te[over], c[over], tails, origin[over], period=T,
+                                accumulate=True)
                 buf[:, _G:] += tails
                 tr = self._tail_reo[on]
                 for a, b in zip(ts[tr].tolist(), te[tr].tolist()):

@@ -123,17 +123,24 @@ class DeviationMeter:
         self.inv_L2 = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
         motion = kind != "dwell"
         pos = np.arange(B)
+        # per block, as narrow as the values allow (issue 14: ≈ 88 B a block in all)
+        ix = np.int32 if B < 2 ** 31 else np.int64
         if B:
             prev_m = np.r_[-1, np.maximum.accumulate(np.where(motion, pos, -1))[:-1]]
             nxt_m = np.r_[np.minimum.accumulate(np.where(motion, pos, B)[::-1])[::-1][1:], B]
-            self.prev_m = np.where(prev_m < 0, pos, prev_m)
-            self.nxt_m = np.where(nxt_m >= B, pos, nxt_m)
+            self.prev_m = np.where(prev_m < 0, pos, prev_m).astype(ix)
+            self.nxt_m = np.where(nxt_m >= B, pos, nxt_m).astype(ix)
         else:
             self.prev_m = self.nxt_m = pos
-        self.index = index.astype(np.int64)
-        self.order = np.argsort(self.index, kind="stable")
-        self.sorted_index = self.index[self.order]
-        self.lines = line.astype(np.int64)
+        index = np.asarray(index, np.int64)
+        small = not B or (index.min() >= -2 ** 31 and index.max() < 2 ** 31)
+        self.index = index.astype(np.int32) if small else index
+        # block indices in increasing order (as a program's): no sort permutation kept
+        self.order = None if np.all(index[1:] > index[:-1]) else np.argsort(index, kind="stable")
+        self.sorted_index = self.index if self.order is None else self.index[self.order]
+        line = np.asarray(line, np.int64)
+        small = not B or (line.min() >= -2 ** 31 and line.max() < 2 ** 31)
+        self.lines = line.astype(np.int32) if small else line
         self.per = np.full(B, np.nan)
         self.best, self.at = -1.0, (-1, -1, -1)
         self.bad = self.count = self.newton = self.exact = 0
@@ -213,8 +220,9 @@ class DeviationMeter:
             P = self.stored(P)
         G = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
-        j = np.clip(np.searchsorted(self.sorted_index, blk), 0, self.B - 1)
-        bi = self.order[j]
+        bi = np.clip(np.searchsorted(self.sorted_index, blk), 0, self.B - 1)
+        if self.order is not None:
+            bi = self.order[bi]
         with np.errstate(all="ignore"):
             est, bound, res0 = chord_estimate(self.machine, P, G, n)
         m = bound + ON_SEGMENT_MM           # the threshold's jump in _distance included

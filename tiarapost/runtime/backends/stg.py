@@ -270,10 +270,21 @@ class StgBackend:
         return ext[:], self.port_a | (w[9] << 8) | (w[10] << 16)
 
     def write_dacs(self, codes) -> None:
-        """Six DAC words, ``0x1000 − code`` clamped to the register's 13 bits, in one block."""
-        self._outw_block(self._dac_base, [
-            r if 0 <= (r := DAC_ZERO - int(c)) <= DAC_MAX_REG else (0 if r < 0 else DAC_MAX_REG)
-            for c in codes])
+        """Six DAC words, ``0x1000 − code`` clamped to the register's 13 bits, in one block.
+
+        The servo core's codes are integers within ±4095, so the words are in range; one OR
+        of the six checks that (a negative or too large word sets a bit above the 13), and
+        anything else — floats, out of range, not six — takes the converting path."""
+        words = [DAC_ZERO - c for c in codes]
+        try:
+            r0, r1, r2, r3, r4, r5 = words
+            ok = not (r0 | r1 | r2 | r3 | r4 | r5) & ~DAC_MAX_REG
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            words = [r if 0 <= (r := DAC_ZERO - int(c)) <= DAC_MAX_REG
+                     else (0 if r < 0 else DAC_MAX_REG) for c in codes]
+        self._outw_block(self._dac_base, words)
 
     def set_amplifiers(self, enabled) -> None:
         self.port_a = iomap.amp_port_a(enabled)

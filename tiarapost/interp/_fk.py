@@ -102,14 +102,17 @@ def _rotate(R: list, w: np.ndarray) -> list:
             for a in range(3)]
 
 
-def newton_tip(machine, slides, G, n):
+def newton_tip(machine, slides, G, n, w=None):
     """Undamped Newton on eq 6.2 from the commanded pose, up to ``FK_NEWTON_ITER`` steps
     (fewer once every residual is ≤ ``FK_EXACT_MM``): the tool tip (N, 3) and the final leg
     residual (N,). Unknowns G and R (R ← exp([δω]) R), each step one batched 6 × 6 solve (the
     meter solves only the few samples that can hold a maximum, :meth:`DeviationMeter._add`).
-    Samples left above ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`."""
+    Samples left above ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`.
+    ``w`` (3, N), if given, rotates the start: R = exp([w]) R(n) (a chord step's rotation)."""
     N = len(G)
     X = _pose_matrix(G, n, slides, N)
+    if w is not None:
+        _set_rotation(X, _rotate(_rotation(X), w), N)
     L = machine.L[:, None]
     for it in range(FK_NEWTON_ITER + 1):
         d, ln = _leg_lengths(machine, X)
@@ -128,7 +131,7 @@ def newton_tip(machine, slides, G, n):
     return X[:3].T.copy(), res
 
 
-def chord_estimate(machine, slides, G, n):
+def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
     """One chord-Newton step for every sample, its error bound and the commanded pose's
     residual: tip estimate (3, N), bound (N,) on |FK tip − estimate| (mm; NaN where none is
     known), max leg residual of the commanded pose (N,).
@@ -144,7 +147,8 @@ def chord_estimate(machine, slides, G, n):
     of any leg vector from the anchor to the sample, |δu_i| ≤ 2e / (|d_i| − e),
     |δ(r × u)_i| ≤ ‖δR‖_F p + p |δu_i|. So |f(x̂)|₂ ≤ √6 (|δu| |ΔG| + |δ(r×u)| |Δω| + |q|)
     without evaluating the legs again, and since f(x*) = 0 at the FK solution x*,
-    |tip error| ≤ ‖(J̄⁻¹)_tip‖₂ |f(x̂)|₂ ≤ ``CHORD_JINV_SAFETY`` · ‖(J_a⁻¹)_tip‖_F · |f(x̂)|₂."""
+    |tip error| ≤ ‖(J̄⁻¹)_tip‖₂ |f(x̂)|₂ ≤ ``CHORD_JINV_SAFETY`` · ‖(J_a⁻¹)_tip‖_F · |f(x̂)|₂.
+    ``with_rotation``: also the step's rotation w (3, N), x̂'s R = exp([w]) R(n)."""
     N = len(G)
     K = CHORD_GROUP
     nA = -(-N // K)
@@ -192,7 +196,8 @@ def chord_estimate(machine, slides, G, n):
     try:
         Minv = np.linalg.inv(Ja)                                # (anchor, unknown, leg)
     except np.linalg.LinAlgError:                               # a singular anchor: no bound
-        return G.T, np.full(N, np.nan), res0
+        return ((G.T, np.full(N, np.nan), res0)
+                + ((np.zeros((3, N)),) if with_rotation else ()))
     kappa = CHORD_JINV_SAFETY * np.sqrt(np.einsum("gij,gij->g", Minv[:, :3], Minv[:, :3]))
     kappa[bad] = np.nan
     step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
@@ -216,6 +221,8 @@ def chord_estimate(machine, slides, G, n):
     f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q + CHORD_ROUND_OFF * f_max)
     bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
     est = Gt[:, :N] + step[:3, :N]
+    if with_rotation:                     # and the step's rotation (3, N): R̂ = exp([w]) R
+        return est, bound, res0, step[3:, :N]
     return est, bound, res0
 
 

@@ -161,16 +161,19 @@ class DeviationMeter:
         s = slice(None, None, max(1, int(stride)))
         self.add(chunk.position[s], chunk.G[s], chunk.n[s], chunk.block[s], chunk.k0, s.step)
 
-    def _fk_tip(self, P, G, n):
+    def _fk_tip(self, P, G, n, start=None):
         """FK tool tip (N, 3) and converged flags: the vectorised Newton from the commanded
-        pose (no step where it is an FK solution to ``FK_EXACT_MM``), else the damped one."""
+        pose (no step where it is an FK solution to ``FK_EXACT_MM``) or, with ``start`` =
+        (tip (N, 3), rotation w (3, N)), from the chord estimate; else the damped one from the
+        commanded pose."""
         from ..kinematics import forward
 
         G = G0 = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
         ok = np.ones(len(P), dtype=bool)
+        G1, w = (G, None) if start is None else start
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            G, res = newton_tip(self.machine, P, G, n)
+            G, res = newton_tip(self.machine, P, G1, n, w)
         hard = np.flatnonzero(~(res <= FK_EXACT_MM))
         if hard.size:                           # damped Newton from the commanded pose
             fk = forward(self.machine, P[hard], G0[hard], n[hard])
@@ -224,7 +227,7 @@ class DeviationMeter:
         if self.order is not None:
             bi = self.order[bi]
         with np.errstate(all="ignore"):
-            est, bound, res0 = chord_estimate(self.machine, P, G, n)
+            est, bound, res0, w = chord_estimate(self.machine, P, G, n, with_rotation=True)
         m = bound + ON_SEGMENT_MM           # the threshold's jump in _distance included
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         runs = np.diff(np.r_[start, len(bi)])
@@ -248,8 +251,14 @@ class DeviationMeter:
         # are (never above the run's solved maximum), the candidates are solved in batches
         np.fmax.at(self.per, bi[start], np.maximum.reduceat(np.maximum(lower, 0.0), start))
         if solve.size:
+            # Newton starts from the chord estimate (one step closer: µm, not mm, off in joint
+            # mode), or from the commanded pose where the estimate has no bound
+            far = ~np.isfinite(bound[solve])
+            Gs, ws = est[:, solve].T, w[:, solve]
+            if far.any():
+                Gs[far], ws[:, far] = G[solve[far]], 0.0
             self._pending.append((P[solve], G[solve], n[solve], bi[solve], k0 + solve * step,
-                                  mult))
+                                  mult, Gs, ws.T))
             self._n_pending += solve.size
             if self._n_pending >= EXACT_BATCH:
                 self._solve_pending()
@@ -259,9 +268,9 @@ class DeviationMeter:
         ≈ 1 ms, is paid per batch of ``EXACT_BATCH`` samples instead of per chunk)."""
         if not self._pending:
             return
-        P, G, n, bi, k, mult = (np.concatenate(c) for c in zip(*self._pending))
+        P, G, n, bi, k, mult, Gs, ws = (np.concatenate(c) for c in zip(*self._pending))
         self._pending, self._n_pending = [], 0
-        tip, ok = self._fk_tip(P, G, n)
+        tip, ok = self._fk_tip(P, G, n, (Gs, ws.T))
         d = np.where(ok, self._distance(tip.T, bi), 0.0)
         self.bad += int(np.sum(mult[~ok]))
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])

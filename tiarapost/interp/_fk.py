@@ -70,15 +70,6 @@ def _leg_lengths(machine, X):
     return d, np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
 
 
-def _jacobian(machine, X, d, ln) -> np.ndarray:
-    """Leg-residual Jacobian (N, leg, unknown) of the poses X with leg vectors d and lengths
-    ln: rows [u_i, r_i × u_i], u_i = d_i / |d_i|, r_i = R·P_G,i; unknowns δG and δω
-    (R ← exp([δω]) R)."""
-    u = d / ln
-    r = np.einsum("abn,ib->ain", X[3:12].reshape(3, 3, -1), machine.P_G)
-    return np.concatenate([u, np.cross(r, u, axis=0)]).transpose(2, 1, 0)
-
-
 def leg_residual_mm(machine, slides: np.ndarray, G: np.ndarray, n: np.ndarray) -> np.ndarray:
     """max_i | |P_i(G, n) − S_i(λ)| − L_i | (N,): how far the pose (G, n) with eq 3.20's
     orientation is from being the forward kinematics of ``slides``. ``n`` must be unit vectors
@@ -120,7 +111,7 @@ def newton_tip(machine, slides, G, n, w=None):
         res = np.max(np.abs(f), axis=0)
         if it == FK_NEWTON_ITER or not np.any(res > FK_EXACT_MM):
             break
-        J = _jacobian(machine, X, d, ln)
+        J = _jacobian_rows(machine.P_G, X[3:12], d, ln)
         J[~np.isfinite(J).all(axis=(1, 2))] = np.eye(6)        # NaN samples stay unconverged
         try:
             step = -np.linalg.solve(J, f.T[:, :, None])[:, :, 0].T          # (unknown, N)
@@ -234,8 +225,9 @@ def _set_rows(X: np.ndarray, R: list, N: int) -> None:
 
 
 def _jacobian_rows(P_G: np.ndarray, R9: np.ndarray, d: np.ndarray, ln: np.ndarray) -> np.ndarray:
-    """:func:`_jacobian` from the rotations' rows R9 (9, M) (row-major), leg vectors d
-    (3, 6, M) and lengths ln (6, M), cross product written out."""
+    """Leg-residual Jacobian (M, leg, unknown) of poses with rotations' rows R9 (9, M)
+    (row-major), leg vectors d (3, 6, M) and lengths ln (6, M): rows [u_i, r_i × u_i],
+    u_i = d_i / |d_i|, r_i = R·P_G,i; unknowns δG and δω (R ← exp([δω]) R)."""
     u = d / ln
     r = [R9[3 * a][None] * P_G[:, 0:1] + R9[3 * a + 1][None] * P_G[:, 1:2]
          + R9[3 * a + 2][None] * P_G[:, 2:3] for a in range(3)]           # (leg, M) each

@@ -94,6 +94,8 @@ SHORT_PHASE_ROWS = 8
 _K = np.arange(ROWS_PER_PRODUCT, dtype=float)
 _BASIS = np.stack([np.ones_like(_K), _K, _K * _K, _K * _K * _K], axis=1)
 _BASIS.flags.writeable = False
+#: ``_BASIS[:r]`` for every ``r`` (a slice costs as much as a small product's arithmetic)
+_BASIS_ROWS = [_BASIS[:r] for r in range(ROWS_PER_PRODUCT + 1)]
 
 #: Taylor shift of a cubic to ``τ = τ_0 + k T``: ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, as
 #: ``S[j, k] = _SHIFT_BINOM[j, k] τ_0^_SHIFT_EXP[j, k] T^j`` (upper triangular)
@@ -185,17 +187,17 @@ def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, o
     if not len(rows):
         return
     d = _shift(origin, coeffs, period)
-    ph = np.repeat(np.arange(len(rows)), rows)
-    within = np.arange(len(ph)) - np.repeat(np.cumsum(rows) - rows, rows)
-    dp = d[ph]                                                   # (R, 4, C)
-    k = within.astype(float)[:, None]
-    val = dp[:, 3] * k
-    val += dp[:, 2]
+    within = np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
+    # rows last (C, R): the arithmetic runs along the rows, not along the few columns
+    dt = np.repeat(d.transpose(1, 2, 0), rows, axis=2)
+    k = within.astype(float)
+    val = dt[3] * k
+    val += dt[2]
     val *= k
-    val += dp[:, 1]
+    val += dt[1]
     val *= k
-    val += dp[:, 0]
-    out[starts[ph] + within] = val
+    val += dt[0]
+    out[np.repeat(starts, rows) + within] = val.T
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
@@ -205,7 +207,13 @@ def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
     C-contiguous: the cheapest call); short ones together by one per-row gather.
     """
     long_q = (rows >= SHORT_PHASE_ROWS).nonzero()[0]
-    if len(long_q):
+    if len(long_q) and first is None and not accumulate and out.flags.c_contiguous \
+            and pw is _BASIS and rows.max() <= ROWS_PER_PRODUCT:
+        # uniform sampling (one piece a phase): the leanest loop, a call per phase
+        dot, matmul, basis = np.dot, np.matmul, _BASIS_ROWS
+        for a, r, c in zip(starts[long_q].tolist(), rows[long_q].tolist(), coeffs[long_q]):
+            (dot if r < DOT_MAX_ROWS else matmul)(basis[r], c, out[a:a + r])
+    elif len(long_q):
         dot = np.dot if not accumulate and out.flags.c_contiguous else np.matmul
         f_all = [0] * len(long_q) if first is None else first[long_q].tolist()
         for a, r, f, c in zip(starts[long_q].tolist(), rows[long_q].tolist(), f_all,

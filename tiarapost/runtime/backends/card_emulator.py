@@ -289,15 +289,14 @@ class CardEmulator:
             self._fused_plan, self._fused_pairs = plan, pairs
         pos, zero, ready, lat, ptr = (self.position, self._zero, self._ready, self._latched,
                                       self._ptr)
-        rec, latch_rec, hold = self._w, self._latch_rec, self._hold
+        rec, hold = self._w, self._hold
         out = []
-        for ch, c in self._fused_pairs:
-            k = ch + 1
+        for ch, k, recs in self._fused_pairs:
             lo = (pos[ch] - zero[ch] if ready[ch] else GARBAGE + pos[ch] // 4) & 0xFFFFFF
             hi = (pos[k] - zero[k] if ready[k] else GARBAGE + pos[k] // 4) & 0xFFFFFF
             lat[ch], lat[k] = lo, hi
             ptr[ch] = ptr[k] = 0               # three reads later back at 0
-            rec.extend(latch_rec[c][hold])
+            rec.extend(recs[hold])
             out += ((lo & 0xFF) | ((hi & 0xFF) << 8), ((lo >> 8) & 0xFF) | (hi & 0xFF00),
                     (lo >> 16) | ((hi >> 8) & 0xFF00))
         out.append(self._read[self._port_b])
@@ -305,7 +304,8 @@ class CardEmulator:
         return out
 
     def _cycle_pairs(self, plan):
-        """``((channel, control address), …)`` if ``plan`` is the driver's read plan."""
+        """``((channel, channel + 1, its latch-word records), …)`` if ``plan`` is the
+        driver's read plan, else None."""
         plan = tuple(plan)
         if len(plan) < 2 or plan[-2:] != ((INB, self._port_b, 0), (INW, self._port_c, 0)):
             return None
@@ -317,7 +317,7 @@ class CardEmulator:
             if (op1, v, op2, n) != (OUTW, LATCH_PAIR, INSW, 3) or ch is None \
                     or self._cnt_d_pair.get(d) != ch:
                 return None
-            pairs.append((ch, c))
+            pairs.append((ch, ch + 1, self._latch_rec[c]))
         return tuple(pairs)
 
     def _latch(self, ch: int) -> None:

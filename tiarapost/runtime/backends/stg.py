@@ -78,8 +78,8 @@ DAC_MAX_REG = 0x1FFF
 #: register-plan operations: ``(OUTW, addr, word)``, ``(INSW, addr, n)``, ``(INB, addr, 0)``,
 #: ``(INW, addr, 0)``
 OUTW, INSW, INB, INW = "outw", "insw", "inb", "inw"
-#: where each pair's three words sit in the read plan's values: (counter i, counter j, index)
-_PAIR_WORDS = tuple((i, j, 3 * k) for k, (i, j) in enumerate(PAIRS))
+#: the 24-bit counter: its modulus mask and half range (for the unwrap)
+WRAP, HALF = 0xFFFFFF, 0x800000
 BASES = tuple(0x200 + 0x20 * i for i in range(15, -1, -1))
 DAC_ZERO = 0x1000
 N_AXES = 6
@@ -257,17 +257,27 @@ class StgBackend:
     # --- Backend protocol -----------------------------------------------------------------
     def read(self):
         """Latch and read the six counters (per pair: one latch word, three data words —
-        12 accesses), then port B and the word C|D; port A is the driver's own latch."""
-        w, ext = self._transfer(self._read_plan), self._ext
-        for i, j, k in _PAIR_WORDS:
-            w0, w1, w2 = w[k], w[k + 1], w[k + 2]   # a byte of each counter per word
-            e = ext[i]                           # unwrap: the count nearest the last one
-            ext[i] = e + ((((w0 & 0xFF) | ((w1 & 0xFF) << 8) | ((w2 & 0xFF) << 16)) - e
-                           + 0x800000) & 0xFFFFFF) - 0x800000
-            e = ext[j]
-            ext[j] = e + ((((w0 >> 8) | (w1 & 0xFF00) | ((w2 & 0xFF00) << 8)) - e
-                           + 0x800000) & 0xFFFFFF) - 0x800000
-        return ext[:], self.port_a | (w[9] << 8) | (w[10] << 16)
+        12 accesses), then port B and the word C|D; port A is the driver's own latch.
+
+        Each 24-bit count is unwrapped to the value nearest the last one (the counters wrap;
+        between two reads an axis moves far less than 2²³ counts). The three pairs are
+        written out (a loop over them cost ≈ 1 µs more a cycle): in each pair's words the
+        low byte lane is counter 2k, the high lane counter 2k + 1."""
+        a0, a1, a2, b0, b1, b2, c0, c1, c2, port_b, port_cd = self._transfer(self._read_plan)
+        x = self._ext
+        e = x[0]
+        x[0] = e + (((a0 & 0xFF | (a1 & 0xFF) << 8 | (a2 & 0xFF) << 16) - e + HALF) & WRAP) - HALF
+        e = x[1]
+        x[1] = e + (((a0 >> 8 | a1 & 0xFF00 | (a2 & 0xFF00) << 8) - e + HALF) & WRAP) - HALF
+        e = x[2]
+        x[2] = e + (((b0 & 0xFF | (b1 & 0xFF) << 8 | (b2 & 0xFF) << 16) - e + HALF) & WRAP) - HALF
+        e = x[3]
+        x[3] = e + (((b0 >> 8 | b1 & 0xFF00 | (b2 & 0xFF00) << 8) - e + HALF) & WRAP) - HALF
+        e = x[4]
+        x[4] = e + (((c0 & 0xFF | (c1 & 0xFF) << 8 | (c2 & 0xFF) << 16) - e + HALF) & WRAP) - HALF
+        e = x[5]
+        x[5] = e + (((c0 >> 8 | c1 & 0xFF00 | (c2 & 0xFF00) << 8) - e + HALF) & WRAP) - HALF
+        return x[:], self.port_a | port_b << 8 | port_cd << 16
 
     def write_dacs(self, codes) -> None:
         """Six DAC words, ``0x1000 − code`` clamped to the register's 13 bits, in one block.

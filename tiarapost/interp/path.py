@@ -360,7 +360,16 @@ class PathBuilder:
                              s["length"][full])
             bad = deviation(c, s["G0"][full], s["G1"][full]) > CHECK_FRACTION * np.minimum(
                 tol_in[full], tol[full])
-            smooth[full[bad]] = False
+            # in path order, as one block at a time would: a block whose start junction has
+            # just become a corner is no whole piece, so its failed check does not count
+            failed = np.zeros(J, bool)
+            failed[full[bad]] = True
+            first, s0 = s["sm_in"][:1], smooth.copy()
+            for _ in range(J + 1):
+                new = s0 & ~(np.r_[first, smooth[:-1]] & failed)
+                if np.array_equal(new, smooth):
+                    break
+                smooth = new
             sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
         # a sharp corner where stopping is faster than its blend becomes an exact stop
         blended &= ~(blended & ~tangent & ~smooth & corner_stops(

@@ -42,9 +42,41 @@ class BlockTable(Sequence):
     tuple of them. Build with :meth:`from_blocks`."""
 
     def __init__(self, cols: dict[str, np.ndarray], values: dict[str, list]):
-        self._cols = cols
-        self._values = values
         self._n = int(cols["index"].shape[0])
+        self._values = values
+        self._dtype = {k: c.dtype for k, c in cols.items()}     # as given; stored narrower
+        self._cols = {k: _narrow(c) for k, c in cols.items() if not k.startswith("start.")}
+        # a block starts where the one before it ends, but for a few: those are stored alone
+        G, n = cols["start.G"], cols["start.n"]
+        eG, en = self._cols["end.G"], self._cols["end.n"]
+        same = np.zeros(self._n, bool)
+        if self._n > 1:
+            same[1:] = (_bits(G[1:]) == _bits(eG[:-1])).all(1) & \
+                (_bits(n[1:]) == _bits(en[:-1])).all(1)
+        self._own_start = np.nonzero(~same)[0]
+        self._start = {"start.G": G[self._own_start].copy(), "start.n": n[self._own_start].copy()}
+
+    def nbytes(self) -> int:
+        """Bytes of the arrays (the program's share of a stage's memory)."""
+        return int(sum(c.nbytes for c in self._cols.values()) + self._own_start.nbytes
+                   + sum(c.nbytes for c in self._start.values()))
+
+    def _starts(self, name: str, lo: int, hi: int) -> np.ndarray:
+        """``"start.G"`` or ``"start.n"`` of blocks ``lo`` … ``hi − 1`` (hi > lo), (hi − lo, 3)."""
+        end = self._cols["end." + name[-1]]
+        out = np.empty((hi - lo, 3))
+        out[1:] = end[lo:hi - 1]
+        if lo > 0:
+            out[0] = end[lo - 1]
+        a, b = np.searchsorted(self._own_start, [lo, hi])
+        out[self._own_start[a:b] - lo] = self._start[name][a:b]
+        return out
+
+    def _numeric(self, name: str, lo: int, hi: int) -> np.ndarray:
+        if name.startswith("start."):
+            return self._starts(name, lo, hi) if hi > lo else np.empty((0, 3))
+        c = self._cols[name][lo:hi]
+        return c.astype(self._dtype[name]) if c.dtype != self._dtype[name] else c
 
     @classmethod
     def from_blocks(cls, blocks: Iterable[Block], batch: int = PACK_BLOCKS) -> "BlockTable":
@@ -98,26 +130,28 @@ class BlockTable(Sequence):
         return self._n
 
     def column(self, name: str) -> np.ndarray:
-        """One field of every block: a numeric field's array, ``"start.G"`` … ``"end.n"``
-        (N, 3), or a coded field's values as an object array."""
+        """One field of every block: a numeric field's array (float64; int32 or int64),
+        ``"start.G"`` … ``"end.n"`` (N, 3), or a coded field's values as an object array.
+        A field stored narrower (losslessly: float32, int8/16, the start poses that are the
+        previous block's end) is a new array; read it once per pass, not block by block."""
         if name in self._values:
             return np.asarray(self._values[name], dtype=object)[self._cols[name]]
-        return self._cols[name]
+        return self._numeric(name, 0, self._n)
 
     def length_mm(self) -> np.ndarray:
         """Every block's tool-tip length (mm), as :attr:`Block.length_mm`."""
-        d = self._cols["end.G"] - self._cols["start.G"]
+        d = self._cols["end.G"] - self._numeric("start.G", 0, self._n)
         return np.sqrt(np.einsum("ij,ij->i", d, d))
 
     def _make(self, lo: int, hi: int) -> list[Block]:
         c = self._cols
-        cols = {k: c[k][lo:hi].tolist() for k in _NUMERIC}
+        cols = {k: c[k][lo:hi].tolist() for k in _NUMERIC}   # narrowed: the same values
         for k in _CODED:
             vals = self._values[k]
             cols[k] = [vals[i] for i in c[k][lo:hi].tolist()]
         for p in _POSES:
-            cols[p] = [_new(Pose, {"G": tuple(g), "n": tuple(n)})
-                       for g, n in zip(c[f"{p}.G"][lo:hi].tolist(), c[f"{p}.n"][lo:hi].tolist())]
+            G, n = (self._numeric(f"{p}.{a}", lo, hi).tolist() for a in ("G", "n"))
+            cols[p] = [_new(Pose, {"G": tuple(g), "n": tuple(q)}) for g, q in zip(G, n)]
         names = list(cols)
         return [_new(Block, dict(zip(names, row))) for row in zip(*(cols[k] for k in names))]
 
@@ -137,6 +171,29 @@ class BlockTable(Sequence):
     def __iter__(self):
         for lo in range(0, self._n, 4096):
             yield from self._make(lo, min(lo + 4096, self._n))
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The bit patterns of float64 ``a`` (equal bits: the same double, −0.0 and NaN too)."""
+    return np.ascontiguousarray(a).view(np.int64)
+
+
+def _narrow(col: np.ndarray) -> np.ndarray:
+    """``col`` in the narrowest dtype that holds every value exactly: float32 for a float
+    column whose values all are float32 values (feeds, dwells, rpm, offsets: ≈ 4 B a block
+    each), int8/int16 for small integers, uint8 codes; ``col`` itself otherwise."""
+    if col.dtype == np.float64 and col.ndim == 1:
+        c32 = col.astype(np.float32)
+        with np.errstate(invalid="ignore", over="ignore"):
+            if np.array_equal(_bits(c32.astype(np.float64)), _bits(col)):
+                return c32
+        return col
+    if col.dtype.kind in "iu" and col.size:
+        lo, hi = int(col.min()), int(col.max())
+        for dt in (np.uint8, np.int8, np.int16, np.uint16, np.int32):
+            if np.iinfo(dt).min <= lo and hi <= np.iinfo(dt).max:
+                return col.astype(dt) if np.dtype(dt).itemsize < col.dtype.itemsize else col
+    return col
 
 
 def columns(blocks, *names: str) -> list[np.ndarray]:

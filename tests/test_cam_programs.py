@@ -67,3 +67,25 @@ def test_linuxcnc_translation(tmp_path):
     assert "N100G1X53.0000Z2074.6280F1000" in lines and "N50T1M6" in lines
     assert not any(x.startswith("#<") for x in lines)
     assert GEN.linuxcnc_3d_chips(str(tmp_path / "x.ngc"), str(tmp_path / "missing.ngc")) is None
+
+
+@pytest.mark.slow
+def test_linuxcnc_3d_chips_against_bound(tmp_path):
+    """LinuxCNC's 3D_Chips.ngc (when installed): within P everywhere, the stream within the
+    peaks, program time <= 1.30 x the toppra lower bound (106.3 s against 82.6 s at issue 12's
+    close; 128.2 s before the vertex relocation and the speed-aware path acceleration)."""
+    from tiarapost.gcode import load_program
+    from tiarapost.interp.bound import lower_bound_s
+
+    path = GEN.linuxcnc_3d_chips(str(tmp_path / "chips.ngc"))
+    if path is None:
+        pytest.skip("LinuxCNC's 3D_Chips.ngc is not installed")
+    blocks = tuple(load_program(path, SETTINGS).blocks)
+    res = compile_program(M, blocks, str(tmp_path / "c.mcap"), program_name="chips",
+                          program_text=None, options=CompileOptions())
+    assert res.deviation["max_mm"] <= 0.1 + 1e-9
+    assert np.max(res.peak_jerk_mm_s3) <= M.dynamics.jerk_mm_s3 * (1 + REL)
+    assert np.max(res.peak_accel_mm_s2) <= M.dynamics.accel_mm_s2 * (1 + REL)
+    lim = InterpLimits.from_machine(M.config)
+    bound = lower_bound_s(M, list(blocks), lim, M.program.path_tolerance_mm)
+    assert res.duration_s <= 1.30 * bound, (res.duration_s, bound)

@@ -97,6 +97,11 @@ _BASIS.flags.writeable = False
 #: ``_BASIS[:r]`` for every ``r`` (a slice costs as much as a small product's arithmetic)
 _BASIS_ROWS = [_BASIS[:r] for r in range(ROWS_PER_PRODUCT + 1)]
 
+
+def basis_rows(r: int) -> np.ndarray:
+    """``[1, k, k², k³]`` for ``k = 0 … r − 1`` (``r ≤ ROWS_PER_PRODUCT``), read-only."""
+    return _BASIS_ROWS[r]
+
 #: Taylor shift of a cubic to ``τ = τ_0 + k T``: ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, as
 #: ``S[j, k] = _SHIFT_BINOM[j, k] τ_0^_SHIFT_EXP[j, k] T^j`` (upper triangular)
 _SHIFT_EXP = np.maximum(np.arange(4)[None, :] - np.arange(4)[:, None], 0)
@@ -164,10 +169,10 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
     live = rows > 0
     if not live.all():
         starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
-    _products(starts, rows, None, _BASIS, _shift(origin, coeffs, period), out, accumulate)
+    _products(starts, rows, None, _BASIS, taylor_shift(origin, coeffs, period), out, accumulate)
 
 
-def _shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.ndarray:
+def taylor_shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.ndarray:
     """Coefficients ``(M, 4, C)`` in the sample index ``k`` of cubics in ``τ = origin + k T``."""
     shift = origin[:, None, None] ** _SHIFT_EXP
     shift *= _shift_scale(period)
@@ -186,7 +191,7 @@ def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, o
         starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
     if not len(rows):
         return
-    d = _shift(origin, coeffs, period)
+    d = taylor_shift(origin, coeffs, period)
     within = np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
     # rows last (C, R): the arithmetic runs along the rows, not along the few columns
     dt = np.repeat(d.transpose(1, 2, 0), rows, axis=2)

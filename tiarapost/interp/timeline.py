@@ -25,7 +25,9 @@ from typing import Iterator
 import numpy as np
 
 from ..samples import SampleChunk
-from .phases import eval_phases, eval_phases_rows, excl_cumsum, first_sample_at_or_after, integrate_phases
+from .phases import (DOT_MAX_ROWS, ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, basis_rows, eval_phases,
+                     eval_phases_rows, excl_cumsum, first_sample_at_or_after,
+                     integrate_phases, taylor_shift)
 from .scurve import PHASES_PER_BLOCK, jerk_scale
 
 #: a sample time within this fraction of a period of the motion end counts as the end
@@ -250,17 +252,27 @@ class Timeline:
         buf = self._buffer(n)
         # the phases that hold samples of this chunk: the first holds sample k0
         e = max(int(self._k.searchsorted(k0 + n, side="left")), 1)
-        # phase i: rows bounds[i]:bounds[i+1] (phase 0 holds sample k0, the others start in the
-        # chunk: _emit keeps _k[0] <= k0 < _k[1])
-        bounds = np.empty(e + 1, np.int64)
-        np.subtract(self._k[:e], k0, out=bounds[:-1])
-        bounds[0], bounds[-1] = 0, n
-        starts, ends = bounds[:-1], bounds[1:]
-        eval_phases(starts, ends, self._c[:e], buf, (k0 + starts) * T - self._t0[:e], period=T)
-        rows = ends - starts
-        labels = np.repeat(self._labels[:, :e], rows, axis=1)          # block, line
-        reo = self._reo[:e]
-        renorm = np.repeat(reo, rows) if reo.any() else None
+        if e == 1 and SHORT_PHASE_ROWS <= n <= ROWS_PER_PRODUCT:
+            # one phase holds the whole chunk (a long move): what eval_phases does for it, and
+            # the same bits, without its bookkeeping
+            d = taylor_shift(np.array([k0 * T - self._t0[0]]), self._c[:1], T)[0]
+            (np.dot if n < DOT_MAX_ROWS else np.matmul)(basis_rows(n), d, buf)
+            labels = np.empty((2, n), np.int32)
+            labels[0], labels[1] = self._labels[0, 0], self._labels[1, 0]
+            renorm = np.ones(n, bool) if self._reo[0] else None
+        else:
+            # phase i: rows bounds[i]:bounds[i+1] (phase 0 holds sample k0, the others start in
+            # the chunk: _emit keeps _k[0] <= k0 < _k[1])
+            bounds = np.empty(e + 1, np.int64)
+            np.subtract(self._k[:e], k0, out=bounds[:-1])
+            bounds[0], bounds[-1] = 0, n
+            starts, ends = bounds[:-1], bounds[1:]
+            eval_phases(starts, ends, self._c[:e], buf, (k0 + starts) * T - self._t0[:e],
+                        period=T)
+            rows = ends - starts
+            labels = np.repeat(self._labels[:, :e], rows, axis=1)      # block, line
+            reo = self._reo[:e]
+            renorm = np.repeat(reo, rows) if reo.any() else None
         if len(self._tail_t0):
             ts, te = np.clip(self._tail_k - k0, 0, n)
             on = te > ts

@@ -252,6 +252,7 @@ class CartesianInterpolator:
         ll = np.concatenate([np.full(n_mf, -1), plan.rest_line[rsel],
                              np.full(7 * len(ms), -1)])[order]
         key_sorted = keys[order]
+        has_dwell = bool(np.any(lb >= 0))          # a dwell's rest: its samples are its block's
         # times from here on are relative to sample tk0 (t = tk0 · T + time)
         tk0 = st.t_k
         t0 = st.t_off + np.r_[0.0, np.cumsum(dur)[:-1]]
@@ -287,11 +288,12 @@ class CartesianInterpolator:
             second = pa.is_blend[pidx] & (u >= 0.5)
             block = np.where(second, pa.block2[pidx], pa.block[pidx])
             line = np.where(second, pa.line2[pidx], pa.line[pidx])
-            i_d = np.clip(np.searchsorted(t0, tk - 0.5 * nf * T, side="right") - 1, 0,
-                          len(t0) - 1)
-            dwell = lb[i_d] >= 0
-            block = np.where(dwell, lb[i_d], block)
-            line = np.where(dwell, ll[i_d], line)
+            if has_dwell:
+                i_d = np.clip(np.searchsorted(t0, tk - 0.5 * nf * T, side="right") - 1, 0,
+                              len(t0) - 1)
+                dwell = lb[i_d] >= 0
+                block = np.where(dwell, lb[i_d], block)
+                line = np.where(dwell, ll[i_d], line)
             sf += sref                                  # absolute σ for the zones
             chunk, ratio, sf_e = st.push(q, G, n, block, line, sf, T, lim,
                                          plan.final and k_b == k_stop)

@@ -233,8 +233,9 @@ def main():
     print(f"loop body, {'stg driver over a null port':36s} p50 {p50:6.1f} µs  p99 {p99:6.1f} µs  "
           f"(the driver's own Python work)")
     dev_port_us = n_bytes * ISA_ACCESS_US + n_sys * sc
-    print(f"  port I/O per cycle: {n_io} accesses, {n_bytes} bytes, {n_calls} port-method calls (the plan run "
-          f"access by access, as DevPort runs it). On the card: in/out instructions (ioperm) {n_io} × {ISA_ACCESS_US:.0f} µs = "
+    print(f"  port I/O per cycle: {n_io} accesses, {n_bytes} bytes, {n_calls} port-method calls "
+          f"(the plan run access by access, as DevPort runs it). On the card: in/out "
+          f"instructions (ioperm) {n_io} × {ISA_ACCESS_US:.0f} µs = "
           f"{n_io * ISA_ACCESS_US:.0f} µs; through /dev/port (a bus cycle per byte + "
           f"{n_sys} system calls, {sc:.2f} µs each) {dev_port_us:.0f} µs → loop body p50 ≈ "
           f"{p50 + n_io * ISA_ACCESS_US:.0f} µs / {p50 + dev_port_us:.0f} µs")

@@ -31,13 +31,15 @@ the init sequence never releases the brakes. It is kept packed as one list of in
 per write (address | value << 16 | hold << 32), a block write as a header and its words: a
 list of tuples that grew every cycle made Python's garbage collector run every ~40 cycles, in
 the loop (integers are not tracked by it), and a typed array converts every integer appended
-(extending one by six words cost ≈ 0.7 µs on the benchmark machine, a list ≈ 0.06 µs). A word access is the two byte accesses at ``addr`` and ``addr + 1``, low
-byte first, except a DAC register, which is one word (recorded as one write). The block
-operations the driver uses per cycle — ``insw`` (one register read ``n`` times) and
-``outw_block`` (consecutive word registers) — behave exactly as that many ``inw``/``outw``
-calls (a test checks it), with fast paths for the cycle's accesses: a just-latched counter
-pair read three times, the six DACs. The pins the input registers read are recomputed when a
-write or :meth:`set_input_word` changes them, not on every read.
+(extending one by six words cost ≈ 0.7 µs on the benchmark machine, a list ≈ 0.06 µs). A word
+access is the two byte accesses at ``addr`` and ``addr + 1``, low byte first, except a DAC
+register, which is one word (recorded as one write). The optional operations of the port
+protocol (``stg``) — ``insw`` (one register read ``n`` times), ``outw_block`` (consecutive word
+registers) and ``transfer`` (a register plan) — behave exactly as the accesses they stand for
+(a test compares them with the four basic methods), with fast paths for the cycle's: the
+driver's read plan in one pass, a just-latched counter pair read three times, the six DACs.
+The pins the input registers read are recomputed when a write or :meth:`set_input_word`
+changes them, not on every read.
 """
 from __future__ import annotations
 

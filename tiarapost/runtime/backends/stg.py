@@ -37,9 +37,9 @@ returning the values read (:func:`run_plan` is the reference, access by access).
 
 Per cycle (:meth:`StgBackend.read`, :meth:`StgBackend.write_dacs`): 20 port accesses — per
 counter pair one latch command word and three data words, port B, the word C|D, six DAC
-words — in 9 calls on the port object. Port A (amplifier enables, outputs only; Appendix B
-puts no input there) is not read back: the word's low byte is the driver's latch, which is
-what an 82C55 output port reads back.
+words — in two calls on the port object (the read plan, the DAC block). Port A (amplifier
+enables, outputs only; Appendix B puts no input there) is not read back: the word's low byte
+is the driver's latch, which is what an 82C55 output port reads back.
 """
 from __future__ import annotations
 

@@ -32,8 +32,8 @@ import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
-from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, chainable, corner_stops,
-                     deviation, hermite_ctrl, relocate_vertices, smooth_junctions)
+from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, corner_stops, deviation,
+                     hermite_ctrl, move_vertices, smooth_junctions)
 
 #: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
 ZERO_LENGTH_MM = 1e-9
@@ -53,10 +53,6 @@ BLEND_TOL_FRACTION = 0.95
 CONTINUITY_MM = 1e-6
 #: ... and further apart than this (mm, or unit-vector difference) are an error (a jump)
 GAP_MM = 1e-3
-#: a G64 block shorter than this fraction of its tolerance, between two G64 tool-tip moves, is
-#: collapsed to a vertex at its midpoint (CAM chords of a few µm next to a corner made corner
-#: blends of a few µm and stops)
-COLLAPSE_FRACTION = 0.5
 
 
 
@@ -197,8 +193,8 @@ class PathBuilder:
         return out
 
     def _pass_on(self, n: int, final: bool) -> PieceArrays:
-        """Collapse tiny blocks and relocate the vertices of the first ``n`` pending blocks,
-        then build their pieces."""
+        """Collapse tiny blocks and relocate the vertices of the first ``n`` pending blocks
+        (:func:`.smooth.move_vertices`), then build their pieces."""
         ctx = self._hist + self._pend
         h = len(self._hist)
         K = len(ctx)
@@ -207,43 +203,10 @@ class PathBuilder:
         kind_ok = np.array([b.kind in ("linear", "arc") for b in ctx], bool)
         blend_ok = np.array([b.blend == "blended" and b.stop is None for b in ctx], bool)
         tolp = np.array([b.tolerance_mm for b in ctx], dtype=float)
-        tol_b = np.where(tolp > 0.0, tolp, self.tol)
-        Gn = G.copy()
-        # tiny blocks inside a G64 tool-tip chain become a vertex at their midpoint (the block
-        # has no motion left; its neighbours move by half its length at most)
-        dG = G[:, 1] - G[:, 0]
-        L = np.sqrt(np.einsum("ni,ni->n", dG, dG))
-        dn = nn[:, 1] - nn[:, 0]
-        tiny = kind_ok & (L > ZERO_LENGTH_MM) & (L <= COLLAPSE_FRACTION * tol_b) \
-            & (np.einsum("ni,ni->n", dn, dn) < ZERO_TILT_RAD**2)
-        inner = np.zeros(K, bool)
-        if K > 2:
-            gp = G[1:-1, 0] - G[:-2, 1]
-            gn = G[2:, 0] - G[1:-1, 1]
-            inner[1:-1] = kind_ok[:-2] & kind_ok[2:] & blend_ok[:-2] & blend_ok[1:-1] \
-                & (np.einsum("ni,ni->n", gp, gp) < CONTINUITY_MM**2) \
-                & (np.einsum("ni,ni->n", gn, gn) < CONTINUITY_MM**2)
-        tiny &= inner
-        col = tiny & ~np.r_[False, tiny[:-1]] & ~np.r_[tiny[1:], False]
-        ci = np.flatnonzero(col)
-        if len(ci):
-            mid = 0.5 * (G[ci, 0] + G[ci, 1])
-            Gn[ci, 0] = Gn[ci, 1] = Gn[ci - 1, 1] = Gn[ci + 1, 0] = mid
-        # smooth chains: relocate their vertices (over the blocks left)
-        keep = np.flatnonzero(~col)
-        Gc = Gn[keep]
-        tol = tol_b[keep][:-1]
-        ok, Lc = chainable(kind_ok[keep], blend_ok[keep], Gc[:, 0], Gc[:, 1], tol)
-        # vertices at the start and end of the blocks passed on now (junction j: blocks j, j+1)
-        passed = (keep >= h) & (keep < h + n)
-        sel = np.flatnonzero(ok & (passed[:-1] | passed[1:]))
-        if len(sel):
-            V, _ = relocate_vertices(Gc[:, 0], Gc[:, 1], ok, Lc, tol, sel)
-            Gc[sel, 1] = V
-            Gc[sel + 1, 0] = V
-            Gn[keep] = Gc
-        moved = Gn - G
-        shift = np.sqrt(np.einsum("nei,nei->ne", moved, moved)).max(axis=1)
+        passed = np.zeros(K, bool)
+        passed[h:h + n] = True
+        Gn, shift = move_vertices(G, nn, kind_ok, blend_ok, np.where(tolp > 0.0, tolp, self.tol),
+                                  passed)
         out = self._add(self._pend[:n], Gn[h:h + n], shift[h:h + n])
         self._hist = ctx[max(0, h + n - _BACK):h + n]
         self._pend = self._pend[n:]

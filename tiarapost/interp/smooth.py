@@ -62,6 +62,14 @@ RELOC_CONTEXT = 8
 RELOC_FRACTION = 0.3
 #: weight floor of the first point beyond the window (a chain end or a far vertex)
 RELOC_WEIGHT_FLOOR = 1e-3
+#: a G64 block shorter than this fraction of its tolerance, between two G64 tool-tip moves, is
+#: collapsed to a vertex at its midpoint (CAM chords of a few µm next to a corner made corner
+#: blends of a few µm and stops)
+COLLAPSE_FRACTION = 0.5
+#: as path.py: joined ends (mm), no length (mm), no tilt (unit-vector difference)
+_JOINED_MM = 1e-6
+_ZERO_MM = 1e-9
+_ZERO_TILT = 1e-12
 
 _U = np.linspace(0.0, 1.0, CHECK_POINTS)
 _BERN = np.stack([np.array([1, 5, 10, 10, 5, 1])[i] * _U**i * (1 - _U)**(5 - i)
@@ -93,6 +101,50 @@ def corner_stops(theta: np.ndarray, d: np.ndarray, feed: np.ndarray, length: np.
     v2 = 0.5 * A * (-A / J + np.sqrt((A / J) ** 2 + 4.0 * length / A))
     v_reach = np.minimum(feed, np.where(v1 <= A * A / J, v1, v2))
     return (stop_cost < blend_cost) | (v_b < CORNER_KEEP_FRACTION * v_reach)
+
+
+def move_vertices(G, nn, kind_ok, blend_ok, tol, passed):
+    """Tool-tip ends (K, 2, 3) of the blocks ``G`` (tool axes ``nn`` (K, 2, 3); ``kind_ok``: a
+    linear or arc move, ``blend_ok``: G64 with no program stop; ``tol`` (K,) the tolerance)
+    with tiny blocks collapsed and the vertices at the ends of the ``passed`` blocks relocated
+    (:func:`relocate_vertices`), and how far each block's ends moved (K,) at most."""
+    K = len(G)
+    Gn = G.copy()
+    # tiny blocks inside a G64 tool-tip chain become a vertex at their midpoint (the block
+    # has no motion left; its neighbours move by half its length at most)
+    dG = G[:, 1] - G[:, 0]
+    L = np.sqrt(np.einsum("ni,ni->n", dG, dG))
+    dn = nn[:, 1] - nn[:, 0]
+    tiny = kind_ok & (L > _ZERO_MM) & (L <= COLLAPSE_FRACTION * tol) \
+        & (np.einsum("ni,ni->n", dn, dn) < _ZERO_TILT**2)
+    inner = np.zeros(K, bool)
+    if K > 2:
+        gp = G[1:-1, 0] - G[:-2, 1]
+        gn = G[2:, 0] - G[1:-1, 1]
+        inner[1:-1] = kind_ok[:-2] & kind_ok[2:] & blend_ok[:-2] & blend_ok[1:-1] \
+            & (np.einsum("ni,ni->n", gp, gp) < _JOINED_MM**2) \
+            & (np.einsum("ni,ni->n", gn, gn) < _JOINED_MM**2)
+    tiny &= inner
+    col = tiny & ~np.r_[False, tiny[:-1]] & ~np.r_[tiny[1:], False]
+    ci = np.flatnonzero(col)
+    if len(ci):
+        mid = 0.5 * (G[ci, 0] + G[ci, 1])
+        Gn[ci, 0] = Gn[ci, 1] = Gn[ci - 1, 1] = Gn[ci + 1, 0] = mid
+    # smooth chains: relocate their vertices (over the blocks left)
+    keep = np.flatnonzero(~col)
+    Gc = Gn[keep]
+    tj = tol[keep][:-1]
+    ok, Lc = chainable(kind_ok[keep], blend_ok[keep], Gc[:, 0], Gc[:, 1], tj)
+    # vertices at the start and end of the blocks passed (junction j: blocks j, j+1)
+    pk = passed[keep]
+    sel = np.flatnonzero(ok & (pk[:-1] | pk[1:]))
+    if len(sel):
+        V, _ = relocate_vertices(Gc[:, 0], Gc[:, 1], ok, Lc, tj, sel)
+        Gc[sel, 1] = V
+        Gc[sel + 1, 0] = V
+        Gn[keep] = Gc
+    moved = Gn - G
+    return Gn, np.sqrt(np.einsum("nei,nei->ne", moved, moved)).max(axis=1)
 
 
 def chainable(kind_ok, blend_ok, G0, G1, tol):

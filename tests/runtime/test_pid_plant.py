@@ -92,3 +92,26 @@ def test_simulator_is_deterministic(servo, make_chunks):
         r = run_stream(make_chunks(0.3), b, servo)
         runs.append((r.max_following_error_counts, b.positions_mm(), r.cycles))
     assert runs[0] == runs[1]
+
+
+def test_pid_quantising_pass_equals_update_then_rounding():
+    """The servo core's one-pass eq (4.1) + DAC quantisation gives the same volts, codes and
+    state as the plain update followed by rounding and clamping."""
+    import random
+
+    rnd = random.Random(4)
+    gains = ([0.0016, 0.0033, 0.002, 0.002, 0.00128, 0.0006], [1e-4] * 6,
+             [4e-7, 3e-6, 3e-6, 3e-6, 1e-5, 1e-5], [3e4] * 6, [0.05] * 6, [0.001] * 6)
+    a, b = PID(*gains), PID(*gains)
+    per_V, m = 409.6, 4095
+    for _ in range(200):
+        sp = [rnd.uniform(-1e4, 1e4) for _ in range(6)]
+        act = [rnd.uniform(-1e4, 1e4) for _ in range(6)]
+        vel = [rnd.uniform(-300, 300) for _ in range(6)]
+        acc = [rnd.uniform(-3e3, 3e3) for _ in range(6)]
+        ua, ub, codes = [0.0] * 6, [0.0] * 6, [0] * 6
+        a.update(sp, act, vel, acc, ua)
+        b.update(sp, act, vel, acc, ub, codes, per_V, m)
+        assert ua == ub and a.ie == b.ie and a.e_prev == b.e_prev
+        assert codes == [max(-m, min(m, round(v * per_V))) for v in ua]
+        assert all(type(c) is int for c in codes)

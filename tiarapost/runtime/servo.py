@@ -102,13 +102,8 @@ class ServoCore:
         reason = self._check(word, counts, sp_counts, homing_axis)   # fills self.act
         if reason is not None:
             return reason
-        u = self.u
-        self.pid.update(sp_counts, self.act, vel, acc, u)
-        codes = self.codes
-        inv = self._inv_lsb
-        for i in range(6):
-            c = round(u[i] * inv)        # an int (half to even)
-            codes[i] = -DAC_MAX if c < -DAC_MAX else (DAC_MAX if c > DAC_MAX else c)
+        codes = self.codes                # eq (4.1) in volts, and quantised to DAC codes
+        self.pid.update(sp_counts, self.act, vel, acc, self.u, codes, self._inv_lsb, DAC_MAX)
         self.b.write_dacs(codes)
         self.costs_ns.append(time.perf_counter_ns() - t0)
         if self.logger is not None and self.k % self.logger.decimation == 0:

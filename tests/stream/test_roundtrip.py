@@ -281,3 +281,24 @@ def test_values_off_the_grid_are_refused(tmp_path, monkeypatch):
     monkeypatch.undo()
     res = verify_stream(path)
     assert not res.ok and "not on the format's grid" in res.problem
+
+
+def test_hand_packed_chunk_records_are_the_library_s():
+    """writer._chunk_head and _chunk_index_record give mcap's own bytes (Chunk.write,
+    ChunkIndex.write), so the compressed data is written without a copy into a record."""
+    from mcap.records import Chunk, ChunkIndex
+
+    from tiarapost.stream import writer as W
+
+    for comp in ("zstd", "lz4", ""):
+        data = bytes(range(200)) * 3
+        lib = W._record(Chunk(compression=comp, data=data, message_start_time=7,
+                              message_end_time=2**63 + 5, uncompressed_crc=0xDEADBEEF,
+                              uncompressed_size=123456))
+        assert W._chunk_head(7, 2**63 + 5, 123456, 0xDEADBEEF, comp, len(data)) + data == lib
+        for offsets in ({}, {1: 99}, {2: 10**12, 3: 5, 1: 7}):
+            ci = ChunkIndex(message_start_time=1, message_end_time=2, chunk_start_offset=3,
+                            chunk_length=4, message_index_offsets=offsets,
+                            message_index_length=5, compression=comp, compressed_size=6,
+                            uncompressed_size=7)
+            assert W._chunk_index_record(ci) == W._record(ci)

@@ -17,6 +17,7 @@ the stream writer (and the run log); :data:`TOPICS` names the channels and their
 from __future__ import annotations
 
 import json
+import re
 from functools import lru_cache
 from importlib import resources
 
@@ -125,15 +126,21 @@ def static_messages(machine, t_ns: int = 0) -> list[tuple[str, int, bytes]]:
             (SCENE_TOPIC, t_ns, json.dumps(scene).encode())]
 
 
-def _templates(n_legs: int = 6) -> tuple[str, str]:
-    """``%``-format templates of the two moving messages (one C-level formatting per update
-    instead of building and dumping dicts: ≈ 25× faster, the compile path's budget)."""
-    num = "%.{}f".format(DIGITS)
-    mark = "~~{}~~"
+_NUM = {"d": 0, "f": DIGITS, "q": 9}
+"""Decimals of each kind of number in the moving messages: ``d`` integers (time stamps),
+``f`` coordinates (mm, µm steps), ``q`` quaternion components."""
+_WIDTH = {"d": 10, "f": 11, "q": 12}
+"""Characters of each kind in the fixed-width messages: seconds below 10¹⁰, coordinates
+within ±10⁶ mm (sign and point included), quaternion components within ±1."""
+
+
+def _marked_templates(n_legs: int = 6) -> tuple[str, str]:
+    """JSON text of the two moving messages (``json.dumps`` order) with each number a marker
+    ``"~~<kind><i>~~"`` (kind as in :data:`_NUM`)."""
     marks = iter(range(10_000))
 
     def ph(kind="f"):
-        return mark.format(f"{kind}{next(marks)}")
+        return f"~~{kind}{next(marks)}~~"
 
     def pt():
         return {"x": ph(), "y": ph(), "z": ph()}
@@ -153,28 +160,158 @@ def _templates(n_legs: int = 6) -> tuple[str, str]:
     ent = {"timestamp": stamp, "frame_id": "base", "id": "struts", "lifetime": _FOREVER,
            "frame_locked": True, "metadata": [], "arrows": [], "cubes": cubes, "spheres": [],
            "cylinders": [], "lines": [line], "triangles": [], "texts": [], "models": []}
-    scene = {"deletions": [], "entities": [ent]}
+    return json.dumps(tf), json.dumps({"deletions": [], "entities": [ent]})
 
-    def fmt(doc):
-        text = json.dumps(doc).replace("%", "%%")
-        out, i = [], 0
-        while True:
-            j = text.find('"~~', i)
-            if j < 0:
-                out.append(text[i:])
-                break
-            k = text.index('~~"', j + 3)
-            kind = text[j + 3]
-            out.append(text[i:j])
-            out.append("%d" if kind == "d" else "%.9f" if kind == "q" else num)
-            i = k + 3
-        return "".join(out)
-    return fmt(tf), fmt(scene)
+
+_MARK = re.compile(r'"~~([dfq])\d+~~"')
+
+
+def _percent(text: str) -> str:
+    """A marked template as a ``%``-format string (the fallback of :func:`moving_rows`)."""
+    fmt = {"d": "%d", "f": "%.{}f".format(DIGITS), "q": "%.9f"}
+    return _MARK.sub(lambda m: fmt[m.group(1)], text.replace("%", "%%"))
+
+
+class FixedTemplate:
+    """A moving message as fixed-width JSON: the text with every number's slot blank, and
+    the slots (start, width, decimals). A number is written right-aligned in its slot after
+    leading spaces (JSON whitespace), so every message of a kind has the same length and a
+    batch of them is one numpy array filled at once (no Python per message or number)."""
+
+    def __init__(self, text: str):
+        out, starts, widths, decs, i = [], [], [], [], 0
+        for m in _MARK.finditer(text):
+            out.append(text[i:m.start()])
+            kind = m.group(1)
+            starts.append(sum(map(len, out)))
+            widths.append(_WIDTH[kind])
+            decs.append(_NUM[kind])
+            blank = [" "] * _WIDTH[kind]
+            if _NUM[kind]:
+                blank[-1 - _NUM[kind]] = "."
+            out.append("".join(blank))
+            i = m.end()
+        out.append(text[i:])
+        self.text = np.frombuffer("".join(out).encode(), np.uint8)
+        self.size = self.text.size
+        w, d, start = np.array(widths), np.array(decs), np.array(starts)
+        self.scale = 10.0 ** d
+        places = w - 1 - (d > 0)                       # digits a slot holds (one for the sign)
+        self.limit = 10.0 ** places                    # |value| · 10^d below this fits
+        i = np.arange(int(places.max()) + 1)           # decimal place, in units of 10^-d
+        self.pow10 = (10.0 ** i)[:, None, None]
+        self._always = (i[:-1, None] <= d[None])[:, None, :]   # the decimals and the units
+        # byte of place i of slot s (the point sits between places d-1 and d); the last place
+        # is the sign's
+        self._pos = start[None] + w[None] - 1 - i[:, None] - ((d[None] > 0) & (i[:, None] >= d[None]))
+        self._inside = i[:, None] <= places[None]
+        self._per_k: dict[int, tuple] = {}
+
+    def _layout(self, K: int) -> tuple:
+        """(always (places, K, slots), destination bytes in the (K, size) output, source
+        cells of the (places + 1, K, slots) character grid) for K messages (cached)."""
+        got = self._per_k.get(K)
+        if got is None:
+            P1, S_ = self._pos.shape
+            always = np.ascontiguousarray(np.broadcast_to(self._always, (P1 - 1, K, S_)))
+            pos = self._pos[:, None, :] + (np.arange(K) * self.size)[None, :, None]
+            inside = np.broadcast_to(self._inside[:, None, :], pos.shape)
+            got = (always, pos[inside], np.flatnonzero(inside.ravel()))
+            if len(self._per_k) < 8:
+                self._per_k[K] = got
+        return got
+
+    def fill(self, values: np.ndarray) -> np.ndarray | None:
+        """``(K, size)`` uint8: the messages of the rows of ``values`` (K, slots), or ``None``
+        if a value is not finite or does not fit its slot."""
+        v = np.rint(values * self.scale)
+        a = np.abs(v)
+        if not np.all(a < self.limit):                 # False for NaN too
+            return None
+        K = len(v)
+        always, dst, src = self._layout(K)
+        # place values floor(a / 10^i), (places + 1, K, slots): exact in float64 for a < 2^53
+        # (the distance of a/10^i to the next integer, >= 10^-i, exceeds its rounding error)
+        F = np.floor(a[None] / self.pow10)
+        shown = np.empty(F.shape, bool)
+        np.greater(F[:-1], 0.0, out=shown[:-1])
+        shown[:-1] |= always
+        shown[-1] = False
+        chars = np.where(shown[:-1], F[:-1] - 10.0 * F[1:] + 48.0, 32.0)
+        grid = np.empty(F.shape, np.uint8)
+        grid[:-1] = chars
+        grid[-1] = 32
+        # "-" at the place just above the highest digit shown
+        np.copyto(grid[1:], 45, where=shown[:-1] & ~shown[1:] & (v < 0))
+        out = np.repeat(self.text[None], K, axis=0)
+        out.ravel()[dst] = grid.ravel()[src]
+        return out
 
 
 @lru_cache(maxsize=1)
-def _cached_templates():
-    return _templates()
+def fixed_template() -> tuple[FixedTemplate, int, str, str]:
+    """The ``/tf`` and ``/scene`` moving messages of one update as one :class:`FixedTemplate`
+    (filled once per batch), the length of the ``/tf`` part, and the two ``%`` templates
+    (the fallback for numbers too wide for their slots)."""
+    tf, scene = _marked_templates()
+    return FixedTemplate(tf + scene), FixedTemplate(tf).size, _percent(tf), _percent(scene)
+
+
+def _commanded_quaternions(n: np.ndarray) -> np.ndarray | None:
+    """Quaternions (x, y, z, w) of eq 3.20's rotations (the shortest turn of Z onto n):
+    (Z × n, 1 + Z·n) normalised, or ``None`` near n = −Z (then :func:`quaternions`)."""
+    z = n / np.linalg.norm(n, axis=1, keepdims=True)
+    w = 1.0 + z[:, 2]
+    if not np.all(w > _ANTIPODE):
+        return None
+    q = np.empty((len(z), 4))
+    q[:, 0], q[:, 1], q[:, 2], q[:, 3] = -z[:, 1], z[:, 0], 0.0, w
+    q /= np.sqrt(2.0 * w)[:, None]
+    return q
+
+
+_ANTIPODE = 1e-6
+"""1 + n_z below which the closed-form quaternion is not used (n almost −Z)."""
+
+
+def moving_rows(machine, t_ns: np.ndarray, slides_mm: np.ndarray, G: np.ndarray,
+                n: np.ndarray, spin_deg: np.ndarray | None = None) -> np.ndarray:
+    """The numbers of one update's ``/tf`` and ``/scene`` moving messages at the given
+    samples, in :func:`fixed_template` order: (K, 65) (arguments as :func:`moving_messages`)."""
+    from ..kinematics import platform_rotation
+
+    m = machine
+    G = np.asarray(G, float).reshape(-1, 3)
+    n = np.asarray(n, float).reshape(-1, 3)
+    R = platform_rotation(n)
+    q = None
+    if spin_deg is not None:       # R = R0(n) · Rz(spin) (kinematics.forward)
+        a = np.radians(np.asarray(spin_deg, float))
+        Rz = np.zeros((len(a), 3, 3))
+        Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
+        Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
+        Rz[:, 2, 2] = 1.0
+        R = R @ Rz
+    else:
+        q = _commanded_quaternions(n)
+    if q is None:
+        q = quaternions(R)
+    P = G[:, None, :] + m.P_G[None] @ np.swapaxes(R, -1, -2)     # eq 3.28, (K, 6, 3)
+    S = m.F_l[None] + np.asarray(slides_mm, float)[:, :, None] * m.U[None]
+    t = np.asarray(t_ns, dtype=np.int64)
+    sec, nsec = t // 1_000_000_000, t % 1_000_000_000
+    K = len(G)
+    legs = np.stack([S, P], axis=2).reshape(K, -1)               # S0 P0 S1 P1 …
+    # in the templates' (json.dumps) order: /tf's stamp, G, q; /scene's stamp, the cubes,
+    # then the lines
+    return np.column_stack([sec, nsec, G, q, sec, nsec, S.reshape(K, -1), legs])
+
+
+def moving_arrays(machine, t_ns, slides_mm, G, n, spin_deg=None) -> np.ndarray | None:
+    """The moving messages as one ``(K, length)`` uint8 array of fixed-width JSON, each row
+    the ``/tf`` message (its first ``fixed_template()[1]`` bytes) then the ``/scene`` one; or
+    ``None`` where a number does not fit (then use :func:`moving_messages`)."""
+    return fixed_template()[0].fill(moving_rows(machine, t_ns, slides_mm, G, n, spin_deg))
 
 
 def moving_messages(machine, t_ns: np.ndarray, slides_mm: np.ndarray, G: np.ndarray,
@@ -189,41 +326,23 @@ def moving_messages(machine, t_ns: np.ndarray, slides_mm: np.ndarray, G: np.ndar
     spin_deg : ndarray (K,)    platform spin about n from FK (``FKResult.spin_deg``); none for
                                commanded poses, whose rotation is eq 3.20's
     """
-    from ..kinematics import platform_rotation
-
-    m = machine
-    G = np.asarray(G, float).reshape(-1, 3)
-    n = np.asarray(n, float).reshape(-1, 3)
-    if len(G) == 0:
+    if len(np.asarray(G).reshape(-1, 3)) == 0:
         return []
-    R = platform_rotation(n)
-    if spin_deg is not None:       # R = R0(n) · Rz(spin) (kinematics.forward)
-        a = np.radians(np.asarray(spin_deg, float))
-        Rz = np.zeros((len(a), 3, 3))
-        Rz[:, 0, 0] = Rz[:, 1, 1] = np.cos(a)
-        Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
-        Rz[:, 2, 2] = 1.0
-        R = R @ Rz
-    q = quaternions(R)
-    P = G[:, None, :] + m.P_G[None] @ np.swapaxes(R, -1, -2)     # eq 3.28, (K, 6, 3)
-    S = m.F_l[None] + np.asarray(slides_mm, float)[:, :, None] * m.U[None]
-    t = np.asarray(t_ns, dtype=np.int64)
-    sec, nsec = t // 1_000_000_000, t % 1_000_000_000
-    K = len(G)
-    legs = np.stack([S, P], axis=2).reshape(K, -1)               # S0 P0 S1 P1 …
-    tf_rows = np.column_stack([sec, nsec, G, q]).tolist()
-    # in the template's (json.dumps) order: the stamp, the cubes, then the lines
-    sc_rows = np.column_stack([sec, nsec, S.reshape(K, -1), legs]).tolist()
-    tf_t, sc_t = _cached_templates()
+    t = np.asarray(t_ns, dtype=np.int64).tolist()
+    values = moving_rows(machine, t_ns, slides_mm, G, n, spin_deg)
+    template, tf_len, tf_pc, sc_pc = fixed_template()
+    arrays = template.fill(values)
+    if arrays is not None:
+        tf = [r.tobytes() for r in arrays[:, :tf_len]]
+        sc = [r.tobytes() for r in arrays[:, tf_len:]]
+    else:
+        rows = [[int(x) for x in r[:2]] + r[2:9] + [int(x) for x in r[9:11]] + r[11:]
+                for r in values.tolist()]
+        tf = [(tf_pc % tuple(r[:9])).encode() for r in rows]
+        sc = [(sc_pc % tuple(r[9:])).encode() for r in rows]
     out = []
-    for k in range(K):
-        tk = int(t[k])
-        r = tf_rows[k]
-        r[0], r[1] = int(r[0]), int(r[1])
-        out.append((TF_TOPIC, tk, (tf_t % tuple(r)).encode()))
-        r = sc_rows[k]
-        r[0], r[1] = int(r[0]), int(r[1])
-        out.append((SCENE_TOPIC, tk, (sc_t % tuple(r)).encode()))
+    for tk, a, b in zip(t, tf, sc):
+        out += [(TF_TOPIC, tk, a), (SCENE_TOPIC, tk, b)]
     return out
 
 

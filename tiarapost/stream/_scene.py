@@ -2,6 +2,11 @@
 (:mod:`tiarapost.report.foxglove`) built from the commanded samples at
 :data:`~tiarapost.report.foxglove.SCENE_RATE_HZ`, packed into MCAP chunks of their own (the
 setpoint chunks keep their fixed-size records). The static parts go first, at t = 0.
+
+The moving messages are fixed-width JSON (``foxglove.FixedTemplate``), so the updates of a
+chunk are rows of one numpy array — Message headers included — built without a Python loop
+per update; variable-length messages (the static ones, or the ``%`` fallback when a number
+does not fit its slot) go through :func:`_records`.
 """
 from __future__ import annotations
 
@@ -13,7 +18,24 @@ from mcap.opcode import Opcode
 from . import schema as S
 
 _HEAD = struct.Struct("<BQHIQQ")     # opcode, length, channel, sequence, log time, publish time
+_TIME_AT = 1 + 8 + 2 + 4             # byte of the log time in a Message record (publish: +8)
 _TOPIC_CHANNEL = {topic: cid for cid, (topic, _sid) in S.SCENE_CHANNELS.items()}
+
+
+def _records(msgs) -> tuple[bytes, dict[int, list], dict[int, list]]:
+    """Message records of ``(topic, t_ns, data)`` back to back, with their times and offsets
+    per channel."""
+    parts, times, offsets = [], {c: [] for c in S.SCENE_CHANNELS}, {c: [] for c in S.SCENE_CHANNELS}
+    pos = 0
+    for topic, t_ns, data in msgs:
+        cid = _TOPIC_CHANNEL[topic]
+        head = _HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + len(data), cid,
+                          0, t_ns, t_ns)   # sequence 0, as every channel (format 3)
+        times[cid].append(t_ns)
+        offsets[cid].append(pos)
+        parts += (head, data)
+        pos += len(head) + len(data)
+    return b"".join(parts), times, offsets
 
 
 class SceneTrack:
@@ -27,33 +49,62 @@ class SceneTrack:
         self.every = fx.scene_every(period_ns * 1e-9)
         self.period_ns = int(period_ns)
         self.started = False
+        self._rows = None                    # (row template, tf length, scene length)
+
+    def _row_template(self, tf_len: int, sc_len: int) -> np.ndarray:
+        """One update's two Message records (``/tf`` then ``/scene``) with their times 0."""
+        if self._rows is None or self._rows[1:] != (tf_len, sc_len):
+            tf_cid, sc_cid = (_TOPIC_CHANNEL[t] for t in (self.fx.TF_TOPIC, self.fx.SCENE_TOPIC))
+            head = (_HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + tf_len, tf_cid, 0, 0, 0)
+                    + bytes(tf_len)
+                    + _HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + sc_len, sc_cid, 0, 0, 0)
+                    + bytes(sc_len))
+            self._rows = (np.frombuffer(head, np.uint8), tf_len, sc_len)
+        return self._rows[0]
 
     def chunk(self, k0: int, a: dict) -> tuple[bytes, list] | None:
         """(uncompressed chunk data, [(channel, log_times, offsets)]) for the samples
-        ``k0 …`` of the setpoint chunk ``a`` (its quantized arrays), or ``None``."""
+        ``k0 …`` of the setpoint chunk ``a`` (``block``; ``position`` quantized; ``G``, ``n``
+        as given: the rows drawn are quantized here, as ``/tool_pose`` stores them), or
+        ``None``."""
+        fx = self.fx
         n = a["block"].shape[0]
         first = (-k0) % self.every
         sel = np.arange(first, n, self.every)
-        msgs = []
+        static = []
         if not self.started:
-            msgs += self.fx.static_messages(self.machine, 0)
+            static = fx.static_messages(self.machine, 0)
             self.started = True
+        arrays = None
+        moving = []
         if sel.size:
             t = (k0 + sel).astype(np.int64) * self.period_ns
-            msgs += self.fx.moving_messages(self.machine, t, a["position"][sel], a["G"][sel],
-                                            a["n"][sel])
-        if not msgs:
+            args = (self.machine, t, a["position"][sel], S.quantize(a["G"][sel], "g"),
+                    S.quantize(a["n"][sel], "n"))
+            arrays = fx.moving_arrays(*args)
+            if arrays is None:            # a number too wide for its slot: the % path
+                moving = fx.moving_messages(*args)
+        if not static and not moving and arrays is None:
             return None
-        parts, times, offsets = [], {c: [] for c in S.SCENE_CHANNELS}, {c: [] for c in S.SCENE_CHANNELS}
-        pos = 0
-        for topic, t_ns, data in msgs:
-            cid = _TOPIC_CHANNEL[topic]
-            head = _HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + len(data), cid,
-                              0, t_ns, t_ns)   # sequence 0, as every channel (format 3)
-            times[cid].append(t_ns)
-            offsets[cid].append(pos)
-            parts += (head, data)
-            pos += len(head) + len(data)
+        head, times, offsets = _records(static + moving)
         index = [(cid, np.asarray(times[cid], np.uint64), np.asarray(offsets[cid], np.uint64))
-                 for cid in S.SCENE_CHANNELS if times[cid]]
-        return b"".join(parts), index
+                 for cid in S.SCENE_CHANNELS]
+        if arrays is None:
+            return head, [(c, tt, o) for c, tt, o in index if tt.size]
+        tf_len = fx.fixed_template()[1]
+        K, sc_len = arrays.shape[0], arrays.shape[1] - tf_len
+        row = self._row_template(tf_len, sc_len)
+        h = _HEAD.size
+        rows = np.repeat(row[None], K, axis=0)
+        rows[:, h:h + tf_len] = arrays[:, :tf_len]
+        rows[:, 2 * h + tf_len:] = arrays[:, tf_len:]
+        stamp = np.repeat(t.astype("<u8")[:, None], 2, axis=1).view(np.uint8)   # (K, 16)
+        rows[:, _TIME_AT:_TIME_AT + 16] = stamp
+        rows[:, h + tf_len + _TIME_AT:h + tf_len + _TIME_AT + 16] = stamp
+        start = np.uint64(len(head)) + np.arange(K, dtype=np.uint64) * np.uint64(row.size)
+        tt = t.astype(np.uint64)
+        moving_index = {_TOPIC_CHANNEL[fx.TF_TOPIC]: start,
+                        _TOPIC_CHANNEL[fx.SCENE_TOPIC]: start + np.uint64(h + tf_len)}
+        index = [(cid, np.concatenate([tms, tt]), np.concatenate([offs, moving_index[cid]]))
+                 for cid, tms, offs in index]
+        return head + rows.tobytes(), index

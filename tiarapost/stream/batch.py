@@ -11,7 +11,9 @@ class Batcher:
     """Re-cuts the incoming SampleChunks into CHUNK_SAMPLES pieces, keeping one sample of
     look-ahead (so a block end on the last sample of a piece is known)."""
 
-    _names = ("position", "velocity", "acceleration", "jerk", "block", "line", "G", "n")
+    _motion = ("position", "velocity", "acceleration", "jerk")
+    _rest = ("block", "line", "G", "n")
+    _names = _motion + _rest
     _shapes = {"position": 6, "velocity": 6, "acceleration": 6, "jerk": 6, "G": 3, "n": 3,
                "block": None, "line": None}
 
@@ -20,6 +22,7 @@ class Batcher:
         self.next_k = 0
         self.parts: list[dict[str, np.ndarray]] = []
         self.n = 0
+        self._X = np.empty((0, 24))
 
     def add(self, c: SampleChunk) -> None:
         if not isinstance(c, SampleChunk):
@@ -48,12 +51,31 @@ class Batcher:
         return int(self.parts[0]["block"][0])
 
     def take(self, n: int) -> tuple[int, dict[str, np.ndarray]]:
-        """The next ``n`` pending samples (pieces are concatenated once, not per add)."""
-        if len(self.parts) > 1:
-            self.parts = [{k: np.concatenate([p[k] for p in self.parts]) for k in self._names}]
-        whole = self.parts[0]
-        piece = {k: v[:n] for k, v in whole.items()}
+        """The next ``n`` pending samples: ``X`` (n, 24), the four motion fields side by side
+        (position, velocity, acceleration, jerk: the writer's layout, filled straight from the
+        pieces, one copy, into a buffer reused by the next take), and ``block``, ``line``, ``G``, ``n`` (views when one piece holds
+        them)."""
+        if self._X.shape[0] < n:
+            self._X = np.empty((n, 24))
+        X = self._X[:n]                    # reused: valid until the next take
+        cols: dict[str, list] = {k: [] for k in self._rest}
+        rest, r = [], 0
+        for p in self.parts:
+            m = p["block"].shape[0]
+            use = min(m, n - r)
+            if use <= 0:
+                rest.append(p)
+                continue
+            for i, f in enumerate(self._motion):
+                X[r:r + use, 6 * i:6 * i + 6] = p[f][:use]
+            for k in self._rest:
+                cols[k].append(p[k][:use])
+            if use < m:
+                rest.append({k: v[use:] for k, v in p.items()})
+            r += use
+        piece = {k: v[0] if len(v) == 1 else np.concatenate(v) for k, v in cols.items()}
+        piece["X"] = X
+        self.parts = rest
         self.n -= n
-        self.parts = [{k: v[n:] for k, v in whole.items()}] if self.n else []
         self.k0 += n
         return self.k0 - n, piece

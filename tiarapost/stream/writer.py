@@ -2,10 +2,13 @@
 
 The per-message Python path of ``mcap.Writer.add_message`` (≈4 µs per call) is the bottleneck for
 500,000 messages, so the hot bytes — the Message records of a chunk and their MessageIndex
-entries — are built as rows of packed numpy structured arrays (``schema.SETPOINT_RECORD``).
-Every other record (Header, Schema, Channel, Chunk, ChunkIndex, Metadata, Attachment, their
-indexes, Statistics, SummaryOffset, DataEnd, Footer) is serialised by the ``mcap`` library's
-record classes. Unlike ``mcap.Writer`` this writer always fills in the data-section CRC.
+entries — are built as rows of packed numpy structured arrays (``schema.SETPOINT_RECORD``),
+in a ring of record buffers handed to the compression thread without a copy. The Chunk
+record's head and the ChunkIndex records are packed here (byte for byte the library's, tested:
+the compressed data is not copied into a record buffer); every other record (Header, Schema,
+Channel, Metadata, Attachment, their indexes, Statistics, SummaryOffset, DataEnd, Footer) is
+serialised by the ``mcap`` library's record classes. Unlike ``mcap.Writer`` this writer always
+fills in the data-section CRC.
 """
 from __future__ import annotations
 
@@ -21,7 +24,7 @@ import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Attachment, AttachmentIndex, Channel, Chunk, ChunkIndex, DataEnd,
+from mcap.records import (Attachment, AttachmentIndex, Channel, ChunkIndex, DataEnd,
                           Footer, Header, Metadata, MetadataIndex, Schema, Statistics,
                           SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
@@ -36,6 +39,7 @@ from .batch import Batcher
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
 ZSTD_LEVEL = 1        # docs/stream-format.md has the level/speed/size measurements
 COMPRESS_QUEUE = 3    # chunks built ahead of the one being compressed (bounds memory)
+_RING = COMPRESS_QUEUE + 2  # setpoint record buffers in turn (one is reused when compressed)
 _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize
 _FIELDS6 = ("position", "velocity", "acceleration", "jerk")
@@ -75,6 +79,20 @@ class WriteSummary:
 
 _Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
 _INV_Q24 = 1.0 / _Q24
+
+
+_ROWS_PER_GROUP = 16
+
+
+def _column_extremes(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column max and min of X (n, c). numpy reduces axis 0 of an (n, 24) array one row at
+    a time (≈ 5× slower): here over rows grouped 16 at a time into long contiguous rows."""
+    n, c = X.shape
+    m = n - n % _ROWS_PER_GROUP
+    parts = [X[:m].reshape(-1, c * _ROWS_PER_GROUP)] if m else []
+    hi = [p.max(axis=0).reshape(-1, c) for p in parts] + [X[m:]]
+    lo = [p.min(axis=0).reshape(-1, c) for p in parts] + [X[m:]]
+    return np.concatenate(hi).max(axis=0), np.concatenate(lo).min(axis=0)
 
 
 def _setpoint_template(n: int) -> np.ndarray:
@@ -130,7 +148,10 @@ class _StreamWriter:
         # messages written (indexed) per channel
         self.t_end = 0
         self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
-        self._template = _setpoint_template(CHUNK_SAMPLES)
+        self._ring: list = []
+        self._ring_n = 0
+        self._ring_at = 0
+        self._sp_offsets = np.empty(0, np.uint64)
         self.first = self.last = None
         # compression and CRC run on a worker thread (both release the GIL) while the next
         # chunk is built; chunks are written in order by the calling thread
@@ -148,42 +169,63 @@ class _StreamWriter:
         finally:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
+    def _buffer(self, n: int) -> list:
+        """``[records, future]``: a setpoint record buffer for ≥ ``n`` samples (constant bytes
+        filled in) from a ring of ``_RING`` handed to the worker without a copy; a buffer is
+        reused once its compression is done (its future)."""
+        if self._ring_n < n:
+            self._ring = [None] * _RING
+            self._ring_n = n
+        i = self._ring_at
+        self._ring_at = (i + 1) % _RING
+        if self._ring[i] is None:
+            self._ring[i] = [_setpoint_template(self._ring_n), None]
+        slot = self._ring[i]
+        if slot[1] is not None:
+            slot[1].result()
+        return slot
+
     def write_chunk(self, k0: int, a: dict[str, np.ndarray], next_block: int | None) -> None:
+        """Queue the chunks of the samples ``k0 …`` in ``a``: ``X`` (n, 24, the four motion
+        fields side by side; or ``position`` … ``jerk``), ``block``, ``line``, ``G``, ``n``."""
         n = a["block"].shape[0]
         k = np.arange(k0, k0 + n, dtype=np.uint64)
         t = k * np.uint64(self.period_ns)
         # the 24 values of every sample, on the format's grid (schema.QUANTUM) in one pass;
         # the grids are powers of two, so x·(1/q) is x/q exactly
-        X = np.concatenate([a[f] for f in _FIELDS6], axis=1, dtype=float)
-        X *= _INV_Q24
+        X = a.get("X")
+        if X is None:
+            X = np.concatenate([a[f] for f in _FIELDS6], axis=1, dtype=float)
+        X *= _INV_Q24                      # in grid steps (a copy from the Batcher: ours)
         np.rint(X, out=X)
-        X *= _Q24
-        peak = np.abs(X[:, 6:]).max(axis=0)
+        hi, lo = _column_extremes(X)
+        peak = np.maximum(hi, -lo)[6:] * _Q24[6:]
         if not np.all(np.isfinite(peak)):
             raise NumericalError(f"write_stream: non-finite velocity, acceleration or jerk in "
                                  f"samples {k0}..{k0 + n - 1}")
         for i, f in enumerate(("velocity", "acceleration", "jerk")):
             np.maximum(self.peaks[f], peak[6 * i:6 * i + 6], out=self.peaks[f])
-        if self.first is None:
-            self.first = X[0, :6].copy()
-        self.last = X[-1, :6].copy()
-        a = dict(a, position=X[:, :6], G=S.quantize(a["G"], "g"), n=S.quantize(a["n"], "n"))
+        blk = np.asarray(a["block"])
 
-        if self._template.shape[0] < n:
-            self._template = _setpoint_template(n)
-        sp = self._template[:n].copy()       # opcode, length, channel, sequence 0, CDR header
+        slot = self._buffer(n)
+        sp = slot[0][:n]                   # opcode, length, channel, sequence 0, CDR header
         sp["log_time"] = t
         sp["publish_time"] = t
-        sp.view(S.SETPOINT_VALUES)["values"] = X
-        sp["block"] = a["block"]
+        values = sp.view(S.SETPOINT_VALUES)["values"]
+        np.multiply(X, _Q24, out=values)   # back to mm, straight into the records
+        sp["block"] = blk
         sp["line"] = a["line"]
+        position = values[:, :6]
+        if self.first is None:
+            self.first = position[0].copy()
+        self.last = position[-1].copy()
 
-        on_grid = np.flatnonzero((k % np.uint64(self.stride)) == 0)
-        blk = np.asarray(a["block"])
-        block_end = np.empty(n, bool)
-        block_end[:-1] = blk[:-1] != blk[1:]
-        block_end[-1] = next_block is None or blk[-1] != next_block
-        pose_sel = np.flatnonzero((k % np.uint64(self.stride) == 0) | block_end)
+        on_grid = np.arange((-k0) % self.stride, n, self.stride)   # k ≡ 0 (mod stride)
+        pose_at = np.empty(n, bool)                # on the grid, or a block's last sample
+        np.not_equal(blk[:-1], blk[1:], out=pose_at[:-1])
+        pose_at[-1] = next_block is None or blk[-1] != next_block
+        pose_at[on_grid] = True
+        pose_sel = np.flatnonzero(pose_at)
         pose = np.empty(pose_sel.size, S.POSE_RECORD)
         pose["opcode"] = Opcode.MESSAGE
         pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
@@ -192,8 +234,8 @@ class _StreamWriter:
         pose["log_time"] = t[pose_sel]
         pose["publish_time"] = t[pose_sel]
         pose["cdr"] = S.CDR_LE_HEADER
-        pose["g"] = a["G"][pose_sel]
-        pose["n"] = a["n"][pose_sel]
+        pose["g"] = S.quantize(a["G"][pose_sel], "g")     # only the rows sent are quantized
+        pose["n"] = S.quantize(a["n"][pose_sel], "n")
         pose["block"] = blk[pose_sel]
 
         # The side chunk (written before the setpoint chunk): /preview and /tool_pose in time
@@ -212,32 +254,37 @@ class _StreamWriter:
         off = off.astype(np.uint64)
         side_index = ((S.PREVIEW_CHANNEL, t[on_grid], off[~is_pose]),
                       (S.POSE_CHANNEL, t[pose_sel], off[is_pose]))
-        self._queue(side.tobytes(), side_index)
-        self._queue(sp.tobytes(), ((S.SETPOINT_CHANNEL, t,
-                                    np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)),))
+        self._queue(side, side_index)
+        if self._sp_offsets.size < n:
+            self._sp_offsets = np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)
+        slot[1] = self._queue(memoryview(sp.view(np.uint8)),
+                              ((S.SETPOINT_CHANNEL, t, self._sp_offsets[:n]),))
         if self.scene is not None:
-            extra = self.scene.chunk(k0, a)
+            extra = self.scene.chunk(k0, {"block": blk, "position": position, "G": a["G"],
+                                          "n": a["n"]})
             if extra is not None:
                 self._queue(*extra)
 
-    def _queue(self, data: bytes, index) -> None:
-        """Compress ``data`` (a chunk's records) on the worker; ``index``: its
-        ``(channel, log times, offsets)``."""
-        ts = np.concatenate([tt for _c, tt, _o in index])
-        self.queue.append((self.pool.submit(self._pack, data), int(ts.min()), int(ts.max()),
-                           len(data), index))
+    def _queue(self, data, index):
+        """Compress ``data`` (a chunk's records: bytes or a uint8 buffer, left untouched until
+        its future is done) on the worker; ``index``: its ``(channel, log times, offsets)``.
+        Returns the future."""
+        t_first = min(int(tt[0]) for _c, tt, _o in index if tt.size)   # times sorted per channel
+        t_last = max(int(tt[-1]) for _c, tt, _o in index if tt.size)
+        future = self.pool.submit(self._pack, data)
+        self.queue.append((future, t_first, t_last, len(data), index))
         while len(self.queue) > COMPRESS_QUEUE:
             self._write_next()
+        return future
 
     def _write_next(self) -> None:
         """Write the oldest queued chunk (waiting for its compression) and its message indexes."""
         future, t_first, t_last, size, index = self.queue.popleft()
         compressed, crc = future.result()
-        chunk = Chunk(compression=self.compression, data=compressed, message_start_time=t_first,
-                      message_end_time=t_last, uncompressed_crc=crc, uncompressed_size=size)
-        chunk_bytes = _record(chunk)
+        head = _chunk_head(t_first, t_last, size, crc, self.compression, len(compressed))
         start = self.out.pos
-        self.out.write(chunk_bytes)
+        self.out.write(head)
+        self.out.write(compressed)              # not copied into a record buffer
         mi_start = self.out.pos
         offsets = {}
         for cid, times, offs in index:
@@ -246,12 +293,40 @@ class _StreamWriter:
                 self.out.write(_message_index(cid, times, offs))
                 self.counts[cid] += int(times.size)
         self.chunk_indexes.append(ChunkIndex(
-            message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
-            chunk_start_offset=start, chunk_length=len(chunk_bytes),
+            message_start_time=t_first, message_end_time=t_last,
+            chunk_start_offset=start, chunk_length=mi_start - start,
             message_index_offsets=offsets, message_index_length=self.out.pos - mi_start,
-            compression=chunk.compression, compressed_size=len(compressed),
+            compression=self.compression, compressed_size=len(compressed),
             uncompressed_size=size))
         self.t_end = max(self.t_end, t_last)
+
+
+def _chunk_head(t_first: int, t_last: int, size: int, crc: int, compression: str,
+                data_len: int) -> bytes:
+    """A Chunk record (opcode 0x06) up to its compressed records, byte for byte what
+    ``mcap.records.Chunk.write`` gives (tested), so the data need not be copied into it."""
+    comp = compression.encode()
+    body = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + data_len
+    return (_CHUNK_HEAD.pack(Opcode.CHUNK, body, t_first, t_last, size, crc, len(comp))
+            + comp + struct.pack("<Q", data_len))
+
+
+_CHUNK_HEAD = struct.Struct("<BQQQQII")
+
+
+def _chunk_index_record(ci: ChunkIndex) -> bytes:
+    """A ChunkIndex record (opcode 0x08), byte for byte ``ChunkIndex.write``'s (tested): one
+    ``struct.pack`` instead of a dozen builder calls per chunk in the summary."""
+    comp = ci.compression.encode()
+    offs = ci.message_index_offsets
+    n = len(offs)
+    body = 8 * 4 + 4 + 10 * n + 8 + 4 + len(comp) + 16
+    fmt = f"<BQQQQQI{'HQ' * n}QI{len(comp)}sQQ"
+    flat = [x for kv in offs.items() for x in kv]
+    return struct.pack(fmt, Opcode.CHUNK_INDEX, body, ci.message_start_time,
+                       ci.message_end_time, ci.chunk_start_offset, ci.chunk_length, 10 * n,
+                       *flat, ci.message_index_length, len(comp), comp, ci.compressed_size,
+                       ci.uncompressed_size)
 
 
 def _write_big_metadata(out: _Output, name: str, values: dict[str, str]) -> int:
@@ -309,7 +384,8 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
     body = bytearray()
     offsets = []
     for opcode, recs in groups:
-        group = b"".join(_record(r) for r in recs)
+        write = _chunk_index_record if opcode == Opcode.CHUNK_INDEX else _record
+        group = b"".join(write(r) for r in recs)
         if group:
             offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + len(body),
                                          group_length=len(group)))

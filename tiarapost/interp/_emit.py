@@ -21,6 +21,24 @@ SIGMA_REF_STEP_MM = 1024.0
 SIGMA_REF_SPAN_MM = 4096.0
 
 
+#: rows of 6 reduced together by :func:`_abs_column_max`
+PEAK_FOLD_ROWS = 16
+
+
+def _abs_column_max(D: np.ndarray) -> np.ndarray:
+    """max |D| over axis 1 of D (3, m, 6) → (3, 6). A reduction over the middle axis runs
+    along a stride of 6; folded as (3, m / 16, 96) it runs along contiguous rows (5× faster)."""
+    A = np.abs(D)
+    m = A.shape[1]
+    k = m // PEAK_FOLD_ROWS * PEAK_FOLD_ROWS
+    if not k:
+        return A.max(axis=1)
+    w = PEAK_FOLD_ROWS * A.shape[2]
+    r = A[:, :k].reshape(3, k // PEAK_FOLD_ROWS, w).max(axis=1)
+    r = r.reshape(3, PEAK_FOLD_ROWS, A.shape[2]).max(axis=1)
+    return np.maximum(r, A[:, k:].max(axis=1)) if k < m else r
+
+
 class WindowState:
     """Carried between windows: clock, path state, filter history, the last samples."""
 
@@ -98,7 +116,7 @@ class WindowState:
                                 line=meta[3][e], G=meta[0][e], n=meta[1][e])
             self.k_next_emit += m
             lim3 = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])
-            pk = np.maximum(D.max(axis=1), -D.min(axis=1))
+            pk = _abs_column_max(D)
             np.maximum(self.peaks, pk, out=self.peaks)
             peak = float(np.max(pk / lim3[:, None]))
             self.max_ratio = max(self.max_ratio, peak)

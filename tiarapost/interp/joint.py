@@ -12,6 +12,7 @@ exactly the block-by-block result); only the extraction of each block's fields i
 """
 from __future__ import annotations
 
+import threading
 from itertools import islice
 from typing import Iterable, Iterator
 
@@ -63,11 +64,24 @@ class JointInterpolator:
         self.chunk_samples = int(chunk_samples)
         self.thesis_short_moves = bool(thesis_short_moves)
         self.summary: InterpSummary | None = None
+        #: chunk buffers the timelines of this interpolator reuse once released, by one run at
+        #: a time (a run that finds another one going has its own)
+        self._spare: list[np.ndarray] = []
+        self._spare_lock = threading.Lock()
 
     # ------------------------------------------------------------------ public
     def generate(self, blocks: Iterable[Block]) -> Iterator[SampleChunk]:
         """Yield the program's samples in chunks; sets :attr:`summary` when exhausted."""
         self.summary = None
+        if not self._spare_lock.acquire(blocking=False):
+            yield from self._generate(blocks, [])
+            return
+        try:
+            yield from self._generate(blocks, self._spare)
+        finally:
+            self._spare_lock.release()
+
+    def _generate(self, blocks: Iterable[Block], spare: list) -> Iterator[SampleChunk]:
         lim = self.limits
         rec = _Recorder()
         tl = None
@@ -81,7 +95,7 @@ class JointInterpolator:
                 batch = _Batch.concat(held, batch)
             if tl is None:
                 tl = Timeline(lim.sample_period_s, self.chunk_samples, batch.G0[0],
-                              batch.n_unit0[0])
+                              batch.n_unit0[0], spare)
                 p = batch.lam_start[0].copy()
             # a block blends into the next if it may and the next one is a motion block
             n_plan = len(batch) - 1
@@ -94,7 +108,7 @@ class JointInterpolator:
             t, p, v = self._plan(held, t, p, v, tl, rec, peaks)
         elif rec.first_null is not None:        # only null blocks: one sample at rest
             G0, n0, p, last = rec.first_null
-            tl = Timeline(lim.sample_period_s, self.chunk_samples, G0, n0)
+            tl = Timeline(lim.sample_period_s, self.chunk_samples, G0, n0, spare)
         if tl is None:
             self.summary = rec.summary(self.mode, 0, 0.0, peaks, 0.0, lim)
             return

@@ -51,7 +51,8 @@ _FREE_REFS = 3
 class Timeline:
     """Buffer of planned motion, emitted as :class:`SampleChunk` of ≤ ``chunk_samples``."""
 
-    def __init__(self, period_s: float, chunk_samples: int, G0: np.ndarray, n0: np.ndarray):
+    def __init__(self, period_s: float, chunk_samples: int, G0: np.ndarray, n0: np.ndarray,
+                 spare: list | None = None):
         self.period_s = float(period_s)
         self.chunk_samples = int(chunk_samples)
         self._pose_end = np.concatenate([np.asarray(G0, float), np.asarray(n0, float)])
@@ -69,7 +70,8 @@ class Timeline:
         self._tail_c = np.zeros((0, 4, 6))
         self._tail_reo = np.zeros(0, bool)
         self._k_next = 0
-        self._spare: list[np.ndarray] = []
+        #: chunk buffers to reuse (``spare``: shared with the caller's later timelines)
+        self._spare: list[np.ndarray] = [] if spare is None else spare
         self._t_committed = 0.0
         #: when the last pose tail ends: a blended block's pose decelerates over its own
         #: ``t_a`` after its interval, which can outlast a short next block and the motion
@@ -244,7 +246,7 @@ class Timeline:
                 return b
         buf = np.empty((n, _COLS))
         if n == self.chunk_samples:
-            self._spare = [buf] + self._spare[:SPARE_BUFFERS - 1]
+            self._spare[:] = [buf] + self._spare[:SPARE_BUFFERS - 1]
         return buf
 
     def _emit(self, n: int) -> SampleChunk:

@@ -99,6 +99,12 @@ def test_dac_write_codes_to_volts():
         [0, lsb, -lsb, 4095 * lsb, -4095 * lsb, 100 * lsb])
 
 
+def test_dac_codes_out_of_range_or_not_integers_are_clamped_and_converted():
+    card, drv = opened()
+    drv.write_dacs([5000, -5000, 1.6, -3.9, 4096, -4096])
+    assert card.dac[:6] == [0, 0x1FFF, 0x1000 - 1, 0x1000 + 3, 0, 0x1FFF]
+
+
 def test_open_inputs_read_high_which_reads_as_faults_not_limits():
     card, drv = opened()
     _, word = drv.read()

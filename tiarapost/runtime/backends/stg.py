@@ -82,6 +82,8 @@ OUTW, INSW, INB, INW = "outw", "insw", "inb", "inw"
 WRAP, HALF = 0xFFFFFF, 0x800000
 BASES = tuple(0x200 + 0x20 * i for i in range(15, -1, -1))
 DAC_ZERO = 0x1000
+#: DAC code → register word (``0x1000 − code``) for every code the 13-bit register holds
+_DAC_WORD = {DAC_ZERO - r: r for r in range(DAC_MAX_REG + 1)}
 N_AXES = 6
 
 
@@ -282,16 +284,12 @@ class StgBackend:
     def write_dacs(self, codes) -> None:
         """Six DAC words, ``0x1000 − code`` clamped to the register's 13 bits, in one block.
 
-        The servo core's codes are integers within ±4095, so the words are in range; one OR
-        of the six checks that (a negative or too large word sets a bit above the 13), and
-        anything else — floats, out of range, not six — takes the converting path."""
-        words = [DAC_ZERO - c for c in codes]
+        The words come from a table of every code the register holds (one look-up each, and
+        the same int objects every cycle); anything else — a code out of range, not an
+        integer — takes the converting, clamping path."""
         try:
-            r0, r1, r2, r3, r4, r5 = words
-            ok = not (r0 | r1 | r2 | r3 | r4 | r5) & ~DAC_MAX_REG
-        except (TypeError, ValueError):
-            ok = False
-        if not ok:
+            words = [_DAC_WORD[c] for c in codes]
+        except (KeyError, TypeError):
             words = [r if 0 <= (r := DAC_ZERO - int(c)) <= DAC_MAX_REG
                      else (0 if r < 0 else DAC_MAX_REG) for c in codes]
         self._outw_block(self._dac_base, words)

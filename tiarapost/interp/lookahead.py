@@ -45,8 +45,10 @@ BETA_3 = 0.3     # Q3 σ̇³ ≤ β3 J
 #: peaks stay near 0.4 of the limits; what the sample check still finds is slowed by zones
 CAP_GAIN = 1.3
 #: node spacing of the velocity profile, mm of path parameter; grid nodes closer than
-#: NODE_EPS_MM to a stop are dropped
-NODE_MM = 1.0
+#: NODE_EPS_MM to a stop are dropped (1 → 0.5 mm: the speed bound of the path-acceleration term
+#: follows the profile more closely; 3D_Chips 106.29 → 103.57 s, 0.25 mm 102.33 s; the other
+#: CAM programs ≤ 0.1 % faster, the examples unchanged, CPU within noise)
+NODE_MM = 0.5
 NODE_EPS_MM = 1e-6
 #: extra nodes this far (mm of σ) before and after each exact stop: the cells near a stop are
 #: short, so their speed bound (and with it the path acceleration) follows the speed there

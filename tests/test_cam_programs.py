@@ -72,7 +72,7 @@ def test_linuxcnc_translation(tmp_path):
 @pytest.mark.slow
 def test_linuxcnc_3d_chips_against_bound(tmp_path):
     """LinuxCNC's 3D_Chips.ngc (when installed): within P everywhere, the stream within the
-    peaks, program time <= 1.30 x the toppra lower bound (106.3 s against 82.6 s at issue 12's
+    peaks, program time <= 1.30 x the toppra lower bound (103.6 s against 82.6 s at issue 12's
     close; 128.2 s before the vertex relocation and the speed-aware path acceleration)."""
     from tiarapost.gcode import load_program
     from tiarapost.interp.bound import lower_bound_s

@@ -43,7 +43,7 @@ def test_try_realtime_reports_and_never_raises():
             "rt.release_realtime(g); print(json.dumps([g, os.sched_getscheduler(0)]))")
     got, policy = json.loads(subprocess.run([sys.executable, "-c", code], capture_output=True,
                                             text=True, timeout=60, check=True).stdout)
-    assert set(got) == {"sched_fifo", "mlockall"} and all(isinstance(v, bool) for v in got.values())
+    assert set(got) == {"sched_fifo", "mlockall", "gc_held"} and all(isinstance(v, bool) for v in got.values())
     import os
     assert policy == os.SCHED_OTHER                      # released again
 
@@ -55,14 +55,15 @@ def test_play_realtime_runs_on_the_wall_clock(capsys, tmp_path, make_chunks, mac
 
     # never make the test process itself SCHED_FIFO (it would compete with the whole machine)
     import tiarapost.runtime.rt as rtmod
-    monkeypatch.setattr(rtmod, "try_realtime", lambda: {"sched_fifo": False, "mlockall": False})
+    monkeypatch.setattr(rtmod, "try_realtime", lambda: {"sched_fifo": False, "mlockall": False,
+                                                         "gc_held": False})
 
     path = tmp_path / "s.mcap"
     meta = stream_meta(machine_cfg)
     stream.write_stream(path, make_chunks(0.05), meta)
     rc = main(["play", str(path), "--realtime", "--json"])
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc["realtime"]) == {"sched_fifo", "mlockall"}
+    assert set(doc["realtime"]) == {"sched_fifo", "mlockall", "gc_held"}
     # a shared test machine may preempt us for milliseconds: then the budget stops it safely
     assert doc["stopped_by"] in (None, "deadline") and rc in (0, 1)
 

@@ -51,3 +51,18 @@ def test_children_of_a_realtime_process_start_ordinary():
     finally:
         rt.release_realtime(got)
     assert os.sched_getscheduler(0) == os.SCHED_OTHER
+
+
+def test_the_collector_is_held_during_realtime_and_given_back():
+    """A full collection in the servo loop is milliseconds of jitter: try_realtime freezes and
+    disables it, release_realtime gives it back (also when SCHED_FIFO was not permitted)."""
+    import gc
+
+    assert gc.isenabled()
+    got = rt.try_realtime()
+    try:
+        assert got["gc_held"] and not gc.isenabled() and gc.get_freeze_count() > 0
+    finally:
+        rt.release_realtime(got)
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER

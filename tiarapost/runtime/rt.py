@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import gc
 import os
 import time
 
@@ -20,14 +21,20 @@ MCL_CURRENT, MCL_FUTURE = 1, 2
 
 
 def try_realtime() -> dict:
-    """Try SCHED_FIFO and mlockall; silently fall back. Returns what was obtained.
+    """Try SCHED_FIFO and mlockall, and hold the garbage collector; silently fall back.
+    Returns what was obtained.
+
+    The collector is a jitter source in the servo loop (a full collection walks every object
+    the process holds: milliseconds): everything alive now is frozen out of its reach
+    (``gc.freeze``) and automatic collection is off until the release (``gc_held``). The
+    loop allocates no reference cycles, so nothing accumulates meanwhile.
 
     Undo with :func:`release_realtime` when the motion is over, however it ends: a process
     left at SCHED_FIFO that then runs busy work (a test suite, a Dask worker) holds its core
     against every ordinary process. Processes it starts begin at SCHED_OTHER
     (``SCHED_RESET_ON_FORK``).
     """
-    got = {"sched_fifo": False, "mlockall": False}
+    got = {"sched_fifo": False, "mlockall": False, "gc_held": False}
     try:   # children start as SCHED_OTHER: a FIFO child (HAL, Dask, a shell) could starve us
         os.sched_setscheduler(0, os.SCHED_FIFO | getattr(os, "SCHED_RESET_ON_FORK", 0),
                               os.sched_param(FIFO_PRIORITY))
@@ -39,11 +46,20 @@ def try_realtime() -> dict:
         got["mlockall"] = libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0
     except (OSError, AttributeError):
         pass
+    if gc.isenabled():                 # held by us only if it was running (nested callers)
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        got["gc_held"] = True
     return got
 
 
 def release_realtime(got: dict) -> None:
-    """Return to SCHED_OTHER and unlock memory after :func:`try_realtime`."""
+    """Return to SCHED_OTHER, unlock memory and run the collector again after
+    :func:`try_realtime`."""
+    if got.get("gc_held"):
+        gc.unfreeze()
+        gc.enable()
     if got.get("sched_fifo"):
         try:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))

@@ -208,19 +208,36 @@ def blend_loop(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_mm: np.ndar
     gain = tm * np.abs(c2).max(axis=0)
     vp = v_prev_mm_s
 
+    t_s_peak = a / j
+
     def times_for(v, vp, tm):
         dv = np.maximum(np.abs(v - vp), np.abs(v)).max(axis=0)       # eq 5.17's numerator
-        return scurve_times(dv, tm, j, a, short_moves)
+        if short_moves:
+            return scurve_times(dv, tm, j, a, True)
+        # acceleration_times (dv ≥ 0), t_c at the exit: the same operations, fewer calls
+        t_s = np.sqrt(dv / j)
+        over = t_s > t_s_peak
+        if not over.any():
+            return t_s, np.zeros_like(t_s), None
+        return (np.where(over, t_s_peak, t_s),
+                np.where(over, dv / (j * t_s_peak) - t_s_peak, 0.0), None)
 
     ts, tl, tc = times_for(p_move_mm / tm, vp, tm)                   # step 1 (eq 5.9, 5.17–5.21)
+    t_a = 2.0 * ts + tl
     idx = np.arange(n)
     for it in range(1, BLEND_MAX_ITER + 1):
-        t_a = 2.0 * ts + tl
         v = c1 - c2 * t_a                                             # step 2, eq 5.27
         ts, tl, tc = times_for(v, vp, tm)                             # step 3
-        err = gain * np.abs(t_a - (2.0 * ts + tl))                    # step 4, eq 5.28
+        t_a_new = 2.0 * ts + tl
+        err = gain * np.abs(t_a - t_a_new)                            # step 4, eq 5.28
+        t_a = t_a_new
+        go = (err >= blu_mm) & (err <= BLEND_DIVERGED_MM)   # not done, not diverged (inf, NaN)
+        if it < BLEND_MAX_ITER and go.all():
+            continue
+        if tc is None:
+            tc = tm - 2.0 * ts - tl                                   # eq 5.21
         done = err < blu_mm
-        stop = done | ~(err <= BLEND_DIVERGED_MM)                     # or diverged (inf, NaN)
+        stop = ~go
         if it == BLEND_MAX_ITER:
             stop[:] = True
         if not stop.any():
@@ -236,7 +253,7 @@ def blend_loop(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_mm: np.ndar
         keep = ~stop
         idx, c1, c2, gain, vp, tm = idx[keep], c1[:, keep], c2[:, keep], gain[keep], \
             vp[:, keep], tm[keep]
-        ts, tl, tc = ts[keep], tl[keep], tc[keep]
+        ts, tl, t_a = ts[keep], tl[keep], t_a[keep]
     return BlendResult(out_v, out_t[0], out_t[1], out_t[2], out_it, out_err, ok)
 
 

@@ -258,7 +258,10 @@ class Timeline:
             # one phase holds the whole chunk (a long move): what eval_phases does for it, and
             # the same bits, without its bookkeeping
             d = taylor_shift(np.array([k0 * T - self._t0[0]]), self._c[:1], T)[0]
-            (np.dot if n < DOT_MAX_ROWS else np.matmul)(basis_rows(n), d, buf)
+            basis = basis_rows(n)
+            if not d[2:].any():         # a constant-velocity phase: the linear terms suffice
+                basis, d = basis[:, :2], d[:2]
+            (np.dot if n < DOT_MAX_ROWS else np.matmul)(basis, d, buf)
             labels = np.empty((2, n), np.int32)
             labels[0], labels[1] = self._labels[0, 0], self._labels[1, 0]
             renorm = np.ones(n, bool) if self._reo[0] else None

@@ -160,3 +160,15 @@ def test_unconverged_samples_are_counted_not_fatal():
 def test_no_blocks_or_samples():
     rep = path_deviation(machine(), [], [])
     assert rep.max_mm == 0.0 and rep.at_sample == -1 and rep.samples == 0
+
+
+#: bytes a block the deviation meter may hold (issue 14: it lives for the whole compile)
+METER_BYTES_PER_BLOCK = 88
+
+
+def test_meter_memory_per_block_is_bounded():
+    pts = np.c_[np.arange(2001.0) * 0.1 - 100.0, np.zeros(2001), np.full(2001, 2064.0)]
+    meter = DeviationMeter(machine(), polyline(pts, 100.0))
+    held = sum(v.nbytes for v in vars(meter).values() if isinstance(v, np.ndarray))
+    assert held <= METER_BYTES_PER_BLOCK * meter.B
+    assert meter.order is None                          # block indices increase: no permutation

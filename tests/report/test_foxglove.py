@@ -107,3 +107,50 @@ def test_foxglove_libraries_accept_the_messages(machine, tmp_path):
     assert doc["errors"] == [] and doc["checked"] == count == doc["messages"]
     _mcap_of(machine, path, corrupt=True)
     assert any("frame_locked" in e for e in validate_with_foxglove(path)["errors"])
+
+
+def test_fixed_width_messages_read_as_the_percent_ones():
+    """The fixed-width fill (all numbers of a batch at once) reads back as the same JSON as
+    the % templates, for numbers of every size and sign; too wide or not finite: None."""
+    template, tf_len, tf_pc, sc_pc = fx.fixed_template()
+    rng = np.random.default_rng(7)
+    K = 400
+    width = template.scale.size
+    v = rng.normal(0, 100, (K, width)) * rng.choice([1e-5, 1e-3, 1.0, 1e3], (K, width))
+    v[:, [0, 1, 9, 10]] = np.c_[rng.integers(0, 10**9, (K, 1)), rng.integers(0, 10**9, (K, 1)),
+                                rng.integers(0, 10**9, (K, 1)), rng.integers(0, 10**9, (K, 1))]
+    v[:, 5:9] = rng.uniform(-1, 1, (K, 4))
+    v[0, 2:5] = [-0.0004, -0.0006, 999999.9994]
+    v[1, 2:5] = [-999999.9994, 0.0, -1.0]
+    out = template.fill(v)
+    assert out.shape == (K, template.size)
+    for row, r in zip(out, v.tolist()):
+        ints = [int(x) for x in r[:2]] + r[2:9] + [int(x) for x in r[9:11]] + r[11:]
+        assert json.loads(row[:tf_len].tobytes()) == json.loads(tf_pc % tuple(ints[:9]))
+        assert json.loads(row[tf_len:].tobytes()) == json.loads(sc_pc % tuple(ints[9:]))
+    for bad in (1e6, np.nan, np.inf):
+        w = v.copy()
+        w[3, 12] = bad
+        assert template.fill(w) is None
+
+
+def test_too_wide_numbers_fall_back_to_percent(machine):
+    G, n = _poses(3)
+    slides = inverse(machine, G, n).slides
+    slides[1, 2] = 2e6                      # a slot holds |x| < 1e6 mm
+    msgs = fx.moving_messages(machine, np.arange(3) * 50_000_000, slides, G, n)
+    docs = [json.loads(d) for t, _, d in msgs if t == fx.SCENE_TOPIC]
+    assert len(docs) == 3
+    assert docs[1]["entities"][0]["cubes"][2]["pose"]["position"]["x"] != 0
+
+
+def test_commanded_quaternions_in_closed_form():
+    from tiarapost.kinematics import platform_rotation
+
+    rng = np.random.default_rng(5)
+    z = rng.normal(size=(300, 3))
+    z[:, 2] = np.abs(z[:, 2]) + 0.05
+    q = fx._commanded_quaternions(z)
+    ref = fx.quaternions(platform_rotation(z))
+    sign = np.sign(np.sum(q * ref, axis=1))[:, None]
+    assert np.abs(q - sign * ref).max() < 1e-12

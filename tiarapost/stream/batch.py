@@ -7,6 +7,21 @@ from ..errors import UsageError
 from ..samples import SampleChunk
 
 
+def _side_by_side(fields: list[np.ndarray]) -> np.ndarray | None:
+    """The (n, 24) view of four (n, 6) float64 arrays that are adjacent columns of one row
+    buffer (the interpolators' chunks), or ``None``: copying it is one pass of 24-wide rows
+    instead of four of 6."""
+    a = fields[0]
+    if any(f.dtype != np.float64 or f.strides != a.strides or f.shape != a.shape
+           for f in fields) or a.strides[1] != 8:
+        return None
+    ptr = [f.__array_interface__["data"][0] for f in fields]
+    if any(ptr[i + 1] - ptr[i] != 48 for i in range(3)) or a.strides[0] < 24 * 8:
+        return None
+    return np.lib.stride_tricks.as_strided(a, shape=(a.shape[0], 24), strides=a.strides,
+                                           writeable=False)
+
+
 class Batcher:
     """Re-cuts the incoming SampleChunks into CHUNK_SAMPLES pieces, keeping one sample of
     look-ahead (so a block end on the last sample of a piece is known)."""
@@ -66,8 +81,12 @@ class Batcher:
             if use <= 0:
                 rest.append(p)
                 continue
-            for i, f in enumerate(self._motion):
-                X[r:r + use, 6 * i:6 * i + 6] = p[f][:use]
+            side = _side_by_side([p[f] for f in self._motion])
+            if side is not None:           # the interpolator's row buffer: one copy
+                X[r:r + use] = side[:use]
+            else:
+                for i, f in enumerate(self._motion):
+                    X[r:r + use, 6 * i:6 * i + 6] = p[f][:use]
             for k in self._rest:
                 cols[k].append(p[k][:use])
             if use < m:

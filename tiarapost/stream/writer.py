@@ -179,7 +179,9 @@ class _StreamWriter:
         i = self._ring_at
         self._ring_at = (i + 1) % _RING
         if self._ring[i] is None:
-            self._ring[i] = [_setpoint_template(self._ring_n), None]
+            first = next((r[0] for r in self._ring if r is not None), None)
+            self._ring[i] = [_setpoint_template(self._ring_n) if first is None
+                             else first.copy(), None]
         slot = self._ring[i]
         if slot[1] is not None:
             slot[1].result()

@@ -138,6 +138,10 @@ class BlockTable(Sequence):
             return np.asarray(self._values[name], dtype=object)[self._cols[name]]
         return self._numeric(name, 0, self._n)
 
+    def codes(self, name: str) -> tuple[np.ndarray, list]:
+        """A string field as (codes (N,), the values they index): no object per block."""
+        return self._cols[name], self._values[name]
+
     def length_mm(self) -> np.ndarray:
         """Every block's tool-tip length (mm), as :attr:`Block.length_mm`."""
         d = self._cols["end.G"] - self._numeric("start.G", 0, self._n)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import kinematics as kin
-from ..blocktable import columns
+from ..blocktable import BlockTable, columns
 from .blocks import DETAILS, VIOLATION, BlockReports
 from .metrics import PAIRS
 from .report import KINDS, Report, Trace, Worst
@@ -89,11 +89,13 @@ class Collector:
     def __init__(self, blocks, trace_max: int):
         B = len(blocks)
         self.blocks = blocks
-        line, kind = columns(blocks, "line", "kind")
-        self.line = line.astype(np.int64)
-        names: dict[str, int] = {}
-        self.kind = np.fromiter((names.setdefault(k, len(names)) for k in kind), np.uint8, B)
-        self.kind_names = tuple(names)
+        self.line = columns(blocks, "line")[0].astype(np.int64)
+        if isinstance(blocks, BlockTable):          # its codes: no string per block
+            codes, names = blocks.codes("kind")
+        else:
+            names, codes = np.unique(columns(blocks, "kind")[0].astype(str), return_inverse=True)
+        self.kind = np.asarray(codes).astype(np.uint8)
+        self.kind_names = tuple(str(k) for k in names)
         self.margins = np.full((5, B), np.nan)
         self.samples_per = np.zeros(B, np.int64)
         self.bound = np.zeros(B)

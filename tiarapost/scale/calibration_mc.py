@@ -67,9 +67,15 @@ class _Chunk:
 
 def run_chunk(chunk: _Chunk) -> np.ndarray:
     """(trials, len(FIGURES) + 54): each trial's figures, then its parameter errors."""
+    from threadpoolctl import threadpool_limits
+
     out = np.full((chunk.trials, len(FIGURES) + 54), np.nan)
-    for k in range(chunk.trials):
-        out[k] = _trial(chunk, chunk.first + k)
+    # the identification's least squares go through BLAS, which on several threads sums in
+    # another order (results differ by ~1e-9 relative): one thread, as Dask's workers run it,
+    # so a trial gives the same bits in this process and on any worker
+    with threadpool_limits(limits=1, user_api="blas"):
+        for k in range(chunk.trials):
+            out[k] = _trial(chunk, chunk.first + k)
     return out
 
 

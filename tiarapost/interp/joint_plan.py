@@ -13,6 +13,11 @@ soon as its state equals, bit for bit, the state stored at the same block (every
 then unchanged). When no start differs, every block was planned from exactly the state the
 previous block leaves: the result is the block-by-block plan, bit for bit (tested against it).
 Each pass makes at least one more lane exact, so the passes end; usually after two.
+
+A batch of at most :data:`SCALAR_MAX_BLOCKS` blocks (a single move, a program's last block,
+short programs) skips the lanes: :func:`_plan_scalar` plans it block by block on Python
+floats with the same operations in the same order — the same bits, without the lanes' fixed
+cost of ≈ 250 numpy calls a step.
 """
 from __future__ import annotations
 

@@ -15,6 +15,8 @@ its own row, eqs 5.3–5.5); samples are evaluated by :func:`~tiarapost.interp.p
 (one matrix product per long phase, one per group of short ones), a chunk at a time over the
 phases it overlaps. Every sample earlier than the end of the last planned block is final;
 :meth:`Timeline.chunks` emits them ``chunk_samples`` at a time and forgets the phases behind them.
+A chunk's buffer is reused for a later chunk once the consumer has released every view of it
+(:data:`SPARE_BUFFERS`), so a stream of released chunks does not map and fault in 1 MB each.
 """
 from __future__ import annotations
 

@@ -32,12 +32,14 @@ from .scurve import (LIMIT_REL_TOL, accel_times_scalar, acceleration_times, blen
                      blend_loop_scalar, min_move_time, min_move_time_scalar)
 
 #: consecutive blocks per lane (at least), and lanes planned together (at most): a step costs
-#: about the same for 1 or 256 lanes (numpy's per-call cost dominates)
-LANE_BLOCKS = 32
-LANES = 256
-#: blocks a lane's first pass starts early from a guessed state: long enough for the guess to
-#: have faded (to the last bit, usually) when the lane's own blocks begin
-WARMUP_BLOCKS = 32
+#: about the same for 1 or 512 lanes (numpy's per-call cost dominates)
+LANE_BLOCKS = 16
+LANES = 512
+#: blocks a lane's first pass starts early from a guessed state: the guess has mostly faded
+#: when the lane's own blocks begin, and the re-planning pass takes the rest to the last bit
+#: (16, 512, 16 against 32, 256, 32: 258 steps instead of 346 on a 40k-block raster, 125
+#: instead of 147 at 10k, plan CPU 0.26 against 0.27-0.37 s at 40k)
+WARMUP_BLOCKS = 16
 #: t_m grows by this factor (≥) each time a blended block breaks t_a ≤ t_m (short move)
 STRETCH_FACTOR = 1.001
 #: t_m grows by this factor when the §5.4 loop diverges (t_m far below t_a)

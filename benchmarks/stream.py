@@ -7,6 +7,13 @@ numpy, zstd) with the per-message path of ``mcap.Writer.add_message`` for the sa
 and file sizes.
 
     /work/venv/bin/python benchmarks/stream.py [--samples N] [--skip-json] [--repeat R]
+
+``--writer-cpu BLOCKS`` instead measures the writer's CPU per sample on real compiler output:
+the issue-14 raster of BLOCKS G1 blocks (benchmarks/interp_joint.py's ``write_raster``)
+interpolated in joint and cartesian mode (kept in memory, not timed), then ``write_stream``
+with the 3-D scene, as ``compile`` calls it: CPU of the main thread (``time.thread_time``),
+of the whole process (``time.process_time``: main + compression thread), best of R. For an
+A/B against another tree run it twice, alternating, with ``PYTHONPATH=<that tree>``.
 """
 from __future__ import annotations
 
@@ -99,12 +106,62 @@ def best(fn, repeat: int) -> float:
     return min(times)
 
 
+def raster_chunks(n_blocks: int, mode: str, work: str):
+    """(machine, SampleChunks) of the issue-14 raster compiled's interpolator in ``mode``."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from interp_joint import write_raster
+
+    from tiarapost.compiler import CompileOptions, make_interpolator
+    from tiarapost.gcode.program import load_program
+    from tiarapost.machine import load_machine
+
+    path = os.path.join(work, f"raster_{n_blocks}.ngc")
+    write_raster(path, n_blocks)
+    machine = load_machine()
+    interp = make_interpolator(machine, CompileOptions(interpolation=mode))
+    return machine, list(interp.generate(load_program(path).blocks))
+
+
+def writer_cpu(n_blocks: int, repeat: int) -> None:
+    """The writer's CPU per sample (main thread, whole process) on the raster, both modes."""
+    d = tempfile.mkdtemp(prefix="tiarapost-bench-")
+    print(f"writer CPU per sample, raster of {n_blocks} blocks, scene on, best of {repeat}, "
+          f"load average {os.getloadavg()[0]:.1f}")
+    for mode in ("joint", "cartesian"):
+        machine, chunks = raster_chunks(n_blocks, mode, d)
+        n = sum(len(c) for c in chunks)
+        meta = StreamMeta(T_S, 4e5, 1e4, 600.0, mode, "bench", "bench", "raster.ngc", {},
+                          position_range_mm=tuple((0.0, float(s)) for s in machine.stroke))
+        out = os.path.join(d, f"{mode}.mcap")
+        best = None
+        for _ in range(repeat):
+            p0, t0 = time.process_time(), time.thread_time()
+            write_stream(out, iter(chunks), meta, b"bench", scene_machine=machine)
+            row = (time.process_time() - p0, time.thread_time() - t0)
+            best = row if best is None or row[0] < best[0] else best
+        total, main_ = (x / n * 1e6 for x in best)
+        print(f"  {mode:9s} {n} samples: total {total:.3f} us/sample CPU, main thread "
+              f"{main_:.3f}, compression thread {total - main_:.3f}; "
+              f"{os.path.getsize(out) / n:.2f} B/sample")
+        os.unlink(out)
+        del chunks
+    print(f"  load average after: {os.getloadavg()[0]:.1f}")
+    for f in os.listdir(d):
+        os.unlink(os.path.join(d, f))
+    os.rmdir(d)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=500_000)
     ap.add_argument("--repeat", type=int, default=3, help="best of R for the fast paths")
     ap.add_argument("--skip-json", action="store_true")
+    ap.add_argument("--writer-cpu", type=int, metavar="BLOCKS",
+                    help="measure the writer's CPU per sample on a raster of BLOCKS blocks")
     args = ap.parse_args(argv)
+    if args.writer_cpu:
+        writer_cpu(args.writer_cpu, args.repeat)
+        return 0
     n = args.samples
     chunks = make_samples(n)
     d = tempfile.mkdtemp(prefix="tiarapost-bench-")

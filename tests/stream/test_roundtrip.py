@@ -302,3 +302,29 @@ def test_hand_packed_chunk_records_are_the_library_s():
                             message_index_length=5, compression=comp, compressed_size=6,
                             uncompressed_size=7)
             assert W._chunk_index_record(ci) == W._record(ci)
+
+
+def test_chunks_of_one_row_buffer_write_the_same_file(tmp_path):
+    """SampleChunks whose fields are columns of one (n, 30) row buffer (as the interpolators
+    yield them: the writer copies the 24 motion values in one pass) write the same bytes as
+    chunks of separate arrays; with a scene too."""
+    from tiarapost.machine import load_machine
+
+    fields = ("position", "velocity", "acceleration", "jerk", "G", "n")
+    rows = []
+    for c in sample_chunks(9000, chunk=4096):
+        buf = np.empty((len(c), 30))
+        col = 0
+        views = {}
+        for f in fields:
+            w = getattr(c, f).shape[1]
+            buf[:, col:col + w] = getattr(c, f)
+            views[f] = buf[:, col:col + w]
+            col += w
+        rows.append(SampleChunk(c.k0, block=c.block, line=c.line, **views))
+    m = load_machine()
+    a, b = tmp_path / "a.mcap", tmp_path / "b.mcap"
+    write_stream(a, sample_chunks(9000, chunk=4096), make_meta(), scene_machine=m)
+    write_stream(b, rows, make_meta(), scene_machine=m)
+    assert a.read_bytes() == b.read_bytes()
+    assert verify_stream(b).ok

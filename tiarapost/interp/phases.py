@@ -105,6 +105,7 @@ def basis_rows(r: int) -> np.ndarray:
 #: Taylor shift of a cubic to ``τ = τ_0 + k T``: ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, as
 #: ``S[j, k] = _SHIFT_BINOM[j, k] τ_0^_SHIFT_EXP[j, k] T^j`` (upper triangular)
 _SHIFT_EXP = np.maximum(np.arange(4)[None, :] - np.arange(4)[:, None], 0)
+_POWERS = np.arange(4)
 _SHIFT_BINOM = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 3.0],
                          [0.0, 0.0, 0.0, 1.0]])
 
@@ -174,17 +175,18 @@ def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: n
 
 def taylor_shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.ndarray:
     """Coefficients ``(M, 4, C)`` in the sample index ``k`` of cubics in ``τ = origin + k T``."""
-    shift = origin[:, None, None] ** _SHIFT_EXP
+    shift = (origin[:, None] ** _POWERS)[:, _SHIFT_EXP]       # τ_0^e: 4 powers a phase, not 16
     shift *= _shift_scale(period)
     return shift @ coeffs
 
 
-def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
+def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out_t: np.ndarray,
                      origin: np.ndarray, period: float) -> None:
     """:func:`eval_phases` with uniform sampling, for few columns and phase ranges that do not
     overlap: every row's cubic gathered and evaluated by Horner's rule in ``k``, a dozen numpy
     calls in all instead of a product per phase (which costs more than the arithmetic for a
-    ``(25, 4) @ (4, 6)``; the pose tails)."""
+    ``(25, 4) @ (4, 6)``; the pose tails). ``out_t`` is the output transposed, ``(C, N)``:
+    ``out_t[:, starts[k]:ends[k]] = …``."""
     rows = np.subtract(ends, starts)
     live = rows > 0
     if not live.all():
@@ -202,7 +204,7 @@ def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, o
     val += dt[1]
     val *= k
     val += dt[0]
-    out[np.repeat(starts, rows) + within] = val.T
+    out_t[:, np.repeat(starts, rows) + within] = val
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:

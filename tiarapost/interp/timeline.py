@@ -286,18 +286,20 @@ class Timeline:
             if on.any():
                 ts, te = ts[on], te[on]
                 # into a buffer of their own, each where no earlier one is, then the overlaps
-                tails = np.zeros((n, 6))
+                tails_t = np.zeros((6, n))     # transposed: the sums run along the rows
+                tails = tails_t.T
                 over = np.zeros(len(ts), bool)
                 over[1:] = ts[1:] < np.maximum.accumulate(te)[:-1]
                 origin, c = (k0 + ts) * T - self._tail_t0[on], self._tail_c[on]
                 alone = ~over
                 if alone.all():
-                    eval_phases_rows(ts, te, c, tails, origin, T)
+                    eval_phases_rows(ts, te, c, tails_t, origin, T)
                 else:
-                    eval_phases_rows(ts[alone], te[alone], c[alone], tails, origin[alone], T)
+                    eval_phases_rows(ts[alone], te[alone], c[alone], tails_t, origin[alone], T)
                     eval_phases(ts[over], te[over], c[over], tails, origin[over], period=T,
                                 accumulate=True)
-                buf[:, _G:] += tails
+                pose_t = buf[:, _G:].T
+                pose_t += tails_t
                 tr = self._tail_reo[on]
                 for a, b in zip(ts[tr].tolist(), te[tr].tolist()):
                     if renorm is None:

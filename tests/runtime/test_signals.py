@@ -153,6 +153,9 @@ def test_signal_on_the_card_emulator_leaves_it_safe(capsys, monkeypatch, restore
         if calls[0] == 19000:    # homing done (~17900 cycles at 40 mm/s): approaching
             signal.raise_signal(signal.SIGTERM)
     monkeypatch.setattr(CardEmulator, "advance", advance)
+    real_init = CardEmulator.__init__           # the CLI's emulator keeps no write record
+    monkeypatch.setattr(CardEmulator, "__init__",
+                        lambda self, *a, **k: real_init(self, *a, **{**k, "record": True}))
     rc = main(["play", str(path), "--backend", "stg", "--stg-port", "emulate", "--start",
                "3", "4", "5", "3.5", "2.5", "4.5", "--home-speed", "40", "--approach",
                "--approach-speed", "40", "--json"])

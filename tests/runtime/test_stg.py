@@ -300,3 +300,20 @@ def test_dev_port_block_operations_are_its_word_operations(tmp_path):
     assert pa.inw(0x20) == 0x0303
     pa.close()
     pb.close()
+
+
+def test_an_emulator_without_record_behaves_the_same_and_keeps_nothing():
+    """``record=False`` (the CLI's ``--stg-port emulate``) changes nothing but the record:
+    same reads, latches and DACs, and ``writes`` stays empty however long it runs."""
+    cards = [CardEmulator(BASE), CardEmulator(BASE, record=False)]
+    drvs = [StgBackend(port=c) for c in cards]
+    for d in drvs:
+        d.open()
+    for k in range(40):
+        for c in cards:
+            c.position = [1000 * k - 37 * ch * k ** 2 for ch in range(8)]
+        assert drvs[0].read() == drvs[1].read()
+        for d in drvs:
+            d.write_dacs([k * 50 - 1000 + ch for ch in range(6)])
+        assert cards[0].dac == cards[1].dac and cards[0]._latched == cards[1]._latched
+    assert cards[0].writes and cards[1].writes == []

@@ -136,7 +136,7 @@ def make(args, machine, start_mm, faults, homed=True):
         from ..runtime.backends.sim import SimBackend
 
         axes = SimBackend(servo=machine.servo, initial_mm=start_mm, homed=False)
-        port = CardEmulator(EMULATED_BASE, machine=axes)
+        port = CardEmulator(EMULATED_BASE, machine=axes, record=False)   # nobody reads it
     elif args.backend == "stg":
         from ..runtime.backends.stg import DevPort
 

@@ -43,6 +43,8 @@ changes them, not on every read.
 """
 from __future__ import annotations
 
+from collections import deque
+
 from .stg import (ABC_DIR, BRDTST, CMD_LATCH, CMD_QUAD_X4, CNT_C, CNT_D, CNTRL0, D_DIR, DAC_0,
                   DAC_ZERO, IDL, IDLEN, INB, INSW, INW, LATCH_PAIR, N_AXES, OUTW, PORT_A,
                   PORT_B, PORT_C, PORT_D, run_plan)
@@ -56,9 +58,10 @@ _N_DAC = 8
 
 
 class CardEmulator:
-    """Port-I/O object emulating one STG-II at ``base`` (with ``machine`` behind it, or none)."""
+    """Port-I/O object emulating one STG-II at ``base`` (with ``machine`` behind it, or none);
+    ``record=False`` keeps no write record (≈ 136 B a cycle: 230 MB over 500 s of play)."""
 
-    def __init__(self, base: int = 0x300, machine=None):
+    def __init__(self, base: int = 0x300, machine=None, record: bool = True):
         self.base = base
         self.latch = {"A": 0, "B": 0, "C": 0, "D": 0}
         self.is_input = {"A": 0xFF, "B": 0xFF, "C": 0xFF, "D": 0xFF}   # power-on: all inputs
@@ -76,7 +79,9 @@ class CardEmulator:
         self.index_enable = 0
         self.index_latch = 0
         # the write record (see ``writes``): absolute address | value << 16 | hold << 32
-        self._w: list[int] = []
+        # (record=False, the CLI's ``--stg-port emulate``: a sink whose append and extend are
+        # C no-ops, so a long emulated run holds no record; ``writes`` is then empty)
+        self._w: list[int] = [] if record else deque(maxlen=0)
         # the cycle's latch word of each counter pair, recorded: [hold] → two byte writes
         self._latch_rec = {base + a: tuple((base + a | CMD_LATCH << 16 | h << 32,
                                             base + a + 1 | CMD_LATCH << 16 | h << 32)

@@ -13,7 +13,7 @@ exactly the block-by-block result); only the extraction of each block's fields i
 from __future__ import annotations
 
 import threading
-from itertools import islice
+from itertools import chain, islice
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -32,6 +32,7 @@ CHUNK_SAMPLES = 4096
 #: the first batch is smaller (the first samples come soon) and the size doubles up to this
 BATCH_BLOCKS = 32768
 FIRST_BATCH_BLOCKS = 4096
+_chain = chain.from_iterable
 #: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
 ZERO_LENGTH_MM = 1e-9
 
@@ -190,8 +191,12 @@ class JointInterpolator:
         while batch := list(islice(it, size)):
             size = min(2 * size, BATCH_BLOCKS)
             n = len(batch)
-            G = np.array([b.start.G for b in batch] + [b.end.G for b in batch], dtype=float)
-            nn = np.array([b.start.n for b in batch] + [b.end.n for b in batch], dtype=float)
+            # flat iterators into preallocated arrays (≈ 2× faster than np.array of tuples)
+            starts, ends = [b.start for b in batch], [b.end for b in batch]
+            G = np.fromiter(_chain([p.G for p in starts] + [p.G for p in ends]), float,
+                            6 * n).reshape(2 * n, 3)
+            nn = np.fromiter(_chain([p.n for p in starts] + [p.n for p in ends]), float,
+                             6 * n).reshape(2 * n, 3)
             n_unit = nn / np.linalg.norm(nn, axis=1, keepdims=True)
             lam = np.asarray(self.ik(G, n_unit), dtype=float)
             if lam.shape != (2 * n, 6):
@@ -201,9 +206,9 @@ class JointInterpolator:
                 bad = batch[int(np.flatnonzero(~np.isfinite(lam).all(axis=1))[0]) % n]
                 raise NumericalError(f"inverse kinematics is not finite for block {bad.index} "
                                      f"(line {bad.line})")
-            meta = np.array([(b.index, b.line, b.feed_mm_s, b.dwell_s, b.kind != "dwell",
-                              b.blend == "blended" and b.stop is None) for b in batch],
-                            dtype=float).reshape(n, 6)
+            meta = np.fromiter(_chain([(b.index, b.line, b.feed_mm_s, b.dwell_s, b.kind != "dwell",
+                                        b.blend == "blended" and b.stop is None)
+                                       for b in batch]), float, 6 * n).reshape(n, 6)
             dG_vec = G[n:] - G[:n]
             dG = np.sqrt(np.einsum("ij,ij->i", dG_vec, dG_vec))
             motion = meta[:, 4] > 0.0

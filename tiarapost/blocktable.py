@@ -222,6 +222,14 @@ def columns(blocks, *names: str) -> list[np.ndarray]:
 def load_program_compact(path, settings=None):
     """:func:`tiarapost.gcode.load_program` with the blocks packed in a :class:`BlockTable`
     (``pack=BlockTable.from_blocks``: parsed and packed a batch at a time)."""
+    import gc
+
     from .gcode import load_program
 
-    return load_program(path, settings, pack=BlockTable.from_blocks)
+    program = load_program(path, settings, pack=BlockTable.from_blocks)
+    # the parser leaves reference cycles, grown with the program and collected only by a
+    # full collection (the parse runs with the collector paused): ≈ 25 MB at 100k blocks
+    # that a check would otherwise carry. With the blocks in arrays there are few objects
+    # to traverse: cheap.
+    gc.collect()
+    return program

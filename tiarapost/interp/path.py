@@ -1,8 +1,8 @@
-"""Cartesian mode: the geometric path through the programmed blocks, and its FK deviation measure.
+"""Cartesian mode: the geometric path through the programmed blocks, as path pieces.
 
-The path is a chain of *pieces*, each a quintic Bézier curve in the 6-D space of tool tip ``G``
-(mm, frame B) and un-normalised tool axis ``n`` over a path parameter ``σ`` (mm) that advances
-linearly with the Bézier parameter ``u = (σ − σ0) / L``:
+The path is a chain of *pieces* (:class:`.pieces.PieceArrays`: quintic Béziers in tool tip ``G``
+and tool axis ``n`` over the path parameter ``σ``, mm), built block by block in vectorised batches
+(:class:`PathBuilder`):
 
 * a block's straight part is a Bézier with six equally spaced collinear control points — exactly
   the linear move ``G0 + σ t`` with ``n`` the linear interpolation of the block's start and end axis
@@ -23,7 +23,6 @@ are blended like any other near-tangent polyline.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
 from math import sqrt
 from itertools import islice
 from typing import Iterable, Iterator
@@ -32,13 +31,11 @@ import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
+from ._tol import CONTINUITY_MM, ZERO_LENGTH_MM, ZERO_TILT_RAD
+from .pieces import W_LINE, PieceArrays, evaluate
 from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, corner_stops, deviation,
                      hermite_ctrl, move_vertices, smooth_junctions)
 
-#: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
-ZERO_LENGTH_MM = 1e-9
-#: tool-axis change below this (rad) counts as none
-ZERO_TILT_RAD = 1e-12
 #: path parameter per radian of tool-axis tilt for a pure reorientation, mm/rad (≈ R_plat)
 ROT_WEIGHT_MM = 270.0
 #: junctions whose 6-D tangents differ by less than this are tangent: no blend needed
@@ -49,12 +46,9 @@ BLEND_REACH = 0.375
 BLEND_MAX_FRACTION = 0.5
 #: blends are planned to this fraction of the allowed corner tolerance (margin for FK round-off)
 BLEND_TOL_FRACTION = 0.95
-#: start and end poses of consecutive blocks further apart than this (mm) do not join: stop
-CONTINUITY_MM = 1e-6
-#: ... and further apart than this (mm, or unit-vector difference) are an error (a jump)
+#: start and end poses of consecutive blocks further apart than CONTINUITY_MM do not join (a
+#: stop), and further apart than this (mm, or unit-vector difference) are an error (a jump)
 GAP_MM = 1e-3
-
-
 
 #: blocks kept behind and ahead of those passed on: the relocation walks RELOC_CONTEXT blocks
 #: left after collapsing (non-adjacent tiny blocks: at most 2 RELOC_CONTEXT + 1 programmed ones),
@@ -62,86 +56,13 @@ GAP_MM = 1e-3
 _BACK = 2 * RELOC_CONTEXT + 3
 _AHEAD = 2 * RELOC_CONTEXT + 4
 
+#: evaluate: bound.py imports it from here (until it imports it from .pieces)
+__all__ = ["BATCH_BLOCKS", "PathBuilder", "PieceArrays", "build_pieces", "evaluate"]
+
 #: blocks read from the stream per vectorised batch (bounded memory, few numpy calls per block)
 BATCH_BLOCKS = 512
 
 
-@dataclass
-class PieceArrays:
-    """Path pieces as arrays, in path order.
-
-    Attributes
-    ----------
-    sigma0, length : ndarray (P,)
-        Path parameter at each piece's start (mm) and its extent in σ (mm, > 0).
-    ctrl : ndarray (P, 6, 6)
-        Control points: columns 0–2 tool tip G (mm), 3–5 un-normalised tool axis.
-    block, line : ndarray of int (P,)
-        Source block index and program line the piece's samples are attributed to;
-        ``block2``/``line2`` those of the second half of a corner blend (the block after it).
-    feed : ndarray (P,)
-        Tool-tip feed cap, mm/s (for a pure reorientation: the cap on dσ/dt).
-    tolerance : ndarray (P,)
-        Largest distance from the programmed polyline a piece may have (0 for block parts).
-    stop_after : ndarray of bool (P,)
-        The path stops exactly at the piece's end; ``rest_s`` extra rest there (dwell, s) and
-        ``dwell_block``/``dwell_line`` the dwell's block (−1 if none).
-    is_blend : ndarray of bool (P,)
-        A corner blend (True) or a block's straight part.
-    """
-
-    sigma0: np.ndarray
-    length: np.ndarray
-    ctrl: np.ndarray
-    block: np.ndarray
-    block2: np.ndarray
-    line: np.ndarray
-    line2: np.ndarray
-    feed: np.ndarray
-    tolerance: np.ndarray
-    stop_after: np.ndarray
-    rest_s: np.ndarray
-    dwell_block: np.ndarray
-    dwell_line: np.ndarray
-    is_blend: np.ndarray
-    _tab: np.ndarray | None = field(default=None, repr=False, compare=False)
-    _pow: np.ndarray | None = field(default=None, repr=False, compare=False)
-
-    def __len__(self) -> int:
-        return len(self.sigma0)
-
-    @property
-    def end(self) -> float:
-        return float(self.sigma0[-1] + self.length[-1]) if len(self.sigma0) else 0.0
-
-    def pose(self, sigma: np.ndarray, with_u: bool = False):
-        """G (N, 3), unit n (N, 3), piece index (N,) [and piece parameter u (N,)] at σ (N,)."""
-        if self._tab is None:
-            self._tab = _table(self.sigma0, self.length, self.ctrl)
-            self._pow = _power(self.ctrl)
-        G, n, idx, u = _evaluate(self._tab, self._pow, self.is_blend, sigma)
-        return (G, n, idx, u) if with_u else (G, n, idx)
-
-    def select(self, sel) -> "PieceArrays":
-        """The pieces ``sel`` (slice, index or mask array)."""
-        return PieceArrays(**{k: getattr(self, k)[sel] for k in _PIECE_FIELDS})
-
-    @staticmethod
-    def concat(parts: list["PieceArrays"]) -> "PieceArrays":
-        parts = [p for p in parts if len(p)] or parts[:1]
-        if len(parts) == 1:
-            return parts[0]
-        return PieceArrays(**{k: np.concatenate([getattr(p, k) for p in parts])
-                              for k in _PIECE_FIELDS})
-
-    @staticmethod
-    def empty() -> "PieceArrays":
-        z, zi, zb = np.zeros(0), np.zeros(0, np.int64), np.zeros(0, bool)
-        return PieceArrays(z, z, np.zeros((0, 6, 6)), zi, zi, zi, zi, z, z, zb, z, zi, zi, zb)
-
-
-_PIECE_FIELDS = [f.name for f in fields(PieceArrays) if not f.name.startswith("_")]
-_W_LINE = np.linspace(0.0, 1.0, 6)
 #: blend control points at these multiples of d before (−) / after (+) the corner
 _W_BLEND = np.array([-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])
 
@@ -413,7 +334,7 @@ class PathBuilder:
         B_n = np.where(rot[:, None], n1, n0 + b_off[:, None] * ns)
         A = np.concatenate([A_G, A_n], axis=1)[:, None, :]
         Bc = np.concatenate([B_G, B_n], axis=1)[:, None, :]
-        ctrl = A + _W_LINE[None, :, None] * (Bc - A)
+        ctrl = A + W_LINE[None, :, None] * (Bc - A)
         L = np.where(rot, ROT_WEIGHT_MM * s["tilt"][sel], b_off - a_off)
         return dict(length=L, ctrl=ctrl, block=s["index"][sel], block2=s["index"][sel],
                     line=s["line"][sel], line2=s["line"][sel], feed=s["feed"][sel],
@@ -476,85 +397,3 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,
     p = pb.finish()
     if len(p):
         yield p
-
-
-def _table(sigma0: np.ndarray, length: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
-    """Per piece, transposed (14, P): first control point (6), last − first (6), σ0, 1/length."""
-    c0 = ctrl[:, 0, :]
-    return np.ascontiguousarray(np.concatenate(
-        [c0, ctrl[:, 5, :] - c0, sigma0[:, None], 1.0 / length[:, None]], axis=1).T)
-
-
-#: Bernstein (degree 5) → power basis: coefficient k of u^k is sum_j _B2P[k, j] P_j
-_B2P = np.array([[1, 0, 0, 0, 0, 0], [-5, 5, 0, 0, 0, 0], [10, -20, 10, 0, 0, 0],
-                 [-10, 30, -30, 10, 0, 0], [5, -20, 30, -20, 5, 0], [-1, 5, -10, 10, -5, 1]],
-                dtype=float)
-
-
-def _power(ctrl: np.ndarray) -> np.ndarray:
-    """Power-basis coefficients of u^1..u^5 (5, 6, P) of ``ctrl − ctrl[0]`` (exact-ish
-    differences, so µm blends at 2 m from the origin keep their precision)."""
-    return np.ascontiguousarray(np.einsum("kj,pjd->kdp", _B2P[1:], ctrl - ctrl[:, :1, :]))
-
-
-def _evaluate(table: np.ndarray, power: np.ndarray, curved_pieces: np.ndarray,
-              sigma: np.ndarray):
-    """Arrays are transposed (coordinate, sample) so every operation runs along the samples."""
-    idx = np.searchsorted(table[12], sigma, side="right") - 1
-    np.clip(idx, 0, table.shape[1] - 1, out=idx)
-    row = np.take(table, idx, axis=1)            # one gather (14, N)
-    u = (sigma - row[12]) * row[13]
-    np.clip(u, 0.0, 1.0, out=u)
-    X = row[:6]
-    curved = np.flatnonzero(curved_pieces[idx]) if curved_pieces.any() else idx[:0]
-    if len(curved) == len(u):
-        # blends: P0 + Horner in the power basis
-        C = np.take(power, idx, axis=2)          # (5, 6, N)
-        Y = C[4] * u
-        for k in (3, 2, 1, 0):
-            Y += C[k]
-            Y *= u
-        X += Y
-    else:
-        # straight parts stay exactly linear in u
-        c0 = X[:, curved]                        # (a copy: X is updated in place next)
-        X += u * row[6:12]
-        if len(curved):
-            C = np.take(power, idx[curved], axis=2)
-            uc = u[curved]
-            Y = C[4] * uc
-            for k in (3, 2, 1, 0):
-                Y += C[k]
-                Y *= uc
-            X[:, curved] = c0 + Y
-    n = X[3:]
-    n /= np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-    Xt = X.T
-    return Xt[:, :3], Xt[:, 3:], idx, u
-
-
-def evaluate(pieces_sigma0: np.ndarray, pieces_len: np.ndarray, pieces_ctrl: np.ndarray,
-             sigma: np.ndarray, pieces_curved: np.ndarray | None = None
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pose on the path at parameters ``sigma`` (N,).
-
-    Parameters
-    ----------
-    pieces_sigma0, pieces_len : ndarray (P,)
-    pieces_ctrl : ndarray (P, 6, 6)
-    sigma : ndarray (N,)
-        Clipped to the pieces' range.
-    pieces_curved : ndarray of bool (P,), optional
-        Which pieces are blends (others are evaluated as straight lines); found if not given.
-
-    Returns
-    -------
-    G (N, 3), n (N, 3) unit, idx (N,) piece index.
-    """
-    if pieces_curved is None:
-        c0 = pieces_ctrl[:, 0, :]
-        pieces_curved = np.abs(pieces_ctrl - (c0[:, None, :] + _W_LINE[None, :, None] * (
-            pieces_ctrl[:, 5, :] - c0)[:, None, :])).max(axis=(1, 2)) > 0.0
-    G, n, idx, _ = _evaluate(_table(pieces_sigma0, pieces_len, pieces_ctrl),
-                             _power(pieces_ctrl), pieces_curved, np.asarray(sigma, dtype=float))
-    return G, n, idx

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._tol import CONTINUITY_MM, ZERO_LENGTH_MM, ZERO_TILT_RAD
+
 #: junctions turning more than this (rad) are corners, not samples of a smooth curve
 SMOOTH_MAX_TURN_RAD = 0.35
 #: blocks longer than this (mm) are not part of a smooth chain (a long line stays a line)
@@ -66,10 +68,6 @@ RELOC_WEIGHT_FLOOR = 1e-3
 #: collapsed to a vertex at its midpoint (CAM chords of a few µm next to a corner made corner
 #: blends of a few µm and stops)
 COLLAPSE_FRACTION = 0.5
-#: as path.py: joined ends (mm), no length (mm), no tilt (unit-vector difference)
-_JOINED_MM = 1e-6
-_ZERO_MM = 1e-9
-_ZERO_TILT = 1e-12
 
 _U = np.linspace(0.0, 1.0, CHECK_POINTS)
 _BERN = np.stack([np.array([1, 5, 10, 10, 5, 1])[i] * _U**i * (1 - _U)**(5 - i)
@@ -115,15 +113,15 @@ def move_vertices(G, nn, kind_ok, blend_ok, tol, passed):
     dG = G[:, 1] - G[:, 0]
     L = np.sqrt(np.einsum("ni,ni->n", dG, dG))
     dn = nn[:, 1] - nn[:, 0]
-    tiny = kind_ok & (L > _ZERO_MM) & (L <= COLLAPSE_FRACTION * tol) \
-        & (np.einsum("ni,ni->n", dn, dn) < _ZERO_TILT**2)
+    tiny = kind_ok & (L > ZERO_LENGTH_MM) & (L <= COLLAPSE_FRACTION * tol) \
+        & (np.einsum("ni,ni->n", dn, dn) < ZERO_TILT_RAD**2)
     inner = np.zeros(K, bool)
     if K > 2:
         gp = G[1:-1, 0] - G[:-2, 1]
         gn = G[2:, 0] - G[1:-1, 1]
         inner[1:-1] = kind_ok[:-2] & kind_ok[2:] & blend_ok[:-2] & blend_ok[1:-1] \
-            & (np.einsum("ni,ni->n", gp, gp) < _JOINED_MM**2) \
-            & (np.einsum("ni,ni->n", gn, gn) < _JOINED_MM**2)
+            & (np.einsum("ni,ni->n", gp, gp) < CONTINUITY_MM**2) \
+            & (np.einsum("ni,ni->n", gn, gn) < CONTINUITY_MM**2)
     tiny &= inner
     col = tiny & ~np.r_[False, tiny[:-1]] & ~np.r_[tiny[1:], False]
     ci = np.flatnonzero(col)

@@ -272,11 +272,11 @@ def test_values_off_the_grid_are_refused(tmp_path, monkeypatch):
     from tiarapost.stream import schema as S
 
     path = tmp_path / "off.mcap"
-    from tiarapost.stream import writer as W
+    from tiarapost.stream import _chunkwriter as CW
 
     monkeypatch.setattr(S, "quantize", lambda x, f: np.asarray(x, dtype=float))
-    monkeypatch.setattr(W, "_Q24", np.full(24, 2.0 ** -40))   # far finer than the format's
-    monkeypatch.setattr(W, "_INV_Q24", np.full(24, 2.0 ** 40))
+    monkeypatch.setattr(CW, "_Q24", np.full(24, 2.0 ** -40))   # far finer than the format's
+    monkeypatch.setattr(CW, "_INV_Q24", np.full(24, 2.0 ** 40))
     write_stream(path, sample_chunks(3000), make_meta())
     monkeypatch.undo()
     res = verify_stream(path)
@@ -284,11 +284,11 @@ def test_values_off_the_grid_are_refused(tmp_path, monkeypatch):
 
 
 def test_hand_packed_chunk_records_are_the_library_s():
-    """writer._chunk_head and _chunk_index_record give mcap's own bytes (Chunk.write,
+    """_records._chunk_head and _chunk_index_record give mcap's own bytes (Chunk.write,
     ChunkIndex.write), so the compressed data is written without a copy into a record."""
     from mcap.records import Chunk, ChunkIndex
 
-    from tiarapost.stream import writer as W
+    from tiarapost.stream import _records as W
 
     for comp in ("zstd", "lz4", ""):
         data = bytes(range(200)) * 3

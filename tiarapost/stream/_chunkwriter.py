@@ -1,0 +1,231 @@
+"""Setpoint samples to MCAP chunks: records built as numpy rows, compressed on a worker thread.
+
+The per-message Python path of ``mcap.Writer.add_message`` (≈4 µs per call) is the bottleneck for
+500,000 messages, so the hot bytes — the Message records of a chunk and their MessageIndex
+entries — are built as rows of packed numpy structured arrays (``schema.SETPOINT_RECORD``),
+in a ring of record buffers handed to the compression thread without a copy. Each setpoint
+chunk has a side chunk before it (/preview and /tool_pose) and, with a scene, a scene chunk
+after it; chunks are written in order with their MessageIndex records, and their ChunkIndex
+entries kept for the summary (:mod:`.writer`).
+"""
+from __future__ import annotations
+
+import zlib
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import zstandard
+from mcap.opcode import Opcode
+from mcap.records import ChunkIndex
+
+from ..errors import NumericalError, UsageError
+from . import schema as S
+from ._records import _chunk_head, _message_index, _setpoint_template
+
+_SP_SIZE = S.SETPOINT_RECORD.itemsize
+_POSE_SIZE = S.POSE_RECORD.itemsize
+_FIELDS6 = ("position", "velocity", "acceleration", "jerk")
+
+_Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
+_INV_Q24 = 1.0 / _Q24
+_ROWS_PER_GROUP = 16
+
+
+def _column_extremes(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column max and min of X (n, c). numpy reduces axis 0 of an (n, 24) array one row at
+    a time (≈ 5× slower): here over rows grouped 16 at a time into long contiguous rows."""
+    n, c = X.shape
+    m = n - n % _ROWS_PER_GROUP
+    parts = [X[:m].reshape(-1, c * _ROWS_PER_GROUP)] if m else []
+    hi = [p.max(axis=0).reshape(-1, c) for p in parts] + [X[m:]]
+    lo = [p.min(axis=0).reshape(-1, c) for p in parts] + [X[m:]]
+    return np.concatenate(hi).max(axis=0), np.concatenate(lo).min(axis=0)
+
+
+def _compressor(name: str, level: int):
+    """``(mcap compression name, bytes -> bytes)`` for ``"zstd"`` (default), ``"lz4"``, ``"none"``."""
+    if name == "zstd":
+        return "zstd", zstandard.ZstdCompressor(level=level).compress
+    if name == "lz4":
+        try:
+            import lz4.frame
+        except ImportError:
+            raise UsageError("lz4 compression needs the lz4 package") from None
+        return "lz4", lz4.frame.compress
+    if name == "none":
+        return "", bytes
+    raise UsageError(f"unknown chunk compression {name!r} (zstd, lz4 or none)")
+
+
+class _StreamWriter:
+    """Writes the chunks of a stream to ``out`` (``write(bytes)``, ``pos``: the writer's
+    ``_Output``), at most ``queue`` chunks built ahead of the one being compressed."""
+
+    def __init__(self, out, meta: S.StreamMeta, compression: str, level: int, queue: int,
+                 scene=None):
+        self.out = out
+        self.queue_depth = queue
+        self.ring_size = queue + 2   # setpoint record buffers in turn (one reused when compressed)
+        self.scene = scene                              # a _scene.SceneTrack, or None
+        self.compression, self.compress = _compressor(compression, level)
+        self.period_ns = meta.period_ns
+        self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
+        self.chunk_indexes: list[ChunkIndex] = []
+        self.counts = {cid: 0 for cid in (*S.CHANNELS, *(S.SCENE_CHANNELS if scene else ()))}
+        # messages written (indexed) per channel
+        self.t_end = 0
+        self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
+        self._ring: list = []
+        self._ring_n = 0
+        self._ring_at = 0
+        self._sp_offsets = np.empty(0, np.uint64)
+        self.first = self.last = None
+        # compression and CRC run on a worker thread (both release the GIL) while the next
+        # chunk is built; chunks are written in order by the calling thread
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-compress")
+        self.queue: deque = deque()
+
+    def _pack(self, data: bytes) -> tuple[bytes, int]:
+        return self.compress(data), zlib.crc32(data)
+
+    def close(self) -> None:
+        """Write every queued chunk and stop the worker."""
+        try:
+            while self.queue:
+                self._write_next()
+        finally:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def _buffer(self, n: int) -> list:
+        """``[records, future]``: a setpoint record buffer for ≥ ``n`` samples (constant bytes
+        filled in) from a ring of ``ring_size`` handed to the worker without a copy; a buffer is
+        reused once its compression is done (its future)."""
+        if self._ring_n < n:
+            self._ring = [None] * self.ring_size
+            self._ring_n = n
+        i = self._ring_at
+        self._ring_at = (i + 1) % self.ring_size
+        if self._ring[i] is None:
+            first = next((r[0] for r in self._ring if r is not None), None)
+            self._ring[i] = [_setpoint_template(self._ring_n) if first is None
+                             else first.copy(), None]
+        slot = self._ring[i]
+        if slot[1] is not None:
+            slot[1].result()
+        return slot
+
+    def write_chunk(self, k0: int, a: dict[str, np.ndarray], next_block: int | None) -> None:
+        """Queue the chunks of the samples ``k0 …`` in ``a``: ``X`` (n, 24, the four motion
+        fields side by side; or ``position`` … ``jerk``), ``block``, ``line``, ``G``, ``n``."""
+        n = a["block"].shape[0]
+        k = np.arange(k0, k0 + n, dtype=np.uint64)
+        t = k * np.uint64(self.period_ns)
+        # the 24 values of every sample, on the format's grid (schema.QUANTUM) in one pass;
+        # the grids are powers of two, so x·(1/q) is x/q exactly
+        X = a.get("X")
+        if X is None:
+            X = np.concatenate([a[f] for f in _FIELDS6], axis=1, dtype=float)
+        X *= _INV_Q24                      # in grid steps (a copy from the Batcher: ours)
+        np.rint(X, out=X)
+        hi, lo = _column_extremes(X)
+        peak = np.maximum(hi, -lo)[6:] * _Q24[6:]
+        if not np.all(np.isfinite(peak)):
+            raise NumericalError(f"write_stream: non-finite velocity, acceleration or jerk in "
+                                 f"samples {k0}..{k0 + n - 1}")
+        for i, f in enumerate(("velocity", "acceleration", "jerk")):
+            np.maximum(self.peaks[f], peak[6 * i:6 * i + 6], out=self.peaks[f])
+        blk = np.asarray(a["block"])
+
+        slot = self._buffer(n)
+        sp = slot[0][:n]                   # opcode, length, channel, sequence 0, CDR header
+        sp["log_time"] = t
+        sp["publish_time"] = t
+        values = sp.view(S.SETPOINT_VALUES)["values"]
+        np.multiply(X, _Q24, out=values)   # back to mm, straight into the records
+        sp["block"] = blk
+        sp["line"] = a["line"]
+        position = values[:, :6]
+        if self.first is None:
+            self.first = position[0].copy()
+        self.last = position[-1].copy()
+
+        on_grid = np.arange((-k0) % self.stride, n, self.stride)   # k ≡ 0 (mod stride)
+        pose_at = np.empty(n, bool)                # on the grid, or a block's last sample
+        np.not_equal(blk[:-1], blk[1:], out=pose_at[:-1])
+        pose_at[-1] = next_block is None or blk[-1] != next_block
+        pose_at[on_grid] = True
+        pose_sel = np.flatnonzero(pose_at)
+        pose = np.empty(pose_sel.size, S.POSE_RECORD)
+        pose["opcode"] = Opcode.MESSAGE
+        pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
+        pose["channel"] = S.POSE_CHANNEL
+        pose["sequence"] = 0
+        pose["log_time"] = t[pose_sel]
+        pose["publish_time"] = t[pose_sel]
+        pose["cdr"] = S.CDR_LE_HEADER
+        pose["g"] = S.quantize(a["G"][pose_sel], "g")     # only the rows sent are quantized
+        pose["n"] = S.quantize(a["n"][pose_sel], "n")
+        pose["block"] = blk[pose_sel]
+
+        # The side chunk (written before the setpoint chunk): /preview and /tool_pose in time
+        # order, a sample's preview before its pose; the setpoint chunk holds /setpoints alone,
+        # so its records repeat at a fixed stride (docs/stream-format.md, "Sizes").
+        pv = sp[on_grid]
+        pv["channel"] = S.PREVIEW_CHANNEL
+        key = np.concatenate([on_grid * 2, pose_sel * 2 + 1])
+        order = np.argsort(key, kind="stable")
+        is_pose = order >= on_grid.size
+        size = np.where(is_pose, _POSE_SIZE, _SP_SIZE)
+        off = np.concatenate([[0], np.cumsum(size)[:-1]])
+        side = np.empty(int(size.sum()), np.uint8)
+        side[(off[~is_pose][:, None] + np.arange(_SP_SIZE)).ravel()] = pv.view(np.uint8)
+        side[(off[is_pose][:, None] + np.arange(_POSE_SIZE)).ravel()] = pose.view(np.uint8)
+        off = off.astype(np.uint64)
+        side_index = ((S.PREVIEW_CHANNEL, t[on_grid], off[~is_pose]),
+                      (S.POSE_CHANNEL, t[pose_sel], off[is_pose]))
+        self._queue(side, side_index)
+        if self._sp_offsets.size < n:
+            self._sp_offsets = np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)
+        slot[1] = self._queue(memoryview(sp.view(np.uint8)),
+                              ((S.SETPOINT_CHANNEL, t, self._sp_offsets[:n]),))
+        if self.scene is not None:
+            extra = self.scene.chunk(k0, {"block": blk, "position": position, "G": a["G"],
+                                          "n": a["n"]})
+            if extra is not None:
+                self._queue(*extra)
+
+    def _queue(self, data, index):
+        """Compress ``data`` (a chunk's records: bytes or a uint8 buffer, left untouched until
+        its future is done) on the worker; ``index``: its ``(channel, log times, offsets)``.
+        Returns the future."""
+        t_first = min(int(tt[0]) for _c, tt, _o in index if tt.size)   # times sorted per channel
+        t_last = max(int(tt[-1]) for _c, tt, _o in index if tt.size)
+        future = self.pool.submit(self._pack, data)
+        self.queue.append((future, t_first, t_last, len(data), index))
+        while len(self.queue) > self.queue_depth:
+            self._write_next()
+        return future
+
+    def _write_next(self) -> None:
+        """Write the oldest queued chunk (waiting for its compression) and its message indexes."""
+        future, t_first, t_last, size, index = self.queue.popleft()
+        compressed, crc = future.result()
+        head = _chunk_head(t_first, t_last, size, crc, self.compression, len(compressed))
+        start = self.out.pos
+        self.out.write(head)
+        self.out.write(compressed)              # not copied into a record buffer
+        mi_start = self.out.pos
+        offsets = {}
+        for cid, times, offs in index:
+            if times.size:
+                offsets[cid] = self.out.pos
+                self.out.write(_message_index(cid, times, offs))
+                self.counts[cid] += int(times.size)
+        self.chunk_indexes.append(ChunkIndex(
+            message_start_time=t_first, message_end_time=t_last,
+            chunk_start_offset=start, chunk_length=mi_start - start,
+            message_index_offsets=offsets, message_index_length=self.out.pos - mi_start,
+            compression=self.compression, compressed_size=len(compressed),
+            uncompressed_size=size))
+        self.t_end = max(self.t_end, t_last)

@@ -1,0 +1,107 @@
+"""MCAP records of the writer other than the Message rows, serialised without ``mcap.Writer``.
+
+The Chunk record's head (so the compressed data is written without a copy into a record), the
+MessageIndex records (from arrays), the ChunkIndex records of the summary (one ``struct.pack``
+each) and the large per-block Metadata record (written value by value) are packed here, byte
+for byte what the ``mcap`` library's record classes write (tested); every other record goes
+through those classes (:func:`_record`). Also the /setpoints record template and the format's
+Schema and Channel records. The Message rows themselves are ``schema.SETPOINT_RECORD`` /
+``schema.POSE_RECORD`` numpy rows (:mod:`._chunkwriter`).
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import Channel, ChunkIndex, Schema
+
+from . import schema as S
+
+_SP_SIZE = S.SETPOINT_RECORD.itemsize
+_CHUNK_HEAD = struct.Struct("<BQQQQII")
+
+
+def _record(rec) -> bytes:
+    """Serialise one mcap record with the library's own writer code."""
+    b = RecordBuilder()
+    rec.write(b)
+    return b.end()
+
+
+def _setpoint_template(n: int) -> np.ndarray:
+    """``n`` /setpoints records with their constant bytes filled in (format 3: sequence 0)."""
+    sp = np.zeros(n, S.SETPOINT_RECORD)
+    sp["opcode"] = Opcode.MESSAGE
+    sp["length"] = _SP_SIZE - S.RECORD_HEAD_BYTES
+    sp["channel"] = S.SETPOINT_CHANNEL
+    sp["cdr"] = S.CDR_LE_HEADER
+    return sp
+
+
+def _message_index(channel: int, log_time: np.ndarray, offset: np.ndarray) -> bytes:
+    """A MessageIndex record (opcode 0x07) built from arrays instead of per-entry struct calls."""
+    entries = np.empty(log_time.shape[0], S.MESSAGE_INDEX_ENTRY)
+    entries["log_time"] = log_time
+    entries["offset"] = offset
+    n = entries.nbytes
+    return struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 2 + 4 + n, channel, n) + entries.tobytes()
+
+
+def _chunk_head(t_first: int, t_last: int, size: int, crc: int, compression: str,
+                data_len: int) -> bytes:
+    """A Chunk record (opcode 0x06) up to its compressed records, byte for byte what
+    ``mcap.records.Chunk.write`` gives (tested), so the data need not be copied into it."""
+    comp = compression.encode()
+    body = 8 + 8 + 8 + 4 + 4 + len(comp) + 8 + data_len
+    return (_CHUNK_HEAD.pack(Opcode.CHUNK, body, t_first, t_last, size, crc, len(comp))
+            + comp + struct.pack("<Q", data_len))
+
+
+def _chunk_index_record(ci: ChunkIndex) -> bytes:
+    """A ChunkIndex record (opcode 0x08), byte for byte ``ChunkIndex.write``'s (tested): one
+    ``struct.pack`` instead of a dozen builder calls per chunk in the summary."""
+    comp = ci.compression.encode()
+    offs = ci.message_index_offsets
+    n = len(offs)
+    body = 8 * 4 + 4 + 10 * n + 8 + 4 + len(comp) + 16
+    fmt = f"<BQQQQQI{'HQ' * n}QI{len(comp)}sQQ"
+    flat = [x for kv in offs.items() for x in kv]
+    return struct.pack(fmt, Opcode.CHUNK_INDEX, body, ci.message_start_time,
+                       ci.message_end_time, ci.chunk_start_offset, ci.chunk_length, 10 * n,
+                       *flat, ci.message_index_length, len(comp), comp, ci.compressed_size,
+                       ci.uncompressed_size)
+
+
+def _write_big_metadata(out, name: str, values: dict[str, str]) -> int:
+    """A Metadata record (opcode 0x0C: name, then the string map) written value by value to
+    ``out`` (``write(bytes)``): the per-block record of a 1M-block program is ≈ 80 MB of JSON,
+    which ``Metadata.write`` would hold twice more (its record buffer and the bytes of it).
+    Returns the record's length (the reader parses it with the library's ``Metadata.read``)."""
+    enc_name = name.encode()
+    sizes = {k: len(k.encode()) + len(v.encode()) + 8 for k, v in values.items()}
+    map_len = sum(sizes.values())
+    body = 4 + len(enc_name) + 4 + map_len
+    out.write(struct.pack("<BQI", Opcode.METADATA, body, len(enc_name)) + enc_name
+              + struct.pack("<I", map_len))
+    for k, v in values.items():
+        kb, vb = k.encode(), v.encode()
+        out.write(struct.pack("<I", len(kb)) + kb + struct.pack("<I", len(vb)))
+        out.write(vb)
+    return 9 + body
+
+
+def _schemas_channels(scene: bool) -> tuple[list[Schema], list[Channel]]:
+    """The format's Schema and Channel records (with the optional 3-D scene's)."""
+    schemas = [Schema(id=i, name=nm, encoding=S.SCHEMA_ENCODING, data=txt)
+               for i, (nm, txt) in S.SCHEMAS.items()]
+    channels = [Channel(id=i, topic=tp, message_encoding=S.MESSAGE_ENCODING, schema_id=sid,
+                        metadata={}) for i, (tp, sid) in S.CHANNELS.items()]
+    if scene:
+        schemas += [Schema(id=i, name=nm, encoding=S.SCENE_SCHEMA_ENCODING, data=txt)
+                    for i, (nm, txt) in S.scene_schemas().items()]
+        channels += [Channel(id=i, topic=tp, message_encoding=S.SCENE_MESSAGE_ENCODING,
+                             schema_id=sid, metadata={})
+                     for i, (tp, sid) in S.SCENE_CHANNELS.items()]
+    return schemas, channels

@@ -62,13 +62,12 @@ class _StreamWriter:
     """Writes the chunks of a stream to ``out`` (``write(bytes)``, ``pos``: the writer's
     ``_Output``), at most ``queue`` chunks built ahead of the one being compressed."""
 
-    def __init__(self, out, meta: S.StreamMeta, compression: str, level: int, queue: int,
-                 scene=None):
+    def __init__(self, out, meta: S.StreamMeta, codec: tuple, queue: int, scene=None):
         self.out = out
         self.queue_depth = queue
         self.ring_size = queue + 2   # setpoint record buffers in turn (one reused when compressed)
         self.scene = scene                              # a _scene.SceneTrack, or None
-        self.compression, self.compress = _compressor(compression, level)
+        self.compression, self.compress = codec         # from _compressor
         self.period_ns = meta.period_ns
         self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
         self.chunk_indexes: list[ChunkIndex] = []
@@ -116,16 +115,15 @@ class _StreamWriter:
         return slot
 
     def write_chunk(self, k0: int, a: dict[str, np.ndarray], next_block: int | None) -> None:
-        """Queue the chunks of the samples ``k0 …`` in ``a``: ``X`` (n, 24, the four motion
-        fields side by side; or ``position`` … ``jerk``), ``block``, ``line``, ``G``, ``n``."""
+        """Queue the chunks of the samples ``k0 …`` in ``a`` (a ``Batcher.take`` piece): ``X``
+        (n, 24, the four motion fields side by side; scaled in place), ``block``, ``line``,
+        ``G``, ``n``."""
         n = a["block"].shape[0]
         k = np.arange(k0, k0 + n, dtype=np.uint64)
         t = k * np.uint64(self.period_ns)
         # the 24 values of every sample, on the format's grid (schema.QUANTUM) in one pass;
         # the grids are powers of two, so x·(1/q) is x/q exactly
-        X = a.get("X")
-        if X is None:
-            X = np.concatenate([a[f] for f in _FIELDS6], axis=1, dtype=float)
+        X = a["X"]
         X *= _INV_Q24                      # in grid steps (a copy from the Batcher: ours)
         np.rint(X, out=X)
         hi, lo = _column_extremes(X)

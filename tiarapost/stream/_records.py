@@ -2,7 +2,7 @@
 
 The Chunk record's head (so the compressed data is written without a copy into a record), the
 MessageIndex records (from arrays), the ChunkIndex records of the summary (one ``struct.pack``
-each) and the large per-block Metadata record (written value by value) are packed here, byte
+each) and the Metadata records (written value by value) are packed here, byte
 for byte what the ``mcap`` library's record classes write (tested); every other record goes
 through those classes (:func:`_record`). Also the /setpoints record template and the format's
 Schema and Channel records. The Message rows themselves are ``schema.SETPOINT_RECORD`` /
@@ -74,11 +74,12 @@ def _chunk_index_record(ci: ChunkIndex) -> bytes:
                        ci.uncompressed_size)
 
 
-def _write_big_metadata(out, name: str, values: dict[str, str]) -> int:
-    """A Metadata record (opcode 0x0C: name, then the string map) written value by value to
-    ``out`` (``write(bytes)``): the per-block record of a 1M-block program is ≈ 80 MB of JSON,
-    which ``Metadata.write`` would hold twice more (its record buffer and the bytes of it).
-    Returns the record's length (the reader parses it with the library's ``Metadata.read``)."""
+def _write_metadata(out, name: str, values: dict[str, str]) -> int:
+    """A Metadata record (opcode 0x0C: name, then the string map), byte for byte
+    ``Metadata.write``'s, written value by value to ``out`` (``write(bytes)``): the per-block
+    record of a 1M-block program is ≈ 80 MB of JSON, which ``Metadata.write`` would hold twice
+    more (its record buffer and the bytes of it). Returns the record's length (the reader
+    parses it with the library's ``Metadata.read``)."""
     enc_name = name.encode()
     sizes = {k: len(k.encode()) + len(v.encode()) + 8 for k, v in values.items()}
     map_len = sum(sizes.values())

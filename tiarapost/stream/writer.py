@@ -3,10 +3,10 @@
 The file in order: magic, Header, Schema and Channel records, the data section's chunks
 (:mod:`._chunkwriter`: records built as numpy rows, compressed on a worker thread), the
 metadata and the program attachment, DataEnd, the summary section, Footer, magic. The Chunk
-record's head, the MessageIndex and ChunkIndex records and the per-block Metadata record are
-packed by hand (:mod:`._records`, byte for byte the library's, tested); every other record
-(Header, Schema, Channel, Metadata, Attachment, their indexes, Statistics, SummaryOffset,
-DataEnd, Footer) is serialised by the ``mcap`` library's record classes. Unlike
+record's head, the MessageIndex, ChunkIndex and Metadata records are packed by hand
+(:mod:`._records`, byte for byte the library's, tested); every other record (Header, Schema,
+Channel, Attachment, the indexes, Statistics, SummaryOffset, DataEnd, Footer) is serialised by
+the ``mcap`` library's record classes. Unlike
 ``mcap.Writer`` this writer always fills in the data-section CRC.
 """
 from __future__ import annotations
@@ -19,8 +19,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from mcap.opcode import Opcode
-from mcap.records import (Attachment, AttachmentIndex, DataEnd, Footer, Header, Metadata,
-                          MetadataIndex, Statistics, SummaryOffset)
+from mcap.records import (Attachment, AttachmentIndex, DataEnd, Footer, Header, MetadataIndex,
+                          Statistics, SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
 
 from .. import __version__
@@ -29,7 +29,7 @@ from ..outputs import atomic_output
 from ..samples import SampleChunk
 from . import schema as S
 from ._chunkwriter import _compressor, _StreamWriter
-from ._records import _chunk_index_record, _record, _schemas_channels, _write_big_metadata
+from ._records import _chunk_index_record, _record, _schemas_channels, _write_metadata
 from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
@@ -83,12 +83,11 @@ class _Output:
         self.pos += len(data)
 
 
-def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
-             attachments: list[AttachmentIndex]) -> None:
+def _summary(out: _Output, w: _StreamWriter, schemas: list, channels: list,
+             metadata: list[MetadataIndex], attachments: list[AttachmentIndex]) -> None:
     """DataEnd (with the data-section CRC), the summary section, Footer (with summary CRC), magic."""
     out.write(_record(DataEnd(data_section_crc=out.crc)))
     summary_start = out.pos
-    schemas, channels = _schemas_channels(w.scene is not None)
     groups: list[tuple[int, list]] = [
         (Opcode.SCHEMA, schemas),
         (Opcode.CHANNEL, channels),
@@ -124,7 +123,7 @@ def _summary(out: _Output, w: _StreamWriter, metadata: list[MetadataIndex],
 
 def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: bytes | None,
            progress: Callable[[int, int], None] | None, finish: Callable[[], dict] | None,
-           compression: str, level: int, scene_machine=None) -> _StreamWriter:
+           codec: tuple, scene_machine=None) -> _StreamWriter:
     out = _Output(f)
     out.write(MCAP0_MAGIC)
     out.write(_record(Header(profile=S.PROFILE, library=f"tiarapost/{__version__}")))
@@ -136,21 +135,22 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
         from ._scene import SceneTrack
 
         scene = SceneTrack(scene_machine, meta.period_ns)
-    w = _StreamWriter(out, meta, compression, level, COMPRESS_QUEUE, scene)
+    w = _StreamWriter(out, meta, codec, COMPRESS_QUEUE, scene)
     batch = Batcher()
+
+    def write_piece(n: int, last: bool) -> None:
+        k0, piece = batch.take(n)
+        w.write_chunk(k0, piece, None if last else batch.next_block())
+        if progress is not None:
+            progress(batch.k0, int(piece["block"][-1]))
+
     try:
         for c in chunks:
             batch.add(c)
             while batch.pending() > CHUNK_SAMPLES:  # keep >= 1 sample of look-ahead
-                k0, piece = batch.take(CHUNK_SAMPLES)
-                w.write_chunk(k0, piece, batch.next_block())
-                if progress is not None:
-                    progress(batch.k0, int(piece["block"][-1]))
+                write_piece(CHUNK_SAMPLES, last=False)
         if batch.pending():
-            k0, piece = batch.take(batch.pending())
-            w.write_chunk(k0, piece, None)
-            if progress is not None:
-                progress(batch.k0, int(piece["block"][-1]))
+            write_piece(batch.pending(), last=True)
     finally:
         w.close()
 
@@ -161,15 +161,14 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
             raise UsageError("write_stream: finish() must return a dict")
         meta = replace(meta, extra=dict(extra))
     metadata, attachments = [], []
-    offset = out.pos
-    rec = _record(Metadata(name=S.METADATA_NAME, metadata=S.meta_to_record(meta, samples)))
-    out.write(rec)
-    metadata.append(MetadataIndex(offset=offset, length=len(rec), name=S.METADATA_NAME))
+    records = {S.METADATA_NAME: S.meta_to_record(meta, samples)}
     per_block = S.split_per_block(meta.extra)[1]
     if per_block:
+        records[S.BLOCKS_NAME] = per_block
+    for name, values in records.items():
         offset = out.pos
-        length = _write_big_metadata(out, S.BLOCKS_NAME, per_block)
-        metadata.append(MetadataIndex(offset=offset, length=length, name=S.BLOCKS_NAME))
+        length = _write_metadata(out, name, values)
+        metadata.append(MetadataIndex(offset=offset, length=length, name=name))
     if program_text is not None:
         att = Attachment(create_time=0, log_time=0, name=meta.program_name or "program",
                          media_type=S.ATTACHMENT_MEDIA_TYPE, data=bytes(program_text))
@@ -179,7 +178,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
         attachments.append(AttachmentIndex(
             offset=offset, length=len(rec), create_time=0, log_time=0,
             data_size=len(att.data), name=att.name, media_type=att.media_type))
-    _summary(out, w, metadata, attachments)
+    _summary(out, w, schemas, channels, metadata, attachments)
     return w
 
 
@@ -233,10 +232,9 @@ def write_stream(path, chunks: Iterable[SampleChunk], meta: S.StreamMeta,
         raise UsageError(f"write_stream: sample period {meta.sample_period_s!r} s is not positive")
     if not meta.tiarapost_version:
         meta = replace(meta, tiarapost_version=__version__)
-    _compressor(compression, zstd_level)  # UsageError before any file is created
+    codec = _compressor(compression, zstd_level)  # UsageError before any file is created
     with atomic_output(path, "wb", what="stream", buffering=1 << 20) as f:
-        w = _write(f, chunks, meta, program_text, progress, finish, compression, zstd_level,
-                   scene_machine)
+        w = _write(f, chunks, meta, program_text, progress, finish, codec, scene_machine)
     samples = w.counts[S.SETPOINT_CHANNEL]
     empty = np.zeros(6)
     return WriteSummary(

@@ -131,4 +131,4 @@ def _record_at(src, offset: int, length: int | None, opcode: int, cls, lay: Layo
     if op != opcode or (length is not None and ln + 9 != length) or offset + 9 + ln > lay.size:
         raise StreamError(f"index points at a bad record at byte {offset} "
                           f"(opcode {op:#04x}, expected {int(opcode):#04x})")
-    return cls.read(ReadDataStream(BytesIO(src.read(offset + 9, ln))))
+    return _read(cls, src.read(offset + 9, ln), 0, ln)

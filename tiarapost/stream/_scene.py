@@ -10,14 +10,12 @@ does not fit its slot) go through :func:`_records`.
 """
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 from mcap.opcode import Opcode
 
 from . import schema as S
+from ._chunk import _MESSAGE_HEAD      # opcode, length, channel, sequence, log time, publish time
 
-_HEAD = struct.Struct("<BQHIQQ")     # opcode, length, channel, sequence, log time, publish time
 _TIME_AT = 1 + 8 + 2 + 4             # byte of the log time in a Message record (publish: +8)
 _TOPIC_CHANNEL = {topic: cid for cid, (topic, _sid) in S.SCENE_CHANNELS.items()}
 
@@ -29,7 +27,7 @@ def _records(msgs) -> tuple[bytes, dict[int, list], dict[int, list]]:
     pos = 0
     for topic, t_ns, data in msgs:
         cid = _TOPIC_CHANNEL[topic]
-        head = _HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + len(data), cid,
+        head = _MESSAGE_HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + len(data), cid,
                           0, t_ns, t_ns)   # sequence 0, as every channel (format 3)
         times[cid].append(t_ns)
         offsets[cid].append(pos)
@@ -55,9 +53,9 @@ class SceneTrack:
         """One update's two Message records (``/tf`` then ``/scene``) with their times 0."""
         if self._rows is None or self._rows[1:] != (tf_len, sc_len):
             tf_cid, sc_cid = (_TOPIC_CHANNEL[t] for t in (self.fx.TF_TOPIC, self.fx.SCENE_TOPIC))
-            head = (_HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + tf_len, tf_cid, 0, 0, 0)
+            head = (_MESSAGE_HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + tf_len, tf_cid, 0, 0, 0)
                     + bytes(tf_len)
-                    + _HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + sc_len, sc_cid, 0, 0, 0)
+                    + _MESSAGE_HEAD.pack(Opcode.MESSAGE, 2 + 4 + 8 + 8 + sc_len, sc_cid, 0, 0, 0)
                     + bytes(sc_len))
             self._rows = (np.frombuffer(head, np.uint8), tf_len, sc_len)
         return self._rows[0]
@@ -94,7 +92,7 @@ class SceneTrack:
         tf_len = fx.fixed_template()[1]
         K, sc_len = arrays.shape[0], arrays.shape[1] - tf_len
         row = self._row_template(tf_len, sc_len)
-        h = _HEAD.size
+        h = _MESSAGE_HEAD.size
         rows = np.repeat(row[None], K, axis=0)
         rows[:, h:h + tf_len] = arrays[:, :tf_len]
         rows[:, 2 * h + tf_len:] = arrays[:, tf_len:]

@@ -68,8 +68,8 @@ class Batcher:
     def take(self, n: int) -> tuple[int, dict[str, np.ndarray]]:
         """The next ``n`` pending samples: ``X`` (n, 24), the four motion fields side by side
         (position, velocity, acceleration, jerk: the writer's layout, filled straight from the
-        pieces, one copy, into a buffer reused by the next take), and ``block``, ``line``, ``G``, ``n`` (views when one piece holds
-        them)."""
+        pieces, one copy, into a buffer reused by the next take), and ``block``, ``line``,
+        ``G``, ``n`` (views when one piece holds them)."""
         if self._X.shape[0] < n:
             self._X = np.empty((n, 24))
         X = self._X[:n]                    # reused: valid until the next take

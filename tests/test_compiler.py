@@ -146,3 +146,54 @@ def test_a_failing_measurement_fails_the_compile_and_leaves_nothing(tmp_path, mo
     with pytest.raises(RuntimeError, match="meter failed"):
         _compile(tmp_path, SINGLE, "cartesian")
     assert not list(tmp_path.iterdir())
+
+
+# -- issue 14: what a compile holds while it interpolates and when it writes the record -----
+
+@pytest.mark.parametrize("mode", ["joint", "cartesian"])
+def test_compile_frees_the_report_before_interpolating_and_the_meters_before_the_record(
+        tmp_path, monkeypatch, mode):
+    """The feasibility report (per-block columns, trace) is gone once the interpolation
+    starts, the meters and the interpolator once the per-block record is written, and the
+    per-block deviation is an array (PerBlockMax) whose JSON list has None for no sample."""
+    import gc
+    import weakref
+
+    from tiarapost.check import check_program
+    from tiarapost.compiler import CheckSummary, PerBlockMax
+    from tiarapost.interp import deviation, feedrate
+    from tiarapost.stream import schema
+
+    prog = parse_program(SINGLE, SETTINGS, name="t.ngc")
+    held = [check_program(M, prog.blocks)]
+    report = weakref.ref(held[0])
+    meters, during, at_record = [], [], []
+    for cls in (deviation.DeviationMeter, feedrate.FeedMeter):
+        def spy(self, chunk, *a, _orig=cls.add_chunk, **k):
+            if not any(m() is self for m in meters):
+                meters.append(weakref.ref(self))
+            during.append(report() is None)
+            return _orig(self, chunk, *a, **k)
+        monkeypatch.setattr(cls, "add_chunk", spy)
+    split = schema.split_per_block
+
+    def record(extra):
+        gc.collect()
+        at_record.append([m() is None for m in meters])
+        return split(extra)
+
+    monkeypatch.setattr(schema, "split_per_block", record)
+    res = compile_program(M, prog.blocks, str(tmp_path / "o.mcap"), program_name="t.ngc",
+                          program_text=SINGLE.encode(), report=held.pop(),
+                          options=CompileOptions(interpolation=mode))
+    assert during and all(during)
+    assert len(meters) == 2 and at_record and all(at_record[-1])
+    assert isinstance(res.check, CheckSummary) and res.check.feasible
+    assert res.check.blocks_total == len(prog.blocks)
+    per = res.deviation["per_block_max_mm"]
+    assert isinstance(per, PerBlockMax) and len(per) == len(prog.blocks)
+    assert per.tolist() == list(per)
+    assert PerBlockMax([0.5, np.nan]).tolist() == [0.5, None] == list(PerBlockMax([0.5, np.nan]))
+    assert all(x is None or x == float(y) for x, y in zip(per, per.array))
+    with open_stream(str(tmp_path / "o.mcap")) as s:
+        assert s.block_summary()["deviation.per_block_max_mm"] == list(per)

@@ -141,7 +141,8 @@ def _plain(obj):
         return {str(k): _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
+    if isinstance(obj, np.ndarray) or (hasattr(obj, "tolist") and not isinstance(
+            obj, (np.generic, str, bytes))):     # arrays, compiler.PerBlockMax
         return _plain(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         v = float(obj)

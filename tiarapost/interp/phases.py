@@ -183,27 +183,29 @@ def taylor_shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.nd
 def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out_t: np.ndarray,
                      origin: np.ndarray, period: float) -> None:
     """:func:`eval_phases` with uniform sampling, for few columns and phase ranges that do not
-    overlap: every row's cubic gathered and evaluated by Horner's rule in ``k``, a dozen numpy
-    calls in all instead of a product per phase (which costs more than the arithmetic for a
-    ``(25, 4) @ (4, 6)``; the pose tails). ``out_t`` is the output transposed, ``(C, N)``:
-    ``out_t[:, starts[k]:ends[k]] = …``."""
+    overlap: every row's cubic gathered and evaluated by Horner's rule in its own
+    ``τ = origin + i T`` (no Taylor shift: that is a stacked ``(4, 4) @ (4, C)`` product, a
+    BLAS call a phase), a dozen numpy calls in all instead of a product per phase (which costs
+    more than the arithmetic for a ``(25, 4) @ (4, 6)``; the pose tails). ``out_t`` is the
+    output transposed, ``(C, N)``: ``out_t[:, starts[k]:ends[k]] = …``."""
     rows = np.subtract(ends, starts)
     live = rows > 0
     if not live.all():
         starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
     if not len(rows):
         return
-    d = taylor_shift(origin, coeffs, period)
-    within = np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
+    first = np.cumsum(rows) - rows
+    within = np.arange(int(first[-1] + rows[-1])) - np.repeat(first, rows)
+    tau = within * period
+    tau += np.repeat(origin, rows)
     # rows last (C, R): the arithmetic runs along the rows, not along the few columns
-    dt = np.repeat(d.transpose(1, 2, 0), rows, axis=2)
-    k = within.astype(float)
-    val = dt[3] * k
-    val += dt[2]
-    val *= k
-    val += dt[1]
-    val *= k
-    val += dt[0]
+    ct = np.repeat(np.ascontiguousarray(coeffs.transpose(1, 2, 0)), rows, axis=2)
+    val = ct[3] * tau
+    val += ct[2]
+    val *= tau
+    val += ct[1]
+    val *= tau
+    val += ct[0]
     out_t[:, np.repeat(starts, rows) + within] = val
 
 

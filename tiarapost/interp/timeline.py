@@ -281,7 +281,7 @@ class Timeline:
             reo = self._reo[:e]
             renorm = np.repeat(reo, rows) if reo.any() else None
         if len(self._tail_t0):
-            ts, te = np.clip(self._tail_k - k0, 0, n)
+            ts, te = np.minimum(np.maximum(self._tail_k - k0, 0), n)   # (np.clip costs more)
             on = te > ts
             if on.any():
                 ts, te = ts[on], te[on]

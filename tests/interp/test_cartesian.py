@@ -268,7 +268,8 @@ def test_path_batches_and_pose_evaluation():
     and the pose evaluation (power basis, straight fast path) matches the Bernstein sum."""
     from math import comb
 
-    from tiarapost.interp.path import PieceArrays, build_pieces
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
 
     rng = np.random.default_rng(3)
     pts = np.c_[np.cumsum(rng.uniform(-3, 3, 41)), np.cumsum(rng.uniform(-3, 3, 41)),

@@ -74,7 +74,8 @@ def test_wave_row_smoothed_at_full_feed():
     """The issue's wave row (1 mm chords, 5 mm Z wave, period 100 mm, F3000, G64 P0.01), 200 mm:
     the chords become one curvature-continuous curve; ≥ 95 % of F over ≥ 80 % of the time,
     ≤ 1.10 × joint mode (was 1.29 × on the 500 mm row), FK of every sample within P."""
-    from tiarapost.interp.path import PieceArrays, build_pieces
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
 
     P, F = 0.01, 50.0
     blocks = polyline(wave(), F, tol=P)
@@ -111,7 +112,8 @@ def test_tilting_chain_smoothed_within_tolerance():
 def test_smooth_pieces_do_not_depend_on_batches():
     """Smooth chains, corner stops, corner blends and exact stops across batch boundaries: the
     pieces are the same for any batch size; every smooth piece is C2 with its neighbours."""
-    from tiarapost.interp.path import PieceArrays, build_pieces
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
 
     rng = np.random.default_rng(5)
     pts = wave(60)
@@ -201,7 +203,8 @@ def test_random_sharp_moves_at_the_stop_and_go_optimum():
 def test_uneven_cam_chords_are_one_smooth_curve():
     """CAM chords of very different lengths along one smooth curve (0.1–1.2 mm, up to 12× apart,
     as in LinuxCNC's 3D_Chips) are smoothed, not cut into corner blends, and stay within P."""
-    from tiarapost.interp.path import PieceArrays, build_pieces
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
 
     rng = np.random.default_rng(4)
     x = -60.0 + np.cumsum(np.r_[0.0, rng.choice([0.1, 0.4, 1.2], 120)])

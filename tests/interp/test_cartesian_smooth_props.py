@@ -81,7 +81,8 @@ def test_cam_chords_relocated_within_tolerance_and_batches(case):
     """Tiny chords collapse and chain vertices move (path.py, smooth.relocate_vertices): the
     pieces do not depend on the batch size, FK of every sample stays within P of the
     programmed chords, every slide within its limits."""
-    from tiarapost.interp.path import PieceArrays, build_pieces
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
 
     blocks, tol = case
     ref = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=len(blocks),
@@ -103,7 +104,8 @@ def test_cam_chords_relocated_within_tolerance_and_batches(case):
 def test_relocation_moves_vertices_and_collapses_tiny_chords():
     """On a rounded chord chain with µm chords at P0.1 the vertices move (≤ 0.3 P) and the
     tiny chords get no piece of their own."""
-    from tiarapost.interp.path import PieceArrays, build_pieces
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
     from tiarapost.interp.smooth import RELOC_FRACTION
 
     s = np.r_[0.0, np.cumsum(np.tile([0.25, 0.6, 0.01, 0.3], 20))]

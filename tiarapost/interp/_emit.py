@@ -10,7 +10,7 @@ import numpy as np
 from ..kinematics import inverse_slides
 from ..samples import SampleChunk
 from .base import BlockTimings, InterpLimits, InterpSummary
-from .path import PieceArrays
+from .pieces import PieceArrays
 
 
 #: the stream starts with this many sample periods at rest (sample 0 then has v = a = j = 0)

@@ -9,7 +9,8 @@ import numpy as np
 
 from ..kinematics import inverse_slides
 from .base import InterpLimits
-from .path import PieceArrays, build_pieces, evaluate
+from .path import build_pieces
+from .pieces import PieceArrays, evaluate
 
 #: σ spacing of the toppra path on straight parts (mm) and points per blend
 BOUND_STEP_MM = 2.0

@@ -32,8 +32,10 @@ from ..kinematics import inverse, inverse_slides
 from ..samples import SampleChunk
 from ._emit import SIGMA_REF_SPAN_MM, SIGMA_REF_STEP_MM, BlockRecorder, WindowState
 from .base import InterpLimits, InterpSummary
-from .lookahead import Budget, WindowPlan, plan_window
-from .path import BATCH_BLOCKS, PathBuilder, PieceArrays
+from .caps import Budget
+from .lookahead import WindowPlan, plan_window
+from .path import BATCH_BLOCKS, PathBuilder
+from .pieces import PieceArrays
 
 #: default samples per emitted chunk (1.2 s at 0.3 ms; cache-resident arrays are faster)
 CHUNK_SAMPLES = 4096

@@ -37,8 +37,6 @@ from .caps import Budget, path_caps, zone_scale
 from .pieces import PieceArrays
 from .spans import SCurveSpans, scurve_peak, scurve_spans
 
-#: Budget: cartesian.py imports it from here (until it imports it from .caps)
-__all__ = ["Budget", "WindowPlan", "plan_window"]
 
 #: node spacing of the velocity profile, mm of path parameter; grid nodes closer than
 #: NODE_EPS_MM to a stop are dropped (1 → 0.5 mm: the speed bound of the path-acceleration term

@@ -32,7 +32,7 @@ import numpy as np
 from ..blocks import Block
 from ..errors import ProgramError
 from ._tol import CONTINUITY_MM, ZERO_LENGTH_MM, ZERO_TILT_RAD
-from .pieces import W_LINE, PieceArrays, evaluate
+from .pieces import W_LINE, PieceArrays
 from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, corner_stops, deviation,
                      hermite_ctrl, move_vertices, smooth_junctions)
 
@@ -55,9 +55,6 @@ GAP_MM = 1e-3
 #: and a block's collapse depends on its neighbours' tininess
 _BACK = 2 * RELOC_CONTEXT + 3
 _AHEAD = 2 * RELOC_CONTEXT + 4
-
-#: evaluate: bound.py imports it from here (until it imports it from .pieces)
-__all__ = ["BATCH_BLOCKS", "PathBuilder", "PieceArrays", "build_pieces", "evaluate"]
 
 #: blocks read from the stream per vectorised batch (bounded memory, few numpy calls per block)
 BATCH_BLOCKS = 512

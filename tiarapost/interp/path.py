@@ -341,6 +341,11 @@ class PathBuilder:
     def _emit(self, cols: dict) -> PieceArrays:
         sig = self.sigma + np.r_[0.0, np.cumsum(cols["length"])]
         self.sigma = float(sig[-1])
+        # each piece ends exactly where the next starts: the rounded running sum σ0 + length
+        # was up to one float step of σ off the next σ0 (a position jump of 3e-11 mm at 200 m of
+        # path, a 2 mm/s³ jerk blip at the junction's sample; 0.1 mm/s³ with the lengths taken
+        # from the rounded σ, a re-timing ≤ 3e-10 s)
+        cols["length"] = np.diff(sig)
         return PieceArrays(sigma0=sig[:-1], **cols)
 
     def finish(self) -> PieceArrays:

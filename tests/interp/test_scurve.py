@@ -177,3 +177,34 @@ def test_uniform_eval_matches_direct_powers():
     assert np.allclose(out, expect, rtol=0, atol=1e-12 * scale)
     eval_phases(starts, ends, coeffs, out, tau0, period=period, accumulate=True)
     assert np.allclose(out, 2 * expect, rtol=0, atol=2e-12 * scale)
+
+
+def test_row_eval_matches_direct_powers_and_accumulates_overlaps():
+    """eval_phases_rows (Horner in each row's own τ, output transposed) equals
+    ``[1, τ, τ², τ³] @ C`` evaluated directly; with ``accumulate`` overlapping ranges add up."""
+    from tiarapost.interp.phases import eval_phases_rows
+
+    rng = np.random.default_rng(4)
+    period = 3e-4
+    starts = np.array([0, 5, 5, 20, 21, 40])
+    ends = np.array([30, 5, 12, 60, 25, 41])          # overlapping, one empty
+    n = 64
+    coeffs = rng.normal(size=(len(starts), 4, 6)) * np.array([1.0, 1e2, 1e4, 1e6])[None, :, None]
+    tau0 = rng.uniform(0.0, 2.0, len(starts))
+    expect = np.zeros((n, 6))
+    for k in range(len(starts)):
+        tau = tau0[k] + np.arange(ends[k] - starts[k]) * period
+        expect[starts[k]:ends[k]] += np.vander(tau, 4, increasing=True) @ coeffs[k]
+    scale = np.abs(expect).max()
+    out_t = np.ones((6, n))
+    eval_phases_rows(starts, ends, coeffs, out_t, tau0, period, accumulate=True)
+    assert np.allclose(out_t.T, 1.0 + expect, rtol=0, atol=1e-12 * scale)
+    alone = np.array([0, 3])                          # ranges that do not overlap
+    out_t = np.full((6, n), np.nan)
+    eval_phases_rows(starts[alone], ends[alone], coeffs[alone], out_t, tau0[alone], period)
+    one = np.zeros((n, 6))
+    for k in alone:
+        tau = tau0[k] + np.arange(ends[k] - starts[k]) * period
+        one[starts[k]:ends[k]] = np.vander(tau, 4, increasing=True) @ coeffs[k]
+    covered = one.any(axis=1)
+    assert np.allclose(out_t.T[covered], one[covered], rtol=0, atol=1e-12 * scale)

@@ -181,13 +181,14 @@ def taylor_shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.nd
 
 
 def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out_t: np.ndarray,
-                     origin: np.ndarray, period: float) -> None:
+                     origin: np.ndarray, period: float, accumulate: bool = False) -> None:
     """:func:`eval_phases` with uniform sampling, for few columns and phase ranges that do not
     overlap: every row's cubic gathered and evaluated by Horner's rule in its own
     ``τ = origin + i T`` (no Taylor shift: that is a stacked ``(4, 4) @ (4, C)`` product, a
     BLAS call a phase), a dozen numpy calls in all instead of a product per phase (which costs
     more than the arithmetic for a ``(25, 4) @ (4, 6)``; the pose tails). ``out_t`` is the
-    output transposed, ``(C, N)``: ``out_t[:, starts[k]:ends[k]] = …``."""
+    output transposed, ``(C, N)``: ``out_t[:, starts[k]:ends[k]] = …``; with ``accumulate``,
+    ``+=`` by ``np.add.at`` (the ranges may then overlap)."""
     rows = np.subtract(ends, starts)
     live = rows > 0
     if not live.all():
@@ -206,7 +207,10 @@ def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, o
     val += ct[1]
     val *= tau
     val += ct[0]
-    out_t[:, np.repeat(starts, rows) + within] = val
+    if accumulate:
+        np.add.at(out_t, (slice(None), np.repeat(starts, rows) + within), val)
+    else:
+        out_t[:, np.repeat(starts, rows) + within] = val
 
 
 def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:

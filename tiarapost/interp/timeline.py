@@ -287,7 +287,6 @@ class Timeline:
                 ts, te = ts[on], te[on]
                 # into a buffer of their own, each where no earlier one is, then the overlaps
                 tails_t = np.zeros((6, n))     # transposed: the sums run along the rows
-                tails = tails_t.T
                 over = np.zeros(len(ts), bool)
                 over[1:] = ts[1:] < np.maximum.accumulate(te)[:-1]
                 origin, c = (k0 + ts) * T - self._tail_t0[on], self._tail_c[on]
@@ -296,8 +295,8 @@ class Timeline:
                     eval_phases_rows(ts, te, c, tails_t, origin, T)
                 else:
                     eval_phases_rows(ts[alone], te[alone], c[alone], tails_t, origin[alone], T)
-                    eval_phases(ts[over], te[over], c[over], tails, origin[over], period=T,
-                                accumulate=True)
+                    eval_phases_rows(ts[over], te[over], c[over], tails_t, origin[over], T,
+                                     accumulate=True)
                 pose_t = buf[:, _G:].T
                 pose_t += tails_t
                 tr = self._tail_reo[on]

@@ -1,5 +1,5 @@
-"""Cartesian mode: tolerances shared by the path modules (:mod:`.path`, :mod:`.smooth`), so that
-both decide "no length", "no tilt" and "joined" alike."""
+"""Tolerances shared by the interpolators' modules (:mod:`.path`, :mod:`.smooth`, :mod:`.joint`),
+so that they decide "no length", "no tilt" and "joined" alike."""
 
 #: a block moving the tool tip less than this (mm) is a pure reorientation (or nothing)
 ZERO_LENGTH_MM = 1e-9

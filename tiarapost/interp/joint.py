@@ -21,6 +21,7 @@ import numpy as np
 from ..blocks import Block
 from ..errors import NumericalError, ProgramError
 from ..samples import SampleChunk
+from ._tol import ZERO_LENGTH_MM     # a pure reorientation's t_m comes from the slides
 from .base import BlockTimings, IKFunction, InterpLimits, InterpSummary
 from .joint_plan import BlockArrays, plan_blocks
 from .scurve import PHASES_PER_BLOCK, block_phases
@@ -33,8 +34,6 @@ CHUNK_SAMPLES = 4096
 BATCH_BLOCKS = 32768
 FIRST_BATCH_BLOCKS = 4096
 _chain = chain.from_iterable
-#: a block moving the tool tip less than this is a pure reorientation (t_m from the slides)
-ZERO_LENGTH_MM = 1e-9
 
 
 class JointInterpolator:

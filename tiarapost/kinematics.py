@@ -245,8 +245,12 @@ def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
     good = np.all(np.isfinite(flat), axis=-1) & (top > 0)
     out = np.zeros(Js.shape[:-2])
     if good.any():
-        s = np.linalg.svd(Js[good] / top[good][..., None, None], compute_uv=False)
-        out[good] = s[..., -1] / s[..., 0]
+        # σ² are the eigenvalues of JᵀJ (symmetric 6 × 6): eigvalsh is ≈ 2× faster than the
+        # SVD, and σ_min² carries an absolute error ≈ eps·σ_max², so the ratio is good to
+        # ≈ eps / rcond (3e-12 seen; rcond is compared with thresholds of order 1e-3)
+        Jg = Js[good] / top[good][..., None, None]
+        lam = np.linalg.eigvalsh(np.swapaxes(Jg, -1, -2) @ Jg)
+        out[good] = np.sqrt(np.maximum(lam[..., 0], 0.0) / lam[..., -1])
     return out
 
 

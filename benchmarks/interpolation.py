@@ -51,15 +51,19 @@ def _drain(interp, blocks):
 
 def compile_rt(machine, blocks, repeat: int) -> float:
     """Best-of-``repeat`` real-time factor of ``compile_program`` in cartesian mode, end to end
-    (feasibility check, interpolation, MCAP writing, FK deviation of every sample)."""
+    (feasibility check, interpolation, MCAP writing, FK deviation of every sample), on the blocks
+    packed in a BlockTable as ``tiarapost compile`` loads them."""
     import tempfile
 
+    from tiarapost.blocktable import BlockTable
     from tiarapost.compiler import CompileOptions, compile_program
+
+    blocks = BlockTable.from_blocks(blocks)
 
     best, dur = np.inf, 0.0
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(max(1, repeat)):
-            r = compile_program(machine, tuple(blocks), os.path.join(tmp, "b.mcap"),
+            r = compile_program(machine, blocks, os.path.join(tmp, "b.mcap"),
                                 program_name="bench", program_text=None,
                                 options=CompileOptions(interpolation="cartesian"))
             best, dur = min(best, r.elapsed_s), r.duration_s
@@ -102,8 +106,9 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
     """The issue 12 acceptance table (module docstring)."""
     import tempfile
 
+    from tiarapost.blocktable import load_program_compact
     from tiarapost.compiler import compile_program
-    from tiarapost.gcode import GcodeSettings, load_program
+    from tiarapost.gcode import GcodeSettings
 
     st = GcodeSettings.from_machine(m.config)
     dyn = m.dynamics
@@ -112,11 +117,12 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
           f"{'|a|/A':>5s} {'|v|/V':>5s} {'>=95%F':>6s} {'cmp xRT':>7s} {'cpu xRT':>7s}  warning")
     with tempfile.TemporaryDirectory() as tmp:
         for f in cam_programs(tmp):
-            blocks = tuple(load_program(f, st).blocks)
+            packed = load_program_compact(f, st).blocks     # as `tiarapost compile` loads it
+            blocks = tuple(packed)
             best, cpu = None, np.inf
             for _ in range(max(1, repeat)):
                 c0 = time.process_time()
-                r = compile_program(m, blocks, os.path.join(tmp, "c.mcap"),
+                r = compile_program(m, packed, os.path.join(tmp, "c.mcap"),
                                     program_name=os.path.basename(f), program_text=None)
                 cpu = min(cpu, time.process_time() - c0)
                 best = r if best is None or r.elapsed_s < best.elapsed_s else best

@@ -197,3 +197,31 @@ def test_compile_frees_the_report_before_interpolating_and_the_meters_before_the
     assert all(x is None or x == float(y) for x, y in zip(per, per.array))
     with open_stream(str(tmp_path / "o.mcap")) as s:
         assert s.block_summary()["deviation.per_block_max_mm"] == list(per)
+
+
+@pytest.mark.parametrize("mode", ["cartesian", "joint"])
+def test_deviation_of_packed_blocks_is_that_of_the_tuple_and_reads_the_table(tmp_path, mode,
+                                                                             monkeypatch):
+    """Issue 14: the meter reads a BlockTable's end points in place (no per-block copy of the
+    segments) and reports the same deviation, per-block maxima too, as from the tuple."""
+    from tiarapost.blocktable import BlockTable
+    from tiarapost.interp import deviation
+
+    text = SINGLE.replace("G4 P0.25\n", "G64\nG1 X50 Y-20\nG1 X60 Y30 Z2070\nG4 P0.25\n")
+    prog = parse_program(text, SETTINGS, name="t.ngc")
+    table = BlockTable.from_blocks(prog.blocks)
+    meters = []
+    init = deviation.DeviationMeter.__init__
+
+    def spy(self, *a, **k):
+        init(self, *a, **k)
+        meters.append(self)
+    monkeypatch.setattr(deviation.DeviationMeter, "__init__", spy)
+    devs = [compile_program(M, b, str(tmp_path / f"{i}.mcap"), program_name="t.ngc",
+                            program_text=text.encode(),
+                            options=CompileOptions(interpolation=mode)).deviation
+            for i, b in enumerate((prog.blocks, table))]
+    a, b = ({k: (list(v) if k == "per_block_max_mm" else v) for k, v in d.items()}
+            for d in devs)
+    assert a == b and a["samples_measured"] > 0
+    assert np.shares_memory(meters[1]._end, table.column("end.G"))

@@ -172,3 +172,103 @@ def test_meter_memory_per_block_is_bounded():
     held = sum(v.nbytes for v in vars(meter).values() if isinstance(v, np.ndarray))
     assert held <= METER_BYTES_PER_BLOCK * meter.B
     assert meter.order is None                          # block indices increase: no permutation
+
+
+# -- issue 14: segments derived per batch from the BlockTable, not copied per block ----------
+
+def _mixed_blocks(seed=3, N=400):
+    """Blocks with dwells (alone, in runs, first and last) and starts that are not the
+    previous block's end (a jump, −0.0 for 0.0)."""
+    from tiarapost.blocks import Block, Pose
+
+    rng = np.random.default_rng(seed)
+    pts = np.c_[rng.uniform(-50, 50, (N + 1, 2)), np.full(N + 1, 2064.0)]
+    pts[5] = pts[4]                                          # a zero-length block
+    out = polyline(pts, 100.0)
+    for i in (0, 1, N // 10, N // 10 + 1, N // 10 + 2, N // 2, N - 1):
+        b = out[i]
+        out[i] = Block(index=i, line=b.line, column=1, kind="dwell", start=b.start,
+                       end=b.start, feed_mm_s=0.0, dwell_s=0.5)
+    for i in (N // 20, N // 20 + 1, 3 * N // 8):               # starts elsewhere
+        b = out[i]
+        g = (b.start.G[0] + 1.0, b.start.G[1], b.start.G[2])
+        out[i] = Block(index=i, line=b.line, column=1, kind="linear", start=Pose(g, b.start.n),
+                       end=b.end, feed_mm_s=100.0)
+    i = 3 * N // 4
+    b = out[i]
+    out[i] = Block(index=i, line=b.line, column=1, kind="linear",
+                     start=Pose((-0.0, b.start.G[1], b.start.G[2]), b.start.n), end=b.end,
+                     feed_mm_s=100.0)
+    return out
+
+
+def _whole_program_segments(blocks):
+    """The segments as the meter held them for the whole program before (reference)."""
+    A0 = np.array([b.start.G for b in blocks])
+    A1 = np.array([b.end.G for b in blocks])
+    A0t, AB = A0.T.copy(), (A1 - A0).T.copy()
+    L2 = np.einsum("in,in->n", AB, AB)
+    inv = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
+    B = len(blocks)
+    pos = np.arange(B)
+    motion = np.array([b.kind != "dwell" for b in blocks])
+    prev_m = np.r_[-1, np.maximum.accumulate(np.where(motion, pos, -1))[:-1]]
+    nxt_m = np.r_[np.minimum.accumulate(np.where(motion, pos, B)[::-1])[::-1][1:], B]
+    return A0t, AB, inv, np.where(prev_m < 0, pos, prev_m), np.where(nxt_m >= B, pos, nxt_m)
+
+
+@pytest.mark.parametrize("packed", [False, True])
+@pytest.mark.parametrize("dense", [True, False])
+def test_window_segments_are_the_whole_programs_bit_for_bit(packed, dense):
+    from tiarapost.blocktable import BlockTable
+
+    blocks = _mixed_blocks()
+    A0, AB, inv, prev_m, nxt_m = _whole_program_segments(blocks)
+    meter = DeviationMeter(machine(), BlockTable.from_blocks(blocks) if packed else blocks)
+    rng = np.random.default_rng(1)
+    bi = (np.sort(rng.integers(0, len(blocks), 3000)) if dense
+          else np.array([0, 1, 2, 38, 150, 151, 399] * 2))
+    (wA0, wAB, winv, own, prev, nxt), ci = meter._window(bi)
+    for c, ref in ((own, bi), (prev, prev_m[bi]), (nxt, nxt_m[bi])):
+        j = c[ci]
+        for got, want in ((wA0[:, j], A0[:, ref]), (wAB[:, j], AB[:, ref]),
+                          (winv[j], inv[ref])):
+            assert np.array_equal(got.view(np.int64), want.view(np.int64))
+
+
+def test_packed_and_listed_blocks_give_the_same_report():
+    from tiarapost.blocktable import BlockTable
+
+    blocks = _mixed_blocks(N=60)
+    rng = np.random.default_rng(2)
+    block = np.repeat(np.arange(60), 40)
+    t = np.tile(np.linspace(0, 1, 40), 60)[:, None]
+    A = np.array([b.start.G for b in blocks])[block]
+    G = A + t * (np.array([b.end.G for b in blocks])[block] - A)
+    G[:, 1] += rng.normal(0, 0.01, len(G))
+    n = np.tile([0.0, 0.0, 1.0], (len(G), 1))
+    reps = [path_deviation(machine(), list(_chunks(G, n, block, block + 1, 333)), b)
+            for b in (blocks, BlockTable.from_blocks(blocks))]
+    ref = _brute([b for b in blocks], list(_chunks(G, n, block, block + 1)))
+    for rep in reps:
+        assert rep.max_mm >= ref.max() - 1e-9
+    a, b = (r.to_dict(T) for r in reps)
+    assert a == b
+    assert a["line"] == blocks[a["block"]].line
+
+
+#: bytes a block the meter holds beyond the BlockTable it reads (issue 14: per-block maxima)
+METER_OWN_BYTES_PER_BLOCK = 16
+
+
+def test_meter_holds_only_the_per_block_maxima_beyond_the_table():
+    from tiarapost.blocktable import BlockTable
+
+    pts = np.c_[np.arange(2001.0) * 0.1 - 100.0, np.zeros(2001), np.full(2001, 2064.0)]
+    table = BlockTable.from_blocks(polyline(pts, 100.0))
+    meter = DeviationMeter(machine(), table)
+    end = table.column("end.G")
+    own = [v for v in vars(meter).values() if isinstance(v, np.ndarray)
+           and not np.shares_memory(v, end)]
+    assert sum(v.nbytes for v in own) <= METER_OWN_BYTES_PER_BLOCK * meter.B
+    assert meter.index is None and meter.order is None      # indices are positions

@@ -27,7 +27,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..blocks import Block
-from ..blocktable import columns
+from ..blocktable import BlockTable, columns
 from ..samples import SampleChunk
 from ._fk import FK_EXACT_MM, chord_estimate, newton_tip
 
@@ -39,6 +39,9 @@ EXACT_BATCH = 8192
 #: a tip this close (mm) to its own block's segment is not compared with the neighbours' (its
 #: distance to the polyline is at most this much smaller than reported)
 ON_SEGMENT_MM = 1e-9
+#: blocks a batch's window may span beyond twice its samples before it is made of the blocks
+#: touched only (a sort) instead of all between the first and the last
+WINDOW_SLACK = 1024
 
 
 @dataclass(frozen=True)
@@ -104,9 +107,18 @@ def _segment_distance(P: np.ndarray, A: np.ndarray, AB: np.ndarray,
     return np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
 
 
+def _bits(a: np.ndarray) -> np.ndarray:
+    """The bit patterns of float64 ``a`` (equal bits: the same double, −0.0 and NaN too)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
+
+
 class DeviationMeter:
     """Streaming FK deviation: :meth:`add` every chunk as it goes to the writer, then
-    :meth:`report`. Memory: a few arrays per block, nothing per sample beyond one chunk.
+    :meth:`report`. Memory: the per-block maxima (8 B a block) beyond ``blocks``, whose end
+    points it reads (a :class:`BlockTable`'s own array; from a plain sequence of Blocks, a
+    copy: 24 B a block more) with the few starts that are not the previous block's end, and
+    nothing per sample beyond one chunk: the segments of the blocks a batch of samples
+    touches are derived for that batch (:meth:`_window`).
 
     ``stored`` maps slide positions (N, 6) to the values the stream stores (its quantisation),
     so that the deviation is that of what the machine will be sent.
@@ -115,38 +127,93 @@ class DeviationMeter:
     def __init__(self, machine, blocks: Iterable[Block], stored=None):
         self.machine = machine
         self.stored = stored
-        blocks = blocks if isinstance(blocks, Sequence) else list(blocks)  # a BlockTable stays packed
+        if not isinstance(blocks, Sequence):
+            blocks = list(blocks)
+        self.blocks = blocks            # a BlockTable stays packed; lines read at the report
         B = self.B = len(blocks)
-        A0, A1, kind, index, line = columns(blocks, "start.G", "end.G", "kind", "index", "line")
-        A0, A1 = A0.reshape(B, 3), A1.reshape(B, 3)
-        self.A0, self.AB = A0.T.copy(), (A1 - A0).T.copy()           # (3, B)
-        L2 = np.einsum("in,in->n", self.AB, self.AB)
-        self.inv_L2 = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
-        motion = kind != "dwell"
-        pos = np.arange(B)
-        # per block, as narrow as the values allow (issue 14: ≈ 88 B a block in all)
-        ix = np.int32 if B < 2 ** 31 else np.int64
-        if B:
-            prev_m = np.r_[-1, np.maximum.accumulate(np.where(motion, pos, -1))[:-1]]
-            nxt_m = np.r_[np.minimum.accumulate(np.where(motion, pos, B)[::-1])[::-1][1:], B]
-            self.prev_m = np.where(prev_m < 0, pos, prev_m).astype(ix)
-            self.nxt_m = np.where(nxt_m >= B, pos, nxt_m).astype(ix)
+        # issue 14: the segments are not copied per block. The end points are the table's own
+        # array (a view: BlockTable.column("end.G")); a start is the previous block's end but
+        # for the few kept here (bit for bit), and the geometry of the blocks a batch of
+        # samples touches is derived from them (:meth:`_window`)
+        start, self._end, index = columns(blocks, "start.G", "end.G", "index")
+        start, self._end = start.reshape(B, 3), self._end.reshape(B, 3)
+        same = np.zeros(B, bool)
+        if B > 1:
+            same[1:] = (_bits(start[1:]) == _bits(self._end[:-1])).all(axis=1)
+        self._own = np.flatnonzero(~same)
+        self._own_G = start[self._own].copy()
+        del start
+        # non-motion (dwell) blocks, and the first and last block of the run each is in:
+        # a block's neighbours are the nearest motion blocks before and after it
+        if isinstance(blocks, BlockTable):
+            codes, values = blocks.codes("kind")
+            dwell = np.isin(codes, [c for c, v in enumerate(values) if v == "dwell"])
         else:
-            self.prev_m = self.nxt_m = pos
+            dwell = columns(blocks, "kind")[0] == "dwell"
+        D = self._dwell = np.flatnonzero(dwell)
+        brk = np.r_[True, np.diff(D) != 1] if D.size else np.zeros(0, bool)
+        run = np.cumsum(brk) - 1
+        self._dwell_first = D[brk][run]
+        self._dwell_last = D[np.r_[brk[1:], True]][run] if D.size else D
         index = np.asarray(index, np.int64)
-        small = not B or (index.min() >= -2 ** 31 and index.max() < 2 ** 31)
-        self.index = index.astype(np.int32) if small else index
-        # block indices in increasing order (as a program's): no sort permutation kept
-        self.order = None if np.all(index[1:] > index[:-1]) else np.argsort(index, kind="stable")
-        self.sorted_index = self.index if self.order is None else self.index[self.order]
-        line = np.asarray(line, np.int64)
-        small = not B or (line.min() >= -2 ** 31 and line.max() < 2 ** 31)
-        self.lines = line.astype(np.int32) if small else line
+        # block indices = positions (as compile's): none kept, a sample's block is its index
+        self.order = None
+        if B and np.array_equal(index, np.arange(B)):
+            self.index = self.sorted_index = None
+        else:
+            small = not B or (index.min() >= -2 ** 31 and index.max() < 2 ** 31)
+            self.index = index.astype(np.int32) if small else index
+            if not np.all(index[1:] > index[:-1]):
+                self.order = np.argsort(index, kind="stable")
+            self.sorted_index = self.index if self.order is None else self.index[self.order]
+        del index
         self.per = np.full(B, np.nan)
-        self.best, self.at = -1.0, (-1, -1, -1)
+        self.best, self.at = -1.0, (-1, -1)
         self.bad = self.count = self.newton = self.exact = 0
         self._pending: list = []
         self._n_pending = 0
+
+    def _neighbours(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest motion blocks before and after blocks ``pos`` (the block itself where
+        there is none)."""
+        D = self._dwell
+        prev, nxt = pos - 1, pos + 1
+        if D.size:
+            for q, ends, step in ((prev, self._dwell_first, -1), (nxt, self._dwell_last, 1)):
+                j = np.minimum(np.searchsorted(D, q), D.size - 1)
+                hit = np.flatnonzero(D[j] == q)
+                q[hit] = ends[j[hit]] + step
+        return np.where(prev < 0, pos, prev), np.where(nxt >= self.B, pos, nxt)
+
+    def _window(self, bi: np.ndarray):
+        """Segments of the blocks ``bi`` (N,) touch and of their neighbours: ``(A0, AB, inv_L2,
+        own, prev, nxt)`` — starts and directions (3, M), 1/|AB|² (M,) (0 for a point), and
+        per block touched the columns of its own segment and its neighbours' — and ``ci``
+        (N,), each sample's block among those touched. The same arithmetic per block as
+        over the whole program, so the same doubles."""
+        lo, hi = int(bi.min()), int(bi.max()) + 1
+        dense = hi - lo <= 2 * len(bi) + WINDOW_SLACK      # a stream: blocks in order
+        if dense:
+            core, ci = np.arange(lo, hi), bi - lo
+        else:
+            core, ci = np.unique(bi, return_inverse=True)
+        prev, nxt = self._neighbours(core)
+        if dense:
+            base = int(prev.min())
+            need = np.arange(base, int(nxt.max()) + 1)
+            cols = (core - base, prev - base, nxt - base)
+        else:
+            need = np.unique(np.concatenate([core, prev, nxt]))
+            cols = tuple(np.searchsorted(need, x) for x in (core, prev, nxt))
+        A1 = self._end[need]
+        A0 = self._end[np.maximum(need - 1, 0)]
+        j = np.minimum(np.searchsorted(self._own, need), self._own.size - 1)
+        hit = np.flatnonzero(self._own[j] == need)
+        A0[hit] = self._own_G[j[hit]]
+        AB = (A1 - A0).T.copy()
+        L2 = np.einsum("in,in->n", AB, AB)
+        inv_L2 = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
+        return (A0.T.copy(), AB, inv_L2) + cols, ci
 
     def add(self, position: np.ndarray, G: np.ndarray, n: np.ndarray, block: np.ndarray,
             k0: int = 0, step: int = 1) -> None:
@@ -182,35 +249,40 @@ class DeviationMeter:
             ok[hard] = fk.converged
         return G, ok
 
-    def _distance(self, tip, bi):
-        """Distance of tips (3, N) to the segment of their blocks ``bi`` and, where that is
-        > ``ON_SEGMENT_MM``, to the neighbouring motion blocks' (the nearest)."""
-        d = _segment_distance(tip, self.A0[:, bi], self.AB[:, bi], self.inv_L2[bi])
+    def _distance(self, tip, seg, ci):
+        """Distance of tips (3, N) to the segment of their blocks (``ci`` in the window
+        ``seg`` of :meth:`_window`) and, where that is > ``ON_SEGMENT_MM``, to the
+        neighbouring motion blocks' (the nearest)."""
+        A0, AB, inv_L2, own, prev, nxt = seg
+        j = own[ci]
+        d = _segment_distance(tip, A0[:, j], AB[:, j], inv_L2[j])
         near = np.flatnonzero(d > ON_SEGMENT_MM)        # blends, bowing: try the neighbours
         if near.size:
-            b = bi[near]
-            t = tip if near.size == len(bi) else tip[:, near]
-            for c in (self.prev_m[b], self.nxt_m[b]):
-                d[near] = np.minimum(d[near], _segment_distance(t, self.A0[:, c],
-                                                                self.AB[:, c], self.inv_L2[c]))
+            b = ci[near]
+            t = tip if near.size == len(ci) else tip[:, near]
+            for c in (prev[b], nxt[b]):
+                d[near] = np.minimum(d[near], _segment_distance(t, A0[:, c], AB[:, c],
+                                                                inv_L2[c]))
         return d
 
-    def _deviation_bounds(self, est, bi, m, start, runs):
+    def _deviation_bounds(self, est, seg, ci, m, start, runs):
         """Lower and upper bounds (N,) of every sample's deviation from the estimates ``est``
         (3, N) and their error bounds ``m``. The own segment's distance bounds the nearest
         (:meth:`_distance`) from above, so the neighbours' segments are measured only where
         that upper bound reaches the run's lower bound found at the run's farthest sample
         (``start``/``runs``: runs of consecutive samples of one block); elsewhere the lower
         bound is 0 (such a sample is below the run's maximum)."""
-        d = _segment_distance(est, self.A0[:, bi], self.AB[:, bi], self.inv_L2[bi])
+        A0, AB, inv_L2, own = seg[:4]
+        j = own[ci]
+        d = _segment_distance(est, A0[:, j], AB[:, j], inv_L2[j])
         top = np.flatnonzero(d == np.repeat(np.maximum.reduceat(d, start), runs))
         lower = np.full(len(d), -np.inf)
-        lower[top] = self._distance(est[:, top], bi[top]) - m[top]
+        lower[top] = self._distance(est[:, top], seg, ci[top]) - m[top]
         lo = np.repeat(np.fmax.reduceat(lower, start), runs)
         lower[:] = 0.0
         full = np.flatnonzero(~(d + m < lo))
         if full.size:
-            d[full] = self._distance(est[:, full], bi[full])
+            d[full] = self._distance(est[:, full], seg, ci[full])
             lower[full] = d[full] - m[full]
         return lower, d + m
 
@@ -224,7 +296,10 @@ class DeviationMeter:
             P = self.stored(P)
         G = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
-        bi = np.clip(np.searchsorted(self.sorted_index, blk), 0, self.B - 1)
+        if self.sorted_index is None:                   # indices are positions
+            bi = np.clip(np.asarray(blk, np.int64), 0, self.B - 1)
+        else:
+            bi = np.clip(np.searchsorted(self.sorted_index, blk), 0, self.B - 1)
         if self.order is not None:
             bi = self.order[bi]
         with np.errstate(all="ignore"):
@@ -233,7 +308,7 @@ class DeviationMeter:
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         runs = np.diff(np.r_[start, len(bi)])
         with np.errstate(all="ignore"):
-            lower, upper = self._deviation_bounds(est, bi, m, start, runs)
+            lower, upper = self._deviation_bounds(est, *self._window(bi), m, start, runs)
         lo = np.fmax.reduceat(np.where(np.isfinite(m), lower, np.nan), start)
         cand = np.flatnonzero(~(upper < np.repeat(lo, runs)))           # NaN: a candidate
         # a sample identical to the one before it (at rest) has its deviation: solved once
@@ -272,18 +347,21 @@ class DeviationMeter:
         P, G, n, bi, k, mult, Gs, ws = (np.concatenate(c) for c in zip(*self._pending))
         self._pending, self._n_pending = [], 0
         tip, ok = self._fk_tip(P, G, n, (Gs, ws.T))
-        d = np.where(ok, self._distance(tip.T, bi), 0.0)
+        d = np.where(ok, self._distance(tip.T, *self._window(bi)), 0.0)
         self.bad += int(np.sum(mult[~ok]))
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         np.fmax.at(self.per, bi[start], np.maximum.reduceat(d, start))
         i = int(np.argmax(d))                  # the first of equal maxima: stream order
         if d[i] > self.best:
             self.best = float(d[i])
-            self.at = (int(self.index[bi[i]]), int(self.lines[bi[i]]), int(k[i]))
+            self.at = (int(bi[i]), int(k[i]))
 
     def report(self) -> DeviationReport:
         self._solve_pending()
-        return DeviationReport(max(self.best, 0.0), self.at[0], self.at[1], self.at[2],
+        b, k = self.at
+        index = b if b < 0 or self.index is None else int(self.index[b])
+        line = int(self.blocks[b].line) if b >= 0 else -1
+        return DeviationReport(max(self.best, 0.0), index, line, k,
                                self.per.copy(), self.bad, self.count, self.newton,
                                self.exact)
 

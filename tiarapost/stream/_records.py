@@ -74,22 +74,33 @@ def _chunk_index_record(ci: ChunkIndex) -> bytes:
                        ci.uncompressed_size)
 
 
-def _write_metadata(out, name: str, values: dict[str, str]) -> int:
+def _write_metadata(out, name: str, values: dict) -> int:
     """A Metadata record (opcode 0x0C: name, then the string map), byte for byte
-    ``Metadata.write``'s, written value by value to ``out`` (``write(bytes)``): the per-block
-    record of a 1M-block program is ≈ 80 MB of JSON, which ``Metadata.write`` would hold twice
-    more (its record buffer and the bytes of it). Returns the record's length (the reader
-    parses it with the library's ``Metadata.read``)."""
+    ``Metadata.write``'s, written value by value to ``out`` (``write(bytes)``, ``pos``). A
+    value is a ``str`` or a ``schema.JsonPieces``: the per-block record of a 1M-block program
+    is ≈ 80 MB of JSON, which is sized first (``nbytes()``, one encoding pass that keeps
+    nothing) and then encoded again and written a slice at a time (``pieces()``), so neither
+    its whole text nor a bytes copy of it is held (and the running data-section CRC stays one
+    pass, no seeking back). Returns the record's length (the reader parses it with the
+    library's ``Metadata.read``)."""
     enc_name = name.encode()
-    sizes = {k: len(k.encode()) + len(v.encode()) + 8 for k, v in values.items()}
-    map_len = sum(sizes.values())
+    sizes = {k: v.nbytes() if hasattr(v, "pieces") else len(v.encode())
+             for k, v in values.items()}
+    map_len = sum(len(k.encode()) + 8 + n for k, n in sizes.items())
     body = 4 + len(enc_name) + 4 + map_len
+    start = out.pos
     out.write(struct.pack("<BQI", Opcode.METADATA, body, len(enc_name)) + enc_name
               + struct.pack("<I", map_len))
     for k, v in values.items():
-        kb, vb = k.encode(), v.encode()
-        out.write(struct.pack("<I", len(kb)) + kb + struct.pack("<I", len(vb)))
-        out.write(vb)
+        kb = k.encode()
+        out.write(struct.pack("<I", len(kb)) + kb + struct.pack("<I", sizes[k]))
+        at = out.pos
+        for piece in (v.pieces() if hasattr(v, "pieces") else (v,)):
+            out.write(piece.encode())
+        if out.pos - at != sizes[k]:   # a value that encodes differently the second time
+            raise RuntimeError(f"metadata {name!r}: value {k!r} wrote {out.pos - at} bytes, "
+                               f"sized {sizes[k]}")
+    assert out.pos - start == 9 + body
     return 9 + body
 
 

@@ -174,18 +174,71 @@ def quantize(x: np.ndarray, field: str) -> np.ndarray:
     return np.round(np.asarray(x, dtype=float) / q) * q
 
 
-def _columns_json(rows) -> str:
-    """Per-block rows (dicts; or an object whose ``columns()`` yields ``(name, list)`` pairs)
-    as one JSON object of columns, ``{"index": [...], "line": [...], ...}``, built a column at
-    a time (≈ 80 MB of text for 1M blocks, no million dicts)."""
+JSON_SLICE_ITEMS = 1 << 16
+"""List items per piece of a lazily encoded per-block value (:class:`JsonPieces`): ≈ 0.5–1 MB of
+text at a time instead of a column's (or the record's) whole text."""
+
+
+def _json_list_pieces(v):
+    """``json.dumps(v, default=_json_default)`` in pieces: a list (or tuple, or an object with
+    ``tolist()`` such as ``compiler.PerBlockMax``) encoded :data:`JSON_SLICE_ITEMS` items at a
+    time (a numpy array sliced before its ``tolist()``, so not even its whole list is made);
+    the pieces joined are exactly the whole ``json.dumps`` (default separators)."""
+    sliced = isinstance(v, np.ndarray) and v.ndim > 0
+    if not sliced and not isinstance(v, (list, tuple)) and hasattr(v, "tolist"):
+        v = v.tolist()
+    if not (sliced or isinstance(v, (list, tuple))) or not len(v):
+        yield json.dumps(v, default=_json_default)
+        return
+    yield "["
+    for i in range(0, len(v), JSON_SLICE_ITEMS):
+        part = v[i:i + JSON_SLICE_ITEMS]
+        text = json.dumps(part.tolist() if sliced else part, default=_json_default)
+        yield (", " if i else "") + text[1:-1]
+    yield "]"
+
+
+def _columns_pieces(rows):
+    """The pieces of :func:`_columns_json` (``rows`` as there, re-iterable)."""
     if hasattr(rows, "columns"):
         cols = rows.columns()
     else:
-        rows = list(rows)
         names = list(dict.fromkeys(k for r in rows for k in r))
         cols = ((k, [r.get(k) for r in rows]) for k in names)
-    return "{" + ", ".join(f"{json.dumps(k)}: {json.dumps(v, default=_json_default)}"
-                           for k, v in cols) + "}"
+    yield "{"
+    for i, (k, v) in enumerate(cols):
+        yield (", " if i else "") + json.dumps(k) + ": "
+        yield from _json_list_pieces(v)
+        del v
+    yield "}"
+
+
+def _columns_json(rows) -> str:
+    """Per-block rows (dicts; or an object whose ``columns()`` yields ``(name, list)`` pairs)
+    as one JSON object of columns, ``{"index": [...], "line": [...], ...}``, built a column at
+    a time (no million dicts). The stream writer does not build this text: it writes the
+    pieces (:class:`JsonPieces`) straight into the file."""
+    return "".join(_columns_pieces(list(rows) if not hasattr(rows, "columns") else rows))
+
+
+class JsonPieces:
+    """A per-block value of the :data:`BLOCKS_NAME` record kept unencoded: ``pieces()`` yields
+    its JSON text (ASCII, ``json.dumps``'s) a slice at a time, ``nbytes()`` its encoded length
+    (one pass of encoding, nothing kept), ``str()`` the whole text (tests). The writer sizes
+    the record with ``nbytes()`` and then writes ``pieces()``, so the ≈ 80 MB text of a
+    1M-block program is never held whole, nor twice (issue 14)."""
+
+    def __init__(self, make):
+        self._make = make            # () -> iterator of str pieces, callable more than once
+
+    def pieces(self):
+        return self._make()
+
+    def nbytes(self) -> int:
+        return sum(len(p.encode()) for p in self._make())
+
+    def __str__(self) -> str:
+        return "".join(self._make())
 
 
 def rows_from_columns(doc: dict) -> list[dict]:
@@ -194,17 +247,25 @@ def rows_from_columns(doc: dict) -> list[dict]:
     return [dict(zip(names, vals)) for vals in zip(*(doc[k] for k in names))]
 
 
-def split_per_block(extra: dict) -> tuple[dict, dict[str, str]]:
+def split_per_block(extra: dict) -> tuple[dict, dict[str, JsonPieces]]:
     """(``extra`` without its per-block lists, those lists as the :data:`BLOCKS_NAME` record's
-    string map: key → JSON, ``deviation.`` prefixed for the deviation's)."""
+    string map: key → JSON (a :class:`JsonPieces`, encoded only when written),
+    ``deviation.`` prefixed for the deviation's)."""
     extra = dict(extra)
-    out = {k: _columns_json(extra.pop(k)) for k in PER_BLOCK_KEYS if k in extra}
+    out = {}
+    for k in PER_BLOCK_KEYS:
+        if k in extra:
+            rows = extra.pop(k)
+            if not hasattr(rows, "columns"):
+                rows = list(rows)    # dict rows: encoded twice (nbytes, pieces)
+            out[k] = JsonPieces(lambda rows=rows: _columns_pieces(rows))
     dev = extra.get("deviation")
     if isinstance(dev, dict):
         dev = dict(dev)
         for k in PER_BLOCK_DEVIATION_KEYS:
             if k in dev:
-                out[f"deviation.{k}"] = json.dumps(dev.pop(k), default=_json_default)
+                v = dev.pop(k)
+                out[f"deviation.{k}"] = JsonPieces(lambda v=v: _json_list_pieces(v))
         extra["deviation"] = dev
     return extra, out
 

@@ -1,0 +1,91 @@
+"""The per-block Metadata record written a slice at a time (issue 14): the same bytes as the
+whole JSON text through ``mcap``'s ``Metadata.write``, and the data-section CRC still right."""
+from __future__ import annotations
+
+import io
+import json
+import zlib
+
+import numpy as np
+import pytest
+from _streamgen import make_meta, sample_chunks
+from mcap.records import Metadata
+from mcap.stream_reader import StreamReader as McapStreamReader
+
+from tiarapost.interp.feedrate import BlockFeeds
+from tiarapost.stream import open_stream, verify_stream, write_stream
+from tiarapost.stream import schema as S
+from tiarapost.stream._records import _record, _write_metadata
+from tiarapost.stream.writer import _Output
+
+VALUES = [[], [1], [1, 2, 3], list(range(10)), [0.1, None, -2.5e-7, 1e300], (1, 2, 3, 4),
+          [np.float64(0.25), np.int64(3), "a", "ü", {"k": [1, 2]}], np.arange(7.0), np.array([np.nan, 1.5, np.inf]),
+          np.zeros((5, 2), int), np.zeros(0), np.float64(2.0), np.array(3.0), 5, None,
+          "text", {"a": 1}]
+
+
+@pytest.fixture
+def small_slices(monkeypatch):
+    monkeypatch.setattr(S, "JSON_SLICE_ITEMS", 3)   # every list crosses slice boundaries
+
+
+@pytest.mark.parametrize("v", VALUES, ids=range(len(VALUES)))
+def test_list_pieces_join_to_json_dumps(v, small_slices):
+    assert "".join(S._json_list_pieces(v)) == json.dumps(v, default=S._json_default)
+
+
+def _feeds(n):
+    c = {"index": np.arange(n), "line": np.arange(n) + 2, "feed_mm_s": np.full(n, 10.0),
+         "feed_achieved_mm_s": np.linspace(0, 10, n), "t_m_s": np.full(n, 0.1),
+         "feed_ratio": np.where(np.arange(n) % 3, 0.5, np.nan)}
+    return BlockFeeds(c)
+
+
+def test_columns_pieces_are_the_old_whole_text(small_slices):
+    rows = [{"index": i, "line": i + 1, "ratio": None if i % 2 else 0.5} for i in range(8)]
+    old = "{" + ", ".join(f"{json.dumps(k)}: {json.dumps([r[k] for r in rows])}"
+                          for k in rows[0]) + "}"
+    assert "".join(S._columns_pieces(rows)) == old == S._columns_json(iter(rows))
+    feeds = _feeds(10)
+    old = "{" + ", ".join(f"{json.dumps(k)}: {json.dumps(v)}" for k, v in feeds.columns()) + "}"
+    assert "".join(S._columns_pieces(feeds)) == old
+    assert S.rows_from_columns(json.loads(old)) == list(feeds)
+
+
+def test_metadata_record_is_the_librarys_bytes(small_slices):
+    extra = {"blocks": _feeds(11), "deviation": {"per_block_max_mm": [0.5, None] * 4}}
+    values = S.split_per_block(extra)[1]
+    assert all(isinstance(v, S.JsonPieces) for v in values.values())
+    values = {"small": "ü ascii-not", **values}
+    out = _Output(io.BytesIO())
+    n = _write_metadata(out, S.BLOCKS_NAME, values)
+    ref = _record(Metadata(name=S.BLOCKS_NAME, metadata={k: str(v) for k, v in values.items()}))
+    data = out.f.getvalue()
+    assert data == ref and n == len(ref) == out.pos and out.crc == zlib.crc32(ref)
+
+
+def test_value_that_changes_between_passes_is_refused():
+    calls = []
+
+    def make():
+        calls.append(1)
+        return iter(["[1]" if len(calls) == 1 else "[12]"])
+
+    with pytest.raises(RuntimeError, match="sized 3"):
+        _write_metadata(_Output(io.BytesIO()), "x", {"k": S.JsonPieces(make)})
+
+
+def test_stream_with_sliced_per_block_record(tmp_path, small_slices):
+    path = tmp_path / "b.mcap"
+    feeds = _feeds(50)
+    extra = {"deviation": {"max_mm": 0.1, "per_block_max_mm": np.linspace(0, 1, 50)},
+             "blocks": feeds}
+    write_stream(path, sample_chunks(3000), make_meta(extra=extra))
+    with open_stream(path) as r:
+        assert r.meta.extra == {"deviation": {"max_mm": 0.1}}
+        got = r.block_summary()
+    assert got == {"blocks": list(feeds),
+                   "deviation.per_block_max_mm": np.linspace(0, 1, 50).tolist()}
+    assert verify_stream(path).ok
+    with open(path, "rb") as f:       # data-section and summary CRCs, the library's reader
+        assert sum(1 for _ in McapStreamReader(f, validate_crcs=True).records) > 3000

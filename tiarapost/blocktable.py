@@ -51,8 +51,8 @@ class BlockTable(Sequence):
         eG, en = self._cols["end.G"], self._cols["end.n"]
         same = np.zeros(self._n, bool)
         if self._n > 1:
-            same[1:] = (_bits(G[1:]) == _bits(eG[:-1])).all(1) & \
-                (_bits(n[1:]) == _bits(en[:-1])).all(1)
+            same[1:] = (float_bits(G[1:]) == float_bits(eG[:-1])).all(1) & \
+                (float_bits(n[1:]) == float_bits(en[:-1])).all(1)
         self._own_start = np.nonzero(~same)[0]
         self._start = {"start.G": G[self._own_start].copy(), "start.n": n[self._own_start].copy()}
 
@@ -133,7 +133,9 @@ class BlockTable(Sequence):
         """One field of every block: a numeric field's array (float64; int32 or int64),
         ``"start.G"`` … ``"end.n"`` (N, 3), or a coded field's values as an object array.
         A field stored narrower (losslessly: float32, int8/16, the start poses that are the
-        previous block's end) is a new array; read it once per pass, not block by block."""
+        previous block's end) is a new array; read it once per pass, not block by block.
+        ``"end.G"`` and ``"end.n"`` are never narrowed: they are views of the table's own
+        arrays (the deviation meter reads them in place)."""
         if name in self._values:
             return np.asarray(self._values[name], dtype=object)[self._cols[name]]
         return self._numeric(name, 0, self._n)
@@ -177,9 +179,9 @@ class BlockTable(Sequence):
             yield from self._make(lo, min(lo + 4096, self._n))
 
 
-def _bits(a: np.ndarray) -> np.ndarray:
-    """The bit patterns of float64 ``a`` (equal bits: the same double, −0.0 and NaN too)."""
-    return np.ascontiguousarray(a).view(np.int64)
+def float_bits(a: np.ndarray) -> np.ndarray:
+    """The bit patterns of ``a`` as float64 (equal bits: the same double, −0.0 and NaN too)."""
+    return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
 
 
 def _narrow(col: np.ndarray) -> np.ndarray:
@@ -189,7 +191,7 @@ def _narrow(col: np.ndarray) -> np.ndarray:
     if col.dtype == np.float64 and col.ndim == 1:
         c32 = col.astype(np.float32)
         with np.errstate(invalid="ignore", over="ignore"):
-            if np.array_equal(_bits(c32.astype(np.float64)), _bits(col)):
+            if np.array_equal(float_bits(c32.astype(np.float64)), float_bits(col)):
                 return c32
         return col
     if col.dtype.kind in "iu" and col.size:

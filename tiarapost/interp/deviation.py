@@ -27,7 +27,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..blocks import Block
-from ..blocktable import BlockTable, columns
+from ..blocktable import BlockTable, columns, float_bits
 from ..samples import SampleChunk
 from ._fk import FK_EXACT_MM, chord_estimate, newton_tip
 
@@ -107,11 +107,6 @@ def _segment_distance(P: np.ndarray, A: np.ndarray, AB: np.ndarray,
     return np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
 
 
-def _bits(a: np.ndarray) -> np.ndarray:
-    """The bit patterns of float64 ``a`` (equal bits: the same double, −0.0 and NaN too)."""
-    return np.ascontiguousarray(a, dtype=np.float64).view(np.int64)
-
-
 class DeviationMeter:
     """Streaming FK deviation: :meth:`add` every chunk as it goes to the writer, then
     :meth:`report`. Memory: the per-block maxima (8 B a block) beyond ``blocks``, whose end
@@ -139,7 +134,7 @@ class DeviationMeter:
         start, self._end = start.reshape(B, 3), self._end.reshape(B, 3)
         same = np.zeros(B, bool)
         if B > 1:
-            same[1:] = (_bits(start[1:]) == _bits(self._end[:-1])).all(axis=1)
+            same[1:] = (float_bits(start[1:]) == float_bits(self._end[:-1])).all(axis=1)
         self._own = np.flatnonzero(~same)
         self._own_G = start[self._own].copy()
         del start

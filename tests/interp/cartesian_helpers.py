@@ -13,6 +13,10 @@ from tiarapost.samples import SampleChunk
 
 #: relative slack on |j|, |a|, |v| when re-differentiating emitted positions (round-off)
 LIMIT_TOL_REL = 1e-6
+#: FK round-off allowance on top of the path tolerance, mm
+FK_EPS_MM = 1e-7
+#: the path pieces' fields compared across batch sizes
+PIECE_FIELDS = ("length", "ctrl", "block", "feed", "stop_after", "is_blend")
 
 
 @lru_cache(maxsize=1)
@@ -109,3 +113,33 @@ def fk_deviation(s: dict, blocks, reach: int = 2) -> np.ndarray:
         t = np.clip(np.einsum("nd,nd->n", fk - A[k], ab) / l2, 0.0, 1.0)
         best = np.minimum(best, np.linalg.norm(fk - A[k] - t[:, None] * ab, axis=1))
     return best
+
+
+def pieces_of_any_batch(blocks, batches, fields=PIECE_FIELDS, **kw):
+    """The whole-program path pieces (``build_pieces(blocks, 0.001, **kw)``), asserting that
+    building them in batches of each size in ``batches`` gives the same ``fields``."""
+    from tiarapost.interp.path import build_pieces
+    from tiarapost.interp.pieces import PieceArrays
+
+    ref = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=len(blocks), **kw)))
+    for batch in batches:
+        got = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=batch, **kw)))
+        for f in fields:
+            np.testing.assert_allclose(getattr(got, f), getattr(ref, f), rtol=0, atol=1e-9,
+                                       err_msg=f"{f}, batch {batch}")
+    return ref
+
+
+def assert_follows_path(blocks, tol: float) -> dict:
+    """Cartesian samples of ``blocks``: every slide within its limits, FK of every sample
+    within ``tol`` (+ round-off) of the programmed path, the last pose reached, rest at both
+    ends. Returns the samples."""
+    from tiarapost.interp.cartesian import CartesianInterpolator
+
+    s = concat(CartesianInterpolator(machine(), limits()).generate(blocks))
+    check_limits(s, limits())
+    dev = fk_deviation(s, blocks)
+    assert dev.max() <= tol + FK_EPS_MM, (dev.max(), int(np.argmax(dev)))
+    np.testing.assert_allclose(s["G"][-1], blocks[-1].end.G, atol=1e-9)
+    assert np.all(s["velocity"][0] == 0.0) and np.all(s["velocity"][-1] == 0.0)
+    return s

@@ -4,16 +4,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cartesian_helpers import (check_limits, concat, joint_linear_chunks, limits, machine,
+from cartesian_helpers import (FK_EPS_MM, PIECE_FIELDS, check_limits, concat,
+                               joint_linear_chunks, limits, machine, pieces_of_any_batch,
                                polyline, tip_speed)
 from tiarapost.blocks import Block, Pose
 from tiarapost.interp.base import Interpolator
 from tiarapost.interp.cartesian import CartesianInterpolator
 from tiarapost.interp.deviation import path_deviation
 from tiarapost.kinematics import inverse
-
-#: FK round-off allowance on top of the path tolerance, mm
-FK_EPS_MM = 1e-7
 
 
 def run(blocks, **kw):
@@ -268,9 +266,6 @@ def test_path_batches_and_pose_evaluation():
     and the pose evaluation (power basis, straight fast path) matches the Bernstein sum."""
     from math import comb
 
-    from tiarapost.interp.path import build_pieces
-    from tiarapost.interp.pieces import PieceArrays
-
     rng = np.random.default_rng(3)
     pts = np.c_[np.cumsum(rng.uniform(-3, 3, 41)), np.cumsum(rng.uniform(-3, 3, 41)),
                 np.full(41, 2100.0)]
@@ -284,13 +279,8 @@ def test_path_batches_and_pose_evaluation():
         if i % 5 == 2:
             out.append(Block(k, k + 1, 1, "dwell", b.end, b.end, 0.0, dwell_s=0.1 * i))
             k += 1
-    ref = PieceArrays.concat(list(build_pieces(out, 0.001, batch=len(out))))
-    for batch in (1, 2, 3, 7):
-        got = PieceArrays.concat(list(build_pieces(out, 0.001, batch=batch)))
-        for f in ("length", "ctrl", "block", "block2", "line", "feed", "stop_after", "rest_s",
-                  "dwell_block", "is_blend"):
-            np.testing.assert_allclose(getattr(got, f), getattr(ref, f), rtol=0, atol=1e-9,
-                                       err_msg=f"{f}, batch {batch}")
+    ref = pieces_of_any_batch(out, (1, 2, 3, 7),
+                              fields=PIECE_FIELDS + ("block2", "line", "rest_s", "dwell_block"))
     assert ref.is_blend.any() and ref.stop_after.sum() > 3 and ref.rest_s.sum() > 0
     sig = np.linspace(ref.sigma0[0], ref.end, 5001)
     for s in (sig, sig[ref.is_blend[np.searchsorted(ref.sigma0, sig, "right") - 1]]):

@@ -6,7 +6,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from cartesian_helpers import check_limits, concat, fk_deviation, limits, machine, polyline
+from cartesian_helpers import (check_limits, concat, fk_deviation, limits, machine,
+                               pieces_of_any_batch, polyline)
 from tiarapost.interp import JointInterpolator
 from tiarapost.interp.cartesian import CartesianInterpolator
 from tiarapost.kinematics import inverse
@@ -112,22 +113,12 @@ def test_tilting_chain_smoothed_within_tolerance():
 def test_smooth_pieces_do_not_depend_on_batches():
     """Smooth chains, corner stops, corner blends and exact stops across batch boundaries: the
     pieces are the same for any batch size; every smooth piece is C2 with its neighbours."""
-    from tiarapost.interp.path import build_pieces
-    from tiarapost.interp.pieces import PieceArrays
-
     rng = np.random.default_rng(5)
     pts = wave(60)
     pts = np.r_[pts, pts[-1] + np.c_[np.zeros(8), np.cumsum(rng.uniform(1, 3, 8)), np.zeros(8)]]
     blocks = polyline(pts, 50.0, tol=0.01)
     blocks[30] = replace(blocks[30], blend="exact")
-    ref = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=len(blocks),
-                                               limits=limits())))
-    for batch in (1, 2, 5):
-        got = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=batch,
-                                                   limits=limits())))
-        for f in ("length", "ctrl", "block", "feed", "stop_after", "is_blend"):
-            np.testing.assert_allclose(getattr(got, f), getattr(ref, f), rtol=0, atol=1e-9,
-                                       err_msg=f"{f}, batch {batch}")
+    ref = pieces_of_any_batch(blocks, (1, 2, 5), limits=limits())
     # G2 joins: value, first and second σ-derivative continuous between consecutive pieces
     c, L = ref.ctrl, ref.length[:, None]
     joined = ~ref.stop_after[:-1]

@@ -9,12 +9,10 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
-from cartesian_helpers import check_limits, concat, limits, machine, polyline
+from cartesian_helpers import FK_EPS_MM, check_limits, concat, limits, machine, polyline
 from tiarapost.interp.cartesian import CartesianInterpolator
 from tiarapost.interp.deviation import path_deviation
 
-#: FK round-off allowance on top of the tolerance, mm
-FK_EPS_MM = 1e-7
 MAX_TILT_RAD = np.radians(10.0)
 
 coord = st.tuples(st.floats(-300, 300), st.floats(-300, 300), st.floats(2000, 2300))

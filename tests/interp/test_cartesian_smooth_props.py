@@ -7,11 +7,7 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from cartesian_helpers import check_limits, concat, fk_deviation, limits, machine, polyline
-from tiarapost.interp.cartesian import CartesianInterpolator
-
-#: FK round-off allowance on top of the tolerance, mm
-FK_EPS_MM = 1e-7
+from cartesian_helpers import assert_follows_path, limits, pieces_of_any_batch, polyline
 
 
 @st.composite
@@ -44,13 +40,7 @@ def chain(draw):
 @given(chain())
 def test_smoothed_chains_within_tolerance_and_limits(case):
     blocks, tol = case
-    ci = CartesianInterpolator(machine(), limits())
-    s = concat(ci.generate(blocks))
-    check_limits(s, limits())
-    dev = fk_deviation(s, blocks)
-    assert dev.max() <= tol + FK_EPS_MM, (dev.max(), int(np.argmax(dev)))
-    np.testing.assert_allclose(s["G"][-1], blocks[-1].end.G, atol=1e-9)
-    assert np.all(s["velocity"][0] == 0.0) and np.all(s["velocity"][-1] == 0.0)
+    assert_follows_path(blocks, tol)
 
 
 @st.composite
@@ -81,24 +71,9 @@ def test_cam_chords_relocated_within_tolerance_and_batches(case):
     """Tiny chords collapse and chain vertices move (path.py, smooth.relocate_vertices): the
     pieces do not depend on the batch size, FK of every sample stays within P of the
     programmed chords, every slide within its limits."""
-    from tiarapost.interp.path import build_pieces
-    from tiarapost.interp.pieces import PieceArrays
-
     blocks, tol = case
-    ref = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=len(blocks),
-                                               limits=limits())))
-    for batch in (1, 3, 7):
-        got = PieceArrays.concat(list(build_pieces(blocks, 0.001, batch=batch,
-                                                   limits=limits())))
-        for f in ("length", "ctrl", "block", "feed", "stop_after", "is_blend"):
-            np.testing.assert_allclose(getattr(got, f), getattr(ref, f), rtol=0, atol=1e-9,
-                                       err_msg=f"{f}, batch {batch}")
-    ci = CartesianInterpolator(machine(), limits())
-    s = concat(ci.generate(blocks))
-    check_limits(s, limits())
-    dev = fk_deviation(s, blocks)
-    assert dev.max() <= tol + FK_EPS_MM, (dev.max(), int(np.argmax(dev)))
-    np.testing.assert_allclose(s["G"][-1], blocks[-1].end.G, atol=1e-9)
+    pieces_of_any_batch(blocks, (1, 3, 7), limits=limits())
+    assert_follows_path(blocks, tol)
 
 
 def test_relocation_moves_vertices_and_collapses_tiny_chords():

@@ -10,14 +10,11 @@ writes nothing (unless ``force``).
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import time
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
-import numpy as np
 
 from .blocks import Block
 from .errors import InfeasibleError, UsageError
@@ -90,39 +87,6 @@ class CheckSummary:
         return cls(bool(report.feasible), len(report.blocks),
                    report.to_dict(all_blocks=False, max_flagged=flagged),
                    None if report.feasible else infeasible_summary(report))
-
-
-class PerBlockMax(Sequence):
-    """Per-block maxima (mm) kept as one float array (8 B a block, not a list of Python
-    floats); an item is a float, or ``None`` for a block without samples (NaN in the array).
-    ``tolist()`` is the JSON-ready list, made when the stream's record is written."""
-
-    def __init__(self, values):
-        self.array = np.asarray(values, dtype=float)
-
-    def __len__(self) -> int:
-        return len(self.array)
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(len(self)))]
-        x = float(self.array[i])
-        return x if np.isfinite(x) else None
-
-    def tolist(self) -> list:
-        out = self.array.astype(object)
-        out[~np.isfinite(self.array)] = None
-        return out.tolist()
-
-    def __eq__(self, other):
-        if isinstance(other, (list, tuple, PerBlockMax)):
-            return len(self) == len(other) and list(self) == list(other)
-        return NotImplemented
-
-    __hash__ = None
-
-    def __repr__(self) -> str:
-        return f"<PerBlockMax: {len(self)} blocks>"
 
 
 @dataclass(frozen=True)
@@ -303,11 +267,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     def finish() -> dict:
         """Called by the writer after the last sample: path deviation, feeds, warnings."""
         measured.wait()
-        rep = held.pop("deviation").report()
-        # the per-block maxima stay an array (to_dict would make B Python floats)
-        extra["deviation"] = dataclasses.replace(rep, per_block_max=rep.per_block_max[:0]) \
+        extra["deviation"] = held.pop("deviation").report() \
             .to_dict(sample_period_s=servo.sample_period_s)
-        extra["deviation"]["per_block_max_mm"] = PerBlockMax(rep.per_block_max)
         extra["feed"] = held.pop("feed").stats()
         extra["blocks"] = block_feeds(held.pop("interp").summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))

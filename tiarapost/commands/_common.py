@@ -142,7 +142,7 @@ def _plain(obj):
     if isinstance(obj, (list, tuple)):
         return [_plain(v) for v in obj]
     if isinstance(obj, np.ndarray) or (hasattr(obj, "tolist") and not isinstance(
-            obj, (np.generic, str, bytes))):     # arrays, compiler.PerBlockMax
+            obj, (np.generic, str, bytes))):     # arrays, deviation.PerBlockMax
         return _plain(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         v = float(obj)

@@ -22,7 +22,8 @@ step on every one. See docs/interpolation_cartesian.md §3b.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from collections.abc import Sequence
+from typing import Iterable
 
 import numpy as np
 
@@ -42,6 +43,40 @@ ON_SEGMENT_MM = 1e-9
 #: blocks a batch's window may span beyond twice its samples before it is made of the blocks
 #: touched only (a sort) instead of all between the first and the last
 WINDOW_SLACK = 1024
+
+
+class PerBlockMax(Sequence):
+    """Per-block maxima (mm) kept as one float array (8 B a block, not a list of Python
+    floats); an item is a float, or ``None`` for a block without samples (NaN in the array).
+    ``tolist()`` is the JSON-ready list, made when the stream's record is written (issue 14:
+    :meth:`DeviationReport.to_dict` gives one, not a list of B floats)."""
+
+    def __init__(self, values):
+        self.array = np.asarray(values, dtype=float)
+
+    def __len__(self) -> int:
+        return len(self.array)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        x = float(self.array[i])
+        return x if np.isfinite(x) else None
+
+    def tolist(self) -> list:
+        out = self.array.astype(object)
+        out[~np.isfinite(self.array)] = None
+        return out.tolist()
+
+    def __eq__(self, other):
+        if isinstance(other, (list, tuple, PerBlockMax)):
+            return len(self) == len(other) and list(self) == list(other)
+        return NotImplemented
+
+    __hash__ = None
+
+    def __repr__(self) -> str:
+        return f"<PerBlockMax: {len(self)} blocks>"
 
 
 @dataclass(frozen=True)
@@ -90,8 +125,7 @@ class DeviationReport:
                "fk_unconverged": int(self.fk_unconverged), "samples_measured": int(self.samples),
                "fk_newton_samples": int(self.newton_samples),
                "fk_exact_samples": int(self.exact_samples),
-               "per_block_max_mm": [None if not np.isfinite(x) else float(x)
-                                    for x in self.per_block_max]}
+               "per_block_max_mm": PerBlockMax(self.per_block_max)}
         if sample_period_s is not None and k >= 0:
             out["time_s"] = float(k * sample_period_s)
         return out

@@ -64,7 +64,8 @@ def test_metadata_record_is_the_librarys_bytes(small_slices):
     assert data == ref and n == len(ref) == out.pos and out.crc == zlib.crc32(ref)
 
 
-def test_value_that_changes_between_passes_is_refused():
+def test_value_that_changes_between_passes_is_refused(monkeypatch):
+    monkeypatch.setattr(S, "JSON_KEEP_BYTES", 2)      # too long to keep: encoded twice
     calls = []
 
     def make():
@@ -73,6 +74,21 @@ def test_value_that_changes_between_passes_is_refused():
 
     with pytest.raises(RuntimeError, match="sized 3"):
         _write_metadata(_Output(io.BytesIO()), "x", {"k": S.JsonPieces(make)})
+
+
+@pytest.mark.parametrize("keep", [1 << 20, 5])
+def test_short_value_is_encoded_once_long_one_twice(monkeypatch, keep):
+    monkeypatch.setattr(S, "JSON_KEEP_BYTES", keep)
+    calls = []
+
+    def make():
+        calls.append(1)
+        return iter(["[1", ", 2", ", 3]"])
+
+    out = _Output(io.BytesIO())
+    _write_metadata(out, "x", {"k": S.JsonPieces(make)})
+    assert out.f.getvalue() == _record(Metadata(name="x", metadata={"k": "[1, 2, 3]"}))
+    assert len(calls) == (1 if keep > 9 else 2)
 
 
 def test_stream_with_sliced_per_block_record(tmp_path, small_slices):

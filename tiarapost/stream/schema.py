@@ -221,21 +221,38 @@ def _columns_json(rows) -> str:
     return "".join(_columns_pieces(list(rows) if not hasattr(rows, "columns") else rows))
 
 
+JSON_KEEP_BYTES = 1 << 23
+"""Text of a :class:`JsonPieces` value kept from ``nbytes()`` for ``pieces()`` when it is no
+longer than this (8 MiB, ≈ 100k blocks): encoded once instead of twice; a longer one (the
+≈ 80 MB of a 1M-block program) is encoded again rather than held."""
+
+
 class JsonPieces:
     """A per-block value of the :data:`BLOCKS_NAME` record kept unencoded: ``pieces()`` yields
     its JSON text (ASCII, ``json.dumps``'s) a slice at a time, ``nbytes()`` its encoded length
-    (one pass of encoding, nothing kept), ``str()`` the whole text (tests). The writer sizes
-    the record with ``nbytes()`` and then writes ``pieces()``, so the ≈ 80 MB text of a
-    1M-block program is never held whole, nor twice (issue 14)."""
+    (one pass of encoding), ``str()`` the whole text (tests). The writer sizes the record with
+    ``nbytes()`` and then writes ``pieces()``: the text of that pass is handed to the next
+    ``pieces()`` if it is at most :data:`JSON_KEEP_BYTES` long, otherwise encoded again, so
+    the ≈ 80 MB text of a 1M-block program is never held whole, nor twice (issue 14)."""
 
     def __init__(self, make):
         self._make = make            # () -> iterator of str pieces, callable more than once
+        self._kept = None            # the pieces of the last nbytes(), for the next pieces()
 
     def pieces(self):
-        return self._make()
+        kept, self._kept = self._kept, None
+        return iter(kept) if kept is not None else self._make()
 
     def nbytes(self) -> int:
-        return sum(len(p.encode()) for p in self._make())
+        kept, n = [], 0
+        for p in self._make():
+            n += len(p)              # ASCII (json.dumps escapes the rest): one byte a character
+            if kept is not None:
+                kept.append(p)
+                if n > JSON_KEEP_BYTES:
+                    kept = None
+        self._kept = kept
+        return n
 
     def __str__(self) -> str:
         return "".join(self._make())

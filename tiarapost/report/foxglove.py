@@ -172,6 +172,27 @@ def _percent(text: str) -> str:
     return _MARK.sub(lambda m: fmt[m.group(1)], text.replace("%", "%%"))
 
 
+_PLACES = 12
+"""Decimal places a slot's number is written in (three words of four ASCII bytes), sign included."""
+_DIGITS4 = (np.arange(10_000)[:, None] // 10 ** np.arange(4) % 10 + 48).astype(np.uint8).view("<u4").ravel()
+"""The ASCII digits of 0 … 9999, units first, one little-endian word each."""
+
+
+def _masks() -> tuple[np.ndarray, np.ndarray]:
+    """(keep, fill) words, (2 · _PLACES, 3): for ``j`` places shown (``+ _PLACES`` if
+    negative) the digit bytes kept and the spaces, or the "-" at place ``j``, put over the rest."""
+    keep = np.zeros((2, _PLACES, _PLACES), np.uint8)
+    fill = np.full((2, _PLACES, _PLACES), 32, np.uint8)
+    for j in range(_PLACES):
+        keep[:, j, :j] = 255
+        fill[:, j, :j] = 0
+    fill[1, np.arange(_PLACES), np.arange(_PLACES)] = 45
+    return tuple(x.reshape(2 * _PLACES, _PLACES).view("<u4") for x in (keep, fill))
+
+
+_KEEP, _FILL = _masks()
+
+
 class FixedTemplate:
     """A moving message as fixed-width JSON: the text with every number's slot blank, and
     the slots (start, width, decimals). A number is written right-aligned in its slot after
@@ -198,28 +219,16 @@ class FixedTemplate:
         self.scale = 10.0 ** d
         places = w - 1 - (d > 0)                       # digits a slot holds (one for the sign)
         self.limit = 10.0 ** places                    # |value| · 10^d below this fits
-        i = np.arange(int(places.max()) + 1)           # decimal place, in units of 10^-d
-        self.pow10 = (10.0 ** i)[:, None, None]
-        self._always = (i[:-1, None] <= d[None])[:, None, :]   # the decimals and the units
-        # byte of place i of slot s (the point sits between places d-1 and d); the last place
-        # is the sign's
-        self._pos = start[None] + w[None] - 1 - i[:, None] - ((d[None] > 0) & (i[:, None] >= d[None]))
-        self._inside = i[:, None] <= places[None]
-        self._per_k: dict[int, tuple] = {}
-
-    def _layout(self, K: int) -> tuple:
-        """(always (places, K, slots), destination bytes in the (K, size) output, source
-        cells of the (places + 1, K, slots) character grid) for K messages (cached)."""
-        got = self._per_k.get(K)
-        if got is None:
-            P1, S_ = self._pos.shape
-            always = np.ascontiguousarray(np.broadcast_to(self._always, (P1 - 1, K, S_)))
-            pos = self._pos[:, None, :] + (np.arange(K) * self.size)[None, :, None]
-            inside = np.broadcast_to(self._inside[:, None, :], pos.shape)
-            got = (always, pos[inside], np.flatnonzero(inside.ravel()))
-            if len(self._per_k) < 8:
-                self._per_k[K] = got
-        return got
+        assert places.max() < _PLACES and np.all(places > d)   # room for the sign
+        self._thresholds = 10.0 ** np.arange(_PLACES)  # a ≥ 10^i: place i holds a digit
+        self._always = d + 1                           # the decimals and the units are shown
+        # byte of place i (units of 10^-d) of slot s, (slots, places): the point sits between
+        # places d-1 and d; the last place of a slot (places[s]) is the sign's
+        i = np.arange(_PLACES)[None]
+        pos = start[:, None] + w[:, None] - 1 - i - ((d[:, None] > 0) & (i >= d[:, None]))
+        # the byte of every cell of a row of the (slots, places) grid, those outside their
+        # slot (above its sign's place) all to one spare byte after the message
+        self._dst = np.where(i <= places[:, None], pos, self.size).ravel()
 
     def fill(self, values: np.ndarray) -> np.ndarray | None:
         """``(K, size)`` uint8: the messages of the rows of ``values`` (K, slots), or ``None``
@@ -229,23 +238,25 @@ class FixedTemplate:
         if not np.all(a < self.limit):                 # False for NaN too
             return None
         K = len(v)
-        always, dst, src = self._layout(K)
-        # place values floor(a / 10^i), (places + 1, K, slots): exact in float64 for a < 2^53
-        # (the distance of a/10^i to the next integer, >= 10^-i, exceeds its rounding error)
-        F = np.floor(a[None] / self.pow10)
-        shown = np.empty(F.shape, bool)
-        np.greater(F[:-1], 0.0, out=shown[:-1])
-        shown[:-1] |= always
-        shown[-1] = False
-        chars = np.where(shown[:-1], F[:-1] - 10.0 * F[1:] + 48.0, 32.0)
-        grid = np.empty(F.shape, np.uint8)
-        grid[:-1] = chars
-        grid[-1] = 32
-        # "-" at the place just above the highest digit shown
-        np.copyto(grid[1:], 45, where=shown[:-1] & ~shown[1:] & (v < 0))
-        out = np.repeat(self.text[None], K, axis=0)
-        out.ravel()[dst] = grid.ravel()[src]
-        return out
+        # four places at a time, units first: exact in float64 for a < 2^53 (the distance of
+        # a/10^4k to the next integer, >= 10^-4k, exceeds its rounding error)
+        hi = np.floor(a / 1e8)
+        mid = np.floor(a / 1e4)
+        groups = np.empty(a.shape + (3,), np.intp)
+        groups[..., 0] = a - 1e4 * mid
+        groups[..., 1] = mid - 1e4 * hi
+        groups[..., 2] = hi
+        words = _DIGITS4.take(groups)                  # (K, slots, 3) words of ASCII digits
+        # places shown: the digits up to the highest non-zero one, at least the always-shown;
+        # above them spaces, and "-" at the place just above for a negative number
+        shown = np.maximum(np.searchsorted(self._thresholds, a, side="right"), self._always)
+        shown += _PLACES * (v < 0)
+        words &= _KEEP.take(shown, axis=0)
+        words |= _FILL.take(shown, axis=0)
+        out = np.empty((K, self.size + 1), np.uint8)
+        out[:, :-1] = self.text
+        out[:, self._dst] = words.view(np.uint8).reshape(K, -1)
+        return out[:, :-1]
 
 
 @lru_cache(maxsize=1)

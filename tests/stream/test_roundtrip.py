@@ -304,6 +304,26 @@ def test_hand_packed_chunk_records_are_the_library_s():
             assert W._chunk_index_record(ci) == W._record(ci)
 
 
+def test_packed_chunk_indexes_are_the_library_s_records():
+    """ChunkIndexes (the writer's summary group, packed as chunks are written) holds exactly the
+    library's ChunkIndex records in order, and counts them."""
+    from mcap.records import ChunkIndex
+
+    from tiarapost.stream import _records as W
+
+    packed, objects = W.ChunkIndexes(), []
+    for i, offsets in enumerate(({1: 99}, {2: 10**12, 3: 5}, {}, {4: 2**63, 5: 1})):
+        ci = ChunkIndex(message_start_time=i, message_end_time=2**63 + i,
+                        chunk_start_offset=10**9 * i, chunk_length=4 + i,
+                        message_index_offsets=offsets, message_index_length=5 * i,
+                        compression=("zstd", "lz4", "")[i % 3], compressed_size=6,
+                        uncompressed_size=7 + i)
+        packed.append(ci)
+        objects.append(ci)
+    assert len(packed) == 4 and packed.records() == b"".join(W._record(c) for c in objects)
+    assert len(W.ChunkIndexes()) == 0 and W.ChunkIndexes().records() == b""
+
+
 def test_chunks_of_one_row_buffer_write_the_same_file(tmp_path):
     """SampleChunks whose fields are columns of one (n, 30) row buffer (as the interpolators
     yield them: the writer copies the 24 motion values in one pass) write the same bytes as

@@ -2,7 +2,7 @@
 
 The Chunk record's head (so the compressed data is written without a copy into a record), the
 MessageIndex records (from arrays), the ChunkIndex records of the summary (one ``struct.pack``
-each) and the Metadata records (written value by value) are packed here, byte
+each, packed as the chunks are written: :class:`ChunkIndexes`) and the Metadata records (written value by value) are packed here, byte
 for byte what the ``mcap`` library's record classes write (tested); every other record goes
 through those classes (:func:`_record`). Also the /setpoints record template and the format's
 Schema and Channel records. The Message rows themselves are ``schema.SETPOINT_RECORD`` /
@@ -72,6 +72,29 @@ def _chunk_index_record(ci: ChunkIndex) -> bytes:
                        ci.message_end_time, ci.chunk_start_offset, ci.chunk_length, 10 * n,
                        *flat, ci.message_index_length, len(comp), comp, ci.compressed_size,
                        ci.uncompressed_size)
+
+
+class ChunkIndexes:
+    """The summary's ChunkIndex records, packed (:func:`_chunk_index_record`) as each chunk is
+    written: ≈ 90 B a chunk in one ``bytearray`` instead of a ``ChunkIndex`` object with its
+    dict and ints (≈ 670 B, tracemalloc); a 1M-block program has ≈ 84,000 chunks (≈ 2.5 per
+    4096 samples), ≈ 56 MB as objects (issue 14). ``append`` takes what ``list.append`` took
+    (the chunk writer's ``chunk_indexes``), ``len`` counts the chunks, ``records()`` is the
+    summary's ChunkIndex group, bytes identical to packing the objects there."""
+
+    def __init__(self) -> None:
+        self._packed = bytearray()
+        self._n = 0
+
+    def append(self, ci: ChunkIndex) -> None:
+        self._packed += _chunk_index_record(ci)
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def records(self) -> bytes:
+        return bytes(self._packed)
 
 
 def _write_metadata(out, name: str, values: dict) -> int:

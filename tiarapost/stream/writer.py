@@ -29,7 +29,7 @@ from ..outputs import atomic_output
 from ..samples import SampleChunk
 from . import schema as S
 from ._chunkwriter import _compressor, _StreamWriter
-from ._records import _chunk_index_record, _record, _schemas_channels, _write_metadata
+from ._records import ChunkIndexes, _record, _schemas_channels, _write_metadata
 from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
@@ -85,7 +85,8 @@ class _Output:
 
 def _summary(out: _Output, w: _StreamWriter, schemas: list, channels: list,
              metadata: list[MetadataIndex], attachments: list[AttachmentIndex]) -> None:
-    """DataEnd (with the data-section CRC), the summary section, Footer (with summary CRC), magic."""
+    """DataEnd (with the data-section CRC), the summary section, Footer (with summary CRC), magic.
+    ``w.chunk_indexes`` is a :class:`~._records.ChunkIndexes` (its records already packed)."""
     out.write(_record(DataEnd(data_section_crc=out.crc)))
     summary_start = out.pos
     groups: list[tuple[int, list]] = [
@@ -104,8 +105,8 @@ def _summary(out: _Output, w: _StreamWriter, schemas: list, channels: list,
     body = bytearray()
     offsets = []
     for opcode, recs in groups:
-        write = _chunk_index_record if opcode == Opcode.CHUNK_INDEX else _record
-        group = b"".join(write(r) for r in recs)
+        group = recs.records() if opcode == Opcode.CHUNK_INDEX else \
+            b"".join(_record(r) for r in recs)
         if group:
             offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + len(body),
                                          group_length=len(group)))
@@ -136,6 +137,7 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
 
         scene = SceneTrack(scene_machine, meta.period_ns)
     w = _StreamWriter(out, meta, codec, COMPRESS_QUEUE, scene)
+    w.chunk_indexes = ChunkIndexes()   # packed as they come, not kept as objects (issue 14)
     batch = Batcher()
 
     def write_piece(n: int, last: bool) -> None:

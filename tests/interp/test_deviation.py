@@ -228,11 +228,11 @@ def test_window_segments_are_the_whole_programs_bit_for_bit(packed, dense):
     rng = np.random.default_rng(1)
     bi = (np.sort(rng.integers(0, len(blocks), 3000)) if dense
           else np.array([0, 1, 2, 38, 150, 151, 399] * 2))
-    (wA0, wAB, winv, own, prev, nxt), ci = meter._window(bi)
+    (S, own, prev, nxt), ci = meter._window(bi)
     for c, ref in ((own, bi), (prev, prev_m[bi]), (nxt, nxt_m[bi])):
         j = c[ci]
-        for got, want in ((wA0[:, j], A0[:, ref]), (wAB[:, j], AB[:, ref]),
-                          (winv[j], inv[ref])):
+        for got, want in ((S[:3, j], A0[:, ref]), (S[3:6, j], AB[:, ref]),
+                          (S[6, j], inv[ref])):
             assert np.array_equal(got.view(np.int64), want.view(np.int64))
 
 

@@ -17,6 +17,11 @@ CHORD_GROUP = 32
 CHORD_JINV_SAFETY = 2.0
 #: relative round-off of the chord step's J_a Δ = −f (taken into the bound)
 CHORD_ROUND_OFF = 1e-12
+#: chord-method steps (the anchor's inverse Jacobian kept) tried on a candidate before Newton
+CHORD_NEWTON_ITER = 6
+#: leg residual (mm) the chord method goes on to (its steps converge linearly, Newton's
+#: quadratically: stopping at FK_EXACT_MM would leave ≈ 1e-9 mm where Newton leaves ≈ 1e-13)
+CHORD_NEWTON_MM = 1e-11
 
 
 def _commanded_rotation(n: np.ndarray) -> list:
@@ -93,33 +98,78 @@ def _rotate(R: list, w: np.ndarray) -> list:
             for a in range(3)]
 
 
-def newton_tip(machine, slides, G, n, w=None):
-    """Undamped Newton on eq 6.2 from the commanded pose, up to ``FK_NEWTON_ITER`` steps
-    (fewer once every residual is ≤ ``FK_EXACT_MM``): the tool tip (N, 3) and the final leg
-    residual (N,). Unknowns G and R (R ← exp([δω]) R), each step one batched 6 × 6 solve (the
-    meter solves only the few samples that can hold a maximum, :meth:`DeviationMeter._add`).
-    Samples left above ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`.
-    ``w`` (3, N), if given, rotates the start: R = exp([w]) R(n) (a chord step's rotation)."""
+def _solve_from(machine, slides, G, n, w, step_of, iterations, target_mm=FK_EXACT_MM):
+    """Iterate ``x ← x + step_of(active, f)`` on eq 6.2 from the pose (G, exp([w]) R(n)) until
+    every residual is ≤ ``target_mm`` or ``iterations`` steps are taken: the tool tip (N, 3)
+    and the final leg residual (N,). A sample stops at its first iterate within ``target_mm``
+    (so a sample's result does not depend on the others in its batch).
+    ``step_of(i, d, ln, f)`` gives the steps (6, len(i)) of the samples ``i`` from their leg
+    vectors d (3, 6, ·), lengths ln and residuals f (6, ·)."""
     N = len(G)
     X = _pose_matrix(G, n, slides, N)
     if w is not None:
         _set_rotation(X, _rotate(_rotation(X), w), N)
     L = machine.L[:, None]
-    for it in range(FK_NEWTON_ITER + 1):
-        d, ln = _leg_lengths(machine, X)
+    res = np.full(N, np.inf)
+    act = np.arange(N)
+    Xa = X
+    for it in range(iterations + 1):
+        d, ln = _leg_lengths(machine, Xa)
         f = ln - L
-        res = np.max(np.abs(f), axis=0)
-        if it == FK_NEWTON_ITER or not np.any(res > FK_EXACT_MM):
+        r = np.max(np.abs(f), axis=0)
+        res[act] = r
+        go = np.flatnonzero(~(r <= target_mm))
+        if it == iterations or not go.size:
             break
-        J = _jacobian_rows(machine.P_G, X[3:12], d, ln)
+        if go.size < len(act):
+            act, Xa, d, ln, f = act[go], Xa[:, go], d[:, :, go], ln[:, go], f[:, go]
+        step = step_of(act, Xa, d, ln, f)
+        if step is None:
+            break
+        Xa[:3] += step[:3]
+        Xa[3:12] = _rows(_rotate(_rotation(Xa), step[3:]))
+        X[:, act] = Xa
+    return X[:3].T.copy(), res
+
+
+def _rows(R: list) -> np.ndarray:
+    return np.array([R[a][b] for a in range(3) for b in range(3)])
+
+
+def newton_tip(machine, slides, G, n, w=None):
+    """Undamped Newton on eq 6.2 from the commanded pose, up to ``FK_NEWTON_ITER`` steps
+    (each sample stops once its residual is ≤ ``FK_EXACT_MM``): the tool tip (N, 3) and the
+    final leg residual (N,). Unknowns G and R (R ← exp([δω]) R), each step one batched 6 × 6
+    solve (the meter solves only the few samples that can hold a maximum,
+    :meth:`DeviationMeter._add`, and those first by :func:`chord_newton`). Samples left above
+    ``FK_EXACT_MM`` go to the damped :func:`kinematics.forward`. ``w`` (3, N), if given,
+    rotates the start: R = exp([w]) R(n) (a chord step's rotation)."""
+    P_G = machine.P_G
+
+    def step_of(act, X, d, ln, f):
+        J = _jacobian_rows(P_G, X[3:12], d, ln)
         J[~np.isfinite(J).all(axis=(1, 2))] = np.eye(6)        # NaN samples stay unconverged
         try:
-            step = -np.linalg.solve(J, f.T[:, :, None])[:, :, 0].T          # (unknown, N)
+            return -np.linalg.solve(J, f.T[:, :, None])[:, :, 0].T          # (unknown, N)
         except np.linalg.LinAlgError:
-            break
-        X[:3] += step[:3]
-        _set_rotation(X, _rotate(_rotation(X), step[3:]), N)
-    return X[:3].T.copy(), res
+            return None
+
+    return _solve_from(machine, slides, G, n, w, step_of, FK_NEWTON_ITER)
+
+
+def chord_newton(machine, slides, G, n, w, Minv):
+    """The chord method from a chord estimate (tip G (N, 3), rotation w (3, N)): Newton steps
+    with the inverse Jacobian ``Minv`` (N, 6, 6) of the estimate's anchor
+    (:func:`chord_estimate`) kept, no 6 × 6 solve per step. Its contraction per step is
+    ‖J_a⁻¹ (J − J_a)‖, the ≈ 1e-3 of the chord bound's δu: from the estimate's µm, two or
+    three steps reach ``FK_EXACT_MM``. It goes on to ``CHORD_NEWTON_MM`` (Newton's quadratic
+    steps end far below ``FK_EXACT_MM``; so do these, the same solution to ≈ 1e-12 mm), up to
+    ``CHORD_NEWTON_ITER`` steps; those left above ``FK_EXACT_MM`` go to :func:`newton_tip`. Returns the tip (N, 3) and the final leg residual (N,)."""
+
+    def step_of(act, X, d, ln, f):
+        return -np.einsum("nij,jn->in", Minv[act], f)
+
+    return _solve_from(machine, slides, G, n, w, step_of, CHORD_NEWTON_ITER, CHORD_NEWTON_MM)
 
 
 def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
@@ -139,7 +189,9 @@ def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
     |δ(r × u)_i| ≤ ‖δR‖_F p + p |δu_i|. So |f(x̂)|₂ ≤ √6 (|δu| |ΔG| + |δ(r×u)| |Δω| + |q|)
     without evaluating the legs again, and since f(x*) = 0 at the FK solution x*,
     |tip error| ≤ ‖(J̄⁻¹)_tip‖₂ |f(x̂)|₂ ≤ ``CHORD_JINV_SAFETY`` · ‖(J_a⁻¹)_tip‖_F · |f(x̂)|₂.
-    ``with_rotation``: also the step's rotation w (3, N), x̂'s R = exp([w]) R(n)."""
+    ``with_rotation``: also the step's rotation w (3, N), x̂'s R = exp([w]) R(n), and the
+    anchors' inverse Jacobians (N / ``CHORD_GROUP``, 6, 6) (sample i's: ``i // CHORD_GROUP``;
+    None where an anchor is singular) for :func:`chord_newton`."""
     N = len(G)
     K = CHORD_GROUP
     nA = -(-N // K)
@@ -188,7 +240,7 @@ def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
         Minv = np.linalg.inv(Ja)                                # (anchor, unknown, leg)
     except np.linalg.LinAlgError:                               # a singular anchor: no bound
         return ((G.T, np.full(N, np.nan), res0)
-                + ((np.zeros((3, N)),) if with_rotation else ()))
+                + ((np.zeros((3, N)), None) if with_rotation else ()))
     kappa = CHORD_JINV_SAFETY * np.sqrt(np.einsum("gij,gij->g", Minv[:, :3], Minv[:, :3]))
     kappa[bad] = np.nan
     step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
@@ -212,8 +264,8 @@ def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
     f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q + CHORD_ROUND_OFF * f_max)
     bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
     est = Gt[:, :N] + step[:3, :N]
-    if with_rotation:                     # and the step's rotation (3, N): R̂ = exp([w]) R
-        return est, bound, res0, step[3:, :N]
+    if with_rotation:   # and the step's rotation (3, N): R̂ = exp([w]) R, and the anchors' J⁻¹
+        return est, bound, res0, step[3:, :N], Minv
     return est, bound, res0
 
 

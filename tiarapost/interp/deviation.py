@@ -30,7 +30,7 @@ import numpy as np
 from ..blocks import Block
 from ..blocktable import BlockTable, columns, float_bits
 from ..samples import SampleChunk
-from ._fk import FK_EXACT_MM, chord_estimate, newton_tip
+from ._fk import CHORD_GROUP, FK_EXACT_MM, chord_estimate, chord_newton, newton_tip
 
 #: FK evaluated in batches of this many samples (bounded memory)
 FK_BATCH = 65536
@@ -131,14 +131,16 @@ class DeviationReport:
         return out
 
 
-def _segment_distance(P: np.ndarray, A: np.ndarray, AB: np.ndarray,
-                      inv_L2: np.ndarray) -> np.ndarray:
-    """Distance of points P (3, N) to segments A + t·AB (3, N), t ∈ [0, 1] (inv_L2 = 1/|AB|²,
-    0 for a point); axis-major."""
-    AP = P - A
-    t = np.clip((AP[0] * AB[0] + AP[1] * AB[1] + AP[2] * AB[2]) * inv_L2, 0.0, 1.0)
-    R = AP - t * AB
-    return np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
+def _segment_distance(P: np.ndarray, S: np.ndarray, with_t: bool = False):
+    """Distance of points P (3, N) to segments A + t·AB, t ∈ [0, 1], given as the rows S (7, N)
+    of :meth:`DeviationMeter._window`: A (3), AB (3), 1/|AB|² (0 for a point); axis-major.
+    ``with_t``: also the unclipped t (N,) of the projection (< 0: before A, > 1: past B)."""
+    AP = P - S[:3]
+    t = (AP[0] * S[3] + AP[1] * S[4] + AP[2] * S[5]) * S[6]
+    tc = np.minimum(np.maximum(t, 0.0), 1.0)
+    R = AP - tc * S[3:6]
+    d = np.sqrt(R[0] * R[0] + R[1] * R[1] + R[2] * R[2])
+    return (d, t) if with_t else d
 
 
 class DeviationMeter:
@@ -215,11 +217,12 @@ class DeviationMeter:
         return np.where(prev < 0, pos, prev), np.where(nxt >= self.B, pos, nxt)
 
     def _window(self, bi: np.ndarray):
-        """Segments of the blocks ``bi`` (N,) touch and of their neighbours: ``(A0, AB, inv_L2,
-        own, prev, nxt)`` — starts and directions (3, M), 1/|AB|² (M,) (0 for a point), and
-        per block touched the columns of its own segment and its neighbours' — and ``ci``
-        (N,), each sample's block among those touched. The same arithmetic per block as
-        over the whole program, so the same doubles."""
+        """Segments of the blocks ``bi`` (N,) touch and of their neighbours: ``(S, own, prev,
+        nxt)`` — S (7, M) the segments' rows for :func:`_segment_distance` (start A (3),
+        direction AB (3), 1/|AB|² (0 for a point)), and per block touched the columns of its
+        own segment and its neighbours' — and ``ci`` (N,), each sample's block among those
+        touched. The same arithmetic per block as over the whole program, so the same
+        doubles."""
         lo, hi = int(bi.min()), int(bi.max()) + 1
         dense = hi - lo <= 2 * len(bi) + WINDOW_SLACK      # a stream: blocks in order
         if dense:
@@ -239,10 +242,13 @@ class DeviationMeter:
         j = np.minimum(np.searchsorted(self._own, need), self._own.size - 1)
         hit = np.flatnonzero(self._own[j] == need)
         A0[hit] = self._own_G[j[hit]]
-        AB = (A1 - A0).T.copy()
+        S = np.empty((7, len(need)))
+        S[:3] = A0.T
+        AB = S[3:6]
+        np.subtract(A1.T, A0.T, out=AB)
         L2 = np.einsum("in,in->n", AB, AB)
-        inv_L2 = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
-        return (A0.T.copy(), AB, inv_L2) + cols, ci
+        S[6] = np.where(L2 > 0, 1.0 / np.where(L2 > 0, L2, 1.0), 0.0)
+        return (S,) + cols, ci
 
     def add(self, position: np.ndarray, G: np.ndarray, n: np.ndarray, block: np.ndarray,
             k0: int = 0, step: int = 1) -> None:
@@ -261,16 +267,29 @@ class DeviationMeter:
     def _fk_tip(self, P, G, n, start=None):
         """FK tool tip (N, 3) and converged flags: the vectorised Newton from the commanded
         pose (no step where it is an FK solution to ``FK_EXACT_MM``) or, with ``start`` =
-        (tip (N, 3), rotation w (3, N)), from the chord estimate; else the damped one from the
-        commanded pose."""
+        (tip (N, 3), rotation w (3, N), inverse Jacobians (N, 6, 6) or None), the chord method
+        from the chord estimate (Newton from there where it does not converge, and from the
+        commanded pose where the estimate has no anchor: ``Minv`` NaN); else the damped one
+        from the commanded pose."""
         from ..kinematics import forward
 
-        G = G0 = np.asarray(G, dtype=float)
+        G0 = np.asarray(G, dtype=float)
         n = np.asarray(n, dtype=float)
         ok = np.ones(len(P), dtype=bool)
-        G1, w = (G, None) if start is None else start
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            G, res = newton_tip(self.machine, P, G1, n, w)
+            if start is None:
+                G, res = newton_tip(self.machine, P, G0, n)
+            else:
+                Gs, w, Minv = start
+                G, res = np.empty_like(G0), np.full(len(P), np.inf)
+                chord = np.flatnonzero(np.isfinite(Minv[:, 0, 0]))
+                if chord.size:
+                    G[chord], res[chord] = chord_newton(self.machine, P[chord], Gs[chord],
+                                                        n[chord], w[:, chord], Minv[chord])
+                rest = np.flatnonzero(~(res <= FK_EXACT_MM))
+                if rest.size:
+                    G[rest], res[rest] = newton_tip(self.machine, P[rest], Gs[rest], n[rest],
+                                                    w[:, rest])
         hard = np.flatnonzero(~(res <= FK_EXACT_MM))
         if hard.size:                           # damped Newton from the commanded pose
             fk = forward(self.machine, P[hard], G0[hard], n[hard])
@@ -278,40 +297,46 @@ class DeviationMeter:
             ok[hard] = fk.converged
         return G, ok
 
-    def _distance(self, tip, seg, ci):
+    def _distance(self, tip, seg, ci, d_own=None):
         """Distance of tips (3, N) to the segment of their blocks (``ci`` in the window
-        ``seg`` of :meth:`_window`) and, where that is > ``ON_SEGMENT_MM``, to the
-        neighbouring motion blocks' (the nearest)."""
-        A0, AB, inv_L2, own, prev, nxt = seg
-        j = own[ci]
-        d = _segment_distance(tip, A0[:, j], AB[:, j], inv_L2[j])
+        ``seg`` of :meth:`_window`; ``d_own`` if known already) and, where that is >
+        ``ON_SEGMENT_MM``, to the neighbouring motion blocks' (the nearest)."""
+        S, own, prev, nxt = seg
+        d = _segment_distance(tip, S.take(own[ci], axis=1)) if d_own is None else d_own.copy()
         near = np.flatnonzero(d > ON_SEGMENT_MM)        # blends, bowing: try the neighbours
         if near.size:
             b = ci[near]
             t = tip if near.size == len(ci) else tip[:, near]
             for c in (prev[b], nxt[b]):
-                d[near] = np.minimum(d[near], _segment_distance(t, A0[:, c], AB[:, c],
-                                                                inv_L2[c]))
+                d[near] = np.minimum(d[near], _segment_distance(t, S.take(c, axis=1)))
         return d
 
     def _deviation_bounds(self, est, seg, ci, m, start, runs):
         """Lower and upper bounds (N,) of every sample's deviation from the estimates ``est``
-        (3, N) and their error bounds ``m``. The own segment's distance bounds the nearest
-        (:meth:`_distance`) from above, so the neighbours' segments are measured only where
-        that upper bound reaches the run's lower bound found at the run's farthest sample
-        (``start``/``runs``: runs of consecutive samples of one block); elsewhere the lower
-        bound is 0 (such a sample is below the run's maximum)."""
-        A0, AB, inv_L2, own = seg[:4]
-        j = own[ci]
-        d = _segment_distance(est, A0[:, j], AB[:, j], inv_L2[j])
+        (3, N) and their error bounds ``m`` (``start``/``runs``: runs of consecutive samples of
+        one block). First an upper bound of the nearest distance (:meth:`_distance`) of every
+        sample: its own segment's distance or, where the projection falls before its start or
+        past its end, the neighbour's on that side if nearer (the segment rows repeated per
+        run, no gather per sample). The nearest is measured at each run's farthest sample by
+        that bound (its lower bound: the run's) and at the samples whose upper bound reaches
+        it; elsewhere the lower bound is 0 (such a sample is below the run's maximum)."""
+        S, own, prev, nxt = seg
+        cr = ci[start]
+        d, t = _segment_distance(est, np.repeat(S[:, own[cr]], runs, axis=1), with_t=True)
+        d_own = d.copy()
+        for side, c in ((t < 0.0, prev), (t > 1.0, nxt)):
+            i = np.flatnonzero(side)
+            if i.size:
+                d[i] = np.minimum(d[i], _segment_distance(est[:, i],
+                                                          S.take(c[ci[i]], axis=1)))
         top = np.flatnonzero(d == np.repeat(np.maximum.reduceat(d, start), runs))
         lower = np.full(len(d), -np.inf)
-        lower[top] = self._distance(est[:, top], seg, ci[top]) - m[top]
+        lower[top] = self._distance(est[:, top], seg, ci[top], d_own[top]) - m[top]
         lo = np.repeat(np.fmax.reduceat(lower, start), runs)
         lower[:] = 0.0
         full = np.flatnonzero(~(d + m < lo))
         if full.size:
-            d[full] = self._distance(est[:, full], seg, ci[full])
+            d[full] = self._distance(est[:, full], seg, ci[full], d_own[full])
             lower[full] = d[full] - m[full]
         return lower, d + m
 
@@ -332,7 +357,8 @@ class DeviationMeter:
         if self.order is not None:
             bi = self.order[bi]
         with np.errstate(all="ignore"):
-            est, bound, res0, w = chord_estimate(self.machine, P, G, n, with_rotation=True)
+            est, bound, res0, w, Minv = chord_estimate(self.machine, P, G, n,
+                                                       with_rotation=True)
         m = bound + ON_SEGMENT_MM           # the threshold's jump in _distance included
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         runs = np.diff(np.r_[start, len(bi)])
@@ -360,10 +386,12 @@ class DeviationMeter:
             # mode), or from the commanded pose where the estimate has no bound
             far = ~np.isfinite(bound[solve])
             Gs, ws = est[:, solve].T, w[:, solve]
+            Ms = (np.full((solve.size, 6, 6), np.nan) if Minv is None
+                  else Minv[solve // CHORD_GROUP])
             if far.any():
-                Gs[far], ws[:, far] = G[solve[far]], 0.0
+                Gs[far], ws[:, far], Ms[far] = G[solve[far]], 0.0, np.nan
             self._pending.append((P[solve], G[solve], n[solve], bi[solve], k0 + solve * step,
-                                  mult, Gs, ws.T))
+                                  mult, Gs, ws.T, Ms))
             self._n_pending += solve.size
             if self._n_pending >= EXACT_BATCH:
                 self._solve_pending()
@@ -373,9 +401,9 @@ class DeviationMeter:
         ≈ 1 ms, is paid per batch of ``EXACT_BATCH`` samples instead of per chunk)."""
         if not self._pending:
             return
-        P, G, n, bi, k, mult, Gs, ws = (np.concatenate(c) for c in zip(*self._pending))
+        P, G, n, bi, k, mult, Gs, ws, Ms = (np.concatenate(c) for c in zip(*self._pending))
         self._pending, self._n_pending = [], 0
-        tip, ok = self._fk_tip(P, G, n, (Gs, ws.T))
+        tip, ok = self._fk_tip(P, G, n, (Gs, ws.T, Ms))
         d = np.where(ok, self._distance(tip.T, *self._window(bi)), 0.0)
         self.bad += int(np.sum(mult[~ok]))
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])

@@ -94,55 +94,48 @@ class PathBuilder:
         self.last_dwell = (-1, -1, -1)     # stream position, index, line of the last dwell
         #: per-block rows of the last ``add``: index, line, tool-tip length, feed
         self.rows = np.zeros((0, 4))
-        self._hist: list[Block] = []     # the last RELOC_CONTEXT blocks passed on (originals)
-        self._pend: list[Block] = []     # blocks waiting for their look-ahead (vertex relocation)
+        # block columns (:func:`_block_columns`): the last _BACK blocks passed on (programmed
+        # poses), and the blocks waiting for their look-ahead (vertex relocation)
+        self._hist = self._pend = _block_columns([])
 
     def add(self, blocks: list[Block]) -> PieceArrays:
         """Pieces that are final after ``blocks``; :attr:`rows` are those of ``blocks``.
 
         Blocks are passed on ``_AHEAD`` blocks late: tiny blocks collapse and a smooth chain's
         vertex moves (:func:`.smooth.relocate_vertices`) by what the blocks around it say."""
-        blocks = list(blocks)
-        rows = _rows(blocks)
-        self._pend.extend(blocks)
-        ready = len(self._pend) - _AHEAD
-        out = self._pass_on(ready, False) if ready > 0 else PieceArrays.empty()
-        self.rows = rows
-        return out
+        cols = _block_columns(blocks)
+        dG = cols["G"][:, 1] - cols["G"][:, 0]
+        self.rows = np.stack([cols["index"], cols["line"], np.sqrt(np.einsum("ni,ni->n", dG, dG)),
+                              cols["feed"]], axis=1).astype(float)
+        self._pend = _concat_columns(self._pend, cols)
+        ready = len(self._pend["index"]) - _AHEAD
+        return self._pass_on(ready, False) if ready > 0 else PieceArrays.empty()
 
     def _pass_on(self, n: int, final: bool) -> PieceArrays:
         """Collapse tiny blocks and relocate the vertices of the first ``n`` pending blocks
         (:func:`.smooth.move_vertices`), then build their pieces."""
-        ctx = self._hist + self._pend
-        h = len(self._hist)
-        K = len(ctx)
-        G = np.array([(b.start.G, b.end.G) for b in ctx], dtype=float).reshape(K, 2, 3)
-        nn = np.array([(b.start.n, b.end.n) for b in ctx], dtype=float).reshape(K, 2, 3)
-        kind_ok = np.array([b.kind in ("linear", "arc") for b in ctx], bool)
-        blend_ok = np.array([b.blend == "blended" and b.stop is None for b in ctx], bool)
-        tolp = np.array([b.tolerance_mm for b in ctx], dtype=float)
+        ctx = _concat_columns(self._hist, self._pend)
+        h = len(self._hist["index"])
+        K = len(ctx["index"])
+        tolp = ctx["tolp"]
         passed = np.zeros(K, bool)
         passed[h:h + n] = True
-        Gn, shift = move_vertices(G, nn, kind_ok, blend_ok, np.where(tolp > 0.0, tolp, self.tol),
-                                  passed)
-        out = self._add(self._pend[:n], Gn[h:h + n], shift[h:h + n])
-        self._hist = ctx[max(0, h + n - _BACK):h + n]
-        self._pend = self._pend[n:]
+        Gn, shift = move_vertices(ctx["G"], ctx["n"], ctx["kind_ok"], ctx["blend"],
+                                  np.where(tolp > 0.0, tolp, self.tol), passed)
+        out = self._add(_slice_columns(self._pend, slice(0, n)), Gn[h:h + n], shift[h:h + n])
+        self._hist = _slice_columns(ctx, slice(max(0, h + n - _BACK), h + n))
+        self._pend = _slice_columns(self._pend, slice(n, None))
         return out
 
-    def _add(self, blocks: list[Block], Gover: np.ndarray, shift: np.ndarray) -> PieceArrays:
-        """Pieces of ``blocks`` whose tool-tip ends are ``Gover`` (B, 2, 3), each within
-        ``shift`` (B,) mm of the programmed ones."""
-        B = len(blocks)
+    def _add(self, c: dict, Gover: np.ndarray, shift: np.ndarray) -> PieceArrays:
+        """Pieces of the blocks ``c`` (columns, :func:`_block_columns`) whose tool-tip ends are
+        ``Gover`` (B, 2, 3), each within ``shift`` (B,) mm of the programmed ones."""
+        B = len(c["index"])
         o = self.offset
         self.offset += B
-        is_dwell = np.array([b.kind == "dwell" for b in blocks], bool)
-        P = np.array([(b.start.G, b.end.G, b.start.n, b.end.n) for b in blocks],
-                     dtype=float).reshape(B, 4, 3)
-        P[:, :2] = Gover
-        feed = np.array([b.feed_mm_s for b in blocks], dtype=float)
-        index = np.array([b.index for b in blocks], np.int64)
-        line = np.array([b.line for b in blocks], np.int64)
+        is_dwell = c["dwell"]
+        P = np.concatenate([Gover, c["n"]], axis=1)
+        feed, index, line = c["feed"], c["index"], c["line"]
         dG = P[:, 1] - P[:, 0]
         length = np.sqrt(np.einsum("ni,ni->n", dG, dG))
         n0, n1 = _unit_rows(P[:, 2]), _unit_rows(P[:, 3])
@@ -151,19 +144,20 @@ class PathBuilder:
         motion = ~is_dwell & ~(rot_only & (tilt < ZERO_TILT_RAD))
         badf = motion & ~(np.isfinite(feed) & (feed > 0.0))
         if badf.any():
-            b = blocks[int(np.argmax(badf))]
-            raise ProgramError("<program>", b.line, b.column, f"{b.kind} block {b.index} has "
-                               f"feed {b.feed_mm_s!r} mm/s; it must be positive")
+            i = int(np.argmax(badf))
+            raise ProgramError("<program>", int(line[i]), int(c["column"][i]),
+                               f"{c['kind'][i]} block {int(index[i])} has feed "
+                               f"{float(feed[i])!r} mm/s; it must be positive")
         feed = np.minimum(feed, self.feed_cap_mm_s)
         # dwells: total dwell before each position of the batch, and the last dwell before it
-        dw = np.where(is_dwell, np.array([b.dwell_s for b in blocks], dtype=float), 0.0)
-        cum = self.dwell_total + np.r_[0.0, np.cumsum(dw)]           # (B+1,) before position
+        dw = np.where(is_dwell, c["dwell_s"], 0.0)
+        cum = self.dwell_total + np.concatenate([[0.0], np.cumsum(dw)])   # (B+1,) before position
         ldl = np.maximum.accumulate(np.where(is_dwell, np.arange(B), -1))
-        ld_pos = np.r_[self.last_dwell[0], np.where(ldl >= 0, o + ldl, self.last_dwell[0])]
-        ld_idx = np.r_[self.last_dwell[1], np.where(ldl >= 0, index[np.maximum(ldl, 0)],
-                                                    self.last_dwell[1])]
-        ld_line = np.r_[self.last_dwell[2], np.where(ldl >= 0, line[np.maximum(ldl, 0)],
-                                                     self.last_dwell[2])]
+        pos_b, idx_b, line_b = self.last_dwell
+        lk = np.maximum(ldl, 0)
+        ld_pos = np.concatenate([[pos_b], np.where(ldl >= 0, o + ldl, pos_b)])
+        ld_idx = np.concatenate([[idx_b], np.where(ldl >= 0, index[lk], idx_b)])
+        ld_line = np.concatenate([[line_b], np.where(ldl >= 0, line[lk], line_b)])
         self.dwell_total = float(cum[-1])
         self.last_dwell = (int(ld_pos[-1]), int(ld_idx[-1]), int(ld_line[-1]))
         mi = np.flatnonzero(motion)
@@ -171,10 +165,7 @@ class PathBuilder:
             "pos": o + mi, "G0": P[mi, 0], "G1": P[mi, 1], "n0": n0[mi], "n1": n1[mi],
             "length": length[mi], "rot": rot_only[mi], "tilt": tilt[mi], "feed": feed[mi],
             "index": index[mi], "line": line[mi],
-            "column": np.array([blocks[i].column for i in mi], np.int64),
-            "blend": np.array([blocks[i].blend == "blended" and blocks[i].stop is None
-                               for i in mi], bool),
-            "tolp": np.array([blocks[i].tolerance_mm for i in mi], dtype=float),
+            "column": c["column"][mi], "blend": c["blend"][mi], "tolp": c["tolp"][mi],
             "d_in": np.zeros(len(mi)), "sm_in": np.zeros(len(mi), bool),
             "d1_in": np.zeros((len(mi), 6)), "d2_in": np.zeros((len(mi), 6)),
             "tol_in": np.zeros(len(mi)), "shift": shift[mi], "h_in": np.zeros(len(mi)),
@@ -228,11 +219,11 @@ class PathBuilder:
         X0 = np.concatenate([s["G0"], s["n0"]], axis=1)
         X1 = np.concatenate([s["G1"], s["n1"]], axis=1)
         smooth, d1, d2, hA, hB = smooth_junctions(s, X0, X1, blended & ~tangent, theta, tol)
-        h_in = np.r_[s["h_in"][:1], hB[:-1]]       # transition length at each block's start
-        sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
+        h_in = np.concatenate([s["h_in"][:1], hB[:-1]])    # transition length at a block's start
+        sm_in = np.concatenate([s["sm_in"][:1], smooth[:-1]])
         d1_in = np.concatenate([s["d1_in"][:1], d1[:-1]])
         d2_in = np.concatenate([s["d2_in"][:1], d2[:-1]])
-        tol_in = np.r_[s["tol_in"][:1], tol[:-1]]
+        tol_in = np.concatenate([s["tol_in"][:1], tol[:-1]])
         # a block between two smooth junctions is one piece: if it leaves its tolerance, its
         # end junction becomes a corner blend (this never creates a whole-block piece)
         full = np.flatnonzero(sm_in & smooth)
@@ -247,18 +238,18 @@ class PathBuilder:
             failed[full[bad]] = True
             first, s0 = s["sm_in"][:1], smooth.copy()
             for _ in range(J + 1):
-                new = s0 & ~(np.r_[first, smooth[:-1]] & failed)
+                new = s0 & ~(np.concatenate([first, smooth[:-1]]) & failed)
                 if np.array_equal(new, smooth):
                     break
                 smooth = new
-            sm_in = np.r_[s["sm_in"][:1], smooth[:-1]]
+            sm_in = np.concatenate([s["sm_in"][:1], smooth[:-1]])
         # a sharp corner where stopping is faster than its blend becomes an exact stop
         blended &= ~(blended & ~tangent & ~smooth & corner_stops(
             theta, d, np.minimum(s["feed"][a], s["feed"][b]),
             np.minimum(s["length"][a], s["length"][b]), self.limits))
         corner = blended & ~tangent & ~smooth
         d = np.where(corner, d, 0.0)
-        d_in = np.r_[s["d_in"][0], d]     # (K,)
+        d_in = np.concatenate([s["d_in"][:1], d])     # (K,)
         stop = ~blended
         # rest at each exact stop: all dwell time not yet given to an earlier stop
         rest = np.zeros(J)
@@ -267,9 +258,9 @@ class PathBuilder:
         st = np.flatnonzero(stop)
         if len(st):
             at = cum[pb[st]]
-            rest[st] = np.diff(np.r_[self.consumed, at])
+            rest[st] = np.diff(np.concatenate([[self.consumed], at]))
             lp = ld_pos[pb[st]]
-            since = np.r_[self.consumed_pos, s["pos"][st + 1][:-1]]
+            since = np.concatenate([[self.consumed_pos], s["pos"][st + 1][:-1]])
             has = lp >= since
             rb[st] = np.where(has, ld_idx[pb[st]], -1)
             rl[st] = np.where(has, ld_line[pb[st]], -1)
@@ -305,9 +296,9 @@ class PathBuilder:
                       dwell_line=zi, is_blend=np.ones(nb, bool))
         # interleave per block k: its smooth start (key 4k), straight part (4k+1), smooth end
         # (4k+2), the corner blend after it (4k+3)
-        keys = np.r_[4 * i_in, 4 * np.arange(J) + 1, 4 * i_out + 2, 4 * cj + 3]
-        valid = np.r_[np.ones(len(i_in), bool), pieces.pop("valid"),
-                      np.ones(len(i_out) + nb, bool)]
+        keys = np.concatenate([4 * i_in, 4 * np.arange(J) + 1, 4 * i_out + 2, 4 * cj + 3])
+        valid = np.concatenate([np.ones(len(i_in), bool), pieces.pop("valid"),
+                                np.ones(len(i_out) + nb, bool)])
         order = np.argsort(keys, kind="stable")
         order = order[valid[order]]
         cols = {k: np.concatenate([ci_in[k], pieces[k], ci_out[k], blends[k]])[order]
@@ -339,7 +330,7 @@ class PathBuilder:
                     dwell_line=rl, is_blend=np.zeros(len(L), bool), valid=L > ZERO_LENGTH_MM)
 
     def _emit(self, cols: dict) -> PieceArrays:
-        sig = self.sigma + np.r_[0.0, np.cumsum(cols["length"])]
+        sig = self.sigma + np.concatenate([[0.0], np.cumsum(cols["length"])])
         self.sigma = float(sig[-1])
         # each piece ends exactly where the next starts: the rounded running sum σ0 + length
         # was up to one float step of σ off the next σ0 (a position jump of 3e-11 mm at 200 m of
@@ -351,7 +342,8 @@ class PathBuilder:
     def finish(self) -> PieceArrays:
         """The rest of the pieces: the pending blocks, then the last motion block's piece
         (stops exactly, with the pending rest)."""
-        out = self._pass_on(len(self._pend), True) if self._pend else PieceArrays.empty()
+        n = len(self._pend["index"])
+        out = self._pass_on(n, True) if n else PieceArrays.empty()
         return PieceArrays.concat([out, self._finish()])
 
     def _finish(self) -> PieceArrays:
@@ -373,14 +365,31 @@ class PathBuilder:
         return self._emit({f: np.concatenate([c[f], v[valid]]) for f, v in p.items()})
 
 
-def _rows(blocks: list[Block]) -> np.ndarray:
-    """Per block: index, line, programmed tool-tip length (mm), feed (mm/s)."""
-    if not blocks:
-        return np.zeros((0, 4))
-    G = np.array([(b.start.G, b.end.G) for b in blocks], dtype=float).reshape(len(blocks), 2, 3)
-    dG = G[:, 1] - G[:, 0]
-    return np.c_[[b.index for b in blocks], [b.line for b in blocks],
-                 np.sqrt(np.einsum("ni,ni->n", dG, dG)), [b.feed_mm_s for b in blocks]]
+def _block_columns(blocks: list[Block]) -> dict:
+    """The fields of ``blocks`` the path needs, as arrays (read from each Block once): tool
+    tip ``G`` and axis ``n`` (B, 2, 3) at start and end, feed, G64 tolerance, dwell time,
+    index, line, column, kind, ``kind_ok`` (linear or arc), ``dwell``, ``blend`` (G64 with
+    no program stop)."""
+    B = len(blocks)
+    P = np.array([(b.start.G, b.end.G, b.start.n, b.end.n) for b in blocks],
+                 dtype=float).reshape(B, 4, 3)
+    num = np.array([(b.feed_mm_s, b.tolerance_mm, b.dwell_s) for b in blocks],
+                   dtype=float).reshape(B, 3)
+    ints = np.array([(b.index, b.line, b.column) for b in blocks], np.int64).reshape(B, 3)
+    kind = np.array([b.kind for b in blocks], dtype=object)
+    return {"G": P[:, :2].copy(), "n": P[:, 2:].copy(), "feed": num[:, 0].copy(),
+            "tolp": num[:, 1].copy(), "dwell_s": num[:, 2].copy(), "index": ints[:, 0].copy(),
+            "line": ints[:, 1].copy(), "column": ints[:, 2].copy(), "kind": kind,
+            "kind_ok": (kind == "linear") | (kind == "arc"), "dwell": kind == "dwell",
+            "blend": np.array([b.blend == "blended" and b.stop is None for b in blocks], bool)}
+
+
+def _concat_columns(a: dict, b: dict) -> dict:
+    return {k: np.concatenate([a[k], b[k]]) for k in a}
+
+
+def _slice_columns(c: dict, sel: slice) -> dict:
+    return {k: v[sel] for k, v in c.items()}
 
 
 def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,

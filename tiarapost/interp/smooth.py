@@ -123,7 +123,8 @@ def move_vertices(G, nn, kind_ok, blend_ok, tol, passed):
             & (np.einsum("ni,ni->n", gp, gp) < CONTINUITY_MM**2) \
             & (np.einsum("ni,ni->n", gn, gn) < CONTINUITY_MM**2)
     tiny &= inner
-    col = tiny & ~np.r_[False, tiny[:-1]] & ~np.r_[tiny[1:], False]
+    col = tiny & ~np.concatenate([[False], tiny[:-1]]) \
+        & ~np.concatenate([tiny[1:], [False]])
     ci = np.flatnonzero(col)
     if len(ci):
         mid = 0.5 * (G[ci, 0] + G[ci, 1])
@@ -178,7 +179,7 @@ def relocate_vertices(G0, G1, ok, L, tol, sel):
     m, W = RELOC_CONTEXT, RELOC_WINDOW_MM
     K = len(L)
     X = np.concatenate([G0[:1], G1], axis=0)          # polyline points; vertex j is X[j + 1]
-    okp = np.r_[False, ok, False]                      # (K+1,) may the walk pass this point
+    okp = np.concatenate([[False], ok, [False]])        # (K+1,) may the walk pass this point
     c = sel + 1
     o = np.arange(1, m + 1)
     fwd_i, bwd_i = c[:, None] + o, c[:, None] - o      # (V, m) point indices
@@ -188,19 +189,21 @@ def relocate_vertices(G0, G1, ok, L, tol, sel):
 
     def included(valid, idx, s):
         passable = valid & okp[np.clip(idx, 0, K)] & (np.abs(s) <= W)
-        before = np.cumprod(np.c_[np.ones(len(idx), bool), passable[:, :-1]], axis=1) > 0
+        first = np.ones((len(idx), 1), bool)
+        before = np.cumprod(np.concatenate([first, passable[:, :-1]], axis=1), axis=1) > 0
         return valid & before
 
-    inc = np.c_[included(bv, bwd_i, s_b)[:, ::-1], np.ones(len(c), bool),
-                included(fv, fwd_i, s_f)]
-    idx = np.clip(np.c_[bwd_i[:, ::-1], c, fwd_i], 0, K)
-    s = np.c_[s_b[:, ::-1], np.zeros(len(c)), s_f] / W
+    inc = np.concatenate([included(bv, bwd_i, s_b)[:, ::-1], np.ones((len(c), 1), bool),
+                          included(fv, fwd_i, s_f)], axis=1)
+    idx = np.clip(np.concatenate([bwd_i[:, ::-1], c[:, None], fwd_i], axis=1), 0, K)
+    s = np.concatenate([s_b[:, ::-1], np.zeros((len(c), 1)), s_f], axis=1) / W
     w = np.where(inc, np.maximum((1.0 - np.minimum(s * s, 1.0)) ** 2, RELOC_WEIGHT_FLOOR), 0.0)
     A = s[:, :, None] ** np.arange(RELOC_DEGREE + 1)         # (V, n, D+1)
     Aw = A * w[:, :, None]
-    M = np.einsum("vnk,vnl->vkl", Aw, A)
     Xr = X[idx] - X[c][:, None, :]                      # relative to the vertex (precision)
-    rhs = np.einsum("vnk,vnd->vkd", Aw, Xr)
+    # the normal matrix and the right-hand sides in one product (the same sums)
+    Mr = np.einsum("vnk,vnl->vkl", Aw, np.concatenate([A, Xr], axis=2))
+    M, rhs = Mr[:, :, :RELOC_DEGREE + 1], Mr[:, :, RELOC_DEGREE + 1:]
     enough = inc.sum(axis=1) >= RELOC_DEGREE + 2
     M[~enough] = np.eye(RELOC_DEGREE + 1)
     rhs[~enough] = 0.0

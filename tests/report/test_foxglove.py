@@ -150,7 +150,21 @@ def test_commanded_quaternions_in_closed_form():
     rng = np.random.default_rng(5)
     z = rng.normal(size=(300, 3))
     z[:, 2] = np.abs(z[:, 2]) + 0.05
-    q = fx._commanded_quaternions(z)
+    q, near = fx._commanded_quaternions(z)
     ref = fx.quaternions(platform_rotation(z))
     sign = np.sign(np.sum(q * ref, axis=1))[:, None]
-    assert np.abs(q - sign * ref).max() < 1e-12
+    assert np.abs(q - sign * ref).max() < 1e-12 and not near.any()
+
+
+def test_moving_rows_do_not_depend_on_the_batch(machine):
+    """A row's numbers are the same whatever rows share its batch, a tool axis at n = −Z
+    (the quaternion's other formula) included: the writer builds several chunks' updates at
+    once and splits them (stream/_scene.py)."""
+    G, n = _poses(40)
+    n[7] = [0.0, 0.0, -1.0]
+    slides = np.linspace(10.0, 200.0, 40 * 6).reshape(40, 6)
+    t = np.arange(40) * 50_000_000
+    whole = fx.moving_rows(machine, t, slides, G, n)
+    for a, b in ((0, 7), (7, 8), (8, 40), (0, 40)):
+        np.testing.assert_array_equal(fx.moving_rows(machine, t[a:b], slides[a:b], G[a:b], n[a:b]),
+                                      whole[a:b])

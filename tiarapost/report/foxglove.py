@@ -268,17 +268,18 @@ def fixed_template() -> tuple[FixedTemplate, int, str, str]:
     return FixedTemplate(tf + scene), FixedTemplate(tf).size, _percent(tf), _percent(scene)
 
 
-def _commanded_quaternions(n: np.ndarray) -> np.ndarray | None:
+def _commanded_quaternions(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Quaternions (x, y, z, w) of eq 3.20's rotations (the shortest turn of Z onto n):
-    (Z × n, 1 + Z·n) normalised, or ``None`` near n = −Z (then :func:`quaternions`)."""
+    (Z × n, 1 + Z·n) normalised; and the rows near n = −Z, whose quaternion is not this one
+    (:func:`quaternions` of the rotation there instead). Row by row: a row's quaternion does
+    not depend on the other rows of the batch."""
     z = n / np.linalg.norm(n, axis=1, keepdims=True)
     w = 1.0 + z[:, 2]
-    if not np.all(w > _ANTIPODE):
-        return None
+    near = ~(w > _ANTIPODE)
     q = np.empty((len(z), 4))
     q[:, 0], q[:, 1], q[:, 2], q[:, 3] = -z[:, 1], z[:, 0], 0.0, w
-    q /= np.sqrt(2.0 * w)[:, None]
-    return q
+    q /= np.sqrt(2.0 * np.where(near, 1.0, w))[:, None]
+    return q, near
 
 
 _ANTIPODE = 1e-6
@@ -303,10 +304,11 @@ def moving_rows(machine, t_ns: np.ndarray, slides_mm: np.ndarray, G: np.ndarray,
         Rz[:, 1, 0], Rz[:, 0, 1] = np.sin(a), -np.sin(a)
         Rz[:, 2, 2] = 1.0
         R = R @ Rz
-    else:
-        q = _commanded_quaternions(n)
-    if q is None:
         q = quaternions(R)
+    else:
+        q, near = _commanded_quaternions(n)
+        if near.any():
+            q[near] = quaternions(R[near])
     P = G[:, None, :] + m.P_G[None] @ np.swapaxes(R, -1, -2)     # eq 3.28, (K, 6, 3)
     S = m.F_l[None] + np.asarray(slides_mm, float)[:, :, None] * m.U[None]
     t = np.asarray(t_ns, dtype=np.int64)

@@ -6,7 +6,9 @@ entries — are built as rows of packed numpy structured arrays (``schema.SETPOI
 in a ring of record buffers handed to the compression thread without a copy. Each setpoint
 chunk has a side chunk before it (/preview and /tool_pose) and, with a scene, a scene chunk
 after it; chunks are written in order with their MessageIndex records, and their ChunkIndex
-entries kept for the summary (:mod:`.writer`).
+entries kept for the summary (:mod:`.writer`). The scene chunks of :data:`SCENE_BATCH`
+setpoint chunks are built together: each is queued in its place and filled in when its batch
+is built (so the bytes do not depend on the batch).
 """
 from __future__ import annotations
 
@@ -30,6 +32,10 @@ _FIELDS6 = ("position", "velocity", "acceleration", "jerk")
 _Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
 _INV_Q24 = 1.0 / _Q24
 _ROWS_PER_GROUP = 16
+SCENE_BATCH = 4
+"""Setpoint chunks whose 3-D scene updates are built in one batch (≈ 100 updates at 20 Hz):
+its ≈ 60 small numpy calls cost about as much for 100 updates as for 25. Holds the compressed
+chunks of at most that many setpoint chunks more in the queue (≈ 0.1 MB each)."""
 
 
 def _column_extremes(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +70,9 @@ class _StreamWriter:
 
     def __init__(self, out, meta: S.StreamMeta, codec: tuple, queue: int, scene=None):
         self.out = out
-        self.queue_depth = queue
+        self.queue_depth = queue + (3 * SCENE_BATCH if scene is not None else 0)
+        # queued chunks before the oldest is written: with a scene, room for a batch's
+        # chunks (side, setpoint, scene each) whose scene chunks wait for the batch
         self.ring_size = queue + 2   # setpoint record buffers in turn (one reused when compressed)
         self.scene = scene                              # a _scene.SceneTrack, or None
         self.compression, self.compress = codec         # from _compressor
@@ -83,7 +91,8 @@ class _StreamWriter:
         # compression and CRC run on a worker thread (both release the GIL) while the next
         # chunk is built; chunks are written in order by the calling thread
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-compress")
-        self.queue: deque = deque()
+        self.queue: deque = deque()      # [future, t_first, t_last, size, index] per chunk
+        self._scene_slots: list = []     # queue entries of the scene chunks not yet built
 
     def _pack(self, data: bytes) -> tuple[bytes, int]:
         return self.compress(data), zlib.crc32(data)
@@ -188,26 +197,44 @@ class _StreamWriter:
         slot[1] = self._queue(memoryview(sp.view(np.uint8)),
                               ((S.SETPOINT_CHANNEL, t, self._sp_offsets[:n]),))
         if self.scene is not None:
-            extra = self.scene.chunk(k0, {"block": blk, "position": position, "G": a["G"],
-                                          "n": a["n"]})
-            if extra is not None:
-                self._queue(*extra)
+            self.scene.take(k0, {"block": blk, "position": position, "G": a["G"], "n": a["n"]})
+            entry = [None] * 5               # its scene chunk, filled in by _build_scene
+            self._scene_slots.append(entry)
+            self.queue.append(entry)
+            if self.scene.pending() >= SCENE_BATCH:
+                self._build_scene()
 
-    def _queue(self, data, index):
+    def _build_scene(self) -> None:
+        """Build the scene chunks of the setpoint chunks taken and queue them in their places
+        (an empty one: ``False``, nothing written)."""
+        for slot, extra in zip(self._scene_slots, self.scene.build()):
+            slot[:] = [False] * 5 if extra is None else self._submit(*extra)
+        self._scene_slots = []
+
+    def _submit(self, data, index) -> list:
         """Compress ``data`` (a chunk's records: bytes or a uint8 buffer, left untouched until
         its future is done) on the worker; ``index``: its ``(channel, log times, offsets)``.
-        Returns the future."""
+        Returns its queue entry."""
         t_first = min(int(tt[0]) for _c, tt, _o in index if tt.size)   # times sorted per channel
         t_last = max(int(tt[-1]) for _c, tt, _o in index if tt.size)
-        future = self.pool.submit(self._pack, data)
-        self.queue.append((future, t_first, t_last, len(data), index))
+        return [self.pool.submit(self._pack, data), t_first, t_last, len(data), index]
+
+    def _queue(self, data, index):
+        """Queue a chunk (:meth:`_submit`), writing the oldest ones beyond the queue's depth.
+        Returns its future."""
+        entry = self._submit(data, index)
+        self.queue.append(entry)
         while len(self.queue) > self.queue_depth:
             self._write_next()
-        return future
+        return entry[0]
 
     def _write_next(self) -> None:
         """Write the oldest queued chunk (waiting for its compression) and its message indexes."""
+        if self.queue[0][0] is None:         # a scene chunk whose batch is not built yet
+            self._build_scene()
         future, t_first, t_last, size, index = self.queue.popleft()
+        if future is False:                  # no scene chunk after this setpoint chunk
+            return
         compressed, crc = future.result()
         head = _chunk_head(t_first, t_last, size, crc, self.compression, len(compressed))
         start = self.out.pos

@@ -6,7 +6,10 @@ setpoint chunks keep their fixed-size records). The static parts go first, at t 
 The moving messages are fixed-width JSON (``foxglove.FixedTemplate``), so the updates of a
 chunk are rows of one numpy array — Message headers included — built without a Python loop
 per update; variable-length messages (the static ones, or the ``%`` fallback when a number
-does not fit its slot) go through :func:`_records`.
+does not fit its slot) go through :func:`_records`. The updates of several setpoint chunks
+are built in one batch (:meth:`SceneTrack.build`: the ≈ 60 small numpy calls of a batch are
+shared by ≈ 100 updates instead of 25) and split back into one scene chunk per setpoint chunk,
+so the file does not depend on the batch.
 """
 from __future__ import annotations
 
@@ -48,6 +51,7 @@ class SceneTrack:
         self.period_ns = int(period_ns)
         self.started = False
         self._rows = None                    # (row template, tf length, scene length)
+        self._taken: list[tuple] = []        # (t_ns, position, G, n) of each chunk to build
 
     def _row_template(self, tf_len: int, sc_len: int) -> np.ndarray:
         """One update's two Message records (``/tf`` then ``/scene``) with their times 0."""
@@ -60,28 +64,51 @@ class SceneTrack:
             self._rows = (np.frombuffer(head, np.uint8), tf_len, sc_len)
         return self._rows[0]
 
-    def chunk(self, k0: int, a: dict) -> tuple[bytes, list] | None:
-        """(uncompressed chunk data, [(channel, log_times, offsets)]) for the samples
-        ``k0 …`` of the setpoint chunk ``a`` (``block``; ``position`` quantized; ``G``, ``n``
-        as given: the rows drawn are quantized here, as ``/tool_pose`` stores them), or
-        ``None``."""
-        fx = self.fx
+    def take(self, k0: int, a: dict) -> None:
+        """Keep the scene samples of the setpoint chunk ``a`` of the samples ``k0 …``
+        (``block``; ``position`` quantized; ``G``, ``n`` as given: the rows drawn are quantized
+        here, as ``/tool_pose`` stores them) for the next :meth:`build`."""
         n = a["block"].shape[0]
-        first = (-k0) % self.every
-        sel = np.arange(first, n, self.every)
-        static = []
-        if not self.started:
-            static = fx.static_messages(self.machine, 0)
-            self.started = True
-        arrays = None
-        moving = []
-        if sel.size:
-            t = (k0 + sel).astype(np.int64) * self.period_ns
-            args = (self.machine, t, a["position"][sel], S.quantize(a["G"][sel], "g"),
-                    S.quantize(a["n"][sel], "n"))
-            arrays = fx.moving_arrays(*args)
-            if arrays is None:            # a number too wide for its slot: the % path
-                moving = fx.moving_messages(*args)
+        sel = np.arange((-k0) % self.every, n, self.every)
+        t = (k0 + sel).astype(np.int64) * self.period_ns
+        self._taken.append((t, a["position"][sel], S.quantize(a["G"][sel], "g"),
+                            S.quantize(a["n"][sel], "n")))
+
+    def pending(self) -> int:
+        """Setpoint chunks taken since the last :meth:`build`."""
+        return len(self._taken)
+
+    def build(self) -> list[tuple[bytes, list] | None]:
+        """For each setpoint chunk taken since the last call, in order: its scene chunk,
+        (uncompressed chunk data, [(channel, log_times, offsets)]), or ``None`` (no update and
+        nothing static). The moving messages of all of them are one :func:`moving_arrays`
+        batch."""
+        fx = self.fx
+        taken, self._taken = self._taken, []
+        rows = [np.concatenate(c) for c in zip(*taken)] if taken else []
+        batch = fx.moving_arrays(self.machine, *rows) if rows and rows[0].size else None
+        out, at = [], 0
+        for t, position, G, n in taken:
+            static = []
+            if not self.started:
+                static = fx.static_messages(self.machine, 0)
+                self.started = True
+            arrays, moving = None, []
+            if t.size and batch is not None:
+                arrays = batch[at:at + t.size]
+            elif t.size:                  # a number too wide for its slot in the batch:
+                args = (self.machine, t, position, G, n)     # this chunk on its own
+                arrays = fx.moving_arrays(*args)
+                if arrays is None:        # ... and in this chunk: the % path
+                    moving = fx.moving_messages(*args)
+            at += t.size
+            out.append(self._chunk(static, moving, arrays, t))
+        return out
+
+    def _chunk(self, static: list, moving: list, arrays, t: np.ndarray):
+        """One scene chunk: the ``static`` and ``moving`` messages, then the fixed-width
+        updates ``arrays`` at times ``t`` (or ``None``)."""
+        fx = self.fx
         if not static and not moving and arrays is None:
             return None
         head, times, offsets = _records(static + moving)

@@ -348,3 +348,25 @@ def test_chunks_of_one_row_buffer_write_the_same_file(tmp_path):
     write_stream(b, rows, make_meta(), scene_machine=m)
     assert a.read_bytes() == b.read_bytes()
     assert verify_stream(b).ok
+
+
+@pytest.mark.parametrize("batch,queue", [(1, 3), (3, 0), (20, 1)])
+def test_scene_batch_does_not_change_the_file(tmp_path, monkeypatch, batch, queue):
+    """The scene updates of several setpoint chunks are built at once and split back into
+    one scene chunk per setpoint chunk (stream/_scene.py): the file is the same bytes for any
+    batch and queue depth, the last, partial batch included."""
+    import tiarapost.stream._chunkwriter as CW
+    import tiarapost.stream.writer as W
+    from tiarapost.machine import load_machine
+
+    m = load_machine()
+    chunks = list(sample_chunks(30000, chunk=7000))
+    ref = tmp_path / "ref.mcap"
+    write_stream(ref, iter(chunks), make_meta(), scene_machine=m)
+    monkeypatch.setattr(CW, "SCENE_BATCH", batch)
+    monkeypatch.setattr(W, "COMPRESS_QUEUE", queue)
+    out = tmp_path / f"b{batch}.mcap"
+    write_stream(out, iter(chunks), make_meta(), scene_machine=m)
+    assert out.read_bytes() == ref.read_bytes()
+    with open_stream(out) as r:
+        assert r.channel_counts["/scene"] == r.channel_counts["/tf"] > 20

@@ -220,6 +220,46 @@ def test_bad_feed_and_bad_ik():
         list(JointInterpolator(nan_ik, THESIS).generate([line(0, (0, 0, 0), (1, 0, 0), 1.0)]))
 
 
+def test_a_block_table_gives_the_stream_of_its_blocks_bit_for_bit():
+    """A BlockTable is read a column slice at a time (no Block made): the same chunks, summary
+    and errors as its blocks as a list (dwells, null blocks, exact and blended blocks, a stop,
+    a first batch smaller than the program)."""
+    from tiarapost.blocks import Block
+    from tiarapost.blocktable import BlockTable
+    from tiarapost.interp import joint
+
+    rng = np.random.default_rng(4)
+    pts = np.c_[rng.uniform(-30, 30, (61, 2)), np.full(61, 2000.0)]
+    pts[7] = pts[6]                                                 # a null block
+    blocks = [line(i, tuple(pts[i]), tuple(pts[i + 1]), float(rng.uniform(20, 80)),
+                   "blended" if i % 7 else "exact") for i in range(60)]
+    blocks[20] = dwell(20, blocks[19].end.G, 0.004)
+    b = blocks[33]
+    blocks[33] = Block(index=33, line=b.line, column=1, kind="linear", start=b.start,
+                       end=b.end, feed_mm_s=b.feed_mm_s, blend="blended", stop="M1")
+    table = BlockTable.from_blocks(blocks)
+    first = joint.FIRST_BATCH_BLOCKS
+    try:
+        joint.FIRST_BATCH_BLOCKS = 16
+        (a, sa), (t, st_) = run(blocks), run(table)
+    finally:
+        joint.FIRST_BATCH_BLOCKS = first
+    for k in a:
+        assert np.array_equal(a[k], t[k]), k
+    for f in ("index", "t_start_s", "t_m_s", "feed_achieved_mm_s", "iterations"):
+        assert np.array_equal(getattr(sa.blocks, f), getattr(st_.blocks, f), equal_nan=True), f
+    bad = list(blocks)
+    b = bad[41]
+    bad[41] = Block(index=41, line=b.line, column=3, kind="linear", start=b.start, end=b.end,
+                    feed_mm_s=0.0)
+    msgs = []
+    for prog in (bad, BlockTable.from_blocks(bad)):
+        with pytest.raises(ProgramError) as e:
+            run(prog)
+        msgs.append(str(e.value))
+    assert msgs[0] == msgs[1] and "block 41" in msgs[0]
+
+
 def test_empty_program():
     out = list((ji := JointInterpolator(fake_ik, THESIS)).generate([]))
     assert out == [] and ji.summary.samples == 0

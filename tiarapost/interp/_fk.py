@@ -164,7 +164,8 @@ def chord_newton(machine, slides, G, n, w, Minv):
     ‖J_a⁻¹ (J − J_a)‖, the ≈ 1e-3 of the chord bound's δu: from the estimate's µm, two or
     three steps reach ``FK_EXACT_MM``. It goes on to ``CHORD_NEWTON_MM`` (Newton's quadratic
     steps end far below ``FK_EXACT_MM``; so do these, the same solution to ≈ 1e-12 mm), up to
-    ``CHORD_NEWTON_ITER`` steps; those left above ``FK_EXACT_MM`` go to :func:`newton_tip`. Returns the tip (N, 3) and the final leg residual (N,)."""
+    ``CHORD_NEWTON_ITER`` steps; those left above ``FK_EXACT_MM`` go to :func:`newton_tip`.
+    Returns the tip (N, 3) and the final leg residual (N,)."""
 
     def step_of(act, X, d, ln, f):
         return -np.einsum("nij,jn->in", Minv[act], f)

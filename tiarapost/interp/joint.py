@@ -19,6 +19,7 @@ from typing import Iterable, Iterator
 import numpy as np
 
 from ..blocks import Block
+from ..blocktable import BlockTable
 from ..errors import NumericalError, ProgramError
 from ..samples import SampleChunk
 from ._tol import ZERO_LENGTH_MM     # a pure reorientation's t_m comes from the slides
@@ -185,17 +186,8 @@ class JointInterpolator:
         Null blocks (a motion block that moves neither the tool tip nor any slide) are recorded
         and dropped here, so the planner sees only blocks that take time.
         """
-        it = iter(blocks)
-        size = FIRST_BATCH_BLOCKS
-        while batch := list(islice(it, size)):
-            size = min(2 * size, BATCH_BLOCKS)
+        for batch, G, nn, meta in _read_batches(blocks):
             n = len(batch)
-            # flat iterators into preallocated arrays (≈ 2× faster than np.array of tuples)
-            starts, ends = [b.start for b in batch], [b.end for b in batch]
-            G = np.fromiter(_chain([p.G for p in starts] + [p.G for p in ends]), float,
-                            6 * n).reshape(2 * n, 3)
-            nn = np.fromiter(_chain([p.n for p in starts] + [p.n for p in ends]), float,
-                             6 * n).reshape(2 * n, 3)
             n_unit = nn / np.linalg.norm(nn, axis=1, keepdims=True)
             lam = np.asarray(self.ik(G, n_unit), dtype=float)
             if lam.shape != (2 * n, 6):
@@ -205,9 +197,6 @@ class JointInterpolator:
                 bad = batch[int(np.flatnonzero(~np.isfinite(lam).all(axis=1))[0]) % n]
                 raise NumericalError(f"inverse kinematics is not finite for block {bad.index} "
                                      f"(line {bad.line})")
-            meta = np.fromiter(_chain([(b.index, b.line, b.feed_mm_s, b.dwell_s, b.kind != "dwell",
-                                        b.blend == "blended" and b.stop is None)
-                                       for b in batch]), float, 6 * n).reshape(n, 6)
             dG_vec = G[n:] - G[:n]
             dG = np.sqrt(np.einsum("ij,ij->i", dG_vec, dG_vec))
             motion = meta[:, 4] > 0.0
@@ -222,7 +211,8 @@ class JointInterpolator:
                 keep = np.flatnonzero(~null)
                 if not len(keep):
                     continue
-                batch = [batch[i] for i in keep.tolist()]
+                batch = batch.take(keep) if isinstance(batch, _TableRows) else \
+                    [batch[i] for i in keep.tolist()]
                 end = n + keep
             else:                                   # no null block: slices, no copies
                 keep, end = slice(0, n), slice(n, 2 * n)
@@ -232,6 +222,79 @@ class JointInterpolator:
                          blendable=meta[keep, 5] > 0.0, G0=G[keep], G1=G[end],
                          n0=nn[keep], n1=nn[end], n_unit0=n_unit[keep], dG=dG[keep],
                          lam_start=lam[keep], lam_end=lam[end])
+
+
+def _read_batches(blocks: Iterable[Block]):
+    """The blocks a batch at a time (the first :data:`FIRST_BATCH_BLOCKS`, doubling up to
+    :data:`BATCH_BLOCKS`): ``(blocks of the batch, G (2n, 3) and n (2n, 3) of their starts then
+    their ends, meta (n, 6): index, line, feed, dwell, motion, blendable)``. A
+    :class:`BlockTable` is read column slice by column slice (no :class:`Block` made: its
+    blocks are :class:`_TableRows`); any other iterable block by block."""
+    if isinstance(blocks, BlockTable):
+        yield from _table_batches(blocks)
+        return
+    it = iter(blocks)
+    size = FIRST_BATCH_BLOCKS
+    while batch := list(islice(it, size)):
+        size = min(2 * size, BATCH_BLOCKS)
+        n = len(batch)
+        # flat iterators into preallocated arrays (≈ 2× faster than np.array of tuples)
+        starts, ends = [b.start for b in batch], [b.end for b in batch]
+        G = np.fromiter(_chain([p.G for p in starts] + [p.G for p in ends]), float,
+                        6 * n).reshape(2 * n, 3)
+        nn = np.fromiter(_chain([p.n for p in starts] + [p.n for p in ends]), float,
+                         6 * n).reshape(2 * n, 3)
+        meta = np.fromiter(_chain([(b.index, b.line, b.feed_mm_s, b.dwell_s, b.kind != "dwell",
+                                    b.blend == "blended" and b.stop is None)
+                                   for b in batch]), float, 6 * n).reshape(n, 6)
+        yield batch, G, nn, meta
+
+
+def _table_batches(table: BlockTable):
+    """:func:`_read_batches` of a :class:`BlockTable`: the same arrays from its columns."""
+    kind, kinds = table.codes("kind")
+    blend, blends = table.codes("blend")
+    stop, stops = table.codes("stop")
+    dwell = [c for c, v in enumerate(kinds) if v == "dwell"]
+    blended = [c for c, v in enumerate(blends) if v == "blended"]
+    no_stop = [c for c, v in enumerate(stops) if v is None]
+    col = table._numeric                # a column's slice (lo, hi), as the table stores it
+    lo, size = 0, FIRST_BATCH_BLOCKS
+    while lo < len(table):
+        hi = min(lo + size, len(table))
+        size = min(2 * size, BATCH_BLOCKS)
+        n = hi - lo
+        G = np.concatenate([col("start.G", lo, hi), col("end.G", lo, hi)])
+        nn = np.concatenate([col("start.n", lo, hi), col("end.n", lo, hi)])
+        meta = np.empty((n, 6))
+        for j, name in enumerate(("index", "line", "feed_mm_s", "dwell_s")):
+            meta[:, j] = col(name, lo, hi)
+        meta[:, 4] = ~np.isin(kind[lo:hi], dwell)
+        meta[:, 5] = np.isin(blend[lo:hi], blended) & np.isin(stop[lo:hi], no_stop)
+        yield _TableRows(table, np.arange(lo, hi)), G, nn, meta
+        lo = hi
+
+
+class _TableRows:
+    """Blocks of a :class:`BlockTable` by position, made (a :class:`Block`) only when one is
+    read (an error message): a batch's ``blocks`` without a Block a block."""
+
+    def __init__(self, table: BlockTable, pos: np.ndarray):
+        self.table, self.pos = table, pos
+
+    def __len__(self) -> int:
+        return len(self.pos)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return _TableRows(self.table, self.pos[i])
+        return self.table[int(self.pos[i])]
+
+    def take(self, i: np.ndarray) -> "_TableRows":
+        return _TableRows(self.table, self.pos[i])
+
+    def __add__(self, other: "_TableRows") -> "_TableRows":
+        return _TableRows(self.table, np.concatenate([self.pos, other.pos]))
 
 
 class _Batch:

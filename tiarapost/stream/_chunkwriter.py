@@ -49,6 +49,12 @@ def _column_extremes(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(hi).max(axis=0), np.concatenate(lo).min(axis=0)
 
 
+def _rows_at(buf: np.ndarray, width: int) -> np.ndarray:
+    """A writable view of the uint8 ``buf`` whose row ``i`` is ``buf[i:i + width]``: records
+    of ``width`` bytes put at byte offsets by one fancy assignment (no index per byte)."""
+    return np.lib.stride_tricks.as_strided(buf, (max(buf.size - width + 1, 0), width), (1, 1))
+
+
 def _compressor(name: str, level: int):
     """``(mcap compression name, bytes -> bytes)`` for ``"zstd"`` (default), ``"lz4"``, ``"none"``."""
     if name == "zstd":
@@ -178,19 +184,18 @@ class _StreamWriter:
         # The side chunk (written before the setpoint chunk): /preview and /tool_pose in time
         # order, a sample's preview before its pose; the setpoint chunk holds /setpoints alone,
         # so its records repeat at a fixed stride (docs/stream-format.md, "Sizes").
+        # Every grid sample has a pose, so a pose's record follows the previews up to its own.
         pv = sp[on_grid]
         pv["channel"] = S.PREVIEW_CHANNEL
-        key = np.concatenate([on_grid * 2, pose_sel * 2 + 1])
-        order = np.argsort(key, kind="stable")
-        is_pose = order >= on_grid.size
-        size = np.where(is_pose, _POSE_SIZE, _SP_SIZE)
-        off = np.concatenate([[0], np.cumsum(size)[:-1]])
-        side = np.empty(int(size.sum()), np.uint8)
-        side[(off[~is_pose][:, None] + np.arange(_SP_SIZE)).ravel()] = pv.view(np.uint8)
-        side[(off[is_pose][:, None] + np.arange(_POSE_SIZE)).ravel()] = pose.view(np.uint8)
-        off = off.astype(np.uint64)
-        side_index = ((S.PREVIEW_CHANNEL, t[on_grid], off[~is_pose]),
-                      (S.POSE_CHANNEL, t[pose_sel], off[is_pose]))
+        has_pv = (pose_sel + k0) % self.stride == 0
+        pose_off = (np.arange(pose_sel.size) * _POSE_SIZE
+                    + np.cumsum(has_pv) * _SP_SIZE).astype(np.uint64)
+        pv_off = pose_off[has_pv] - np.uint64(_SP_SIZE)
+        side = np.empty(pose_sel.size * _POSE_SIZE + on_grid.size * _SP_SIZE, np.uint8)
+        _rows_at(side, _SP_SIZE)[pv_off] = pv.view(np.uint8).reshape(-1, _SP_SIZE)
+        _rows_at(side, _POSE_SIZE)[pose_off] = pose.view(np.uint8).reshape(-1, _POSE_SIZE)
+        side_index = ((S.PREVIEW_CHANNEL, t[on_grid], pv_off),
+                      (S.POSE_CHANNEL, t[pose_sel], pose_off))
         self._queue(side, side_index)
         if self._sp_offsets.size < n:
             self._sp_offsets = np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)

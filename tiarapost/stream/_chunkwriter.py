@@ -29,13 +29,24 @@ _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize
 _FIELDS6 = ("position", "velocity", "acceleration", "jerk")
 
-_Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
-_INV_Q24 = 1.0 / _Q24
 _ROWS_PER_GROUP = 16
+_Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
+_Q_ROWS = np.tile(_Q24, _ROWS_PER_GROUP)     # the grid of 16 rows of 24 values side by side
+_INV_Q_ROWS = 1.0 / _Q_ROWS
 SCENE_BATCH = 4
 """Setpoint chunks whose 3-D scene updates are built in one batch (≈ 100 updates at 20 Hz):
 its ≈ 60 small numpy calls cost about as much for 100 updates as for 25. Holds the compressed
 chunks of at most that many setpoint chunks more in the queue (≈ 0.1 MB each)."""
+
+
+def _scale(X: np.ndarray, factors: np.ndarray) -> None:
+    """X (n, 24, C-contiguous) times the per-column ``factors`` (:data:`_Q_ROWS`: 16 rows'
+    worth) in place, over rows grouped 16 at a time into long rows (a 384-wide inner loop:
+    ≈ 1.4× faster than broadcasting a 24-wide row)."""
+    m = X.shape[0] - X.shape[0] % _ROWS_PER_GROUP
+    rows = X[:m].reshape(-1, factors.size)
+    np.multiply(rows, factors, out=rows)
+    X[m:] *= factors[:X.shape[1]]
 
 
 def _column_extremes(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -138,8 +149,8 @@ class _StreamWriter:
         t = k * np.uint64(self.period_ns)
         # the 24 values of every sample, on the format's grid (schema.QUANTUM) in one pass;
         # the grids are powers of two, so x·(1/q) is x/q exactly
-        X = a["X"]
-        X *= _INV_Q24                      # in grid steps (a copy from the Batcher: ours)
+        X = np.ascontiguousarray(a["X"])   # (a copy from the Batcher: ours)
+        _scale(X, _INV_Q_ROWS)             # in grid steps
         np.rint(X, out=X)
         hi, lo = _column_extremes(X)
         peak = np.maximum(hi, -lo)[6:] * _Q24[6:]
@@ -155,7 +166,8 @@ class _StreamWriter:
         sp["log_time"] = t
         sp["publish_time"] = t
         values = sp.view(S.SETPOINT_VALUES)["values"]
-        np.multiply(X, _Q24, out=values)   # back to mm, straight into the records
+        _scale(X, _Q_ROWS)                 # back to mm (contiguous), then into the records
+        np.copyto(values, X)
         sp["block"] = blk
         sp["line"] = a["line"]
         position = values[:, :6]

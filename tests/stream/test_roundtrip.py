@@ -276,7 +276,8 @@ def test_values_off_the_grid_are_refused(tmp_path, monkeypatch):
 
     monkeypatch.setattr(S, "quantize", lambda x, f: np.asarray(x, dtype=float))
     monkeypatch.setattr(CW, "_Q24", np.full(24, 2.0 ** -40))   # far finer than the format's
-    monkeypatch.setattr(CW, "_INV_Q24", np.full(24, 2.0 ** 40))
+    monkeypatch.setattr(CW, "_Q_ROWS", np.full(24 * 16, 2.0 ** -40))
+    monkeypatch.setattr(CW, "_INV_Q_ROWS", np.full(24 * 16, 2.0 ** 40))
     write_stream(path, sample_chunks(3000), make_meta())
     monkeypatch.undo()
     res = verify_stream(path)

@@ -33,10 +33,12 @@ _ROWS_PER_GROUP = 16
 _Q24 = np.repeat([S.QUANTUM[f] for f in _FIELDS6], 6)
 _Q_ROWS = np.tile(_Q24, _ROWS_PER_GROUP)     # the grid of 16 rows of 24 values side by side
 _INV_Q_ROWS = 1.0 / _Q_ROWS
-SCENE_BATCH = 4
-"""Setpoint chunks whose 3-D scene updates are built in one batch (≈ 100 updates at 20 Hz):
-its ≈ 60 small numpy calls cost about as much for 100 updates as for 25. Holds the compressed
-chunks of at most that many setpoint chunks more in the queue (≈ 0.1 MB each)."""
+SCENE_BATCH = 8
+"""Setpoint chunks whose 3-D scene updates are built in one batch (≈ 200 updates at 20 Hz):
+its ≈ 60 small numpy calls cost about as much for 200 updates as for 25 (the scene's thread
+CPU a sample, joint raster: 0.14 one chunk at a time, 0.058 batches of 4, 0.047 of 8, 0.047 of
+16). Holds the compressed chunks of at most that many setpoint chunks more in the queue
+(≈ 0.15 MB each with their indexes)."""
 
 
 def _scale(X: np.ndarray, factors: np.ndarray) -> None:

@@ -8,8 +8,8 @@ chunk are rows of one numpy array — Message headers included — built without
 per update; variable-length messages (the static ones, or the ``%`` fallback when a number
 does not fit its slot) go through :func:`_records`. The updates of several setpoint chunks
 are built in one batch (:meth:`SceneTrack.build`: the ≈ 60 small numpy calls of a batch are
-shared by ≈ 200 updates instead of 25: ``_chunkwriter.SCENE_BATCH``) and split back into one scene chunk per setpoint chunk,
-so the file does not depend on the batch.
+shared by ≈ 200 updates instead of 25, ``_chunkwriter.SCENE_BATCH``) and split back into one
+scene chunk per setpoint chunk, so the file does not depend on the batch.
 """
 from __future__ import annotations
 

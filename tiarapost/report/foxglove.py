@@ -174,7 +174,8 @@ def _percent(text: str) -> str:
 
 _PLACES = 12
 """Decimal places a slot's number is written in (three words of four ASCII bytes), sign included."""
-_DIGITS4 = (np.arange(10_000)[:, None] // 10 ** np.arange(4) % 10 + 48).astype(np.uint8).view("<u4").ravel()
+_DIGITS4 = (np.arange(10_000)[:, None] // 10 ** np.arange(4) % 10 + 48).astype(np.uint8)
+_DIGITS4 = _DIGITS4.view("<u4").ravel()
 """The ASCII digits of 0 … 9999, units first, one little-endian word each."""
 
 

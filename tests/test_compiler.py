@@ -14,6 +14,15 @@ SETTINGS = GcodeSettings.from_machine(M.config)
 SINGLE = "G90 G21 G61\nG0 X0 Y0 Z2064\nG4 P0.5\nG1 X-100 Y50 F6000\nG4 P0.25\nM2\n"
 
 
+@pytest.fixture
+def in_process(monkeypatch):
+    """The check and the meters in this process (a test that patches them: the worker process
+    would not see the patch)."""
+    import tiarapost.compiler as compiler
+
+    monkeypatch.setattr(compiler, "WORKER_MAX_BLOCKS", -1)
+
+
 def _compile(tmp_path, text, mode, **opts):
     prog = parse_program(text, SETTINGS, name="t.ngc")
     out = tmp_path / f"{mode}.mcap"
@@ -136,7 +145,8 @@ def test_program_at_full_feed_does_not_warn(tmp_path):
     assert res.feed["full_feed_fraction"] > 0.9 and res.feed["slow_fraction"] < 0.1
 
 
-def test_a_failing_measurement_fails_the_compile_and_leaves_nothing(tmp_path, monkeypatch):
+def test_a_failing_measurement_fails_the_compile_and_leaves_nothing(tmp_path, monkeypatch,
+                                                                    in_process):
     from tiarapost.interp import deviation
 
     def boom(self, chunk, stride=1):
@@ -152,7 +162,7 @@ def test_a_failing_measurement_fails_the_compile_and_leaves_nothing(tmp_path, mo
 
 @pytest.mark.parametrize("mode", ["joint", "cartesian"])
 def test_compile_frees_the_report_before_interpolating_and_the_meters_before_the_record(
-        tmp_path, monkeypatch, mode):
+        tmp_path, monkeypatch, mode, in_process):
     """The feasibility report (per-block columns, trace) is gone once the interpolation
     starts, the meters and the interpolator once the per-block record is written, and the
     per-block deviation is an array (PerBlockMax) whose JSON list has None for no sample."""
@@ -202,7 +212,8 @@ def test_compile_frees_the_report_before_interpolating_and_the_meters_before_the
 
 @pytest.mark.parametrize("mode", ["cartesian", "joint"])
 def test_deviation_of_packed_blocks_is_that_of_the_tuple_and_reads_the_table(tmp_path, mode,
-                                                                             monkeypatch):
+                                                                             monkeypatch,
+                                                                             in_process):
     """Issue 14: the meter reads a BlockTable's end points in place (no per-block copy of the
     segments) and reports the same deviation, per-block maxima too, as from the tuple."""
     from tiarapost.blocktable import BlockTable

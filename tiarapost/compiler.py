@@ -28,6 +28,10 @@ if TYPE_CHECKING:
 MODES = ("cartesian", "joint")
 #: chunks the measurement thread may lag behind the writer (bounds the memory it holds)
 MEASURE_QUEUE = 4
+#: programs of more blocks check and measure in this process, not in the worker process
+#: (:mod:`tiarapost.worker`): its copy of the blocks and its own peak would come on top of
+#: this process's memory (issue 14's 600 MB at 1M blocks)
+WORKER_MAX_BLOCKS = 300_000
 #: flagged blocks of the feasibility summary a compile keeps (all of them: check --json)
 SUMMARY_FLAGGED_BLOCKS = 10
 
@@ -138,16 +142,53 @@ class CompileResult:
         }
 
 
-class _Measured:
-    """Pass chunks through unchanged to the writer while every meter measures each of them on
-    a worker thread (numpy releases the GIL in its loops, so the measurement overlaps the
-    interpolation on a second core). At most ``MEASURE_QUEUE`` chunks wait; :meth:`wait`
-    joins the worker and re-raises its error, :meth:`close` just stops it."""
+def _make_meters(machine: Machine, blocks, sample_period_s: float) -> tuple:
+    """The compile's meters: every sample's FK path deviation and tool-tip feed."""
+    from .interp.deviation import DeviationMeter
+    from .interp.feedrate import FeedMeter
 
-    def __init__(self, chunks: Iterable[SampleChunk], *meters):
+    return (DeviationMeter(machine, blocks, stored=_stored_positions()),
+            FeedMeter(blocks, sample_period_s))
+
+
+def _collect_meters(meters: tuple) -> tuple[dict, dict]:
+    """(The deviation report's dict, the feed statistics) of :func:`_make_meters`' meters."""
+    deviation, feed = meters
+    return deviation.report().to_dict(sample_period_s=feed.T), feed.stats()
+
+
+class _Remote:
+    """Chunks pass through unchanged to the writer; each goes to the worker's meter job too
+    (:mod:`tiarapost.worker`)."""
+
+    def __init__(self, chunks: Iterable[SampleChunk], job):
+        self.chunks, self.job = chunks, job
+
+    def __iter__(self) -> Iterator[SampleChunk]:
+        for c in self.chunks:
+            self.job.add(c)
+            yield c
+
+    def wait(self):
+        return self.job.result()
+
+    def close(self) -> None:
+        pass
+
+
+class _Measured:
+    """The meters on a thread of this process (where the worker is not used: off the main
+    thread, or a program over ``WORKER_MAX_BLOCKS``): chunks pass through unchanged to the
+    writer while the meters ``make_meters(*args)`` builds measure each of them on a worker
+    thread; at most ``MEASURE_QUEUE`` chunks wait.
+    :meth:`wait` joins the worker (re-raising its error) and returns ``collect(meters)``,
+    :meth:`close` just stops it."""
+
+    def __init__(self, chunks: Iterable[SampleChunk], make_meters: Callable[..., tuple],
+                 args: tuple, collect: Callable[[tuple], object]):
         from concurrent.futures import ThreadPoolExecutor
 
-        self.chunks, self.meters = chunks, meters
+        self.chunks, self.meters, self.collect = chunks, make_meters(*args), collect
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="measure")
         self.pending: list = []
 
@@ -162,10 +203,11 @@ class _Measured:
                 self.pending.pop(0).result()
             yield c
 
-    def wait(self) -> None:
+    def wait(self):
         try:
             while self.pending:
                 self.pending.pop(0).result()
+            return self.collect(self.meters)
         finally:
             self.close()
             self.meters = ()
@@ -208,6 +250,30 @@ def program_hash(text: bytes) -> str:
     return hashlib.sha256(text).hexdigest()
 
 
+def _checked(machine: Machine, blocks) -> object:
+    """The feasibility check as a compile keeps it: the :class:`CheckSummary` of a feasible
+    program, the whole report of an infeasible one (its table is what the user reads)."""
+    from .check import check_program
+
+    report = check_program(machine, blocks)
+    return CheckSummary.of(report) if report.feasible else report
+
+
+def _accept(report, force: bool) -> CheckSummary:
+    """``report``'s summary; :class:`InfeasibleError` (with the report) when it is infeasible
+    and not ``force``."""
+    if not report.feasible and not force:
+        if isinstance(report, CheckSummary):
+            inf = report.infeasible
+            raise InfeasibleError(f"program is infeasible: {inf['blocks']} block(s) cannot be "
+                                  f"executed (first at line {inf['first_line']}); nothing "
+                                  "written", report)
+        bad = report.infeasible_blocks
+        raise InfeasibleError(f"program is infeasible: {len(bad)} block(s) cannot be executed "
+                              f"(first at line {bad[0].line}); nothing written", report)
+    return CheckSummary.of(report)
+
+
 def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
                     program_name: str, program_text: bytes | None,
                     options: CompileOptions = CompileOptions(),
@@ -220,56 +286,77 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     reference to the report frees its per-block columns before the interpolation) and
     ``projection`` the :func:`~tiarapost.limits.project` of ``blocks`` (checked against
     ``options.max_duration_s``) if the caller already has them (computed otherwise). Raises
-    :class:`InfeasibleError` (with the report) before writing anything when the program is
-    infeasible and ``options.force`` is false.
+    :class:`InfeasibleError` (with the report: the whole one when the compile checked) and
+    leaves nothing at ``output`` when the program is infeasible and ``options.force`` is
+    false.
+
+    The check (without ``report``) and the meters run in the process's worker
+    (:mod:`tiarapost.worker`), beside the interpolation: the stream is written to its
+    temporary name meanwhile, and an infeasible verdict stops the writing and removes it. Off
+    the main thread, or over :data:`WORKER_MAX_BLOCKS` blocks, the check runs first and the
+    meters on a thread. Either way the stream and the result are the same
+    (docs/architecture.md, "Processes").
     """
+    from . import worker
     from .check import check_program
-    from .interp.deviation import DeviationMeter
-    from .interp.feedrate import FeedMeter, block_feeds, slow_warnings
+    from .interp.feedrate import block_feeds, slow_warnings
     from .stream import StreamMeta, write_stream
 
     t0 = time.perf_counter()
     if projection is None:
         project(blocks, machine.servo.sample_period_s, options.max_duration_s)
-    if report is None:
-        report = check_program(machine, blocks)
-    if not report.feasible and not options.force:
-        if isinstance(report, CheckSummary):
-            inf = report.infeasible
-            raise InfeasibleError(f"program is infeasible: {inf['blocks']} block(s) cannot be "
-                                  f"executed (first at line {inf['first_line']}); nothing "
-                                  "written", report)
-        bad = report.infeasible_blocks
-        raise InfeasibleError(f"program is infeasible: {len(bad)} block(s) cannot be executed "
-                              f"(first at line {bad[0].line}); nothing written", report)
-    check = CheckSummary.of(report)
+    T = machine.servo.sample_period_s
+    side = worker.start() if len(blocks) <= WORKER_MAX_BLOCKS else None
+    pending = side.call(_checked, machine, blocks) if report is None and side else None
+    if pending is None:
+        state = {"check": _accept(report if report is not None
+                                  else check_program(machine, blocks), options.force)}
+    else:
+        state = {"check": None}
     del report                  # its per-block columns are not needed from here on
-    # held in a dict, and dropped as soon as done with, so that their per-block arrays are
-    # freed before the per-block record is written (issue 14)
-    held = {"interp": make_interpolator(machine, options),
-            "deviation": DeviationMeter(machine, blocks, stored=_stored_positions()),
-            "feed": FeedMeter(blocks, machine.servo.sample_period_s)}
-    dyn, servo = machine.dynamics, machine.servo
-    extra: dict = {"feasible": check.feasible, "forced": bool(options.force)}
-    if not check.feasible:
-        extra["infeasible"] = check.infeasible
+
+    def settle() -> CheckSummary:
+        """The check's verdict (waiting for it if it still runs); raises when infeasible."""
+        if state["check"] is None:
+            state["check"] = _accept(pending.result(), options.force)
+        return state["check"]
+
+    def gated(chunks: Iterable[SampleChunk]) -> Iterator[SampleChunk]:
+        """``chunks``, stopped as soon as the check running beside finds the program
+        infeasible."""
+        for c in chunks:
+            if state["check"] is None and pending.ready():
+                settle()
+            yield c
+
+    dyn = machine.dynamics
     meta = StreamMeta(
-        sample_period_s=servo.sample_period_s, jerk_mm_s3=dyn.jerk_mm_s3,
+        sample_period_s=T, jerk_mm_s3=dyn.jerk_mm_s3,
         accel_mm_s2=dyn.accel_mm_s2, vel_mm_s=dyn.vel_mm_s,
         interpolation=options.interpolation, machine_hash=machine.hash,
         program_hash=program_hash(program_text or b""), program_name=program_name,
-        extra=extra,
+        extra={},
         position_range_mm=tuple((0.0, float(s)) for s in machine.stroke),
     )
-
-    measured = _Measured(held["interp"].generate(blocks), held["deviation"], held["feed"])
+    # held in a dict and dropped as soon as done with, so that its per-block arrays are freed
+    # before the per-block record is written (issue 14)
+    held = {"interp": make_interpolator(machine, options)}
+    chunks = held["interp"].generate(blocks)
+    chunks = chunks if pending is None else gated(chunks)
+    measured = _Measured(chunks, _make_meters, (machine, blocks, T), _collect_meters) \
+        if side is None else _Remote(chunks, side.meters(_make_meters, (machine, blocks, T),
+                                                          _collect_meters))
+    extra: dict = {}
 
     def finish() -> dict:
-        """Called by the writer after the last sample: path deviation, feeds, warnings."""
-        measured.wait()
-        extra["deviation"] = held.pop("deviation").report() \
-            .to_dict(sample_period_s=servo.sample_period_s)
-        extra["feed"] = held.pop("feed").stats()
+        """Called by the writer after the last sample: feasibility, deviation, feeds,
+        warnings."""
+        deviation, feed = measured.wait()
+        check = settle()
+        extra.update({"feasible": check.feasible, "forced": bool(options.force)})
+        if not check.feasible:
+            extra["infeasible"] = check.infeasible
+        extra["deviation"], extra["feed"] = deviation, feed
         extra["blocks"] = block_feeds(held.pop("interp").summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
         return extra
@@ -277,8 +364,24 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     try:
         summary = write_stream(output, iter(measured), meta, program_text, progress=progress,
                                finish=finish, scene_machine=machine)
+    except Exception as exc:
+        if state["check"] is None and pending is not None \
+                and not isinstance(exc, InfeasibleError):
+            try:                # an infeasible program's own failure: report the verdict
+                settle()
+            except InfeasibleError as infeasible:
+                worker.discard()
+                raise infeasible from exc
+        if side is not None:
+            worker.discard()
+        raise
+    except BaseException:
+        if side is not None:    # its jobs are abandoned midway: the next compile starts anew
+            worker.discard()
+        raise
     finally:
         measured.close()
+    check = state["check"]
     return CompileResult(
         program_name=program_name, interpolation=options.interpolation, stream=summary,
         feasible=check.feasible, deviation=extra["deviation"], blocks=extra["blocks"],

@@ -113,10 +113,13 @@ def _hms(s: float) -> str:
 
 
 def run(args) -> int:
-    from ..check import check_program
-    from ..compiler import CheckSummary, CompileOptions, compile_program
+    from ..compiler import CompileOptions, compile_program
+    from ..errors import InfeasibleError
     from ..limits import project
 
+    from .. import worker
+
+    worker.start()              # it imports while the program is parsed (tiarapost.worker)
     finite(args.path_tolerance, "--path-tolerance", positive=True)
     finite(args.max_duration, "--max-duration", positive=True, allow_inf=True)
     out = check_output(args.output, "stream")   # milliseconds, before minutes of work
@@ -133,8 +136,21 @@ def run(args) -> int:
         eprint(f"warning: the stream will be at least {projection.bytes / 1e9:.1f} GB "
                f"({projection.samples:,} samples, {projection.duration_s / 3600:.2f} h of "
                f"program time) in {out}'s directory")
-    report = check_program(machine, program.blocks)
-    if not report.feasible and not args.force:
+    progress = Progress(program.blocks, projection.samples, quiet=args.quiet)
+    done = None
+    try:
+        # the check runs beside the interpolation (compile_program); an infeasible program
+        # stops it and leaves nothing at the output
+        result = compile_program(machine, program.blocks, out, program_name=program.name,
+                                 program_text=text, options=options, progress=progress,
+                                 projection=projection)
+        done = result.samples
+    except InfeasibleError as exc:
+        report = exc.report
+        if not hasattr(report, "table"):     # not the check's verdict
+            raise
+        progress.close(None)
+        progress = None
         if args.json:
             print_json({"compiled": False, "report": report.to_dict(all_blocks=args.blocks)})
         else:
@@ -142,17 +158,10 @@ def run(args) -> int:
             eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
                    "inspection only)")
         return 1
-    check = CheckSummary.of(report)
-    del report              # its per-block columns: not needed while interpolating (issue 14)
-    progress = Progress(program.blocks, projection.samples, quiet=args.quiet)
-    done = None
-    try:
-        result = compile_program(machine, program.blocks, out, program_name=program.name,
-                                 program_text=text, options=options, progress=progress,
-                                 report=check, projection=projection)
-        done = result.samples
     finally:
-        progress.close(done)
+        if progress is not None:
+            progress.close(done)
+    check = result.check
     doc, per_block = summary(result, check, projection)
     if args.time_bound:
         doc["time_bound"] = _time_bound(machine, program.blocks, options, result.duration_s)

@@ -70,6 +70,22 @@ def compile_rt(machine, blocks, repeat: int) -> float:
     return dur / best
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of the compile's worker process (tiarapost.worker),
+    which runs the check and the meters."""
+    from tiarapost import worker
+
+    total = time.process_time()
+    w = worker.start()
+    try:
+        with open(f"/proc/{w.proc.pid}/stat") as f:
+            st = f.read().rsplit(")", 1)[1].split()
+        total += (int(st[11]) + int(st[12])) / os.sysconf("SC_CLK_TCK")
+    except (AttributeError, OSError):
+        pass
+    return total
+
+
 def program_tolerance_mm(machine, blocks) -> float:
     """The path tolerance a program asks for: its largest G64 P, else the machine's."""
     p = [b.tolerance_mm for b in blocks if b.blend == "blended" and b.tolerance_mm > 0]
@@ -121,10 +137,10 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
             blocks = tuple(packed)
             best, cpu = None, np.inf
             for _ in range(max(1, repeat)):
-                c0 = time.process_time()
+                c0 = _cpu_s()
                 r = compile_program(m, packed, os.path.join(tmp, "c.mcap"),
                                     program_name=os.path.basename(f), program_text=None)
-                cpu = min(cpu, time.process_time() - c0)
+                cpu = min(cpu, _cpu_s() - c0)
                 best = r if best is None or r.elapsed_s < best.elapsed_s else best
             ji = JointInterpolator(lambda G, n: inverse(m, G, n).slides, lim)
             _drain(ji, list(blocks))
@@ -141,8 +157,8 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
                   f"{tc / best.elapsed_s:7.0f} {tc / cpu:7.0f}  {'slow' if best.warnings else ''}")
     print("targets: c/j <= 1.10, c/bnd <= 1.30, dev <= P (every sample), peaks <= 1, "
           ">=95%F = fraction of feed-move time at >= 95 % of F, cmp xRT >= 100 (wall, best of "
-          "--repeat; cpu xRT: per CPU second of the process, both threads, which a shared "
-          "machine's load does not change); bound = toppra without jerk on the cartesian path")
+          "--repeat; cpu xRT: per CPU second of the process and its worker process, all "
+          "threads, which a shared machine's load does not change); bound = toppra without jerk on the cartesian path")
 
 
 def generated_blocks() -> list[Block]:

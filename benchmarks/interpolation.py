@@ -158,7 +158,8 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
     print("targets: c/j <= 1.10, c/bnd <= 1.30, dev <= P (every sample), peaks <= 1, "
           ">=95%F = fraction of feed-move time at >= 95 % of F, cmp xRT >= 100 (wall, best of "
           "--repeat; cpu xRT: per CPU second of the process and its worker process, all "
-          "threads, which a shared machine's load does not change); bound = toppra without jerk on the cartesian path")
+          "threads, which a shared machine's load does not change); bound = toppra without "
+          "jerk on the cartesian path")
 
 
 def generated_blocks() -> list[Block]:

@@ -29,10 +29,12 @@ def _unit(v: np.ndarray) -> np.ndarray:
     divided by its largest component, so 1e300 or 1e-300 norms do not become inf or 0).
     Zero vectors stay zero; non-finite ones become NaN."""
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        s = np.max(np.abs(v), axis=-1, keepdims=True)
-        w = v / np.where(s > 0, s, 1.0)
-        nw = np.sqrt((w * w).sum(axis=-1, keepdims=True))
-        return w / np.where(nw > 0, nw, 1.0)
+        # per component, not reductions over the trailing axis of 3 (3× faster, the same sums)
+        s = np.maximum(np.maximum(np.abs(v[..., 0]), np.abs(v[..., 1])), np.abs(v[..., 2]))
+        w = v / np.where(s > 0, s, 1.0)[..., None]
+        nw = _dot(w, w)
+        np.sqrt(nw, out=nw)
+        return w / np.where(nw > 0, nw, 1.0)[..., None]
 
 
 def _poses(G, n=None):
@@ -55,7 +57,9 @@ def _rotate(R: np.ndarray, V: np.ndarray) -> np.ndarray:
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return (a * b).sum(axis=-1)
+    """Dot products along the trailing axis of 3, per component (a reduction over a trailing
+    axis of 3 is slow; the same sum, ((a₀b₀ + a₁b₁) + a₂b₂))."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
 
 
 def platform_joints(m: Machine, G, n) -> np.ndarray:
@@ -101,11 +105,25 @@ def _fp(m: Machine, G: np.ndarray, n: np.ndarray):
     zz = np.maximum(n[:, 2], -1.0 + Z_ANTIPODE_MIN)
     k = 1.0 / (1.0 + zz)
     r00, r01, r11 = zy * zy * k + zz, -zx * zy * k, zx * zx * k + zz
-    P, F, U = (a.T[:, :, None] for a in (m.P_G, m.F_l, m.U))     # (3, 6, 1) each
-    x = G[:, 0] + r00 * P[0] + r01 * P[1] + zx * P[2] - F[0]
-    y = G[:, 1] + r01 * P[0] + r11 * P[1] + zy * P[2] - F[1]
-    z = G[:, 2] - zx * P[0] - zy * P[1] + zz * P[2] - F[2]
-    return x, y, z
+    P, F = m.P_G.T[:, :, None], m.F_l.T[:, :, None]              # (3, 6, 1) each
+    # x = G_x + r00 P_x + r01 P_y + zx P_z − F_x (left to right, as written), y and z alike,
+    # in place: one (6, N) temporary instead of one per operation
+    t = np.empty((6, len(zx)))
+    out = []
+    for g, terms, f in ((G[:, 0], ((r00, 0), (r01, 1), (zx, 2)), F[0]),
+                        (G[:, 1], ((r01, 0), (r11, 1), (zy, 2)), F[1])):
+        c = np.multiply(terms[0][0], P[terms[0][1]])
+        c += g
+        for r, i in terms[1:]:
+            c += np.multiply(r, P[i], out=t)
+        c -= f
+        out.append(c)
+    z = np.multiply(zx, P[0])
+    np.subtract(G[:, 2], z, out=z)
+    z -= np.multiply(zy, P[1], out=t)
+    z += np.multiply(zz, P[2], out=t)
+    z -= F[2]
+    return out[0], out[1], z
 
 
 def _eq_3_33(m: Machine, G: np.ndarray, n: np.ndarray):
@@ -131,8 +149,9 @@ def inverse_slides(m: Machine, G: np.ndarray, n: np.ndarray) -> np.ndarray:
     x, y, z = _fp(m, G, n)              # as _eq_3_33, in place (the same arithmetic)
     U = m.U.T[:, :, None]
     b = x * U[0]
-    b += y * U[1]
-    b += z * U[2]
+    t = y * U[1]
+    b += t
+    b += np.multiply(z, U[2], out=t)
     x *= x
     y *= y
     z *= z
@@ -186,6 +205,33 @@ def slide_joints(m: Machine, slides) -> np.ndarray:
     return m.F_l + lam[:, :, None] * m.U
 
 
+@dataclass(frozen=True)
+class Legs:
+    """The legs of N poses, computed once for the pivots, the Jacobian and the strut
+    clearances: platform rotation ``R`` (N, 3, 3), ``r = R·P_G`` and the platform joints
+    ``P = G + r``, the slide joints ``S``, the leg vectors ``SP = P − S`` and their unit
+    vectors ``u`` (each (N, 6, 3))."""
+
+    R: np.ndarray
+    r: np.ndarray
+    P: np.ndarray
+    S: np.ndarray
+    SP: np.ndarray
+    u: np.ndarray
+
+
+def legs(m: Machine, G, n, slides) -> Legs:
+    """:class:`Legs` of poses ``G``, ``n`` at slide displacements ``slides`` (N, 6)."""
+    with np.errstate(over="ignore", invalid="ignore"):   # far-off poses: NaN, never a warning
+        G, n = _poses(G, n)
+        R = platform_rotation(n)
+        r = _rotate(R, m.P_G)
+        P = G[:, None, :] + r
+        S = slide_joints(m, slides)
+        SP = P - S
+        return Legs(R, r, P, S, SP, _unit(SP))
+
+
 def pivot_angles(m: Machine, G, n, slides) -> np.ndarray:
     """Platform Cardan pivot angles (eqs 3.34–3.37), degrees, (N, 6, 2).
 
@@ -194,18 +240,19 @@ def pivot_angles(m: Machine, G, n, slides) -> np.ndarray:
     180° − angle1 of eq 3.36 (the joint vector points from the platform toward the slides, S→P
     the other way). ``[..., 1]`` is angle2 of eq 3.37, the leg's tilt out of that plane.
     """
+    return leg_pivot_angles(m, legs(m, G, n, slides))
+
+
+def leg_pivot_angles(m: Machine, lg: Legs) -> np.ndarray:
+    """:func:`pivot_angles` of the legs ``lg``."""
     with np.errstate(over="ignore", invalid="ignore"):   # far-off poses: NaN, never a warning
-        G, n = _poses(G, n)
-        R = platform_rotation(n)
-        P = G[:, None, :] + _rotate(R, m.P_G)
-        SP = P - slide_joints(m, slides)
-        a1 = _rotate(R, m.axis1_G)                                      # cardan_axis1 in B
-        jv = _rotate(R, m.joint_vector_G)
-        a2 = np.cross(SP, a1)                                           # eq 3.34
+        a1 = _rotate(lg.R, m.axis1_G)                                   # cardan_axis1 in B
+        jv = _rotate(lg.R, m.joint_vector_G)
+        a2 = np.cross(lg.SP, a1)                                        # eq 3.34
         normal = np.cross(a1, a2)                                       # eq 3.35
-        nu, ju, su = _unit(normal), _unit(jv), _unit(SP)
+        nu, ju = _unit(normal), _unit(jv)
         ang1 = np.degrees(np.arccos(np.clip(_dot(ju, nu), -1, 1)))     # eq 3.36
-        ang2 = np.degrees(np.arccos(np.clip(_dot(su, nu), -1, 1)))     # eq 3.37
+        ang2 = np.degrees(np.arccos(np.clip(_dot(lg.u, nu), -1, 1)))   # eq 3.37
     return np.stack([180.0 - ang1, ang2], axis=-1)
 
 
@@ -223,11 +270,14 @@ def jacobian(m: Machine, G, n, slides) -> np.ndarray:
     S→P and r_i = R·P_G,i. A leg normal to its slide (u·U = 0, e.g. the vertex of eq 3.33 for
     an unreachable pose) has an infinite row: the slide would have to move infinitely fast.
     """
-    G, n = _poses(G, n)
-    r, u, _ = _legs(m, G, platform_rotation(n), slides)
-    J = np.concatenate([u, np.cross(r, u)], axis=-1)
+    return leg_jacobian(m, legs(m, G, n, slides))
+
+
+def leg_jacobian(m: Machine, lg: Legs) -> np.ndarray:
+    """:func:`jacobian` of the legs ``lg``."""
+    J = np.concatenate([lg.u, np.cross(lg.r, lg.u)], axis=-1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        return J / _dot(u, m.U)[..., None]
+        return J / _dot(lg.u, m.U)[..., None]
 
 
 def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
@@ -248,9 +298,13 @@ def conditioning(m: Machine, J: np.ndarray) -> np.ndarray:
         # σ² are the eigenvalues of JᵀJ (symmetric 6 × 6): eigvalsh is ≈ 2× faster than the
         # SVD, and σ_min² carries an absolute error ≈ eps·σ_max², so the ratio is good to
         # ≈ eps / rcond (3e-12 seen; rcond is compared with thresholds of order 1e-3)
-        Jg = Js[good] / top[good][..., None, None]
+        every = bool(good.all())
+        Jg = (Js if every else Js[good]) / (top if every else top[good])[..., None, None]
         lam = np.linalg.eigvalsh(np.swapaxes(Jg, -1, -2) @ Jg)
-        out[good] = np.sqrt(np.maximum(lam[..., 0], 0.0) / lam[..., -1])
+        rc = np.sqrt(np.maximum(lam[..., 0], 0.0) / lam[..., -1])
+        if every:
+            return rc
+        out[good] = rc
     return out
 
 

@@ -24,7 +24,7 @@ from ..blocktable import BlockTable, columns
 from ..errors import UsageError
 from ..machine.model import Machine
 from .assemble import Collector
-from .metrics import Envelope, evaluate, safe_axes
+from .metrics import Envelope, PoseMetrics, evaluate, safe_axes
 from .report import Report
 
 SAFETY = 2.0               # factor on the sampled max |λ_uu| in the between-sample bound
@@ -129,11 +129,12 @@ def _inverse(m, G, n):
     return kin.inverse(m, G, safe_axes(n)[0])
 
 
-def _omega_u(path: _Path, b, u):
-    """Platform angular velocity per unit u, (S, 3): vee(dR/du · Rᵀ) by central difference."""
+def _omega_u(path: _Path, b, u, n):
+    """Platform angular velocity per unit u, (S, 3): vee(dR/du · Rᵀ) by central difference
+    (``n`` the tool axes at ``u``)."""
     n_lo = safe_axes(path.pose(b, u - H_ROT_U)[1])[0]
     n_hi = safe_axes(path.pose(b, u + H_ROT_U)[1])[0]
-    n = safe_axes(path.pose(b, u)[1])[0]
+    n = safe_axes(n)[0]
     W = np.einsum("sij,skj->sik", kin.platform_rotation(n_hi) - kin.platform_rotation(n_lo),
                   kin.platform_rotation(n)) / (2 * H_ROT_U)
     return 0.5 * np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
@@ -156,8 +157,10 @@ def _seg_max(values, b, nblocks):
 
 def _seg_argmin(values, b):
     """Index (into values) of the minimum of each block present in ``b`` → (blocks, idx)."""
+    if not len(b):
+        return b, b
     order = np.lexsort((values, b))
-    first = np.r_[True, b[order][1:] != b[order][:-1]]
+    first = np.concatenate([[True], b[order][1:] != b[order][:-1]])
     return b[order][first], order[first]
 
 
@@ -212,6 +215,9 @@ def _check_batch(m: Machine, path: _Path, k: np.ndarray, feed: np.ndarray, env, 
     # -- sampling with the λ curvature bound ---------------------------------------------------
     todo = np.arange(B)
     bound = np.zeros(B)
+    # (b, u, G, n, λ_uu, the IK) of each block's samples, from the pass that made them final:
+    # the margins, the refinement and the dynamics below work on these (computed once)
+    parts = []
     for _pass in range(RESAMPLE_PASSES + 1):
         b, u = _grid(todo, k[todo])
         Gs, ns = path.pose(b, u)
@@ -225,23 +231,37 @@ def _check_batch(m: Machine, path: _Path, k: np.ndarray, feed: np.ndarray, env, 
         over = bound[todo] > opt.sample_tol_mm
         capped = k[todo] >= MAX_INTERVALS
         redo = todo[over & ~capped]
-        if _pass == RESAMPLE_PASSES or len(redo) == 0:
+        last = _pass == RESAMPLE_PASSES or len(redo) == 0
+        final = slice(None) if last else ~np.isin(b, redo)
+        parts.append(tuple(x[final] for x in (b, u, Gs, ns, d2, ik.slides, ik.reason, ik.by_mm,
+                                               ik.margin_mm)))
+        if last:
             break
         need = np.ceil(np.sqrt(SAFETY * M2[over & ~capped] / (8.0 * opt.sample_tol_mm)))
         k[redo] = np.clip(np.maximum(need, k[redo] + 1), 1, MAX_INTERVALS).astype(np.int64)
         todo = redo
-    b, u = _grid(np.arange(B), k)
+    # in block order, as _grid(np.arange(B), k) (each block's samples come from one pass)
+    cols = [np.concatenate(x) for x in zip(*parts)]
+    if len(parts) > 1:
+        order = np.argsort(cols[0], kind="stable")
+        cols = [x[order] for x in cols]
+    b, u, G, n, d2 = cols[:5]
 
     # -- refinement of near-limit minima (golden section, vectorized over candidates) ----------
-    met = evaluate(m, *path.pose(b, u), env)
+    met = evaluate(m, G, n, env, ik=kin.IKResult(*cols[5:]))
     if opt.refine:
         rb, ru = _refine(m, path, env, b, u, met, k)
         if len(rb):
-            b, u = np.r_[b, rb], np.r_[u, ru]
+            Gr, nr = path.pose(rb, ru)
+            mr = evaluate(m, Gr, nr, env)
+            d2r = _lam_uu(m, path, rb, ru, mr.slides)
+            b, u = np.concatenate([b, rb]), np.concatenate([u, ru])
             order = np.lexsort((u, b))
             b, u = b[order], u[order]
-            met = evaluate(m, *path.pose(b, u), env)
-    G, n = path.pose(b, u)
+            G, n, d2 = (np.concatenate([x, y])[order] for x, y in ((G, Gr), (n, nr), (d2, d2r)))
+            met = PoseMetrics(*(None if getattr(met, f) is None else
+                                np.concatenate([getattr(met, f), getattr(mr, f)])[order]
+                                for f in PoseMetrics.__dataclass_fields__))
 
     # -- dynamics: slide speed = J · twist at the programmed feed, acceleration F² λ_ss ---------
     feed_max = np.full(len(b), np.inf)
@@ -249,9 +269,9 @@ def _check_batch(m: Machine, path: _Path, k: np.ndarray, feed: np.ndarray, env, 
     lim_kind = np.zeros(len(b), dtype=bool)      # True: acceleration limits
     if opt.dynamics:
         mov = path.moving[b] & (path.length[b] > LEN_EPS_MM)
-        twist = np.concatenate([path.dG[b], _omega_u(path, b, u)], axis=1)
+        twist = np.concatenate([path.dG[b], _omega_u(path, b, u, n)], axis=1)
         lam_u = np.einsum("sij,sj->si", met.J, twist)
-        lam_uu = _lam_uu(m, path, b, u, met.slides)
+        lam_uu = d2                             # λ_uu of the sampling pass, at these samples
         L = np.where(mov, path.length[b], 1.0)[:, None]
         lam_s, lam_ss = np.abs(lam_u) / L, np.abs(lam_uu) / (L * L)
         dyn = m.dynamics
@@ -280,7 +300,12 @@ def _refine(m, path, env, b, u, met, k):
     cb, lo, hi, fams = [], [], [], []
     for fam in FAMILIES:
         v = _family_min(met, fam)
-        blk, idx = _seg_argmin(v, b)
+        # only the blocks with a sample within the band can have their minimum there
+        near = np.zeros(len(k), bool)
+        near[b[v < REFINE_BAND[fam]]] = True
+        s = np.flatnonzero(near[b])
+        blk, idx = _seg_argmin(v[s], b[s])
+        idx = s[idx]
         sel = (v[idx] < REFINE_BAND[fam]) & (k[blk] > 0)
         blk, idx = blk[sel], idx[sel]
         du = 1.0 / np.maximum(k[blk], 1)

@@ -89,7 +89,13 @@ def segment_distance(P1, Q1, P2, Q2) -> np.ndarray:
     with ``np.where`` in place of its branches. Segments must have non-zero length.
     """
     d1, d2, r = (np.moveaxis(x, -1, 0) for x in (Q1 - P1, Q2 - P2, P1 - P2))  # (3, ...)
-    a, e, f, c, b = _dot(d1, d1), _dot(d2, d2), _dot(d2, r), _dot(d1, r), _dot(d1, d2)
+    return _segment_distance(d1, d2, r, _dot(d1, d1), _dot(d2, d2))
+
+
+def _segment_distance(d1, d2, r, a, e):
+    """:func:`segment_distance` of component-major (3, ...) directions ``d1``, ``d2`` and start
+    offsets ``r = P1 − P2``, with ``a = |d1|²`` and ``e = |d2|²`` (shared between pairs)."""
+    f, c, b = _dot(d2, r), _dot(d1, r), _dot(d1, d2)
     denom = a * e - b * b
     parallel = denom <= SEG_PARALLEL_EPS * a * e
     s = np.where(parallel, 0.0, np.clip((b * f - c * e) / np.where(parallel, 1.0, denom), 0, 1))
@@ -107,48 +113,60 @@ def _dot(x, y):
 
 
 def evaluate(m: Machine, G: np.ndarray, n: np.ndarray, envelope: Envelope, *,
-             jacobian: bool = True) -> PoseMetrics:
+             jacobian: bool = True, ik: kin.IKResult | None = None) -> PoseMetrics:
     """All margins at poses ``G`` (N, 3), unit ``n`` (N, 3), in batches of ``CHUNK_POSES``.
 
     Struts are the segments S_i–P_i (slide joint centre, eq 3.30, to platform joint centre,
-    eq 3.28) of diameter ``limits.strut_diameter_mm``.
+    eq 3.28) of diameter ``limits.strut_diameter_mm``. ``ik``: the IK of these poses with
+    :func:`safe_axes`' axes, if already computed.
     """
     if len(G) > CHUNK_POSES:
-        parts = [_evaluate(m, G[k:k + CHUNK_POSES], n[k:k + CHUNK_POSES], envelope, jacobian)
+        parts = [_evaluate(m, G[k:k + CHUNK_POSES], n[k:k + CHUNK_POSES], envelope, jacobian,
+                           None if ik is None else kin.IKResult(
+                               *(getattr(ik, f)[k:k + CHUNK_POSES]
+                                 for f in kin.IKResult.__dataclass_fields__)))
                  for k in range(0, len(G), CHUNK_POSES)]
         return PoseMetrics(*(None if getattr(parts[0], f) is None else
                              np.concatenate([getattr(p, f) for p in parts])
                              for f in PoseMetrics.__dataclass_fields__))
-    return _evaluate(m, G, n, envelope, jacobian)
+    return _evaluate(m, G, n, envelope, jacobian, ik)
 
 
-def _evaluate(m, G, n, envelope, jacobian):
+def _evaluate(m, G, n, envelope, jacobian, ik=None):
     lim = m.limits
     n, tilt = safe_axes(n)              # placeholder axes where tilted: never reported
     tilted = tilt <= 0
-    ik = kin.inverse(m, G, n)
+    ik = kin.inverse(m, G, n) if ik is None else ik
     lam = ik.slides
     reason = np.where(tilted[:, None], np.int8(TILTED), ik.reason)
     stroke = np.where(tilted[:, None], np.nan, ik.margin_mm)
-    P = kin.platform_joints(m, G, n)
-    S = kin.slide_joints(m, lam)
-    piv = kin.pivot_angles(m, G, n, lam)
+    lg = kin.legs(m, G, n, lam)                 # once for the pivots, struts and Jacobian
+    piv = kin.leg_pivot_angles(m, lg)
     pivot = lim.pivot_max_deg - np.max(np.abs(piv), axis=-1)
+    # struts S_i–P_i: component-major (3, N, 6), each strut's |SP|² shared by its pairs
+    SP, S = np.moveaxis(lg.SP, -1, 0), np.moveaxis(lg.S, -1, 0)
+    a = _dot(SP, SP)
     i, j = PAIRS[:, 0], PAIRS[:, 1]
-    strut = segment_distance(S[:, i], P[:, i], S[:, j], P[:, j]) - lim.strut_diameter_mm
+    strut = _segment_distance(SP[:, :, i], SP[:, :, j], S[:, :, i] - S[:, :, j], a[:, i],
+                              a[:, j]) - lim.strut_diameter_mm
     A = G + envelope.z_from_mm * n
     B = G + envelope.z_to_mm * n
-    env = segment_distance(S, P, A[:, None, :], B[:, None, :]) \
+    AB = np.moveaxis(B[:, None, :] - A[:, None, :], -1, 0)
+    env = _segment_distance(SP, AB, S - np.moveaxis(A, -1, 0)[:, :, None], a, _dot(AB, AB)) \
         - envelope.radius_mm - 0.5 * lim.strut_diameter_mm
     ok = np.all(reason == kin.OK, axis=1)
     J, rc = None, np.full(len(G), np.nan)
     if jacobian:
         # only where the IK has a root inside the strokes: elsewhere λ is the vertex of eq 3.33,
         # where the leg is normal to its slide and u·U = 0 (J undefined)
-        J = np.zeros((len(G), N_AXES, N_AXES))
-        if ok.any():
-            J[ok] = kin.jacobian(m, G[ok], n[ok], lam[ok])
-            rc[ok] = kin.conditioning(m, J[ok]) - lim.singularity_min_rcond
+        if ok.all():
+            J = kin.leg_jacobian(m, lg)
+            rc = kin.conditioning(m, J) - lim.singularity_min_rcond
+        else:
+            J = np.zeros((len(G), N_AXES, N_AXES))
+            if ok.any():
+                J[ok] = kin.leg_jacobian(m, lg)[ok]
+                rc[ok] = kin.conditioning(m, J[ok]) - lim.singularity_min_rcond
     c = lim.min_strut_clearance_mm
     return PoseMetrics(slides=lam, reason=reason, stroke_mm=stroke, pivot_deg=pivot,
                        strut_mm=strut - c, envelope_mm=env - c, rcond=rc, J=J,

@@ -20,6 +20,12 @@ TEXT = ("G90 G21 G64 P0.01\nG0 X0 Y0 Z2064\nG1 X-40 Y20 F3000\nX-38 Y21 A2\nX-30
 INFEASIBLE = "G90 G21 G61\nG1 X10 F3000\nG1 X900\nG1 X0\nM2\n"
 
 
+@pytest.fixture(autouse=True)
+def ready_worker():
+    """A worker that has imported (a short program does not wait for one still importing)."""
+    assert worker.start().wait_ready()
+
+
 def _plain(o):
     return o.tolist() if hasattr(o, "tolist") else list(o)
 
@@ -86,6 +92,7 @@ def test_a_worker_that_dies_midway_fails_the_compile_leaves_nothing_and_is_repla
         w.proc.kill()
         w.proc.wait()
 
+    assert worker.start().wait_ready()
     with pytest.raises(worker.WorkerDied):
         compile_program(M, blocks, str(tmp_path / "o.mcap"), program_name="t.ngc",
                         program_text=None, progress=kill)
@@ -93,6 +100,14 @@ def test_a_worker_that_dies_midway_fails_the_compile_leaves_nothing_and_is_repla
     assert worker.start() is not w
     _, res = _run(tmp_path, "ok.mcap", blocks, "cartesian")
     assert res.feasible and res.samples > 0
+
+
+def test_a_short_program_does_not_wait_for_a_worker_still_importing(tmp_path, monkeypatch):
+    worker.discard()
+    calls = []
+    monkeypatch.setattr(worker.Worker, "call", lambda self, *a: calls.append(a))
+    _, res = _run(tmp_path, "o.mcap", parse_program(TEXT, SETTINGS).blocks, "cartesian")
+    assert res.feasible and calls == []
 
 
 def test_off_the_main_thread_there_is_no_worker():

@@ -32,6 +32,10 @@ MEASURE_QUEUE = 4
 #: (:mod:`tiarapost.worker`): its copy of the blocks and its own peak would come on top of
 #: this process's memory (issue 14's 600 MB at 1M blocks)
 WORKER_MAX_BLOCKS = 300_000
+#: a program of fewer samples (projected) does not wait for a worker still importing (≈ 0.5 s
+#: at a process's first compile, when the CLI started it) but runs in this process: its whole
+#: compile takes about as long as the wait (≈ 3 µs a sample)
+WORKER_WAIT_SAMPLES = 200_000
 #: flagged blocks of the feasibility summary a compile keeps (all of them: check --json)
 SUMMARY_FLAGGED_BLOCKS = 10
 
@@ -294,8 +298,9 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     (:mod:`tiarapost.worker`), beside the interpolation: the stream is written to its
     temporary name meanwhile, and an infeasible verdict stops the writing and removes it. Off
     the main thread, or over :data:`WORKER_MAX_BLOCKS` blocks, the check runs first and the
-    meters on a thread. Either way the stream and the result are the same
-    (docs/architecture.md, "Processes").
+    meters on a thread; so does a program under :data:`WORKER_WAIT_SAMPLES` while the worker
+    is still starting. Either way the stream and the result are the same (docs/architecture.md,
+    "Processes").
     """
     from . import worker
     from .check import check_program
@@ -304,9 +309,11 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
 
     t0 = time.perf_counter()
     if projection is None:
-        project(blocks, machine.servo.sample_period_s, options.max_duration_s)
+        projection = project(blocks, machine.servo.sample_period_s, options.max_duration_s)
     T = machine.servo.sample_period_s
     side = worker.start() if len(blocks) <= WORKER_MAX_BLOCKS else None
+    if side is not None and not side.ready() and projection.samples < WORKER_WAIT_SAMPLES:
+        side = None             # a short program: done before the worker has imported
     pending = side.call(_checked, machine, blocks) if report is None and side else None
     if pending is None:
         state = {"check": _accept(report if report is not None

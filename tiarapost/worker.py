@@ -34,6 +34,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 from multiprocessing.connection import Connection
 
 import numpy as np
@@ -132,8 +133,22 @@ class Worker:
         os.close(up_w)
         self.down = Connection(down_w, readable=False)
         self.up = Connection(up_r, writable=False)
-        self.ids = itertools.count(1)
+        self.ids = itertools.count(1)           # job 0: the worker's "ready" after imports
         self.answers: dict[int, tuple] = {}
+        self._ready = False
+
+    def ready(self) -> bool:
+        """Whether the worker has imported what its jobs run (it says so once)."""
+        if not self._ready:
+            self._ready = self._answer(0, block=False) is not None
+        return self._ready
+
+    def wait_ready(self, timeout_s: float = STOP_WAIT_S * 15) -> bool:
+        """:meth:`ready`, waiting up to ``timeout_s`` for it."""
+        deadline = time.monotonic() + timeout_s
+        while not self.ready() and self.up.poll(max(0.0, deadline - time.monotonic())):
+            pass
+        return self.ready()
 
     def alive(self) -> bool:
         return self.proc.poll() is None and not self.down.closed
@@ -267,6 +282,7 @@ def _serve(down_fd: int, up_fd: int) -> None:
     down = Connection(down_fd, writable=False)
     up = Connection(up_fd, readable=False)
     lock = threading.Lock()
+    up.send((0, "ok", "ready"))
 
     def reply(job, status, value) -> None:
         with lock:

@@ -94,10 +94,11 @@ W_LINE = np.linspace(0.0, 1.0, 6)
 
 
 def _table(sigma0: np.ndarray, length: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
-    """Per piece, transposed (14, P): first control point (6), last − first (6), σ0, 1/length."""
+    """Per piece, transposed (14, P): first control point (6), σ0, 1/length, last − first (6)
+    (the rows every sample needs first: curved pieces do not use the last six)."""
     c0 = ctrl[:, 0, :]
     return np.ascontiguousarray(np.concatenate(
-        [c0, ctrl[:, 5, :] - c0, sigma0[:, None], 1.0 / length[:, None]], axis=1).T)
+        [c0, sigma0[:, None], 1.0 / length[:, None], ctrl[:, 5, :] - c0], axis=1).T)
 
 
 #: Bernstein (degree 5) → power basis: coefficient k of u^k is sum_j _B2P[k, j] P_j
@@ -115,14 +116,15 @@ def _power(ctrl: np.ndarray) -> np.ndarray:
 def _evaluate(table: np.ndarray, power: np.ndarray, curved_pieces: np.ndarray,
               sigma: np.ndarray):
     """Arrays are transposed (coordinate, sample) so every operation runs along the samples."""
-    idx = np.searchsorted(table[12], sigma, side="right") - 1
+    idx = np.searchsorted(table[6], sigma, side="right") - 1
     np.clip(idx, 0, table.shape[1] - 1, out=idx)
-    row = np.take(table, idx, axis=1)            # one gather (14, N)
-    u = (sigma - row[12]) * row[13]
+    curved = np.flatnonzero(curved_pieces[idx]) if curved_pieces.any() else idx[:0]
+    every = len(curved) == len(idx)
+    row = np.take(table[:8] if every else table, idx, axis=1)    # one gather (8 or 14, N)
+    u = (sigma - row[6]) * row[7]
     np.clip(u, 0.0, 1.0, out=u)
     X = row[:6]
-    curved = np.flatnonzero(curved_pieces[idx]) if curved_pieces.any() else idx[:0]
-    if len(curved) == len(u):
+    if every:
         # blends: P0 + Horner in the power basis
         C = np.take(power, idx, axis=2)          # (5, 6, N)
         Y = C[4] * u
@@ -133,7 +135,7 @@ def _evaluate(table: np.ndarray, power: np.ndarray, curved_pieces: np.ndarray,
     else:
         # straight parts stay exactly linear in u
         c0 = X[:, curved]                        # (a copy: X is updated in place next)
-        X += u * row[6:12]
+        X += u * row[8:14]
         if len(curved):
             C = np.take(power, idx[curved], axis=2)
             uc = u[curved]

@@ -154,8 +154,12 @@ class Worker:
         return self.proc.poll() is None and not self.down.closed
 
     def stop(self) -> None:
+        """End the worker now: it keeps nothing worth waiting for (one still importing would
+        only see the closed pipe when done, ≈ 0.5 s later)."""
         for c in (self.down, self.up):
             c.close()
+        if self.proc.poll() is None:
+            self.proc.terminate()
         try:
             self.proc.wait(STOP_WAIT_S)
         except subprocess.TimeoutExpired:

@@ -8,8 +8,8 @@ equalled its wall time). A forked child would, but on this kind of machine every
 process writes afterwards costs a copy-on-write fault (≈ 5 µs; 15,000–20,000 faults, ≈ 0.1
 s, for a compile of 0.25 s: measured, docs/architecture.md "Processes").
 
-So the process keeps one *worker*: a fresh interpreter (``python -m tiarapost.worker``; no
-shared pages), started once (:func:`start`, which the CLI calls first so that the worker
+So the process keeps one *worker*: a fresh interpreter (:func:`main` of this module, of this
+very package; no shared pages), started once (:func:`start`, which the CLI calls first so that the worker
 imports while the program is parsed) and reused by every compile of the process. A job is a
 module-level function and its arguments, pickled to the worker (the machine and the packed
 blocks: ≈ 100 B a block), run there on a thread of its own:
@@ -125,8 +125,13 @@ class Worker:
             _widen(fd)
         env = dict(os.environ)
         env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+        # this very tiarapost first (not one in the working directory, which -m or -c put
+        # first), so that the jobs' functions are the same code on both sides
+        here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        boot = (f"import sys; sys.path.insert(0, {here!r}); from tiarapost.worker import main; "
+                "main(int(sys.argv[1]), int(sys.argv[2]))")
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tiarapost.worker", str(down_r), str(up_w)],
+            [sys.executable, "-c", boot, str(down_r), str(up_w)],
             pass_fds=(down_r, up_w), stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL, env=env)
         os.close(down_r)
@@ -319,6 +324,3 @@ def _serve(down_fd: int, up_fd: int) -> None:
     except (EOFError, OSError):
         pass                                # the parent closed its end, or died
 
-
-if __name__ == "__main__":
-    main(int(sys.argv[1]), int(sys.argv[2]))

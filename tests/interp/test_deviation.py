@@ -272,3 +272,51 @@ def test_meter_holds_only_the_per_block_maxima_beyond_the_table():
            and not np.shares_memory(v, end)]
     assert sum(v.nbytes for v in own) <= METER_OWN_BYTES_PER_BLOCK * meter.B
     assert meter.index is None and meter.order is None      # indices are positions
+
+
+# -- the pruned maximum is the maximum over every sample (issue 12 item 4) -------------------
+
+def _joint_program(seed, n_blk, tilt_deg, feed):
+    rng = np.random.default_rng(seed)
+    pts = np.c_[rng.uniform(-60, 60, (n_blk + 1, 2)), rng.uniform(2040, 2100, n_blk + 1)]
+    steps = rng.uniform(0.3, 12.0, n_blk)                   # short and long blocks
+    for i in range(1, n_blk + 1):                            # each a step from the last
+        d = pts[i] - pts[i - 1]
+        pts[i] = pts[i - 1] + d / np.linalg.norm(d) * steps[i - 1]
+    a = np.radians(rng.uniform(-tilt_deg, tilt_deg, (n_blk + 1, 2)))
+    normals = np.c_[np.sin(a[:, 1]) * np.cos(a[:, 0]), -np.sin(a[:, 0]),
+                    np.cos(a[:, 0]) * np.cos(a[:, 1])]
+    return polyline(pts, feed, blend="blended", normals=normals)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_pruned_maximum_is_the_maximum_of_every_sample(seed):
+    """Joint-mode streams (µm to mm off the path; fixed and tilting tool axes; chunks of any
+    size): the meter solves only the few samples its bounds cannot rule out, and its per-block
+    maxima, maximum and where it is are those of the exact FK of every sample measured the
+    same way (its own segment and its neighbours')."""
+    from tiarapost.interp import InterpLimits, JointInterpolator
+
+    rng = np.random.default_rng(100 + seed)
+    m = machine()
+    blocks = _joint_program(seed, int(rng.integers(4, 30)), 0.0 if seed % 2 else 6.0,
+                            float(rng.uniform(20, 150)))
+    ji = JointInterpolator(lambda G, n: kin.inverse_slides(m, G, n),
+                           InterpLimits.from_machine(m.config),
+                           chunk_samples=int(rng.integers(50, 5000)))
+    chunks = list(ji.generate(blocks))
+    rep = path_deviation(m, chunks, blocks)
+    P = np.concatenate([c.position for c in chunks])
+    G = np.concatenate([c.G for c in chunks])
+    n = np.concatenate([c.n for c in chunks])
+    bi = np.concatenate([c.block for c in chunks]).astype(np.int64)
+    fk = kin.forward(m, P, G, n)
+    assert fk.converged.all()
+    meter = DeviationMeter(m, blocks)
+    ref = meter._distance(fk.G.T, *meter._window(bi))
+    per = np.full(len(blocks), np.nan)
+    np.fmax.at(per, bi, ref)
+    assert rep.exact_samples < 0.5 * len(P)                 # pruned, not solved throughout
+    np.testing.assert_allclose(rep.per_block_max, per, rtol=0, atol=1e-9)
+    assert rep.max_mm == pytest.approx(ref.max(), abs=1e-9)
+    assert ref[rep.at_sample] >= ref.max() - 1e-9 and rep.at_block == bi[rep.at_sample]

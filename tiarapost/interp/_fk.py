@@ -11,6 +11,7 @@ FK_EXACT_MM = 1e-9
 #: undamped Newton steps tried from the commanded pose before the damped solver
 FK_NEWTON_ITER = 4
 #: the chord-Newton estimate of every sample inverts the leg Jacobian once per this many samples
+#: (64: half the inverses, but twice the anchor distance and 1.9x the candidates; measured)
 CHORD_GROUP = 32
 #: factor on the anchor's ‖J⁻¹‖ for the Jacobians between an estimate and its FK solution
 #: (the group moves ≤ 32 × 0.3 ms × 600 mm/s ≈ 6 mm; ‖J⁻¹‖ changes by far less than 2×)
@@ -179,8 +180,11 @@ def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
     known), max leg residual of the commanded pose (N,).
 
     The leg Jacobian J = [u_i, r_i × u_i] (u_i the unit leg vector, r_i = R·P_G,i) of the
-    commanded pose x is inverted only at every ``CHORD_GROUP``-th sample (the anchor a) and used
-    for the samples from it: x̂ = x − J_a⁻¹ f(x), step Δ = (ΔG, Δω). Then, per leg,
+    commanded pose x is inverted once per group of ``CHORD_GROUP`` samples, at its middle sample
+    (the anchor a: the farthest sample of the group is half as far from it as from the group's
+    first, and the bound below, linear in that distance, half as large: on a joint-mode raster
+    0.56× the candidates of an anchor at the group's start), and used for the samples of the
+    group: x̂ = x − J_a⁻¹ f(x), step Δ = (ΔG, Δω). Then, per leg,
 
         f_i(x̂) = (J_x − J_a)_i Δ + q_i,   |q_i| ≤ (|ΔG| + |Δω| p)² / (2 |d_i|) + |Δω|² p / 2
 
@@ -228,13 +232,18 @@ def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
             o -= F[:, a:a + 1]
         np.multiply(lam, U[:, a:a + 1], out=tmp)
         o -= tmp
-    ln = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    f = ln - machine.L[:, None]                                 # (leg, N padded)
-    af = np.abs(f)
-    f_max = np.max(af, axis=0)
+    ln = np.empty((6, W))                       # in place: no 200 kB temporaries a chunk
+    np.multiply(d[0], d[0], out=ln)
+    for a in (1, 2):
+        np.multiply(d[a], d[a], out=tmp)
+        ln += tmp
+    np.sqrt(ln, out=ln)
+    f = np.subtract(ln, machine.L[:, None])                     # (leg, N padded)
+    f_max = np.abs(f, out=tmp).max(axis=0)
     res0 = f_max[:N]
-    Ra = (np.broadcast_to(R1.reshape(9, 1), (9, nA)) if fixed_axis else Rn[:, ::K])
-    Ja = _jacobian_rows(P_G, Ra, d[:, :, ::K], ln[:, ::K])          # (anchor, leg, unknown)
+    A = slice(K // 2, None, K)                  # the anchor: each group's middle sample
+    Ra = (np.broadcast_to(R1.reshape(9, 1), (9, nA)) if fixed_axis else Rn[:, A])
+    Ja = _jacobian_rows(P_G, Ra, d[:, :, A], ln[:, A])              # (anchor, leg, unknown)
     bad = ~np.isfinite(Ja).all(axis=(1, 2))
     Ja[bad] = np.eye(6)
     try:
@@ -244,29 +253,42 @@ def chord_estimate(machine, slides, G, n, with_rotation: bool = False):
                 + ((np.zeros((3, N)), None) if with_rotation else ()))
     kappa = CHORD_JINV_SAFETY * np.sqrt(np.einsum("gij,gij->g", Minv[:, :3], Minv[:, :3]))
     kappa[bad] = np.nan
-    step = -(Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)).transpose(1, 0, 2).reshape(6, -1)
+    step = Minv @ f.reshape(6, nA, K).transpose(1, 0, 2)        # −(Δ) (anchor, unknown, K)
     # the bound of the docstring, per sample (scalars: the worst leg)
     p = float(np.max(np.linalg.norm(P_G, axis=1)))
-    dGv = (Gt.reshape(3, nA, K) - Gt.reshape(3, nA, K)[:, :, :1]).reshape(3, W)
-    e = np.sqrt(dGv[0] * dGv[0] + dGv[1] * dGv[1] + dGv[2] * dGv[2])
-    lg = lam.reshape(6, nA, K)
-    e += np.max(np.abs(lg - lg[:, :, :1]), axis=0).reshape(W)
+    g3 = tmp[:3].reshape(3, nA, K)
+    np.subtract(Gt.reshape(3, nA, K), Gt.reshape(3, nA, K)[:, :, A], out=g3)
+    np.multiply(g3, g3, out=g3)
+    e = np.sqrt(g3.sum(axis=0)).reshape(W)                      # |δG|
+    lg = tmp.reshape(6, nA, K)
+    np.subtract(lam.reshape(6, nA, K), lam.reshape(6, nA, K)[:, :, A], out=lg)
+    e += np.abs(lg, out=lg).max(axis=0).reshape(W)              # |δλ|_∞
     if fixed_axis:
         dR = 0.0
     else:
-        dRv = (Rn.reshape(9, nA, K) - Rn.reshape(9, nA, K)[:, :, :1]).reshape(9, W)
+        dRv = (Rn.reshape(9, nA, K) - Rn.reshape(9, nA, K)[:, :, A]).reshape(9, W)
         dR = p * np.sqrt(np.einsum("in,in->n", dRv, dRv))         # ≥ ‖δR‖_F p
         e += dR
     dmin = np.min(ln, axis=0)
     du = 2.0 * e / (dmin - e)
-    sG = np.sqrt(step[0] ** 2 + step[1] ** 2 + step[2] ** 2)
-    sw = np.sqrt(step[3] ** 2 + step[4] ** 2 + step[5] ** 2)
-    q = (sG + sw * p) ** 2 / (2.0 * dmin) + 0.5 * sw * sw * p
-    f_est = np.sqrt(6.0) * (du * sG + (dR + p * du) * sw + q + CHORD_ROUND_OFF * f_max)
-    bound = np.where(dmin > e, np.repeat(kappa, K) * f_est, np.nan)[:N]
-    est = Gt[:, :N] + step[:3, :N]
+    s2 = np.square(step)
+    sG = np.sqrt(s2[:, :3].sum(axis=1)).reshape(W)
+    sw = np.sqrt(s2[:, 3:].sum(axis=1)).reshape(W)
+    q = sG + sw * p
+    q *= q
+    q /= 2.0 * dmin
+    q += 0.5 * p * sw * sw
+    f_est = du * sG
+    f_est += (dR + p * du) * sw
+    f_est += q
+    f_est += CHORD_ROUND_OFF * f_max
+    f_est *= np.sqrt(6.0)
+    f_est *= np.repeat(kappa, K)
+    bound = np.where(dmin > e, f_est, np.nan)[:N]
+    est = np.subtract(Gt.reshape(3, nA, K), step[:, :3].transpose(1, 0, 2)).reshape(3, W)[:, :N]
     if with_rotation:   # and the step's rotation (3, N): R̂ = exp([w]) R, and the anchors' J⁻¹
-        return est, bound, res0, step[3:, :N], Minv
+        w = np.negative(step[:, 3:].transpose(1, 0, 2)).reshape(3, W)[:, :N]
+        return est, bound, res0, w, Minv
     return est, bound, res0
 
 

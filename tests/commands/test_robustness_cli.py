@@ -132,7 +132,8 @@ def test_huge_numbers_are_program_errors(capsys, tmp_path, line, col):
         assert code == 1 and f"p.ngc:2:{col}: error: number out of range" in err
 
 
-@pytest.mark.parametrize("args", [["--start", "nan", "0", "1990"], ["--chordal-tolerance", "inf"],
+@pytest.mark.parametrize("args", [["--start", "nan", "0", "1990"], ["--start", "1e200", "0", "0"],
+                                  ["--chordal-tolerance", "inf"],
                                   ["--path-tolerance", "nan"], ["--path-tolerance", "inf"],
                                   ["--max-duration", "nan"], ["--max-duration", "-1"]])
 def test_float_arguments_checked(capsys, tmp_path, args):

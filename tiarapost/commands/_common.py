@@ -84,6 +84,7 @@ def gcode_settings(args, cfg):
     """:class:`GcodeSettings` from the machine config and --start, --chordal-tolerance, --setup."""
     from ..errors import UsageError
     from ..gcode import GcodeSettings, load_setup_file
+    from ..gcode.ngc import MAX_WORD_VALUE
 
     over = {}
     start = finite(getattr(args, "start", None), "--start")
@@ -91,6 +92,9 @@ def gcode_settings(args, cfg):
     if start is not None:
         if len(start) not in (3, 6) or not all(math.isfinite(v) for v in start):
             raise UsageError("--start takes X Y Z or X Y Z NX NY NZ (finite numbers)")
+        if not all(abs(v) < MAX_WORD_VALUE for v in start):
+            raise UsageError(f"--start: |value| must be below {MAX_WORD_VALUE:.0e}, as a G-code "
+                             "word's")
         over["start_G"] = start[:3]
         if len(start) == 6:
             if not any(start[3:]):

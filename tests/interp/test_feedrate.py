@@ -42,6 +42,25 @@ def test_speed_fractions_over_feed_moves_only():
     assert st["full_feed_fraction"] == pytest.approx(1000 / 2001)
 
 
+@pytest.mark.parametrize("first", [0, 7])
+def test_block_indices_as_positions_or_not_give_the_same_fractions(first):
+    """Block indices equal to positions skip the index search; other indices (and samples of
+    blocks outside the program, clipped) count the same samples."""
+    pts = [(0, 0, 2064), (10, 0, 2064), (20, 0, 2064), (30, 0, 2064)]
+    blocks = polyline(pts, 100.0, first=first)
+    rng = np.random.default_rng(5)
+    x = np.cumsum(rng.uniform(0.5, 1.2, 3000) * 100.0 * T)
+    G = np.c_[x, np.zeros(3000), np.full(3000, 2064.0)]
+    blk = first + np.minimum((x // 10).astype(int), 3)           # block 3: not in the program
+    m = FeedMeter(blocks, T)
+    for i in range(0, len(G), 700):
+        m.add_chunk(_chunk(i, G[i:i + 700], blk[i:i + 700]))
+    ratio = np.r_[0.0, np.diff(x) / T / 100.0]
+    assert m.stats()["feed_move_time_s"] == pytest.approx(3000 * T)
+    assert m.stats()["slow_fraction"] == np.count_nonzero(ratio < 0.8) / 3000
+    assert m.stats()["full_feed_fraction"] == np.count_nonzero(ratio >= 0.95) / 3000
+
+
 def _summary(feed, achieved, t_m, limited_by=None):
     B = len(feed)
     bt = SimpleNamespace(index=np.arange(B), line=np.arange(B) + 1, feed_mm_s=np.array(feed),

@@ -45,9 +45,13 @@ class FeedMeter:
         self.B = len(blocks)
         index, self.feed, kind, length = columns(blocks, "index", "feed_mm_s", "kind",
                                                  "length_mm")
-        self.index = index.astype(np.int64)
-        self.order = np.argsort(self.index, kind="stable")
-        self.sorted_index = self.index[self.order]
+        index = index.astype(np.int64)
+        # block indices = positions (as compile's): a sample's block is its index, no search
+        if np.array_equal(index, np.arange(self.B)):
+            self.order = self.sorted_index = None
+        else:
+            self.order = np.argsort(index, kind="stable")
+            self.sorted_index = index[self.order]
         self.is_feed = (np.isin(kind, list(FEED_KINDS)) & (length > MIN_FEED_MOVE_MM)
                         & (self.feed > 0))
         self.prev_G: np.ndarray | None = None
@@ -57,17 +61,29 @@ class FeedMeter:
         if not self.B or not len(chunk):
             return
         G = chunk.G
-        prev = G[:1] if self.prev_G is None else self.prev_G
-        dG = np.diff(np.concatenate([prev, G]), axis=0)
+        dG = np.empty(G.shape)
+        dG[0] = G[0] - (G[0] if self.prev_G is None else self.prev_G)
+        np.subtract(G[1:], G[:-1], out=dG[1:])
         speed = np.sqrt(np.einsum("ni,ni->n", dG, dG)) / self.T
-        self.prev_G = G[-1:].copy()
-        j = np.clip(np.searchsorted(self.sorted_index, chunk.block), 0, self.B - 1)
-        bi = self.order[j]
-        feed = self.is_feed[bi]
-        if not feed.any():
-            return
-        ratio = speed[feed] / self.feed[bi[feed]]
-        self.n_feed += int(feed.sum())
+        self.prev_G = G[-1].copy()
+        bi = chunk.block
+        if self.order is None:
+            lo, hi = int(bi.min()), int(bi.max())
+            if lo < 0 or hi >= self.B:
+                bi = np.clip(bi, 0, self.B - 1)
+                lo, hi = max(lo, 0), min(hi, self.B - 1)
+            all_feed = bool(self.is_feed[lo:hi + 1].all())      # a run of feed blocks
+        else:
+            bi = self.order[np.clip(np.searchsorted(self.sorted_index, bi), 0, self.B - 1)]
+            all_feed = False
+        if all_feed:
+            ratio = speed / self.feed[bi]
+        else:
+            feed = self.is_feed[bi]
+            if not feed.any():
+                return
+            ratio = speed[feed] / self.feed[bi[feed]]
+        self.n_feed += len(ratio)
         self.n_slow += int(np.count_nonzero(ratio < SLOW_FEED_RATIO))
         self.n_full += int(np.count_nonzero(ratio >= FULL_FEED_RATIO))
 

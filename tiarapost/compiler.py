@@ -314,7 +314,9 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     side = worker.start() if len(blocks) <= WORKER_MAX_BLOCKS else None
     if side is not None and not side.ready() and projection.samples < WORKER_WAIT_SAMPLES:
         side = None             # a short program: done before the worker has imported
-    pending = side.call(_checked, machine, blocks) if report is None and side else None
+    if side is not None:        # the program goes to the worker once, for both jobs
+        program = (side.put(machine), side.put(blocks))
+    pending = side.call(_checked, *program) if report is None and side else None
     if pending is None:
         state = {"check": _accept(report if report is not None
                                   else check_program(machine, blocks), options.force)}
@@ -351,7 +353,7 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     chunks = held["interp"].generate(blocks)
     chunks = chunks if pending is None else gated(chunks)
     measured = _Measured(chunks, _make_meters, (machine, blocks, T), _collect_meters) \
-        if side is None else _Remote(chunks, side.meters(_make_meters, (machine, blocks, T),
+        if side is None else _Remote(chunks, side.meters(_make_meters, (*program, T),
                                                           _collect_meters))
     extra: dict = {}
 
@@ -388,6 +390,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         raise
     finally:
         measured.close()
+    if side is not None:
+        side.drop(*program)
     check = state["check"]
     return CompileResult(
         program_name=program_name, interpolation=options.interpolation, stream=summary,

@@ -194,8 +194,21 @@ class Worker:
             self.answers[j] = (status, value)
         return self.answers.pop(job)
 
+    def put(self, value) -> "Ref":
+        """``value`` sent to the worker once, to be passed to several jobs as the
+        :class:`Ref` returned (a program's blocks go to its check and its meters);
+        :meth:`drop` frees it."""
+        ref = Ref(next(self.ids))
+        self._send("put", ref.key, value)
+        return ref
+
+    def drop(self, *refs: "Ref") -> None:
+        for r in refs:
+            self._send("drop", r.key)
+
     def call(self, fn, *args) -> "Job":
-        """``fn(*args)`` in the worker (``fn``: a module-level function)."""
+        """``fn(*args)`` in the worker (``fn``: a module-level function; a :class:`Ref`
+        argument is the value it stands for)."""
         job = next(self.ids)
         self._send("call", job, fn, args)
         return Job(self, job)
@@ -206,6 +219,22 @@ class Worker:
         job = next(self.ids)
         self._send("meters", job, make, args, collect)
         return MeterJob(self, job)
+
+
+class Ref:
+    """A value held in the worker (:meth:`Worker.put`)."""
+
+    __slots__ = ("key",)
+
+    def __init__(self, key: int):
+        self.key = key
+
+    def __reduce__(self):
+        return (Ref, (self.key,))
+
+
+def _resolve(args: tuple, store: dict) -> tuple:
+    return tuple(store[a.key] if isinstance(a, Ref) else a for a in args)
 
 
 class Job:
@@ -301,17 +330,24 @@ def _serve(down_fd: int, up_fd: int) -> None:
                 pass                        # the parent is gone
 
     feeds: dict[int, queue.Queue] = {}
+    store: dict[int, object] = {}
     try:
         while True:
             msg = down.recv()
             kind, job = msg[0], msg[1]
-            if kind == "call":
-                threading.Thread(target=_run_call, args=(job, msg[2], msg[3], reply),
+            if kind == "put":
+                store[job] = msg[2]
+            elif kind == "drop":
+                store.pop(job, None)
+            elif kind == "call":
+                threading.Thread(target=_run_call, args=(job, msg[2], _resolve(msg[3], store),
+                                                         reply),
                                  daemon=True).start()
             elif kind == "meters":
                 q = feeds[job] = queue.Queue(QUEUE_CHUNKS)
                 threading.Thread(target=_run_meters, daemon=True,
-                                 args=(job, msg[2], msg[3], msg[4], q, reply)).start()
+                                 args=(job, msg[2], _resolve(msg[3], store), msg[4], q,
+                                       reply)).start()
             elif kind == "chunk":
                 k0, n = msg[2], msg[3]
                 a = {f: np.frombuffer(down.recv_bytes(), t) for f, t in METER_FIELDS}

@@ -164,7 +164,7 @@ class BlockRecorder:
         pos, ratio, code = pos[ok], ratio[ok], code[ok]
         order = np.lexsort((ratio, pos))
         pos, ratio, code = pos[order], ratio[order], code[order]
-        last = np.r_[pos[1:] != pos[:-1], True]
+        last = np.concatenate([pos[1:] != pos[:-1], [True]])
         pos, ratio, code = pos[last], ratio[last], code[last]
         better = ratio > self.rows[pos, 6]
         self.rows[pos[better], 6] = ratio[better]
@@ -174,8 +174,8 @@ class BlockRecorder:
         b = chunk.block
         if not len(b):
             return
-        change = np.flatnonzero(np.r_[True, b[1:] != b[:-1]])
-        ends = np.r_[change[1:], len(b)] - 1
+        change = np.flatnonzero(np.concatenate([[True], b[1:] != b[:-1]]))
+        ends = np.concatenate([change[1:], [len(b)]]) - 1
         idx = self.rows[:self.n, 0]
         pos = np.searchsorted(idx, b[change])          # blocks arrive in program order
         pos = np.clip(pos, 0, self.n - 1)

@@ -227,7 +227,7 @@ class CartesianInterpolator:
         keys = [2.0 * mf + 1, 2.0 * rsel]
         cols = [(dur_m[mf], sig[mf], v[mf], acc_m[mf], np.zeros(len(mf)), np.zeros(len(mf), bool)),
                 (rest[rsel], sig[rsel], np.zeros(len(rsel)), np.zeros(len(rsel)),
-                 np.zeros(len(rsel)), (rsel > 0) & ~np.r_[True, filt][rsel])]
+                 np.zeros(len(rsel)), (rsel > 0) & ~np.concatenate([[True], filt])[rsel])]
         if len(ms):
             span = sc_cell[ms]
             t_ph, j_ph = sc.seg_t[span], sc.seg_j[span]           # (S, 7)
@@ -257,8 +257,11 @@ class CartesianInterpolator:
         has_dwell = bool(np.any(lb >= 0))          # a dwell's rest: its samples are its block's
         # times from here on are relative to sample tk0 (t = tk0 · T + time)
         tk0 = st.t_k
-        t0 = st.t_off + np.r_[0.0, np.cumsum(dur)[:-1]]
+        t0 = st.t_off + np.concatenate([[0.0], np.cumsum(dur)[:-1]])
         t_end = st.t_off + float(np.sum(dur))
+        # per motion phase, for one gather a chunk: start time, duration, and the cubic's
+        # coefficients s0 + τ (v0 + τ (a0/2 + τ j0/6))
+        coef = np.stack([t0, dur, s0, v0, 0.5 * a0, j0 / 6.0])
         # the split: the start of motion cell `split` (after the rest at that node)
         t_split = t_end if plan.split >= M else float(t0[np.searchsorted(key_sorted,
                                                                          2 * plan.split + 1)])
@@ -272,9 +275,9 @@ class CartesianInterpolator:
         for k_a, k_b in _spans(st.k_next, k_split, k_stop, self.chunk_samples):
             tk = np.arange(k_a - tk0, k_b - tk0) * T
             i = np.clip(np.searchsorted(t0, tk, side="right") - 1, 0, len(t0) - 1)
-            tau = np.clip(tk - t0[i], 0.0, dur[i])
-            sg = np.minimum(s0[i] + tau * (v0[i] + tau * (0.5 * a0[i] + tau * (j0[i] / 6.0))),
-                            sig[-1])
+            c = np.take(coef, i, axis=1)
+            tau = np.clip(tk - c[0], 0.0, c[1])
+            sg = np.minimum(c[2] + tau * (c[3] + tau * (c[4] + tau * c[5])), sig[-1])
             sg[tk >= t_end] = sig[-1]
             x = np.concatenate([st.hist, sg])
             ref = x[0]

@@ -31,8 +31,8 @@ def cap_code(v_feed: np.ndarray, v_vel: np.ndarray, v_curv: np.ndarray) -> np.nd
 def cell_codes(range_min, v_raw: np.ndarray, code: np.ndarray, lo: np.ndarray,
                hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per cell [lo, hi] of fine points: the smallest raw cap and the code of its source."""
-    per = np.stack([range_min(np.where(code == c, v_raw, np.inf), lo, hi)
-                    for c in (FEED, VELOCITY, CURVATURE)])
+    per = range_min(np.stack([np.where(code == c, v_raw, np.inf)
+                              for c in (FEED, VELOCITY, CURVATURE)]), lo, hi)
     src = np.array([FEED, VELOCITY, CURVATURE], np.int8)[np.argmin(per, axis=0)]
     return per.min(axis=0), src
 

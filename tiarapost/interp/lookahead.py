@@ -97,7 +97,7 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     t_f = budget.filter_s
     back_mm = t_f * v_hi + 2.0 * NODE_MM
     grid = np.arange(np.ceil(sigma_start / NODE_MM) * NODE_MM, sigma_end, NODE_MM)
-    near = (stop_sig[:, None] + np.r_[-STOP_NODES_MM, STOP_NODES_MM][None, :]).ravel()
+    near = (stop_sig[:, None] + np.concatenate([-STOP_NODES_MM, STOP_NODES_MM])[None, :]).ravel()
     near = near[(near > sigma_start) & (near < sigma_end)]
     nodes = np.unique(np.concatenate([[sigma_start], grid, near, stop_sig, [sigma_end]]))
     # grid nodes a round-off away from a stop (σ sums of 1 mm pieces) would make empty cells
@@ -131,8 +131,8 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     blend = pa.is_blend & (pa.block != pa.block2)
     smooth = pa.is_blend & (pa.block == pa.block2)
     u = np.linspace(0.0, 1.0, BLEND_POINTS)[1:-1]
-    bl = np.r_[(pa.sigma0[blend, None] + u[None, :] * pa.length[blend, None]).ravel(),
-               pa.sigma0[smooth] + 0.5 * pa.length[smooth]]
+    bl = np.concatenate([(pa.sigma0[blend, None] + u[None, :] * pa.length[blend, None]).ravel(),
+                         pa.sigma0[smooth] + 0.5 * pa.length[smooth]])
     lo_path = float(pa.sigma0[0])
     back = np.arange(np.floor((sigma_start - back_mm) / NODE_MM) * NODE_MM, sigma_start, NODE_MM)
     fine = np.unique(np.concatenate([nodes, bl[bl >= sigma_start - back_mm], back]))
@@ -150,14 +150,14 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     radius = t_f * v_raw
     g_lo = np.searchsorted(fine, fine - radius, side="left")
     g_hi = np.searchsorted(fine, fine + radius, side="right") - 1
-    v_fine = cover_min(v_raw, g_lo, g_hi)
-    a_fine = cover_min(a_raw, g_lo, g_hi)
-    # a cell takes the minimum over the fine points inside it (both end nodes included)
+    covered = cover_min(np.stack([v_raw, a_raw, a1_raw, c2_raw]), g_lo, g_hi)
+    # a cell takes the minimum over the fine points inside it (both end nodes included):
+    # v, a, the a1 and c2 terms after erosion, and −a1 before it (its maximum)
     node_i = np.searchsorted(fine, nodes)
-    v_cell = range_min(v_fine, node_i[:-1], node_i[1:])
+    v_cell, a_cell, a1_cell, c2_cell, a1_neg = range_min(
+        np.concatenate([covered, -a1_raw[None]]), node_i[:-1], node_i[1:])
     raw_cell, src_cell = limiter.cell_codes(range_min, v_raw, raw_code, node_i[:-1], node_i[1:])
-    a_cell = range_min(a_fine, node_i[:-1], node_i[1:])
-    cap = np.minimum(np.r_[v_cell[0], v_cell], np.r_[v_cell, v_cell[-1]])
+    cap = np.minimum(np.concatenate([v_cell[:1], v_cell]), np.concatenate([v_cell, v_cell[-1:]]))
     cap[is_stop] = 0.0
     cap_open = cap.copy()
     cap[-1] = 0.0
@@ -168,17 +168,15 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     # alone (and no stop at the window end); within the filter window of a cell it is below
     # v_ub + a1 T_f. So a = c2 / that keeps the term (3D_Chips: its stops were approached at
     # 400 mm/s² where a1 allowed 1000–2500)
-    a1_cell = range_min(cover_min(a1_raw, g_lo, g_hi), node_i[:-1], node_i[1:])
-    c2_cell = range_min(cover_min(c2_raw, g_lo, g_hi), node_i[:-1], node_i[1:])
-    a1_max = -range_min(-a1_raw, node_i[:-1], node_i[1:])
-    A1 = np.r_[0.0, np.cumsum(2.0 * a1_cell * h)]
+    a1_max = -a1_neg
+    A1 = np.concatenate([[0.0], np.cumsum(2.0 * a1_cell * h)])
     B1 = A1[-1] - A1
     v_ub = np.sqrt(np.maximum(np.minimum(
         A1 + np.minimum.accumulate(cap_open**2 - A1),
         B1 + np.minimum.accumulate((cap_open**2 - B1)[::-1])[::-1]), 0.0))
     v_ref = np.maximum(v_ub[:-1], v_ub[1:]) + a1_max * t_f
     a_cell = np.maximum(a_cell, np.minimum(a1_cell, c2_cell / np.maximum(v_ref, 1e-300)))
-    A = np.r_[0.0, np.cumsum(2.0 * a_cell * h)]
+    A = np.concatenate([[0.0], np.cumsum(2.0 * a_cell * h)])
     fwd = A + np.minimum.accumulate(cap**2 - A)
     B = A[-1] - A
 
@@ -215,8 +213,8 @@ def plan_window(machine, pa: PieceArrays, budget: Budget, sigma_start: float, v_
     # an exact stop between two S-curve spans rests SC_REST_SAMPLES; next to a filtered span the
     # filter must settle (its history constant) before the other kind starts: T_f + 2 T_s
     T = budget.limits.sample_period_s
-    sc_prev = np.r_[False, sc_cell >= 0]
-    sc_next = np.r_[sc_cell >= 0, False]       # (the program end: the filter settles)
+    sc_prev = np.concatenate([[False], sc_cell >= 0])
+    sc_next = np.concatenate([sc_cell >= 0, [False]])       # (the program end: the filter settles)
     node_rest = np.where(sc_prev & sc_next, SC_REST_SAMPLES * T, budget.filter_s + 2.0 * T)
     if final and sc_prev[-1]:                  # the program ends after an S-curve: no filter
         node_rest[-1] = END_REST_SAMPLES * T   # to settle, the last sample is at rest
@@ -249,7 +247,8 @@ def _limit_records(pa: PieceArrays, nodes, v, v_cell, raw_cell, src_cell, zones,
     zoned = zone_scale(mid, list(zones)) < 1.0
     code = limiter.node_codes(v, v_cell, raw_cell, src_cell, zoned, blend_cell)
     n = M + 1 if split >= M else split          # nodes emitted by this window
-    filt = np.r_[sc_cell < 0, True] & np.r_[True, sc_cell < 0]   # not inside an S-curve span
+    # not inside an S-curve span
+    filt = np.concatenate([sc_cell < 0, [True]]) & np.concatenate([[True], sc_cell < 0])
     sel = np.flatnonzero(filt[:n])
     pid = np.clip(np.searchsorted(pa.sigma0, nodes[sel], side="right") - 1, 0, len(pa) - 1)
     u = (nodes[sel] - pa.sigma0[pid]) / pa.length[pid]
@@ -259,8 +258,9 @@ def _limit_records(pa: PieceArrays, nodes, v, v_cell, raw_cell, src_cell, zones,
     span = sc_cell[cells]
     sc_pid = sc.first[span]
     vpk = scurve_peak(sc.seg_t[span], sc.seg_j[span])
-    return (np.r_[blk, pa.block[sc_pid]].astype(np.int64), np.r_[ratio, vpk / pa.feed[sc_pid]],
-            np.r_[code[sel], sc.code[span]].astype(np.int8))
+    return (np.concatenate([blk, pa.block[sc_pid]]).astype(np.int64),
+            np.concatenate([ratio, vpk / pa.feed[sc_pid]]),
+            np.concatenate([code[sel], sc.code[span]]).astype(np.int8))
 
 
 def _sc_cells(nodes: np.ndarray, sc_lo: np.ndarray, sc_hi: np.ndarray) -> np.ndarray:

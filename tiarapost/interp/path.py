@@ -24,7 +24,7 @@ are blended like any other near-tangent polyline.
 from __future__ import annotations
 
 from math import sqrt
-from itertools import islice
+from itertools import chain, islice
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -371,11 +371,13 @@ def _block_columns(blocks: list[Block]) -> dict:
     index, line, column, kind, ``kind_ok`` (linear or arc), ``dwell``, ``blend`` (G64 with
     no program stop)."""
     B = len(blocks)
-    P = np.array([(b.start.G, b.end.G, b.start.n, b.end.n) for b in blocks],
-                 dtype=float).reshape(B, 4, 3)
-    num = np.array([(b.feed_mm_s, b.tolerance_mm, b.dwell_s) for b in blocks],
-                   dtype=float).reshape(B, 3)
-    ints = np.array([(b.index, b.line, b.column) for b in blocks], np.int64).reshape(B, 3)
+    flat = chain.from_iterable
+    P = np.fromiter(flat(v for b in blocks for v in (b.start.G, b.end.G, b.start.n, b.end.n)),
+                    float, 12 * B).reshape(B, 4, 3)
+    num = np.fromiter(flat((b.feed_mm_s, b.tolerance_mm, b.dwell_s) for b in blocks), float,
+                      3 * B).reshape(B, 3)
+    ints = np.fromiter(flat((b.index, b.line, b.column) for b in blocks), np.int64,
+                       3 * B).reshape(B, 3)
     kind = np.array([b.kind for b in blocks], dtype=object)
     return {"G": P[:, :2].copy(), "n": P[:, 2:].copy(), "feed": num[:, 0].copy(),
             "tolp": num[:, 1].copy(), "dwell_s": num[:, 2].copy(), "index": ints[:, 0].copy(),

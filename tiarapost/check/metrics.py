@@ -6,6 +6,7 @@ unit. Nothing here loops over poses in Python; the kinematics is :mod:`tiarapost
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -65,14 +66,14 @@ class PoseMetrics:
     J: np.ndarray | None
     tilt_deg: np.ndarray
 
-    @property
+    @cached_property
     def ik_ok(self) -> np.ndarray:
         """(N,) every axis has a root inside its stroke."""
         return np.all(self.reason == kin.OK, axis=1)
 
-    @property
+    @cached_property
     def clearance_mm(self) -> np.ndarray:
-        """(N, 21): the 15 strut pairs, then strut i vs envelope."""
+        """(N, 21): the 15 strut pairs, then strut i vs envelope (made once, on first use)."""
         return np.concatenate([self.strut_mm, self.envelope_mm], axis=1)
 
 

@@ -66,6 +66,7 @@ class PieceArrays:
         """G (N, 3), unit n (N, 3), piece index (N,) [and piece parameter u (N,)] at σ (N,)."""
         if self._tab is None:
             self._tab = _table(self.sigma0, self.length, self.ctrl)
+        if self._pow is None:               # (kept by a copy with σ0 shifted: no σ in it)
             self._pow = _power(self.ctrl)
         G, n, idx, u = _evaluate(self._tab, self._pow, self.is_blend, sigma)
         return (G, n, idx, u) if with_u else (G, n, idx)

@@ -77,6 +77,19 @@ def test_chunking_does_not_change_the_report(size, N, k):
     assert rep.at_sample == k and rep.max_mm == pytest.approx(0.02)
 
 
+def test_chunks_measured_together_keep_their_stream_indices():
+    """Chunks are copied and measured a few at a time: a gap in the stream indices (k0 not
+    where the last chunk ended) and a stride measure the samples they name."""
+    blocks, G, n, block, line = _bump_program(k_peak=4321)
+    chunks = list(_chunks(G, n, block, line, 500))
+    shifted = [SampleChunk(c.k0 + (10_000 if c.k0 >= 2000 else 0), c.position, c.velocity,
+                           c.acceleration, c.jerk, c.block, c.line, c.G, c.n) for c in chunks]
+    rep = path_deviation(machine(), shifted, blocks)
+    assert rep.at_sample == 4321 + 10_000 and rep.max_mm == pytest.approx(0.02)
+    rep = path_deviation(machine(), chunks, blocks, stride=3)     # every 3rd of each chunk
+    assert rep.at_sample == 4321 and rep.samples == 12 * len(range(0, 500, 3))
+
+
 def test_report_to_dict_names_sample_block_line_time():
     blocks, G, n, block, line = _bump_program(k_peak=1000)
     d = path_deviation(machine(), _chunks(G, n, block, line), blocks).to_dict(T)

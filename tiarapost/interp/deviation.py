@@ -34,6 +34,8 @@ from ._fk import CHORD_GROUP, FK_EXACT_MM, chord_estimate, chord_newton, newton_
 
 #: FK evaluated in batches of this many samples (bounded memory)
 FK_BATCH = 65536
+#: samples of consecutive chunks measured together (:meth:`DeviationMeter.add_chunk`)
+MEASURE_ROWS = 16384
 #: candidates (samples that may hold their block's maximum) solved exactly in batches of this
 #: many (the batched Newton's fixed cost per call is ≈ 1 ms)
 EXACT_BATCH = 8192
@@ -203,6 +205,7 @@ class DeviationMeter:
         self.bad = self.count = self.newton = self.exact = 0
         self._pending: list = []
         self._n_pending = 0
+        self._buf, self._rows, self._rows_k0 = None, 0, 0   # chunks copied, not yet measured
 
     def _neighbours(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The nearest motion blocks before and after blocks ``pos`` (the block itself where
@@ -261,8 +264,39 @@ class DeviationMeter:
             self._add(position[s], G[s], n[s], block[s], k0 + i * step, step)
 
     def add_chunk(self, chunk: SampleChunk, stride: int = 1) -> None:
-        s = slice(None, None, max(1, int(stride)))
-        self.add(chunk.position[s], chunk.G[s], chunk.n[s], chunk.block[s], chunk.k0, s.step)
+        """Measure a chunk: with ``stride`` 1, its samples are copied and measured together
+        with the chunks after it, :data:`MEASURE_ROWS` at a time (a stream's 4096-sample
+        chunks pay the fixed cost of the ≈ 200 numpy calls a batch once per four; the
+        chunk's buffer is not held)."""
+        step = max(1, int(stride))
+        if step != 1:
+            s = slice(None, None, step)
+            self.add(chunk.position[s], chunk.G[s], chunk.n[s], chunk.block[s], chunk.k0,
+                     step)
+            return
+        n = len(chunk)
+        if self._rows and (chunk.k0 != self._rows_k0 + self._rows
+                           or self._rows + n > MEASURE_ROWS):
+            self._measure_rows()
+        if n >= MEASURE_ROWS:
+            self.add(chunk.position, chunk.G, chunk.n, chunk.block, chunk.k0)
+            return
+        if self._buf is None:
+            self._buf = np.empty((MEASURE_ROWS, 13))
+        if not self._rows:
+            self._rows_k0 = chunk.k0
+        r = slice(self._rows, self._rows + n)
+        b = self._buf
+        b[r, :6], b[r, 6:9], b[r, 9:12], b[r, 12] = chunk.position, chunk.G, chunk.n, chunk.block
+        self._rows += n
+
+    def _measure_rows(self) -> None:
+        """Measure the samples copied by :meth:`add_chunk`."""
+        if self._rows:
+            b = self._buf[:self._rows]
+            self._rows = 0
+            self.add(b[:, :6], b[:, 6:9], b[:, 9:12], b[:, 12].astype(np.int64),
+                     self._rows_k0)
 
     def _fk_tip(self, P, G, n, start=None):
         """FK tool tip (N, 3) and converged flags: the vectorised Newton from the commanded
@@ -414,6 +448,7 @@ class DeviationMeter:
             self.at = (int(bi[i]), int(k[i]))
 
     def report(self) -> DeviationReport:
+        self._measure_rows()
         self._solve_pending()
         b, k = self.at
         index = b if b < 0 or self.index is None else int(self.index[b])

@@ -110,11 +110,11 @@ class _StreamWriter:
         # compression and CRC run on a worker thread (both release the GIL) while the next
         # chunk is built; chunks are written in order by the calling thread
         self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-compress")
-        self.queue: deque = deque()      # [future, t_first, t_last, size, index] per chunk
+        self.queue: deque = deque()   # [future, i, t_first, t_last, size, index] per chunk
         self._scene_slots: list = []     # queue entries of the scene chunks not yet built
 
-    def _pack(self, data: bytes) -> tuple[bytes, int]:
-        return self.compress(data), zlib.crc32(data)
+    def _pack(self, datas: list) -> list[tuple[bytes, int]]:
+        return [(self.compress(d), zlib.crc32(d)) for d in datas]
 
     def close(self) -> None:
         """Write every queued chunk and stop the worker."""
@@ -210,14 +210,14 @@ class _StreamWriter:
         _rows_at(side, _POSE_SIZE)[pose_off] = pose.view(np.uint8).reshape(-1, _POSE_SIZE)
         side_index = ((S.PREVIEW_CHANNEL, t[on_grid], pv_off),
                       (S.POSE_CHANNEL, t[pose_sel], pose_off))
-        self._queue(side, side_index)
         if self._sp_offsets.size < n:
             self._sp_offsets = np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)
-        slot[1] = self._queue(memoryview(sp.view(np.uint8)),
-                              ((S.SETPOINT_CHANNEL, t, self._sp_offsets[:n]),))
+        slot[1] = self._queue([(side, side_index),
+                               (memoryview(sp.view(np.uint8)),
+                                ((S.SETPOINT_CHANNEL, t, self._sp_offsets[:n]),))])
         if self.scene is not None:
             self.scene.take(k0, {"block": blk, "position": position, "G": a["G"], "n": a["n"]})
-            entry = [None] * 5               # its scene chunk, filled in by _build_scene
+            entry = [None] * 6               # its scene chunk, filled in by _build_scene
             self._scene_slots.append(entry)
             self.queue.append(entry)
             if self.scene.pending() >= SCENE_BATCH:
@@ -226,35 +226,42 @@ class _StreamWriter:
     def _build_scene(self) -> None:
         """Build the scene chunks of the setpoint chunks taken and queue them in their places
         (an empty one: ``False``, nothing written)."""
-        for slot, extra in zip(self._scene_slots, self.scene.build()):
-            slot[:] = [False] * 5 if extra is None else self._submit(*extra)
+        built = self.scene.build()
+        entries = iter(self._submit([x for x in built if x is not None]))
+        for slot, extra in zip(self._scene_slots, built):
+            slot[:] = [False] * 6 if extra is None else next(entries)
         self._scene_slots = []
 
-    def _submit(self, data, index) -> list:
-        """Compress ``data`` (a chunk's records: bytes or a uint8 buffer, left untouched until
-        its future is done) on the worker; ``index``: its ``(channel, log times, offsets)``.
-        Returns its queue entry."""
-        t_first = min(int(tt[0]) for _c, tt, _o in index if tt.size)   # times sorted per channel
-        t_last = max(int(tt[-1]) for _c, tt, _o in index if tt.size)
-        return [self.pool.submit(self._pack, data), t_first, t_last, len(data), index]
+    def _submit(self, chunks: list) -> list[list]:
+        """Compress the chunks ``[(data, index)]`` on the worker, one task for all (a task
+        costs ≈ 10–30 µs of this thread's time): ``data`` a chunk's records, bytes or a uint8
+        buffer left untouched until the future is done; ``index`` its ``(channel, log times,
+        offsets)``. Returns their queue entries."""
+        future = self.pool.submit(self._pack, [data for data, _index in chunks]) if chunks else None
+        entries = []
+        for i, (data, index) in enumerate(chunks):
+            t_first = min(int(tt[0]) for _c, tt, _o in index if tt.size)   # sorted per channel
+            t_last = max(int(tt[-1]) for _c, tt, _o in index if tt.size)
+            entries.append([future, i, t_first, t_last, len(data), index])
+        return entries
 
-    def _queue(self, data, index):
-        """Queue a chunk (:meth:`_submit`), writing the oldest ones beyond the queue's depth.
-        Returns its future."""
-        entry = self._submit(data, index)
-        self.queue.append(entry)
+    def _queue(self, chunks: list):
+        """Queue chunks (:meth:`_submit`), writing the oldest ones beyond the queue's depth.
+        Returns their future."""
+        entries = self._submit(chunks)
+        self.queue.extend(entries)
         while len(self.queue) > self.queue_depth:
             self._write_next()
-        return entry[0]
+        return entries[0][0]
 
     def _write_next(self) -> None:
         """Write the oldest queued chunk (waiting for its compression) and its message indexes."""
         if self.queue[0][0] is None:         # a scene chunk whose batch is not built yet
             self._build_scene()
-        future, t_first, t_last, size, index = self.queue.popleft()
+        future, i, t_first, t_last, size, index = self.queue.popleft()
         if future is False:                  # no scene chunk after this setpoint chunk
             return
-        compressed, crc = future.result()
+        compressed, crc = future.result()[i]
         head = _chunk_head(t_first, t_last, size, crc, self.compression, len(compressed))
         start = self.out.pos
         self.out.write(head)

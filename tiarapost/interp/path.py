@@ -24,13 +24,14 @@ are blended like any other near-tangent polyline.
 from __future__ import annotations
 
 from math import sqrt
-from itertools import chain, islice
+from itertools import islice
 from typing import Iterable, Iterator
 
 import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
+from ._blockcols import block_columns, concat_columns, slice_columns
 from ._tol import CONTINUITY_MM, ZERO_LENGTH_MM, ZERO_TILT_RAD
 from .pieces import W_LINE, PieceArrays
 from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, corner_stops, deviation,
@@ -94,27 +95,27 @@ class PathBuilder:
         self.last_dwell = (-1, -1, -1)     # stream position, index, line of the last dwell
         #: per-block rows of the last ``add``: index, line, tool-tip length, feed
         self.rows = np.zeros((0, 4))
-        # block columns (:func:`_block_columns`): the last _BACK blocks passed on (programmed
+        # block columns (:func:`block_columns`): the last _BACK blocks passed on (programmed
         # poses), and the blocks waiting for their look-ahead (vertex relocation)
-        self._hist = self._pend = _block_columns([])
+        self._hist = self._pend = block_columns([])
 
     def add(self, blocks: list[Block]) -> PieceArrays:
         """Pieces that are final after ``blocks``; :attr:`rows` are those of ``blocks``.
 
         Blocks are passed on ``_AHEAD`` blocks late: tiny blocks collapse and a smooth chain's
         vertex moves (:func:`.smooth.relocate_vertices`) by what the blocks around it say."""
-        cols = _block_columns(blocks)
+        cols = block_columns(blocks)
         dG = cols["G"][:, 1] - cols["G"][:, 0]
         self.rows = np.stack([cols["index"], cols["line"], np.sqrt(np.einsum("ni,ni->n", dG, dG)),
                               cols["feed"]], axis=1).astype(float)
-        self._pend = _concat_columns(self._pend, cols)
+        self._pend = concat_columns(self._pend, cols)
         ready = len(self._pend["index"]) - _AHEAD
         return self._pass_on(ready, False) if ready > 0 else PieceArrays.empty()
 
     def _pass_on(self, n: int, final: bool) -> PieceArrays:
         """Collapse tiny blocks and relocate the vertices of the first ``n`` pending blocks
         (:func:`.smooth.move_vertices`), then build their pieces."""
-        ctx = _concat_columns(self._hist, self._pend)
+        ctx = concat_columns(self._hist, self._pend)
         h = len(self._hist["index"])
         K = len(ctx["index"])
         tolp = ctx["tolp"]
@@ -122,13 +123,13 @@ class PathBuilder:
         passed[h:h + n] = True
         Gn, shift = move_vertices(ctx["G"], ctx["n"], ctx["kind_ok"], ctx["blend"],
                                   np.where(tolp > 0.0, tolp, self.tol), passed)
-        out = self._add(_slice_columns(self._pend, slice(0, n)), Gn[h:h + n], shift[h:h + n])
-        self._hist = _slice_columns(ctx, slice(max(0, h + n - _BACK), h + n))
-        self._pend = _slice_columns(self._pend, slice(n, None))
+        out = self._add(slice_columns(self._pend, slice(0, n)), Gn[h:h + n], shift[h:h + n])
+        self._hist = slice_columns(ctx, slice(max(0, h + n - _BACK), h + n))
+        self._pend = slice_columns(self._pend, slice(n, None))
         return out
 
     def _add(self, c: dict, Gover: np.ndarray, shift: np.ndarray) -> PieceArrays:
-        """Pieces of the blocks ``c`` (columns, :func:`_block_columns`) whose tool-tip ends are
+        """Pieces of the blocks ``c`` (columns, :func:`block_columns`) whose tool-tip ends are
         ``Gover`` (B, 2, 3), each within ``shift`` (B,) mm of the programmed ones."""
         B = len(c["index"])
         o = self.offset
@@ -363,35 +364,6 @@ class PathBuilder:
         c = chain_pieces(s, X0, X1, k, s["d1_in"][k], s["d2_in"][k], None, None,
                          np.zeros(len(k), bool), s["tol_in"][k], h=s["h_in"][k])
         return self._emit({f: np.concatenate([c[f], v[valid]]) for f, v in p.items()})
-
-
-def _block_columns(blocks: list[Block]) -> dict:
-    """The fields of ``blocks`` the path needs, as arrays (read from each Block once): tool
-    tip ``G`` and axis ``n`` (B, 2, 3) at start and end, feed, G64 tolerance, dwell time,
-    index, line, column, kind, ``kind_ok`` (linear or arc), ``dwell``, ``blend`` (G64 with
-    no program stop)."""
-    B = len(blocks)
-    flat = chain.from_iterable
-    P = np.fromiter(flat(v for b in blocks for v in (b.start.G, b.end.G, b.start.n, b.end.n)),
-                    float, 12 * B).reshape(B, 4, 3)
-    num = np.fromiter(flat((b.feed_mm_s, b.tolerance_mm, b.dwell_s) for b in blocks), float,
-                      3 * B).reshape(B, 3)
-    ints = np.fromiter(flat((b.index, b.line, b.column) for b in blocks), np.int64,
-                       3 * B).reshape(B, 3)
-    kind = np.array([b.kind for b in blocks], dtype=object)
-    return {"G": P[:, :2].copy(), "n": P[:, 2:].copy(), "feed": num[:, 0].copy(),
-            "tolp": num[:, 1].copy(), "dwell_s": num[:, 2].copy(), "index": ints[:, 0].copy(),
-            "line": ints[:, 1].copy(), "column": ints[:, 2].copy(), "kind": kind,
-            "kind_ok": (kind == "linear") | (kind == "arc"), "dwell": kind == "dwell",
-            "blend": np.array([b.blend == "blended" and b.stop is None for b in blocks], bool)}
-
-
-def _concat_columns(a: dict, b: dict) -> dict:
-    return {k: np.concatenate([a[k], b[k]]) for k in a}
-
-
-def _slice_columns(c: dict, sel: slice) -> dict:
-    return {k: v[sel] for k, v in c.items()}
 
 
 def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,

@@ -18,8 +18,9 @@ def block_columns(blocks: list[Block]) -> dict:
     flat = chain.from_iterable
     P = np.fromiter(flat(v for b in blocks for v in (b.start.G, b.end.G, b.start.n, b.end.n)),
                     float, 12 * B).reshape(B, 4, 3)
-    num = np.fromiter(flat((b.feed_mm_s, b.tolerance_mm, b.dwell_s) for b in blocks), float,
-                      3 * B).reshape(B, 3)
+    # (np.array: a missing number becomes NaN, a bad feed the path reports)
+    num = np.array([(b.feed_mm_s, b.tolerance_mm, b.dwell_s) for b in blocks],
+                   dtype=float).reshape(B, 3)
     ints = np.fromiter(flat((b.index, b.line, b.column) for b in blocks), np.int64,
                        3 * B).reshape(B, 3)
     kind = np.array([b.kind for b in blocks], dtype=object)

@@ -12,12 +12,14 @@ chord-Newton step (the leg Jacobian inverted once per ``CHORD_GROUP`` samples) a
 the distance from that estimate to the FK solution that needs no second leg evaluation
 (:func:`._fk.chord_estimate`). Only the samples whose estimate plus bound can reach their run's
 maximum (a run: consecutive samples of one block) — a few per block — are solved exactly, in
-batches of :data:`EXACT_BATCH` across chunks, by Newton from their chord estimate until the leg
-residual is ≤ :data:`FK_EXACT_MM` (the damped Newton of :func:`tiarapost.kinematics.forward`
-from the commanded pose for any that do not get there); every other sample is provably below
-that maximum. So each block's maximum, and the program's, is the exact deviation of a sample,
-at 0.5–0.7 µs a sample in cartesian mode (1.8 in joint mode) instead of ≈ 1.1 µs for a Newton
-step on every one. See docs/interpolation_cartesian.md §3b.
+batches of :data:`EXACT_BATCH` across chunks, by the chord method from their estimate
+(:func:`._fk.chord_newton`, the anchor's inverse Jacobian kept), Newton for any it leaves above
+:data:`FK_EXACT_MM` of leg residual, and the damped Newton of
+:func:`tiarapost.kinematics.forward` from the commanded pose for any that do not get there;
+every other sample is provably below that maximum. So each block's maximum, and the
+program's, is the exact deviation of a sample, at ≈ 0.4 µs a sample on a joint-mode raster
+(chunks measured :data:`MEASURE_ROWS` samples at a time). The argument: docs/deviation_meter.md;
+the method's measurements: docs/interpolation_cartesian.md §3b.
 """
 from __future__ import annotations
 

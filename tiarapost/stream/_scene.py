@@ -67,12 +67,11 @@ class SceneTrack:
     def take(self, k0: int, a: dict) -> None:
         """Keep the scene samples of the setpoint chunk ``a`` of the samples ``k0 …``
         (``block``; ``position`` quantized; ``G``, ``n`` as given: the rows drawn are quantized
-        here, as ``/tool_pose`` stores them) for the next :meth:`build`."""
+        by :meth:`build`, as ``/tool_pose`` stores them) for the next :meth:`build`."""
         n = a["block"].shape[0]
         sel = np.arange((-k0) % self.every, n, self.every)
-        t = (k0 + sel).astype(np.int64) * self.period_ns
-        self._taken.append((t, a["position"][sel], S.quantize(a["G"][sel], "g"),
-                            S.quantize(a["n"][sel], "n")))
+        self._taken.append(((k0 + sel) * self.period_ns, a["position"][sel], a["G"][sel],
+                            a["n"][sel]))
 
     def pending(self) -> int:
         """Setpoint chunks taken since the last :meth:`build`."""
@@ -85,24 +84,29 @@ class SceneTrack:
         batch."""
         fx = self.fx
         taken, self._taken = self._taken, []
-        rows = [np.concatenate(c) for c in zip(*taken)] if taken else []
-        batch = fx.moving_arrays(self.machine, *rows) if rows and rows[0].size else None
+        if not taken:
+            return []
+        t, position, G, n = (np.concatenate(c) for c in zip(*taken))
+        t = t.astype(np.int64)
+        G, n = S.quantize(G, "g"), S.quantize(n, "n")
+        batch = fx.moving_arrays(self.machine, t, position, G, n) if t.size else None
         out, at = [], 0
-        for t, position, G, n in taken:
+        for c in taken:
+            part = slice(at, at + c[0].size)
+            at = part.stop
             static = []
             if not self.started:
                 static = fx.static_messages(self.machine, 0)
                 self.started = True
             arrays, moving = None, []
-            if t.size and batch is not None:
-                arrays = batch[at:at + t.size]
-            elif t.size:                  # a number too wide for its slot in the batch:
-                args = (self.machine, t, position, G, n)     # this chunk on its own
-                arrays = fx.moving_arrays(*args)
+            if c[0].size and batch is not None:
+                arrays = batch[part]
+            elif c[0].size:               # a number too wide for its slot in the batch:
+                args = (self.machine, t[part], position[part], G[part], n[part])   # this
+                arrays = fx.moving_arrays(*args)                        # chunk on its own
                 if arrays is None:        # ... and in this chunk: the % path
                     moving = fx.moving_messages(*args)
-            at += t.size
-            out.append(self._chunk(static, moving, arrays, t))
+            out.append(self._chunk(static, moving, arrays, t[part]))
         return out
 
     def _chunk(self, static: list, moving: list, arrays, t: np.ndarray):

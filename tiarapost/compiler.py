@@ -20,14 +20,13 @@ from .blocks import Block
 from .errors import InfeasibleError, UsageError
 from .limits import DEFAULT_MAX_DURATION_S, project
 from .machine.model import Machine
+from .meters import RemoteMeters, ThreadMeters
 from .samples import SampleChunk
 
 if TYPE_CHECKING:
     from .stream import WriteSummary
 
 MODES = ("cartesian", "joint")
-#: chunks the measurement thread may lag behind the writer (bounds the memory it holds)
-MEASURE_QUEUE = 4
 #: programs of more blocks check and measure in this process, not in the worker process
 #: (:mod:`tiarapost.worker`): its copy of the blocks and its own peak would come on top of
 #: this process's memory (issue 14's 600 MB at 1M blocks)
@@ -144,91 +143,6 @@ class CompileResult:
             "elapsed_s": self.elapsed_s,
             "realtime_factor": self.duration_s / self.elapsed_s if self.elapsed_s > 0 else None,
         }
-
-
-def _make_meters(machine: Machine, blocks, sample_period_s: float) -> tuple:
-    """The compile's meters: every sample's FK path deviation and tool-tip feed."""
-    from .interp.deviation import DeviationMeter
-    from .interp.feedrate import FeedMeter
-
-    return (DeviationMeter(machine, blocks, stored=_stored_positions()),
-            FeedMeter(blocks, sample_period_s))
-
-
-def _collect_meters(meters: tuple) -> tuple[dict, dict]:
-    """(The deviation report's dict, the feed statistics) of :func:`_make_meters`' meters."""
-    deviation, feed = meters
-    return deviation.report().to_dict(sample_period_s=feed.T), feed.stats()
-
-
-class _Remote:
-    """Chunks pass through unchanged to the writer; each goes to the worker's meter job too
-    (:mod:`tiarapost.worker`)."""
-
-    def __init__(self, chunks: Iterable[SampleChunk], job):
-        self.chunks, self.job = chunks, job
-
-    def __iter__(self) -> Iterator[SampleChunk]:
-        for c in self.chunks:
-            self.job.add(c)
-            yield c
-
-    def wait(self):
-        return self.job.result()
-
-    def close(self) -> None:
-        pass
-
-
-class _Measured:
-    """The meters on a thread of this process (where the worker is not used: off the main
-    thread, or a program over ``WORKER_MAX_BLOCKS``): chunks pass through unchanged to the
-    writer while the meters ``make_meters(*args)`` builds measure each of them on a worker
-    thread; at most ``MEASURE_QUEUE`` chunks wait.
-    :meth:`wait` joins the worker (re-raising its error) and returns ``collect(meters)``,
-    :meth:`close` just stops it."""
-
-    def __init__(self, chunks: Iterable[SampleChunk], make_meters: Callable[..., tuple],
-                 args: tuple, collect: Callable[[tuple], object]):
-        from concurrent.futures import ThreadPoolExecutor
-
-        self.chunks, self.meters, self.collect = chunks, make_meters(*args), collect
-        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="measure")
-        self.pending: list = []
-
-    def _measure(self, c: SampleChunk) -> None:
-        for m in self.meters:
-            m.add_chunk(c)
-
-    def __iter__(self) -> Iterator[SampleChunk]:
-        for c in self.chunks:
-            self.pending.append(self.pool.submit(self._measure, c))
-            while len(self.pending) > MEASURE_QUEUE:
-                self.pending.pop(0).result()
-            yield c
-
-    def wait(self):
-        try:
-            while self.pending:
-                self.pending.pop(0).result()
-            return self.collect(self.meters)
-        finally:
-            self.close()
-            self.meters = ()
-
-    def close(self) -> None:
-        """Stop the worker (after an error elsewhere: queued chunks are dropped)."""
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        self.pending.clear()
-
-
-def _stored_positions():
-    """How the stream stores slide positions (its quantisation grid, when it has one), so the
-    path deviation is measured on the values the machine will be sent."""
-    from .stream import schema
-
-    quantize = getattr(schema, "quantize", None)
-    return None if quantize is None else (lambda x: quantize(x, "position"))
 
 
 def make_interpolator(machine: Machine, options: CompileOptions):
@@ -352,9 +266,8 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     held = {"interp": make_interpolator(machine, options)}
     chunks = held["interp"].generate(blocks)
     chunks = chunks if pending is None else gated(chunks)
-    measured = _Measured(chunks, _make_meters, (machine, blocks, T), _collect_meters) \
-        if side is None else _Remote(chunks, side.meters(_make_meters, (*program, T),
-                                                          _collect_meters))
+    measured = ThreadMeters(chunks, (machine, blocks, T)) if side is None else \
+        RemoteMeters(chunks, side, (*program, T))
     extra: dict = {}
 
     def finish() -> dict:

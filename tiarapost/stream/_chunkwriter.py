@@ -101,7 +101,10 @@ class _StreamWriter:
         self.counts = {cid: 0 for cid in (*S.CHANNELS, *(S.SCENE_CHANNELS if scene else ()))}
         # messages written (indexed) per channel
         self.t_end = 0
-        self.peaks = {f: np.zeros(6) for f in ("jerk", "acceleration", "velocity")}
+        self._peak = np.zeros(18)        # max |velocity|, |acceleration|, |jerk| per slide
+        self.peaks = {f: self._peak[6 * i:6 * i + 6]
+                      for i, f in enumerate(("velocity", "acceleration", "jerk"))}
+        self._pose = np.empty(0, S.POSE_RECORD)   # /tool_pose records, constant bytes filled in
         self._ring: list = []
         self._ring_n = 0
         self._ring_at = 0
@@ -147,8 +150,8 @@ class _StreamWriter:
         (n, 24, the four motion fields side by side; scaled in place), ``block``, ``line``,
         ``G``, ``n``."""
         n = a["block"].shape[0]
-        k = np.arange(k0, k0 + n, dtype=np.uint64)
-        t = k * np.uint64(self.period_ns)
+        t = np.arange(k0 * self.period_ns, (k0 + n) * self.period_ns, self.period_ns,
+                      dtype=np.uint64)
         # the 24 values of every sample, on the format's grid (schema.QUANTUM) in one pass;
         # the grids are powers of two, so x·(1/q) is x/q exactly
         X = np.ascontiguousarray(a["X"])   # (a copy from the Batcher: ours)
@@ -159,8 +162,7 @@ class _StreamWriter:
         if not np.all(np.isfinite(peak)):
             raise NumericalError(f"write_stream: non-finite velocity, acceleration or jerk in "
                                  f"samples {k0}..{k0 + n - 1}")
-        for i, f in enumerate(("velocity", "acceleration", "jerk")):
-            np.maximum(self.peaks[f], peak[6 * i:6 * i + 6], out=self.peaks[f])
+        np.maximum(self._peak, peak, out=self._peak)
         blk = np.asarray(a["block"])
 
         slot = self._buffer(n)
@@ -183,14 +185,16 @@ class _StreamWriter:
         pose_at[-1] = next_block is None or blk[-1] != next_block
         pose_at[on_grid] = True
         pose_sel = np.flatnonzero(pose_at)
-        pose = np.empty(pose_sel.size, S.POSE_RECORD)
-        pose["opcode"] = Opcode.MESSAGE
-        pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
-        pose["channel"] = S.POSE_CHANNEL
-        pose["sequence"] = 0
-        pose["log_time"] = t[pose_sel]
-        pose["publish_time"] = t[pose_sel]
-        pose["cdr"] = S.CDR_LE_HEADER
+        if self._pose.size < pose_sel.size:
+            self._pose = np.zeros(n, S.POSE_RECORD)
+            self._pose["opcode"] = Opcode.MESSAGE
+            self._pose["length"] = _POSE_SIZE - S.RECORD_HEAD_BYTES
+            self._pose["channel"] = S.POSE_CHANNEL
+            self._pose["cdr"] = S.CDR_LE_HEADER          # sequence 0
+        pose = self._pose[:pose_sel.size].copy()
+        t_pose = t[pose_sel]
+        pose["log_time"] = t_pose
+        pose["publish_time"] = t_pose
         pose["g"] = S.quantize(a["G"][pose_sel], "g")     # only the rows sent are quantized
         pose["n"] = S.quantize(a["n"][pose_sel], "n")
         pose["block"] = blk[pose_sel]
@@ -209,7 +213,7 @@ class _StreamWriter:
         _rows_at(side, _SP_SIZE)[pv_off] = pv.view(np.uint8).reshape(-1, _SP_SIZE)
         _rows_at(side, _POSE_SIZE)[pose_off] = pose.view(np.uint8).reshape(-1, _POSE_SIZE)
         side_index = ((S.PREVIEW_CHANNEL, t[on_grid], pv_off),
-                      (S.POSE_CHANNEL, t[pose_sel], pose_off))
+                      (S.POSE_CHANNEL, t_pose, pose_off))
         if self._sp_offsets.size < n:
             self._sp_offsets = np.arange(n, dtype=np.uint64) * np.uint64(_SP_SIZE)
         slot[1] = self._queue([(side, side_index),

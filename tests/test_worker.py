@@ -110,6 +110,22 @@ def test_a_short_program_does_not_wait_for_a_worker_still_importing(tmp_path, mo
     assert res.feasible and calls == []
 
 
+def test_a_worker_that_does_not_start_leaves_the_work_here(tmp_path, monkeypatch):
+    worker.discard()
+    init = worker.Worker.__init__
+
+    def dead(self):
+        init(self)
+        self.proc.kill()
+        self.proc.wait()
+
+    monkeypatch.setattr(worker.Worker, "__init__", dead)
+    monkeypatch.setattr(compiler, "WORKER_WAIT_SAMPLES", 0)     # every program would wait
+    _, res = _run(tmp_path, "o.mcap", parse_program(TEXT, SETTINGS).blocks, "joint")
+    assert res.feasible and res.samples > 0
+    worker.discard()
+
+
 def test_off_the_main_thread_there_is_no_worker():
     got = []
     t = threading.Thread(target=lambda: got.append(worker.start()))

@@ -226,8 +226,10 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         projection = project(blocks, machine.servo.sample_period_s, options.max_duration_s)
     T = machine.servo.sample_period_s
     side = worker.start() if len(blocks) <= WORKER_MAX_BLOCKS else None
-    if side is not None and not side.ready() and projection.samples < WORKER_WAIT_SAMPLES:
-        side = None             # a short program: done before the worker has imported
+    if side is not None and not side.ready() and (projection.samples < WORKER_WAIT_SAMPLES
+                                                  or not side.wait_ready()):
+        side = None             # a short program is done before the worker has imported;
+                                # a worker that does not start leaves the work here
     if side is not None:        # the program goes to the worker once, for both jobs
         program = (side.put(machine), side.put(blocks))
     pending = side.call(_checked, *program) if report is None and side else None

@@ -53,6 +53,8 @@ PRELOAD = ("tiarapost.compiler", "tiarapost.check", "tiarapost.interp.deviation"
            "tiarapost.interp.feedrate")
 #: pipe buffer asked for (bytes): a chunk's meter fields are ≈ 400 KB (4096 samples × 100 B)
 PIPE_BYTES = 1 << 20
+#: seconds a long program waits at most for the worker to import (else it runs here)
+READY_WAIT_S = 30.0
 #: seconds to wait for the worker to exit before it is killed
 STOP_WAIT_S = 2.0
 
@@ -143,15 +145,20 @@ class Worker:
         self._ready = False
 
     def ready(self) -> bool:
-        """Whether the worker has imported what its jobs run (it says so once)."""
+        """Whether the worker has imported what its jobs run (it says so once); False for one
+        that died first."""
         if not self._ready:
-            self._ready = self._answer(0, block=False) is not None
+            try:
+                self._ready = self._answer(0, block=False) is not None
+            except WorkerDied:
+                return False
         return self._ready
 
-    def wait_ready(self, timeout_s: float = STOP_WAIT_S * 15) -> bool:
+    def wait_ready(self, timeout_s: float = READY_WAIT_S) -> bool:
         """:meth:`ready`, waiting up to ``timeout_s`` for it."""
         deadline = time.monotonic() + timeout_s
-        while not self.ready() and self.up.poll(max(0.0, deadline - time.monotonic())):
+        while not self.ready() and self.alive() \
+                and self.up.poll(max(0.0, deadline - time.monotonic())):
             pass
         return self.ready()
 
@@ -171,14 +178,16 @@ class Worker:
             self.proc.kill()
             self.proc.wait()
 
+    def _died(self) -> WorkerDied:
+        return WorkerDied(f"the compile's worker process ended (exit code {self.proc.poll()})")
+
     def _send(self, *msg, data=()) -> None:
         try:
             self.down.send(msg)
             for d in data:
                 self.down.send_bytes(d)
         except OSError as exc:
-            raise WorkerDied(f"the compile's worker process ended (exit code "
-                             f"{self.proc.poll()})") from exc
+            raise self._died() from exc
 
     def _answer(self, job: int, block: bool = True):
         """Job ``job``'s answer ``(status, value)``, reading (and keeping) others' meanwhile;
@@ -189,8 +198,7 @@ class Worker:
             try:
                 j, status, value = self.up.recv()
             except (EOFError, OSError) as exc:
-                raise WorkerDied(f"the compile's worker process ended (exit code "
-                                 f"{self.proc.poll()})") from exc
+                raise self._died() from exc
             self.answers[j] = (status, value)
         return self.answers.pop(job)
 

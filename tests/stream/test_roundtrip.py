@@ -371,3 +371,58 @@ def test_scene_batch_does_not_change_the_file(tmp_path, monkeypatch, batch, queu
     assert out.read_bytes() == ref.read_bytes()
     with open_stream(out) as r:
         assert r.channel_counts["/scene"] == r.channel_counts["/tf"] > 20
+
+
+def test_hand_packed_attachment_is_the_library_s():
+    """_records._write_attachment writes mcap's own Attachment record (Attachment.write, its
+    CRC included) with the data as it is, and returns its length."""
+    import io
+    import zlib
+
+    from mcap.records import Attachment
+
+    from tiarapost.stream import _records as R
+    from tiarapost.stream.writer import _Output
+
+    for name, data in (("p.ngc", b"G1 X1\n" * 1000), ("ü", b""), ("", bytes(range(256)))):
+        out = _Output(io.BytesIO())
+        n = R._write_attachment(out, name, "text/plain", data)
+        ref = R._record(Attachment(create_time=0, log_time=0, name=name,
+                                   media_type="text/plain", data=data))
+        assert out.f.getvalue() == ref and n == len(ref) == out.pos
+        assert out.crc == zlib.crc32(ref)
+
+
+@pytest.mark.parametrize("x", [np.zeros(0), np.array([0.5]), np.linspace(0, 1, 10),
+                               np.array([np.nan, 1e-300, np.inf, -2.5e-7, -np.inf, 3.0, np.nan])])
+def test_float_list_pieces_are_json_of_the_per_block_list(x, monkeypatch):
+    """The per-block deviation column a slice at a time: the text of json.dumps(PerBlockMax's
+    list), non-finite as null, whatever the slice boundaries."""
+    import json
+
+    from tiarapost.interp.deviation import PerBlockMax
+    from tiarapost.stream import _records as R
+    from tiarapost.stream import schema as S
+
+    for items in (2, 3, 1 << 16):
+        monkeypatch.setattr(S, "JSON_SLICE_ITEMS", items)
+        assert "".join(R._float_list_pieces(x)) == json.dumps(PerBlockMax(x).tolist())
+
+
+def test_per_block_max_array_writes_the_same_file_as_its_list(tmp_path, monkeypatch):
+    """A PerBlockMax in the summary (written from its array a slice at a time) gives the
+    same stream bytes as its JSON-ready list."""
+    from tiarapost.interp.deviation import PerBlockMax
+    from tiarapost.stream import schema as S
+
+    monkeypatch.setattr(S, "JSON_SLICE_ITEMS", 3)
+    per = PerBlockMax(np.where(np.arange(20) % 4, np.linspace(0, 1e-3, 20), np.nan))
+    files = []
+    for v in (per, per.tolist()):
+        path = tmp_path / f"{len(files)}.mcap"
+        extra = {"deviation": {"max_mm": 1e-3, "per_block_max_mm": v}}
+        write_stream(path, sample_chunks(3000), make_meta(extra=extra), program_text=b"G1 X1\n")
+        files.append(path.read_bytes())
+    assert files[0] == files[1]
+    with open_stream(tmp_path / "0.mcap") as r:
+        assert r.block_summary() == {"deviation.per_block_max_mm": per.tolist()}

@@ -2,15 +2,19 @@
 
 The Chunk record's head (so the compressed data is written without a copy into a record), the
 MessageIndex records (from arrays), the ChunkIndex records of the summary (one ``struct.pack``
-each, packed as the chunks are written: :class:`ChunkIndexes`) and the Metadata records (written value by value) are packed here, byte
-for byte what the ``mcap`` library's record classes write (tested); every other record goes
-through those classes (:func:`_record`). Also the /setpoints record template and the format's
+each, packed as the chunks are written: :class:`ChunkIndexes`), the Metadata records (written
+value by value; a per-block float column a slice at a time, :func:`_float_list_pieces`) and
+the program's Attachment (its data written as it is) are packed here, byte for byte what the
+``mcap`` library's record classes write (tested); every other record goes through those
+classes (:func:`_record`). Also the /setpoints record template and the format's
 Schema and Channel records. The Message rows themselves are ``schema.SETPOINT_RECORD`` /
 ``schema.POSE_RECORD`` numpy rows (:mod:`._chunkwriter`).
 """
 from __future__ import annotations
 
+import json
 import struct
+import zlib
 
 import numpy as np
 from mcap.data_stream import RecordBuilder
@@ -125,6 +129,36 @@ def _write_metadata(out, name: str, values: dict) -> int:
                                f"sized {sizes[k]}")
     assert out.pos - start == 9 + body
     return 9 + body
+
+
+def _write_attachment(out, name: str, media_type: str, data: bytes) -> int:
+    """An Attachment record (opcode 0x09), byte for byte ``Attachment.write``'s (tested),
+    written to ``out`` with ``data`` as it is: the library's builder copies the data three
+    times (≈ 18 MB each for the source of a 1M-block program). Returns the record's length."""
+    head = b"".join([struct.pack("<QQ", 0, 0), *(struct.pack("<I", len(b)) + b for b in (
+        name.encode(), media_type.encode())), struct.pack("<Q", len(data))])
+    body = len(head) + len(data) + 4
+    out.write(struct.pack("<BQ", Opcode.ATTACHMENT, body) + head)
+    out.write(data)
+    out.write(struct.pack("<I", zlib.crc32(data, zlib.crc32(head))))
+    return 9 + body
+
+
+def _float_list_pieces(x: np.ndarray):
+    """``json.dumps`` of ``x`` (1-D floats) as a list with ``null`` for a non-finite value
+    (``interp.deviation.PerBlockMax.tolist()``'s list), :data:`schema.JSON_SLICE_ITEMS` items
+    at a time, so a 1M-block column never exists as Python floats (≈ 40 MB); the pieces joined
+    are exactly the whole ``json.dumps``."""
+    if not len(x):
+        yield "[]"
+        return
+    yield "["
+    for i in range(0, len(x), S.JSON_SLICE_ITEMS):
+        part = x[i:i + S.JSON_SLICE_ITEMS]
+        items = part.astype(object)
+        items[~np.isfinite(part)] = None
+        yield (", " if i else "") + json.dumps(items.tolist())[1:-1]
+    yield "]"
 
 
 def _schemas_channels(scene: bool) -> tuple[list[Schema], list[Channel]]:

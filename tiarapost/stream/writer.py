@@ -3,9 +3,9 @@
 The file in order: magic, Header, Schema and Channel records, the data section's chunks
 (:mod:`._chunkwriter`: records built as numpy rows, compressed on a worker thread), the
 metadata and the program attachment, DataEnd, the summary section, Footer, magic. The Chunk
-record's head, the MessageIndex, ChunkIndex and Metadata records are packed by hand
-(:mod:`._records`, byte for byte the library's, tested); every other record (Header, Schema,
-Channel, Attachment, the indexes, Statistics, SummaryOffset, DataEnd, Footer) is serialised by
+record's head, the MessageIndex, ChunkIndex, Metadata and Attachment records are packed by
+hand (:mod:`._records`, byte for byte the library's, tested); every other record (Header,
+Schema, Channel, the indexes, Statistics, SummaryOffset, DataEnd, Footer) is serialised by
 the ``mcap`` library's record classes. Unlike
 ``mcap.Writer`` this writer always fills in the data-section CRC.
 """
@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from mcap.opcode import Opcode
-from mcap.records import (Attachment, AttachmentIndex, DataEnd, Footer, Header, MetadataIndex,
+from mcap.records import (AttachmentIndex, DataEnd, Footer, Header, MetadataIndex,
                           Statistics, SummaryOffset)
 from mcap.writer import MCAP0_MAGIC
 
@@ -29,7 +29,8 @@ from ..outputs import atomic_output
 from ..samples import SampleChunk
 from . import schema as S
 from ._chunkwriter import _compressor, _StreamWriter
-from ._records import ChunkIndexes, _record, _schemas_channels, _write_metadata
+from ._records import (ChunkIndexes, _float_list_pieces, _record, _schemas_channels,
+                       _write_attachment, _write_metadata)
 from .batch import Batcher
 
 CHUNK_SAMPLES = 4096  # setpoint samples per MCAP chunk: ≈1 MiB uncompressed, ≈1.2 s of motion
@@ -165,6 +166,10 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
     metadata, attachments = [], []
     records = {S.METADATA_NAME: S.meta_to_record(meta, samples)}
     per_block = S.split_per_block(meta.extra)[1]
+    per_dev = (meta.extra.get("deviation") or {}).get("per_block_max_mm")
+    if isinstance(getattr(per_dev, "array", None), np.ndarray):   # a PerBlockMax: sliced
+        per_block["deviation.per_block_max_mm"] = S.JsonPieces(
+            lambda: _float_list_pieces(per_dev.array))
     if per_block:
         records[S.BLOCKS_NAME] = per_block
     for name, values in records.items():
@@ -172,14 +177,12 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
         length = _write_metadata(out, name, values)
         metadata.append(MetadataIndex(offset=offset, length=length, name=name))
     if program_text is not None:
-        att = Attachment(create_time=0, log_time=0, name=meta.program_name or "program",
-                         media_type=S.ATTACHMENT_MEDIA_TYPE, data=bytes(program_text))
+        name = meta.program_name or "program"
         offset = out.pos
-        rec = _record(att)
-        out.write(rec)
+        length = _write_attachment(out, name, S.ATTACHMENT_MEDIA_TYPE, program_text)
         attachments.append(AttachmentIndex(
-            offset=offset, length=len(rec), create_time=0, log_time=0,
-            data_size=len(att.data), name=att.name, media_type=att.media_type))
+            offset=offset, length=length, create_time=0, log_time=0,
+            data_size=len(program_text), name=name, media_type=S.ATTACHMENT_MEDIA_TYPE))
     _summary(out, w, schemas, channels, metadata, attachments)
     return w
 

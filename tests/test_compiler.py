@@ -171,7 +171,7 @@ def test_compile_frees_the_report_before_interpolating_and_the_meters_before_the
 
     from tiarapost.check import check_program
     from tiarapost.compiler import CheckSummary
-    from tiarapost.interp.deviation import PerBlockMax
+    from tiarapost.interp.deviation_report import PerBlockMax
     from tiarapost.interp import deviation, feedrate
     from tiarapost.stream import schema
 

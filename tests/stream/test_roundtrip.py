@@ -400,7 +400,7 @@ def test_float_list_pieces_are_json_of_the_per_block_list(x, monkeypatch):
     list), non-finite as null, whatever the slice boundaries."""
     import json
 
-    from tiarapost.interp.deviation import PerBlockMax
+    from tiarapost.interp.deviation_report import PerBlockMax
     from tiarapost.stream import _records as R
     from tiarapost.stream import schema as S
 
@@ -412,7 +412,7 @@ def test_float_list_pieces_are_json_of_the_per_block_list(x, monkeypatch):
 def test_per_block_max_array_writes_the_same_file_as_its_list(tmp_path, monkeypatch):
     """A PerBlockMax in the summary (written from its array a slice at a time) gives the
     same stream bytes as its JSON-ready list."""
-    from tiarapost.interp.deviation import PerBlockMax
+    from tiarapost.interp.deviation_report import PerBlockMax
     from tiarapost.stream import schema as S
 
     monkeypatch.setattr(S, "JSON_SLICE_ITEMS", 3)

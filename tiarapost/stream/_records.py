@@ -147,8 +147,8 @@ def _write_attachment(out, name: str, media_type: str, data: bytes) -> int:
 def _float_list_pieces(x: np.ndarray):
     """``json.dumps`` of ``x`` (1-D floats) as a list with ``null`` for a non-finite value
     (``interp.deviation_report.PerBlockMax.tolist()``'s list),
-    :data:`schema.JSON_SLICE_ITEMS` items at a time, so a 1M-block column never exists as Python floats (≈ 40 MB); the pieces joined
-    are exactly the whole ``json.dumps``."""
+    :data:`schema.JSON_SLICE_ITEMS` items at a time, so a 1M-block column never exists as
+    Python floats (≈ 40 MB); the pieces joined are exactly the whole ``json.dumps``."""
     if not len(x):
         yield "[]"
         return

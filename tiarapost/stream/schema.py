@@ -182,8 +182,9 @@ text at a time instead of a column's (or the record's) whole text."""
 def _json_list_pieces(v):
     """``json.dumps(v, default=_json_default)`` in pieces: a list (or tuple, or an object with
     ``tolist()`` such as ``interp.deviation_report.PerBlockMax``) encoded
-    :data:`JSON_SLICE_ITEMS` items at a time (a numpy array sliced before its ``tolist()``, so not even its whole list is made);
-    the pieces joined are exactly the whole ``json.dumps`` (default separators)."""
+    :data:`JSON_SLICE_ITEMS` items at a time (a numpy array sliced before its ``tolist()``, so
+    not even its whole list is made); the pieces joined are exactly the whole ``json.dumps``
+    (default separators)."""
     sliced = isinstance(v, np.ndarray) and v.ndim > 0
     if not sliced and not isinstance(v, (list, tuple)) and hasattr(v, "tolist"):
         v = v.tolist()

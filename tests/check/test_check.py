@@ -215,6 +215,17 @@ tilt = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
 
 
 @pytest.mark.filterwarnings("error::RuntimeWarning")
+def test_a_subnormal_tool_axis_component_gives_no_overflow_warning(m):
+    """Found by the property test below: a tool axis with a 4e-307 component made a slide's
+    λ_s subnormal and its speed limit v/λ_s overflow (to inf, as wanted, but warning)."""
+    tiny = (1.0, 4.255805829500382e-307, 1.0)
+    blocks = [blk(0, (0.0, 0.0, 1500.0), (0.0, -2.0, 1999.0), 0.0, Z, tiny),
+              blk(1, (0.0, -2.0, 1999.0), (0.0, -2.0, 1999.0), 0.0, tiny, tiny)]
+    r = check_program(m, blocks)
+    assert len(json.loads(r.to_json())["blocks"]) == 2
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.tuples(st.tuples(coord, coord, zc), tilt, st.floats(0, 2000)),
                 min_size=2, max_size=6))

@@ -276,7 +276,7 @@ def _check_batch(m: Machine, path: _Path, k: np.ndarray, feed: np.ndarray, env, 
         L = np.where(mov, path.length[b], 1.0)[:, None]
         lam_s, lam_ss = np.abs(lam_u) / L, np.abs(lam_uu) / (L * L)
         dyn = m.dynamics
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", over="ignore"):    # a subnormal λ_s: inf, no warning
             fv = np.where(lam_s > 0, dyn.vel_mm_s / lam_s, np.inf)
             fa = np.where(lam_ss > 0, np.sqrt(dyn.accel_mm_s2 / lam_ss), np.inf)
         f = np.minimum(fv, fa)

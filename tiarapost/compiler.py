@@ -225,7 +225,11 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     if projection is None:
         projection = project(blocks, machine.servo.sample_period_s, options.max_duration_s)
     T = machine.servo.sample_period_s
-    side = worker.start() if len(blocks) <= WORKER_MAX_BLOCKS else None
+    if len(blocks) <= WORKER_MAX_BLOCKS:
+        side = worker.start()
+    else:                       # a worker the CLI started would hold ≈ 40 MB for nothing
+        side = None
+        worker.discard()
     if side is not None and not side.ready() and (projection.samples < WORKER_WAIT_SAMPLES
                                                   or not side.wait_ready()):
         side = None             # a short program is done before the worker has imported;

@@ -126,6 +126,12 @@ def test_a_worker_that_does_not_start_leaves_the_work_here(tmp_path, monkeypatch
     worker.discard()
 
 
+def test_a_program_over_the_worker_limit_stops_the_idle_worker(tmp_path, monkeypatch):
+    monkeypatch.setattr(compiler, "WORKER_MAX_BLOCKS", 1)
+    _, res = _run(tmp_path, "o.mcap", parse_program(TEXT, SETTINGS).blocks, "joint")
+    assert res.feasible and worker._worker is None
+
+
 def test_off_the_main_thread_there_is_no_worker():
     got = []
     t = threading.Thread(target=lambda: got.append(worker.start()))

@@ -132,6 +132,12 @@ def cam_table(m, lim, repeat: int, no_bound: bool) -> None:
           f"{'bound s':>8s} {'c/bnd':>5s} {'dev mm':>9s} {'P mm':>6s} {'|j|/J':>5s} "
           f"{'|a|/A':>5s} {'|v|/V':>5s} {'>=95%F':>6s} {'cmp xRT':>7s} {'cpu xRT':>7s}  warning")
     with tempfile.TemporaryDirectory() as tmp:
+        # the compile's worker process imported, as `tiarapost compile` has it (started first,
+        # it imports while the program is parsed) and a long-running process always has it
+        from tiarapost import worker
+        w = worker.start()
+        if w is not None:
+            w.wait_ready()
         for f in cam_programs(tmp):
             packed = load_program_compact(f, st).blocks     # as `tiarapost compile` loads it
             blocks = tuple(packed)

@@ -2,7 +2,8 @@
 
 Generates zig-zag raster programs of N short G1 blocks (plain XYZ, and with slow A/B tilts with
 ``--tilt``), then runs each stage as its own CLI process and measures, per stage: wall time,
-CPU time (user + system) and peak RSS of that process (``os.wait4``; on a shared machine the
+CPU time (user + system, ``os.wait4``: with the compile's worker process) and peak RSS of the
+process and its worker together (sampled from /proc every 50 ms; on a shared machine the
 CPU time is the comparable one), output bytes, bytes per sample and real-time factor,
 and the ratio of each to the previous size (linear: ≈10 per 10×).
 
@@ -24,6 +25,9 @@ import tempfile
 import time
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _treerss import TreeRSS  # noqa: E402
 
 STAGES = ("parse", "check", "compile-joint", "compile-cartesian", "verify-joint",
           "verify-cartesian")
@@ -54,15 +58,20 @@ def write_program(path: str, n_blocks: int, tilt: bool) -> None:
 
 
 def run_stage(argv: list[str], cwd: str) -> dict:
-    """Run one CLI process; wall time, peak RSS (MB) of that process, exit code, its stdout."""
+    """Run one CLI process; wall time, CPU (its own and its waited-for children's: the
+    compile's worker), peak RSS (MB) of the process and its children together (sampled, see
+    ``_treerss``; at least the process's own ``ru_maxrss``), exit code, its stdout."""
     t0 = time.perf_counter()
     p = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    tree = TreeRSS(p.pid)
     # read before wait4 so a large output cannot block the child
     out, err = p.stdout.read(), p.stderr.read()
     _, status, ru = os.wait4(p.pid, 0)
+    tree_mb = tree.stop()
     p.returncode = os.waitstatus_to_exitcode(status)
     wall = time.perf_counter() - t0
-    return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "rss_mb": ru.ru_maxrss / 1024.0,
+    return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime,
+            "rss_mb": max(ru.ru_maxrss / 1024.0, tree_mb), "rss_own_mb": ru.ru_maxrss / 1024.0,
             "rc": p.returncode, "stdout": out, "stderr": err[-2000:].decode(errors="replace")}
 
 
@@ -92,8 +101,8 @@ def measure(n: int, tilt: bool, stages, work: str) -> dict:
                 continue
             argv = _cli() + ["verify", path, "--json"]
         r = run_stage(argv, work)
-        row = {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "rss_mb": r["rss_mb"], "rc": r["rc"],
-               "stdout_bytes": len(r["stdout"])}
+        row = {"wall_s": r["wall_s"], "cpu_s": r["cpu_s"], "rss_mb": r["rss_mb"],
+               "rss_own_mb": r["rss_own_mb"], "rc": r["rc"], "stdout_bytes": len(r["stdout"])}
         if r["rc"] != 0:
             row["error"] = r["stderr"]
         if st.startswith("compile-") and r["rc"] == 0:

@@ -23,7 +23,7 @@ from mcap.records import ChunkIndex
 
 from ..errors import NumericalError, UsageError
 from . import schema as S
-from ._records import _chunk_head, _message_index, _setpoint_template
+from ._records import ChunkIndexes, _chunk_head, _message_index, _setpoint_template
 
 _SP_SIZE = S.SETPOINT_RECORD.itemsize
 _POSE_SIZE = S.POSE_RECORD.itemsize
@@ -97,7 +97,7 @@ class _StreamWriter:
         self.compression, self.compress = codec         # from _compressor
         self.period_ns = meta.period_ns
         self.stride = max(1, int(round(S.PREVIEW_INTERVAL_NS / self.period_ns)))
-        self.chunk_indexes: list[ChunkIndex] = []
+        self.chunk_indexes = ChunkIndexes()   # packed as they come, not kept as objects
         self.counts = {cid: 0 for cid in (*S.CHANNELS, *(S.SCENE_CHANNELS if scene else ()))}
         # messages written (indexed) per channel
         self.t_end = 0

@@ -29,7 +29,7 @@ from ..outputs import atomic_output
 from ..samples import SampleChunk
 from . import schema as S
 from ._chunkwriter import _compressor, _StreamWriter
-from ._records import (ChunkIndexes, _float_list_pieces, _record, _schemas_channels,
+from ._records import (_float_list_pieces, _record, _schemas_channels,
                        _write_attachment, _write_metadata)
 from .batch import Batcher
 
@@ -138,7 +138,6 @@ def _write(f, chunks: Iterable[SampleChunk], meta: S.StreamMeta, program_text: b
 
         scene = SceneTrack(scene_machine, meta.period_ns)
     w = _StreamWriter(out, meta, codec, COMPRESS_QUEUE, scene)
-    w.chunk_indexes = ChunkIndexes()   # packed as they come, not kept as objects (issue 14)
     batch = Batcher()
 
     def write_piece(n: int, last: bool) -> None:

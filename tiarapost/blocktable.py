@@ -140,6 +140,11 @@ class BlockTable(Sequence):
             return np.asarray(self._values[name], dtype=object)[self._cols[name]]
         return self._numeric(name, 0, self._n)
 
+    def column_slice(self, name: str, lo: int, hi: int) -> np.ndarray:
+        """A numeric column (or ``"start.G"`` …) of blocks ``lo`` … ``hi − 1``, as the table
+        stores it (its narrow integer type), with no :class:`Block` made."""
+        return self._numeric(name, lo, hi)
+
     def codes(self, name: str) -> tuple[np.ndarray, list]:
         """A string field as (codes (N,), the values they index): no object per block."""
         return self._cols[name], self._values[name]

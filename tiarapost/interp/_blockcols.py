@@ -1,12 +1,50 @@
 """Cartesian mode: a batch of blocks as arrays of the fields the path needs (:mod:`.path`),
-read from each :class:`~tiarapost.blocks.Block` once."""
+read from each :class:`~tiarapost.blocks.Block` once, or from a :class:`BlockTable`'s columns
+with no Block made (:func:`column_batches`)."""
 from __future__ import annotations
 
-from itertools import chain
+from itertools import chain, islice
+from typing import Iterable, Iterator
 
 import numpy as np
 
 from ..blocks import Block
+from ..blocktable import BlockTable
+
+
+def column_batches(blocks: Iterable[Block], batch: int) -> Iterator[dict]:
+    """:func:`block_columns` of ``blocks``, ``batch`` blocks at a time: a :class:`BlockTable`
+    read column slice by column slice (:func:`table_columns`), anything else block by
+    block."""
+    if isinstance(blocks, BlockTable):
+        for lo in range(0, len(blocks), batch):
+            yield table_columns(blocks, lo, min(lo + batch, len(blocks)))
+        return
+    it = iter(blocks)
+    while bl := list(islice(it, batch)):
+        yield block_columns(bl)
+
+
+def table_columns(table: BlockTable, lo: int, hi: int) -> dict:
+    """:func:`block_columns` of the blocks ``lo`` … ``hi − 1`` of ``table``, the same arrays
+    (dtypes too) from its columns."""
+    col = table.column_slice
+    kind_c, kinds = table.codes("kind")
+    blend_c, blends = table.codes("blend")
+    stop_c, stops = table.codes("stop")
+    kind = np.asarray(kinds, dtype=object)[kind_c[lo:hi]]
+    blended = [c for c, v in enumerate(blends) if v == "blended"]
+    no_stop = [c for c, v in enumerate(stops) if v is None]
+    return {"G": np.stack([col("start.G", lo, hi), col("end.G", lo, hi)], axis=1),
+            "n": np.stack([col("start.n", lo, hi), col("end.n", lo, hi)], axis=1),
+            "feed": col("feed_mm_s", lo, hi).astype(float),
+            "tolp": col("tolerance_mm", lo, hi).astype(float),
+            "dwell_s": col("dwell_s", lo, hi).astype(float),
+            "index": col("index", lo, hi).astype(np.int64),
+            "line": col("line", lo, hi).astype(np.int64),
+            "column": col("column", lo, hi).astype(np.int64), "kind": kind,
+            "kind_ok": (kind == "linear") | (kind == "arc"), "dwell": kind == "dwell",
+            "blend": np.isin(blend_c[lo:hi], blended) & np.isin(stop_c[lo:hi], no_stop)}
 
 
 def block_columns(blocks: list[Block]) -> dict:

@@ -21,7 +21,7 @@ Method, budget and measurements: docs/interpolation_cartesian.md.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from itertools import chain, islice
+from itertools import chain
 from typing import Iterable, Iterator
 
 import numpy as np
@@ -34,6 +34,7 @@ from ._emit import SIGMA_REF_SPAN_MM, SIGMA_REF_STEP_MM, BlockRecorder, WindowSt
 from .base import InterpLimits, InterpSummary
 from .caps import Budget
 from .lookahead import WindowPlan, plan_window
+from ._blockcols import column_batches
 from .path import BATCH_BLOCKS, PathBuilder
 from .pieces import PieceArrays
 
@@ -114,7 +115,7 @@ class CartesianInterpolator:
         """Yield the program's samples in chunks; sets :attr:`summary` and :attr:`report`."""
         self.summary = self.report = None
         rec = BlockRecorder()
-        it = iter(blocks)
+        batches = column_batches(blocks, BATCH_BLOCKS)
         builder = PathBuilder(self.path_tolerance_mm,
                               FEED_CAP_PER_SLIDE_VEL * self.limits.vel_mm_s, self.limits)
         budget = Budget.from_limits(self.limits)
@@ -128,9 +129,9 @@ class CartesianInterpolator:
             parts = [buf]
             end = buf.end if len(buf) else -np.inf
             while not exhausted and end < st.sigma + window:
-                bl = list(islice(it, BATCH_BLOCKS))
-                if bl:
-                    new = builder.add(bl)
+                cols = next(batches, None)
+                if cols is not None:
+                    new = builder.add(cols)
                     rec.add(builder.rows)
                 else:
                     new, exhausted = builder.finish(), True

@@ -258,7 +258,7 @@ def _table_batches(table: BlockTable):
     dwell = [c for c, v in enumerate(kinds) if v == "dwell"]
     blended = [c for c, v in enumerate(blends) if v == "blended"]
     no_stop = [c for c, v in enumerate(stops) if v is None]
-    col = table._numeric                # a column's slice (lo, hi), as the table stores it
+    col = table.column_slice            # a column's slice (lo, hi), as the table stores it
     lo, size = 0, FIRST_BATCH_BLOCKS
     while lo < len(table):
         hi = min(lo + size, len(table))

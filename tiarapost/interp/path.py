@@ -24,14 +24,13 @@ are blended like any other near-tangent polyline.
 from __future__ import annotations
 
 from math import sqrt
-from itertools import islice
 from typing import Iterable, Iterator
 
 import numpy as np
 
 from ..blocks import Block
 from ..errors import ProgramError
-from ._blockcols import block_columns, concat_columns, slice_columns
+from ._blockcols import block_columns, column_batches, concat_columns, slice_columns
 from ._tol import CONTINUITY_MM, ZERO_LENGTH_MM, ZERO_TILT_RAD
 from .pieces import W_LINE, PieceArrays
 from .smooth import (CHECK_FRACTION, RELOC_CONTEXT, chain_pieces, corner_stops, deviation,
@@ -99,12 +98,12 @@ class PathBuilder:
         # poses), and the blocks waiting for their look-ahead (vertex relocation)
         self._hist = self._pend = block_columns([])
 
-    def add(self, blocks: list[Block]) -> PieceArrays:
-        """Pieces that are final after ``blocks``; :attr:`rows` are those of ``blocks``.
+    def add(self, cols: dict) -> PieceArrays:
+        """Pieces that are final after the blocks ``cols`` (their columns,
+        :func:`._blockcols.block_columns`); :attr:`rows` are those of these blocks.
 
         Blocks are passed on ``_AHEAD`` blocks late: tiny blocks collapse and a smooth chain's
         vertex moves (:func:`.smooth.relocate_vertices`) by what the blocks around it say."""
-        cols = block_columns(blocks)
         dG = cols["G"][:, 1] - cols["G"][:, 0]
         self.rows = np.stack([cols["index"], cols["line"], np.sqrt(np.einsum("ni,ni->n", dG, dG)),
                               cols["feed"]], axis=1).astype(float)
@@ -370,13 +369,9 @@ def build_pieces(blocks: Iterable[Block], path_tolerance_mm: float,
                  batch: int = BATCH_BLOCKS, limits=None) -> Iterator[PieceArrays]:
     """Path pieces for a block stream, in batches (streaming, bounded memory); with ``limits``
     sharp corners may become stops, as in cartesian mode."""
-    it = iter(blocks)
     pb = PathBuilder(path_tolerance_mm, limits=limits)
-    while True:
-        bl = list(islice(it, batch))
-        if not bl:
-            break
-        p = pb.add(bl)
+    for cols in column_batches(blocks, batch):
+        p = pb.add(cols)
         if len(p):
             yield p
     p = pb.finish()

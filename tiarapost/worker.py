@@ -5,14 +5,15 @@ the stream writer (every sample, here), the meters (every sample's FK path devia
 tool-tip feed). On threads, the Python parts of the check and the meters do not run beside
 the interpolation: the threads take the GIL in turns (measured: a 2-core compile's CPU time
 equalled its wall time). A forked child would, but on this kind of machine every page either
-process writes afterwards costs a copy-on-write fault (≈ 5 µs; 15,000–20,000 faults, ≈ 0.1
-s, for a compile of 0.25 s: measured, docs/architecture.md "Processes").
+process writes afterwards costs a copy-on-write fault (≈ 5 µs; 15,000–20,000 faults,
+≈ 0.1 s, for a compile of 0.25 s: measured, docs/architecture.md "Processes").
 
 So the process keeps one *worker*: a fresh interpreter (:func:`main` of this module, of this
-very package; no shared pages), started once (:func:`start`, which the CLI calls first so that the worker
-imports while the program is parsed) and reused by every compile of the process. A job is a
-module-level function and its arguments, pickled to the worker (the machine and the packed
-blocks: ≈ 100 B a block), run there on a thread of its own:
+very package; no shared pages), started once (:func:`start`, which the CLI calls first so
+that the worker imports while the program is parsed) and reused by every compile of the
+process. A job is a module-level function and its arguments, pickled to the worker (the
+machine and the packed blocks, sent once a compile as :class:`Ref` values: ≈ 100 B a block),
+run there on a thread of its own:
 
 * :meth:`Worker.call` — one function (the check); :meth:`Job.result` is its return value;
 * :meth:`Worker.meters` — meters built in the worker, fed every sample chunk (the fields

@@ -57,23 +57,8 @@ class PID:
         With ``codes`` (list of 6), also quantise each in the same pass: ``codes[i] =
         round(out[i] · codes_per_V)`` clamped to ±``max_code`` — the servo core's DAC codes
         (one loop over the axes instead of two: ≈ 0.4 µs a cycle)."""
-        ie, ep = self.ie, self.e_prev
+        ie, ep, m = self.ie, self.e_prev, max_code
         i = 0
-        if codes is None:
-            for kp, kd, ki, lim, vf, af in self._gains:
-                e = sp_counts[i] - act_counts[i]
-                s = ie[i] + e
-                if s > lim:
-                    s = lim
-                elif s < -lim:
-                    s = -lim
-                ie[i] = s
-                out[i] = kp * e + ki * s + kd * (e - ep[i]) + vf * vel_mm_s[i] \
-                    + af * acc_mm_s2[i]
-                ep[i] = e
-                i += 1
-            return
-        m = max_code
         for kp, kd, ki, lim, vf, af in self._gains:
             e = sp_counts[i] - act_counts[i]
             s = ie[i] + e
@@ -84,6 +69,7 @@ class PID:
             ie[i] = s
             out[i] = v = kp * e + ki * s + kd * (e - ep[i]) + vf * vel_mm_s[i] + af * acc_mm_s2[i]
             ep[i] = e
-            c = round(v * codes_per_V)           # an int (half to even)
-            codes[i] = -m if c < -m else (m if c > m else c)
+            if codes is not None:
+                c = round(v * codes_per_V)       # an int (half to even)
+                codes[i] = -m if c < -m else (m if c > m else c)
             i += 1

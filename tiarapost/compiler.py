@@ -292,20 +292,18 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
     try:
         summary = write_stream(output, iter(measured), meta, program_text, progress=progress,
                                finish=finish, scene_machine=machine)
-    except Exception as exc:
-        if state["check"] is None and pending is not None \
+    except BaseException as exc:
+        verdict = None
+        if state["check"] is None and pending is not None and isinstance(exc, Exception) \
                 and not isinstance(exc, InfeasibleError):
             try:                # an infeasible program's own failure: report the verdict
                 settle()
             except InfeasibleError as infeasible:
-                worker.discard()
-                raise infeasible from exc
-        if side is not None:
-            worker.discard()
-        raise
-    except BaseException:
+                verdict = infeasible
         if side is not None:    # its jobs are abandoned midway: the next compile starts anew
             worker.discard()
+        if verdict is not None:
+            raise verdict from exc
         raise
     finally:
         measured.close()

@@ -154,57 +154,68 @@ def test_piecewise_jerk_is_continuous_and_matches_quadrature():
             assert abs(x[0, 0] - y[0, 0]) < 1e-6
 
 
-def test_uniform_eval_matches_direct_powers():
-    """eval_phases with ``period`` (Taylor-shifted pieces on the integer basis, long phases cut,
-    short ones gathered) equals ``[1, τ, τ², τ³] @ C`` evaluated directly, also accumulating."""
-    from tiarapost.interp.phases import ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, eval_phases
+def _direct(starts, rows, coeffs, tau0, period, n, width, col0=0):
+    """``[1, τ, τ², τ³] @ C`` per phase, added up where phases overlap."""
+    expect = np.zeros((n, width))
+    for k in range(len(rows)):
+        tau = tau0[k] + np.arange(rows[k]) * period
+        expect[starts[k]:starts[k] + rows[k], col0:col0 + coeffs.shape[2]] += \
+            np.vander(tau, 4, increasing=True) @ coeffs[k]
+    return expect
+
+
+def test_cubics_kernel_matches_direct_powers():
+    """The C kernel ``_ceval.cubics`` (Horner in each row's own ``τ = origin + i T``) equals
+    ``[1, τ, τ², τ³] @ C`` evaluated directly: written, and accumulated into a column range where
+    phases overlap (the pose tails); rows outside every phase are left alone."""
+    from tiarapost.interp._ceval import cubics
 
     rng = np.random.default_rng(3)
     period = 3e-4
-    rows = np.array([3, 0, SHORT_PHASE_ROWS, 2 * ROWS_PER_PRODUCT + 17, 1, 500])
+    rows = np.array([3, 0, 8, 2 * 4096 + 17, 1, 500])
     starts = np.cumsum(rows) - rows
-    ends = starts + rows
-    n = int(rows.sum())
+    n = int(rows.sum()) + 5
     coeffs = rng.normal(size=(len(rows), 4, 5)) * np.array([1.0, 1e2, 1e4, 1e6])[None, :, None]
     tau0 = rng.uniform(0.0, 2.0, len(rows))
-    expect = np.empty((n, 5))
-    for k in range(len(rows)):
-        tau = tau0[k] + np.arange(rows[k]) * period
-        expect[starts[k]:ends[k]] = np.vander(tau, 4, increasing=True) @ coeffs[k]
-    out = np.full((n, 5), np.nan)
-    eval_phases(starts, ends, coeffs, out, tau0, period=period)
+    expect = _direct(starts, rows, coeffs, tau0, period, n, 5)
     scale = np.abs(expect).max()
-    assert np.allclose(out, expect, rtol=0, atol=1e-12 * scale)
-    eval_phases(starts, ends, coeffs, out, tau0, period=period, accumulate=True)
-    assert np.allclose(out, 2 * expect, rtol=0, atol=2e-12 * scale)
-
-
-def test_row_eval_matches_direct_powers_and_accumulates_overlaps():
-    """eval_phases_rows (Horner in each row's own τ, output transposed) equals
-    ``[1, τ, τ², τ³] @ C`` evaluated directly; with ``accumulate`` overlapping ranges add up."""
-    from tiarapost.interp.phases import eval_phases_rows
-
-    rng = np.random.default_rng(4)
-    period = 3e-4
+    out = np.full((n, 5), np.nan)
+    cubics(starts, rows, tau0, coeffs, period, out, 0, False)
+    assert np.allclose(out[:-5], expect[:-5], rtol=0, atol=1e-12 * scale)
+    assert np.isnan(out[-5:]).all()
+    # overlapping ranges, one empty, accumulated into columns 3..9 of a 10-wide buffer
     starts = np.array([0, 5, 5, 20, 21, 40])
-    ends = np.array([30, 5, 12, 60, 25, 41])          # overlapping, one empty
-    n = 64
+    rows = np.array([30, 0, 7, 40, 4, 1])
     coeffs = rng.normal(size=(len(starts), 4, 6)) * np.array([1.0, 1e2, 1e4, 1e6])[None, :, None]
     tau0 = rng.uniform(0.0, 2.0, len(starts))
-    expect = np.zeros((n, 6))
-    for k in range(len(starts)):
-        tau = tau0[k] + np.arange(ends[k] - starts[k]) * period
-        expect[starts[k]:ends[k]] += np.vander(tau, 4, increasing=True) @ coeffs[k]
-    scale = np.abs(expect).max()
-    out_t = np.ones((6, n))
-    eval_phases_rows(starts, ends, coeffs, out_t, tau0, period, accumulate=True)
-    assert np.allclose(out_t.T, 1.0 + expect, rtol=0, atol=1e-12 * scale)
-    alone = np.array([0, 3])                          # ranges that do not overlap
-    out_t = np.full((6, n), np.nan)
-    eval_phases_rows(starts[alone], ends[alone], coeffs[alone], out_t, tau0[alone], period)
-    one = np.zeros((n, 6))
-    for k in alone:
-        tau = tau0[k] + np.arange(ends[k] - starts[k]) * period
-        one[starts[k]:ends[k]] = np.vander(tau, 4, increasing=True) @ coeffs[k]
-    covered = one.any(axis=1)
-    assert np.allclose(out_t.T[covered], one[covered], rtol=0, atol=1e-12 * scale)
+    out = np.ones((64, 10))
+    cubics(starts, rows, tau0, coeffs, period, out, 3, True)
+    expect = 1.0 + _direct(starts, rows, coeffs, tau0, period, 64, 10, col0=3)
+    assert np.allclose(out, expect, rtol=0, atol=1e-12 * np.abs(expect).max())
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda a: {**a, "starts": a["starts"].astype(np.int32)}, "int64"),
+    (lambda a: {**a, "origin": a["origin"].astype(np.float32)}, "float64"),
+    (lambda a: {**a, "coeffs": np.ones((2, 3, 4))}, "disagree"),
+    (lambda a: {**a, "rows": a["rows"][:1]}, "disagree"),
+    (lambda a: {**a, "starts": a["starts"] + 1}, "outside out"),
+    (lambda a: {**a, "rows": -a["rows"]}, "outside out"),
+    (lambda a: {**a, "col0": 5}, "outside out"),
+    (lambda a: {**a, "col0": -1}, "outside out"),
+    (lambda a: {**a, "out": a["out"][:, ::2]}, "contiguous"),
+    (lambda a: {**a, "out": np.zeros((4, 4), np.float32)}, "float64"),
+])
+def test_cubics_kernel_refuses_bad_arguments(change, message):
+    """Wrong dtypes, shapes and ranges are errors, checked before anything is written."""
+    from tiarapost.interp._ceval import cubics
+
+    args = dict(starts=np.array([0, 2]), rows=np.array([2, 2]), origin=np.zeros(2),
+                coeffs=np.ones((2, 4, 4)), period=1e-3, out=np.zeros((4, 8)), col0=4,
+                accumulate=False)
+    bad = change(args)
+    out = bad["out"]
+    before = np.array(out, copy=True)
+    with pytest.raises((TypeError, ValueError, BufferError), match=message):
+        cubics(*bad.values())
+    assert np.array_equal(out, before)

@@ -1,13 +1,12 @@
-"""Closed-form evaluation of piecewise-constant-jerk motion (thesis eqs 5.2–5.5).
+"""Closed-form integration of piecewise-constant-jerk motion (thesis eqs 5.2–5.5).
 
 :class:`PiecewiseJerk` integrates phases of constant jerk exactly with cumulative sums and
-evaluates them at sorted times; :func:`eval_phases` evaluates polynomial phases at uniform (or
-sorted) sample times by small matrix products, with no per-sample Python loop; the segmented
-integration serves the joint mode's timeline (:mod:`.timeline`).
+evaluates them at sorted times; the segmented integration (:func:`integrate_phases`) serves the
+joint mode's timeline (:mod:`.timeline`), whose samples the C kernel ``_ceval.cubics`` evaluates
+(docs/native.md).
 """
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,183 +72,15 @@ class PiecewiseJerk:
         """
         t = np.asarray(t, dtype=float)
         n_ax = self.jerk.shape[1]
-        out = np.empty((len(t), 4 * n_ax))
-        starts = np.searchsorted(t, self.t0, side="left")
-        starts[0] = 0
-        ends = np.append(starts[1:], len(t))
-        eval_phases(starts, ends, self.coefficients(), out, self.t0, t=t)
+        ph = np.maximum(np.searchsorted(self.t0, t, side="right") - 1, 0)
+        tau = (t - self.t0[ph])[:, None]
+        c = self.coefficients()[ph]                                 # (N, 4, 4A)
+        out = c[:, 3] * tau
+        for r in (2, 1, 0):                                         # Horner's rule
+            out += c[:, r]
+            if r:
+                out *= tau
         return tuple(out[:, q * n_ax:(q + 1) * n_ax] for q in range(4))
-
-
-#: rows per matrix product (and length of the cached power basis); larger products make
-#: OpenBLAS start threads, slow on shared cores
-ROWS_PER_PRODUCT = 4096
-#: pieces with fewer rows are multiplied by ``np.dot`` (less per call), longer by ``np.matmul``
-#: (faster per row: 46 vs 65 µs for 4096 rows)
-DOT_MAX_ROWS = 128
-#: pieces with fewer rows are evaluated together by one per-row gather instead of a product each
-#: (a product costs ≈ 1 µs, a gathered row ≈ 0.15 µs)
-SHORT_PHASE_ROWS = 8
-#: ``[1, k, k², k³]`` for ``k = 0 … ROWS_PER_PRODUCT − 1``: exact integers in float64 (k³ < 2⁵³)
-_K = np.arange(ROWS_PER_PRODUCT, dtype=float)
-_BASIS = np.stack([np.ones_like(_K), _K, _K * _K, _K * _K * _K], axis=1)
-_BASIS.flags.writeable = False
-#: ``_BASIS[:r]`` for every ``r`` (a slice costs as much as a small product's arithmetic)
-_BASIS_ROWS = [_BASIS[:r] for r in range(ROWS_PER_PRODUCT + 1)]
-
-
-def basis_rows(r: int) -> np.ndarray:
-    """``[1, k, k², k³]`` for ``k = 0 … r − 1`` (``r ≤ ROWS_PER_PRODUCT``), read-only."""
-    return _BASIS_ROWS[r]
-
-#: Taylor shift of a cubic to ``τ = τ_0 + k T``: ``d_j = T^j Σ_k C(k, j) τ_0^(k−j) c_k``, as
-#: ``S[j, k] = _SHIFT_BINOM[j, k] τ_0^_SHIFT_EXP[j, k] T^j`` (upper triangular)
-_SHIFT_EXP = np.maximum(np.arange(4)[None, :] - np.arange(4)[:, None], 0)
-_POWERS = np.arange(4)
-_SHIFT_BINOM = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 3.0],
-                         [0.0, 0.0, 0.0, 1.0]])
-
-
-@functools.lru_cache(maxsize=8)
-def _shift_scale(period: float) -> np.ndarray:
-    """``C(k, j) T^j`` (4, 4), the constant factor of the Taylor shift for sample period ``T``."""
-    return _SHIFT_BINOM * period ** np.arange(4)[:, None]
-
-def eval_phases(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out: np.ndarray,
-                origin: np.ndarray, t: np.ndarray | None = None, period: float | None = None,
-                accumulate: bool = False) -> None:
-    """``out[starts[k]:ends[k]] (+)= [1, τ, τ², τ³] @ coeffs[k]`` for every phase ``k``.
-
-    The closed-form evaluation of polynomial phases at sorted sample times, vectorised, with no
-    per-sample Python loop and no per-sample temporaries beyond the output:
-
-    * uniform sampling (``period``): each phase is cut into pieces of ≤ :data:`ROWS_PER_PRODUCT`
-      rows; every piece's cubic is re-expanded about its first sample in the sample index ``k``
-      (Taylor shift ``d = S(τ_0, T) c``: ``d_0 = c(τ_0)``, ``d_1 = c'(τ_0) T``,
-      ``d_2 = c''(τ_0) T²/2``, ``d_3 = c_3 T³``; one batched product for all pieces), so a piece
-      is one product of the cached integer basis ``[1, k, k², k³]`` with its ``(4, C)``
-      coefficients, written straight into ``out``;
-    * arbitrary sorted times (``t``): the powers of ``τ = t − origin`` for all rows, then the same
-      products.
-
-    Pieces shorter than :data:`SHORT_PHASE_ROWS` are evaluated together by one gather.
-
-    Parameters
-    ----------
-    starts, ends : ndarray of int, shape (M,)
-        Row range of each phase in ``out`` (ranges do not overlap; empty ranges are skipped).
-    coeffs : ndarray, shape (M, 4, C)
-        Power-basis coefficients in ``τ`` (row ``r`` multiplies ``τ**r``).
-    out : ndarray, shape (N, C)
-        C-contiguous rows (may be a column slice when ``accumulate``).
-    origin : ndarray, shape (M,)
-        With ``t`` (N,): phase start times, ``τ = t − origin[k]``. With ``period``: ``τ`` of the
-        phase's first row, and ``τ`` grows by ``period`` per row (uniform sampling).
-    """
-    rows = np.subtract(ends, starts)
-    if t is not None:
-        live = np.flatnonzero(rows > 0)
-        starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
-        first = np.cumsum(rows) - rows                   # first row of each phase in ``pw``
-        ph = np.repeat(np.arange(len(live)), rows)
-        pw = np.empty((len(ph), 4))
-        pw[:, 0] = 1.0
-        np.subtract(t[starts[ph] + np.arange(len(ph)) - first[ph]], origin[ph], out=pw[:, 1])
-        np.multiply(pw[:, 1], pw[:, 1], out=pw[:, 2])
-        np.multiply(pw[:, 2], pw[:, 1], out=pw[:, 3])
-        _products(starts, rows, first, pw, coeffs, out, accumulate)
-        return
-    if len(out) > ROWS_PER_PRODUCT and rows.max() > ROWS_PER_PRODUCT:   # cut long phases
-        pieces = np.maximum(-(-rows // ROWS_PER_PRODUCT), 1)
-        ph = np.repeat(np.arange(len(rows)), pieces)
-        i = np.arange(len(ph)) - (np.cumsum(pieces) - pieces)[ph]
-        starts = starts[ph] + i * ROWS_PER_PRODUCT
-        rows = np.clip(rows[ph] - i * ROWS_PER_PRODUCT, 0, ROWS_PER_PRODUCT)
-        origin = origin[ph] + (i * ROWS_PER_PRODUCT) * period
-        coeffs = coeffs[ph]
-    live = rows > 0
-    if not live.all():
-        starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
-    _products(starts, rows, None, _BASIS, taylor_shift(origin, coeffs, period), out, accumulate)
-
-
-def taylor_shift(origin: np.ndarray, coeffs: np.ndarray, period: float) -> np.ndarray:
-    """Coefficients ``(M, 4, C)`` in the sample index ``k`` of cubics in ``τ = origin + k T``."""
-    shift = (origin[:, None] ** _POWERS)[:, _SHIFT_EXP]       # τ_0^e: 4 powers a phase, not 16
-    shift *= _shift_scale(period)
-    return shift @ coeffs
-
-
-def eval_phases_rows(starts: np.ndarray, ends: np.ndarray, coeffs: np.ndarray, out_t: np.ndarray,
-                     origin: np.ndarray, period: float, accumulate: bool = False) -> None:
-    """:func:`eval_phases` with uniform sampling, for few columns and phase ranges that do not
-    overlap: every row's cubic gathered and evaluated by Horner's rule in its own
-    ``τ = origin + i T`` (no Taylor shift: that is a stacked ``(4, 4) @ (4, C)`` product, a
-    BLAS call a phase), a dozen numpy calls in all instead of a product per phase (which costs
-    more than the arithmetic for a ``(25, 4) @ (4, 6)``; the pose tails). ``out_t`` is the
-    output transposed, ``(C, N)``: ``out_t[:, starts[k]:ends[k]] = …``; with ``accumulate``,
-    ``+=`` by ``np.add.at`` (the ranges may then overlap)."""
-    rows = np.subtract(ends, starts)
-    live = rows > 0
-    if not live.all():
-        starts, rows, origin, coeffs = starts[live], rows[live], origin[live], coeffs[live]
-    if not len(rows):
-        return
-    first = np.cumsum(rows) - rows
-    within = np.arange(int(first[-1] + rows[-1])) - np.repeat(first, rows)
-    tau = within * period
-    tau += np.repeat(origin, rows)
-    # rows last (C, R): the arithmetic runs along the rows, not along the few columns
-    ct = np.repeat(np.ascontiguousarray(coeffs.transpose(1, 2, 0)), rows, axis=2)
-    val = ct[3] * tau
-    val += ct[2]
-    val *= tau
-    val += ct[1]
-    val *= tau
-    val += ct[0]
-    if accumulate:
-        np.add.at(out_t, (slice(None), np.repeat(starts, rows) + within), val)
-    else:
-        out_t[:, np.repeat(starts, rows) + within] = val
-
-
-def _products(starts, rows, first, pw, coeffs, out, accumulate) -> None:
-    """``out[starts[q]:+rows[q]] (+)= pw[first[q]:+rows[q]] @ coeffs[q]`` (``first`` None: 0).
-
-    Long pieces: one product each, straight into ``out`` (``np.dot`` when ``out`` is
-    C-contiguous: the cheapest call); short ones together by one per-row gather.
-    """
-    long_q = (rows >= SHORT_PHASE_ROWS).nonzero()[0]
-    if len(long_q) and first is None and not accumulate and out.flags.c_contiguous \
-            and pw is _BASIS and rows.max() <= ROWS_PER_PRODUCT:
-        # uniform sampling (one piece a phase): the leanest loop, a call per phase
-        dot, matmul, basis = np.dot, np.matmul, _BASIS_ROWS
-        for a, r, c in zip(starts[long_q].tolist(), rows[long_q].tolist(), coeffs[long_q]):
-            (dot if r < DOT_MAX_ROWS else matmul)(basis[r], c, out[a:a + r])
-    elif len(long_q):
-        dot = np.dot if not accumulate and out.flags.c_contiguous else np.matmul
-        f_all = [0] * len(long_q) if first is None else first[long_q].tolist()
-        for a, r, f, c in zip(starts[long_q].tolist(), rows[long_q].tolist(), f_all,
-                              coeffs[long_q]):
-            for i0 in range(0, r, ROWS_PER_PRODUCT):
-                i1 = min(i0 + ROWS_PER_PRODUCT, r)
-                if accumulate:
-                    out[a + i0:a + i1] += pw[f + i0:f + i1] @ c
-                else:       # np.dot calls cheapest, np.matmul multiplies long pieces faster
-                    (dot if i1 - i0 < DOT_MAX_ROWS else np.matmul)(
-                        pw[f + i0:f + i1], c, out=out[a + i0:a + i1])
-    if np.count_nonzero(rows) > len(long_q):            # some short, non-empty pieces
-        short = rows < SHORT_PHASE_ROWS
-        s_rows = rows[short]
-        ph = np.repeat(np.flatnonzero(short), s_rows)
-        within = np.arange(len(ph)) - np.repeat(np.cumsum(s_rows) - s_rows, s_rows)
-        r = starts[ph] + within
-        src = pw[within] if first is None else pw[first[ph] + within]
-        val = np.matmul(src[:, None, :], coeffs[ph])[:, 0]
-        if accumulate:              # overlapping pieces may share rows: add every one
-            np.add.at(out, r, val)
-        else:
-            out[r] = val
 
 
 def first_sample_at_or_after(t0: np.ndarray, period: float) -> np.ndarray:

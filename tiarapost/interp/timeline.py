@@ -11,9 +11,9 @@ its end. The commanded pose is the superposition ``G(t) = G_0 + Σ_k s_k(t) ΔG_
 phase is one cubic in time for all 30 output columns ``[p | v | a | j | G | n]``.
 
 A batch is integrated when it is added (each block's phases by an exclusive cumulative sum along
-its own row, eqs 5.3–5.5); samples are evaluated by :func:`~tiarapost.interp.phases.eval_phases`
-(one matrix product per long phase, one per group of short ones), a chunk at a time over the
-phases it overlaps. Every sample earlier than the end of the last planned block is final;
+its own row, eqs 5.3–5.5); samples are evaluated by the C kernel ``_ceval.cubics`` (Horner's rule
+in each sample's own ``τ``, one call per chunk for the phases it overlaps and one for the pose
+tails; docs/native.md). Every sample earlier than the end of the last planned block is final;
 :meth:`Timeline.chunks` emits them ``chunk_samples`` at a time and forgets the phases behind them.
 A chunk's buffer is reused for a later chunk once the consumer has released every view of it
 (:data:`SPARE_BUFFERS`), so a stream of released chunks does not map and fault in 1 MB each.
@@ -27,9 +27,8 @@ from typing import Iterator
 import numpy as np
 
 from ..samples import SampleChunk
-from .phases import (DOT_MAX_ROWS, ROWS_PER_PRODUCT, SHORT_PHASE_ROWS, basis_rows, eval_phases,
-                     eval_phases_rows, excl_cumsum, first_sample_at_or_after,
-                     integrate_phases, taylor_shift)
+from ._ceval import cubics
+from .phases import excl_cumsum, first_sample_at_or_after, integrate_phases
 from .scurve import PHASES_PER_BLOCK, jerk_scale
 
 #: a sample time within this fraction of a period of the motion end counts as the end
@@ -254,29 +253,21 @@ class Timeline:
     def _emit(self, n: int) -> SampleChunk:
         k0, T = self._k_next, self.period_s
         buf = self._buffer(n)
-        # the phases that hold samples of this chunk: the first holds sample k0
+        # the phases that hold samples of this chunk: phase i holds rows bounds[i]:bounds[i+1]
+        # (phase 0 holds sample k0, the others start in the chunk: _emit keeps _k[0] <= k0 <
+        # _k[1])
         e = max(int(self._k.searchsorted(k0 + n, side="left")), 1)
-        if e == 1 and SHORT_PHASE_ROWS <= n <= ROWS_PER_PRODUCT:
-            # one phase holds the whole chunk (a long move): what eval_phases does for it, and
-            # the same bits, without its bookkeeping
-            d = taylor_shift(np.array([k0 * T - self._t0[0]]), self._c[:1], T)[0]
-            basis = basis_rows(n)
-            if not d[2:].any():         # a constant-velocity phase: the linear terms suffice
-                basis, d = basis[:, :2], d[:2]
-            (np.dot if n < DOT_MAX_ROWS else np.matmul)(basis, d, buf)
+        bounds = np.empty(e + 1, np.int64)
+        np.subtract(self._k[:e], k0, out=bounds[:-1])
+        bounds[0], bounds[-1] = 0, n
+        starts = bounds[:-1]
+        rows = np.diff(bounds)
+        cubics(starts, rows, (k0 + starts) * T - self._t0[:e], self._c[:e], T, buf, 0, False)
+        if e == 1:
             labels = np.empty((2, n), np.int32)
             labels[0], labels[1] = self._labels[0, 0], self._labels[1, 0]
             renorm = np.ones(n, bool) if self._reo[0] else None
         else:
-            # phase i: rows bounds[i]:bounds[i+1] (phase 0 holds sample k0, the others start in
-            # the chunk: _emit keeps _k[0] <= k0 < _k[1])
-            bounds = np.empty(e + 1, np.int64)
-            np.subtract(self._k[:e], k0, out=bounds[:-1])
-            bounds[0], bounds[-1] = 0, n
-            starts, ends = bounds[:-1], bounds[1:]
-            eval_phases(starts, ends, self._c[:e], buf, (k0 + starts) * T - self._t0[:e],
-                        period=T)
-            rows = ends - starts
             labels = np.repeat(self._labels[:, :e], rows, axis=1)      # block, line
             reo = self._reo[:e]
             renorm = np.repeat(reo, rows) if reo.any() else None
@@ -284,23 +275,12 @@ class Timeline:
             ts, te = np.minimum(np.maximum(self._tail_k - k0, 0), n)   # (np.clip costs more)
             on = te > ts
             if on.any():
-                ts, te = ts[on], te[on]
-                # into a buffer of their own, each where no earlier one is, then the overlaps
-                tails_t = np.zeros((6, n))     # transposed: the sums run along the rows
-                over = np.zeros(len(ts), bool)
-                over[1:] = ts[1:] < np.maximum.accumulate(te)[:-1]
-                origin, c = (k0 + ts) * T - self._tail_t0[on], self._tail_c[on]
-                alone = ~over
-                if alone.all():
-                    eval_phases_rows(ts, te, c, tails_t, origin, T)
-                else:
-                    eval_phases_rows(ts[alone], te[alone], c[alone], tails_t, origin[alone], T)
-                    eval_phases_rows(ts[over], te[over], c[over], tails_t, origin[over], T,
-                                     accumulate=True)
-                pose_t = buf[:, _G:].T
-                pose_t += tails_t
+                ts = ts[on]
+                # added to the pose columns, where the tails overlap one after the other
+                cubics(ts, te[on] - ts, (k0 + ts) * T - self._tail_t0[on], self._tail_c[on], T,
+                       buf, _G, True)
                 tr = self._tail_reo[on]
-                for a, b in zip(ts[tr].tolist(), te[tr].tolist()):
+                for a, b in zip(ts[tr].tolist(), te[on][tr].tolist()):
                     if renorm is None:
                         renorm = np.zeros(n, bool)
                     renorm[a:b] = True

@@ -12,15 +12,15 @@ acceleration ``Δv_i / (t_s + t_l)`` (eq 5.11). Blended moves find the target ve
 convergence loop of §5.4 (eqs 5.27/5.28), :func:`blend_loop`.
 
 The laws are written on arrays (one entry per block; the scalar forms :func:`time_parameters`,
-:func:`blend_target_velocity`, :func:`move_phases` call them with one block), so the joint planner
-(:mod:`.joint_plan`) runs them for many blocks in one numpy call each.
+:func:`blend_target_velocity`, :func:`move_phases` call them with one block), many blocks in one
+numpy call each; the joint planner (:mod:`.joint_plan`) runs the same arithmetic block by block
+in C.
 
 :class:`~.phases.PiecewiseJerk` (closed-form evaluation of eqs 5.2–5.5) and the sample
 evaluator live in :mod:`.phases` and are importable from here.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -255,67 +255,6 @@ def blend_loop(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_mm: np.ndar
             vp[:, keep], tm[keep]
         ts, tl, t_a = ts[keep], tl[keep], t_a[keep]
     return BlendResult(out_v, out_t[0], out_t[1], out_t[2], out_it, out_err, ok)
-
-
-def accel_times_scalar(dv: float, j: float, a: float) -> tuple[float, float]:
-    """:func:`acceleration_times` of one float (the same operations: the same bits)."""
-    dv = abs(dv)
-    t_s = math.sqrt(dv / j)
-    t_s_peak = a / j
-    if t_s > t_s_peak:
-        return t_s_peak, dv / (j * t_s_peak) - t_s_peak
-    return t_s, 0.0
-
-
-def scurve_times_scalar(dv: float, t_m: float, j: float, a: float,
-                        short_moves: bool) -> tuple[float, float, float]:
-    """:func:`scurve_times` of one block, on floats (the same operations: the same bits)."""
-    t_s, t_l = accel_times_scalar(dv, j, a)
-    if not short_moves:
-        return t_s, t_l, t_m - 2.0 * t_s - t_l
-    t_a = 2.0 * t_s + t_l
-    if t_a <= t_m:
-        return t_s, t_l, t_m - t_a
-    t_s_peak = a / j
-    half = 0.5 * t_m
-    return (half, 0.0, 0.0) if half < t_s_peak else (t_s_peak, t_m - 2.0 * t_s_peak, 0.0)
-
-
-def min_move_time_scalar(d: float, j: float, a: float, vel: float) -> float:
-    """:func:`min_move_time` of one float (the same operations: the same bits)."""
-    d = abs(d)
-    if d == 0.0:
-        return 0.0
-    t = (4.0 * d / j) ** (1.0 / 3.0)
-    if (d / t if t > 0.0 else 0.0) > a * a / j:
-        r = a / j
-        t = 0.5 * (r + math.sqrt(r * r + 4.0 * d / a))
-    return max(t, d / vel)
-
-
-def blend_loop_scalar(p_rem: list, v_prev: list, p_move: list, t_m: float, j: float, a: float,
-                      blu: float, short_moves: bool):
-    """:func:`blend_loop` of one block on lists of floats (per axis), the same operations in
-    the same order, so the same bits; for small batches, where numpy's per-call cost is most of
-    the work. Returns ``(v_c, t_s, t_l, t_c, iterations, error, converged)``."""
-    c1 = [x / t_m for x in p_rem]
-    c2 = [0.5 * x / t_m for x in v_prev]
-    gain = t_m * max(abs(x) for x in c2)
-
-    def times_for(v):
-        dv = max(max(abs(x - y), abs(x)) for x, y in zip(v, v_prev))
-        return scurve_times_scalar(dv, t_m, j, a, short_moves)
-
-    ts, tl, _ = times_for([x / t_m for x in p_move])
-    for it in range(1, BLEND_MAX_ITER + 1):
-        t_a = 2.0 * ts + tl
-        v = [x - y * t_a for x, y in zip(c1, c2)]
-        ts, tl, tc = times_for(v)
-        err = gain * abs(t_a - (2.0 * ts + tl))
-        done = err < blu
-        if done or not err <= BLEND_DIVERGED_MM or it == BLEND_MAX_ITER:
-            return v, ts, tl, tc, it, err, done
-    raise AssertionError("unreachable")
 
 
 def blend_target_velocity(p_rem_mm: np.ndarray, v_prev_mm_s: np.ndarray, p_move_mm: np.ndarray,

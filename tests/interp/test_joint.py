@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from interp_helpers import THESIS, collect, dwell, fake_ik, line, nonlinear_ik
 from tiarapost.errors import NumericalError, ProgramError, UsageError
 from tiarapost.interp import InterpLimits, Interpolator, JointInterpolator
-from tiarapost.interp.scurve import time_parameters
+from scurve_laws import time_parameters
 
 TS = THESIS.sample_period_s
 #: relative slack on the limits (the timing law meets them to rounding)

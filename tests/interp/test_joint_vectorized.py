@@ -24,8 +24,9 @@ from tiarapost.interp import InterpLimits, JointInterpolator, _cplan
 from tiarapost.interp.joint_plan import (DIVERGED_STRETCH, FAILURES, MAX_STRETCH_ROUNDS,
                                          STRETCH_FACTOR, BlockArrays, Plan, plan_blocks)
 from tiarapost.interp.phases import PiecewiseJerk
-from tiarapost.interp.scurve import (LIMIT_REL_TOL, SCurveTimes, acceleration_times,
-                                     blend_target_velocity, min_move_time, move_phases)
+from scurve_laws import (SCurveTimes, acceleration_times, blend_target_velocity, min_move_time,
+                         move_phases)
+from tiarapost.interp.scurve import LIMIT_REL_TOL
 
 TS = THESIS.sample_period_s
 PLAN_FIELDS = ("p0", "v0", "v_c", "t_s", "t_l", "t_c", "t_m", "iterations", "p_end", "v_end")

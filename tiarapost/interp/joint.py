@@ -6,9 +6,9 @@ parameters for all six slides from the largest velocity change (eqs 5.17–5.24)
 (G61) are the single moves of §5.3; consecutive blended blocks (G64) follow §5.4 with its
 convergence loop (eqs 5.25–5.28). Rules where the thesis is silent are in docs/interpolation.md.
 
-Blocks are read, converted by IK and planned in batches of :data:`BATCH_BLOCKS`, each step an
-array operation over the batch (:mod:`.joint_plan` plans the chain of blocks in lanes, giving
-exactly the block-by-block result); only the extraction of each block's fields is per block.
+Blocks are read, converted by IK and planned in batches of :data:`BATCH_BLOCKS`: IK is one
+vectorised call a batch, :mod:`.joint_plan` plans the chain of the batch's blocks in one call of
+its C kernel, and :mod:`.timeline` integrates and samples them (docs/native.md).
 """
 from __future__ import annotations
 

@@ -3,7 +3,7 @@
 Each block's plan depends on the slide state (position ``p``, velocity ``v``) the previous block
 leaves, so the blocks form a chain, planned in order by the kernel ``_cplan.plan``
 (``tiarapost/interp/_cplan.c``, one call a batch, the GIL released): per block the move time
-(eq 5.7; in limit mode at least the single move's :func:`~.scurve.min_move_time` from rest, or
+(eq 5.7; in limit mode at least the single move's shortest move time from rest, or
 ``t_a(max|v_prev|/2)`` from a blended start), the §5.4 convergence loop (eqs 5.27/5.28 with the
 S-curve times of eqs 5.17–5.24), the limit-mode stretching of ``t_m`` (times
 :data:`DIVERGED_STRETCH` while the loop diverges, times ``max|v_c|/v_peak`` while a slide is too
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import NumericalError
-from . import _cplan
+from ._native import _cplan
 from .base import InterpLimits
 from .scurve import BLEND_DIVERGED_MM, BLEND_MAX_ITER, LIMIT_REL_TOL
 

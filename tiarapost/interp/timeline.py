@@ -27,7 +27,7 @@ from typing import Iterator
 import numpy as np
 
 from ..samples import SampleChunk
-from ._ceval import cubics
+from ._native import cubics
 from .phases import excl_cumsum, first_sample_at_or_after, integrate_phases
 from .scurve import PHASES_PER_BLOCK, jerk_scale
 

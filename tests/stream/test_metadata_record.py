@@ -34,11 +34,36 @@ def test_list_pieces_join_to_json_dumps(v, small_slices):
     assert "".join(S._json_list_pieces(v)) == json.dumps(v, default=S._json_default)
 
 
-def _feeds(n):
+def _feeds(n, limiters=None):
     c = {"index": np.arange(n), "line": np.arange(n) + 2, "feed_mm_s": np.full(n, 10.0),
          "feed_achieved_mm_s": np.linspace(0, 10, n), "t_m_s": np.full(n, 0.1),
          "feed_ratio": np.where(np.arange(n) % 3, 0.5, np.nan)}
-    return BlockFeeds(c)
+    if limiters is not None:
+        c["limiter"] = np.arange(n) % len(limiters)
+    return BlockFeeds(c, limiters)
+
+
+@pytest.mark.parametrize("n", [0, 1, 7, 10])
+def test_feed_columns_are_sliced_from_their_arrays(n, small_slices):
+    """The per-block feed columns (arrays, and the ratio and limiter columns made JSON-ready a
+    slice at a time, with no whole-column list) give the text of the row dicts; the deviation
+    maxima likewise."""
+    from tiarapost.interp.deviation_report import PerBlockMax
+
+    feeds = _feeds(n, ["feed", "slide_velocity", None])
+    rows = list(feeds)
+    names = ["index", "line", "feed_mm_s", "feed_achieved_mm_s", "t_m_s", "feed_ratio",
+             "limited_by"]
+    old = "{" + ", ".join(f"{json.dumps(k)}: {json.dumps([r[k] for r in rows])}"
+                          for k in names) + "}"
+    assert "".join(S._columns_pieces(feeds)) == old
+    cols = dict(feeds.columns())
+    for k in ("feed_ratio", "limited_by"):
+        assert [cols[k][i] for i in range(n)] == [r[k] for r in rows]
+        if n:
+            assert cols[k][-1] == rows[-1][k]
+    pbm = PerBlockMax(np.array([0.5, np.nan, np.inf, 1e-3, 2.0])[:n])
+    assert "".join(S._json_list_pieces(pbm)) == json.dumps(pbm.tolist())
 
 
 def test_columns_pieces_are_the_old_whole_text(small_slices):
@@ -47,7 +72,8 @@ def test_columns_pieces_are_the_old_whole_text(small_slices):
                           for k in rows[0]) + "}"
     assert "".join(S._columns_pieces(rows)) == old == S._columns_json(iter(rows))
     feeds = _feeds(10)
-    old = "{" + ", ".join(f"{json.dumps(k)}: {json.dumps(v)}" for k, v in feeds.columns()) + "}"
+    old = "{" + ", ".join(f"{json.dumps(k)}: {json.dumps([r[k] for r in feeds])}"
+                          for k in feeds[0]) + "}"
     assert "".join(S._columns_pieces(feeds)) == old
     assert S.rows_from_columns(json.loads(old)) == list(feeds)
 

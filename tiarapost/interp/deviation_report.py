@@ -12,8 +12,8 @@ import numpy as np
 class PerBlockMax(Sequence):
     """Per-block maxima (mm) kept as one float array (8 B a block, not a list of Python
     floats); an item is a float, or ``None`` for a block without samples (NaN in the array).
-    ``tolist()`` is the JSON-ready list, made when the stream's record is written (issue 14:
-    :meth:`DeviationReport.to_dict` gives one, not a list of B floats)."""
+    A slice, and ``tolist()``, is a JSON-ready list: the stream's record encodes it a slice at a
+    time (issue 14: :meth:`DeviationReport.to_dict` gives one, not a list of B floats)."""
 
     def __init__(self, values):
         self.array = np.asarray(values, dtype=float)
@@ -23,13 +23,17 @@ class PerBlockMax(Sequence):
 
     def __getitem__(self, i):
         if isinstance(i, slice):
-            return [self[j] for j in range(*i.indices(len(self)))]
+            return self._list(self.array[i])
         x = float(self.array[i])
         return x if np.isfinite(x) else None
 
     def tolist(self) -> list:
-        out = self.array.astype(object)
-        out[~np.isfinite(self.array)] = None
+        return self._list(self.array)
+
+    @staticmethod
+    def _list(a: np.ndarray) -> list:
+        out = a.astype(object)
+        out[~np.isfinite(a)] = None
         return out.tolist()
 
     def __eq__(self, other):

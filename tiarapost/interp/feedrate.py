@@ -152,14 +152,36 @@ class BlockFeeds(Sequence):
         return isinstance(other, Sequence) and list(self) == list(other)
 
     def columns(self):
-        """The rows as columns, one at a time: ``(name, JSON-ready list)`` pairs (``None`` for
-        a missing ratio or limit)."""
+        """The rows as columns, one at a time: ``(name, column)`` pairs, each a numpy array or
+        a sequence whose slices are JSON-ready lists (``None`` for a missing ratio): the
+        stream's record encodes them a slice at a time, with no whole-column list."""
         for k in ("index", "line", "feed_mm_s", "feed_achieved_mm_s", "t_m_s"):
-            yield k, self._c[k].tolist()
-        yield "feed_ratio", [None if x != x else x for x in self._c["feed_ratio"].tolist()]
+            yield k, self._c[k]
+        yield "feed_ratio", _Column(self._c["feed_ratio"], _nan_to_none)
         if self._lim is not None:
-            lim = self._lim
-            yield "limited_by", [lim[i] for i in self._c["limiter"].tolist()]
+            yield "limited_by", _Column(self._c["limiter"], np.asarray(self._lim, object).take)
+
+
+def _nan_to_none(x: np.ndarray) -> np.ndarray:
+    out = x.astype(object)
+    out[np.isnan(x)] = None
+    return out
+
+
+class _Column(Sequence):
+    """One per-block column made JSON-ready a slice at a time: ``map(array[slice])`` (an
+    object array) as a list."""
+
+    def __init__(self, array: np.ndarray, map_):
+        self._a, self._map = array, map_
+
+    def __len__(self) -> int:
+        return len(self._a)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return self._map(self._a[i]).tolist()
+        return self._map(self._a[[i]]).tolist()[0]
 
 
 def block_feeds(summary, blocks: Iterable[Block]) -> BlockFeeds:

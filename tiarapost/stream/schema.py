@@ -8,6 +8,7 @@ layout and why it was chosen.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -180,16 +181,20 @@ text at a time instead of a column's (or the record's) whole text."""
 
 
 def _json_list_pieces(v):
-    """``json.dumps(v, default=_json_default)`` in pieces: a list (or tuple, or an object with
-    ``tolist()`` such as ``interp.deviation_report.PerBlockMax``) encoded
-    :data:`JSON_SLICE_ITEMS` items at a time (a numpy array sliced before its ``tolist()``, so
-    not even its whole list is made); the pieces joined are exactly the whole ``json.dumps``
-    (default separators)."""
+    """``json.dumps(v, default=_json_default)`` in pieces: a list, tuple or other sequence (a
+    :class:`~collections.abc.Sequence` whose slices are lists, such as
+    ``interp.deviation_report.PerBlockMax`` or the per-block feed columns) encoded
+    :data:`JSON_SLICE_ITEMS` items at a time (a numpy array sliced before its ``tolist()``, a
+    sequence sliced from its arrays, so not even a column's whole list is made); the pieces
+    joined are exactly the whole ``json.dumps`` (default separators)."""
     sliced = isinstance(v, np.ndarray) and v.ndim > 0
-    if not sliced and not isinstance(v, (list, tuple)) and hasattr(v, "tolist"):
+    listy = isinstance(v, (list, tuple)) or (isinstance(v, Sequence) and not isinstance(v, str))
+    if not sliced and not listy and hasattr(v, "tolist"):
         v = v.tolist()
-    if not (sliced or isinstance(v, (list, tuple))) or not len(v):
-        yield json.dumps(v, default=_json_default)
+        listy = isinstance(v, list)
+    if not (sliced or listy) or not len(v):
+        yield json.dumps(v if not listy or isinstance(v, (list, tuple)) else list(v),
+                         default=_json_default)
         return
     yield "["
     for i in range(0, len(v), JSON_SLICE_ITEMS):

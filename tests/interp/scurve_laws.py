@@ -4,7 +4,8 @@ The package computes these laws in the C planner ``tiarapost.interp._cplan`` (do
 here they are written as the thesis prints them, on arrays (one entry per block; the scalar forms
 :func:`time_parameters`, :func:`blend_target_velocity`, :func:`move_phases` call them with one
 block). The thesis-number tests (tests/interp/test_scurve.py) check them, and the planner is
-checked against them (tests/interp/test_joint_vectorized.py).
+checked against them (tests/interp/test_joint_vectorized.py). :class:`PiecewiseJerk` is the
+closed form of eqs 5.2–5.5 at arbitrary times, the oracle of the sampled stream.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tiarapost.errors import NumericalError
+from tiarapost.interp.phases import integrate_phases
 from tiarapost.interp.scurve import (BLEND_DIVERGED_MM, BLEND_MAX_ITER, block_phases,
                                      jerk_scale)
 
@@ -282,3 +284,74 @@ def move_phases(v_prev: np.ndarray, v_c: np.ndarray, times: SCurveTimes,
                               np.array([stop]))
     keep = durs[0] > 0.0
     return durs[0][keep], jerk[0][keep]
+
+
+@dataclass(frozen=True)
+class PiecewiseJerk:
+    """Piecewise-constant-jerk motion of ``A`` axes: eqs 5.2–5.5 in closed form.
+
+    Attributes
+    ----------
+    t0 : ndarray, shape (M,)
+        Phase start times (s), increasing. The last phase extends to +inf.
+    jerk, p0, v0, a0 : ndarray, shape (M, A)
+        Jerk of each phase and position/velocity/acceleration at its start.
+    """
+
+    t0: np.ndarray
+    jerk: np.ndarray
+    p0: np.ndarray
+    v0: np.ndarray
+    a0: np.ndarray
+
+    @classmethod
+    def integrate(cls, t_start: float, durations: np.ndarray, jerk: np.ndarray, p: np.ndarray,
+                  v: np.ndarray, a: np.ndarray) -> tuple["PiecewiseJerk", tuple[np.ndarray, ...]]:
+        """Integrate phases exactly from state ``(p, v, a)`` (A,) at ``t_start``.
+
+        Returns the profile and the end state ``(t_end, p, v, a)``. Vectorised with exclusive
+        cumulative sums of the per-phase increments of eqs 5.3–5.5.
+        """
+        dt = np.asarray(durations, dtype=float)
+        j = np.asarray(jerk, dtype=float)
+        p_s, v_s, a_s = (x[:, 0] for x in integrate_phases(
+            dt[:, None], j[:, None], np.asarray(p, float), np.asarray(v, float),
+            np.asarray(a, float)))
+        t0 = t_start + np.concatenate(([0.0], np.cumsum(dt)))
+        if len(dt):
+            d = dt[-1]
+            end = (float(t0[-1]), p_s[-1] + v_s[-1] * d + a_s[-1] * d**2 / 2 + j[-1] * d**3 / 6,
+                   v_s[-1] + a_s[-1] * d + j[-1] * d**2 / 2, a_s[-1] + j[-1] * d)
+        else:
+            end = (float(t_start), np.asarray(p, float), np.asarray(v, float),
+                   np.asarray(a, float))
+        return cls(t0[:-1], j, p_s, v_s, a_s), end
+
+    def coefficients(self) -> np.ndarray:
+        """Power-basis coefficients ``(M, 4, 4A)`` of ``[position | velocity | acceleration |
+        jerk]`` in ``τ = t − t0``: row ``r`` multiplies ``τ**r`` (eqs 5.2–5.5)."""
+        m, n_ax = self.jerk.shape
+        c = np.zeros((m, 4, 4 * n_ax))
+        j, a, v, p = self.jerk, self.a0, self.v0, self.p0
+        c[:, 0, :n_ax], c[:, 1, :n_ax], c[:, 2, :n_ax], c[:, 3, :n_ax] = p, v, a / 2.0, j / 6.0
+        c[:, 0, n_ax:2 * n_ax], c[:, 1, n_ax:2 * n_ax], c[:, 2, n_ax:2 * n_ax] = v, a, j / 2.0
+        c[:, 0, 2 * n_ax:3 * n_ax], c[:, 1, 2 * n_ax:3 * n_ax] = a, j
+        c[:, 0, 3 * n_ax:] = j
+        return c
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Position, velocity, acceleration, jerk at sorted times ``t`` (N,) → four (N, A) arrays.
+
+        Times before the first phase are evaluated on the first phase.
+        """
+        t = np.asarray(t, dtype=float)
+        n_ax = self.jerk.shape[1]
+        ph = np.maximum(np.searchsorted(self.t0, t, side="right") - 1, 0)
+        tau = (t - self.t0[ph])[:, None]
+        c = self.coefficients()[ph]                                 # (N, 4, 4A)
+        out = c[:, 3] * tau
+        for r in (2, 1, 0):                                         # Horner's rule
+            out += c[:, r]
+            if r:
+                out *= tau
+        return tuple(out[:, q * n_ax:(q + 1) * n_ax] for q in range(4))

@@ -23,9 +23,8 @@ from tiarapost.errors import NumericalError
 from tiarapost.interp import InterpLimits, JointInterpolator, _cplan
 from tiarapost.interp.joint_plan import (DIVERGED_STRETCH, FAILURES, MAX_STRETCH_ROUNDS,
                                          STRETCH_FACTOR, BlockArrays, Plan, plan_blocks)
-from tiarapost.interp.phases import PiecewiseJerk
-from scurve_laws import (SCurveTimes, acceleration_times, blend_target_velocity, min_move_time,
-                         move_phases)
+from scurve_laws import (PiecewiseJerk, SCurveTimes, acceleration_times, blend_target_velocity,
+                         min_move_time, move_phases)
 from tiarapost.interp.scurve import LIMIT_REL_TOL
 
 TS = THESIS.sample_period_s

@@ -5,9 +5,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from tiarapost.interp.phases import PiecewiseJerk
-from scurve_laws import (acceleration_times, blend_target_velocity, dv_max, min_move_time,
-                         move_phases, time_parameters)
+from scurve_laws import (PiecewiseJerk, acceleration_times, blend_target_velocity, dv_max,
+                         min_move_time, move_phases, time_parameters)
 
 J, A, V = 400000.0, 10000.0, 600.0
 BLU = 20.0 / 8192

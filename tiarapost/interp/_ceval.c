@@ -17,6 +17,10 @@
 #include <stdint.h>
 #include <string.h>
 
+#if defined(_MSC_VER) && !defined(__clang__)
+#define restrict __restrict    /* MSVC's C has restrict only from /std:c11 on */
+#endif
+
 /* the element format of a buffer, without a native byte-order prefix */
 static const char *elem_format(const Py_buffer *b)
 {

@@ -44,9 +44,9 @@ FAILURES = {FAIL_LOOP: "blended-move loop (§5.4) did not converge below 1 BLU",
 class BlockArrays:
     """The blocks of one batch (no null blocks), arrays over the B blocks.
 
-    Slide vectors are stored axes first, ``(6, B)`` (the kernel reads them so). ``t_m0_s`` is the programmed move time
-    (eq 5.7, or the reorientation rule; 0 for dwells), ``blend_out`` whether the block blends
-    into the next one (§5.4), ``index``/``line`` label it.
+    Slide vectors are stored axes first, ``(6, B)`` (the kernel reads them so). ``t_m0_s`` is
+    the programmed move time (eq 5.7, or the reorientation rule; 0 for dwells), ``blend_out``
+    whether the block blends into the next one (§5.4), ``index``/``line`` label it.
     """
 
     lam_start: np.ndarray   # (6, B) IK of the start pose, mm from home

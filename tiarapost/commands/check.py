@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from ._common import (add_blocks_arguments, add_program_arguments, gcode_settings,
-                      load_machine, write_blocks_json)
+                      load_machine, print_json, write_blocks_json)
 
 HELP = "feasibility report of a part program: stroke, pivots, singularity, clearance, feed"
 
@@ -19,10 +19,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    import sys
-
     from ..blocktable import load_program_compact
     from ..check import check_program
+    from ..check.placement import placement_of
     from ..outputs import check_output
 
     if args.html:
@@ -32,20 +31,24 @@ def run(args) -> int:
     m = load_machine(args)
     program = load_program_compact(args.program, gcode_settings(args, m.config))
     report = check_program(m, program.blocks)
+    placement = placement_of(m, report)
     written = []
     if args.html:
         from ..report.html import write_html
 
-        write_html(report, m, args.html, program_name=str(args.program))
+        write_html(report, m, args.html, program_name=str(args.program), placement=placement)
         written.append(args.html)
     if args.blocks_json:
         write_blocks_json(args.blocks_json, (b.to_dict() for b in report.blocks))
         written.append(args.blocks_json)
     if args.json:
-        sys.stdout.write(report.to_json(all_blocks=args.blocks) + "\n")
+        print_json({**report.to_dict(args.blocks),
+                    "placement": placement and placement.to_dict()})
         return report.return_code
     print(f"{args.program}:")
     print(report.table())
+    if placement:
+        print(placement.text())
     for path in written:
         print(f"wrote {path}")
     return report.return_code

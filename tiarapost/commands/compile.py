@@ -151,10 +151,16 @@ def run(args) -> int:
             raise
         progress.close(None)
         progress = None
+        from ..check.placement import placement_of
+
+        placement = placement_of(machine, report)
         if args.json:
-            print_json({"compiled": False, "report": report.to_dict(all_blocks=args.blocks)})
+            print_json({"compiled": False, "report": report.to_dict(all_blocks=args.blocks),
+                        "placement": placement and placement.to_dict()})
         else:
             print(report.table())
+            if placement:
+                print(placement.text())
             eprint(f"{program.name}: infeasible; nothing written (--force writes it for "
                    "inspection only)")
         return 1

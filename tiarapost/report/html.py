@@ -41,11 +41,12 @@ def _pose(G, n) -> str:
 
 
 def render_html(report, machine, *, program_name: str = "program",
-                workspace_step_mm: float | None = None) -> str:
+                workspace_step_mm: float | None = None, placement=None) -> str:
     """The report page: summary, worst margins, violations, and the plots.
 
     ``workspace_step_mm``: grid of the workspace background (default
-    ``feasibility_plots.WORKSPACE_STEP_MM``).
+    ``feasibility_plots.WORKSPACE_STEP_MM``); ``placement``: a
+    :class:`~tiarapost.check.placement.Placement` hint shown under the verdict, or None.
     """
     from . import feasibility_plots as fp
 
@@ -108,9 +109,11 @@ tr.err td {{ background: #ffebe9; }} tr.warn td {{ background: #fff8c5; }}
 img {{ max-width: 100%; display: block; margin: 1em 0 0.2em; }}
 .caption {{ font-size: 0.85em; color: #444; margin: 0 0 1.5em; max-width: 70em; }}
 .state {{ color: {color}; font-weight: bold; }}
+.placement {{ white-space: pre-wrap; max-width: 70em; }}
 </style></head><body>
 <h1>Feasibility: {esc(program_name)}</h1>
 <p class="state">{state}</p>
+{'' if placement is None else f'<p class="placement">{esc(placement.text())}</p>'}
 <p>Machine {esc(machine.config.name)} (hash {esc(machine.hash[:12])}); {len(report.blocks)}
 blocks, {report.samples} poses checked; slide positions between samples within
 {report.sample_bound_mm:.4g} mm of the sampled chord. Limits: pivot ≤ {lim.pivot_max_deg:g}°,
@@ -128,9 +131,9 @@ rcond ≥ {lim.singularity_min_rcond:g}.</p>
 
 
 def write_html(report, machine, path, *, program_name: str = "program",
-               workspace_step_mm: float | None = None) -> None:
+               workspace_step_mm: float | None = None, placement=None) -> None:
     """Write :func:`render_html` to ``path`` atomically (no half-written file under that name)."""
     page = render_html(report, machine, program_name=program_name,
-                       workspace_step_mm=workspace_step_mm)
+                       workspace_step_mm=workspace_step_mm, placement=placement)
     with atomic_output(path, "w", what="HTML report", encoding="utf-8") as f:
         f.write(page)

@@ -62,3 +62,23 @@ def test_unreachable_scheduler_is_a_usage_error(monkeypatch, capsys, programs):
     assert rc == 2
     doc = json.loads(capsys.readouterr().out)
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in doc["error"]["message"]
+
+
+def test_batch_table_is_one_line_a_program(programs, tmp_path, capsys):
+    """An error is its first line (and how many more), an infeasible program its counts and
+    the work-offset hint (check.placement); the JSON rows carry the same."""
+    at_zero = tmp_path / "at_zero.ngc"
+    at_zero.write_text("G21 G90\nG0 X-20 Y-20 Z5\nG1 Z-2 F600\nG1 X20\nG1 Y20\nM2\n")
+    two_bad = tmp_path / "two_bad.ngc"
+    two_bad.write_text("G21 G90\nG1 X1 Q\nG1 X2 Q\nM2\n")
+    progs = [programs[0], str(at_zero), str(two_bad)]
+    assert main(["batch", "check", *progs]) == 1
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 1 + len(progs) + 1                 # header, a row each, the total
+    assert "infeasible: 4 of 4 blocks (first at line 2); a work offset of (0, 0, " in out[2]
+    assert "reaches all its poses" in out[2]
+    assert out[3].split()[-1] == "more)" and "line 2:" in out[3]
+    assert main(["batch", "check", *progs, "--json"]) == 1
+    rows = json.loads(capsys.readouterr().out)["results"]
+    assert "placement" not in rows[0] and rows[1]["placement"]["share_after"] == 1.0
+    assert rows[1]["error"].startswith("infeasible: 4 of 4") and "\n" not in rows[2]["error"]

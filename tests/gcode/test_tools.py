@@ -187,6 +187,16 @@ def test_tool_errors(table, text, fragment):
     assert fragment in err(text, table).message
 
 
+def test_cutter_comp_without_a_tool_table_says_which_option_gives_one(table):
+    """G41 D4 needs tool 4's diameter: without --tool-table the error names the option; with a
+    table that lacks the tool, only the missing tool."""
+    text = "G21 G17 G90\nG0 X0 Y0 Z100\nG41 D4\nG1 X10 F300\nM2\n"
+    e = err(text)
+    assert "tool 4 not found in the tool table" in e.message and "--tool-table" in e.message
+    e = err(text, table)
+    assert "tool 4 not found in the tool table" in e.message and "--tool-table" not in e.message
+
+
 @needs_rs274
 def test_tool_length_offsets_match_rs274(tmp_path):
     """Tip positions (rs274 prints program coordinates, the tool offset apart) after G43 H,

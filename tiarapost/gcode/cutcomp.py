@@ -118,10 +118,11 @@ class CutterComp(ArcComp):
 
     # -- G40 / G41 / G42 ---------------------------------------------------------------------
     def on(self, code: str, d: float | None, pos, tool_diameter, tool_in_spindle: int,
-           plane: str = "G17"):
+           plane: str = "G17", has_table: bool = True):
         """G41/G42 (``d`` a tool number or ``None``) or G41.1/G42.1 (``d`` the diameter) in
         ``plane`` (G17 or G18); ``tool_diameter(n)`` → diameter of tool n in mm, or ``None``
-        if not in the table."""
+        if not in the table; ``has_table``: a tool table was given (the error says so when
+        not)."""
         if self.side is not None:
             raise LineError("cannot turn cutter radius compensation on when it is already on",
                             "G")
@@ -139,7 +140,9 @@ class CutterComp(ArcComp):
                 tool = int(d)
             dia = 0.0 if tool == 0 else tool_diameter(tool)
             if dia is None:
-                raise LineError(f"tool {tool} not found in the tool table (D word of {code})",
+                raise LineError(f"tool {tool} not found in the tool table (D word of {code})"
+                                + ("" if has_table else ": no tool table given (--tool-table "
+                                   "FILE), so the tool has no diameter"),
                                 "D" if d is not None else "G")
         else:
             if d is None:

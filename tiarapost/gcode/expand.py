@@ -130,7 +130,8 @@ def modal(it, codes, vals, line, column):
 
     if c in ("G41.1", "G42.1") and d is not None:
         d *= it.unit
-    it.comp.on(c, d, it.pos, diameter, it.tool, it.plane)
+    it.comp.on(c, d, it.pos, diameter, it.tool, it.plane,
+               has_table=it.settings.tool_table is not None)
     it.comp_emitted = (it.pos, it.a, it.b)
     _update(it)
     return []

@@ -4,14 +4,17 @@ shift it is told makes it feasible."""
 from __future__ import annotations
 
 import json
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import tiarapost
 from tiarapost.check import check_program
-from tiarapost.check.placement import MAX_SHARE_FOR_HINT, placement_of, suggest_placement
+from tiarapost.check.placement import (MAX_SHARE_FOR_HINT, MIN_GAIN, placement_of,
+                                       suggest_placement)
 from tiarapost.cli import main
 
 #: a square pocket outline at the part's zero, as a mill's CAM writes it (Z 0 is the top)
@@ -27,9 +30,12 @@ M2
 """
 
 
+_MACHINE = tiarapost.load_machine()
+
+
 @pytest.fixture(scope="module")
 def machine():
-    return tiarapost.load_machine()
+    return _MACHINE
 
 
 def _report(machine, tmp_path, text):
@@ -118,3 +124,23 @@ def test_what_cannot_be_placed_gets_no_hint(machine):
                             u=np.empty(0))
     assert suggest_placement(machine, empty) is None
     assert 0 < MAX_SHARE_FOR_HINT < 1
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 300), st.floats(-3000, 3000),
+       st.floats(0, 400), st.floats(0, 0.6))
+def test_random_traces_give_a_sound_hint_or_none(seed, count, z0, size, tilt):
+    """Random pose clouds (any height, size and tilt): None, or an offset of whole mm that
+    reaches MIN_GAIN more of the poses than as they stand; never a warning or an error."""
+    rng = np.random.default_rng(seed)
+    G = rng.uniform(-size, size, (count, 3)) + [0, 0, z0]
+    n = np.c_[rng.uniform(-tilt, tilt, (count, 2)), np.ones(count)]
+    trace = SimpleNamespace(G=G, n=n, block=np.arange(1, count + 1), u=np.ones(count))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        p = suggest_placement(_MACHINE, trace)
+    if p is not None:
+        assert all(float(v).is_integer() for v in p.offset_mm)
+        assert p.share_after >= p.share_before + MIN_GAIN
+        assert p.share_before <= MAX_SHARE_FOR_HINT
+        assert 0 < p.poses <= count

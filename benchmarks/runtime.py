@@ -36,6 +36,7 @@ from tiarapost.runtime.backends.card_emulator import CardEmulator
 from tiarapost.runtime.backends.sim import SimBackend
 from tiarapost.runtime.backends.stg import StgBackend
 from tiarapost.runtime.config import RuntimeConfig
+from tiarapost.runtime.loopcost import LoopCosts
 from tiarapost.runtime.pid import PID
 from tiarapost.runtime.servo import ServoCore
 from tiarapost.runtime import iomap
@@ -142,14 +143,15 @@ def body_cost(backend, servo, n):
         adv_ns.append(time.perf_counter_ns() - t)
     backend.advance = timed_advance
     collections = sum(g["collections"] for g in gc.get_stats())
-    for _ in range(n):
+    for k in range(n):
+        if k == n // 10:                  # the first tenth warms up: not counted
+            core.costs = LoopCosts()
         if core.cycle(sp):
             raise SystemExit(f"stopped: {core.stopped_by}")
     body_cost.gc_runs = sum(g["collections"] for g in gc.get_stats()) - collections
-    c = np.asarray(core.costs_ns[n // 10:], float) * 1e-3
+    c50, c99 = core.costs.percentiles_us((50, 99))
     a = np.asarray(adv_ns[n // 10:], float) * 1e-3
-    return (float(np.percentile(c, 50)), float(np.percentile(c, 99)),
-            float(np.percentile(a, 50)), float(np.percentile(a, 99)))
+    return (c50, c99, float(np.percentile(a, 50)), float(np.percentile(a, 99)))
 
 
 def pid_compare(servo, n):

@@ -21,6 +21,7 @@ run starts) and renamed at close.
 from __future__ import annotations
 
 import json
+from array import array
 
 from ..outputs import AtomicFile
 
@@ -74,8 +75,10 @@ class RunLog:
             self.w.add_metadata("tiarapost.run", {k: str(v) for k, v in metadata.items()})
         self.rows = 0
         self.machine = machine
-        self._scene_t: list[int] = []
-        self._scene_mm: list[list[float]] = []
+        # the kept rows' times (ns) and actual slides (mm, 6 a row), flat typed arrays: 56 B a
+        # row (an hours-long run at 20 Hz: ≈ 44 MB in 11 h, not a list of lists)
+        self._scene_t = array("q")
+        self._scene_mm = array("d")
         if machine is not None:
             from ..report.foxglove import scene_every
 
@@ -97,7 +100,7 @@ class RunLog:
                            data=json.dumps(doc).encode(), sequence=self.rows)
         if self.machine is not None and self.rows % self.scene_rows_every == 0:
             self._scene_t.append(t_ns)
-            self._scene_mm.append(doc["actual_mm"])
+            self._scene_mm.extend(doc["actual_mm"])
         self.rows += 1
 
     def _write_scene(self) -> None:
@@ -111,20 +114,25 @@ class RunLog:
         for topic, name in fx.TOPICS.items():
             sid = self.w.register_schema(name, "jsonschema", fx.schemas()[name])
             ids[topic] = self.w.register_channel(topic, "json", sid)
-        t0 = self._scene_t[0] if self._scene_t else 0
-        msgs = fx.static_messages(self.machine, t0)
+        times = np.frombuffer(self._scene_t, np.int64)
+        slides = np.frombuffer(self._scene_mm, np.float64).reshape(-1, 6)
+        t0 = int(times[0]) if len(times) else 0
+
+        def write(msgs) -> None:          # each chunk's messages as they are made
+            for topic, t_ns, data in msgs:
+                self.w.add_message(ids[topic], log_time=t_ns, publish_time=t_ns, data=data)
+
+        write(fx.static_messages(self.machine, t0))
         guess = None
-        for lo in range(0, len(self._scene_t), SCENE_CHUNK_ROWS):
-            t = np.asarray(self._scene_t[lo:lo + SCENE_CHUNK_ROWS])
-            lam = np.asarray(self._scene_mm[lo:lo + SCENE_CHUNK_ROWS], dtype=float)
+        for lo in range(0, len(times), SCENE_CHUNK_ROWS):
+            t = times[lo:lo + SCENE_CHUNK_ROWS]
+            lam = slides[lo:lo + SCENE_CHUNK_ROWS]
             fk = forward(self.machine, lam, *(guess or ()))
             ok = fk.converged
-            msgs += fx.moving_messages(self.machine, t[ok], lam[ok], fk.G[ok], fk.n[ok],
-                                       fk.spin_deg[ok])
+            write(fx.moving_messages(self.machine, t[ok], lam[ok], fk.G[ok], fk.n[ok],
+                                     fk.spin_deg[ok]))
             if ok.any():
                 guess = (fk.G[ok][-1], fk.n[ok][-1])
-        for topic, t_ns, data in msgs:
-            self.w.add_message(ids[topic], log_time=t_ns, publish_time=t_ns, data=data)
 
     def event(self, ev: dict) -> None:
         t_ns = int(round(ev["t_s"] * 1e9))

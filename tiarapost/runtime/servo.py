@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 import time
-from array import array
 
 from . import iomap
 from .config import RuntimeConfig
+from .loopcost import COST_BIN_NS, COST_BINS, LoopCosts
 from .pid import PID
 from .rt import VirtualClock, WallClock
 from .safety import DeadlineBudget, Debouncer
@@ -55,8 +55,8 @@ class ServoCore:
         self.logger = logger
         self.k = 0
         self.events: list[dict] = []
-        #: loop-body cost per cycle (ns); a typed array: no int object kept per cycle
-        self.costs_ns = array("q")
+        #: loop-body costs (ns) counted in a histogram: bounded over hours (loopcost.py)
+        self.costs = LoopCosts()
         self.max_fe = [0.0] * 6
         self.u = [0.0] * 6
         self.codes = [0] * 6
@@ -105,7 +105,11 @@ class ServoCore:
         codes = self.codes                # eq (4.1) in volts, and quantised to DAC codes
         self.pid.update(sp_counts, self.act, vel, acc, self.u, codes, self._inv_lsb, DAC_MAX)
         self.b.write_dacs(codes)
-        self.costs_ns.append(time.perf_counter_ns() - t0)
+        dt = (time.perf_counter_ns() - t0) // COST_BIN_NS     # LoopCosts.add, inline
+        if dt < COST_BINS:
+            self.costs.hist[dt] += 1
+        else:
+            self.costs.slow_ns.append(dt * COST_BIN_NS)
         if self.logger is not None and self.k % self.logger.decimation == 0:
             self.logger.row(self, sp_counts)
         return self._tick()
@@ -227,10 +231,7 @@ class ServoCore:
         return self.act
 
     def loop_cost_us(self) -> dict:
-        import numpy as np
-
-        if not self.costs_ns:
+        p = self.costs.percentiles_us((50, 99))
+        if p is None:
             return {"p50": None, "p99": None}
-        c = np.asarray(self.costs_ns, float) * 1e-3
-        return {"p50": round(float(np.percentile(c, 50)), 2),
-                "p99": round(float(np.percentile(c, 99)), 2)}
+        return {"p50": round(p[0], 2), "p99": round(p[1], 2)}

@@ -5,7 +5,9 @@ Inputs are produced with the Appendix B wiring (``iomap.encode``), so the runtim
 the simulator exactly as it decodes the card. Faults (``faults.FaultSpec``) are applied at
 their time: ``limit``/``amp_fault`` force the input line, ``limit_flicker`` pulses the line,
 ``encoder_glitch`` loses counts, ``following_error`` jams the carriage. ``io_log`` records
-every output call as ``(t_s, op, value)`` so tests can check the order of a stop.
+the output calls as ``(t_s, op, value)`` so tests can check the order of a stop: the last
+``IO_LOG_KEEP`` of them (a ring, O(1) a call: an hours-long simulated run holds ≈ 26 MB of it,
+not 200 B a cycle, and never stalls the loop to trim it).
 
 Cost split. The simulated world does its work in :meth:`SimBackend.advance` — integrate the
 plants, then synthesise what the hardware would hold: the encoder counts and the input word.
@@ -16,6 +18,7 @@ measured on the simulator excludes the physics.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from .. import iomap
 from ..faults import FLICKER_PERIOD, GLITCH_COUNTS, FaultSpec
@@ -23,6 +26,8 @@ from ..plant import AxisParams, AxisState, default_axes, step_axis
 
 DAC_BITS = 13
 DAC_SPAN_V = 10.0
+#: output calls ``io_log`` keeps (the most recent: ≈ 39 s of cycles at 0.3 ms)
+IO_LOG_KEEP = 1 << 17
 
 
 class SimBackend:
@@ -50,12 +55,17 @@ class SimBackend:
         self.t = 0.0
         self.cycle = 0
         self.faults = tuple(faults)
-        self.io_log: list[tuple[float, str, object]] = []
+        self._io: deque[tuple[float, str, object]] = deque(maxlen=IO_LOG_KEEP)
         self._lsb = 2.0 * DAC_SPAN_V / (1 << DAC_BITS)
         self._index_flag = [False] * 6
         self._glitched = [0] * 6
         self._codes = None              # DAC codes written since the last step (None: none)
         self._sense()
+
+    @property
+    def io_log(self) -> list[tuple[float, str, object]]:
+        """The last ``IO_LOG_KEEP`` output calls, oldest first (a copy)."""
+        return list(self._io)
 
     # --- Backend protocol -------------------------------------------------------------
     def open(self) -> None:
@@ -69,15 +79,15 @@ class SimBackend:
 
     def write_dacs(self, codes) -> None:
         self._codes = c = tuple(codes)
-        self.io_log.append((self.t, "dac", c))
+        self._io.append((self.t, "dac", c))
 
     def set_amplifiers(self, enabled) -> None:
         self.enabled = [bool(e) for e in enabled]
-        self.io_log.append((self.t, "amp", tuple(self.enabled)))
+        self._io.append((self.t, "amp", tuple(self.enabled)))
 
     def set_brakes(self, hold: bool) -> None:
         self.brake_hold = bool(hold)
-        self.io_log.append((self.t, "brake_hold", self.brake_hold))
+        self._io.append((self.t, "brake_hold", self.brake_hold))
 
     def index_seen(self, axis: int) -> bool:
         seen = self._index_flag[axis]

@@ -37,6 +37,22 @@ def test_examples_compile_and_verify(capsys, tmp_path, example, mode):
     assert code == 0 and json.loads(info)["samples"] == d["samples"]
 
 
+def test_path_tolerance_is_what_g64_without_p_blends_to(capsys, tmp_path):
+    """``--path-tolerance`` overrides the machine file's ``[program] path_tolerance``, which is
+    G64's tolerance when G64 has no P (it was given to the interpolator only, where only G64 P0
+    blocks read it: a program's plain G64 kept its 1 µm corners)."""
+    prog = tmp_path / "zigzag.ngc"
+    prog.write_text("G21 G90 G64\nG0 X0 Y0 Z2064\nG1 X20 Y0 F3000\nG1 X40 Y20\nG1 X60 Y20\n"
+                    "G1 X80 Y0\nM2\n")
+    dev = {}
+    for tol in (None, 0.2):
+        extra = () if tol is None else ("--path-tolerance", tol)
+        code, doc, err = run(capsys, "compile", prog, "-o", tmp_path / "o.mcap", *extra, "--json")
+        assert code == 0, err
+        dev[tol] = json.loads(doc)["deviation"]["max_mm"]
+    assert dev[None] <= 1e-3 and 0.05 < dev[0.2] <= 0.2
+
+
 def test_infeasible_exit_1_nothing_written(capsys, tmp_path):
     prog = tmp_path / "far.ngc"
     prog.write_text("G90 G21\nG1 X0 Y0 Z2800 F3000\nM2\n")

@@ -81,7 +81,8 @@ def write_blocks_json(path, rows) -> None:
 
 
 def gcode_settings(args, cfg):
-    """:class:`GcodeSettings` from the machine config and --start, --chordal-tolerance, --setup."""
+    """:class:`GcodeSettings` from the machine config and --start, --chordal-tolerance, --setup,
+    --path-tolerance (what G64 without P blends to)."""
     from ..errors import UsageError
     from ..gcode import GcodeSettings, load_setup_file
     from ..gcode.ngc import MAX_WORD_VALUE
@@ -105,6 +106,8 @@ def gcode_settings(args, cfg):
         if not (math.isfinite(tol) and tol >= MIN_CHORDAL_TOLERANCE_MM):
             raise UsageError(f"--chordal-tolerance must be ≥ {MIN_CHORDAL_TOLERANCE_MM:g} mm")
         over["chordal_tolerance_mm"] = tol
+    over["path_tolerance_mm"] = finite(getattr(args, "path_tolerance", None), "--path-tolerance",
+                                       positive=True)
     setup = getattr(args, "setup", None)
     if setup is not None:
         offsets = dict(cfg.program.work_offsets)

@@ -25,7 +25,8 @@ def add_arguments(p):
                    help="cartesian (default): IK at every sample, the tool follows the path; "
                         "joint: the thesis' joint-space interpolation between block ends")
     p.add_argument("--path-tolerance", type=float, metavar="MM",
-                   help="cartesian path tolerance (default: the machine file's)")
+                   help="cartesian mode: the corner tolerance of G64 without P (and G64 P0); "
+                   "default: the machine file's [program] path_tolerance")
     p.add_argument("--thesis-short-moves", action="store_true",
                    help="joint mode: the thesis' short-move rules verbatim (may break limits)")
     p.add_argument("--force", action="store_true",
@@ -120,7 +121,6 @@ def run(args) -> int:
     from .. import worker
 
     worker.start()              # it imports while the program is parsed (tiarapost.worker)
-    finite(args.path_tolerance, "--path-tolerance", positive=True)
     finite(args.max_duration, "--max-duration", positive=True, allow_inf=True)
     out = check_output(args.output, "stream")   # milliseconds, before minutes of work
     if args.blocks_json:

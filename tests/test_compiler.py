@@ -237,3 +237,26 @@ def test_deviation_of_packed_blocks_is_that_of_the_tuple_and_reads_the_table(tmp
             for d in devs)
     assert a == b and a["samples_measured"] > 0
     assert np.shares_memory(meters[1]._end, table.column("end.G"))
+
+
+def test_a_cartesian_deviation_over_its_bound_is_said():
+    """The bound: the program's largest G64 P (or the path tolerance) plus what the position
+    grid adds; over it a warning names the block and line. Joint mode has no bound."""
+    from tiarapost.compiler import _deviation_warnings
+
+    blocks = parse_program("G90 G21 G64 P0.01\nG0 X0 Y0 Z2064\nG1 X10 F600\nG1 Y10\nM2\n",
+                           SETTINGS).blocks
+    dev = {"max_mm": 0.0104, "block": 2, "line": 4, "grid_tip_mm": 4.5e-4}
+    assert _deviation_warnings(dev, blocks, 0.001) == []            # 0.01 + 0.00045
+    assert _deviation_warnings(dev, blocks, None) == []             # joint mode
+    dev["max_mm"] = 0.0106
+    (w,) = _deviation_warnings(dev, blocks, 0.001)
+    assert "block 2 (line 4)" in w and "0.01 mm" in w
+    assert _deviation_warnings(dev, blocks, 0.02) == []             # the path tolerance larger
+
+
+def test_compile_reports_the_position_grid_within_its_deviation(tmp_path):
+    _, _, res = _compile(tmp_path, BLENDED, "cartesian")
+    dev = res.deviation
+    assert 0 < dev["grid_tip_mm"] < 1e-3
+    assert not any("path deviation" in w for w in res.warnings)

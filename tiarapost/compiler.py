@@ -15,7 +15,6 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Iterable, Iterator
 
-
 from .blocks import Block
 from .errors import InfeasibleError, UsageError
 from .limits import DEFAULT_MAX_DURATION_S, project
@@ -35,6 +34,9 @@ WORKER_MAX_BLOCKS = 300_000
 #: at a process's first compile, when the CLI started it) but runs in this process: its whole
 #: compile takes about as long as the wait (≈ 3 µs a sample)
 WORKER_WAIT_SAMPLES = 200_000
+#: round-off allowed on top of a cartesian compile's deviation bound (:func:`_deviation_warnings`;
+#: the property tests' margin), mm
+DEVIATION_SLACK_MM = 1e-7
 #: flagged blocks of the feasibility summary a compile keeps (all of them: check --json)
 SUMMARY_FLAGGED_BLOCKS = 10
 
@@ -164,6 +166,28 @@ def make_interpolator(machine: Machine, options: CompileOptions):
                                  if tol is None else tol)
 
 
+def _deviation_warnings(deviation: dict, blocks, path_tolerance_mm: float | None) -> list[str]:
+    """Cartesian mode (``path_tolerance_mm`` given) bounds the path: every sample within the
+    largest G64 P of the program or the path tolerance, plus what the stream's position grid
+    can add (``grid_tip_mm``) and FK round-off (:data:`DEVIATION_SLACK_MM`). A deviation over
+    that is the interpolator's fault, and said (joint mode has no such bound: the thesis'
+    straight lines in slide space)."""
+    if path_tolerance_mm is None or not len(blocks):
+        return []
+    import numpy as np
+
+    from .blocktable import columns
+
+    tol = max(float(np.max(columns(blocks, "tolerance_mm")[0])), float(path_tolerance_mm))
+    allowed = tol + float(deviation.get("grid_tip_mm", 0.0)) + DEVIATION_SLACK_MM
+    if not deviation["max_mm"] > allowed:
+        return []
+    return [f"path deviation {deviation['max_mm']:.4g} mm at block {deviation['block']} (line "
+            f"{deviation['line']}) is over the program's tolerance {tol:.4g} mm plus the "
+            f"position grid's {deviation.get('grid_tip_mm', 0.0):.2g} mm: an interpolator fault, "
+            "please report it with the program"]
+
+
 def program_hash(text: bytes) -> str:
     return hashlib.sha256(text).hexdigest()
 
@@ -285,8 +309,11 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         if not check.feasible:
             extra["infeasible"] = check.infeasible
         extra["deviation"], extra["feed"] = deviation, feed
-        extra["blocks"] = block_feeds(held.pop("interp").summary, blocks)
+        interp = held.pop("interp")
+        extra["blocks"] = block_feeds(interp.summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
+        extra["warnings"] += _deviation_warnings(deviation, blocks,
+                                                 getattr(interp, "path_tolerance_mm", None))
         return extra
 
     try:

@@ -17,7 +17,11 @@ def make_meters(machine, blocks, sample_period_s: float) -> tuple:
     from .interp.deviation import DeviationMeter
     from .interp.feedrate import FeedMeter
 
-    return (DeviationMeter(machine, blocks, stored=stored_positions()),
+    from .stream.schema import QUANTUM, quantize
+
+    # measured on the values the stream stores (what the machine is sent), on their grid
+    return (DeviationMeter(machine, blocks, stored=lambda x: quantize(x, "position"),
+                           grid_mm=QUANTUM["position"]),
             FeedMeter(blocks, sample_period_s))
 
 
@@ -85,11 +89,3 @@ class ThreadMeters:
         self.pool.shutdown(wait=True, cancel_futures=True)
         self.pending.clear()
 
-
-def stored_positions():
-    """How the stream stores slide positions (its quantisation grid, when it has one), so the
-    path deviation is measured on the values the machine will be sent."""
-    from .stream import schema
-
-    quantize = getattr(schema, "quantize", None)
-    return None if quantize is None else (lambda x: quantize(x, "position"))

@@ -333,3 +333,31 @@ def test_pruned_maximum_is_the_maximum_of_every_sample(seed):
     np.testing.assert_allclose(rep.per_block_max, per, rtol=0, atol=1e-9)
     assert rep.max_mm == pytest.approx(ref.max(), abs=1e-9)
     assert ref[rep.at_sample] >= ref.max() - 1e-9 and rep.at_block == bi[rep.at_sample]
+
+
+def test_the_position_grid_moves_the_tip_by_at_most_its_reported_bound():
+    """Measured on the stored (quantised) slides, each block's deviation differs from the
+    unquantised one by at most ``grid_tip_mm``, the grid's worst effect at the tool tip along the
+    program (> 0.122 µm, the half step: the legs' geometry amplifies it; on LinuxCNC's
+    spiral.ngc the grid alone took a 0.949 µm path to 1.186 µm)."""
+    import tiarapost as tp
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    m = machine()
+    src = ("G21 G90 G64\nG0 X0 Y0 Z2064\nG1 X20 Y0 F600\nG1 X40 Y20\nG1 X60 Y20\nG1 X80 Y0\n"
+           "G1 X80 Y30 A10\nG1 X0 Y30 A0 B10\nM2\n")
+    blocks = list(parse_program(src, GcodeSettings.from_machine(m.config)).blocks)
+    chunks = list(tp.CartesianInterpolator(m).generate(blocks))
+    reports = []
+    for stored, grid in ((None, 0.0), (lambda x: S.quantize(x, "position"),
+                                       S.QUANTUM["position"])):
+        meter = DeviationMeter(m, blocks, stored=stored, grid_mm=grid)
+        for ch in chunks:
+            meter.add_chunk(ch)
+        reports.append(meter.report())
+    exact, stored = reports
+    assert exact.grid_tip_mm == 0.0
+    assert S.QUANTUM["position"] / 2 < stored.grid_tip_mm < 1e-3
+    diff = np.abs(stored.per_block_max - exact.per_block_max)
+    assert np.nanmax(diff) <= stored.grid_tip_mm
+    assert stored.to_dict()["grid_tip_mm"] == stored.grid_tip_mm

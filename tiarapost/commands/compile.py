@@ -186,8 +186,10 @@ def run(args) -> int:
     print(f"{out}: {result.samples:,} samples, {result.duration_s:.3f} s of motion, "
           f"{result.bytes / 1e6:.2f} MB, compiled in {result.elapsed_s:.2f} s "
           f"({doc['realtime_factor'] or 0:.0f}x real time)")
+    grid = dev.get("grid_tip_mm") or 0.0
     print(f"interpolation {result.interpolation}; path deviation max {dev['max_mm']:.4g} mm "
-          f"(block {dev['block']}, line {dev['line']})")
+          f"(block {dev['block']}, line {dev['line']}"
+          + (f"; the stream's position grid adds ≤ {grid:.2g} mm" if grid else "") + ")")
     print("axis    peak |v| mm/s   peak |a| mm/s²   peak |j| mm/s³")
     for a in range(6):
         print(f"{a:>4} {result.peak_vel_mm_s[a]:>15.2f} {result.peak_accel_mm_s2[a]:>16.1f} "

@@ -61,6 +61,10 @@ def _segment_distance(P: np.ndarray, S: np.ndarray, with_t: bool = False):
     return (d, t) if with_t else d
 
 
+#: the corners of the rounding box of six slides (64, 6), for :meth:`DeviationMeter._grid_tip`
+_SIGNS = np.array(np.meshgrid(*[[-1.0, 1.0]] * 6, indexing="ij")).reshape(6, -1).T
+
+
 class DeviationMeter:
     """Streaming FK deviation: :meth:`add` every chunk as it goes to the writer, then
     :meth:`report`. Memory: the per-block maxima (8 B a block) beyond ``blocks``, whose end
@@ -70,12 +74,16 @@ class DeviationMeter:
     touches are derived for that batch (:meth:`_window`).
 
     ``stored`` maps slide positions (N, 6) to the values the stream stores (its quantisation),
-    so that the deviation is that of what the machine will be sent.
+    so that the deviation is that of what the machine will be sent; ``grid_mm`` is that
+    quantisation's step (mm), whose largest effect at the tool tip along the program is
+    reported as ``grid_tip_mm`` (:meth:`_grid_tip`).
     """
 
-    def __init__(self, machine, blocks: Iterable[Block], stored=None):
+    def __init__(self, machine, blocks: Iterable[Block], stored=None, grid_mm: float = 0.0):
         self.machine = machine
         self.stored = stored
+        self.grid_mm = float(grid_mm)
+        self.grid_tip = 0.0
         if not isinstance(blocks, Sequence):
             blocks = list(blocks)
         self.blocks = blocks            # a BlockTable stays packed; lines read at the report
@@ -309,6 +317,8 @@ class DeviationMeter:
         with np.errstate(all="ignore"):
             est, bound, res0, w, Minv = chord_estimate(self.machine, P, G, n,
                                                        with_rotation=True)
+        if self.grid_mm and Minv is not None:
+            self._grid_tip(Minv)
         m = bound + ON_SEGMENT_MM           # the threshold's jump in _distance included
         start = np.flatnonzero(np.r_[True, bi[1:] != bi[:-1]])
         runs = np.diff(np.r_[start, len(bi)])
@@ -346,6 +356,19 @@ class DeviationMeter:
             if self._n_pending >= EXACT_BATCH:
                 self._solve_pending()
 
+    def _grid_tip(self, Minv: np.ndarray) -> None:
+        """The most the position grid can move the tool tip at these anchors: a slide's
+        rounding δλ_i (|δλ_i| ≤ grid/2) changes its leg's length by (u_i·U_i) δλ_i, |u_i·U_i| ≤ 1,
+        so the tip moves by ≤ grid/2 · max over s ∈ {±1}⁶ of |(J_a⁻¹)_tip s| (a convex function
+        of the rounding is largest at a corner of its box; the anchors' inverse leg Jacobians
+        (A, 6, 6); the Jacobian changes by µm-scale amounts within an anchor's group)."""
+        with np.errstate(all="ignore"):
+            tip = np.einsum("aij,sj->asi", Minv[:, :3], _SIGNS)
+            worst = np.sqrt(np.einsum("asi,asi->as", tip, tip)).max(axis=1)
+        top = np.fmax.reduce(worst) if worst.size else np.nan
+        if np.isfinite(top):
+            self.grid_tip = max(self.grid_tip, 0.5 * self.grid_mm * float(top))
+
     def _solve_pending(self) -> None:
         """Exact FK of the candidates gathered so far (one batched Newton: its fixed cost,
         ≈ 1 ms, is paid per batch of ``EXACT_BATCH`` samples instead of per chunk)."""
@@ -371,7 +394,7 @@ class DeviationMeter:
         line = int(self.blocks[b].line) if b >= 0 else -1
         return DeviationReport(max(self.best, 0.0), index, line, k,
                                self.per.copy(), self.bad, self.count, self.newton,
-                               self.exact)
+                               self.exact, self.grid_tip)
 
 
 def path_deviation(machine, source: Iterable[SampleChunk] | np.ndarray, blocks: list[Block],

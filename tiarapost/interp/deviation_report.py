@@ -73,6 +73,10 @@ class DeviationReport:
     exact_samples : int
         Samples solved exactly by Newton (those whose chord estimate and its bound could reach
         their block's maximum); every other sample is provably below it.
+    grid_tip_mm : float
+        The most the stream's position grid (the quantisation of the measured slides) can move
+        the tool tip along this program (0 when the slides were measured unquantised): part of
+        ``max_mm``, on top of the interpolated path's own deviation.
     """
 
     max_mm: float
@@ -84,6 +88,7 @@ class DeviationReport:
     samples: int
     newton_samples: int = 0
     exact_samples: int = 0
+    grid_tip_mm: float = 0.0
 
     def to_dict(self, sample_period_s: float | None = None) -> dict:
         """JSON-ready summary (``time_s`` of the sample if ``sample_period_s`` is given)."""
@@ -93,6 +98,7 @@ class DeviationReport:
                "fk_unconverged": int(self.fk_unconverged), "samples_measured": int(self.samples),
                "fk_newton_samples": int(self.newton_samples),
                "fk_exact_samples": int(self.exact_samples),
+               "grid_tip_mm": float(self.grid_tip_mm),
                "per_block_max_mm": PerBlockMax(self.per_block_max)}
         if sample_period_s is not None and k >= 0:
             out["time_s"] = float(k * sample_period_s)

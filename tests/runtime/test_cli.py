@@ -104,3 +104,26 @@ def test_home_and_jog_commands(capsys):
     assert main(["jog", "--incremental", "1", "0", "0", "0", "0", "-1", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["completed"]
     assert main(["jog", "--absolute", "0", "0", "0", "0", "0", "900", "--json"]) == 1
+
+
+def test_a_stop_says_which_watchdog_where_and_the_state_it_left(capsys, good):
+    rc = main(["play", good, "--fault", "limit:axis=1:at=0.15", "-q"])
+    out = capsys.readouterr().out.strip()
+    assert rc == 1
+    assert out.startswith("stopped by limit (axis 1, max) at t = 0.15")
+    assert "brakes on, DACs 0, amplifiers off; slides at " in out and out.endswith(" mm")
+    main(["play", good, "--fault", "estop:at=0.15", "-q"])
+    out = capsys.readouterr().out
+    assert "axis None" not in out and "estop at t = " in out
+
+
+def test_the_stop_line_of_a_hal_run_shows_what_hal_recorded():
+    from tiarapost.commands._runtime import stop_line
+
+    doc = {"stopped_by": "following_error", "events": [
+        {"kind": "stop", "t_s": 1.5, "sample": 10, "axis": 2, "detail": "900 counts",
+         "actual_mm": [1.0] * 6, "hal_outputs": {"amplifiers_on": False, "brakes_hold": True,
+                                                 "stream_enable": False, "dac_V": [0.0] * 6}}]}
+    line = stop_line(doc)
+    assert line.startswith("stopped by following_error (axis 2, 900 counts) at t = 1.5 s, "
+                           "sample 10; HAL then: brakes on, DACs ≤ 0 V, amplifiers off")

@@ -260,6 +260,31 @@ def run_motion(args, body) -> int:
     return report(args, result, rt)
 
 
+def stop_line(doc: dict) -> str:
+    """The human line of a stopped run (``RunResult.to_json()``): the watchdog, its axis and
+    detail where it has them, when, and the state it left the machine in: as HAL recorded its
+    outputs in the stop's period (LinuxCNC), else the stop every backend makes
+    (``ServoCore.inhibit``, HAL's latch): brakes on, DACs 0, amplifiers off."""
+    stop = next((e for e in reversed(doc.get("events", [])) if e["kind"] == "stop"), {})
+    what = ", ".join(x for x in (
+        f"axis {stop['axis']}" if stop.get("axis") is not None else "",
+        str(stop.get("detail") or "")) if x)
+    where = f"t = {stop['t_s']} s" if stop.get("t_s") is not None else "before the first cycle"
+    if (stop.get("sample") or -1) >= 0:
+        where += f", sample {stop['sample']}"
+    line = f"stopped by {doc['stopped_by']}{f' ({what})' if what else ''} at {where}"
+    hal = stop.get("hal_outputs")
+    if hal:
+        line += (f"; HAL then: brakes {'on' if hal['brakes_hold'] else 'RELEASED'}, DACs ≤ "
+                 f"{max(abs(v) for v in hal['dac_V']):.3g} V, amplifiers "
+                 f"{'ON' if hal['amplifiers_on'] else 'off'}")
+    elif stop:
+        line += "; brakes on, DACs 0, amplifiers off"
+        if stop.get("actual_mm"):
+            line += "; slides at " + " ".join(f"{a:.3f}" for a in stop["actual_mm"]) + " mm"
+    return line
+
+
 def report(args, result, rt) -> int:
     doc = result.to_json()
     if rt:
@@ -273,7 +298,5 @@ def report(args, result, rt) -> int:
             print(f"completed: {doc.get('cycles', '')} cycles; max following error (counts) "
                   f"{doc.get('max_following_error_counts', '')}")
         else:
-            stop = next((e for e in reversed(doc.get("events", [])) if e["kind"] == "stop"), {})
-            print(f"stopped by {doc['stopped_by']} at t={stop.get('t_s')} s, axis "
-                  f"{stop.get('axis')}, sample {stop.get('sample')}: {stop.get('detail', '')}")
+            print(stop_line(doc))
     return 0 if doc["completed"] else 1

@@ -144,8 +144,8 @@ class ProgramError(TiaraError):
     def render(self) -> str:
         n = self.n_number
         block = "" if n is None else f" (block N{n})"
-        head = (f"{printable(self.file)}:{self.line}:{self.column}: error: "
-                f"{printable(self.message)}{block}")
+        where = printable(self.file) + (f":{self.line}:{self.column}" if self.line > 0 else "")
+        head = f"{where}: error: {printable(self.message)}{block}"
         if not self.source_line:
             return head
         shown, at = echo_line(self.source_line, self.column)

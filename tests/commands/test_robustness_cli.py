@@ -156,6 +156,12 @@ def test_directory_as_program(capsys, tmp_path):
     assert code == 2 and "is a directory" in err and ":0:0" not in err
 
 
+def test_a_missing_program_is_named_without_a_position(capsys, tmp_path):
+    code, _, err = run(capsys, "compile", tmp_path / "none.ngc", "-o", tmp_path / "o.mcap")
+    assert code == 2 and f"{tmp_path / 'none.ngc'}: error: cannot read: no such file" in err
+    assert ":0:0" not in err
+
+
 def test_byte_order_mark_accepted(capsys, tmp_path):
     prog = tmp_path / "bom.ngc"
     prog.write_bytes(b"\xef\xbb\xbfG90 G21\nG1 X10 F600\nM2\n")

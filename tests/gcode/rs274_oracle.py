@@ -19,8 +19,8 @@ G20/G21 on the same line. rs274 prints 4 decimals, so every comparison is at tha
 
 rs274 keeps its tool data in ``$HOME/.tool.mmap``: two at once with one HOME crash (SIGBUS), so
 each run gets its own HOME. Standalone rs274 reads its tool table in inches whatever the program's units (it has no
-machine-units setting); :func:`write_tool_tables` writes the same tools twice, in inches for
-rs274 and in mm for tiarapost.
+machine-units setting); :func:`write_tool_table` writes one table in inches, which tiarapost
+reads with ``tool_table_units = "inch"`` (an inch LinuxCNC configuration's table).
 """
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ PLANE_AXES = {"CANON_PLANE_XY": (0, 1, 2), "CANON_PLANE_XZ": (2, 0, 1),
               "CANON_PLANE_YZ": (1, 2, 0)}
 """Plane → indices of (first, second, normal) axis in (X, Y, Z), as ARC_FEED orders them."""
 TOOLS = range(1, 201)
-"""Tools written by :func:`write_tool_tables`: length 0.1·k in, diameter 0.02·k in."""
+"""Tools written by :func:`write_tool_table`: length 0.1·k in, diameter 0.02·k in."""
 
 _CALL = re.compile(r"^\s*\d+ N\S* +([A-Z_0-9]+)\((.*)\)\s*$")
 _NUM = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
@@ -169,14 +169,13 @@ class OracleRun:
         return self.returncode == 0
 
 
-def write_tool_tables(directory) -> tuple[str, str]:
-    """(rs274's table in inches, tiarapost's in mm) of the same :data:`TOOLS` in ``directory``."""
-    rs, ours = os.path.join(directory, "rs274.tbl"), os.path.join(directory, "tiarapost.tbl")
-    with open(rs, "w") as fr, open(ours, "w") as fo:
+def write_tool_table(directory) -> str:
+    """The table of :data:`TOOLS` in ``directory``, in inches (rs274's and tiarapost's)."""
+    path = os.path.join(directory, "tools.tbl")
+    with open(path, "w") as fh:
         for k in TOOLS:
-            fr.write(f"T{k} P{k} Z{0.1 * k:.4f} D{0.02 * k:.4f} ;tool {k}\n")
-            fo.write(f"T{k} P{k} Z{2.54 * k:.4f} D{0.508 * k:.4f} ;tool {k}\n")
-    return rs, ours
+            fh.write(f"T{k} P{k} Z{0.1 * k:.4f} D{0.02 * k:.4f} ;tool {k}\n")
+    return path
 
 
 @functools.lru_cache(maxsize=None)
@@ -184,14 +183,14 @@ def _workdir() -> str:
     return tempfile.mkdtemp(prefix="rs274-oracle-")
 
 
-def tool_tables() -> tuple[str, str]:
-    """The two tool tables (written once per process)."""
-    return _tool_tables_cached()
+def tool_table() -> str:
+    """The tool table (written once per process)."""
+    return _tool_table_cached()
 
 
 @functools.lru_cache(maxsize=None)
-def _tool_tables_cached() -> tuple[str, str]:
-    return write_tool_tables(_workdir())
+def _tool_table_cached() -> str:
+    return write_tool_table(_workdir())
 
 
 def prefetch(paths, workers: int = 2) -> None:
@@ -236,7 +235,7 @@ def _raw_run(path: str, dirs: tuple) -> tuple[int, str, str]:
     import gzip
     import json
 
-    rs_tbl, _ = tool_tables()
+    rs_tbl = tool_table()
     with open(rs_tbl) as fh:
         key = _cache_key(path, dirs, fh.read())
     cached = os.path.join(CACHE_DIR, f"{key}.json.gz") if key else None
@@ -635,11 +634,11 @@ class Ours:
 
 def oracle_settings(subroutine_path=()):
     """tiarapost's settings matching rs274's start: at machine (0, 0, 0), tool axis +Z, no work
-    offsets, the mm tool table of :func:`tool_tables`."""
+    offsets, the inch tool table of :func:`tool_table`, as rs274 reads it."""
     from tiarapost.gcode import GcodeSettings
 
     return GcodeSettings(start_G=(0.0, 0.0, 0.0), start_n=(0.0, 0.0, 1.0), work_offsets={},
-                         tool_table=tool_tables()[1],
+                         tool_table=tool_table(), tool_table_units="inch",
                          subroutine_path=tuple(str(d) for d in subroutine_path))
 
 

@@ -56,6 +56,21 @@ def test_tool_table_file(table):
     assert tools[9].other[0] == 2.0
 
 
+def test_an_inch_tool_table_is_read_in_inches(tmp_path, table):
+    """``tool_table_units = "inch"`` (``--tool-table-units inch``): a table from an inch
+    LinuxCNC configuration, its lengths and diameters × 25.4 — the same blocks as its mm twin."""
+    inch = tmp_path / "inch.tbl"
+    inch.write_text("T1 P1 Z1 D0.25 ;quarter inch end mill\nT2 P2 Z0.5\n")
+    tools = load_tool_table(inch, 25.4)
+    assert tools[1] == Tool(1, 1, 25.4, 6.35, (0.0,) * 8, "quarter inch end mill")
+    prog = "T1 M6\nG43 H1\nG0 X10 Y0 Z120 A10\nG1 X20 F600\nM2\n"
+    a = parse_program(prog, settings(str(inch), tool_table_units="inch")).blocks
+    b = parse_program(prog, settings(table)).blocks
+    assert [x.end for x in a] == [x.end for x in b] and a[-1].tool_length_mm == 25.4
+    with pytest.raises(ValueError, match="tool table units 'cm'"):
+        settings(table, tool_table_units="cm")
+
+
 @pytest.mark.parametrize("text, fragment", [
     ("P1 Z1", "missing or bad T word"),
     ("T1.5 Z1", "missing or bad T word"),

@@ -49,8 +49,11 @@ def add_program_arguments(parser: argparse.ArgumentParser) -> None:
                         help="setup file (TOML [work_offsets] G54 = [x, y, z] ...) overriding "
                              "the machine file's work offsets")
     parser.add_argument("--tool-table", metavar="FILE",
-                        help="LinuxCNC tool table (T1 P1 Z25.4 D6.35 ;comment, mm) for "
-                             "G43/M6/M61 tool lengths")
+                        help="LinuxCNC tool table (T1 P1 Z25.4 D6.35 ;comment) for "
+                             "G43/M6/M61 tool lengths and G41/G42 diameters")
+    parser.add_argument("--tool-table-units", choices=("mm", "inch"), default=None,
+                        help="units of the tool table's lengths and diameters (default mm; "
+                             "inch: a table from an inch LinuxCNC configuration)")
     parser.add_argument("--subroutine-path", action="append", metavar="DIR",
                         help="directory searched for o<name> call files name.ngc after the "
                              f"program's own (repeatable, or several joined by {os.pathsep!r}; "
@@ -114,6 +117,7 @@ def gcode_settings(args, cfg):
         offsets.update(load_setup_file(setup))
         over["work_offsets"] = offsets
     over["tool_table"] = getattr(args, "tool_table", None)
+    over["tool_table_units"] = getattr(args, "tool_table_units", None)
     dirs = [d for arg in getattr(args, "subroutine_path", None) or ()
             for d in arg.split(os.pathsep) if d]
     for d in dirs:

@@ -23,6 +23,7 @@ from .arcs import MM_PER_INCH
 from .codes import SUPPORTED_LETTERS, LineError, gcodes, mcodes
 from .motion import Motion, make_block, make_pose, tilts_of, tool_axis
 from .params import Parameters
+from .settings import TOOL_TABLE_UNITS_MM
 
 __all__ = ["Interpreter", "LineError", "make_block", "make_pose", "tilts_of", "tool_axis"]
 
@@ -62,7 +63,8 @@ class Interpreter(Motion):
         self.chordal = settings.chordal_tolerance_mm
         self.messages: list[tuple[int, str]] = []
         self.line = 0
-        self.tools = (tools.load_tool_table(settings.tool_table)
+        self.tools = (tools.load_tool_table(settings.tool_table,
+                                            TOOL_TABLE_UNITS_MM[settings.tool_table_units])
                       if settings.tool_table is not None else None)
         self.tool_length = 0.0
         self.tlo_mode = "G49"

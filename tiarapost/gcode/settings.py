@@ -6,8 +6,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import MachineFileError
+from .arcs import MM_PER_INCH
 
 WORK_OFFSET_CODES = ("G54", "G55", "G56", "G57", "G58", "G59")
+#: a tool table's units (``GcodeSettings.tool_table_units``) → mm per unit
+TOOL_TABLE_UNITS_MM = {"mm": 1.0, "inch": MM_PER_INCH}
 
 
 def _vec3(value, what: str) -> tuple[float, float, float]:
@@ -44,6 +47,10 @@ class GcodeSettings:
         directory is searched first.
     tool_table : str or None
         A LinuxCNC ``tool.tbl`` file for G43/M6/M61 (``--tool-table``); ``None`` = no table.
+    tool_table_units : str
+        The units of its lengths and diameters: ``"mm"`` (the machine's), or ``"inch"`` for a
+        table from an inch LinuxCNC configuration (``[TRAJ] LINEAR_UNITS = inch``: LinuxCNC
+        keeps the table in machine units; ``--tool-table-units``).
     """
 
     start_G: tuple = (0.0, 0.0, 1990.0)
@@ -54,6 +61,7 @@ class GcodeSettings:
     path_tolerance_mm: float = 0.01
     subroutine_path: tuple = ()
     tool_table: str | None = None
+    tool_table_units: str = "mm"
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -76,6 +84,9 @@ class GcodeSettings:
         if not (self.path_tolerance_mm > 0 and np.isfinite(self.path_tolerance_mm)):
             raise ValueError("path_tolerance_mm must be > 0")
         set_(self, "subroutine_path", tuple(str(d) for d in self.subroutine_path))
+        if self.tool_table_units not in TOOL_TABLE_UNITS_MM:
+            raise ValueError(f"tool table units {self.tool_table_units!r}: expected one of "
+                             f"{', '.join(TOOL_TABLE_UNITS_MM)}")
 
     @classmethod
     def from_machine(cls, cfg, **overrides) -> "GcodeSettings":

@@ -16,7 +16,8 @@ moves by ΔL·n (LinuxCNC likewise shifts its current point, ``current_z += old 
 tools point along −Z, so its shift has the opposite sign in Z).
 
 Only the length (the table's Z) is a tool offset here: a tool with X/Y/A/B offsets (lathe
-tools, G43.1 X…) is refused. Tool table values are mm (the machine's units).
+tools, G43.1 X…) is refused. Tool table lengths and diameters are in the machine's units, mm,
+or inches for a table from an inch LinuxCNC configuration (``unit_mm`` = 25.4).
 """
 from __future__ import annotations
 
@@ -41,10 +42,11 @@ class Tool:
     comment: str = ""
 
 
-def load_tool_table(path) -> dict[int, Tool]:
+def load_tool_table(path, unit_mm: float = 1.0) -> dict[int, Tool]:
     """A LinuxCNC tool table: lines ``T1 P1 Z25.4 D6.35 ;comment`` (words in any order,
-    ``;`` starts the comment, blank lines skipped). Raises :class:`MachineFileError` naming
-    the file and line."""
+    ``;`` starts the comment, blank lines skipped), its lengths and diameters in units of
+    ``unit_mm`` mm (the X Y offsets are not converted: any non-zero one refuses the tool).
+    Raises :class:`MachineFileError` naming the file and line."""
     try:
         with open(path, encoding="utf-8", errors="replace") as fh:
             lines = fh.read().splitlines()
@@ -77,8 +79,8 @@ def load_tool_table(path) -> dict[int, Tool]:
         if int(t) in tools:
             raise MachineFileError(path, f"line {k}", f"tool {int(t)} listed twice")
         other = tuple(got.get(c, 0.0) for c in "XYABCUVW")
-        tools[int(t)] = Tool(int(t), int(got.get("P", 0)), got.get("Z", 0.0),
-                             got.get("D", 0.0), other, comment.strip())
+        tools[int(t)] = Tool(int(t), int(got.get("P", 0)), got.get("Z", 0.0) * unit_mm,
+                             got.get("D", 0.0) * unit_mm, other, comment.strip())
     return tools
 
 

@@ -82,3 +82,27 @@ def test_batch_table_is_one_line_a_program(programs, tmp_path, capsys):
     rows = json.loads(capsys.readouterr().out)["results"]
     assert "placement" not in rows[0] and rows[1]["placement"]["share_after"] == 1.0
     assert rows[1]["error"].startswith("infeasible: 4 of 4") and "\n" not in rows[2]["error"]
+
+
+def test_batch_passes_the_program_options_to_every_program(tmp_path, capsys):
+    """--setup, --tool-table(-units), --subroutine-path, --chordal-tolerance and (compile)
+    --path-tolerance reach each program's command, their files by absolute path."""
+    at_zero = tmp_path / "at_zero.ngc"
+    at_zero.write_text("G21 G90\nG0 X-20 Y-20 Z5\nT1 M6 G43\nG1 Z-2 F600\nG1 X20\nG1 Y20\nM2\n")
+    setup = tmp_path / "setup.toml"
+    setup.write_text("[work_offsets]\nG54 = [0, 0, 2300]\n")
+    table = tmp_path / "tool.tbl"
+    table.write_text("T1 P1 Z1 D0.25\n")
+    assert main(["batch", "check", str(at_zero), "--json"]) == 1
+    capsys.readouterr()
+    argv = ["batch", "check", str(at_zero), "--setup", str(setup), "--tool-table", str(table),
+            "--tool-table-units", "inch", "--subroutine-path", str(tmp_path)]
+    assert main([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["ok"] == 1
+    (item,) = batch.items("check", [str(at_zero)], None, ("--setup", str(setup)))
+    assert item.argv[-2:] == ("--setup", str(setup))
+    out = tmp_path / "out"
+    out.mkdir()
+    assert main(["batch", "compile", str(at_zero), "-o", str(out), "--setup", str(setup),
+                 "--path-tolerance", "0.01", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["results"][0]["ok"]

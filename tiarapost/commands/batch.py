@@ -7,6 +7,13 @@ from ._common import add_machine_argument, print_json, tty_progress
 
 HELP = "compile or check many programs (nightly verification), in this process or on Dask"
 
+#: options given to every program's check or compile as they are (dest, flag, a file or
+#: directory whose path is made absolute for the workers)
+PASSED = (("setup", "--setup", True), ("tool_table", "--tool-table", True),
+          ("tool_table_units", "--tool-table-units", False),
+          ("subroutine_path", "--subroutine-path", True),
+          ("chordal_tolerance", "--chordal-tolerance", False))
+
 
 def add_arguments(p) -> None:
     from ..scale.executor import add_executor_arguments
@@ -17,7 +24,17 @@ def add_arguments(p) -> None:
                    help="compile: write DIR/<program>.mcap for each program (required)")
     p.add_argument("--interpolation", choices=("cartesian", "joint"), default=None,
                    help="compile: interpolation mode (default: compile's)")
+    p.add_argument("--path-tolerance", type=float, metavar="MM",
+                   help="compile: the corner tolerance of G64 without P (default: compile's)")
     add_machine_argument(p)
+    p.add_argument("--setup", metavar="FILE", help="setup file (work offsets) for every program")
+    p.add_argument("--tool-table", metavar="FILE", help="LinuxCNC tool table for every program")
+    p.add_argument("--tool-table-units", choices=("mm", "inch"), default=None,
+                   help="units of the tool table (default mm)")
+    p.add_argument("--subroutine-path", action="append", metavar="DIR",
+                   help="directory searched for o<name> call files (repeatable)")
+    p.add_argument("--chordal-tolerance", type=float, metavar="MM",
+                   help="arc linearisation tolerance, mm (default: the machine file's)")
     add_executor_arguments(p)
     p.add_argument("--json", action="store_true", help="the summary as one JSON document")
 
@@ -40,6 +57,12 @@ def run(args) -> int:
         extra += ["--machine", os.path.abspath(args.machine)]
     if args.interpolation and args.action == "compile":
         extra += ["--interpolation", args.interpolation]
+    if args.path_tolerance is not None and args.action == "compile":
+        extra += ["--path-tolerance", repr(args.path_tolerance)]
+    for dest, flag, is_path in PASSED:
+        value = getattr(args, dest)
+        for v in value if isinstance(value, list) else [] if value is None else [value]:
+            extra += [flag, os.path.abspath(v) if is_path else str(v)]
     items = batch.items(args.action, args.programs, args.output_dir, tuple(extra))
     with executor_from_args(args) as ex:
         shown = tty_progress(f"batch {args.action}")

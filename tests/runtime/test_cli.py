@@ -117,6 +117,14 @@ def test_a_stop_says_which_watchdog_where_and_the_state_it_left(capsys, good):
     assert "axis None" not in out and "estop at t = " in out
 
 
+def test_a_homing_stop_says_its_positions_are_not_from_home(capsys):
+    """Before homing the encoders count from where the slides started, not from home."""
+    rc = main(["home", "--start", "300", "300", "300", "300", "300", "300", "-q"])
+    out = capsys.readouterr().out
+    assert rc == 1 and "stopped by homing (axis 0, " in out
+    assert out.strip().endswith("mm from where they started (not homed)")
+
+
 def test_the_stop_line_of_a_hal_run_shows_what_hal_recorded():
     from tiarapost.commands._runtime import stop_line
 

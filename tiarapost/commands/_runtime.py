@@ -282,6 +282,12 @@ def stop_line(doc: dict) -> str:
         line += "; brakes on, DACs 0, amplifiers off"
         if stop.get("actual_mm"):
             line += "; slides at " + " ".join(f"{a:.3f}" for a in stop["actual_mm"]) + " mm"
+            homed = stop.get("homed", [True] * 6)
+            if not any(homed):
+                line += " from where they started (not homed)"
+            elif not all(homed):
+                line += (" (from home; axes " + " ".join(str(i) for i, h in enumerate(homed)
+                                                         if not h) + ": from their start)")
     return line
 
 

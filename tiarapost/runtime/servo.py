@@ -174,7 +174,8 @@ class ServoCore:
         self.amps_on, self.brakes_hold = False, True
         self.stopped_by = reason
         self.event("stop", reason=reason, axis=axis, detail=detail,
-                   actual_mm=[round(a / self.cpm, 4) for a in self.act])
+                   actual_mm=[round(a / self.cpm, 4) for a in self.act],
+                   homed=list(self.homed))     # actual_mm of an axis not homed: from its start
         return reason
 
     def arm(self) -> str | None:

@@ -60,6 +60,8 @@ def test_cartesian_follows_the_line_joint_mode_bows(tmp_path):
     _, _, cart = _compile(tmp_path, text, "cartesian")
     assert 7.0 < joint.deviation["max_mm"] < 7.8                      # BRIEF §4: 7.4 mm
     assert cart.deviation["max_mm"] <= M.program.path_tolerance_mm
+    assert [w for w in joint.warnings if "joint mode moves the slides" in w]
+    assert not [w for w in cart.warnings if "path deviation" in w]
 
 
 def test_infeasible_program_writes_nothing(tmp_path):
@@ -241,18 +243,20 @@ def test_deviation_of_packed_blocks_is_that_of_the_tuple_and_reads_the_table(tmp
 
 def test_a_cartesian_deviation_over_its_bound_is_said():
     """The bound: the program's largest G64 P (or the path tolerance) plus what the position
-    grid adds; over it a warning names the block and line. Joint mode has no bound."""
+    grid adds; over it a warning names the block and line — in joint mode (no bound: the
+    thesis' bow) it says so and names cartesian mode."""
     from tiarapost.compiler import _deviation_warnings
 
     blocks = parse_program("G90 G21 G64 P0.01\nG0 X0 Y0 Z2064\nG1 X10 F600\nG1 Y10\nM2\n",
                            SETTINGS).blocks
     dev = {"max_mm": 0.0104, "block": 2, "line": 4, "grid_tip_mm": 4.5e-4}
     assert _deviation_warnings(dev, blocks, 0.001) == []            # 0.01 + 0.00045
-    assert _deviation_warnings(dev, blocks, None) == []             # joint mode
     dev["max_mm"] = 0.0106
     (w,) = _deviation_warnings(dev, blocks, 0.001)
     assert "block 2 (line 4)" in w and "0.01 mm" in w
     assert _deviation_warnings(dev, blocks, 0.02) == []             # the path tolerance larger
+    (w,) = _deviation_warnings(dev, blocks, 0.001, "joint")
+    assert "joint mode moves the slides in straight lines" in w and "cartesian" in w
 
 
 def test_compile_reports_the_position_grid_within_its_deviation(tmp_path):

@@ -34,8 +34,8 @@ WORKER_MAX_BLOCKS = 300_000
 #: at a process's first compile, when the CLI started it) but runs in this process: its whole
 #: compile takes about as long as the wait (≈ 3 µs a sample)
 WORKER_WAIT_SAMPLES = 200_000
-#: round-off allowed on top of a cartesian compile's deviation bound (:func:`_deviation_warnings`;
-#: the property tests' margin), mm
+#: round-off allowed on top of a compile's deviation bound (:func:`_deviation_warnings`; the
+#: property tests' margin), mm
 DEVIATION_SLACK_MM = 1e-7
 #: flagged blocks of the feasibility summary a compile keeps (all of them: check --json)
 SUMMARY_FLAGGED_BLOCKS = 10
@@ -166,26 +166,31 @@ def make_interpolator(machine: Machine, options: CompileOptions):
                                  if tol is None else tol)
 
 
-def _deviation_warnings(deviation: dict, blocks, path_tolerance_mm: float | None) -> list[str]:
-    """Cartesian mode (``path_tolerance_mm`` given) bounds the path: every sample within the
-    largest G64 P of the program or the path tolerance, plus what the stream's position grid
-    can add (``grid_tip_mm``) and FK round-off (:data:`DEVIATION_SLACK_MM`). A deviation over
-    that is the interpolator's fault, and said (joint mode has no such bound: the thesis'
-    straight lines in slide space)."""
-    if path_tolerance_mm is None or not len(blocks):
+def _deviation_warnings(deviation: dict, blocks, path_tolerance_mm: float,
+                        mode: str = "cartesian") -> list[str]:
+    """The program's tolerance is its largest G64 P or the path tolerance; a deviation over it
+    plus what the stream's position grid can add (``grid_tip_mm``) and FK round-off
+    (:data:`DEVIATION_SLACK_MM`) is said. Cartesian mode bounds the path by it, so there it is
+    the interpolator's fault; joint mode (the thesis') interpolates straight lines in slide
+    space between the block ends and leaves the path by design (7.4 mm on one 283 mm block)."""
+    if not len(blocks):
         return []
     import numpy as np
 
     from .blocktable import columns
 
     tol = max(float(np.max(columns(blocks, "tolerance_mm")[0])), float(path_tolerance_mm))
-    allowed = tol + float(deviation.get("grid_tip_mm", 0.0)) + DEVIATION_SLACK_MM
-    if not deviation["max_mm"] > allowed:
+    grid = float(deviation.get("grid_tip_mm", 0.0))
+    if not deviation["max_mm"] > tol + grid + DEVIATION_SLACK_MM:
         return []
-    return [f"path deviation {deviation['max_mm']:.4g} mm at block {deviation['block']} (line "
-            f"{deviation['line']}) is over the program's tolerance {tol:.4g} mm plus the "
-            f"position grid's {deviation.get('grid_tip_mm', 0.0):.2g} mm: an interpolator fault, "
-            "please report it with the program"]
+    where = (f"path deviation {deviation['max_mm']:.4g} mm at block {deviation['block']} (line "
+             f"{deviation['line']}) is over the program's tolerance {tol:.4g} mm")
+    if mode == "joint":
+        return [f"{where}: joint mode moves the slides in straight lines between block ends, "
+                "and the tool tip leaves the programmed path (thesis §5.6); --interpolation "
+                "cartesian keeps it within the tolerance"]
+    return [f"{where} plus the position grid's {grid:.2g} mm: an interpolator fault, please "
+            "report it with the program"]
 
 
 def program_hash(text: bytes) -> str:
@@ -312,8 +317,9 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         interp = held.pop("interp")
         extra["blocks"] = block_feeds(interp.summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
-        extra["warnings"] += _deviation_warnings(deviation, blocks,
-                                                 getattr(interp, "path_tolerance_mm", None))
+        extra["warnings"] += _deviation_warnings(
+            deviation, blocks, getattr(interp, "path_tolerance_mm",
+                                       machine.program.path_tolerance_mm), options.interpolation)
         return extra
 
     try:

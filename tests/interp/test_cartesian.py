@@ -326,3 +326,52 @@ def test_derivatives_do_not_pick_up_noise_far_into_a_program(monkeypatch):
     assert len(late["position"]) == len(ref["position"]) and late["k"][0] == K
     np.testing.assert_allclose(late["position"], ref["position"], rtol=0, atol=1e-10)
     assert np.max(np.abs(late["jerk"] - ref["jerk"])) < JERK_NOISE_MAX
+
+
+def _samples_capped(blocks, cap):
+    """Samples of the cartesian interpolation of ``blocks``, counting no further than ``cap``."""
+    total = 0
+    for ch in CartesianInterpolator(machine(), limits()).generate(blocks):
+        total += len(ch.position)
+        if total > cap:
+            break
+    return total
+
+
+def test_an_arc_at_the_default_tolerance_runs_at_its_feed():
+    """G64 alone (the 1 µm path tolerance) on an R10 arc: its 0.28 mm chords, each taken whole by
+    the corner blends at its two ends, left straight parts of 1e-8 mm between them whose
+    round-off derivatives capped the feed near zero (> 6000 s for 16 mm; with P0.0015, where the
+    chain is smooth, 1.8 s). The straight part now goes into the blend or the chain's
+    transition after it, and the arc runs as with P0.0015, within its tolerance."""
+    from tiarapost.gcode import GcodeSettings, parse_program
+
+    settings = GcodeSettings.from_machine(machine().config)
+
+    def blocks(p):
+        return list(parse_program(f"G21 G90\nG0 X10 Y0 Z2100\n{p}\nG3 X0 Y10 R10 F1500\nM2\n",
+                                  settings).blocks)
+
+    ref = _samples_capped(blocks("G64 P0.0015"), 100_000)
+    default = blocks("G64")
+    assert _samples_capped(default, 2 * ref) <= 1.05 * ref
+    _, s = run(default)
+    rep = path_deviation(machine(), s["chunks"], default)
+    assert rep.max_mm <= machine().program.path_tolerance_mm + FK_EPS_MM
+    check_limits(s, limits())
+
+
+def test_tiny_straight_parts_between_blends_do_not_slow_the_path():
+    """A polyline of 0.28 mm chords turning 1.6° whose lengths alternate by 2δ (straight parts of
+    2δ between the corner blends, δ from 0 to 10 nm): the same time as δ = 10 µm."""
+    def zigzag(delta, n=40):
+        pts, x, y, a = [(0.0, 0.0, 2100.0)], 0.0, 0.0, 0.0
+        for k in range(n):
+            step = 0.28 + (2 * delta if k % 2 else 0.0)
+            x, y, a = x + step * np.cos(a), y + step * np.sin(a), a + np.radians(1.6)
+            pts.append((x, y, 2100.0))
+        return polyline(pts, 25.0, blend="blended")
+
+    ref = _samples_capped(zigzag(1e-5), 100_000)
+    for delta in (0.0, 1e-8, 1e-7, 1e-6, 1e-5 / 2):
+        assert _samples_capped(zigzag(delta), 2 * ref) <= 1.02 * ref, delta

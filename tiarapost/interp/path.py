@@ -46,6 +46,17 @@ BLEND_REACH = 0.375
 BLEND_MAX_FRACTION = 0.5
 #: blends are planned to this fraction of the allowed corner tolerance (margin for FK round-off)
 BLEND_TOL_FRACTION = 0.95
+#: a block's straight part before a corner blend or a smooth chain's transition shorter than
+#: this fraction of the junction's tolerance goes into that piece: a sub-µm piece
+#: (an arc's equal chords, each taken whole by its two blends, leave 1e-8 mm) has round-off
+#: derivatives that capped the feed near zero — a G64 arc of R10 at P 1 µm ran for hours. The
+#: longer side moves the blend's midpoint by ≤ 3/16 of the extension: ≤ 0.047 of the tolerance
+#: on top of BLEND_TOL_FRACTION's 0.95
+STRAIGHT_ABSORB_FRACTION = 0.25
+#: ... and into a smooth chain's transition only up to this fraction of the transition's length
+#: (a transition's distance from its line grows about as its length squared: ≤ 1.21 × its check's
+#: 0.8 of the tolerance)
+TRANSITION_ABSORB_FRACTION = 0.1
 #: start and end poses of consecutive blocks further apart than CONTINUITY_MM do not join (a
 #: stop), and further apart than this (mm, or unit-vector difference) are an error (a jump)
 GAP_MM = 1e-3
@@ -268,6 +279,17 @@ class PathBuilder:
         L = s["length"][:J]
         a_off = np.where(sm_in, np.where(smooth, L, h_in[:J]), d_in[:J])
         b_off = np.where(smooth, np.where(sm_in, L, L - hA), L - d)
+        # a tiny straight part goes into the piece after it, built in this same call for any
+        # batch size: a corner blend, whose incoming side d_a grows by it, or a smooth chain's
+        # transition from the line, which starts that much earlier (hA_s; by at most
+        # TRANSITION_ABSORB_FRACTION of its length: its check at 0.8 of the tolerance holds)
+        S = b_off - a_off
+        short = (S > 0.0) & (S < STRAIGHT_ABSORB_FRACTION * tol)
+        into = short & corner
+        d_a = d + np.where(into, S, 0.0)
+        into_chain = short & smooth & ~sm_in & (S < TRANSITION_ABSORB_FRACTION * hA)
+        hA_s = hA + np.where(into_chain, S, 0.0)
+        b_off = np.where(into | into_chain, a_off, b_off)
         pieces = self._straight(s, slice(0, J), a_off, b_off, stop, rest, rb, rl)
         # smooth pieces: from the block's start vertex (whole block, or to its midpoint), and
         # from its midpoint to the end vertex
@@ -278,18 +300,18 @@ class PathBuilder:
                                                     tol_in[i_in]), h=h_in[i_in])
         i_out = np.flatnonzero(smooth & ~sm_in)
         ci_out = chain_pieces(s, X0, X1, i_out, None, None, d1[i_out], d2[i_out],
-                              np.zeros(len(i_out), bool), tol[i_out], out=True, h=hA[i_out])
+                              np.zeros(len(i_out), bool), tol[i_out], out=True, h=hA_s[i_out])
         # corner blends
         cj = np.flatnonzero(corner)
-        w = _W_BLEND[None, :, None] * d[cj, None, None]
         first = (np.arange(6) < 3)[None, :, None]
+        w = _W_BLEND[None, :, None] * np.where(first, d_a[cj, None, None], d[cj, None, None])
         tG = np.where(first, t[cj][:, None, :], t[cj + 1][:, None, :])
         tn = np.where(first, ns[cj][:, None, :], ns[cj + 1][:, None, :])
         bctrl = np.concatenate([s["G1"][cj][:, None, :] + w * tG,
                                 s["n1"][cj][:, None, :] + w * tn], axis=2)
         nb = len(cj)
         zi = np.full(nb, -1, np.int64)
-        blends = dict(length=2.0 * d[cj], ctrl=bctrl, block=s["index"][cj],
+        blends = dict(length=d_a[cj] + d[cj], ctrl=bctrl, block=s["index"][cj],
                       block2=s["index"][cj + 1], line=s["line"][cj], line2=s["line"][cj + 1],
                       feed=np.minimum(s["feed"][cj], s["feed"][cj + 1]), tolerance=tol[cj],
                       stop_after=np.zeros(nb, bool), rest_s=np.zeros(nb), dwell_block=zi,

@@ -76,14 +76,16 @@ def test_jog_outside_soft_limits_refused(servo):
 
 
 def test_home_result_carries_cycles_and_max_following_error(capsys):
-    """Issue 15 item 4: `home` printed "completed:  cycles; max following error (counts) "."""
+    """Issue 15 item 4: `home` printed "completed:  cycles; max following error (counts) ". It
+    now says it homed, in how long, and where the slides are."""
     from tiarapost.cli import main
 
     assert main(["home"]) == 0
     out, err = capsys.readouterr()
     err = out + err                      # results may move to stdout (issue 15 item 9)
     import re
-    m = re.search(r"completed: (\d+) cycles; max following error \(counts\) \[([^\]]+)\]", err)
+    m = re.search(r"homed: all six axes in [\d.]+ s \((\d+) cycles\); slides at [-\d. ]+ mm "
+                  r"from home; max following error \(counts\) \[([^\]]+)\]", err)
     assert m, err
     assert int(m.group(1)) > 0 and len(m.group(2).split(",")) == 6
     assert main(["home", "--json"]) == 0

@@ -300,6 +300,13 @@ def report(args, result, rt) -> int:
     else:
         if doc.get("refused"):
             eprint(f"refused: {doc['refused']}")
+        elif doc["completed"] and "home_offset_counts" in doc:
+            t = next((e["t_s"] for e in reversed(doc.get("events", [])) if e["kind"] == "homed"),
+                     None)
+            print(f"homed: all six axes{f' in {t:.1f} s' if t is not None else ''} "
+                  f"({doc.get('cycles', '')} cycles); slides at "
+                  + " ".join(f"{p:.3f}" for p in doc["positions_mm"]) + " mm from home; max "
+                  f"following error (counts) {doc.get('max_following_error_counts', '')}")
         elif doc["completed"]:
             print(f"completed: {doc.get('cycles', '')} cycles; max following error (counts) "
                   f"{doc.get('max_following_error_counts', '')}")

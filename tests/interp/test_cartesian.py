@@ -361,17 +361,38 @@ def test_an_arc_at_the_default_tolerance_runs_at_its_feed():
     check_limits(s, limits())
 
 
+def _zigzag(delta, n=40):
+    """0.28 mm chords turning 1.6° at 25 mm/s under the path tolerance, their lengths
+    alternating by 2 ``delta`` (straight parts of 2 ``delta`` between the corner blends)."""
+    pts, x, y, a = [(0.0, 0.0, 2100.0)], 0.0, 0.0, 0.0
+    for k in range(n):
+        step = 0.28 + (2 * delta if k % 2 else 0.0)
+        x, y, a = x + step * np.cos(a), y + step * np.sin(a), a + np.radians(1.6)
+        pts.append((x, y, 2100.0))
+    return polyline(pts, 25.0, blend="blended")
+
+
+def test_a_blend_that_took_a_straight_part_keeps_unit_speed_at_both_ends():
+    """The blend whose incoming side grew by a straight part (d_a = d + ε) has its control
+    points spaced ℓ/5 at each end (ℓ = d_a + d): dG/dσ is the line's unit tangent at both ends,
+    with zero curvature. Spaced as the symmetric blend's (−d_a, −0.6 d_a, …) the speed jumped by
+    ε/2d at each end, and a 4.8 µm straight part gave a 0.05 mm/s step: an acceleration change
+    of 133.5 mm/s² in one period, which verify refused."""
+    from tiarapost.interp.path import _blend_offsets
+
+    d_a, d_b = np.array([0.1948, 0.14]), np.array([0.1870, 0.14])
+    w = _blend_offsets(d_a, d_b)
+    ell = d_a + d_b
+    np.testing.assert_allclose(5 * (w[:, 1] - w[:, 0]) / ell, 1.0, rtol=1e-12)
+    np.testing.assert_allclose(5 * (w[:, 5] - w[:, 4]) / ell, 1.0, rtol=1e-12)
+    np.testing.assert_allclose(w[:, 2] - 2 * w[:, 1] + w[:, 0], 0.0, atol=1e-15)
+    np.testing.assert_allclose(w[:, 5] - 2 * w[:, 4] + w[:, 3], 0.0, atol=1e-15)
+    np.testing.assert_allclose(w[1], [-0.14, -0.084, -0.028, 0.028, 0.084, 0.14], rtol=1e-12)
+
+
 def test_tiny_straight_parts_between_blends_do_not_slow_the_path():
     """A polyline of 0.28 mm chords turning 1.6° whose lengths alternate by 2δ (straight parts of
-    2δ between the corner blends, δ from 0 to 10 nm): the same time as δ = 10 µm."""
-    def zigzag(delta, n=40):
-        pts, x, y, a = [(0.0, 0.0, 2100.0)], 0.0, 0.0, 0.0
-        for k in range(n):
-            step = 0.28 + (2 * delta if k % 2 else 0.0)
-            x, y, a = x + step * np.cos(a), y + step * np.sin(a), a + np.radians(1.6)
-            pts.append((x, y, 2100.0))
-        return polyline(pts, 25.0, blend="blended")
-
-    ref = _samples_capped(zigzag(1e-5), 100_000)
+    2δ between the corner blends, δ from 0 to 5 nm): the same time as δ = 10 nm."""
+    ref = _samples_capped(_zigzag(1e-5), 100_000)
     for delta in (0.0, 1e-8, 1e-7, 1e-6, 1e-5 / 2):
-        assert _samples_capped(zigzag(delta), 2 * ref) <= 1.02 * ref, delta
+        assert _samples_capped(_zigzag(delta), 2 * ref) <= 1.02 * ref, delta

@@ -50,9 +50,9 @@ BLEND_TOL_FRACTION = 0.95
 #: this fraction of the junction's tolerance goes into that piece: a sub-µm piece
 #: (an arc's equal chords, each taken whole by its two blends, leave 1e-8 mm) has round-off
 #: derivatives that capped the feed near zero — a G64 arc of R10 at P 1 µm ran for hours. The
-#: longer side moves the blend's midpoint by ≤ 3/16 of the extension: ≤ 0.047 of the tolerance
-#: on top of BLEND_TOL_FRACTION's 0.95
-STRAIGHT_ABSORB_FRACTION = 0.25
+#: longer side moves the blend's midpoint by ≤ half the extension (:func:`_blend_offsets`):
+#: ≤ 0.025 of the tolerance on top of BLEND_TOL_FRACTION's 0.95
+STRAIGHT_ABSORB_FRACTION = 0.05
 #: ... and into a smooth chain's transition only up to this fraction of the transition's length
 #: (a transition's distance from its line grows about as its length squared: ≤ 1.21 × its check's
 #: 0.8 of the tolerance)
@@ -71,8 +71,15 @@ _AHEAD = 2 * RELOC_CONTEXT + 4
 BATCH_BLOCKS = 512
 
 
-#: blend control points at these multiples of d before (−) / after (+) the corner
-_W_BLEND = np.array([-1.0, -0.6, -0.2, 0.2, 0.6, 1.0])
+def _blend_offsets(d_a: np.ndarray, d_b: np.ndarray) -> np.ndarray:
+    """(N, 6) signed distances from the corner of a blend's control points along the incoming
+    (−) and outgoing (+) lines, for sides ``d_a``, ``d_b`` (mm): over σ ∈ [0, ℓ], ℓ = d_a + d_b,
+    a quintic has dB/dσ = 5 (P1 − P0)/ℓ and zero curvature with P2 − P1 = P1 − P0, so unit speed
+    along each line at each end asks for steps of ℓ/5 there. d_a = d_b = d: −d, −0.6 d, −0.2 d,
+    0.2 d, 0.6 d, d (a side longer by ε moves the midpoint by ≤ ε/2)."""
+    step = 0.2 * (d_a + d_b)
+    return np.stack([-d_a, step - d_a, 2.0 * step - d_a, d_b - 2.0 * step, d_b - step, d_b],
+                    axis=1)
 
 
 def _unit_rows(n: np.ndarray) -> np.ndarray:
@@ -304,7 +311,7 @@ class PathBuilder:
         # corner blends
         cj = np.flatnonzero(corner)
         first = (np.arange(6) < 3)[None, :, None]
-        w = _W_BLEND[None, :, None] * np.where(first, d_a[cj, None, None], d[cj, None, None])
+        w = _blend_offsets(d_a[cj], d[cj])[:, :, None]
         tG = np.where(first, t[cj][:, None, :], t[cj + 1][:, None, :])
         tn = np.where(first, ns[cj][:, None, :], ns[cj + 1][:, None, :])
         bctrl = np.concatenate([s["G1"][cj][:, None, :] + w * tG,

@@ -110,6 +110,14 @@ class WindowState:
             D[1] *= 1.0 / (T * T)
             D[2] *= 0.5 / T
             jerk, acc, vel = D
+            # the acceleration's change over one period, from the sample before the first
+            # (Q[0:3], the same stencil as when it was emitted): verify bounds it by J·T, and
+            # at a jerk step it exceeds the central jerk's J·T by up to ≈ 7 %
+            step = np.empty((m, 6))
+            np.subtract(acc[:1], (Q[2] - 2.0 * Q[1] + Q[0]) * (1.0 / (T * T)), out=step[:1])
+            np.subtract(acc[1:], acc[:-1], out=step[1:])
+            np.abs(step, out=step)
+            step *= 1.0 / T
             # views of this push's fresh arrays (the tails kept below are copies)
             chunk = SampleChunk(k0=self.k_next_emit, position=Q[e], velocity=vel,
                                 acceleration=acc, jerk=jerk, block=meta[2][e],
@@ -118,10 +126,11 @@ class WindowState:
             lim3 = np.array([lim.jerk_mm_s3, lim.accel_mm_s2, lim.vel_mm_s])
             pk = _abs_column_max(D)
             np.maximum(self.peaks, pk, out=self.peaks)
-            peak = float(np.max(pk / lim3[:, None]))
+            peak = max(float(np.max(pk / lim3[:, None])), float(step.max()) / lim3[0])
             self.max_ratio = max(self.max_ratio, peak)
             if peak > 1.0:   # per-sample ratios only when something is over a limit
                 ratio = np.maximum.reduce([np.abs(jerk).max(axis=1) / lim3[0],
+                                           step.max(axis=1) / lim3[0],
                                            np.abs(acc).max(axis=1) / lim3[1],
                                            np.abs(vel).max(axis=1) / lim3[2]])
             else:

@@ -10,6 +10,7 @@ slow`` 40 more (10 of them did)."""
 from __future__ import annotations
 
 import random
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,3 +100,28 @@ def test_random_programs_compile_verify_and_end(seed, tmp_path):
 @pytest.mark.parametrize("seed", [s for s in range(44) if s not in DEFAULT_SEEDS])
 def test_random_programs_compile_verify_and_end_soak(seed, tmp_path):
     _check(seed, tmp_path)
+
+
+FUZZ = Path(__file__).parent / "interp" / "fuzz"
+
+
+@pytest.mark.parametrize("name, before", [
+    ("slow_arc.ngc", "a G64 arc's sub-nm straight parts: hours of motion, no end"),
+    ("blend_speed_step.ngc", "23,703 s of motion; then a blend's speed step verify refused"),
+    ("jerk_step_a.ngc", "an acceleration step of 1.008 J·T at a jerk step, refused by verify"),
+    ("jerk_step_b.ngc", "an acceleration step of 1.015 J·T at a jerk step, refused by verify"),
+])
+def test_fuzzed_programs_that_failed_once(name, before, tmp_path):
+    """The loose fuzz's finds (2026-12-25), kept: each compiles in cartesian mode to a stream
+    that verifies, in bounded time. ``before`` says how each failed."""
+    text = (FUZZ / name).read_text()
+    blocks = list(parse_program(text, SETTINGS, name=name).blocks)
+    budget = TIME_FACTOR * _programmed_time_s(blocks) + PER_BLOCK_S * len(blocks)
+    samples = 0
+    for chunk in CartesianInterpolator(M).generate(blocks):
+        samples += len(chunk)
+        assert samples * M.servo.sample_period_s <= budget, before
+    out = tmp_path / "f.mcap"
+    compile_program(M, blocks, str(out), program_name=name, program_text=text.encode())
+    report = verify_stream(str(out))
+    assert report.ok, (before, report)

@@ -314,12 +314,12 @@ def compile_program(machine: Machine, blocks: tuple[Block, ...], output: str, *,
         if not check.feasible:
             extra["infeasible"] = check.infeasible
         extra["deviation"], extra["feed"] = deviation, feed
-        interp = held.pop("interp")
-        extra["blocks"] = block_feeds(interp.summary, blocks)
+        extra["blocks"] = block_feeds(held.pop("interp").summary, blocks)
         extra["warnings"] = list(slow_warnings(extra["feed"], extra["blocks"]))
+        tol = options.path_tolerance_mm
         extra["warnings"] += _deviation_warnings(
-            deviation, blocks, getattr(interp, "path_tolerance_mm",
-                                       machine.program.path_tolerance_mm), options.interpolation)
+            deviation, blocks, machine.program.path_tolerance_mm if tol is None else tol,
+            options.interpolation)
         return extra
 
     try:

@@ -37,12 +37,18 @@ def add_machine_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_program_arguments(parser: argparse.ArgumentParser) -> None:
-    """PROG, --machine, --start, --chordal-tolerance, --setup: how a part program is read."""
+    """PROG, --machine, --start and :func:`add_reading_arguments`: how a part program is read."""
     parser.add_argument("program", metavar="PROG",
                         help="part program: G-code, or .csv thesis blocks")
     add_machine_argument(parser)
     parser.add_argument("--start", nargs="+", type=float, metavar="V",
                         help="start pose X Y Z [NX NY NZ] in frame B (default: the machine file's)")
+    add_reading_arguments(parser)
+
+
+def add_reading_arguments(parser: argparse.ArgumentParser) -> None:
+    """--chordal-tolerance, --setup, --tool-table, --tool-table-units, --subroutine-path: how a
+    program is read, beyond its start (``batch`` gives them to every program)."""
     parser.add_argument("--chordal-tolerance", type=float, metavar="MM",
                         help="arc linearisation tolerance, mm (default: the machine file's)")
     parser.add_argument("--setup", metavar="FILE",

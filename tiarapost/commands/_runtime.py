@@ -270,7 +270,7 @@ def stop_line(doc: dict) -> str:
         f"axis {stop['axis']}" if stop.get("axis") is not None else "",
         str(stop.get("detail") or "")) if x)
     where = f"t = {stop['t_s']} s" if stop.get("t_s") is not None else "before the first cycle"
-    if (stop.get("sample") or -1) >= 0:
+    if stop.get("sample") is not None and stop["sample"] >= 0:
         where += f", sample {stop['sample']}"
     line = f"stopped by {doc['stopped_by']}{f' ({what})' if what else ''} at {where}"
     hal = stop.get("hal_outputs")

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import os
 
-from ._common import add_machine_argument, print_json, tty_progress
+from ._common import add_machine_argument, add_reading_arguments, print_json, tty_progress
 
 HELP = "compile or check many programs (nightly verification), in this process or on Dask"
 
-#: options given to every program's check or compile as they are (dest, flag, a file or
-#: directory whose path is made absolute for the workers)
+#: the reading options (``add_reading_arguments``) given to every program's check or compile as
+#: they are (dest, flag, a file or directory whose path is made absolute for the workers)
 PASSED = (("setup", "--setup", True), ("tool_table", "--tool-table", True),
           ("tool_table_units", "--tool-table-units", False),
           ("subroutine_path", "--subroutine-path", True),
@@ -27,14 +27,7 @@ def add_arguments(p) -> None:
     p.add_argument("--path-tolerance", type=float, metavar="MM",
                    help="compile: the corner tolerance of G64 without P (default: compile's)")
     add_machine_argument(p)
-    p.add_argument("--setup", metavar="FILE", help="setup file (work offsets) for every program")
-    p.add_argument("--tool-table", metavar="FILE", help="LinuxCNC tool table for every program")
-    p.add_argument("--tool-table-units", choices=("mm", "inch"), default=None,
-                   help="units of the tool table (default mm)")
-    p.add_argument("--subroutine-path", action="append", metavar="DIR",
-                   help="directory searched for o<name> call files (repeatable)")
-    p.add_argument("--chordal-tolerance", type=float, metavar="MM",
-                   help="arc linearisation tolerance, mm (default: the machine file's)")
+    add_reading_arguments(p)
     add_executor_arguments(p)
     p.add_argument("--json", action="store_true", help="the summary as one JSON document")
 

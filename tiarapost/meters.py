@@ -16,7 +16,6 @@ def make_meters(machine, blocks, sample_period_s: float) -> tuple:
     """The compile's meters: every sample's FK path deviation and tool-tip feed."""
     from .interp.deviation import DeviationMeter
     from .interp.feedrate import FeedMeter
-
     from .stream.schema import QUANTUM, quantize
 
     # measured on the values the stream stores (what the machine is sent), on their grid

@@ -87,4 +87,3 @@ class ThreadMeters:
         """Stop the worker (after an error elsewhere: queued chunks are dropped)."""
         self.pool.shutdown(wait=True, cancel_futures=True)
         self.pending.clear()
-

@@ -66,15 +66,21 @@ def _programmed_time_s(blocks) -> float:
         + sum(b.dwell_s for b in blocks)
 
 
-def _check(seed: int, tmp_path) -> None:
-    text = random_program(seed)
-    blocks = list(parse_program(text, SETTINGS, name=f"random_{seed}.ngc").blocks)
+def _assert_motion_within_budget(blocks, what: str) -> None:
+    """The cartesian motion of ``blocks`` ends within TIME_FACTOR × its programmed time plus
+    PER_BLOCK_S a block; run before the compile, so a motion that does not end stops there."""
     budget = TIME_FACTOR * _programmed_time_s(blocks) + PER_BLOCK_S * len(blocks)
     cap = int(budget / M.servo.sample_period_s)
     samples = 0
-    for chunk in CartesianInterpolator(M).generate(blocks):   # before the compile: a run that
-        samples += len(chunk)                                  # does not end stops at the cap
-        assert samples <= cap, f"seed {seed}: motion past {budget:.1f} s\n{text}"
+    for chunk in CartesianInterpolator(M).generate(blocks):
+        samples += len(chunk)
+        assert samples <= cap, f"motion past {budget:.1f} s: {what}"
+
+
+def _check(seed: int, tmp_path) -> None:
+    text = random_program(seed)
+    blocks = list(parse_program(text, SETTINGS, name=f"random_{seed}.ngc").blocks)
+    _assert_motion_within_budget(blocks, f"seed {seed}\n{text}")
     for mode in ("cartesian", "joint"):
         out = tmp_path / f"{seed}_{mode}.mcap"
         try:
@@ -116,11 +122,7 @@ def test_fuzzed_programs_that_failed_once(name, before, tmp_path):
     that verifies, in bounded time. ``before`` says how each failed."""
     text = (FUZZ / name).read_text()
     blocks = list(parse_program(text, SETTINGS, name=name).blocks)
-    budget = TIME_FACTOR * _programmed_time_s(blocks) + PER_BLOCK_S * len(blocks)
-    samples = 0
-    for chunk in CartesianInterpolator(M).generate(blocks):
-        samples += len(chunk)
-        assert samples * M.servo.sample_period_s <= budget, before
+    _assert_motion_within_budget(blocks, before)
     out = tmp_path / "f.mcap"
     compile_program(M, blocks, str(out), program_name=name, program_text=text.encode())
     report = verify_stream(str(out))
